@@ -12,7 +12,9 @@ what a standard-conforming importer needs and pythonfmu does not write:
 
 Parameter checking also lives here: :meth:`Arm2Slave.exit_initialization_mode` calls
 the model's :meth:`Arm2Slave.check_parameters`; a :class:`ParameterError` is logged
-with the parameter's name and turned into ``fmi2Error`` by pythonfmu.
+with the parameter's name (status fmi2Error) and re-raised; pythonfmu 0.7.0 turns every
+Python exception into ``fmi2Fatal`` (it has no way to return fmi2Error from Python),
+so initialization fails with fmi2Fatal and the instance must be freed.
 
 This module is embedded in every FMU under the top-level name ``arm2_fmi``; it must
 stay backwards compatible because one process imports it only once.
@@ -21,12 +23,12 @@ stay backwards compatible because one process imports it only once.
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Iterable, Optional
+from collections.abc import Callable, Iterable
+from typing import Any
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
-from pythonfmu.enums import Fmi2Status
-from pythonfmu.enums import Fmi2Initial
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from pythonfmu.variables import Integer, Real, String
 
 # Base-unit exponents (kg, m, s, A, K, mol, cd, rad) of every unit the arm2 FMUs use.
@@ -90,8 +92,8 @@ class Arm2Slave(Fmi2Slave):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         # name -> (unit, min, max, dependencies or None)
-        self._meta: dict[str, tuple[Optional[str], Optional[float], Optional[float],
-                                    Optional[tuple[str, ...]]]] = {}
+        self._meta: dict[str, tuple[str | None, float | None, float | None,
+                                    tuple[str, ...] | None]] = {}
         self.failed = False
 
     # -- declaration -----------------------------------------------------------------
@@ -101,14 +103,14 @@ class Arm2Slave(Fmi2Slave):
         causality: str,
         *,
         kind: str = "Real",
-        variability: Optional[str] = None,
-        unit: Optional[str] = None,
-        min: Optional[float] = None,  # noqa: A002 - FMI attribute name
-        max: Optional[float] = None,  # noqa: A002 - FMI attribute name
+        variability: str | None = None,
+        unit: str | None = None,
+        min: float | None = None,  # noqa: A002 - FMI attribute name
+        max: float | None = None,  # noqa: A002 - FMI attribute name
         description: str = "",
-        depends_on: Optional[Iterable[str]] = None,
-        getter: Optional[Callable[[], Any]] = None,
-        setter: Optional[Callable[[Any], None]] = None,
+        depends_on: Iterable[str] | None = None,
+        getter: Callable[[], Any] | None = None,
+        setter: Callable[[Any], None] | None = None,
     ) -> None:
         """Register one variable.
 
@@ -202,7 +204,7 @@ class Arm2Slave(Fmi2Slave):
         return number
 
     # -- model description ---------------------------------------------------------
-    def to_xml(self, model_options: Optional[dict[str, str]] = None) -> Element:
+    def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
         root = super().to_xml(model_options or {})
         # Reproducible builds: the builder stamps the GUID from the sources.
         for key in ("generationDateAndTime",):

@@ -10,7 +10,6 @@ from typing import Any
 
 from arm2_fmi import Arm2Slave, ParameterError
 from joint_motor_model import JointDrive, MotorParameters, Reference
-
 from pythonfmu import DefaultExperiment
 
 JOINT_UNIT = "joint unit: rad (revolute) or m (prismatic), fixed by k"
@@ -135,6 +134,8 @@ class JointMotor(Arm2Slave):
                                 bandwidth=self.bandwidth,
                                 control_period=self.control_period,
                                 theta0=self.q0 / self.k, t_start=self.t_start)
+        if self.mode == 1:
+            self.drive.hold_at_rest(self.tau_load)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self.drive is None or self.failed:

@@ -229,6 +229,17 @@ class JointDrive:
         self.gains = DriveGains.pole_placement(self.params, self.bandwidth)
         self.x = [self.theta0, 0.0, 0.0]
 
+    def hold_at_rest(self, tau_load: float) -> None:
+        """Start in static equilibrium: the current that balances Q + τ_load [N·m].
+
+        A servo drive is enabled and holding its joint before the motion starts, so
+        the armature already carries the holding current (and the matching voltage).
+        """
+        p = self.params
+        self.x[1] = 0.0
+        self.x[2] = (p.Q + tau_load) / p.K_M
+        self.u_applied = min(max(p.R * self.x[2], -self.u_max), self.u_max)
+
     # -- outputs -----------------------------------------------------------------
     def acceleration(self, tau_load: float) -> float:
         """Motor acceleration dω/dt [rad/s²] for the current state."""

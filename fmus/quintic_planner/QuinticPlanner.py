@@ -1,0 +1,147 @@
+"""QuinticPlanner: FMI 2.0 co-simulation slave of the arm2 joint trajectory planner.
+
+FMI plumbing only; the equations are in ``quintic_planner_model``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from arm2_fmi import Arm2Slave, ParameterError
+from pythonfmu import DefaultExperiment
+from quintic_planner_model import ViaPlan, parse_table
+
+#: Axis name -> (position unit, default via values of Table 1 in SI, description).
+AXES: dict[str, tuple[str, str, str]] = {
+    "rotation": ("rad", "-1.5707963267948966 1.5707963267948966 "
+                 "1.5707963267948966 1.5707963267948966", "rotation joint theta2"),
+    "stretch": ("m", "0.3155 0.4655 0.4655 0.4655", "stretch joint d3"),
+    "lateral": ("m", "0.0085 0.0085 0.1865 0.1865", "lateral joint d1"),
+    "vertical": ("m", "-0.1585 -0.1585 -0.1585 -0.0010", "vertical (hand) joint d4"),
+}
+#: Output suffix -> (time-derivative order, quantity).
+DERIVATIVES: dict[str, tuple[int, str]] = {
+    "q": (0, "position"),
+    "qd": (1, "velocity"),
+    "qdd": (2, "acceleration"),
+    "qddd": (3, "jerk"),
+}
+_UNIT_SUFFIX = ("", "/s", "/s2", "/s3")
+
+
+def _outputs(plan: ViaPlan, t: float) -> tuple[list[float], float]:
+    """All outputs at time ``t`` [s]: (4 values per axis in AXES order, next event)."""
+    event = plan.next_event(t)
+    return plan.flat(t), plan.last_time if event is None else event
+
+
+class QuinticPlanner(Arm2Slave):
+    """Rest-to-rest quintic (or cubic) joint trajectories through a via-point table."""
+
+    description = ("Joint trajectory planner of the arm2 live-line robot: rest-to-rest "
+                   "quintic segments, eq. (24)/(28), cubic for comparison")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=15.0, step_size=1e-3)
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.order = 5
+        self.via_times = "0 5 10 15"
+        for axis, (_, default, _) in AXES.items():
+            setattr(self, f"{axis}_via", default)
+        self.t_start = 0.0
+        self.plan: ViaPlan | None = None
+        # Outputs at the current communication time: 4 values per axis, in AXES order.
+        self._values: list[float] = [0.0] * (4 * len(AXES))
+        self._next_event = 0.0
+
+        par = "parameter"
+        self.declare("order", par, kind="Integer", min=3, max=5,
+                     description="Polynomial order: 5 = quintic (eq. (24)/(28)), "
+                                 "3 = cubic (comparison baseline)")
+        self.declare("via_times", par, kind="String",
+                     description="Via times [s], strictly increasing, whitespace- or "
+                                 "comma-separated (Table 1: 0 5 10 15)")
+        for axis, (unit, _, text) in AXES.items():
+            self.declare(f"{axis}.via", par, kind="String",
+                         description=f"Via positions of the {text} [{unit}], one per "
+                                     "via time (Table 1, SI)")
+
+        out = "output"
+        for a, (axis, (unit, _, text)) in enumerate(AXES.items()):
+            for suffix, (n, quantity) in DERIVATIVES.items():
+                index = 4 * a + n
+                self.declare(f"{axis}.{suffix}", out, unit=unit + _UNIT_SUFFIX[n],
+                             depends_on=(), getter=lambda i=index: self._output(i),
+                             description=f"Planned {quantity} of the {text}")
+        self.declare("next_event_time", out, unit="s", variability="discrete",
+                     depends_on=(), getter=lambda: self._output(-1),
+                     description="Next segment boundary strictly after the current "
+                                 "communication time; if none, the last via time "
+                                 "(a value <= the current time means no further event)")
+
+    # -- outputs -----------------------------------------------------------------
+    def _output(self, index: int) -> float:
+        """Output ``index`` (``-1``: next_event_time) at the current time.
+
+        Before initialization ends (no plan yet) the outputs are previewed at the
+        start time from the current parameters, so a master may read them in
+        initialization mode; with invalid parameters they read 0.
+        """
+        if self.plan is None:
+            try:
+                plan = self._build_plan()
+            except ParameterError:
+                return 0.0 if index >= 0 else self.t_start
+            values, next_event = _outputs(plan, self.t_start)
+            return next_event if index < 0 else values[index]
+        return self._next_event if index < 0 else self._values[index]
+
+    # -- life cycle -----------------------------------------------------------------
+    def setup_experiment(self, start_time: float, stop_time: Any, tolerance: Any) -> None:
+        self.t_start = float(start_time)
+
+    def _build_plan(self) -> ViaPlan:
+        """The plan from the parameters; :class:`ParameterError` naming the culprit."""
+        if isinstance(self.order, bool) or self.order not in (3, 5):
+            raise ParameterError(f"order = {self.order!r} must be 3 (cubic) or 5 (quintic)")
+        try:
+            times = parse_table(self.via_times, "via_times")
+        except ValueError as err:
+            raise ParameterError(str(err)) from None
+        if len(times) < 2:
+            raise ParameterError(
+                f"via_times = {self.via_times!r} has {len(times)} point(s); "
+                "at least 2 are needed")
+        positions = []
+        for axis in AXES:
+            name = f"{axis}.via"
+            try:
+                values = parse_table(getattr(self, f"{axis}_via"), name)
+            except ValueError as err:
+                raise ParameterError(str(err)) from None
+            if len(values) != len(times):
+                raise ParameterError(f"{name} has {len(values)} value(s) but via_times "
+                                     f"has {len(times)}")
+            positions.append(values)
+        try:
+            return ViaPlan(times, tuple(positions), int(self.order))
+        except ValueError as err:  # via_times not strictly increasing
+            raise ParameterError(str(err)) from None
+
+    def check_parameters(self) -> None:
+        self._build_plan()
+
+    def initialize(self) -> None:
+        self.plan = self._build_plan()
+        self._update(self.t_start)
+
+    def _update(self, t: float) -> None:
+        """Evaluate every output at time ``t`` [s]."""
+        assert self.plan is not None
+        self._values, self._next_event = _outputs(self.plan, t)
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if self.plan is None or self.failed:
+            return False
+        self._update(current_time + step_size)
+        return True
