@@ -229,6 +229,11 @@ class Arm2Slave(Fmi2Slave):
         for element in model_vars:
             unit, low, high, _ = self._meta.get(element.attrib["name"], (None,) * 4)
             type_el = element[0]
+            start = type_el.get("start")
+            if start is not None and type_el.tag == "Real":
+                # pythonfmu writes 16 digits; 17 round-trip every double exactly.
+                type_el.set("start", repr(float(self.vars[int(element.get("valueReference"))]
+                                             .getter())))
             if unit:
                 type_el.set("unit", unit)
             if low is not None:
@@ -248,6 +253,7 @@ class Arm2Slave(Fmi2Slave):
                 deps = self._meta[var.name][3]
                 attrib = {"index": str(index_of[var.name])}
                 if deps is not None:
+                    deps = tuple(sorted(deps, key=lambda d: index_of[d]))
                     attrib["dependencies"] = " ".join(str(index_of[d]) for d in deps)
                     attrib["dependenciesKind"] = " ".join("dependent" for _ in deps)
                     if not deps:

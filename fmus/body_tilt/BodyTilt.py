@@ -1,0 +1,185 @@
+"""BodyTilt: FMI 2.0 co-simulation slave of the arm2 robot body hanging on the line.
+
+FMI plumbing only; the equations are in ``body_tilt_model`` (see readme.md).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from arm2_fmi import Arm2Slave, ParameterError
+from body_tilt_model import (
+    ArmInputs,
+    BodyParameters,
+    BodyTiltModel,
+    JointSample,
+    end_effector,
+    gravity_loads,
+    shaft_torques,
+)
+from pythonfmu import DefaultExperiment
+
+JOINTS = ("rotation", "stretch", "lateral", "vertical")
+JOINT_UNITS = {
+    "rotation": ("rad", "rad/s", "rad/s2"),
+    "stretch": ("m", "m/s", "m/s2"),
+    "lateral": ("m", "m/s", "m/s2"),
+    "vertical": ("m", "m/s", "m/s2"),
+}
+JOINT_SYMBOLS = {"rotation": "theta2", "stretch": "d3", "lateral": "d1", "vertical": "d4"}
+# Table 1 at t = 0 (errata E1: millimetres, here in metres).
+INITIAL_POSE = {"rotation": -math.pi / 2.0, "stretch": 0.3155, "lateral": 0.0085,
+                "vertical": -0.1585}
+# name -> (unit, min, max, description); defaults are those of BodyParameters.
+PARAMETERS: dict[str, tuple[str | None, float | None, float | None, str]] = {
+    "slope_deg": ("deg", -90.0, 90.0, "Line slope; inclinometer reading at rest"),
+    "g": ("m/s2", 0.0, None, "Gravitational acceleration (paper: 9.8)"),
+    "m_arm": ("kg", 0.0, None, "Mass of arm 2 (paper m2)"),
+    "m_hand": ("kg", 0.0, None, "Mass of hand 2 at the end effector (paper m2*)"),
+    "l_arm": ("m", 0.0, None, "Length of arm 2; its CoM is at d3 - l_arm/2 (paper)"),
+    "k_rotation": (None, None, None, "Rotation shaft torque per joint torque (direct drive)"),
+    "k_stretch": ("m/rad", None, None, "Stretch travel per motor angle (paper k, mm/rad)"),
+    "h_base": ("m", None, None, "Depth of the arm base below the suspension point"),
+    "y_base": ("m", None, None, "Offset of the arm base from the suspension point along Y"),
+    "I_body": ("kg.m2", 0.0, None, "Body pitch inertia about the suspension axis"),
+    "K_body": ("N.m/rad", 0.0, None, "Body pitch restoring stiffness"),
+    "c_body": ("N.m.s/rad", 0.0, None, "Body pitch damping"),
+    "T_sensor": ("s", 0.0, None, "Inclinometer time constant (first-order lag)"),
+    "max_internal_step": ("s", 0.0, None, "Largest internal RK4 substep"),
+}
+POSITIVE = ("m_arm", "m_hand", "l_arm", "I_body", "T_sensor", "max_internal_step")
+NON_NEGATIVE = ("K_body", "c_body", "g")
+
+
+class BodyTilt(Arm2Slave):
+    """Arm-2 kinematics, gravity loads on the drives, body pitch and inclinometer."""
+
+    description = ("Body of the arm2 live-line robot on the line: arm-2 kinematics, "
+                   "gravity loads of the rotation and stretch drives, 1-DOF body pitch "
+                   "and inclinometer")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=15.0, step_size=1e-3)
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        defaults = BodyParameters()
+        for name in PARAMETERS:
+            if name != "max_internal_step":
+                setattr(self, name, getattr(defaults, name))
+        self.max_internal_step = 1e-3
+        for joint in JOINTS:
+            setattr(self, f"{joint}_q", INITIAL_POSE[joint])
+            setattr(self, f"{joint}_qd", 0.0)
+            setattr(self, f"{joint}_qdd", 0.0)
+        self.model: BodyTiltModel | None = None
+
+        for name, (unit, low, high, text) in PARAMETERS.items():
+            self.declare(name, "parameter", unit=unit, min=low, max=high, description=text)
+
+        for joint in JOINTS:
+            units = JOINT_UNITS[joint]
+            symbol = JOINT_SYMBOLS[joint]
+            for suffix, unit, what in zip(("q", "qd", "qdd"), units,
+                                          ("position", "velocity", "acceleration"), strict=True):
+                self.declare(f"{joint}.{suffix}", "input", unit=unit,
+                             description=f"{joint.capitalize()} joint {symbol} {what}")
+
+        out = "output"
+        state = ()
+        pose = ("rotation.q", "stretch.q")
+        self.declare("tilt", out, unit="deg", depends_on=state,
+                     getter=lambda: self._state(2),
+                     description="Inclinometer reading: slope + body pitch, lagged")
+        self.declare("phi", out, unit="rad", depends_on=state,
+                     getter=lambda: self._state(0),
+                     description="Body pitch deviation about the lateral axis")
+        self.declare("phi_dot", out, unit="rad/s", depends_on=state,
+                     getter=lambda: self._state(1), description="Body pitch rate")
+        self.declare("end.x", out, unit="m", depends_on=pose,
+                     getter=lambda: self._end(0),
+                     description="End effector X (vertical) = d3 sin(theta2)")
+        self.declare("end.y", out, unit="m", depends_on=("vertical.q",),
+                     getter=lambda: self._end(1),
+                     description="End effector Y (longitudinal) = d4")
+        self.declare("end.z", out, unit="m",
+                     depends_on=("rotation.q", "stretch.q", "lateral.q"),
+                     getter=lambda: self._end(2),
+                     description="End effector Z (lateral) = d1 + d3 cos(theta2)")
+        self.declare("load.rotation", out, unit="N.m", depends_on=pose,
+                     getter=lambda: self._load(0),
+                     description="Gravity torque on the rotation joint (opposes +rotation)")
+        self.declare("load.stretch", out, unit="N", depends_on=pose,
+                     getter=lambda: self._load(1),
+                     description="Gravity force on the stretch joint (opposes extension)")
+        self.declare("tau_load.rotation", out, unit="N.m", depends_on=pose,
+                     getter=lambda: self._torque(0),
+                     description="Gravity load torque at the rotation motor shaft")
+        self.declare("tau_load.stretch", out, unit="N.m", depends_on=pose,
+                     getter=lambda: self._torque(1),
+                     description="Gravity load torque at the stretch motor shaft")
+
+    # -- values ------------------------------------------------------------------
+    def _params(self) -> BodyParameters:
+        if self.model is not None:
+            return self.model.params
+        return BodyParameters(**{name: getattr(self, name) for name in PARAMETERS
+                                 if name != "max_internal_step"})
+
+    def _inputs(self) -> ArmInputs:
+        return ArmInputs(*(JointSample(getattr(self, f"{j}_q"), getattr(self, f"{j}_qd"),
+                                       getattr(self, f"{j}_qdd")) for j in JOINTS))
+
+    def _state(self, index: int) -> float:
+        if self.model is None:
+            return (0.0, 0.0, float(self.slope_deg))[index]
+        return self.model.state[index]
+
+    def _end(self, index: int) -> float:
+        return end_effector(self.rotation_q, self.stretch_q, self.lateral_q,
+                            self.vertical_q)[index]
+
+    def _load(self, index: int) -> float:
+        return gravity_loads(self._params(), self.rotation_q, self.stretch_q)[index]
+
+    def _torque(self, index: int) -> float:
+        return shaft_torques(self._params(), self.rotation_q, self.stretch_q)[index]
+
+    # -- life cycle -----------------------------------------------------------------
+    def check_parameters(self) -> None:
+        for name in PARAMETERS:
+            self.require_finite(name, getattr(self, name))
+        for name in POSITIVE:
+            self.require_positive(name, getattr(self, name))
+        for name in NON_NEGATIVE:
+            self.require_non_negative(name, getattr(self, name))
+        if abs(float(self.slope_deg)) >= 90.0:
+            raise ParameterError(f"slope_deg = {self.slope_deg!r} must satisfy "
+                                 "|slope_deg| < 90")
+
+    def initialize(self) -> None:
+        params = BodyParameters(**{name: float(getattr(self, name)) for name in PARAMETERS
+                                   if name != "max_internal_step"})
+        for joint in JOINTS:
+            for suffix in ("q", "qd", "qdd"):
+                value = getattr(self, f"{joint}_{suffix}")
+                if not math.isfinite(value):
+                    raise ParameterError(f"{joint}.{suffix} = {value!r} must be finite at "
+                                         "initialization (the inputs set the trim)")
+        arm = self._inputs()
+        self.model = BodyTiltModel.trimmed(params, arm, float(self.max_internal_step))
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if self.model is None or self.failed:
+            return False
+        arm = self._inputs()
+        if not arm.is_finite():
+            self.log(f"joint inputs are not finite at t = {current_time!r} s: {arm}")
+            return False
+        before = self.model.state
+        self.model.advance(step_size, arm)
+        if not all(math.isfinite(v) for v in self.model.state):
+            # Keep the last finite state so that no output ever reads NaN.
+            self.model.phi, self.model.phi_dot, self.model.tilt = before
+            self.log(f"body state diverged in the step from t = {current_time!r} s")
+            return False
+        return True

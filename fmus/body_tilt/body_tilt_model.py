@@ -1,0 +1,358 @@
+"""Robot body of the arm2 live-line robot hanging on the line: equations only, no FMI.
+
+Axes are those of the paper's Fig. 4: X vertical (up), Y longitudinal (along the
+line), Z lateral. Joints: θ2 = rotation [rad], d3 = stretch [m], d1 = lateral [m],
+d4 = vertical (the hand's travel along Y) [m].
+
+* Kinematics:  X = d3 sin θ2,  Y = d4,  Z = d1 + d3 cos θ2.
+* Gravity loads on the drives (positive = opposes positive motion):
+  rotation  g cos θ2 (m_arm r_a + m_hand d3) [N·m], r_a = d3 − l_arm/2;
+  stretch   (m_arm + m_hand) g sin θ2 [N]; at the motor shafts multiplied by
+  k_rotation [-] and k_stretch [m/rad].
+* Body pitch φ about the lateral axis through the suspension point (1 DOF, small
+  angle), driven by the moments of two point masses (arm centre of mass, hand)::
+
+      I_body φ'' + c_body φ' + K_body φ = ΣM − M_trim
+      M = m [ y_p (x_p'' + g) − x_p y_p'' ]      (one point mass)
+
+  with the arm base at (x_b, y_b) = (−h_base, y_base) from the suspension point and
+  the point masses at (x_b + r sin θ2, y_b + y): r = r_a, y = 0 (arm), r = d3,
+  y = d4 (hand). M_trim is ΣM in the initial pose at rest.
+* Inclinometer, first-order lag: T_sensor tilt' = slope_deg + φ·180/π − tilt.
+
+Inside a communication step the joint inputs are extrapolated from their values at
+the communication point with constant acceleration; the states [φ, φ', tilt] are
+integrated with classical RK4 on equal substeps.
+
+Only the standard library is used: the FMU must load without numpy/scipy (SPEC §6).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+State = tuple[float, float, float]
+"""Body state (φ [rad], φ' [rad/s], tilt [deg])."""
+
+# |λ|·dt bound of the RK4 substep used to guard against user parameters whose time
+# constants are shorter than max_internal_step (RK4 is stable up to |λ|·dt ≈ 2.8).
+RK4_STEP_BOUND = 0.5
+
+
+@dataclass(frozen=True)
+class BodyParameters:
+    """Parameters of the body, arm masses and sensor (SI units unless stated).
+
+    Attributes
+    ----------
+    slope_deg : float
+        Line slope read by the inclinometer with the body at rest [deg].
+    g : float
+        Gravitational acceleration [m/s²].
+    m_arm : float
+        Mass of arm 2 [kg] (paper m2).
+    m_hand : float
+        Mass of hand 2 [kg] (paper m2*), a point mass at the end effector.
+    l_arm : float
+        Length of arm 2 [m]; its centre of mass is l_arm/2 behind the end effector.
+    k_rotation : float
+        Rotation transmission: shaft torque per joint torque [-] (direct drive: 1).
+    k_stretch : float
+        Stretch transmission: joint travel per motor angle [m/rad].
+    h_base : float
+        Depth of the arm base below the suspension point [m].
+    y_base : float
+        Offset of the arm base from the suspension point along the line [m].
+    I_body : float
+        Pitch inertia of the body about the suspension axis [kg·m²].
+    K_body : float
+        Pitch restoring stiffness (pendulum) [N·m/rad].
+    c_body : float
+        Pitch damping [N·m·s/rad].
+    T_sensor : float
+        Inclinometer time constant [s].
+    """
+
+    slope_deg: float = 10.0
+    g: float = 9.8
+    m_arm: float = 4.0
+    m_hand: float = 1.0
+    l_arm: float = 0.47
+    k_rotation: float = 1.0
+    k_stretch: float = 0.0025
+    h_base: float = 0.30
+    y_base: float = 0.25
+    I_body: float = 6.0
+    K_body: float = 235.0
+    c_body: float = 7.5
+    T_sensor: float = 0.1
+
+    def max_stable_step(self) -> float:
+        """Largest RK4 substep [s] that keeps |λ|·dt ≤ :data:`RK4_STEP_BOUND`.
+
+        |λ| of the pitch oscillator is bounded by c/I + sqrt(K/I), that of the
+        sensor is 1/T_sensor.
+        """
+        rate = max(self.c_body / self.I_body + math.sqrt(self.K_body / self.I_body),
+                   1.0 / self.T_sensor)
+        return RK4_STEP_BOUND / rate if rate > 0.0 else math.inf
+
+
+@dataclass(frozen=True)
+class JointSample:
+    """One joint's position, velocity and acceleration at a communication point.
+
+    Attributes
+    ----------
+    q : float
+        Position [rad or m].
+    qd : float
+        Velocity [rad/s or m/s].
+    qdd : float
+        Acceleration [rad/s² or m/s²], held constant over the step.
+    """
+
+    q: float = 0.0
+    qd: float = 0.0
+    qdd: float = 0.0
+
+    def at(self, tau: float) -> JointSample:
+        """The sample extrapolated ``tau`` seconds ahead with constant acceleration."""
+        return JointSample(self.q + tau * (self.qd + 0.5 * tau * self.qdd),
+                           self.qd + tau * self.qdd, self.qdd)
+
+    def is_finite(self) -> bool:
+        """True if position, velocity and acceleration are all finite."""
+        return math.isfinite(self.q) and math.isfinite(self.qd) and math.isfinite(self.qdd)
+
+
+@dataclass(frozen=True)
+class ArmInputs:
+    """Motion of the four joints of arm 2 (the FMU's inputs).
+
+    Attributes
+    ----------
+    rotation : JointSample
+        θ2 [rad].
+    stretch : JointSample
+        d3 [m].
+    lateral : JointSample
+        d1 [m].
+    vertical : JointSample
+        d4 [m].
+    """
+
+    rotation: JointSample = JointSample()
+    stretch: JointSample = JointSample()
+    lateral: JointSample = JointSample()
+    vertical: JointSample = JointSample()
+
+    def at(self, tau: float) -> ArmInputs:
+        """All joints extrapolated ``tau`` seconds ahead."""
+        return ArmInputs(self.rotation.at(tau), self.stretch.at(tau),
+                         self.lateral.at(tau), self.vertical.at(tau))
+
+    def at_rest(self) -> ArmInputs:
+        """The same pose with all velocities and accelerations zero."""
+        return ArmInputs(JointSample(self.rotation.q), JointSample(self.stretch.q),
+                         JointSample(self.lateral.q), JointSample(self.vertical.q))
+
+    def is_finite(self) -> bool:
+        """True if every joint value is finite."""
+        return (self.rotation.is_finite() and self.stretch.is_finite()
+                and self.lateral.is_finite() and self.vertical.is_finite())
+
+
+# -- kinematics and loads ------------------------------------------------------------
+def end_effector(theta2: float, d3: float, d1: float, d4: float) -> tuple[float, float, float]:
+    """End-effector position (X vertical, Y longitudinal, Z lateral) [m].
+
+    Parameters
+    ----------
+    theta2 : float
+        Rotation joint [rad].
+    d3, d1, d4 : float
+        Stretch, lateral and vertical joints [m].
+    """
+    return d3 * math.sin(theta2), d4, d1 + d3 * math.cos(theta2)
+
+
+def arm_com_radius(params: BodyParameters, d3: float) -> float:
+    """Distance r_a = d3 − l_arm/2 [m] of the arm's centre of mass from the axis."""
+    return d3 - 0.5 * params.l_arm
+
+
+def gravity_loads(params: BodyParameters, theta2: float, d3: float) -> tuple[float, float]:
+    """Gravity loads on the rotation [N·m] and stretch [N] joints.
+
+    Positive values oppose positive joint motion. The rotation axis is horizontal
+    (along Y): the load vanishes with the arm vertical (θ2 = ±π/2).
+    """
+    lever = params.m_arm * arm_com_radius(params, d3) + params.m_hand * d3
+    rotation = params.g * math.cos(theta2) * lever
+    stretch = (params.m_arm + params.m_hand) * params.g * math.sin(theta2)
+    return rotation, stretch
+
+
+def shaft_torques(params: BodyParameters, theta2: float, d3: float) -> tuple[float, float]:
+    """Gravity load torques at the rotation and stretch motor shafts [N·m]."""
+    rotation, stretch = gravity_loads(params, theta2, d3)
+    return params.k_rotation * rotation, params.k_stretch * stretch
+
+
+# -- body pitch ---------------------------------------------------------------------
+def point_mass_moment(mass: float, g: float, x: float, y: float,
+                      xdd: float, ydd: float) -> float:
+    """Pitch moment [N·m] of a point mass on the body about the suspension axis.
+
+    Parameters
+    ----------
+    mass : float
+        [kg].
+    g : float
+        [m/s²].
+    x, y : float
+        Position relative to the suspension point (X up, Y along the line) [m].
+    xdd, ydd : float
+        Acceleration [m/s²].
+    """
+    return mass * (y * (xdd + g) - x * ydd)
+
+
+def body_moment(params: BodyParameters, arm: ArmInputs) -> float:
+    """Total moment ΣM [N·m] of arm and hand on the body for the joint motion ``arm``."""
+    theta, stretch, vertical = arm.rotation, arm.stretch, arm.vertical
+    return joint_moment(params, theta.q, theta.qd, theta.qdd, stretch.q, stretch.qd,
+                        stretch.qdd, vertical.q, vertical.qdd)
+
+
+def joint_moment(params: BodyParameters, theta2: float, theta2_d: float, theta2_dd: float,
+                 d3: float, d3_d: float, d3_dd: float, d4: float, d4_dd: float) -> float:
+    """ΣM [N·m] from the joint values (θ2 [rad, rad/s, rad/s²], d3, d4 [m, m/s, m/s²]).
+
+    The lateral joint moves the masses along the pitch axis and does not enter.
+    """
+    s, c = math.sin(theta2), math.cos(theta2)
+    # x'' = r'' s + 2 r' θ' c + r (θ'' c − θ'^2 s), with r' = d3', r'' = d3'' for both.
+    common = d3_dd * s + 2.0 * d3_d * theta2_d * c
+    angular = theta2_dd * c - theta2_d * theta2_d * s
+    r_arm = arm_com_radius(params, d3)
+    x_base, y_base = -params.h_base, params.y_base
+    moment_arm = point_mass_moment(params.m_arm, params.g, x_base + r_arm * s, y_base,
+                                   common + r_arm * angular, 0.0)
+    moment_hand = point_mass_moment(params.m_hand, params.g, x_base + d3 * s, y_base + d4,
+                                    common + d3 * angular, d4_dd)
+    return moment_arm + moment_hand
+
+
+def trim_moment(params: BodyParameters, arm: ArmInputs) -> float:
+    """M_trim [N·m]: ΣM in the pose of ``arm`` at rest (velocities and accelerations 0)."""
+    return body_moment(params, arm.at_rest())
+
+
+def equilibrium_phi(params: BodyParameters, arm: ArmInputs, m_trim: float) -> float:
+    """Static pitch φ [rad] = (ΣM − M_trim)/K_body with the arm at rest in ``arm``'s pose.
+
+    Raises
+    ------
+    ZeroDivisionError
+        If K_body = 0 (no restoring moment, no equilibrium).
+    """
+    return (trim_moment(params, arm) - m_trim) / params.K_body
+
+
+def derivatives(params: BodyParameters, state: State, moment: float) -> State:
+    """Time derivative of the state for the net moment ``moment`` = ΣM − M_trim [N·m]."""
+    phi, phi_dot, tilt = state
+    phi_ddot = (moment - params.c_body * phi_dot - params.K_body * phi) / params.I_body
+    tilt_dot = (params.slope_deg + math.degrees(phi) - tilt) / params.T_sensor
+    return phi_dot, phi_ddot, tilt_dot
+
+
+def substeps(h: float, max_step: float) -> tuple[int, float]:
+    """Number and length [s] of equal RK4 substeps of at most ``max_step`` covering h."""
+    count = max(1, math.ceil(h / max_step - 1e-9))
+    return count, h / count
+
+
+@dataclass
+class BodyTiltModel:
+    """The body's state and its integration over communication steps.
+
+    Attributes
+    ----------
+    params : BodyParameters
+    max_internal_step : float
+        Upper bound of the RK4 substep [s]; the substep is further bounded by
+        :meth:`BodyParameters.max_stable_step`.
+    m_trim : float
+        Trim moment [N·m] (see :func:`trim_moment`).
+    phi, phi_dot, tilt : float
+        Body deviation [rad], its rate [rad/s], inclinometer reading [deg].
+    """
+
+    params: BodyParameters
+    max_internal_step: float
+    m_trim: float
+    phi: float = 0.0
+    phi_dot: float = 0.0
+    tilt: float = 0.0
+
+    @classmethod
+    def trimmed(cls, params: BodyParameters, arm: ArmInputs,
+                max_internal_step: float) -> BodyTiltModel:
+        """Model at rest, trimmed for the pose of ``arm``: φ = 0, tilt = slope_deg."""
+        return cls(params, max_internal_step, trim_moment(params, arm),
+                   0.0, 0.0, params.slope_deg)
+
+    @property
+    def state(self) -> State:
+        """(φ [rad], φ' [rad/s], tilt [deg])."""
+        return self.phi, self.phi_dot, self.tilt
+
+    def __post_init__(self) -> None:
+        self._step_length = min(self.max_internal_step, self.params.max_stable_step())
+
+    def step_length(self) -> float:
+        """Substep bound [s]: max_internal_step, tightened for fast parameters."""
+        return self._step_length
+
+    def advance(self, h: float, arm: ArmInputs) -> None:
+        """Integrate over ``h`` [s] with the joints extrapolated from ``arm``.
+
+        ``arm`` holds the joint values at the start of the step; inside it,
+        q(τ) = q + qd τ + qdd τ²/2 and qd(τ) = qd + qdd τ.
+        """
+        if h <= 0.0:
+            return
+        p = self.params
+        count, dt = substeps(h, self.step_length())
+        y = self.state
+        th, st, ve = arm.rotation, arm.stretch, arm.vertical
+
+        def net_moment(tau: float) -> float:
+            # Joint motion extrapolated to τ with constant acceleration (JointSample.at).
+            return joint_moment(
+                p, th.q + tau * (th.qd + 0.5 * tau * th.qdd), th.qd + tau * th.qdd, th.qdd,
+                st.q + tau * (st.qd + 0.5 * tau * st.qdd), st.qd + tau * st.qdd, st.qdd,
+                ve.q + tau * (ve.qd + 0.5 * tau * ve.qdd), ve.qdd) - self.m_trim
+
+        moment_start = net_moment(0.0)
+        for k in range(count):
+            tau = k * dt
+            moment_mid = net_moment(tau + 0.5 * dt)
+            moment_end = net_moment(tau + dt)
+            k1 = derivatives(p, y, moment_start)
+            y2 = (y[0] + 0.5 * dt * k1[0], y[1] + 0.5 * dt * k1[1], y[2] + 0.5 * dt * k1[2])
+            k2 = derivatives(p, y2, moment_mid)
+            y3 = (y[0] + 0.5 * dt * k2[0], y[1] + 0.5 * dt * k2[1], y[2] + 0.5 * dt * k2[2])
+            k3 = derivatives(p, y3, moment_mid)
+            y4 = (y[0] + dt * k3[0], y[1] + dt * k3[1], y[2] + dt * k3[2])
+            k4 = derivatives(p, y4, moment_end)
+            w = dt / 6.0
+            y = (y[0] + w * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
+                 y[1] + w * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
+                 y[2] + w * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]))
+            moment_start = moment_end
+        self.phi, self.phi_dot, self.tilt = y

@@ -1,0 +1,250 @@
+"""Independent reference of the BodyTilt FMU (FMI cross-check style files).
+
+Writes, next to this script:
+
+* ``BodyTilt_in.csv``  -- time and the 12 joint inputs: the Table-1 quintic
+  rest-to-rest motion (via times 0, 5, 10, 15 s), sampled every 0.01 s;
+* ``BodyTilt_ref.csv`` -- the FMU outputs at the same times: ``end.*``, ``load.*``,
+  ``tau_load.*`` in closed form; ``phi``, ``phi_dot``, ``tilt`` by
+  ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-10, atol 1e-12) of the body ODE
+  driven by the exact, continuous trajectory;
+* ``BodyTilt_ref.opt`` -- the experiment (start, stop, step, tolerance).
+
+Nothing here imports the FMU code: the trajectory is computed by solving the 6x6
+boundary-condition system of each quintic segment, the point-mass accelerations are
+written in vector form and checked against finite differences of the positions, and
+the ODE is integrated as the linear system y' = A y + b(t). Run::
+
+    python fmus/body_tilt/make_reference.py
+
+The output is deterministic (fixed sample grid, shortest round-trip float format).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+HERE = Path(__file__).resolve().parent
+START, STOP, STEP = 0.0, 15.0, 0.01
+
+# Table 1 (errata E1: millimetres, here metres), rest-to-rest at every via point.
+VIA_TIMES = np.array([0.0, 5.0, 10.0, 15.0])
+VIA_VALUES = {
+    "rotation": np.array([-np.pi / 2, np.pi / 2, np.pi / 2, np.pi / 2]),
+    "stretch": np.array([0.3155, 0.4655, 0.4655, 0.4655]),
+    "lateral": np.array([0.0085, 0.0085, 0.1865, 0.1865]),
+    "vertical": np.array([-0.1585, -0.1585, -0.1585, -0.0010]),
+}
+JOINTS = tuple(VIA_VALUES)
+
+# The FMU's default parameters (readme.md gives their sources).
+PARAMETERS = {
+    "slope_deg": 10.0, "g": 9.8, "m_arm": 4.0, "m_hand": 1.0, "l_arm": 0.47,
+    "k_rotation": 1.0, "k_stretch": 0.0025, "h_base": 0.30, "y_base": 0.25,
+    "I_body": 6.0, "K_body": 235.0, "c_body": 7.5, "T_sensor": 0.1,
+}
+OUTPUTS = ("tilt", "phi", "phi_dot", "end.x", "end.y", "end.z", "load.rotation",
+           "load.stretch", "tau_load.rotation", "tau_load.stretch")
+
+
+# -- trajectory ------------------------------------------------------------------------
+def quintic_coefficients(duration: float, q0: float, q1: float) -> np.ndarray:
+    """Coefficients c0..c5 of q(τ) = Σ c_k τ^k, τ in [0, duration], rest to rest.
+
+    The 6x6 boundary-condition system (position, velocity, acceleration at both
+    ends) is solved in the normalised time s = τ/duration, which keeps it well
+    conditioned; the coefficients are then scaled back by duration^-k.
+    """
+    matrix = np.array([
+        [1, 0, 0, 0, 0, 0],
+        [0, 1, 0, 0, 0, 0],
+        [0, 0, 2, 0, 0, 0],
+        [1, 1, 1, 1, 1, 1],
+        [0, 1, 2, 3, 4, 5],
+        [0, 0, 2, 6, 12, 20],
+    ], dtype=float)
+    rhs = np.array([q0, 0.0, 0.0, q1, 0.0, 0.0])
+    normalised = np.linalg.solve(matrix, rhs)
+    return normalised / duration ** np.arange(6)
+
+
+SEGMENTS = {
+    joint: [quintic_coefficients(VIA_TIMES[k + 1] - VIA_TIMES[k], values[k], values[k + 1])
+            for k in range(len(VIA_TIMES) - 1)]
+    for joint, values in VIA_VALUES.items()
+}
+
+
+def joint_motion(joint: str, t: np.ndarray) -> np.ndarray:
+    """Rows q, qd, qdd of ``joint`` at times ``t`` (array) from the quintic segments."""
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    index = np.clip(np.searchsorted(VIA_TIMES, t, side="right") - 1, 0, len(VIA_TIMES) - 2)
+    out = np.empty((3, t.size))
+    for k, coeffs in enumerate(SEGMENTS[joint]):
+        mask = index == k
+        tau = t[mask] - VIA_TIMES[k]
+        poly = np.polynomial.Polynomial(coeffs)
+        out[0, mask] = poly(tau)
+        out[1, mask] = poly.deriv(1)(tau)
+        out[2, mask] = poly.deriv(2)(tau)
+    return out
+
+
+def motion(t: np.ndarray) -> dict[str, np.ndarray]:
+    """All four joints: name -> rows (q, qd, qdd)."""
+    return {joint: joint_motion(joint, t) for joint in JOINTS}
+
+
+# -- closed-form outputs -------------------------------------------------------------
+def closed_form(m: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """end.*, load.*, tau_load.* for the joint motion ``m``."""
+    p = PARAMETERS
+    theta, d3, d1, d4 = m["rotation"][0], m["stretch"][0], m["lateral"][0], m["vertical"][0]
+    load_rotation = p["g"] * np.cos(theta) * (p["m_arm"] * (d3 - p["l_arm"] / 2)
+                                               + p["m_hand"] * d3)
+    load_stretch = (p["m_arm"] + p["m_hand"]) * p["g"] * np.sin(theta)
+    return {
+        "end.x": d3 * np.sin(theta),
+        "end.y": d4,
+        "end.z": d1 + d3 * np.cos(theta),
+        "load.rotation": load_rotation,
+        "load.stretch": load_stretch,
+        "tau_load.rotation": p["k_rotation"] * load_rotation,
+        "tau_load.stretch": p["k_stretch"] * load_stretch,
+    }
+
+
+# -- body pitch ---------------------------------------------------------------------
+def point_masses(m: dict[str, np.ndarray]) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """(mass, position, acceleration) of arm CoM and hand in the X-Y plane.
+
+    Positions and accelerations are arrays of shape (2, n): rows X (up), Y (along
+    the line), relative to the suspension point. The arm rotates in the X-Z plane,
+    so only its X component enters: p = b + r u(θ) + y e_Y with u = (sin θ, 0);
+    p'' = r'' u + 2 r' θ' u' + r (θ'' u' + θ'^2 u'') + y'' e_Y.
+    """
+    p = PARAMETERS
+    th, thd, thdd = m["rotation"]
+    d3, d3d, d3dd = m["stretch"]
+    d4, _, d4dd = m["vertical"]
+    u = np.array([np.sin(th), np.zeros_like(th)])
+    du = np.array([np.cos(th), np.zeros_like(th)])
+    ddu = -u
+    base = np.array([[-p["h_base"]], [p["y_base"]]])
+    e_y = np.array([[0.0], [1.0]])
+    zero = np.zeros_like(th)
+    masses = []
+    for mass, r, y, ydd in ((p["m_arm"], d3 - p["l_arm"] / 2, zero, zero),
+                            (p["m_hand"], d3, d4, d4dd)):
+        pos = base + r * u + y * e_y
+        acc = d3dd * u + 2 * d3d * thd * du + r * (thdd * du + thd**2 * ddu) + ydd * e_y
+        masses.append((mass, pos, acc))
+    return masses
+
+
+def moment_on_body(m: dict[str, np.ndarray]) -> np.ndarray:
+    """ΣM [N·m]: moment about the lateral axis of the forces the masses exert.
+
+    A mass needs the force m (p'' − g⃗), g⃗ = (−g, 0), from the body; the body feels
+    the opposite, whose moment is −(p × m (p'' − g⃗))_Z.
+    """
+    g_vec = np.array([[-PARAMETERS["g"]], [0.0]])
+    total = 0.0
+    for mass, pos, acc in point_masses(m):
+        force = mass * (acc - g_vec)
+        total = total - (pos[0] * force[1] - pos[1] * force[0])
+    return total
+
+
+def check_accelerations() -> None:
+    """Finite differences of the positions confirm the analytic accelerations."""
+    t = np.linspace(0.3, 14.7, 97)
+    h = 1e-4
+    exact = point_masses(motion(t))
+    before, after = point_masses(motion(t - h)), point_masses(motion(t + h))
+    for (_, pos, acc), (_, pos_b, _), (_, pos_a, _) in zip(exact, before, after, strict=True):
+        numeric = (pos_a - 2 * pos + pos_b) / h**2
+        assert np.max(np.abs(numeric - acc)) < 1e-5, "point-mass acceleration mismatch"
+
+
+def body_response(t_eval: np.ndarray) -> dict[str, np.ndarray]:
+    """phi, phi_dot, tilt at ``t_eval`` driven by the exact trajectory."""
+    p = PARAMETERS
+    # Trim: ΣM in the Table-1 pose at t = 0 with the arm at rest.
+    rest0 = {j: np.array([[v[0]], [0.0], [0.0]]) for j, v in VIA_VALUES.items()}
+    m_trim = float(moment_on_body(rest0)[0])
+    a = np.array([
+        [0.0, 1.0, 0.0],
+        [-p["K_body"] / p["I_body"], -p["c_body"] / p["I_body"], 0.0],
+        [180.0 / np.pi / p["T_sensor"], 0.0, -1.0 / p["T_sensor"]],
+    ])
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        moment = float(moment_on_body(motion(np.array([t])))[0]) - m_trim
+        b = np.array([0.0, moment / p["I_body"], p["slope_deg"] / p["T_sensor"]])
+        return a @ y + b
+
+    y = np.array([0.0, 0.0, p["slope_deg"]])
+    result = np.empty((3, t_eval.size))
+    result[:, 0] = y
+    # Integrate segment by segment: the jerk jumps at the via points.
+    for k in range(len(VIA_TIMES) - 1):
+        t0, t1 = VIA_TIMES[k], VIA_TIMES[k + 1]
+        mask = (t_eval > t0) & (t_eval <= t1)
+        sol = solve_ivp(rhs, (t0, t1), y, method="DOP853", t_eval=t_eval[mask],
+                        rtol=1e-10, atol=1e-12)
+        assert sol.success, sol.message
+        result[:, mask] = sol.y
+        y = sol.y[:, -1]
+    return {"phi": result[0], "phi_dot": result[1], "tilt": result[2]}
+
+
+# -- files ----------------------------------------------------------------------------
+def sample_times() -> np.ndarray:
+    """The communication grid 0, 0.01, ..., 15 s (exact decimal samples)."""
+    count = int(round((STOP - START) / STEP))
+    return np.array([round(START + i * STEP, 10) for i in range(count + 1)])
+
+
+def _literal(value: float) -> str:
+    return repr(float(value) + 0.0)  # + 0.0 turns -0.0 into 0.0
+
+
+def write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
+    """FMI cross-check CSV: quoted header, shortest round-trip floats."""
+    names = list(columns)
+    rows = zip(*(columns[n] for n in names), strict=True)
+    with path.open("w", newline="\n") as csv:
+        csv.write(",".join(f'"{n}"' for n in names) + "\n")
+        for row in rows:
+            csv.write(",".join(_literal(v) for v in row) + "\n")
+
+
+def main() -> None:
+    check_accelerations()
+    t = sample_times()
+    m = motion(t)
+    inputs: dict[str, np.ndarray] = {"time": t}
+    for joint in JOINTS:
+        for row, suffix in enumerate(("q", "qd", "qdd")):
+            inputs[f"{joint}.{suffix}"] = m[joint][row]
+    outputs: dict[str, np.ndarray] = {"time": t}
+    values = {**closed_form(m), **body_response(t)}
+    for name in OUTPUTS:
+        outputs[name] = values[name]
+    write_csv(HERE / "BodyTilt_in.csv", inputs)
+    write_csv(HERE / "BodyTilt_ref.csv", outputs)
+    (HERE / "BodyTilt_ref.opt").write_text(
+        f"StartTime, {START!r}\nStopTime, {STOP!r}\nStepSize, {STEP!r}\nRelTol, 1e-06\n")
+    for k in range(len(VIA_TIMES) - 1):
+        seg = (t >= VIA_TIMES[k]) & (t <= VIA_TIMES[k + 1])
+        tilt = values["tilt"][seg]
+        print(f"tilt {VIA_TIMES[k]:g}-{VIA_TIMES[k + 1]:g} s: "
+              f"{tilt.min():.6f} .. {tilt.max():.6f} deg (range {np.ptp(tilt):.3e})")
+
+
+if __name__ == "__main__":
+    main()
