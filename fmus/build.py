@@ -126,15 +126,16 @@ def model_description_xml(source: FmuSource) -> str:
     return result.stdout
 
 
-def build_fmu(name: str, dest: Path) -> Path:
-    """Build FMU ``name`` (a key of :data:`FMU_SOURCES`) into folder ``dest``.
+def build_fmu(name: str | FmuSource, dest: Path) -> Path:
+    """Build FMU ``name`` (a key of :data:`FMU_SOURCES`, or any source) into ``dest``.
 
     Returns
     -------
     Path
         ``dest / f"{name}.fmu"``; the bytes depend only on the sources.
     """
-    source = FMU_SOURCES[name]
+    source = FMU_SOURCES[name] if isinstance(name, str) else name
+    name = source.model_identifier
     files = source.embedded_files()
     root = fromstring(model_description_xml(source))
 

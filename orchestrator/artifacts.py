@@ -1,0 +1,81 @@
+"""Build products from source: the FMUs and the arm2 SSP archive.
+
+``orchestrate build`` rebuilds everything; ``orchestrate ssp/arm2.ssp`` on a fresh
+clone builds the archive first when it is missing (:func:`ensure_built`). Both are
+deterministic: the same sources give byte-identical FMUs and archive.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+from .errors import SspFormatError
+
+REPO = Path(__file__).resolve().parent.parent
+SSP_SOURCES = REPO / "ssp" / "arm2"
+SSP_ARCHIVE = REPO / "ssp" / "arm2.ssp"
+SSP_FMUS = {"JointMotor": "JointMotor.fmu", "QuinticPlanner": "QuinticPlanner.fmu",
+            "BodyTilt": "BodyTilt.fmu"}
+
+
+def _zip_time() -> tuple[int, int, int, int, int, int]:
+    epoch = int(os.environ.get("SOURCE_DATE_EPOCH", "315532800"))
+    return time.gmtime(max(epoch, 315532800))[:6]
+
+
+def build_fmus(dest: Path) -> list[Path]:
+    """Build and validate the three FMUs into ``dest``."""
+    from fmpy.validation import validate_fmu
+
+    from fmus.build import build_all
+
+    paths = build_all(Path(dest))
+    for path in paths:
+        problems = validate_fmu(str(path))
+        if problems:
+            raise SspFormatError(f"{path}: built FMU is invalid: {problems[0]}")
+    return paths
+
+
+def build_ssp(archive: Path = SSP_ARCHIVE, sources: Path = SSP_SOURCES) -> Path:
+    """Pack ``sources`` (SSD, SSVs) plus freshly built FMUs into ``archive``."""
+    with tempfile.TemporaryDirectory(prefix="arm2_fmus_") as tmp:
+        fmus = {p.name: p.read_bytes() for p in build_fmus(Path(tmp))}
+    entries: list[tuple[str, bytes]] = []
+    for path in sorted(sources.rglob("*")):
+        if path.is_file() and "__pycache__" not in path.parts:
+            entries.append((path.relative_to(sources).as_posix(), path.read_bytes()))
+    for name, data in fmus.items():
+        entries.append((f"resources/{name}", data))
+    archive.parent.mkdir(parents=True, exist_ok=True)
+    partial = archive.with_suffix(".ssp.part")
+    stamp = _zip_time()
+    with zipfile.ZipFile(partial, "w") as zf:
+        for arcname, data in sorted(entries):
+            info = zipfile.ZipInfo(arcname, date_time=stamp)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, data)
+    partial.replace(archive)
+    return archive
+
+
+def build_everything(dest: Path) -> list[str]:
+    """``orchestrate build``: FMUs into ``dest``, then the arm2 SSP; report lines."""
+    lines = [f"built {p} (validate_fmu: no problems)" for p in build_fmus(dest)]
+    if (SSP_SOURCES / "SystemStructure.ssd").is_file():
+        lines.append(f"built {build_ssp()}")
+    return lines
+
+
+def ensure_built(path: Path) -> None:
+    """Build the project's own SSP archive if ``path`` is it and it is missing."""
+    path = Path(path)
+    if path.exists() or path.suffix.lower() != ".ssp":
+        return
+    if path.resolve() == SSP_ARCHIVE.resolve() and (SSP_SOURCES / "SystemStructure.ssd").is_file():
+        build_ssp()

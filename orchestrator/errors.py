@@ -1,0 +1,70 @@
+"""One exception hierarchy for the orchestrator, each class mapped to an exit code.
+
+``OrchestratorError``
+    ``InputError`` (exit 2): the user's files or command line are wrong.
+        ``UsageError``: a flag or value on the command line.
+        ``SspFormatError``: an SSD/SSV file is unreadable or violates the SSP 1.0 XSD.
+        ``UnsupportedError``: a valid SSP construct this master does not implement.
+        ``SystemCheckError``: the assembled system is inconsistent (all problems listed).
+    ``SimulationError`` (exit 1): a component failed during the run.
+
+Every message is one line that names the file, element, component or variable.
+Exceptions subclass ``ValueError``/``RuntimeError`` so callers that know only the
+built-ins can still catch them.
+"""
+
+from __future__ import annotations
+
+
+class OrchestratorError(Exception):
+    """Base class; ``exit_code`` is what the command line returns."""
+
+    exit_code = 2
+
+
+class InputError(OrchestratorError, ValueError):
+    """Invalid input: a file, an element of it, or a command-line value."""
+
+    exit_code = 2
+
+
+class UsageError(InputError):
+    """A command-line flag or value is invalid."""
+
+
+class SspFormatError(InputError):
+    """An SSP file is missing, unreadable or not valid against the SSP 1.0 schema."""
+
+
+class UnsupportedError(InputError):
+    """A valid SSP 1.0 construct that this master does not implement (never ignored)."""
+
+
+class SystemCheckError(InputError):
+    """The system is inconsistent; ``problems`` holds every problem found."""
+
+    def __init__(self, problems: list[str]) -> None:
+        self.problems = list(problems)
+        count = len(self.problems)
+        head = self.problems[0] if self.problems else "invalid system"
+        more = f" (and {count - 1} more problem{'s' if count > 2 else ''})" if count > 1 else ""
+        super().__init__(head + more)
+
+
+class SimulationError(OrchestratorError, RuntimeError):
+    """A component failed during the run.
+
+    Attributes
+    ----------
+    component : str
+        Instance name of the failing component.
+    time : float
+        Simulation time [s] of the communication point where it failed.
+    """
+
+    exit_code = 1
+
+    def __init__(self, component: str, time: float, message: str) -> None:
+        self.component = component
+        self.time = time
+        super().__init__(f"component '{component}' failed at t = {time:.9g} s: {message}")

@@ -1,0 +1,360 @@
+"""The co-simulation master: time grid, events, stepping policies, observers.
+
+Time is an integer count of ticks (:data:`TICKS_PER_SECOND` = 1e9, i.e. 1 ns, as
+libcosim does); the time handed to an FMU is ``ticks / 1e9``, correctly rounded, so
+no rounding drift accumulates and a communication point lands exactly on every
+event time and on the stop time.
+
+Communication points are the union of
+* the grid ``start + n·h`` (h = the communication step),
+* the event times from the SSD or the command line,
+* the values of every component's ``next_event_time`` outputs (read at each
+  communication point; see docs/orchestrator.md), and
+* the stop time.
+A step never crosses one of them; after an off-grid event the grid resumes.
+
+Stepping policies (:class:`GaussSeidel`, :class:`Jacobi`) decide the order of
+``set inputs → doStep → get outputs`` within one communication step; both finish
+with the same *settle* pass that re-reads direct-feedthrough outputs in dependency
+order, so every recorded row is consistent at its time stamp. Results go to
+observers only (:mod:`orchestrator.observers`); nothing here knows about files.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from .errors import SimulationError, UsageError
+from .slave import FmuSlave
+from .system import System
+
+TICKS_PER_SECOND = 1_000_000_000
+DEFAULT_STEP_SIZE = 1e-3
+
+
+def to_ticks(seconds: float) -> int:
+    """Nearest tick of a time in seconds."""
+    return round(seconds * TICKS_PER_SECOND)
+
+
+def to_seconds(ticks: int) -> float:
+    """Correctly rounded seconds of a tick count."""
+    return ticks / TICKS_PER_SECOND
+
+
+class Port(Protocol):
+    """What the master needs of a running component (an FMU or a test fake)."""
+
+    name: str
+    seconds: float
+
+    def get_values(self) -> None: ...
+    def set_values(self) -> None: ...
+    def do_step(self, current_time: float, step_size: float) -> None: ...
+
+
+class Observer(Protocol):
+    """Watches a run; never changes it."""
+
+    def start(self, columns: Sequence[str], info: RunInfo) -> None: ...
+    def record(self, time: float, values: Sequence[float]) -> None: ...
+    def finish(self, summary: RunSummary) -> None: ...
+    def fail(self, error: Exception, summary: RunSummary) -> None: ...
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """What a run is about to do."""
+
+    start_time: float
+    stop_time: float
+    step_size: float
+    step_size_origin: str
+    algorithm: str
+
+
+@dataclass
+class RunSummary:
+    """Statistics of a run (complete or failed)."""
+
+    info: RunInfo
+    steps: int = 0
+    end_time: float = 0.0
+    wall_seconds: float = 0.0
+    event_times: list[float] = field(default_factory=list)
+    component_seconds: dict[str, float] = field(default_factory=dict)
+    error: str | None = None
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        simulated = self.end_time - self.info.start_time
+        return simulated / self.wall_seconds if self.wall_seconds > 0 else math.inf
+
+    def shares(self) -> dict[str, float]:
+        """Fraction of the FMI-call time spent in each component."""
+        total = sum(self.component_seconds.values()) or 1.0
+        return {k: v / total for k, v in self.component_seconds.items()}
+
+
+# -- the exchange layer: connections as array copies --------------------------------
+
+@dataclass(frozen=True)
+class Link:
+    """Copy ``target[t_index] = scale * source[s_index] + offset`` between buffers."""
+
+    source: str
+    s_type: str
+    s_index: int
+    target: str
+    t_type: str
+    t_index: int
+    scale: float
+    offset: float
+
+
+class Exchange:
+    """Connections of a system compiled to index copies between slave buffers."""
+
+    def __init__(self, system: System, slaves: dict[str, FmuSlave]) -> None:
+        self.slaves = slaves
+        self.links_from: dict[str, list[Link]] = {name: [] for name in slaves}
+        for conn in system.connections:
+            src, dst = slaves[conn.source], slaves[conn.target]
+            s_type = system.components[conn.source].variables[conn.source_var].type
+            t_type = conn.type
+            self.links_from[conn.source].append(Link(
+                conn.source, s_type, src.read_names[s_type].index(conn.source_var),
+                conn.target, t_type, dst.write_names[t_type].index(conn.target_var),
+                conn.scale, conn.offset))
+
+    def propagate(self, source: str) -> None:
+        """Push the outputs of ``source`` into its consumers' input buffers."""
+        slaves = self.slaves
+        src = slaves[source]
+        for link in self.links_from[source]:
+            value = src.read[link.s_type].values[link.s_index]
+            if link.t_type == "Real":
+                value = link.scale * value + link.offset
+            slaves[link.target].write[link.t_type].values[link.t_index] = value
+
+
+# -- stepping policies ---------------------------------------------------------------
+
+class SteppingPolicy(Protocol):
+    """Advances every component over one communication step."""
+
+    name: str
+
+    def step(self, master: Master, t: float, h: float) -> None: ...
+
+
+class GaussSeidel:
+    """Sequential: each component in dependency order sees the newest outputs.
+
+    For each component in ``system.order``: set its inputs, ``doStep(t, h)``, get its
+    outputs, propagate them. A component later in the order therefore uses its
+    producers' outputs at t + h; one earlier uses them at t (one-step delay on the
+    feedback edges only).
+    """
+
+    name = "gauss-seidel"
+
+    def step(self, master: Master, t: float, h: float) -> None:
+        for name in master.system.order:
+            slave = master.slaves[name]
+            slave.set_values()
+            slave.do_step(t, h)
+            slave.get_values()
+            master.exchange.propagate(name)
+        master.settle()
+
+
+class Jacobi:
+    """Parallel semantics: every component steps from the outputs at t.
+
+    All inputs are set from the outputs at t (already settled), every component
+    steps, then all outputs are read and propagated: each connection delays by one
+    communication step.
+    """
+
+    name = "jacobi"
+
+    def step(self, master: Master, t: float, h: float) -> None:
+        order = master.system.order
+        for name in order:
+            master.slaves[name].set_values()
+        for name in order:
+            master.slaves[name].do_step(t, h)
+        for name in order:
+            master.slaves[name].get_values()
+        for name in order:
+            master.exchange.propagate(name)
+        master.settle()
+
+
+POLICIES: dict[str, type[GaussSeidel] | type[Jacobi]] = {
+    GaussSeidel.name: GaussSeidel, Jacobi.name: Jacobi}
+
+
+class Master:
+    """Runs a checked :class:`~orchestrator.system.System` on running slaves.
+
+    Parameters
+    ----------
+    system : System
+    slaves : dict
+        Instance name -> running slave with read/write buffers (see :mod:`.slave`).
+    columns : sequence of (instance, variable)
+        What observers receive per row; each must be in its slave's read set.
+    policy : SteppingPolicy
+    start_time, stop_time, step_size : float
+        [s]; step_size is the communication step h.
+    event_times : sequence of float
+        Fixed event times [s] (SSD annotation, command line).
+    """
+
+    def __init__(self, system: System, slaves: dict[str, FmuSlave],
+                 columns: Sequence[tuple[str, str]], policy: SteppingPolicy,
+                 start_time: float, stop_time: float, step_size: float,
+                 step_size_origin: str = "", event_times: Sequence[float] = (),
+                 observers: Sequence[Observer] = ()) -> None:
+        if not (math.isfinite(step_size) and step_size > 0):
+            raise UsageError(f"step size {step_size!r} must be a positive number of seconds")
+        if not (math.isfinite(stop_time) and stop_time > start_time):
+            raise UsageError(f"stop time {stop_time!r} must be after the start time "
+                             f"{start_time!r}")
+        self.system = system
+        self.slaves = slaves
+        self.policy = policy
+        self.observers = list(observers)
+        self.exchange = Exchange(system, slaves)
+        self.start = to_ticks(start_time)
+        self.stop = to_ticks(stop_time)
+        self.h = to_ticks(step_size)
+        if self.h <= 0:
+            raise UsageError(f"step size {step_size!r} s is below the time resolution "
+                             f"1/{TICKS_PER_SECOND} s")
+        self.info = RunInfo(start_time, stop_time, to_seconds(self.h), step_size_origin,
+                            policy.name)
+        self.summary = RunSummary(self.info)
+        self._events: list[int] = []
+        self._seen_events: set[int] = set()
+        for t in event_times:
+            self._add_event(to_ticks(t), self.start)
+        self._columns = [(slaves[c], *self._locate(slaves[c], v)) for c, v in columns]
+        self.column_names = [f"{c}.{v}" for c, v in columns]
+        self._event_sources = [
+            (slaves[name], *self._locate(slaves[name], var))
+            for name in system.order for var in system.components[name].event_outputs]
+
+    @staticmethod
+    def _locate(slave: FmuSlave, variable: str) -> tuple[str, int]:
+        for var_type, names in slave.read_names.items():
+            if variable in names:
+                return var_type, names.index(variable)
+        raise KeyError(f"{slave.name}.{variable} is not read by the master")
+
+    # -- events --------------------------------------------------------------------
+    def _add_event(self, tick: int, now: int) -> None:
+        if now < tick < self.stop and tick not in self._seen_events:
+            self._seen_events.add(tick)
+            heapq.heappush(self._events, tick)
+
+    def _collect_events(self, now: int) -> None:
+        for slave, var_type, index in self._event_sources:
+            value = slave.read[var_type].values[index]
+            if math.isfinite(value):
+                self._add_event(to_ticks(value), now)
+
+    def next_point(self, now: int) -> int:
+        """The next communication point after ``now`` [ticks]."""
+        grid = self.start + ((now - self.start) // self.h + 1) * self.h
+        while self._events and self._events[0] <= now:
+            heapq.heappop(self._events)
+        candidate = min(grid, self.stop)
+        if self._events and self._events[0] < candidate:
+            candidate = self._events[0]
+        return candidate
+
+    # -- the run --------------------------------------------------------------------
+    def settle(self) -> None:
+        """Re-read direct-feedthrough outputs in dependency order and propagate them."""
+        for name in self.system.settle_order:
+            slave = self.slaves[name]
+            slave.set_values()
+            slave.get_values()
+            self.exchange.propagate(name)
+
+    def initialize(self) -> None:
+        """Outputs to inputs in dependency order, then exit initialization one by one."""
+        order = self.system.order
+        for name in order:
+            slave = self.slaves[name]
+            slave.set_values()
+            slave.get_values()
+            self.exchange.propagate(name)
+        for name in order:
+            slave = self.slaves[name]
+            slave.set_values()
+            slave.exit_initialization()
+            slave.get_values()
+            self.exchange.propagate(name)
+        self.settle()
+
+    def _row(self) -> list[float]:
+        return [slave.read[var_type].values[index] for slave, var_type, index in self._columns]
+
+    def _notify_record(self, tick: int) -> None:
+        row = self._row()
+        t = to_seconds(tick)
+        for observer in self.observers:
+            observer.record(t, row)
+
+    def run(self, prepare: Callable[[], None] | None = None) -> RunSummary:
+        """Initialize and step to the stop time.
+
+        ``prepare`` (instantiate, set parameters, enter initialization mode) runs after
+        the observers have started, so a failure there is recorded like any other.
+        """
+        summary = self.summary
+        for observer in self.observers:
+            observer.start(self.column_names, self.info)
+        wall = time.perf_counter()
+        now = self.start
+        try:
+            if prepare is not None:
+                prepare()
+            self.initialize()
+            self._notify_record(now)
+            self._collect_events(now)
+            while now < self.stop:
+                nxt = self.next_point(now)
+                self.policy.step(self, to_seconds(now), to_seconds(nxt - now))
+                now = nxt
+                summary.steps += 1
+                summary.end_time = to_seconds(now)
+                self._notify_record(now)
+                self._collect_events(now)
+        except SimulationError as err:
+            summary.error = str(err)
+            self._finish(summary, wall)
+            for observer in self.observers:
+                observer.fail(err, summary)
+            raise
+        self._finish(summary, wall)
+        for observer in self.observers:
+            observer.finish(summary)
+        return summary
+
+    def _finish(self, summary: RunSummary, wall: float) -> None:
+        summary.wall_seconds = time.perf_counter() - wall
+        summary.event_times = sorted(to_seconds(t) for t in self._seen_events)
+        summary.component_seconds = {name: s.seconds for name, s in self.slaves.items()}
+        if summary.end_time == 0.0 and summary.steps == 0:
+            summary.end_time = self.info.start_time

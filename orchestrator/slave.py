@@ -1,0 +1,236 @@
+"""One adapter over fmpy's ``FMU2Slave``: batched calls on preallocated arrays.
+
+Every FMI call goes through fmpy's wrapped functions, which raise
+``FMICallException`` for a status worse than warning; :meth:`FmuSlave._guard` is the
+single checkpoint that turns it into :class:`~orchestrator.errors.SimulationError`
+naming the component, the call, the time and the FMU's last log message.
+
+Per component and type, the values the master exchanges are kept in ctypes arrays
+allocated once (value references and values), so a communication step costs one
+``fmi2GetReal``/``fmi2SetReal`` per component and type, and no Python-side
+conversion beyond the arrays themselves.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import time
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2Boolean,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2Integer,
+    fmi2Real,
+    fmi2ValueReference,
+)
+
+from .errors import SimulationError
+from .system import Component
+
+_CTYPES = {"Real": fmi2Real, "Integer": fmi2Integer, "Boolean": fmi2Boolean,
+           "Enumeration": fmi2Integer}
+_STATUS = {0: "OK", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+
+_libc = ctypes.CDLL(None)
+_libc.calloc.restype = ctypes.c_void_p
+_libc.calloc.argtypes = [ctypes.c_size_t, ctypes.c_size_t]
+_libc.free.argtypes = [ctypes.c_void_p]
+
+
+class ValueBatch:
+    """Value references and a value buffer of one type, allocated once.
+
+    Strings are held in a Python list (fmpy converts them per call).
+    """
+
+    def __init__(self, var_type: str, vrs: Sequence[int]) -> None:
+        self.type = var_type
+        self.size = len(vrs)
+        self.vrs = (fmi2ValueReference * self.size)(*vrs)
+        if var_type == "String":
+            self.values: Any = [""] * self.size
+        else:
+            self.values = (_CTYPES[var_type] * self.size)()
+
+
+class FmuSlave:
+    """A running instance of one component.
+
+    Parameters
+    ----------
+    component : Component
+        The checked component (from :mod:`orchestrator.system`).
+    unzip_dir : Path
+        Where its FMU was extracted.
+    read : dict
+        Type -> variable names read after each step (outputs the master needs).
+    write : dict
+        Type -> input variable names the master sets before each step.
+    """
+
+    def __init__(self, component: Component, unzip_dir: Path,
+                 read: dict[str, list[str]], write: dict[str, list[str]]) -> None:
+        self.name = component.name
+        self.component = component
+        self.time = 0.0
+        self.seconds = 0.0  # wall time spent in this component's FMI calls
+        self.messages: list[str] = []
+        md = component.model
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip_dir),
+                             modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName=component.name)
+        self.read = {t: ValueBatch(t, [component.variables[n].valueReference for n in names])
+                     for t, names in read.items() if names}
+        self.read_names = {t: list(names) for t, names in read.items() if names}
+        self.write = {t: ValueBatch(t, [component.variables[n].valueReference for n in names])
+                      for t, names in write.items() if names}
+        self.write_names = {t: list(names) for t, names in write.items() if names}
+        self._callbacks = self._make_callbacks()
+        self.instantiated = False
+        self.initialized = False
+        self.fatal = False
+
+    # -- logging ------------------------------------------------------------------
+    def _make_callbacks(self) -> fmi2CallbackFunctions:
+        def logger(env: Any, instance: bytes, status: int, category: bytes,
+                   message: bytes) -> None:
+            text = message.decode("utf-8", "replace") if message else ""
+            self.messages.append(f"[{_STATUS.get(status, status)}] {text}")
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(_libc.calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(_libc.free)
+        return callbacks
+
+    def first_problem(self, since: int = 0) -> str:
+        """The first warning/error message logged since index ``since`` (the FMU's own
+        explanation comes before any wrapper's generic fatal message), else the last."""
+        recent = self.messages[since:]
+        for message in recent:
+            if not message.startswith("[OK]"):
+                return message.split("\n")[0]
+        return recent[-1].split("\n")[0] if recent else ""
+
+    @contextlib.contextmanager
+    def _guard(self, what: str) -> Iterator[None]:
+        start = time.perf_counter()
+        if len(self.messages) > 500:  # a chatty FMU must not grow memory without bound
+            del self.messages[:-100]
+        logged = len(self.messages)
+        try:
+            yield
+        except FMICallException as err:
+            if err.status == 4:
+                # fmi2Fatal: FMI 2.0 forbids any further call, fmi2FreeInstance included
+                # (pythonfmu would also release its Python objects a second time).
+                self.fatal = True
+            detail = self.first_problem(logged)
+            status = _STATUS.get(err.status, err.status)
+            raise SimulationError(self.name, self.time,
+                                  f"{what} returned {status}" + (f": {detail}" if detail else "")
+                                  ) from None
+        except OSError as err:
+            raise SimulationError(self.name, self.time, f"{what}: {err}") from None
+        finally:
+            self.seconds += time.perf_counter() - start
+
+    # -- life cycle ------------------------------------------------------------
+    def instantiate(self, start_time: float, stop_time: float) -> None:
+        self.time = start_time
+        with self._guard("fmi2Instantiate"):
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+            self.instantiated = True
+        with self._guard("fmi2SetupExperiment"):
+            self.fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
+
+    def set_start_values(self, values: Sequence[tuple[str, str, Any]]) -> None:
+        """Set (name, type, value) triples, batched per type."""
+        by_type: dict[str, tuple[list[int], list[Any]]] = {}
+        for name, var_type, value in values:
+            vrs, vals = by_type.setdefault(var_type, ([], []))
+            vrs.append(self.component.variables[name].valueReference)
+            vals.append(value)
+        for var_type, (vrs, vals) in by_type.items():
+            with self._guard(f"fmi2Set{var_type}"):
+                if var_type == "Real":
+                    self.fmu.setReal(vrs, vals)
+                elif var_type in ("Integer", "Enumeration"):
+                    self.fmu.setInteger(vrs, vals)
+                elif var_type == "Boolean":
+                    self.fmu.setBoolean(vrs, vals)
+                else:
+                    self.fmu.setString(vrs, vals)
+
+    def enter_initialization(self) -> None:
+        with self._guard("fmi2EnterInitializationMode"):
+            self.fmu.enterInitializationMode()
+
+    def exit_initialization(self) -> None:
+        with self._guard("fmi2ExitInitializationMode"):
+            self.fmu.exitInitializationMode()
+        self.initialized = True
+
+    # -- exchange ---------------------------------------------------------------
+    def get_values(self) -> None:
+        """Read every variable of the read set into its buffer."""
+        fmu, comp = self.fmu, self.fmu.component
+        with self._guard("fmi2Get"):
+            for var_type, batch in self.read.items():
+                if var_type == "Real":
+                    fmu.fmi2GetReal(comp, batch.vrs, batch.size, batch.values)
+                elif var_type in ("Integer", "Enumeration"):
+                    fmu.fmi2GetInteger(comp, batch.vrs, batch.size, batch.values)
+                elif var_type == "Boolean":
+                    fmu.fmi2GetBoolean(comp, batch.vrs, batch.size, batch.values)
+                else:
+                    batch.values[:] = fmu.getString(list(batch.vrs))
+
+    def set_values(self) -> None:
+        """Write the input buffers to the FMU."""
+        fmu, comp = self.fmu, self.fmu.component
+        with self._guard("fmi2Set"):
+            for var_type, batch in self.write.items():
+                if var_type == "Real":
+                    fmu.fmi2SetReal(comp, batch.vrs, batch.size, batch.values)
+                elif var_type in ("Integer", "Enumeration"):
+                    fmu.fmi2SetInteger(comp, batch.vrs, batch.size, batch.values)
+                elif var_type == "Boolean":
+                    fmu.fmi2SetBoolean(comp, batch.vrs, batch.size, batch.values)
+                else:
+                    fmu.setString(list(batch.vrs), list(batch.values))
+
+    def do_step(self, current_time: float, step_size: float) -> None:
+        self.time = current_time
+        with self._guard(f"fmi2DoStep(h = {step_size:.9g} s)"):
+            self.fmu.fmi2DoStep(self.fmu.component, current_time, step_size, fmi2Boolean(1))
+        self.time = current_time + step_size
+
+    def close(self, abandon: bool = False) -> None:
+        """Terminate (if initialized) and free; never raises.
+
+        With ``abandon`` (this or another instance of the same FMU reported fmi2Fatal)
+        nothing is called: the instance and its library are left to the process exit.
+        """
+        if abandon or self.fatal:
+            self.instantiated = False
+            return
+        if self.instantiated:
+            with contextlib.suppress(Exception):
+                if self.initialized:
+                    self.fmu.terminate()
+            with contextlib.suppress(Exception):
+                self.fmu.freeInstance()
+            self.instantiated = False
+        else:
+            with contextlib.suppress(Exception):
+                self.fmu.freeLibrary()

@@ -1,0 +1,483 @@
+"""Assemble and check a co-simulation system from an SSP description.
+
+:func:`assemble` reads every component's modelDescription (fmpy), resolves every
+connection and parameter, converts units, builds the dependency graph from the FMUs'
+``ModelStructure`` and returns a :class:`System` — or raises
+:class:`~orchestrator.errors.SystemCheckError` listing *all* problems at once.
+
+Ordering rules (documented in docs/orchestrator.md):
+
+* Gauss–Seidel order: the strongly connected components of the component graph
+  (A → B when an output of A feeds an input of B) in topological order; inside a
+  feedback loop, the SSD's document order.
+* Feedthrough ("settle") order: the components whose outputs depend directly on
+  inputs, in the topological order of the port graph; a cycle in that graph is an
+  algebraic loop, which is refused.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from fmpy import read_model_description
+from fmpy.model_description import ModelDescription, ModelVariable
+
+from .errors import SystemCheckError
+from .ssp import ParameterBindingDecl, ParameterValue, SystemDescription
+from .units import Unit, from_fmpy
+
+EVENT_OUTPUT = "next_event_time"
+SETTABLE_CAUSALITIES = ("parameter", "input")
+
+
+@dataclass
+class Component:
+    """One FMU instance of the system.
+
+    Attributes
+    ----------
+    name : str
+        Instance name (the SSD component name).
+    fmu : Path
+        The FMU archive.
+    model : fmpy ModelDescription
+    variables : dict
+        Name -> fmpy ``ModelVariable``.
+    feedthrough : dict
+        Output name -> names of the inputs it depends on directly.
+    """
+
+    name: str
+    fmu: Path
+    model: ModelDescription
+    variables: dict[str, ModelVariable]
+    units: dict[str, Unit]
+    feedthrough: dict[str, list[str]] = field(default_factory=dict)
+
+    @property
+    def outputs(self) -> list[ModelVariable]:
+        return [v for v in self.model.modelVariables if v.causality == "output"]
+
+    @property
+    def event_outputs(self) -> list[str]:
+        return [v.name for v in self.outputs if v.type == "Real"
+                and (v.name == EVENT_OUTPUT or v.name.endswith("." + EVENT_OUTPUT))]
+
+
+@dataclass(frozen=True)
+class Connection:
+    """A checked connection: ``target = scale * source + offset`` (units included)."""
+
+    source: str
+    source_var: str
+    target: str
+    target_var: str
+    type: str
+    scale: float
+    offset: float
+    origin: str
+
+
+@dataclass(frozen=True)
+class Assignment:
+    """A parameter or start value to set before initialization."""
+
+    component: str
+    variable: str
+    type: str
+    value: Any
+    origin: str
+
+
+@dataclass
+class System:
+    """A checked system, ready to be executed by :class:`orchestrator.master.Master`."""
+
+    description: SystemDescription
+    components: dict[str, Component]
+    connections: list[Connection]
+    assignments: list[Assignment]
+    order: list[str]
+    settle_order: list[str]
+
+    def columns(self) -> list[tuple[str, str]]:
+        """Every output of every component, in component order: (instance, variable)."""
+        return [(name, v.name) for name in self.order for v in self.components[name].outputs]
+
+
+# -- helpers ---------------------------------------------------------------------------
+
+def _unit_of(component: Component, variable: ModelVariable,
+             ssd_units: dict[str, Unit]) -> Unit | None:
+    name = variable.unit or (variable.declaredType.unit if variable.declaredType else None)
+    if not name:
+        return None
+    return component.units.get(name) or ssd_units.get(name)
+
+
+def _coerce(value: Any, var_type: str, where: str, problems: list[str]) -> Any:
+    try:
+        if var_type == "Real":
+            if isinstance(value, bool):
+                raise ValueError
+            number = float(value)
+            if math.isnan(number):
+                problems.append(f"{where}: value is NaN")
+            return number
+        if var_type in ("Integer", "Enumeration"):
+            if isinstance(value, float):
+                if not value.is_integer():
+                    raise ValueError
+                return int(value)
+            if isinstance(value, bool):
+                raise ValueError
+            return int(value)
+        if var_type == "Boolean":
+            if isinstance(value, str):
+                lowered = value.strip().lower()
+                if lowered not in ("true", "false", "1", "0"):
+                    raise ValueError
+                return lowered in ("true", "1")
+            return bool(value)
+        return str(value)
+    except (TypeError, ValueError):
+        problems.append(f"{where}: value {value!r} does not fit type {var_type}")
+        return None
+
+
+def _strongly_connected(nodes: Sequence[str], edges: dict[str, set[str]]) -> list[list[str]]:
+    """Tarjan's algorithm; components returned in topological order."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    result: list[list[str]] = []
+    counter = [0]
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = counter[0]
+        counter[0] += 1
+        stack.append(node)
+        on_stack.add(node)
+        for succ in sorted(edges.get(node, ()), key=nodes.index):
+            if succ not in index:
+                visit(succ)
+                low[node] = min(low[node], low[succ])
+            elif succ in on_stack:
+                low[node] = min(low[node], index[succ])
+        if low[node] == index[node]:
+            group = []
+            while True:
+                top = stack.pop()
+                on_stack.discard(top)
+                group.append(top)
+                if top == node:
+                    break
+            result.append(sorted(group, key=nodes.index))
+
+    for node in nodes:
+        if node not in index:
+            visit(node)
+    result.reverse()
+    return result
+
+
+def _find_cycle(nodes: Iterable[tuple[str, str]],
+                edges: dict[tuple[str, str], list[tuple[str, str]]]) -> list[tuple[str, str]]:
+    """A cycle in the port graph as a list of ports, or [] if it is acyclic."""
+    state: dict[tuple[str, str], int] = {}
+    path: list[tuple[str, str]] = []
+
+    def visit(node: tuple[str, str]) -> list[tuple[str, str]]:
+        state[node] = 1
+        path.append(node)
+        for succ in edges.get(node, []):
+            if state.get(succ) == 1:
+                return path[path.index(succ):] + [succ]
+            if succ not in state:
+                found = visit(succ)
+                if found:
+                    return found
+        state[node] = 2
+        path.pop()
+        return []
+
+    for node in nodes:
+        if node not in state:
+            found = visit(node)
+            if found:
+                return found
+    return []
+
+
+def _topological_ports(nodes: list[tuple[str, str]],
+                       edges: dict[tuple[str, str], list[tuple[str, str]]]
+                       ) -> list[tuple[str, str]]:
+    indegree = {n: 0 for n in nodes}
+    for succs in edges.values():
+        for s in succs:
+            indegree[s] += 1
+    ready = [n for n in nodes if indegree[n] == 0]
+    ordered: list[tuple[str, str]] = []
+    while ready:
+        node = ready.pop(0)
+        ordered.append(node)
+        for s in edges.get(node, []):
+            indegree[s] -= 1
+            if indegree[s] == 0:
+                ready.append(s)
+    return ordered
+
+
+# -- assembly ---------------------------------------------------------------------
+
+def load_component(name: str, fmu: Path, problems: list[str], origin: str) -> Component | None:
+    """Read and check one FMU's model description; problems are appended."""
+    if not fmu.is_file():
+        problems.append(f"{origin}: component '{name}': FMU '{fmu.name}' not found")
+        return None
+    try:
+        model = read_model_description(str(fmu), validate=True)
+    except Exception as err:  # fmpy raises many types for a broken FMU
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        problems.append(f"{origin}: component '{name}': invalid FMU '{fmu.name}': {first}")
+        return None
+    if model.fmiVersion != "2.0":
+        problems.append(f"{origin}: component '{name}': FMI {model.fmiVersion} is not "
+                        "supported (FMI 2.0 co-simulation only)")
+        return None
+    if model.coSimulation is None:
+        problems.append(f"{origin}: component '{name}': FMU has no co-simulation interface")
+        return None
+    units = {u.name: from_fmpy(u) for u in model.unitDefinitions}
+    component = Component(name, fmu, model, {v.name: v for v in model.modelVariables}, units)
+    inputs = [v.name for v in model.modelVariables if v.causality == "input"]
+    declared = {u.variable.name: u for u in model.outputs}
+    for output in component.outputs:
+        unknown = declared.get(output.name)
+        if unknown is None or unknown.dependencies is None:
+            component.feedthrough[output.name] = list(inputs)  # FMI 2.0: depends on all
+        else:
+            component.feedthrough[output.name] = [d.name for d in unknown.dependencies
+                                                  if d.causality == "input"]
+    return component
+
+
+def _bind_values(system_desc: SystemDescription, components: dict[str, Component],
+                 bindings: list[tuple[str | None, ParameterBindingDecl]],
+                 problems: list[str]) -> list[Assignment]:
+    """Resolve parameter values; later entries override earlier ones."""
+    resolved: dict[tuple[str, str], Assignment] = {}
+    for scope, binding in bindings:
+        for value in binding.values:
+            target = _resolve_name(scope, value, components, problems)
+            if target is None:
+                continue
+            comp, var = target
+            assignment = _assignment(comp, var, value, binding, system_desc, problems)
+            if assignment is not None:
+                resolved[(comp.name, var.name)] = assignment
+    return list(resolved.values())
+
+
+def _resolve_name(scope: str | None, value: ParameterValue, components: dict[str, Component],
+                  problems: list[str]) -> tuple[Component, ModelVariable] | None:
+    if scope is not None:
+        comp = components[scope]
+        name = value.name
+    else:
+        owner = next((c for c in sorted(components, key=len, reverse=True)
+                      if value.name.startswith(c + ".")), None)
+        if owner is None:
+            problems.append(f"{value.origin}: '{value.name}' names no component of the system")
+            return None
+        comp = components[owner]
+        name = value.name[len(owner) + 1:]
+    var = comp.variables.get(name)
+    if var is None:
+        problems.append(f"{value.origin}: component '{comp.name}' has no variable '{name}'")
+        return None
+    settable = (var.causality in SETTABLE_CAUSALITIES
+                or (var.initial in ("exact", "approx") and var.variability != "constant"))
+    if not settable:
+        problems.append(f"{value.origin}: '{comp.name}.{name}' (causality {var.causality}) "
+                        "cannot be set before initialization")
+        return None
+    return comp, var
+
+
+def _assignment(comp: Component, var: ModelVariable, value: ParameterValue,
+                binding: ParameterBindingDecl | None, desc: SystemDescription,
+                problems: list[str]) -> Assignment | None:
+    where = f"{value.origin} -> {comp.name}.{var.name}"
+    before = len(problems)
+    converted = _coerce(value.value, var.type, where, problems)
+    if len(problems) > before:
+        return None
+    if value.unit and var.type == "Real":
+        source_unit = ((binding.units.get(value.unit) if binding else None)
+                       or desc.units.get(value.unit) or comp.units.get(value.unit))
+        target_unit = _unit_of(comp, var, desc.units)
+        if source_unit is None:
+            if target_unit is None or target_unit.name != value.unit:
+                problems.append(f"{where}: unit '{value.unit}' is not defined")
+                return None
+        elif target_unit is not None and source_unit.name != target_unit.name:
+            if not source_unit.compatible(target_unit):
+                problems.append(f"{where}: unit '{value.unit}' is incompatible with "
+                                f"'{target_unit.name}'")
+                return None
+            scale, shift = source_unit.conversion_to(target_unit)
+            converted = scale * converted + shift
+    return Assignment(comp.name, var.name, var.type, converted, value.origin)
+
+
+def _check_connections(desc: SystemDescription, components: dict[str, Component],
+                       problems: list[str]) -> list[Connection]:
+    connections: list[Connection] = []
+    fed: dict[tuple[str, str], str] = {}
+    for decl in desc.connections:
+        where = f"{decl.origin} connection {decl.label}"
+        ends = []
+        for element, connector, role in ((decl.start_element, decl.start_connector, "start"),
+                                         (decl.end_element, decl.end_connector, "end")):
+            comp = components.get(element)
+            if comp is None:
+                if element not in desc.components:
+                    problems.append(f"{where}: {role} element '{element}' is not a component")
+                ends.append(None)
+                continue
+            var = comp.variables.get(connector)
+            if var is None:
+                problems.append(f"{where}: component '{element}' has no variable '{connector}'")
+                ends.append(None)
+                continue
+            ssd_connector = desc.components[element].connectors.get(connector)
+            if ssd_connector is not None and ssd_connector.type not in (None, var.type):
+                problems.append(f"{where}: SSD connector type {ssd_connector.type} differs "
+                                f"from the FMU's {var.type} for '{element}.{connector}'")
+            ends.append((comp, var))
+        if None in ends:
+            continue
+        (src, src_var), (dst, dst_var) = ends  # type: ignore[misc]
+        if src_var.causality not in ("output", "parameter", "calculatedParameter"):
+            problems.append(f"{where}: start '{src.name}.{src_var.name}' has causality "
+                            f"'{src_var.causality}' (needs output or parameter)")
+        if dst_var.causality != "input":
+            problems.append(f"{where}: end '{dst.name}.{dst_var.name}' has causality "
+                            f"'{dst_var.causality}' (needs input)")
+        compatible = (src_var.type == dst_var.type
+                      or (src_var.type == "Integer" and dst_var.type == "Real"))
+        if not compatible:
+            problems.append(f"{where}: type {src_var.type} cannot feed type {dst_var.type}")
+        key = (dst.name, dst_var.name)
+        if key in fed:
+            problems.append(f"{where}: input '{dst.name}.{dst_var.name}' is already fed by "
+                            f"{fed[key]}")
+        fed[key] = decl.label
+        scale, offset = 1.0, 0.0
+        if dst_var.type == "Real" and not decl.suppress_unit_conversion:
+            src_unit = _connector_unit(desc, decl.start_element, decl.start_connector) \
+                or _unit_of(src, src_var, desc.units)
+            dst_unit = _connector_unit(desc, decl.end_element, decl.end_connector) \
+                or _unit_of(dst, dst_var, desc.units)
+            if src_unit is not None and dst_unit is not None and src_unit.name != dst_unit.name:
+                if not src_unit.compatible(dst_unit):
+                    problems.append(f"{where}: unit '{src_unit.name}' ({src_unit.describe()}) "
+                                    f"is incompatible with '{dst_unit.name}' "
+                                    f"({dst_unit.describe()})")
+                else:
+                    scale, offset = src_unit.conversion_to(dst_unit)
+        if decl.transform is not None:
+            if dst_var.type != "Real":
+                problems.append(f"{where}: LinearTransformation needs Real connectors")
+            # Unit conversion first, then the transformation in the target's unit.
+            scale, offset = (decl.transform.factor * scale,
+                             decl.transform.factor * offset + decl.transform.offset)
+        connections.append(Connection(src.name, src_var.name, dst.name, dst_var.name,
+                                      dst_var.type, scale, offset, decl.origin))
+    return connections
+
+
+def _connector_unit(desc: SystemDescription, element: str, connector: str) -> Unit | None:
+    decl = desc.components[element].connectors.get(connector)
+    if decl is None or not decl.unit:
+        return None
+    unit = desc.units.get(decl.unit)
+    return unit
+
+
+def assemble(desc: SystemDescription,
+             extra_bindings: Sequence[ParameterBindingDecl] = (),
+             overrides: Sequence[tuple[str, str]] = ()) -> System:
+    """Check everything and return the executable system.
+
+    Parameters
+    ----------
+    desc : SystemDescription
+        From :func:`orchestrator.ssp.read_ssd`.
+    extra_bindings : sequence of ParameterBindingDecl
+        System-level parameter sets (``--parameter-set``), applied after the SSD's.
+    overrides : sequence of (name, text)
+        ``--set INSTANCE.VAR=VALUE`` pairs, applied last; text parsed by variable type.
+    """
+    problems: list[str] = []
+    components: dict[str, Component] = {}
+    for name, decl in desc.components.items():
+        comp = load_component(name, decl.source, problems, decl.origin)
+        if comp is not None:
+            components[name] = comp
+            for connector in decl.connectors.values():
+                if connector.name not in comp.variables:
+                    problems.append(f"{decl.origin}: connector '{name}.{connector.name}' is "
+                                    f"not a variable of {decl.source.name}")
+    connections = _check_connections(desc, components, problems)
+
+    bindings: list[tuple[str | None, ParameterBindingDecl]] = []
+    for name, decl in desc.components.items():
+        if name in components:
+            bindings += [(name, b) for b in decl.bindings]
+    bindings += [(None, b) for b in desc.system_bindings]  # system level takes precedence
+    bindings += [(None, b) for b in extra_bindings]
+    cli_values = []
+    for name, text in overrides:
+        cli_values.append(ParameterValue(name, "text", text, None, f"--set {name}={text}"))
+    if cli_values:
+        bindings.append((None, ParameterBindingDecl("--set", cli_values)))
+    assignments = _bind_values(desc, components, bindings, problems)
+
+    names = [n for n in desc.components if n in components]
+    edges: dict[str, set[str]] = {n: set() for n in names}
+    port_edges: dict[tuple[str, str], list[tuple[str, str]]] = {}
+    for conn in connections:
+        edges[conn.source].add(conn.target)
+        port_edges.setdefault((conn.source, conn.source_var), []).append(
+            (conn.target, conn.target_var))
+    for comp in components.values():
+        for output, inputs in comp.feedthrough.items():
+            for inp in inputs:
+                port_edges.setdefault((comp.name, inp), []).append((comp.name, output))
+    ports = sorted({p for p in port_edges} | {s for v in port_edges.values() for s in v},
+                   key=lambda p: (names.index(p[0]) if p[0] in names else -1, p[1]))
+    cycle = _find_cycle(ports, port_edges)
+    if cycle:
+        loop = " -> ".join(f"{c}.{v}" for c, v in cycle)
+        problems.append(f"algebraic loop (direct feedthrough cycle): {loop}; declare the "
+                        "real output dependencies in the FMUs' ModelStructure or break the loop")
+    if problems:
+        raise SystemCheckError(problems)
+
+    order = [n for group in _strongly_connected(names, edges) for n in group]
+    connected_inputs = {(c.target, c.target_var) for c in connections}
+    settle: list[str] = []
+    for comp_name, var in _topological_ports(ports, port_edges):
+        comp = components[comp_name]
+        deps = comp.feedthrough.get(var)
+        if deps and any((comp_name, d) in connected_inputs for d in deps):
+            if not settle or settle[-1] != comp_name:
+                settle.append(comp_name)
+    return System(desc, components, connections, assignments, order, settle)

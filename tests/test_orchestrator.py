@@ -1,0 +1,373 @@
+"""The orchestrator on real FMUs with exactly known answers (test FMUs in tests/fmus)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.util import read_csv
+
+from orchestrator.cli import main
+from orchestrator.errors import SimulationError, SspFormatError, SystemCheckError, UnsupportedError
+from orchestrator.observers import Recorder
+from orchestrator.run import RunSettings, check, simulate
+from tests.ssp_helpers import (
+    build_test_fmus,
+    component,
+    connection,
+    inline_parameters,
+    write_ssd,
+    write_ssv,
+)
+
+pytestmark = pytest.mark.integration
+
+H = 0.01  # communication step of the known-answer system [s]
+
+
+@pytest.fixture(scope="module")
+def test_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    return build_test_fmus(tmp_path_factory.mktemp("test_fmus"))
+
+
+@pytest.fixture
+def ssp_dir(tmp_path: Path, test_fmus: dict[str, Path]) -> Path:
+    resources = tmp_path / "sys" / "resources"
+    resources.mkdir(parents=True)
+    for path in test_fmus.values():
+        shutil.copy(path, resources / path.name)
+    return tmp_path / "sys"
+
+
+def chain_ssd(folder: Path, **kwargs) -> Path:
+    """ramp -> gain (k = 2) -> integrator: x(t_n) is known in closed form."""
+    elements = [component("ramp", "CoRamp"),
+                component("gain", "CoGain", bindings=inline_parameters({"k": 2.0})),
+                component("integrator", "CoIntegrator")]
+    connections = [connection("ramp.y", "gain.u"), connection("gain.y", "integrator.u")]
+    return write_ssd(folder, elements, connections, **kwargs)
+
+
+def run(path: Path, **settings) -> np.ndarray:
+    recorder = Recorder()
+    simulate(path, RunSettings(**settings), [recorder])
+    return recorder.array()
+
+
+# -- coupling semantics with exact answers ---------------------------------------------
+
+def test_gauss_seidel_known_answer(ssp_dir: Path) -> None:
+    """GS: the integrator sees u = 2 t_{n+1}, so x_n = h² n (n + 1)."""
+    chain_ssd(ssp_dir)
+    result = run(ssp_dir, step_size=H, algorithm="gauss-seidel")
+    n = np.arange(len(result))
+    assert np.allclose(result["time"], n * H, rtol=0, atol=1e-15)
+    assert np.allclose(result["integrator.x"], H**2 * n * (n + 1), rtol=1e-12, atol=1e-15)
+    assert np.allclose(result["gain.y"], 2 * result["time"], rtol=1e-15)
+
+
+def test_jacobi_known_answer(ssp_dir: Path) -> None:
+    """Jacobi: every input comes from the outputs at t_n, so x_n = h² n (n − 1)."""
+    chain_ssd(ssp_dir)
+    result = run(ssp_dir, step_size=H, algorithm="jacobi")
+    n = np.arange(len(result))
+    assert np.allclose(result["integrator.x"], H**2 * n * (n - 1), rtol=1e-12, atol=1e-15)
+    # Rows are consistent at their time stamps: gain.y is 2 * ramp.y of the same row.
+    assert np.allclose(result["gain.y"], 2 * result["ramp.y"], rtol=1e-15)
+
+
+def test_results_are_stamped_with_their_time(ssp_dir: Path) -> None:
+    chain_ssd(ssp_dir)
+    result = run(ssp_dir, step_size=H)
+    assert result["time"][0] == 0.0 and result["ramp.y"][0] == 0.0
+    # The ramp computes t + h itself: equal to the stamp up to one rounding.
+    assert np.allclose(result["ramp.y"], result["time"], rtol=0, atol=1e-15)
+
+
+def test_linear_transformation_and_unit_conversion(ssp_dir: Path) -> None:
+    """ramp.y [s] -> gain.u declared in ms: ×1000, then factor 3 and offset 1."""
+    units = ('<ssd:Units><ssc:Unit name="ms"><ssc:BaseUnit s="1" factor="0.001"/></ssc:Unit>'
+             "</ssd:Units>")
+    elements = [component("ramp", "CoRamp"),
+                component("gain", "CoGain", connectors='<ssd:Connector name="u" kind="input">'
+                          '<ssc:Real unit="ms"/></ssd:Connector>'),
+                component("integrator", "CoIntegrator")]
+    transform = '<ssc:LinearTransformation factor="3" offset="1"/>'
+    write_ssd(ssp_dir, elements, [connection("ramp.y", "gain.u", transform)], units=units)
+    result = run(ssp_dir, step_size=0.1)
+    assert np.allclose(result["gain.y"], 3 * 1000 * result["time"] + 1, rtol=1e-14)
+
+
+def test_suppress_unit_conversion(ssp_dir: Path) -> None:
+    units = ('<ssd:Units><ssc:Unit name="ms"><ssc:BaseUnit s="1" factor="0.001"/></ssc:Unit>'
+             "</ssd:Units>")
+    elements = [component("ramp", "CoRamp"),
+                component("gain", "CoGain", connectors='<ssd:Connector name="u" kind="input">'
+                          '<ssc:Real unit="ms"/></ssd:Connector>')]
+    write_ssd(ssp_dir, elements, [connection("ramp.y", "gain.u",
+                                             attrs='suppressUnitConversion="true"')], units=units)
+    result = run(ssp_dir, step_size=0.1)
+    assert np.allclose(result["gain.y"], result["time"], rtol=1e-14)
+
+
+def test_incompatible_units_are_an_error(ssp_dir: Path) -> None:
+    units = '<ssd:Units><ssc:Unit name="m"><ssc:BaseUnit m="1"/></ssc:Unit></ssd:Units>'
+    elements = [component("ramp", "CoRamp"),
+                component("gain", "CoGain", connectors='<ssd:Connector name="u" kind="input">'
+                          '<ssc:Real unit="m"/></ssd:Connector>')]
+    write_ssd(ssp_dir, elements, [connection("ramp.y", "gain.u")], units=units)
+    with pytest.raises(SystemCheckError, match="unit 's' .* incompatible with 'm'"):
+        check(ssp_dir)
+
+
+# -- parameters -------------------------------------------------------------------------
+
+def test_ssv_binding_and_precedence(ssp_dir: Path) -> None:
+    """Component binding k = 2, system .ssv k = 5 (higher level wins), --set last."""
+    write_ssv(ssp_dir / "system.ssv", {"gain.k": 5.0, "integrator.x0": 1.5})
+    bindings = ('<ssd:ParameterBindings><ssd:ParameterBinding source="system.ssv"/>'
+                "</ssd:ParameterBindings>")
+    elements = [component("ramp", "CoRamp"),
+                component("gain", "CoGain", bindings=inline_parameters({"k": 2.0})),
+                component("integrator", "CoIntegrator")]
+    write_ssd(ssp_dir, elements, [connection("ramp.y", "gain.u"),
+                                  connection("gain.y", "integrator.u")],
+              system_bindings=bindings)
+    result = run(ssp_dir, step_size=0.5)
+    assert np.allclose(result["gain.y"], 5 * result["time"])
+    assert result["integrator.x"][0] == 1.5
+    result = run(ssp_dir, step_size=0.5, overrides=(("gain.k", "7"),))
+    assert np.allclose(result["gain.y"], 7 * result["time"])
+
+
+def test_prefix_binds_a_component_set_at_system_level(ssp_dir: Path) -> None:
+    write_ssv(ssp_dir / "gain.ssv", {"k": 4.0})
+    bindings = ('<ssd:ParameterBindings><ssd:ParameterBinding source="gain.ssv" '
+                'prefix="gain."/></ssd:ParameterBindings>')
+    write_ssd(ssp_dir, [component("ramp", "CoRamp"), component("gain", "CoGain")],
+              [connection("ramp.y", "gain.u")], system_bindings=bindings)
+    result = run(ssp_dir, step_size=0.5)
+    assert np.allclose(result["gain.y"], 4 * result["time"])
+
+
+def test_parameter_set_flag(ssp_dir: Path, tmp_path: Path) -> None:
+    chain_ssd(ssp_dir)
+    extra = write_ssv(tmp_path / "extra.ssv", {"gain.k": -1.0})
+    result = run(ssp_dir, step_size=0.5, parameter_sets=(extra,))
+    assert np.allclose(result["gain.y"], -result["time"])
+
+
+def test_every_problem_is_reported_at_once(ssp_dir: Path) -> None:
+    write_ssv(ssp_dir / "bad.ssv", {"gain.kk": 1.0, "nobody.k": 2.0})
+    bindings = ('<ssd:ParameterBindings><ssd:ParameterBinding source="bad.ssv"/>'
+                "</ssd:ParameterBindings>")
+    elements = [component("ramp", "CoRamp"), component("gain", "CoGain"),
+                component("integrator", "CoIntegrator")]
+    connections = [connection("ramp.y", "gain.nothing"), connection("gain.u", "integrator.u"),
+                   connection("ramp.y", "integrator.u"), connection("ramp.y", "ramp.slope")]
+    write_ssd(ssp_dir, elements, connections, system_bindings=bindings)
+    with pytest.raises(SystemCheckError) as info:
+        check(ssp_dir, RunSettings(overrides=(("gain.missing", "1"),)))
+    text = "\n".join(info.value.problems)
+    assert "component 'gain' has no variable 'nothing'" in text
+    assert "start 'gain.u' has causality 'input'" in text
+    assert "end 'ramp.slope' has causality 'parameter'" in text
+    assert "component 'gain' has no variable 'kk'" in text
+    assert "'nobody.k' names no component" in text
+    assert "component 'gain' has no variable 'missing'" in text
+    assert len(info.value.problems) >= 6
+
+
+def test_input_fed_twice_is_an_error(ssp_dir: Path) -> None:
+    write_ssd(ssp_dir, [component("ramp", "CoRamp"), component("gain", "CoGain"),
+                        component("integrator", "CoIntegrator")],
+              [connection("ramp.y", "integrator.u"), connection("gain.y", "integrator.u")])
+    with pytest.raises(SystemCheckError, match="already fed"):
+        check(ssp_dir)
+
+
+def test_algebraic_loop_is_refused(ssp_dir: Path) -> None:
+    write_ssd(ssp_dir, [component("a", "CoGain"), component("b", "CoGain")],
+              [connection("a.y", "b.u"), connection("b.y", "a.u")])
+    with pytest.raises(SystemCheckError, match=r"algebraic loop .*a\.y -> b\.u -> b\.y"):
+        check(ssp_dir)
+
+
+def test_feedback_without_feedthrough_is_accepted(ssp_dir: Path) -> None:
+    """integrator.x has no feedthrough: the loop gain -> integrator -> gain is fine."""
+    elements = [component("gain", "CoGain", bindings=inline_parameters({"k": -1.0})),
+                component("integrator", "CoIntegrator",
+                          bindings=inline_parameters({"x0": 1.0}))]
+    write_ssd(ssp_dir, elements, [connection("integrator.x", "gain.u"),
+                                  connection("gain.y", "integrator.u")])
+    result = run(ssp_dir, step_size=H, algorithm="jacobi")
+    n = np.arange(len(result))
+    assert np.allclose(result["integrator.x"], (1 - H) ** n, rtol=1e-12)
+
+
+# -- time grid and events -------------------------------------------------------------
+
+def test_default_experiment_and_step_annotation(ssp_dir: Path) -> None:
+    chain_ssd(ssp_dir, stop_time=0.7, step_size=0.1)
+    recorder = Recorder()
+    summary = simulate(ssp_dir, RunSettings(), [recorder])
+    assert summary.info.step_size == 0.1
+    assert "org.open-simulation-platform" in summary.info.step_size_origin
+    assert recorder.array()["time"][-1] == 0.7
+    assert summary.steps == 7
+
+
+def test_stop_time_off_grid_is_hit_exactly(ssp_dir: Path) -> None:
+    chain_ssd(ssp_dir)
+    result = run(ssp_dir, step_size=0.3, stop_time=1.0)
+    assert list(result["time"]) == [0.0, 0.3, 0.6, 0.9, 1.0]
+
+
+def test_fmu_event_times_become_communication_points(ssp_dir: Path) -> None:
+    """The ramp announces events every 0.25 s; with h = 0.1 the grid is 0.1-aligned."""
+    elements = [component("ramp", "CoRamp", bindings=inline_parameters({"event_every": 0.25})),
+                component("integrator", "CoIntegrator")]
+    write_ssd(ssp_dir, elements, [connection("ramp.y", "integrator.u")])
+    result = run(ssp_dir, step_size=0.1)
+    times = [round(t, 12) for t in result["time"]]
+    for event in (0.25, 0.5, 0.75):
+        assert event in times
+    assert times[:5] == [0.0, 0.1, 0.2, 0.25, 0.3]
+    assert np.all(np.diff(result["time"]) > 0)
+    assert np.max(np.diff(result["time"])) <= 0.1 + 1e-15
+
+
+def test_no_drift_over_many_steps(ssp_dir: Path) -> None:
+    chain_ssd(ssp_dir, stop_time=10.0)
+    result = run(ssp_dir, step_size=1e-3, variables=("ramp.y",))
+    assert len(result) == 10001
+    assert result["time"][-1] == 10.0
+    assert result["time"][5000] == 5.0
+
+
+# -- failures ------------------------------------------------------------------------
+
+def test_component_failure_keeps_rows_and_names_component(ssp_dir: Path,
+                                                          tmp_path: Path) -> None:
+    elements = [component("ramp", "CoRamp"),
+                component("integrator", "CoIntegrator",
+                          bindings=inline_parameters({"fail_at": 0.35}))]
+    write_ssd(ssp_dir, elements, [connection("ramp.y", "integrator.u")])
+    out = tmp_path / "partial.csv"
+    code = main([str(ssp_dir), "-o", str(out), "--step-size", "0.1", "-q"])
+    assert code == 1
+    record = json.loads(out.with_suffix(".run.json").read_text())
+    assert record["status"] == "failed"
+    assert record["error"].startswith("component 'integrator' failed at t = 0.3 s")
+    data = read_csv(str(out))
+    assert list(np.round(data["time"], 12)) == [0.0, 0.1, 0.2, 0.3]
+
+
+def test_failure_raises_simulation_error(ssp_dir: Path) -> None:
+    elements = [component("integrator", "CoIntegrator",
+                          bindings=inline_parameters({"fail_at": 0.05}))]
+    write_ssd(ssp_dir, elements, [])
+    recorder = Recorder()
+    with pytest.raises(SimulationError, match="integrator.*fail_at = 0.05"):
+        simulate(ssp_dir, RunSettings(step_size=0.01), [recorder])
+    assert len(recorder.rows) == 6 and recorder.error is not None
+
+
+def test_invalid_parameter_fails_initialization_with_its_name(ssp_dir: Path) -> None:
+    elements = [component("integrator", "CoIntegrator",
+                          bindings=inline_parameters({"fail_at": -1.0}))]
+    write_ssd(ssp_dir, elements, [])
+    with pytest.raises(SimulationError, match="fmi2ExitInitializationMode.*fail_at"):
+        simulate(ssp_dir, RunSettings(step_size=0.01), [])
+
+
+# -- inputs in every accepted form ----------------------------------------------------------
+
+def test_archive_folder_and_ssd_give_the_same_result(ssp_dir: Path, tmp_path: Path) -> None:
+    ssd = chain_ssd(ssp_dir)
+    archive = tmp_path / "chain.ssp"
+    with zipfile.ZipFile(archive, "w") as zf:
+        for path in ssp_dir.rglob("*"):
+            if path.is_file():
+                zf.write(path, path.relative_to(ssp_dir).as_posix())
+    before = set(Path(p) for p in Path("/tmp").glob("orchestrate_*"))
+    results = [run(p, step_size=0.1) for p in (archive, ssp_dir, ssd)]
+    after = set(Path(p) for p in Path("/tmp").glob("orchestrate_*"))
+    assert after <= before, "temporary extraction folders must be removed"
+    for other in results[1:]:
+        assert np.array_equal(results[0], other)
+
+
+def test_schema_violation_names_file_and_line(ssp_dir: Path) -> None:
+    chain_ssd(ssp_dir)
+    ssd = ssp_dir / "SystemStructure.ssd"
+    ssd.write_text(ssd.read_text().replace('<ssd:Elements>', '<ssd:Elements><ssd:Bogus/>'))
+    with pytest.raises(SspFormatError, match=r"SystemStructure.ssd: invalid against the SSP "
+                                             r"1.0 schema .*line \d+"):
+        check(ssp_dir)
+
+
+def test_unsupported_construct_is_named(ssp_dir: Path) -> None:
+    chain_ssd(ssp_dir)
+    ssd = ssp_dir / "SystemStructure.ssd"
+    ssd.write_text(ssd.read_text().replace(
+        "<ssd:Connections>",
+        '<ssd:Connections><ssd:Connection startElement="ramp" startConnector="y" '
+        'endElement="gain" endConnector="k"><ssc:BooleanMappingTransformation>'
+        '<ssc:MapEntry source="true" target="false"/></ssc:BooleanMappingTransformation>'
+        "</ssd:Connection>"))
+    with pytest.raises(UnsupportedError, match="BooleanMappingTransformation"):
+        check(ssp_dir)
+
+
+# -- the command line -----------------------------------------------------------------------
+
+def test_cli_run_writes_csv_and_summary(ssp_dir: Path, tmp_path: Path) -> None:
+    chain_ssd(ssp_dir)
+    out = tmp_path / "out.csv"
+    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", str(ssp_dir), "-o",
+                           str(out), "--step-size", "0.1", "--algorithm", "jacobi",
+                           "--set", "gain.k=3", "--plot", str(tmp_path / "p.png")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "jacobi" in proc.stdout and "real-time factor" in proc.stdout
+    data = read_csv(str(out))
+    assert data.dtype.names[0] == "time"
+    assert {"ramp.y", "gain.y", "integrator.x", "integrator.steps"} <= set(data.dtype.names)
+    assert np.allclose(data["gain.y"], 3 * data["time"])
+    assert (tmp_path / "p.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("args", [
+    ["does-not-exist.ssp"],
+    ["{ssp}", "--set", "gain.nope=1"],
+    ["{ssp}", "--set", "gain.k=abc"],
+    ["{ssp}", "--step-size", "-1"],
+    ["{ssp}", "--variables", "gain.zzz"],
+])
+def test_cli_bad_input_exits_2_with_one_line(ssp_dir: Path, args: list[str]) -> None:
+    chain_ssd(ssp_dir)
+    argv = [a.replace("{ssp}", str(ssp_dir)) for a in args]
+    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", *argv, "-q", "-o",
+                           str(ssp_dir / "r.csv")], capture_output=True, text=True)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("orchestrate: error:"), proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_cli_validate_lists_every_problem(ssp_dir: Path, capsys: pytest.CaptureFixture) -> None:
+    write_ssd(ssp_dir, [component("ramp", "CoRamp"), component("gain", "CoGain")],
+              [connection("ramp.y", "gain.x"), connection("ramp.z", "gain.u")])
+    assert main(["validate", str(ssp_dir)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and err[-1].endswith("2 problem(s)")
+    chain_ssd(ssp_dir)
+    assert main(["validate", str(ssp_dir)]) == 0
+    assert "valid: 3 components" in capsys.readouterr().out
