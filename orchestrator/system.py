@@ -150,7 +150,8 @@ def _coerce(value: Any, var_type: str, where: str, problems: list[str]) -> Any:
 
 
 def _strongly_connected(nodes: Sequence[str], edges: dict[str, set[str]]) -> list[list[str]]:
-    """Tarjan's algorithm; components returned in topological order."""
+    """Strongly connected components (Tarjan) in topological order, ties by document
+    order."""
     index: dict[str, int] = {}
     low: dict[str, int] = {}
     stack: list[str] = []
@@ -182,8 +183,28 @@ def _strongly_connected(nodes: Sequence[str], edges: dict[str, set[str]]) -> lis
     for node in nodes:
         if node not in index:
             visit(node)
-    result.reverse()
-    return result
+    # Topological order of the condensation; among ready groups, document order first.
+    group_of = {n: i for i, g in enumerate(result) for n in g}
+    succ: dict[int, set[int]] = {i: set() for i in range(len(result))}
+    indegree = dict.fromkeys(range(len(result)), 0)
+    for node, targets in edges.items():
+        for target in targets:
+            a, b = group_of[node], group_of[target]
+            if a != b and b not in succ[a]:
+                succ[a].add(b)
+                indegree[b] += 1
+    first = {i: min(nodes.index(n) for n in g) for i, g in enumerate(result)}
+    ready = sorted((i for i, d in indegree.items() if d == 0), key=first.get)
+    ordered: list[list[str]] = []
+    while ready:
+        current = ready.pop(0)
+        ordered.append(result[current])
+        for nxt in succ[current]:
+            indegree[nxt] -= 1
+            if indegree[nxt] == 0:
+                ready.append(nxt)
+        ready.sort(key=first.get)
+    return ordered
 
 
 def _find_cycle(nodes: Iterable[tuple[str, str]],
@@ -274,7 +295,7 @@ def _bind_values(system_desc: SystemDescription, components: dict[str, Component
     resolved: dict[tuple[str, str], Assignment] = {}
     for scope, binding in bindings:
         for value in binding.values:
-            target = _resolve_name(scope, value, components, problems)
+            target = _resolve_name(scope, value, components, system_desc.components, problems)
             if target is None:
                 continue
             comp, var = target
@@ -285,16 +306,19 @@ def _bind_values(system_desc: SystemDescription, components: dict[str, Component
 
 
 def _resolve_name(scope: str | None, value: ParameterValue, components: dict[str, Component],
-                  problems: list[str]) -> tuple[Component, ModelVariable] | None:
+                  declared: Iterable[str], problems: list[str]
+                  ) -> tuple[Component, ModelVariable] | None:
     if scope is not None:
         comp = components[scope]
         name = value.name
     else:
-        owner = next((c for c in sorted(components, key=len, reverse=True)
+        owner = next((c for c in sorted(declared, key=len, reverse=True)
                       if value.name.startswith(c + ".")), None)
         if owner is None:
             problems.append(f"{value.origin}: '{value.name}' names no component of the system")
             return None
+        if owner not in components:
+            return None  # its FMU failed to load: already reported
         comp = components[owner]
         name = value.name[len(owner) + 1:]
     var = comp.variables.get(name)
