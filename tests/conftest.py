@@ -27,3 +27,11 @@ def slave_modules() -> None:
         for folder in (source.folder, source.folder.parent / "common"):
             if str(folder) not in sys.path:
                 sys.path.insert(0, str(folder))
+
+
+@pytest.fixture(scope="session")
+def arm2_ssp(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The arm2 SSP archive, freshly built from ssp/arm2 and the FMU sources."""
+    from orchestrator.artifacts import build_ssp
+
+    return build_ssp(tmp_path_factory.mktemp("ssp") / "arm2.ssp")
