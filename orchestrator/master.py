@@ -76,6 +76,7 @@ class RunInfo:
     step_size: float
     step_size_origin: str
     algorithm: str
+    algorithm_origin: str = ""
 
 
 @dataclass
@@ -223,7 +224,7 @@ class Master:
                  columns: Sequence[tuple[str, str]], policy: SteppingPolicy,
                  start_time: float, stop_time: float, step_size: float,
                  step_size_origin: str = "", event_times: Sequence[float] = (),
-                 observers: Sequence[Observer] = ()) -> None:
+                 observers: Sequence[Observer] = (), algorithm_origin: str = "") -> None:
         if not (math.isfinite(step_size) and step_size > 0):
             raise UsageError(f"step size {step_size!r} must be a positive number of seconds")
         if not (math.isfinite(stop_time) and stop_time > start_time):
@@ -241,7 +242,7 @@ class Master:
             raise UsageError(f"step size {step_size!r} s is below the time resolution "
                              f"1/{TICKS_PER_SECOND} s")
         self.info = RunInfo(start_time, stop_time, to_seconds(self.h), step_size_origin,
-                            policy.name)
+                            policy.name, algorithm_origin)
         self.summary = RunSummary(self.info)
         self._events: list[int] = []
         self._seen_events: set[int] = set()

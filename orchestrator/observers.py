@@ -81,6 +81,7 @@ class RunRecordWriter:
             "start_time": info.start_time, "stop_time": info.stop_time,
             "end_time": summary.end_time, "step_size": info.step_size,
             "step_size_origin": info.step_size_origin, "algorithm": info.algorithm,
+            "algorithm_origin": info.algorithm_origin,
             "steps": summary.steps, "wall_seconds": summary.wall_seconds,
             "real_time_factor": summary.real_time_factor, "event_times": summary.event_times,
             "component_seconds": summary.component_seconds, "columns": len(self.columns),
@@ -142,7 +143,7 @@ class ProgressBar:
 
         total = info.stop_time - info.start_time
         self._bar = tqdm(total=total, file=self.stream, unit="s", unit_scale=True,
-                         desc="simulating", leave=False, mininterval=0.25,
+                         desc="simulating", leave=False, mininterval=0.25, delay=0.5,
                          bar_format="{desc} {percentage:3.0f}%|{bar}| {n:.3g}/{total:.3g} s "
                                     "[{elapsed}<{remaining}]")
         self._start = info.start_time
@@ -169,8 +170,9 @@ def format_summary(summary: RunSummary) -> str:
     """The closing summary printed by the command line."""
     info = summary.info
     lines = [
-        f"simulated {info.start_time:g} .. {summary.end_time:.9g} s with {info.algorithm}, "
-        f"step {info.step_size:g} s ({info.step_size_origin})",
+        f"simulated {info.start_time:g} .. {summary.end_time:.9g} s with {info.algorithm} "
+        f"({info.algorithm_origin or 'default'}), step {info.step_size:g} s "
+        f"({info.step_size_origin})",
         f"{summary.steps} steps in {summary.wall_seconds:.3f} s wall time, "
         f"real-time factor {summary.real_time_factor:.3g}",
     ]

@@ -149,6 +149,8 @@ def simulate(path: Path | str, settings: RunSettings = RunSettings(),
         else:
             step, origin = DEFAULT_STEP_SIZE, "default"
         algorithm = settings.algorithm or desc.algorithm or "gauss-seidel"
+        algorithm_origin = ("--algorithm" if settings.algorithm else
+                            "SSD annotation" if desc.algorithm else "default")
         if algorithm not in POLICIES:
             raise UsageError(f"algorithm '{algorithm}' is not one of {', '.join(POLICIES)}")
         columns = _columns(system, settings.variables)
@@ -162,7 +164,7 @@ def simulate(path: Path | str, settings: RunSettings = RunSettings(),
                     _initial_inputs(system, slaves[name])
                 master = Master(system, slaves, columns, POLICIES[algorithm](), start, stop,
                                 step, origin, [*desc.event_times, *settings.event_times],
-                                observers)
+                                observers, algorithm_origin)
 
 
                 def prepare() -> None:
