@@ -33,7 +33,7 @@ from fmpy.fmi2 import (
     fmi2ValueReference,
 )
 
-from .errors import SimulationError
+from .errors import InputError, SimulationError
 from .system import Component
 
 _CTYPES = {"Real": fmi2Real, "Integer": fmi2Integer, "Boolean": fmi2Boolean,
@@ -85,9 +85,14 @@ class FmuSlave:
         self.seconds = 0.0  # wall time spent in this component's FMI calls
         self.messages: list[str] = []
         md = component.model
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip_dir),
-                             modelIdentifier=md.coSimulation.modelIdentifier,
-                             instanceName=component.name)
+        try:
+            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip_dir),
+                                 modelIdentifier=md.coSimulation.modelIdentifier,
+                                 instanceName=component.name)
+        except Exception as err:  # missing platform binary, unloadable library, ...
+            first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+            raise InputError(f"{component.fmu.name}: component '{component.name}': cannot "
+                             f"load the FMU's binary: {first}") from None
         self.read = {t: ValueBatch(t, [component.variables[n].valueReference for n in names])
                      for t, names in read.items() if names}
         self.read_names = {t: list(names) for t, names in read.items() if names}
