@@ -159,9 +159,17 @@ def build_fmu(name: str | FmuSource, dest: Path) -> Path:
     for platform, path in _export_binaries():
         entries.append((f"binaries/{platform}/{name}{path.suffix}", path.read_bytes()))
 
-    dest.mkdir(parents=True, exist_ok=True)
-    target = dest / f"{name}.fmu"
-    partial = target.with_suffix(".fmu.part")
+    return write_zip(dest / f"{name}.fmu", entries)
+
+
+def write_zip(target: Path, entries: list[tuple[str, bytes]]) -> Path:
+    """Write a reproducible zip: entries sorted, fixed dates and permissions.
+
+    The archive is written beside ``target`` and renamed into place, so a reader
+    never sees a half-written file.
+    """
+    target.parent.mkdir(parents=True, exist_ok=True)
+    partial = target.with_name(target.name + ".part")
     stamp = _zip_time()
     with zipfile.ZipFile(partial, "w") as archive:
         for arcname, data in sorted(entries):

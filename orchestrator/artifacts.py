@@ -7,11 +7,10 @@ deterministic: the same sources give byte-identical FMUs and archive.
 
 from __future__ import annotations
 
-import os
 import tempfile
-import time
-import zipfile
 from pathlib import Path
+
+from fmus.build import write_zip
 
 from .errors import SspFormatError
 
@@ -20,11 +19,6 @@ SSP_SOURCES = REPO / "ssp" / "arm2"
 SSP_ARCHIVE = REPO / "ssp" / "arm2.ssp"
 SSP_FMUS = {"JointMotor": "JointMotor.fmu", "QuinticPlanner": "QuinticPlanner.fmu",
             "BodyTilt": "BodyTilt.fmu"}
-
-
-def _zip_time() -> tuple[int, int, int, int, int, int]:
-    epoch = int(os.environ.get("SOURCE_DATE_EPOCH", "315532800"))
-    return time.gmtime(max(epoch, 315532800))[:6]
 
 
 def build_fmus(dest: Path) -> list[Path]:
@@ -51,17 +45,7 @@ def build_ssp(archive: Path = SSP_ARCHIVE, sources: Path = SSP_SOURCES) -> Path:
             entries.append((path.relative_to(sources).as_posix(), path.read_bytes()))
     for name, data in fmus.items():
         entries.append((f"resources/{name}", data))
-    archive.parent.mkdir(parents=True, exist_ok=True)
-    partial = archive.with_suffix(".ssp.part")
-    stamp = _zip_time()
-    with zipfile.ZipFile(partial, "w") as zf:
-        for arcname, data in sorted(entries):
-            info = zipfile.ZipInfo(arcname, date_time=stamp)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
-            zf.writestr(info, data)
-    partial.replace(archive)
-    return archive
+    return write_zip(archive, entries)
 
 
 def build_everything(dest: Path) -> list[str]:
