@@ -86,3 +86,22 @@ def test_fmu_runtime_imports_only_standard_library(name: str) -> None:
             for module in modules:
                 assert (module in sys.stdlib_module_names or module in ALLOWED
                         or module in own), f"{path.name} imports {module}"
+
+
+def test_arm2_archive_is_reproducible_and_valid(arm2_ssp: Path, tmp_path: Path) -> None:
+    from orchestrator.artifacts import build_ssp
+    from orchestrator.run import check
+
+    again = build_ssp(tmp_path / "arm2.ssp")
+    assert again.read_bytes() == arm2_ssp.read_bytes()
+    system = check(arm2_ssp)
+    assert set(system.components) == {"planner", "rotation", "stretch", "lateral",
+                                      "vertical", "body"}
+    assert len(system.connections) == 30
+    # every parameter of every component that the physical set names is bound
+    bound = {(a.component, a.variable) for a in system.assignments}
+    for joint in ("rotation", "stretch", "lateral", "vertical"):
+        for name in ("P", "Q", "K_M", "K_a", "R", "L", "k", "U_max", "mode", "q0",
+                     "bandwidth", "control_period"):
+            assert (joint, name) in bound
+    assert ("planner", "via_times") in bound and ("body", "slope_deg") in bound
