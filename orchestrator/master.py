@@ -27,10 +27,9 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
-from .errors import SimulationError, UsageError
-from .slave import FmuSlave
+from .errors import UsageError
 from .system import System
 
 TICKS_PER_SECOND = 1_000_000_000
@@ -47,14 +46,30 @@ def to_seconds(ticks: int) -> float:
     return ticks / TICKS_PER_SECOND
 
 
+class Buffer(Protocol):
+    """Values of one type exchanged with a component (``values`` is indexable)."""
+
+    values: Any
+
+
 class Port(Protocol):
-    """What the master needs of a running component (an FMU or a test fake)."""
+    """What the master needs of a running component (an FMU or a test fake).
+
+    ``read``/``write`` map a type name to the buffer of the variables named, in the same
+    order, by ``read_names``/``write_names``. ``get_values`` fills the read buffers from
+    the component, ``set_values`` sends the write buffers to it.
+    """
 
     name: str
     seconds: float
+    read: dict[str, Buffer]
+    write: dict[str, Buffer]
+    read_names: dict[str, list[str]]
+    write_names: dict[str, list[str]]
 
     def get_values(self) -> None: ...
     def set_values(self) -> None: ...
+    def exit_initialization(self) -> None: ...
     def do_step(self, current_time: float, step_size: float) -> None: ...
 
 
@@ -122,7 +137,7 @@ class Link:
 class Exchange:
     """Connections of a system compiled to index copies between slave buffers."""
 
-    def __init__(self, system: System, slaves: dict[str, FmuSlave]) -> None:
+    def __init__(self, system: System, slaves: dict[str, Port]) -> None:
         self.slaves = slaves
         self.links_from: dict[str, list[Link]] = {name: [] for name in slaves}
         for conn in system.connections:
@@ -220,16 +235,21 @@ class Master:
         Fixed event times [s] (SSD annotation, command line).
     """
 
-    def __init__(self, system: System, slaves: dict[str, FmuSlave],
+    def __init__(self, system: System, slaves: dict[str, Port],
                  columns: Sequence[tuple[str, str]], policy: SteppingPolicy,
                  start_time: float, stop_time: float, step_size: float,
                  step_size_origin: str = "", event_times: Sequence[float] = (),
                  observers: Sequence[Observer] = (), algorithm_origin: str = "") -> None:
         if not (math.isfinite(step_size) and step_size > 0):
             raise UsageError(f"step size {step_size!r} must be a positive number of seconds")
-        if not (math.isfinite(stop_time) and stop_time > start_time):
+        if not math.isfinite(start_time):
+            raise UsageError(f"start time {start_time!r} must be a finite number of seconds")
+        if not (math.isfinite(stop_time) and to_ticks(stop_time) > to_ticks(start_time)):
             raise UsageError(f"stop time {stop_time!r} must be after the start time "
-                             f"{start_time!r}")
+                             f"{start_time!r} (resolution 1/{TICKS_PER_SECOND} s)")
+        for t in event_times:
+            if not math.isfinite(t):
+                raise UsageError(f"event time {t!r} must be a finite number of seconds")
         self.system = system
         self.slaves = slaves
         self.policy = policy
@@ -246,32 +266,40 @@ class Master:
         self.summary = RunSummary(self.info)
         self._events: list[int] = []
         self._seen_events: set[int] = set()
+        self._hit_events: list[int] = []
         for t in event_times:
-            self._add_event(to_ticks(t), self.start)
-        self._columns = [(slaves[c], *self._locate(slaves[c], v)) for c, v in columns]
+            self._add_event_seconds(t, self.start)
+        try:
+            self._columns = [(slaves[c], *self._locate(slaves[c], v)) for c, v in columns]
+        except KeyError as err:
+            raise UsageError(f"result column {err.args[0]}") from None
         self.column_names = [f"{c}.{v}" for c, v in columns]
         self._event_sources = [
             (slaves[name], *self._locate(slaves[name], var))
             for name in system.order for var in system.components[name].event_outputs]
 
     @staticmethod
-    def _locate(slave: FmuSlave, variable: str) -> tuple[str, int]:
+    def _locate(slave: Port, variable: str) -> tuple[str, int]:
         for var_type, names in slave.read_names.items():
             if variable in names:
                 return var_type, names.index(variable)
-        raise KeyError(f"{slave.name}.{variable} is not read by the master")
+        raise KeyError(f"'{slave.name}.{variable}' is not read by the master")
 
     # -- events --------------------------------------------------------------------
-    def _add_event(self, tick: int, now: int) -> None:
+    def _add_event_seconds(self, seconds: float, now: int) -> None:
+        """Schedule an event if it lies in (now, stop); anything else means no event
+        (NaN, ±inf, a huge "never" sentinel, a time already passed)."""
+        if not (math.isfinite(seconds) and to_seconds(now) < seconds + 1e-9
+                and seconds < to_seconds(self.stop)):
+            return
+        tick = to_ticks(seconds)
         if now < tick < self.stop and tick not in self._seen_events:
             self._seen_events.add(tick)
             heapq.heappush(self._events, tick)
 
     def _collect_events(self, now: int) -> None:
         for slave, var_type, index in self._event_sources:
-            value = slave.read[var_type].values[index]
-            if math.isfinite(value):
-                self._add_event(to_ticks(value), now)
+            self._add_event_seconds(slave.read[var_type].values[index], now)
 
     def next_point(self, now: int) -> int:
         """The next communication point after ``now`` [ticks]."""
@@ -338,12 +366,14 @@ class Master:
                 nxt = self.next_point(now)
                 self.policy.step(self, to_seconds(now), to_seconds(nxt - now))
                 now = nxt
+                if now in self._seen_events:
+                    self._hit_events.append(now)
                 summary.steps += 1
                 summary.end_time = to_seconds(now)
                 self._notify_record(now)
                 self._collect_events(now)
-        except SimulationError as err:
-            summary.error = str(err)
+        except BaseException as err:  # observers learn of every failure, Ctrl-C included
+            summary.error = str(err) or type(err).__name__
             self._finish(summary, wall)
             for observer in self.observers:
                 observer.fail(err, summary)
@@ -355,7 +385,7 @@ class Master:
 
     def _finish(self, summary: RunSummary, wall: float) -> None:
         summary.wall_seconds = time.perf_counter() - wall
-        summary.event_times = sorted(to_seconds(t) for t in self._seen_events)
+        summary.event_times = [to_seconds(t) for t in self._hit_events]
         summary.component_seconds = {name: s.seconds for name, s in self.slaves.items()}
         if summary.end_time == 0.0 and summary.steps == 0:
             summary.end_time = self.info.start_time
