@@ -16,10 +16,18 @@ built-ins can still catch them.
 from __future__ import annotations
 
 
+def one_line(text: object) -> str:
+    """Collapse any whitespace run (newlines from parsers, FMU logs) to one space."""
+    return " ".join(str(text).split())
+
+
 class OrchestratorError(Exception):
     """Base class; ``exit_code`` is what the command line returns."""
 
     exit_code = 2
+
+    def __init__(self, message: object = "") -> None:
+        super().__init__(one_line(message))
 
 
 class InputError(OrchestratorError, ValueError):
@@ -44,7 +52,7 @@ class SystemCheckError(InputError):
     """The system is inconsistent; ``problems`` holds every problem found."""
 
     def __init__(self, problems: list[str]) -> None:
-        self.problems = list(problems)
+        self.problems = [one_line(p) for p in problems]
         count = len(self.problems)
         head = self.problems[0] if self.problems else "invalid system"
         more = f" (and {count - 1} more problem{'s' if count > 2 else ''})" if count > 1 else ""
