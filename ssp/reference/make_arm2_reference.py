@@ -1,0 +1,502 @@
+"""Monolithic reference of the arm2 system (planner, four servo drives, robot body).
+
+The whole system of ``ssp/arm2`` is written here as ONE model and integrated without
+co-simulation coupling. Nothing is imported from the FMUs (``fmus/``) or from the
+orchestrator: the equations are recoded from their documentation (the readmes and
+docstrings of the three FMUs, SPEC §2-§4), and every number is read from the SSP
+parameter sets ``ssp/arm2/parameters/table1.ssv`` and ``arm2_physical.ssv``
+(applied in that order, as the SSD binds them: a later set wins).
+
+Model
+-----
+State (15 numbers): per joint j in (rotation, stretch, lateral, vertical) the motor
+angle θ_j [rad], speed ω_j [rad/s] and current i_j [A] (joint position q_j = k_j θ_j);
+then the body pitch φ [rad], its rate φ' [rad/s] and the inclinometer reading
+``tilt`` [deg].
+
+* Motors, continuous time (SPEC §2 eq. (10)-(12) with a load torque)::
+
+      P_j ω_j' = K_M,j i_j − Q_j − τ_j(t)
+      L_j i_j' = U_j − R_j i_j − K_a,j ω_j
+      θ_j'     = ω_j
+
+  τ_rotation and τ_stretch are the gravity load torques at the motor shafts,
+  evaluated *continuously* from the current θ2 = q_rotation and d3 = q_stretch::
+
+      τ_rotation = k_rot · g cos θ2 (m_arm (d3 − l_arm/2) + m_hand d3)
+      τ_stretch  = k_str · (m_arm + m_hand) g sin θ2
+
+  (k_rot, k_str: the body's transmission parameters); lateral and vertical carry no
+  load (τ = 0).
+* Body: 1-DOF pitch driven by the reaction of the two point masses (arm centre of
+  mass at r_a = d3 − l_arm/2 on the arm axis, hand at d3), evaluated *continuously*
+  from the joint positions, velocities and accelerations (q_j'' = k_j ω_j' from the
+  motor equations above)::
+
+      I φ'' + c φ' + K φ = Σ (p × F) − M_trim,     F = −m (p'' − g_vec)
+      T_sensor tilt' = slope_deg + φ·180/π − tilt
+
+  with p the point mass in the body's X (up) – Y (along the line) plane,
+  p = (−h_base + r sin θ2, y_base + y), y = 0 (arm) or d4 (hand), g_vec = (−g, 0),
+  and the 2-D cross product p × F = p_x F_y − p_y F_x. M_trim is Σ (p × F) in the
+  initial pose at rest, so φ = 0 and tilt = slope at t = 0.
+* Drives, discrete time: at every sample instant t_n = n·Tc each drive evaluates the
+  exact planned motion (rest-to-rest quintic or cubic segments through the Table-1
+  via points, right-continuous at a via time) and the gravity load at t_n, and
+  computes (motor-shaft units, reference r = q_ref/k etc.)::
+
+      i_ff = (P α_r + Q + τ(t_n)) / K_M
+      u_ff = R i_ff + L P j_r / K_M + K_a ω_r          (j_r: reference jerk / k)
+      u    = u_ff + Kθ (θ_r − θ) + Kω (ω_r − ω) + Ki (i_ff − i) + KI z
+      U    = clip(u, −U_max, U_max)
+
+  and holds U until t_{n+1}. z is the sampled integral of θ_r − θ: z += Tc (θ_r − θ)
+  *after* U is computed, except while the output is saturated and the error pushes
+  further into the limit (anti-windup by conditional integration).
+  The gains place the four poles of the continuous error loop at −λ
+  (λ = ``bandwidth``). With e = reference − state and load fed forward, the error
+  obeys P eω' = K_M ei, L ei' = −(R + Ki) ei − (K_a + Kω) eω − Kθ eθ − KI z,
+  z' = eθ, eθ' = eω; its characteristic polynomial is
+  s⁴ + (R+Ki)/L s³ + K_M (K_a+Kω)/(P L) s² + K_M Kθ/(P L) s + K_M KI/(P L).
+  Equating it to (s + λ)⁴ = s⁴ + 4λ s³ + 6λ² s² + 4λ³ s + λ⁴ gives Ki, Kω, Kθ, KI.
+* Initial state: joints at the Table-1 values of t = 0, at rest (ω = 0), the
+  armature carrying the current that holds the static load, i = (Q + τ(0))/K_M,
+  with the holding voltage R·i applied before the first sample; integrator z = 0;
+  body trimmed (φ = φ' = 0, tilt = slope).
+
+Numerics
+--------
+Between two samples the input U is constant and the right-hand side is smooth, so
+each interval [t_n, t_n+1] is one ``scipy.integrate.solve_ivp`` call (DOP853,
+rtol = 1e-10, atol per state scaled to its magnitude, see ``ATOL``); 15000 calls
+for 0-15 s at Tc = 1 ms, about 4 s. The right-hand side is plain scalar Python
+(cheaper than numpy for 15 states).
+
+Accuracy (``--check``): with |λ|·Tc ≈ 0.1 for the fastest mode DOP853 accepts one
+8th-order step per interval, so a tighter rtol alone changes nothing. ``--check``
+therefore repeats the run (a) with DOP853 at rtol 1e-12, atol/100 and at least 8
+steps per interval (max_step = Tc/8), and (b) with Radau IIA (implicit, order 5,
+another family) at rtol 1e-10, and prints the largest difference per column.
+Measured: (a) q ≤ 6.4e-15 (rad or m), qd ≤ 9.4e-13, i ≤ 1.4e-11 A, U_applied
+≤ 2.5e-10 V, tilt 2.8e-13 deg, phi 5.2e-15 rad; (b) the same or smaller. The
+integration error is thus ~1e-14 of the positions, negligible against every
+tolerance of the system tests.
+
+Cross-check of the model (``sampled_coupling=True`` of :func:`simulate`, used by
+tests/test_arm2_system.py): holding the gravity loads over each control period and
+feeding the body the sampled joint motion extrapolated with constant acceleration
+(what a Jacobi co-simulation with h = Tc does) reproduces the FMU co-simulation to
+round-off (3e-15 rad, 3e-13 deg, 5e-10 V), so the two implementations agree and
+the reference's difference to the co-simulation is the coupling error alone.
+
+Output (deterministic; shortest round-trip float format), next to this script:
+``arm2_ref.csv`` (FMI cross-check style, quoted header, ``time`` first, 0.01-s grid
+0-15 s, columns named like the orchestrator's ``instance.variable``) and
+``arm2_ref.opt``. ``<joint>.U_applied`` at time t is the voltage held over the
+sample interval that ends at t (at t = 0: the holding voltage).
+
+Usage::
+
+    python ssp/reference/make_arm2_reference.py            # writes the two files
+    python ssp/reference/make_arm2_reference.py --check    # + tolerance study
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parents[1]
+PARAMETER_SETS = (REPO / "ssp" / "arm2" / "parameters" / "table1.ssv",
+                  REPO / "ssp" / "arm2" / "parameters" / "arm2_physical.ssv")
+SSV_NS = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
+JOINTS = ("rotation", "stretch", "lateral", "vertical")
+ROT, STR, LAT, VER = range(4)
+
+START, STOP, OUTPUT_STEP = 0.0, 15.0, 0.01
+RTOL = 1e-10
+# Absolute tolerances per state: θ [rad], ω [rad/s], i [A] per joint; φ [rad],
+# φ' [rad/s], tilt [deg]. φ is O(1e-3) rad, so its atol is far smaller.
+ATOL = np.array([1e-12, 1e-12, 1e-12] * 4 + [1e-16, 1e-16, 1e-14])
+
+
+# -- parameters --------------------------------------------------------------------------
+def read_ssv(path: Path) -> dict[str, float | int | str | bool]:
+    """Parameter values of an SSP 1.0 parameter set (``.ssv``), by name."""
+    values: dict[str, float | int | str | bool] = {}
+    for parameter in ET.parse(path).getroot().iter(f"{SSV_NS}Parameter"):
+        name = parameter.get("name")
+        for child in parameter:
+            kind = child.tag.removeprefix(SSV_NS)
+            raw = child.get("value")
+            if raw is None:
+                continue
+            if kind == "Real":
+                values[name] = float(raw)
+            elif kind in ("Integer", "Enumeration"):
+                values[name] = int(raw)
+            elif kind == "Boolean":
+                values[name] = raw.strip().lower() in ("true", "1")
+            elif kind == "String":
+                values[name] = raw
+    return values
+
+
+def load_parameters(paths: tuple[Path, ...] = PARAMETER_SETS) -> dict[str, object]:
+    """All parameter sets merged in order (a later set overrides an earlier one)."""
+    merged: dict[str, object] = {}
+    for path in paths:
+        merged.update(read_ssv(path))
+    return merged
+
+
+def numbers(text: str) -> list[float]:
+    """Whitespace- or comma-separated numbers of a planner table string."""
+    return [float(token) for token in text.replace(",", " ").split()]
+
+
+@dataclass(frozen=True)
+class Drive:
+    """One joint motor with its servo drive (motor-shaft SI units)."""
+
+    P: float
+    Q: float
+    K_M: float
+    K_a: float
+    R: float
+    L: float
+    k: float
+    U_max: float
+    bandwidth: float
+    Tc: float
+    q0: float
+
+    @property
+    def gains(self) -> tuple[float, float, float, float]:
+        """(Kθ, Kω, Ki, KI) from (s + λ)⁴, see the module docstring."""
+        lam = self.bandwidth
+        c = self.P * self.L / self.K_M
+        return (4.0 * lam**3 * c, 6.0 * lam**2 * c - self.K_a, 4.0 * lam * self.L - self.R,
+                lam**4 * c)
+
+
+@dataclass(frozen=True)
+class Body:
+    """Robot body, arm masses and inclinometer."""
+
+    slope_deg: float
+    g: float
+    m_arm: float
+    m_hand: float
+    l_arm: float
+    k_rotation: float
+    k_stretch: float
+    h_base: float
+    y_base: float
+    I_body: float
+    K_body: float
+    c_body: float
+    T_sensor: float
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Rest-to-rest segments through common via times, per axis (JOINTS order)."""
+
+    times: tuple[float, ...]
+    values: tuple[tuple[float, ...], ...]
+    order: int
+
+    def at(self, t: float) -> list[tuple[float, float, float, float]]:
+        """(q, q', q'', q''') of every axis at ``t``; right-continuous at via times."""
+        times = self.times
+        k = -1
+        for index, tv in enumerate(times):
+            if tv <= t + 1e-9 * max(1.0, abs(t)):
+                k = index
+        if k < 0 or k >= len(times) - 1:
+            column = 0 if k < 0 else len(times) - 1
+            return [(v[column], 0.0, 0.0, 0.0) for v in self.values]
+        duration = times[k + 1] - times[k]
+        s = min(max((t - times[k]) / duration, 0.0), 1.0)
+        if self.order == 5:   # 10 s³ − 15 s⁴ + 6 s⁵ and its s-derivatives
+            blend = (10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4,
+                     60 * s - 180 * s**2 + 120 * s**3, 60 - 360 * s + 360 * s**2)
+        elif self.order == 3:  # 3 s² − 2 s³
+            blend = (3 * s**2 - 2 * s**3, 6 * s - 6 * s**2, 6 - 12 * s, -12.0)
+        else:
+            raise ValueError(f"planner.order = {self.order} is not 3 or 5")
+        out = []
+        for v in self.values:
+            delta = v[k + 1] - v[k]
+            out.append((v[k] + delta * blend[0], delta * blend[1] / duration,
+                        delta * blend[2] / duration**2, delta * blend[3] / duration**3))
+        return out
+
+
+def build_model(values: dict[str, object]) -> tuple[list[Drive], Body, Plan]:
+    """Drives, body and plan from the merged parameter values (all must be present)."""
+    def get(name: str) -> object:
+        if name not in values:
+            raise KeyError(f"parameter {name} is not set by {[p.name for p in PARAMETER_SETS]}")
+        return values[name]
+
+    drives = []
+    for joint in JOINTS:
+        if int(get(f"{joint}.mode")) != 1:
+            raise ValueError(f"{joint}.mode must be 1 (servo) for this reference")
+        drives.append(Drive(*(float(get(f"{joint}.{n}")) for n in (
+            "P", "Q", "K_M", "K_a", "R", "L", "k", "U_max", "bandwidth", "control_period",
+            "q0"))))
+    if len({d.Tc for d in drives}) != 1:
+        raise ValueError("all drives must share one control_period")
+    body = Body(*(float(get(f"body.{n}")) for n in (
+        "slope_deg", "g", "m_arm", "m_hand", "l_arm", "k_rotation", "k_stretch", "h_base",
+        "y_base", "I_body", "K_body", "c_body", "T_sensor")))
+    times = tuple(numbers(str(get("planner.via_times"))))
+    plan = Plan(times, tuple(tuple(numbers(str(get(f"planner.{j}.via")))) for j in JOINTS),
+                int(get("planner.order")))
+    for joint, drive, via in zip(JOINTS, drives, plan.values):
+        if abs(drive.q0 - via[0]) > 1e-12:
+            raise ValueError(f"{joint}.q0 = {drive.q0} differs from the plan's start {via[0]}")
+    return drives, body, plan
+
+
+# -- continuous physics --------------------------------------------------------------------
+def shaft_loads(body: Body, theta2: float, d3: float) -> tuple[float, float]:
+    """Gravity load torques at the rotation and stretch motor shafts [N·m]."""
+    joint_rotation, joint_stretch = joint_loads(body, theta2, d3)
+    return body.k_rotation * joint_rotation, body.k_stretch * joint_stretch
+
+
+def joint_loads(body: Body, theta2: float, d3: float) -> tuple[float, float]:
+    """Gravity loads on the rotation [N·m] and stretch [N] joints (oppose + motion)."""
+    moment_of_mass = body.m_arm * (d3 - 0.5 * body.l_arm) + body.m_hand * d3
+    return (body.g * math.cos(theta2) * moment_of_mass,
+            (body.m_arm + body.m_hand) * body.g * math.sin(theta2))
+
+
+def reaction_moment(body: Body, th: float, th_d: float, th_dd: float, r3: float, r3_d: float,
+                    r3_dd: float, d4: float, d4_dd: float) -> float:
+    """Σ p × (−m (p'' − g_vec)) of the arm's centre of mass and the hand [N·m].
+
+    A point on the arm axis at radius r(t) from the base, in the X–Y plane, has
+    p = (−h_base + r sin θ2, y_base + y). Differentiating twice,
+    p_x'' = r'' sin θ2 + 2 r' θ2' cos θ2 + r θ2'' cos θ2 − r θ2'² sin θ2, p_y'' = y''.
+    """
+    s, c = math.sin(th), math.cos(th)
+    total = 0.0
+    for mass, radius, y, y_dd in ((body.m_arm, r3 - 0.5 * body.l_arm, 0.0, 0.0),
+                                  (body.m_hand, r3, d4, d4_dd)):
+        px = -body.h_base + radius * s
+        py = body.y_base + y
+        ax = r3_dd * s + 2.0 * r3_d * th_d * c + radius * (th_dd * c - th_d * th_d * s)
+        fx = -mass * (ax + body.g)   # −m (p_x'' − (−g))
+        fy = -mass * y_dd
+        total += px * fy - py * fx
+    return total
+
+
+class System:
+    """The monolithic model: right-hand side, sampled drive law, outputs."""
+
+    def __init__(self, drives: list[Drive], body: Body, plan: Plan) -> None:
+        self.drives, self.body, self.plan = drives, body, plan
+        self.Tc = drives[0].Tc
+        self.gains = [d.gains for d in drives]
+        theta0 = [d.q0 / d.k for d in drives]
+        load0 = shaft_loads(body, drives[ROT].k * theta0[ROT], drives[STR].k * theta0[STR])
+        loads = (load0[0], load0[1], 0.0, 0.0)
+        currents = [(d.Q + tau) / d.K_M for d, tau in zip(drives, loads)]
+        self.hold_voltage = [min(max(d.R * i, -d.U_max), d.U_max)
+                             for d, i in zip(drives, currents)]
+        self.y0 = np.array([v for j in range(4) for v in (theta0[j], 0.0, currents[j])]
+                           + [0.0, 0.0, body.slope_deg])
+        q0 = [d.q0 for d in drives]
+        self.m_trim = reaction_moment(body, q0[ROT], 0.0, 0.0, q0[STR], 0.0, 0.0, q0[VER], 0.0)
+
+    def loads(self, y: np.ndarray) -> tuple[float, float, float, float]:
+        d = self.drives
+        rot, stretch = shaft_loads(self.body, d[ROT].k * y[0], d[STR].k * y[3])
+        return rot, stretch, 0.0, 0.0
+
+    def rhs(self, t: float, y: np.ndarray, voltages: tuple[float, ...],
+            held: tuple | None = None) -> list[float]:
+        """dy/dt with the drive voltages held at ``voltages``.
+
+        ``held`` (verification only, see :func:`simulate`): ``(t_n, loads, motion)``
+        replaces the continuous gravity loads by ``loads`` (held from t_n) and drives
+        the body with ``motion`` = (q, q', q'') of rotation, stretch and vertical at
+        t_n, extrapolated with constant acceleration.
+        """
+        d, b = self.drives, self.body
+        yl = y.tolist()
+        taus = self.loads(y) if held is None else held[1]
+        dy = [0.0] * 15
+        qd = [0.0] * 4
+        qdd = [0.0] * 4
+        for j in range(4):
+            m = d[j]
+            theta, omega, current = yl[3 * j: 3 * j + 3]
+            alpha = (m.K_M * current - m.Q - taus[j]) / m.P
+            dy[3 * j] = omega
+            dy[3 * j + 1] = alpha
+            dy[3 * j + 2] = (voltages[j] - m.R * current - m.K_a * omega) / m.L
+            qd[j] = m.k * omega
+            qdd[j] = m.k * alpha
+        if held is None:
+            moment = reaction_moment(b, d[ROT].k * yl[0], qd[ROT], qdd[ROT], d[STR].k * yl[3],
+                                     qd[STR], qdd[STR], d[VER].k * yl[9], qdd[VER])
+        else:
+            tau = t - held[0]
+            (r, rd, rdd), (e, ed, edd), (v, vd, vdd) = held[2]
+            moment = reaction_moment(b, r + tau * rd + 0.5 * tau * tau * rdd, rd + tau * rdd,
+                                     rdd, e + tau * ed + 0.5 * tau * tau * edd, ed + tau * edd,
+                                     edd, v + tau * vd + 0.5 * tau * tau * vdd, vdd)
+        moment -= self.m_trim
+        phi, phi_d, tilt = yl[12:15]
+        dy[12] = phi_d
+        dy[13] = (moment - b.c_body * phi_d - b.K_body * phi) / b.I_body
+        dy[14] = (b.slope_deg + math.degrees(phi) - tilt) / b.T_sensor
+        return dy
+
+    def held(self, t: float, y: np.ndarray) -> tuple:
+        """(t, loads, motion) of a sampled coupling at ``t``, see :meth:`rhs`."""
+        taus = self.loads(y)
+        motion = []
+        for j in (ROT, STR, VER):
+            m = self.drives[j]
+            alpha = (m.K_M * y[3 * j + 2] - m.Q - taus[j]) / m.P
+            motion.append((m.k * y[3 * j], m.k * y[3 * j + 1], m.k * alpha))
+        return t, taus, tuple(motion)
+
+    def control(self, t: float, y: np.ndarray, integral: list[float]) -> list[float]:
+        """Drive voltages at sample time ``t``; updates the integrators in place."""
+        reference = self.plan.at(t)
+        taus = self.loads(y)
+        voltages = []
+        for j, (m, (k_th, k_om, k_i, k_int)) in enumerate(zip(self.drives, self.gains)):
+            q_r, qd_r, qdd_r, qddd_r = (v / m.k for v in reference[j])
+            theta, omega, current = y[3 * j: 3 * j + 3]
+            i_ff = (m.P * qdd_r + m.Q + taus[j]) / m.K_M
+            u_ff = m.R * i_ff + m.L * m.P * qddd_r / m.K_M + m.K_a * qd_r
+            error = q_r - theta
+            u = (u_ff + k_th * error + k_om * (qd_r - omega) + k_i * (i_ff - current)
+                 + k_int * integral[j])
+            u_sat = min(max(u, -m.U_max), m.U_max)
+            pushing_out = (u > m.U_max and error > 0.0) or (u < -m.U_max and error < 0.0)
+            if not pushing_out:
+                integral[j] += error * self.Tc
+            voltages.append(u_sat)
+        return voltages
+
+    def row(self, t: float, y: np.ndarray, voltages: list[float]) -> list[float]:
+        """One output row (see :data:`COLUMNS`)."""
+        d = self.drives
+        out = [t]
+        for j in range(4):
+            out += [d[j].k * y[3 * j], d[j].k * y[3 * j + 1], y[3 * j + 2], voltages[j]]
+        th, d3, d1, d4 = (d[j].k * y[3 * j] for j in range(4))
+        load_rotation, load_stretch = joint_loads(self.body, th, d3)
+        out += [y[14], y[12], d3 * math.sin(th), d4, d1 + d3 * math.cos(th),
+                load_rotation, load_stretch]
+        return [float(v) for v in out]
+
+
+COLUMNS = (["time"] + [f"{j}.{v}" for j in JOINTS for v in ("q", "qd", "i", "U_applied")]
+           + ["body.tilt", "body.phi", "body.end.x", "body.end.y", "body.end.z",
+              "body.load.rotation", "body.load.stretch"])
+
+
+def simulate(system: System, rtol: float = RTOL, atol: np.ndarray = ATOL,
+             stop: float = STOP, output_step: float = OUTPUT_STEP,
+             method: str = "DOP853", max_step: float = math.inf,
+             sampled_coupling: bool = False) -> np.ndarray:
+    """Run the monolithic model; rows every ``output_step`` (a multiple of Tc).
+
+    ``sampled_coupling`` (verification only) couples drives and body as a Jacobi
+    co-simulation with communication step Tc does: the gravity loads of each sample
+    instant are held over its control period, and the body sees the joint motion of
+    the sample instant extrapolated with constant acceleration. The reference proper
+    (``False``) evaluates both continuously.
+    """
+    tc = system.Tc
+    n_samples = round((stop - START) / tc)
+    every = round(output_step / tc)
+    if abs(n_samples * tc - (stop - START)) > 1e-9 or abs(every * tc - output_step) > 1e-12:
+        raise ValueError("stop time and output step must be multiples of control_period")
+    y = system.y0.copy()
+    integral = [0.0] * 4
+    voltages = list(system.hold_voltage)
+    rows = [system.row(START, y, voltages)]
+    for n in range(n_samples):
+        t0 = START + n * tc
+        t1 = START + (n + 1) * tc
+        voltages = system.control(t0, y, integral)
+        sol = solve_ivp(system.rhs, (t0, t1), y, method=method, rtol=rtol, atol=atol,
+                        max_step=max_step,
+                        args=(tuple(voltages), system.held(t0, y) if sampled_coupling else None))
+        if not sol.success:
+            raise RuntimeError(f"integration failed on [{t0}, {t1}]: {sol.message}")
+        y = sol.y[:, -1]
+        if (n + 1) % every == 0:
+            rows.append(system.row(round(t1, 12), y, voltages))
+    return np.array(rows)
+
+
+def write_csv(path: Path, data: np.ndarray) -> None:
+    lines = [",".join(f'"{c}"' for c in COLUMNS)]
+    lines += [",".join(repr(float(v)) for v in row) for row in data]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def write_opt(path: Path, step: float, rtol: float) -> None:
+    path.write_text(f"StartTime, {START!r}\nStopTime, {STOP!r}\nStepSize, {step!r}\n"
+                    f"RelTol, {rtol!r}\n", encoding="utf-8")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true",
+                        help="repeat with rtol 1e-12 and report the largest differences")
+    parser.add_argument("--output-dir", type=Path, default=HERE)
+    args = parser.parse_args(argv)
+    system = System(*build_model(load_parameters()))
+    wall = time.perf_counter()
+    data = simulate(system)
+    seconds = time.perf_counter() - wall
+    args.output_dir.mkdir(parents=True, exist_ok=True)
+    write_csv(args.output_dir / "arm2_ref.csv", data)
+    write_opt(args.output_dir / "arm2_ref.opt", OUTPUT_STEP, RTOL)
+    print(f"wrote {args.output_dir / 'arm2_ref.csv'} ({len(data)} rows) in {seconds:.1f} s")
+    if args.check:
+        # DOP853 takes one step per 1-ms interval at rtol 1e-10 (|λ|·Tc ≈ 0.1, so
+        # its 8th-order error estimate is tiny): compare with (a) the same method
+        # forced to 8 steps per interval at rtol 1e-12 and (b) an implicit method of a
+        # different family (Radau IIA, order 5).
+        variants = {
+            "DOP853 rtol 1e-12, max_step Tc/8": dict(rtol=1e-12, atol=ATOL / 100.0,
+                                                     max_step=system.Tc / 8),
+            "Radau rtol 1e-10": dict(rtol=1e-10, atol=ATOL, method="Radau"),
+        }
+        for label, options in variants.items():
+            wall = time.perf_counter()
+            other = simulate(system, **options)
+            print(f"{label}: {time.perf_counter() - wall:.1f} s; max |difference|:")
+            for index, name in enumerate(COLUMNS[1:], start=1):
+                diff = np.max(np.abs(other[:, index] - data[:, index]))
+                print(f"  {name:22s} {diff:.3e}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

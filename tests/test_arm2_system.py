@@ -1,0 +1,222 @@
+"""The arm2 system (ssp/arm2) against the monolithic reference and the issue's
+tracking requirements.
+
+The co-simulation runs once per module at the SSD's default settings (Jacobi,
+communication step 1 ms = the drives' control period) and once with the cubic plan
+(``planner.order=3``). Tolerances and their measured values: ssp/reference/readme.md.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.util import read_csv
+
+from orchestrator.observers import Recorder
+from orchestrator.run import RunSettings, simulate
+
+pytestmark = pytest.mark.integration
+
+REPO = Path(__file__).resolve().parents[1]
+REFERENCE_DIR = REPO / "ssp" / "reference"
+REFERENCE_CSV = REFERENCE_DIR / "arm2_ref.csv"
+
+JOINTS = ("rotation", "stretch", "lateral", "vertical")
+# Table 1 (errata E1: mm -> m) at the via times 0, 5, 10, 15 s.
+VIA_TIMES = (0.0, 5.0, 10.0, 15.0)
+TABLE_1 = {
+    "rotation": (-math.pi / 2, math.pi / 2, math.pi / 2, math.pi / 2),
+    "stretch": (0.3155, 0.4655, 0.4655, 0.4655),
+    "lateral": (0.0085, 0.0085, 0.1865, 0.1865),
+    "vertical": (-0.1585, -0.1585, -0.1585, -0.0010),
+}
+U_MAX = 24.0  # V, paper / arm2_physical.ssv
+# Issue 4: tracking of the planned motion, rotation [rad] and prismatic joints [m].
+TRACKING = {"rotation": 1e-3, "stretch": 1e-4, "lateral": 1e-4, "vertical": 1e-4}
+# At rest at 5, 10, 15 s: |q - Table 1| and |qd| (rad, rad/s or m, m/s). Measured at
+# the default settings: rotation 2.0e-7 rad, 2.4e-6 rad/s (at 5 s); prismatic
+# <= 5.7e-8 m, 7.2e-8 m/s; cubic plan: rotation 1.3e-6 rad, 6.2e-7 rad/s.
+REST_POSITION = {"rotation": 1e-5, "stretch": 1e-6, "lateral": 1e-6, "vertical": 1e-6}
+REST_SPEED = {"rotation": 1e-4, "stretch": 1e-5, "lateral": 1e-5, "vertical": 1e-5}
+
+# Co-simulation (defaults) vs monolithic reference: column -> (measured max |error|
+# over the 1501 instants of the 0.01-s grid, tolerance). Tolerance = 3.5-5x the
+# measured error; for the lateral and vertical joints, which carry no load and are
+# therefore coupled one way only (planner -> drive, exact at h = Tc under Jacobi), the
+# error is round-off of two different integrators and the tolerance is a floor.
+SYSTEM_TOLERANCE = {
+    "rotation.q": (2.17e-7, 1e-6),
+    "rotation.qd": (3.99e-7, 2e-6),
+    "rotation.i": (4.02e-3, 1.5e-2),
+    "rotation.U_applied": (4.09e-3, 1.5e-2),
+    "stretch.q": (9.63e-9, 4e-8),
+    "stretch.qd": (3.79e-8, 1.5e-7),
+    "stretch.i": (7.22e-5, 3e-4),
+    "stretch.U_applied": (7.70e-5, 3e-4),
+    "lateral.q": (8.6e-16, 1e-12),
+    "lateral.qd": (4.5e-14, 1e-11),
+    "lateral.i": (1.7e-13, 1e-11),
+    "lateral.U_applied": (9.1e-12, 1e-9),
+    "vertical.q": (2.2e-16, 1e-12),
+    "vertical.qd": (3.6e-14, 1e-11),
+    "vertical.i": (8.4e-14, 1e-11),
+    "vertical.U_applied": (7.4e-12, 1e-9),
+    "body.tilt": (1.25e-4, 5e-4),
+    "body.phi": (2.28e-6, 1e-5),
+    "body.end.x": (8.49e-8, 4e-7),
+    "body.end.y": (2.2e-16, 1e-12),
+    "body.end.z": (5.48e-8, 2.5e-7),
+    "body.load.rotation": (1.60e-6, 8e-6),
+    "body.load.stretch": (1.02e-5, 5e-5),
+}
+
+
+def blend(order: int, s: np.ndarray) -> np.ndarray:
+    """Rest-to-rest shape h(s), h(0) = 0, h(1) = 1 (quintic eq. (28) or cubic)."""
+    if order == 5:
+        return s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
+    return s**2 * (3.0 - 2.0 * s)
+
+
+def planned(joint: str, t: np.ndarray, order: int) -> np.ndarray:
+    """Table 1 motion of ``joint`` at times ``t`` (closed form, per segment)."""
+    values = TABLE_1[joint]
+    q = np.full_like(t, values[-1], dtype=float)
+    for k in range(len(VIA_TIMES) - 1):
+        t0, t1 = VIA_TIMES[k], VIA_TIMES[k + 1]
+        inside = (t >= t0) & (t < t1)
+        s = (t[inside] - t0) / (t1 - t0)
+        q[inside] = values[k] + (values[k + 1] - values[k]) * blend(order, s)
+    return q
+
+
+def run(ssp: Path, settings: RunSettings) -> np.ndarray:
+    recorder = Recorder()
+    simulate(ssp, settings, [recorder])
+    assert recorder.error is None
+    return recorder.array()
+
+
+@pytest.fixture(scope="module")
+def quintic(arm2_ssp: Path) -> np.ndarray:
+    """The co-simulation at the SSD's default settings."""
+    return run(arm2_ssp, RunSettings())
+
+
+@pytest.fixture(scope="module")
+def cubic(arm2_ssp: Path) -> np.ndarray:
+    """The cubic comparison: --set planner.order=3."""
+    return run(arm2_ssp, RunSettings(overrides=(("planner.order", "3"),)))
+
+
+@pytest.fixture(scope="module")
+def reference() -> np.ndarray:
+    return read_csv(str(REFERENCE_CSV))
+
+
+@pytest.fixture(scope="module")
+def reference_model():
+    """The reference script as a module (it is a standalone script, not a package)."""
+    spec = importlib.util.spec_from_file_location(
+        "make_arm2_reference", REFERENCE_DIR / "make_arm2_reference.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault(spec.name, module)
+    spec.loader.exec_module(module)
+    return module
+
+
+def at_times(result: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Rows of ``result`` at exactly ``times`` (all must be communication points)."""
+    idx = np.minimum(np.searchsorted(result["time"], times - 1e-9), len(result) - 1)
+    assert np.max(np.abs(result["time"][idx] - times)) < 1e-9, "missing output instants"
+    return result[idx]
+
+
+# -- the reference files -------------------------------------------------------------
+def test_reference_files_cover_the_experiment(reference: np.ndarray) -> None:
+    assert set(SYSTEM_TOLERANCE) == set(reference.dtype.names) - {"time"}
+    assert len(reference) == 1501
+    np.testing.assert_allclose(reference["time"], np.arange(1501) * 0.01, atol=1e-12)
+    options = dict(line.split(",") for line in
+                   (REFERENCE_DIR / "arm2_ref.opt").read_text().splitlines())
+    assert float(options["StartTime"]) == 0.0 and float(options["StopTime"]) == 15.0
+    assert float(options["StepSize"]) == 0.01
+
+
+def test_reference_is_up_to_date(reference: np.ndarray, reference_model) -> None:
+    """The first second of the reference, recomputed from the current parameter sets."""
+    m = reference_model
+    system = m.System(*m.build_model(m.load_parameters()))
+    fresh = m.simulate(system, stop=1.0)
+    for index, name in enumerate(m.COLUMNS):
+        np.testing.assert_allclose(fresh[:, index], reference[name][:101], rtol=1e-9,
+                                   atol=1e-12, err_msg=name)
+
+
+# -- co-simulation vs monolithic reference ------------------------------------------
+def test_cosimulation_matches_monolithic_reference(quintic: np.ndarray,
+                                                   reference: np.ndarray) -> None:
+    rows = at_times(quintic, reference["time"])
+    failures = []
+    for name, (_, tolerance) in SYSTEM_TOLERANCE.items():
+        error = float(np.max(np.abs(rows[name] - reference[name])))
+        if not error <= tolerance:
+            failures.append(f"{name}: max |error| {error:.3e} > {tolerance:.1e}")
+    assert not failures, "\n".join(failures)
+
+
+def test_sampled_coupling_reproduces_the_cosimulation(quintic: np.ndarray,
+                                                      reference_model) -> None:
+    """The reference model with the coupling of a Jacobi co-simulation at h = Tc
+    (loads held over each control period, body inputs extrapolated from the sample)
+    equals the FMU co-simulation to round-off: same equations, drive law and gains."""
+    m = reference_model
+    system = m.System(*m.build_model(m.load_parameters()))
+    sampled = m.simulate(system, sampled_coupling=True)
+    rows = at_times(quintic, sampled[:, 0])
+    for index, name in enumerate(m.COLUMNS[1:], start=1):
+        tolerance = 1e-8 if name.endswith("U_applied") else 1e-9
+        error = float(np.max(np.abs(rows[name] - sampled[:, index])))
+        assert error <= tolerance, f"{name}: {error:.3e} > {tolerance:.0e}"
+
+
+# -- the issue's requirements ----------------------------------------------------------
+@pytest.mark.parametrize("joint", JOINTS)
+def test_quintic_tracking(quintic: np.ndarray, joint: str) -> None:
+    t = quintic["time"]
+    error = np.max(np.abs(quintic[f"{joint}.q"] - planned(joint, t, 5)))
+    assert error <= TRACKING[joint]
+    # The drive follows the planner's output, which is Table 1's quintic.
+    assert np.max(np.abs(quintic[f"planner.{joint}.q"] - planned(joint, t, 5))) < 1e-12
+
+
+@pytest.mark.parametrize("plan", ["quintic", "cubic"])
+def test_voltage_within_limit(plan: str, request: pytest.FixtureRequest) -> None:
+    result = request.getfixturevalue(plan)
+    for joint in JOINTS:
+        assert np.max(np.abs(result[f"{joint}.U_applied"])) <= U_MAX
+
+
+@pytest.mark.parametrize("plan", ["quintic", "cubic"])
+def test_at_rest_at_table_values(plan: str, request: pytest.FixtureRequest) -> None:
+    result = request.getfixturevalue(plan)
+    rows = at_times(result, np.array(VIA_TIMES[1:]))
+    for joint in JOINTS:
+        target = np.array(TABLE_1[joint][1:])
+        assert np.max(np.abs(rows[f"{joint}.q"] - target)) <= REST_POSITION[joint], joint
+        assert np.max(np.abs(rows[f"{joint}.qd"])) <= REST_SPEED[joint], joint
+
+
+@pytest.mark.parametrize("joint", JOINTS)
+def test_cubic_comparison_follows_the_cubic(cubic: np.ndarray, joint: str) -> None:
+    t = cubic["time"]
+    q = cubic[f"{joint}.q"]
+    assert np.max(np.abs(q - planned(joint, t, 3))) <= TRACKING[joint]
+    # ... and not the quintic: the two plans differ by up to 5.4 % of each travel.
+    travel = np.ptp(TABLE_1[joint])
+    assert np.max(np.abs(q - planned(joint, t, 5))) > 0.04 * travel
