@@ -135,29 +135,42 @@ class Link:
 
 
 class Exchange:
-    """Connections of a system compiled to index copies between slave buffers."""
+    """Connections of a system compiled to index copies between slave buffers.
+
+    Buffers live as long as the slaves, so each link is bound once to its source and
+    target arrays; identity links (no unit conversion, no transformation) are plain
+    copies.
+    """
 
     def __init__(self, system: System, slaves: dict[str, Port]) -> None:
         self.slaves = slaves
         self.links_from: dict[str, list[Link]] = {name: [] for name in slaves}
+        self._copies: dict[str, list[tuple[Any, int, Any, int]]] = {n: [] for n in slaves}
+        self._affine: dict[str, list[tuple[Any, int, Any, int, float, float]]] = {
+            n: [] for n in slaves}
         for conn in system.connections:
             src, dst = slaves[conn.source], slaves[conn.target]
             s_type = system.components[conn.source].variables[conn.source_var].type
             t_type = conn.type
-            self.links_from[conn.source].append(Link(
-                conn.source, s_type, src.read_names[s_type].index(conn.source_var),
-                conn.target, t_type, dst.write_names[t_type].index(conn.target_var),
-                conn.scale, conn.offset))
+            link = Link(conn.source, s_type, src.read_names[s_type].index(conn.source_var),
+                        conn.target, t_type, dst.write_names[t_type].index(conn.target_var),
+                        conn.scale, conn.offset)
+            self.links_from[conn.source].append(link)
+            s_values = src.read[s_type].values
+            t_values = dst.write[t_type].values
+            if t_type != "Real" or (link.scale == 1.0 and link.offset == 0.0):
+                self._copies[conn.source].append(
+                    (s_values, link.s_index, t_values, link.t_index))
+            else:
+                self._affine[conn.source].append(
+                    (s_values, link.s_index, t_values, link.t_index, link.scale, link.offset))
 
     def propagate(self, source: str) -> None:
         """Push the outputs of ``source`` into its consumers' input buffers."""
-        slaves = self.slaves
-        src = slaves[source]
-        for link in self.links_from[source]:
-            value = src.read[link.s_type].values[link.s_index]
-            if link.t_type == "Real":
-                value = link.scale * value + link.offset
-            slaves[link.target].write[link.t_type].values[link.t_index] = value
+        for s_values, s_index, t_values, t_index in self._copies[source]:
+            t_values[t_index] = s_values[s_index]
+        for s_values, s_index, t_values, t_index, scale, offset in self._affine[source]:
+            t_values[t_index] = scale * s_values[s_index] + offset
 
 
 # -- stepping policies ---------------------------------------------------------------
@@ -274,6 +287,8 @@ class Master:
         except KeyError as err:
             raise UsageError(f"result column {err.args[0]}") from None
         self.column_names = [f"{c}.{v}" for c, v in columns]
+        self._cells = [(slave.read[var_type].values, index)
+                       for slave, var_type, index in self._columns]
         self._event_sources = [
             (slaves[name], *self._locate(slaves[name], var))
             for name in system.order for var in system.components[name].event_outputs]
@@ -337,9 +352,11 @@ class Master:
         self.settle()
 
     def _row(self) -> list[float]:
-        return [slave.read[var_type].values[index] for slave, var_type, index in self._columns]
+        return [values[index] for values, index in self._cells]
 
     def _notify_record(self, tick: int) -> None:
+        if not self.observers:
+            return
         row = self._row()
         t = to_seconds(tick)
         for observer in self.observers:

@@ -128,24 +128,13 @@ class FmuSlave:
 
     @contextlib.contextmanager
     def _guard(self, what: str) -> Iterator[None]:
+        """The one checkpoint for life-cycle calls: FMI status -> SimulationError."""
         start = time.perf_counter()
-        if len(self.messages) > 500:  # a chatty FMU must not grow memory without bound
-            del self.messages[:-100]
         logged = len(self.messages)
         try:
             yield
-        except FMICallException as err:
-            if err.status == 4:
-                # fmi2Fatal: FMI 2.0 forbids any further call, fmi2FreeInstance included
-                # (pythonfmu would also release its Python objects a second time).
-                self.fatal = True
-            detail = self.first_problem(logged)
-            status = _STATUS.get(err.status, err.status)
-            raise SimulationError(self.name, self.time,
-                                  f"{what} returned {status}" + (f": {detail}" if detail else "")
-                                  ) from None
-        except OSError as err:
-            raise SimulationError(self.name, self.time, f"{what}: {err}") from None
+        except (FMICallException, OSError) as err:
+            self._raise(err, what, logged)
         finally:
             self.seconds += time.perf_counter() - start
 
@@ -153,8 +142,14 @@ class FmuSlave:
     def instantiate(self, start_time: float, stop_time: float) -> None:
         self.time = start_time
         with self._guard("fmi2Instantiate"):
-            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+            try:
+                self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+            except FMICallException:
+                raise
+            except Exception as err:  # fmpy raises a bare Exception for a NULL instance
+                raise OSError(self.first_problem() or str(err)) from None
             self.instantiated = True
+        self._compile()
         with self._guard("fmi2SetupExperiment"):
             self.fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
 
@@ -185,39 +180,72 @@ class FmuSlave:
             self.fmu.exitInitializationMode()
         self.initialized = True
 
-    # -- exchange ---------------------------------------------------------------
+    # -- exchange (the hot path: no per-call allocation, one try per batch) -----------
+    def _compile(self) -> None:
+        """Bind the batched calls once the instance exists."""
+        fmu, comp = self.fmu, self.fmu.component
+        getters = {"Real": fmu.fmi2GetReal, "Integer": fmu.fmi2GetInteger,
+                   "Enumeration": fmu.fmi2GetInteger, "Boolean": fmu.fmi2GetBoolean}
+        setters = {"Real": fmu.fmi2SetReal, "Integer": fmu.fmi2SetInteger,
+                   "Enumeration": fmu.fmi2SetInteger, "Boolean": fmu.fmi2SetBoolean}
+        self._gets = [(getters[t], comp, b.vrs, b.size, b.values)
+                      for t, b in self.read.items() if t != "String"]
+        self._sets = [(setters[t], comp, b.vrs, b.size, b.values)
+                      for t, b in self.write.items() if t != "String"]
+        self._get_strings = [b for t, b in self.read.items() if t == "String"]
+        self._set_strings = [b for t, b in self.write.items() if t == "String"]
+        self._step = fmu.fmi2DoStep
+        self._true = fmi2Boolean(1)
+
+    def _raise(self, err: Exception, what: str, logged: int) -> None:
+        if isinstance(err, FMICallException):
+            if err.status == 4:
+                self.fatal = True
+            detail = self.first_problem(logged)
+            status = _STATUS.get(err.status, err.status)
+            raise SimulationError(self.name, self.time, f"{what} returned {status}"
+                                  + (f": {detail}" if detail else "")) from None
+        raise SimulationError(self.name, self.time, f"{what}: {err}") from None
+
     def get_values(self) -> None:
         """Read every variable of the read set into its buffer."""
-        fmu, comp = self.fmu, self.fmu.component
-        with self._guard("fmi2Get"):
-            for var_type, batch in self.read.items():
-                if var_type == "Real":
-                    fmu.fmi2GetReal(comp, batch.vrs, batch.size, batch.values)
-                elif var_type in ("Integer", "Enumeration"):
-                    fmu.fmi2GetInteger(comp, batch.vrs, batch.size, batch.values)
-                elif var_type == "Boolean":
-                    fmu.fmi2GetBoolean(comp, batch.vrs, batch.size, batch.values)
-                else:
-                    batch.values[:] = fmu.getString(list(batch.vrs))
+        start, logged = time.perf_counter(), len(self.messages)
+        try:
+            for function, comp, vrs, size, values in self._gets:
+                function(comp, vrs, size, values)
+            for batch in self._get_strings:
+                batch.values[:] = self.fmu.getString(list(batch.vrs))
+        except (FMICallException, OSError) as err:
+            self._raise(err, "fmi2Get", logged)
+        finally:
+            self.seconds += time.perf_counter() - start
 
     def set_values(self) -> None:
         """Write the input buffers to the FMU."""
-        fmu, comp = self.fmu, self.fmu.component
-        with self._guard("fmi2Set"):
-            for var_type, batch in self.write.items():
-                if var_type == "Real":
-                    fmu.fmi2SetReal(comp, batch.vrs, batch.size, batch.values)
-                elif var_type in ("Integer", "Enumeration"):
-                    fmu.fmi2SetInteger(comp, batch.vrs, batch.size, batch.values)
-                elif var_type == "Boolean":
-                    fmu.fmi2SetBoolean(comp, batch.vrs, batch.size, batch.values)
-                else:
-                    fmu.setString(list(batch.vrs), list(batch.values))
+        if not self.write:
+            return
+        start, logged = time.perf_counter(), len(self.messages)
+        try:
+            for function, comp, vrs, size, values in self._sets:
+                function(comp, vrs, size, values)
+            for batch in self._set_strings:
+                self.fmu.setString(list(batch.vrs), list(batch.values))
+        except (FMICallException, OSError) as err:
+            self._raise(err, "fmi2Set", logged)
+        finally:
+            self.seconds += time.perf_counter() - start
 
     def do_step(self, current_time: float, step_size: float) -> None:
         self.time = current_time
-        with self._guard(f"fmi2DoStep(h = {step_size:.9g} s)"):
-            self.fmu.fmi2DoStep(self.fmu.component, current_time, step_size, fmi2Boolean(1))
+        if len(self.messages) > 500:  # a chatty FMU must not grow memory without bound
+            del self.messages[:-100]
+        start, logged = time.perf_counter(), len(self.messages)
+        try:
+            self._step(self.fmu.component, current_time, step_size, self._true)
+        except (FMICallException, OSError) as err:
+            self._raise(err, f"fmi2DoStep(h = {step_size:.9g} s)", logged)
+        finally:
+            self.seconds += time.perf_counter() - start
         self.time = current_time + step_size
 
     def close(self, abandon: bool = False) -> None:
