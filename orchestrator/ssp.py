@@ -12,8 +12,10 @@ and ``suppressUnitConversion``, connector types with units, ``ssd:Units``,
 ``.ssv`` files resolved against the SSD, with ``prefix``), ``DefaultExperiment`` and
 two annotations on the system:
 
+* on ``ssd:DefaultExperiment``, ``com.opensimulationplatform``:
+  ``osp:Algorithm/osp:FixedStepAlgorithm/@baseStepSize`` (the form current libcosim reads);
 * ``org.open-simulation-platform``: ``osp:SimulationInformation/osp:FixedStepMaster/@stepSize``
-  (the step-size annotation libcosim reads);
+  (the form of older OSP tools);
 * ``org.arm2-cosim.master`` (namespace :data:`MASTER_NS`): ``<m:Master stepSize=".."
   algorithm="gauss-seidel|jacobi"><m:EventTime value=".."/>...</m:Master>``.
 
@@ -49,6 +51,7 @@ NS = {
 MASTER_NS = "https://arm2-cosim.org/SSP/master"
 MASTER_ANNOTATION = "org.arm2-cosim.master"
 OSP_ANNOTATION = "org.open-simulation-platform"
+OSP_EXPERIMENT_ANNOTATION = "com.opensimulationplatform"
 FMU_MIME = "application/x-fmu-sharedlibrary"
 SSV_MIME = "application/x-ssp-parameter-set"
 SCALAR_TYPES = ("Real", "Integer", "Boolean", "String")
@@ -311,6 +314,22 @@ def _connector_decl(connector: etree._Element) -> ConnectorDecl:
     return ConnectorDecl(connector.get("name"), connector.get("kind"), typed, unit)
 
 
+def _experiment_annotation(experiment: etree._Element, ssd: Path,
+                           desc: SystemDescription) -> None:
+    """libcosim's current form: DefaultExperiment/Annotations/Annotation
+    [@type='com.opensimulationplatform']/osp:Algorithm/osp:FixedStepAlgorithm/@baseStepSize."""
+    annotations = experiment.find("ssd:Annotations", NS)
+    for annotation in annotations.findall("ssc:Annotation", NS) if annotations is not None else []:
+        if annotation.get("type") != OSP_EXPERIMENT_ANNOTATION:
+            continue
+        algorithm = annotation.find("osp:Algorithm/osp:FixedStepAlgorithm", NS)
+        if algorithm is not None and algorithm.get("baseStepSize") is not None:
+            where = _where(ssd, annotation)
+            desc.step_size = _float(algorithm.get("baseStepSize"),
+                                    f"{where} osp:FixedStepAlgorithm/@baseStepSize")
+            desc.step_size_origin = f"SSD annotation {OSP_EXPERIMENT_ANNOTATION} ({where})"
+
+
 def _master_annotation(system: etree._Element, ssd: Path, desc: SystemDescription) -> None:
     annotations = system.find("ssd:Annotations", NS)
     if annotations is None:
@@ -414,6 +433,8 @@ def read_ssd(ssd: Path) -> SystemDescription:
         desc.stop_time = _float(experiment.get("stopTime"),
                                 f"{_where(ssd, experiment)} DefaultExperiment/@stopTime")
     _master_annotation(system, ssd, desc)
+    if experiment is not None:  # libcosim's DefaultExperiment form wins if present
+        _experiment_annotation(experiment, ssd, desc)
     return desc
 
 

@@ -34,9 +34,11 @@ DIRECT = ("end.x", "end.y", "end.z", "load.rotation", "load.stretch", "tau_load.
           "tau_load.stretch")
 # Tolerances on the states, relative to the signal's range over 0-15 s. The FMU sees
 # the inputs only every 0.01 s and holds qdd over the step; the moment of the arm's
-# acceleration is therefore first-order in h (measured: 4.9e-4 for phi and tilt,
-# 1.6e-3 for phi_dot at h = 0.01 s; it halves with h, see the convergence test).
-STATE_TOLERANCE = {"phi": 2e-3, "tilt": 2e-3, "phi_dot": 5e-3}
+# acceleration is therefore first-order in h (measured at h = 0.01 s: 3.0e-4 for phi,
+# 2.7e-4 for tilt, 7.6e-4 for phi_dot; it halves with h, see the convergence test).
+# The error is deterministic; the tolerances leave a margin of about 3. For tilt,
+# 1e-3 of its 2.49 deg range is 0.0025 deg, well below the cubic/quintic difference.
+STATE_TOLERANCE = {"phi": 1e-3, "tilt": 1e-3, "phi_dot": 2.5e-3}
 
 
 def pose(theta2: float, d3: float, d1: float = 0.0, d4: float = 0.0) -> ArmInputs:
@@ -76,65 +78,109 @@ def test_shaft_torques_scale_the_loads():
     assert shaft_torques(params, 0.3, 0.4) == pytest.approx((2.0 * rotation, 0.004 * stretch))
 
 
-def test_static_moment_only_from_hand_position_along_the_line():
-    # At rest only the gravity moment m g y_p remains: the arm (y = 0) and the
-    # rotation/stretch/lateral joints do not change it; the hand's d4 does.
+def static_moment(params: BodyParameters, theta2: float, d3: float, d1: float) -> float:
+    """ΣM at rest written out: −g Σ m z_p, z_p = z_base + d1 + r cos θ2."""
+    r_arm = d3 - params.l_arm / 2
+    z_arm = params.z_base + d1 + r_arm * math.cos(theta2)
+    z_hand = params.z_base + d1 + d3 * math.cos(theta2)
+    return -params.g * (params.m_arm * z_arm + params.m_hand * z_hand)
+
+
+def test_static_moment_is_the_lateral_lever_of_the_masses():
+    # At rest only the gravity moment −m g z_p remains: the rotation, stretch and
+    # lateral joints change z_p; the vertical joint (along the roll axis) does not.
     base = trim_moment(P, TABLE1_T0)
-    assert base == pytest.approx(P.g * (P.m_arm * P.y_base + P.m_hand * (P.y_base - 0.1585)))
-    assert trim_moment(P, pose(0.7, 0.45, 0.18, -0.1585)) == pytest.approx(base, abs=1e-13)
-    moved = trim_moment(P, pose(-math.pi / 2, 0.3155, 0.0085, -0.001))
-    assert moved - base == pytest.approx(P.m_hand * P.g * 0.1575)
+    assert base == pytest.approx(-P.g * (P.m_arm + P.m_hand) * 0.0085, rel=1e-12)
+    for theta2, d3, d1 in ((0.0, 0.4, 0.1), (0.7, 0.45, 0.18), (2.5, 0.35, -0.05)):
+        assert trim_moment(P, pose(theta2, d3, d1, -0.1585)) == pytest.approx(
+            static_moment(P, theta2, d3, d1), rel=1e-12)
+    moved = trim_moment(P, pose(-math.pi / 2, 0.3155, 0.1865, -0.1585))
+    assert moved - base == pytest.approx(-(P.m_arm + P.m_hand) * P.g * 0.178, rel=1e-12)
+    # z_base shifts both masses sideways.
+    shifted = dataclasses.replace(P, z_base=0.05)
+    assert trim_moment(shifted, TABLE1_T0) - base == pytest.approx(
+        -(P.m_arm + P.m_hand) * P.g * 0.05, rel=1e-12)
+    # h_base (depth of the base) only matters when the masses accelerate sideways.
+    deeper = dataclasses.replace(P, h_base=0.5)
+    assert trim_moment(deeper, pose(0.7, 0.45, 0.18)) == pytest.approx(
+        trim_moment(P, pose(0.7, 0.45, 0.18)), rel=1e-12)
+
+
+def test_vertical_joint_does_not_enter_the_roll():
+    arm = ArmInputs(JointSample(0.3, 0.5, -0.2), JointSample(0.4, 0.02, 0.1),
+                    JointSample(0.05, 0.03, 0.2), JointSample(-0.1585))
+    moved = dataclasses.replace(arm, vertical=JointSample(0.2, 0.4, 3.0))
+    assert body_moment(P, moved) == body_moment(P, arm)
 
 
 def test_dynamic_moment_matches_finite_differences_of_the_mass_positions():
-    """ΣM of a moving arm = Σ m [y (x'' + g) − x y''] with x'', y'' by differences."""
+    """ΣM of a moving arm = Σ m [x z'' − z (x'' + g)] with x'', z'' by differences."""
+    params = dataclasses.replace(P, z_base=0.07)
+
     def joints(t):
         return (0.3 + 0.8 * t + 0.4 * t * t, 0.35 + 0.1 * t - 0.05 * t * t,
                 -0.1 + 0.02 * t + 0.3 * t * t)
 
     def positions(t):
-        th, d3, d4 = joints(t)
-        r_arm = d3 - P.l_arm / 2
-        return ((-P.h_base + r_arm * math.sin(th), P.y_base),
-                (-P.h_base + d3 * math.sin(th), P.y_base + d4))
+        th, d3, d1 = joints(t)
+        return tuple((-params.h_base + r * math.sin(th),
+                      params.z_base + d1 + r * math.cos(th))
+                     for r in (d3 - params.l_arm / 2, d3))
 
     t, h = 0.4, 1e-4
-    th, d3, d4 = joints(t)
+    th, d3, d1 = joints(t)
     arm = ArmInputs(JointSample(th, 0.8 + 0.8 * t, 0.8), JointSample(d3, 0.1 - 0.1 * t, -0.1),
-                    JointSample(0.0), JointSample(d4, 0.02 + 0.6 * t, 0.6))
+                    JointSample(d1, 0.02 + 0.6 * t, 0.6), JointSample(0.3, 1.0, 5.0))
     expected = 0.0
-    for mass, now, before, after in zip((P.m_arm, P.m_hand), positions(t), positions(t - h),
-                                        positions(t + h), strict=True):
+    for mass, now, before, after in zip((params.m_arm, params.m_hand), positions(t),
+                                        positions(t - h), positions(t + h), strict=True):
         xdd = (after[0] - 2 * now[0] + before[0]) / h**2
-        ydd = (after[1] - 2 * now[1] + before[1]) / h**2
-        expected += mass * (now[1] * (xdd + P.g) - now[0] * ydd)
-    assert body_moment(P, arm) == pytest.approx(expected, rel=1e-6)
+        zdd = (after[1] - 2 * now[1] + before[1]) / h**2
+        expected += mass * (now[0] * zdd - now[1] * (xdd + params.g))
+    assert body_moment(params, arm) == pytest.approx(expected, rel=1e-6)
 
 
-def test_pitch_equilibrium_at_rest():
+@pytest.mark.parametrize("target", [
+    pose(math.pi / 2, 0.4655, 0.1865, -0.001),   # Table 1 end pose: lateral shift only
+    pose(0.0, 0.4655, 0.0085, -0.1585),          # arm horizontal: largest lever
+    pose(2.4, 0.38, -0.06, 0.1),
+])
+def test_roll_equilibrium_at_rest(target):
     model = BodyTiltModel.trimmed(P, TABLE1_T0, 1e-3)
-    target = pose(math.pi / 2, 0.4655, 0.1865, -0.001)
     phi_eq = equilibrium_phi(P, target, model.m_trim)
-    assert phi_eq == pytest.approx((trim_moment(P, target) - model.m_trim) / P.K_body)
-    assert phi_eq == pytest.approx(P.m_hand * P.g * 0.1575 / P.K_body)
+    theta2, d3, d1 = target.rotation.q, target.stretch.q, target.lateral.q
+    expected = (static_moment(P, theta2, d3, d1) - static_moment(P, -math.pi / 2, 0.3155,
+                                                                 0.0085)) / P.K_body
+    assert phi_eq == pytest.approx(expected, rel=1e-12)
     # The equilibrium state is a fixed point of the ODE ...
     equilibrium = (phi_eq, 0.0, P.slope_deg + math.degrees(phi_eq))
     moment = trim_moment(P, target) - model.m_trim
     assert derivatives(P, equilibrium, moment) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
-    # ... and the damped body settles there (ζ ≈ 0.1, decay e^{-0.625 t}).
+    # ... and the damped body settles there (ζ ≈ 0.1, decay e^{-0.625 t}: after 40 s
+    # the transient is e^{-25} ≈ 1.4e-11 of the deviation).
     for _ in range(400):
         model.advance(0.1, target)
+    deviation = abs(math.degrees(phi_eq))
     assert model.phi == pytest.approx(phi_eq, rel=1e-9)
     assert model.phi_dot == pytest.approx(0.0, abs=1e-11)
-    assert model.tilt == pytest.approx(P.slope_deg + math.degrees(phi_eq), rel=1e-12)
+    assert model.tilt == pytest.approx(P.slope_deg + math.degrees(phi_eq),
+                                       abs=1e-9 * deviation)
+
+
+def test_table1_lateral_shift_rolls_the_body_by_about_2_degrees():
+    phi_eq = equilibrium_phi(P, pose(math.pi / 2, 0.4655, 0.1865, -0.001),
+                             trim_moment(P, TABLE1_T0))
+    assert phi_eq == pytest.approx(-(P.m_arm + P.m_hand) * P.g * 0.178 / P.K_body)
+    assert math.degrees(phi_eq) == pytest.approx(-2.127, abs=1e-3)
 
 
 def test_step_response_matches_the_analytic_solution():
     """A step of the static moment: φ(t) of the damped oscillator in closed form."""
     params = dataclasses.replace(P, T_sensor=0.05)
     model = BodyTiltModel.trimmed(params, TABLE1_T0, 1e-3)
-    target = pose(-math.pi / 2, 0.3155, 0.0085, 0.0)
+    target = pose(-math.pi / 2, 0.3155, 0.1, -0.1585)
     phi_eq = equilibrium_phi(params, target, model.m_trim)
+    assert phi_eq != 0.0
     omega_n = math.sqrt(params.K_body / params.I_body)
     zeta = params.c_body / (2.0 * math.sqrt(params.K_body * params.I_body))
     omega_d = omega_n * math.sqrt(1.0 - zeta**2)
@@ -179,11 +225,58 @@ def test_reference_uses_the_fmu_defaults():
     assert make_reference.PARAMETERS == dataclasses.asdict(P)
 
 
-def test_reference_trajectory_meets_table_1():
+@pytest.mark.parametrize("order", [5, 3])
+def test_reference_trajectory_meets_table_1(order):
     for joint, values in make_reference.VIA_VALUES.items():
-        q, qd, qdd = make_reference.joint_motion(joint, make_reference.VIA_TIMES)
+        q, qd, qdd = make_reference.joint_motion(joint, make_reference.VIA_TIMES, order)
         assert q == pytest.approx(values, abs=1e-12)
-        assert np.max(np.abs(qd)) < 1e-12 and np.max(np.abs(qdd)) < 1e-12
+        assert np.max(np.abs(qd)) < 1e-12
+        if order == 5:
+            assert np.max(np.abs(qdd)) < 1e-12
+
+
+def test_reference_cubic_is_the_textbook_polynomial():
+    s = np.linspace(0.0, 1.0, 11)
+    q0, q1 = -math.pi / 2, math.pi / 2
+    q = make_reference.joint_motion("rotation", 5.0 * s, order=3)[0]
+    assert q == pytest.approx(q0 + (q1 - q0) * (3 * s**2 - 2 * s**3), abs=1e-14)
+
+
+def run_model(order: int, step: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """The model in-process with the exact plan of ``order`` set at every point."""
+    count = int(round(15.0 / step))
+    times = np.arange(count + 1) * step
+    m = make_reference.motion(times, order)
+    samples = [ArmInputs(*(JointSample(*m[j][:, k]) for j in make_reference.JOINTS))
+               for k in range(count + 1)]
+    model = BodyTiltModel.trimmed(P, samples[0].at_rest(), 1e-3)
+    tilt = np.empty(count + 1)
+    tilt[0] = model.tilt
+    for k in range(count):
+        model.advance(step, samples[k])
+        tilt[k + 1] = model.tilt
+    return times, tilt
+
+
+def test_cubic_plan_disturbs_the_inclinometer_more_than_the_quintic():
+    """Paper claim: with the cubic plan the tilt range of a moving segment is larger.
+
+    Measured with the reference (solve_ivp): 0-5 s quintic 2.4872 deg, cubic 2.5045;
+    5-10 s quintic 2.1443, cubic 2.1840. The differences (0.017, 0.040 deg) are more
+    than twenty times the model's own tilt error (7e-4 deg at h = 0.01 s, inputs
+    sampled exactly), so the ranges are checked to 2e-3 deg.
+    """
+    ranges = {}
+    for order in (5, 3):
+        times, tilt = run_model(order)
+        ranges[order] = [span for _, _, span in make_reference.tilt_ranges(times, tilt)]
+    ref = read("BodyTilt_ref.csv")
+    quintic_ref = [span for _, _, span in make_reference.tilt_ranges(ref["time"], ref["tilt"])]
+    assert ranges[5] == pytest.approx(quintic_ref, abs=2e-3)
+    assert ranges[5][:2] == pytest.approx([2.4872, 2.1443], abs=2e-3)
+    assert ranges[3][:2] == pytest.approx([2.5045, 2.1840], abs=2e-3)
+    assert ranges[3][0] > ranges[5][0] + 0.01
+    assert ranges[3][1] > ranges[5][1] + 0.03
 
 
 # -- the slave class, in-process ---------------------------------------------------
@@ -212,7 +305,8 @@ def test_direct_outputs_follow_the_inputs_before_any_step(slave):
     ("m_arm", 0.0), ("m_hand", -1.0), ("l_arm", 0.0), ("I_body", 0.0), ("T_sensor", 0.0),
     ("max_internal_step", 0.0), ("K_body", -1.0), ("c_body", -0.1), ("g", -9.8),
     ("slope_deg", 90.0), ("slope_deg", -95.0), ("slope_deg", math.nan),
-    ("h_base", math.inf), ("k_stretch", math.nan), ("y_base", -math.inf),
+    ("h_base", math.inf), ("k_stretch", math.nan), ("z_base", math.nan),
+    ("z_base", -math.inf),
 ])
 def test_invalid_parameters_are_named(slave, name, value):
     from arm2_fmi import ParameterError
@@ -271,6 +365,8 @@ def test_fmu_interface_and_dependencies(body_fmu):
     units = {n: v.unit for n, v in variables.items()}
     assert units["tilt"] == "deg" and units["tau_load.stretch"] == "N.m"
     assert units["k_stretch"] == "m/rad" and units["k_rotation"] is None
+    assert units["z_base"] == "m" and variables["z_base"].causality == "parameter"
+    assert variables["z_base"].start == "0.0" and "y_base" not in variables
     assert (md.defaultExperiment.startTime, md.defaultExperiment.stopTime,
             md.defaultExperiment.stepSize) == ("0.0", "15.0", "0.001")
     with zipfile.ZipFile(body_fmu) as archive:
@@ -353,6 +449,7 @@ def test_state_error_is_first_order_in_the_input_sample_interval(body_fmu):
 @pytest.mark.integration
 @pytest.mark.parametrize(("name", "value"), [
     ("m_arm", 0.0), ("K_body", -1.0), ("slope_deg", math.nan), ("T_sensor", 0.0),
+    ("z_base", math.nan),
 ])
 def test_fmu_rejects_invalid_parameters(body_fmu, name, value):
     from fmpy import simulate_fmu

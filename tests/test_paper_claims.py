@@ -10,34 +10,17 @@ from __future__ import annotations
 
 import math
 import re
-import xml.etree.ElementTree as ET
-import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from orchestrator.observers import Recorder
-from orchestrator.run import RunSettings, simulate
+from orchestrator.run import RunSettings, check, simulate
 
 pytestmark = pytest.mark.integration
 
 STOP = 20.0
-SSV_NS = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
-
-
-def _ssv_values(archive: Path, member: str) -> dict[str, float | int | str]:
-    """name -> value of an SSV inside the SSP archive (plain XML, no orchestrator)."""
-    with zipfile.ZipFile(archive) as zf:
-        root = ET.fromstring(zf.read(member))
-    values: dict[str, float | int | str] = {}
-    for par in root.iter(f"{SSV_NS}Parameter"):
-        (typed,) = list(par)
-        text = typed.get("value")
-        kind = typed.tag.removeprefix(SSV_NS)
-        values[par.get("name")] = (float(text) if kind == "Real" else
-                                   int(text) if kind == "Integer" else text)
-    return values
 
 
 @pytest.fixture(scope="module")
@@ -53,9 +36,8 @@ def runs(arm2_ssp: Path) -> dict[str, np.ndarray]:
 
 @pytest.fixture(scope="module")
 def params(arm2_ssp: Path) -> dict[str, float | int | str]:
-    values = _ssv_values(arm2_ssp, "parameters/table1.ssv")
-    values.update(_ssv_values(arm2_ssp, "parameters/arm2_physical.ssv"))
-    return values
+    """Every parameter value the SSP binds, as 'instance.variable' -> value."""
+    return {f"{a.component}.{a.variable}": a.value for a in check(arm2_ssp).assignments}
 
 
 def _at(data: np.ndarray, name: str, t: float) -> float:

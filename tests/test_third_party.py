@@ -64,13 +64,17 @@ def _row_for_inputs_of_t(column: np.ndarray) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def physical() -> dict:
-    return _ssv(PARAMETERS / "arm2_physical.ssv")
+    """The physical set as 'instance.variable' -> value (one .ssv per component)."""
+    values = {}
+    for path in sorted((PARAMETERS / "physical").glob("*.ssv")):
+        values.update({f"{path.stem}.{k}": v for k, v in _ssv(path).items()})
+    return values
 
 
 @pytest.fixture(scope="module")
 def chain(fmu_dir: Path, physical: dict) -> dict[str, np.ndarray]:
     """planner → body (gravity loads) → four drives → body, each by fmpy.simulate_fmu."""
-    table1 = _instance(_ssv(PARAMETERS / "table1.ssv"), "planner")
+    table1 = _ssv(PARAMETERS / "table1.ssv")
     planner = simulate_fmu(str(fmu_dir / "QuinticPlanner.fmu"), stop_time=STOP,
                            output_interval=H, start_values=table1)
     t = planner["time"]
@@ -100,7 +104,7 @@ def chain(fmu_dir: Path, physical: dict) -> dict[str, np.ndarray]:
 
 def test_planner_alone_reaches_table1(chain):
     planner = chain["planner"]
-    table1 = _instance(_ssv(PARAMETERS / "table1.ssv"), "planner")
+    table1 = _ssv(PARAMETERS / "table1.ssv")
     times = [float(x) for x in table1["via_times"].split()]
     for j in JOINTS:
         via = [float(x) for x in table1[f"{j}.via"].split()]

@@ -41,10 +41,10 @@ PARAMETERS: dict[str, tuple[str | None, float | None, float | None, str]] = {
     "k_rotation": (None, None, None, "Rotation shaft torque per joint torque (direct drive)"),
     "k_stretch": ("m/rad", None, None, "Stretch travel per motor angle (paper k, mm/rad)"),
     "h_base": ("m", None, None, "Depth of the arm base below the suspension point"),
-    "y_base": ("m", None, None, "Offset of the arm base from the suspension point along Y"),
-    "I_body": ("kg.m2", 0.0, None, "Body pitch inertia about the suspension axis"),
-    "K_body": ("N.m/rad", 0.0, None, "Body pitch restoring stiffness"),
-    "c_body": ("N.m.s/rad", 0.0, None, "Body pitch damping"),
+    "z_base": ("m", None, None, "Lateral offset of the arm base from the line (along Z)"),
+    "I_body": ("kg.m2", 0.0, None, "Body roll inertia about the line (suspension axis)"),
+    "K_body": ("N.m/rad", 0.0, None, "Body roll restoring stiffness"),
+    "c_body": ("N.m.s/rad", 0.0, None, "Body roll damping"),
     "T_sensor": ("s", 0.0, None, "Inclinometer time constant (first-order lag)"),
     "max_internal_step": ("s", 0.0, None, "Largest internal RK4 substep"),
 }
@@ -53,10 +53,10 @@ NON_NEGATIVE = ("K_body", "c_body", "g")
 
 
 class BodyTilt(Arm2Slave):
-    """Arm-2 kinematics, gravity loads on the drives, body pitch and inclinometer."""
+    """Arm-2 kinematics, gravity loads on the drives, body roll and inclinometer."""
 
     description = ("Body of the arm2 live-line robot on the line: arm-2 kinematics, "
-                   "gravity loads of the rotation and stretch drives, 1-DOF body pitch "
+                   "gravity loads of the rotation and stretch drives, 1-DOF body roll "
                    "and inclinometer")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=15.0, step_size=1e-3)
 
@@ -89,12 +89,12 @@ class BodyTilt(Arm2Slave):
         pose = ("rotation.q", "stretch.q")
         self.declare("tilt", out, unit="deg", depends_on=state,
                      getter=lambda: self._state(2),
-                     description="Inclinometer reading: slope + body pitch, lagged")
+                     description="Inclinometer reading: slope + body roll, lagged")
         self.declare("phi", out, unit="rad", depends_on=state,
                      getter=lambda: self._state(0),
-                     description="Body pitch deviation about the lateral axis")
+                     description="Body roll deviation about the line (Y axis)")
         self.declare("phi_dot", out, unit="rad/s", depends_on=state,
-                     getter=lambda: self._state(1), description="Body pitch rate")
+                     getter=lambda: self._state(1), description="Body roll rate")
         self.declare("end.x", out, unit="m", depends_on=pose,
                      getter=lambda: self._end(0),
                      description="End effector X (vertical) = d3 sin(theta2)")

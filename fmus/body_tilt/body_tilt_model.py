@@ -9,15 +9,18 @@ d4 = vertical (the hand's travel along Y) [m].
   rotation  g cos θ2 (m_arm r_a + m_hand d3) [N·m], r_a = d3 − l_arm/2;
   stretch   (m_arm + m_hand) g sin θ2 [N]; at the motor shafts multiplied by
   k_rotation [-] and k_stretch [m/rad].
-* Body pitch φ about the lateral axis through the suspension point (1 DOF, small
-  angle), driven by the moments of two point masses (arm centre of mass, hand)::
+* Body roll φ about the line (the Y axis) through the suspension point (1 DOF, small
+  angle): the body hangs on the line and swings about it like a pendulum. The arm
+  moves in the X–Z plane, perpendicular to the line; two point masses (arm centre of
+  mass, hand) drive the roll::
 
       I_body φ'' + c_body φ' + K_body φ = ΣM − M_trim
-      M = m [ y_p (x_p'' + g) − x_p y_p'' ]      (one point mass)
+      M = m [ x_p z_p'' − z_p (x_p'' + g) ]      (one point mass)
 
-  with the arm base at (x_b, y_b) = (−h_base, y_base) from the suspension point and
-  the point masses at (x_b + r sin θ2, y_b + y): r = r_a, y = 0 (arm), r = d3,
-  y = d4 (hand). M_trim is ΣM in the initial pose at rest.
+  with the arm base at (x_b, z_b) = (−h_base, z_base) from the suspension point and
+  the point masses at (x_b + r sin θ2, z_b + d1 + r cos θ2): r = r_a (arm), r = d3
+  (hand). The vertical joint d4 moves the hand along the roll axis and does not
+  enter. M_trim is ΣM in the initial pose at rest.
 * Inclinometer, first-order lag: T_sensor tilt' = slope_deg + φ·180/π − tilt.
 
 Inside a communication step the joint inputs are extrapolated from their values at
@@ -62,14 +65,14 @@ class BodyParameters:
         Stretch transmission: joint travel per motor angle [m/rad].
     h_base : float
         Depth of the arm base below the suspension point [m].
-    y_base : float
-        Offset of the arm base from the suspension point along the line [m].
+    z_base : float
+        Lateral offset of the arm base from the line [m].
     I_body : float
-        Pitch inertia of the body about the suspension axis [kg·m²].
+        Roll inertia of the body about the line (suspension axis) [kg·m²].
     K_body : float
-        Pitch restoring stiffness (pendulum) [N·m/rad].
+        Roll restoring stiffness (pendulum) [N·m/rad].
     c_body : float
-        Pitch damping [N·m·s/rad].
+        Roll damping [N·m·s/rad].
     T_sensor : float
         Inclinometer time constant [s].
     """
@@ -82,7 +85,7 @@ class BodyParameters:
     k_rotation: float = 1.0
     k_stretch: float = 0.0025
     h_base: float = 0.30
-    y_base: float = 0.25
+    z_base: float = 0.0
     I_body: float = 6.0
     K_body: float = 235.0
     c_body: float = 7.5
@@ -91,7 +94,7 @@ class BodyParameters:
     def max_stable_step(self) -> float:
         """Largest RK4 substep [s] that keeps |λ|·dt ≤ :data:`RK4_STEP_BOUND`.
 
-        |λ| of the pitch oscillator is bounded by c/I + sqrt(K/I), that of the
+        |λ| of the roll oscillator is bounded by c/I + sqrt(K/I), that of the
         sensor is 1/T_sensor.
         """
         rate = max(self.c_body / self.I_body + math.sqrt(self.K_body / self.I_body),
@@ -201,10 +204,13 @@ def shaft_torques(params: BodyParameters, theta2: float, d3: float) -> tuple[flo
     return params.k_rotation * rotation, params.k_stretch * stretch
 
 
-# -- body pitch ---------------------------------------------------------------------
-def point_mass_moment(mass: float, g: float, x: float, y: float,
-                      xdd: float, ydd: float) -> float:
-    """Pitch moment [N·m] of a point mass on the body about the suspension axis.
+# -- body roll ----------------------------------------------------------------------
+def point_mass_moment(mass: float, g: float, x: float, z: float,
+                      xdd: float, zdd: float) -> float:
+    """Roll moment [N·m] of a point mass on the body about the suspension axis (+Y).
+
+    The mass needs the force m (p'' − g⃗), g⃗ = (−g, 0), from the body; the body feels
+    the opposite force, whose moment about +Y is m [x z'' − z (x'' + g)].
 
     Parameters
     ----------
@@ -212,37 +218,41 @@ def point_mass_moment(mass: float, g: float, x: float, y: float,
         [kg].
     g : float
         [m/s²].
-    x, y : float
-        Position relative to the suspension point (X up, Y along the line) [m].
-    xdd, ydd : float
+    x, z : float
+        Position relative to the suspension point (X up, Z lateral) [m].
+    xdd, zdd : float
         Acceleration [m/s²].
     """
-    return mass * (y * (xdd + g) - x * ydd)
+    return mass * (x * zdd - z * (xdd + g))
 
 
 def body_moment(params: BodyParameters, arm: ArmInputs) -> float:
     """Total moment ΣM [N·m] of arm and hand on the body for the joint motion ``arm``."""
-    theta, stretch, vertical = arm.rotation, arm.stretch, arm.vertical
+    theta, stretch, lateral = arm.rotation, arm.stretch, arm.lateral
     return joint_moment(params, theta.q, theta.qd, theta.qdd, stretch.q, stretch.qd,
-                        stretch.qdd, vertical.q, vertical.qdd)
+                        stretch.qdd, lateral.q, lateral.qdd)
 
 
 def joint_moment(params: BodyParameters, theta2: float, theta2_d: float, theta2_dd: float,
-                 d3: float, d3_d: float, d3_dd: float, d4: float, d4_dd: float) -> float:
-    """ΣM [N·m] from the joint values (θ2 [rad, rad/s, rad/s²], d3, d4 [m, m/s, m/s²]).
+                 d3: float, d3_d: float, d3_dd: float, d1: float, d1_dd: float) -> float:
+    """ΣM [N·m] from the joint values (θ2 [rad, rad/s, rad/s²], d3, d1 [m, m/s, m/s²]).
 
-    The lateral joint moves the masses along the pitch axis and does not enter.
+    The vertical joint d4 moves the hand along the roll axis and does not enter.
     """
     s, c = math.sin(theta2), math.cos(theta2)
-    # x'' = r'' s + 2 r' θ' c + r (θ'' c − θ'^2 s), with r' = d3', r'' = d3'' for both.
-    common = d3_dd * s + 2.0 * d3_d * theta2_d * c
-    angular = theta2_dd * c - theta2_d * theta2_d * s
+    # x'' = r'' s + 2 r' θ' c + r (θ'' c − θ'^2 s)
+    # z'' = d1'' + r'' c − 2 r' θ' s − r (θ'' s + θ'^2 c), r' = d3', r'' = d3'' for both.
+    x_common = d3_dd * s + 2.0 * d3_d * theta2_d * c
+    x_angular = theta2_dd * c - theta2_d * theta2_d * s
+    z_common = d1_dd + d3_dd * c - 2.0 * d3_d * theta2_d * s
+    z_angular = -(theta2_dd * s + theta2_d * theta2_d * c)
+    x_base, z_slide = -params.h_base, params.z_base + d1  # base carried by d1
     r_arm = arm_com_radius(params, d3)
-    x_base, y_base = -params.h_base, params.y_base
-    moment_arm = point_mass_moment(params.m_arm, params.g, x_base + r_arm * s, y_base,
-                                   common + r_arm * angular, 0.0)
-    moment_hand = point_mass_moment(params.m_hand, params.g, x_base + d3 * s, y_base + d4,
-                                    common + d3 * angular, d4_dd)
+    moment_arm = point_mass_moment(params.m_arm, params.g, x_base + r_arm * s,
+                                   z_slide + r_arm * c, x_common + r_arm * x_angular,
+                                   z_common + r_arm * z_angular)
+    moment_hand = point_mass_moment(params.m_hand, params.g, x_base + d3 * s, z_slide + d3 * c,
+                                    x_common + d3 * x_angular, z_common + d3 * z_angular)
     return moment_arm + moment_hand
 
 
@@ -252,7 +262,7 @@ def trim_moment(params: BodyParameters, arm: ArmInputs) -> float:
 
 
 def equilibrium_phi(params: BodyParameters, arm: ArmInputs, m_trim: float) -> float:
-    """Static pitch φ [rad] = (ΣM − M_trim)/K_body with the arm at rest in ``arm``'s pose.
+    """Static roll φ [rad] = (ΣM − M_trim)/K_body with the arm at rest in ``arm``'s pose.
 
     Raises
     ------
@@ -329,14 +339,14 @@ class BodyTiltModel:
         p = self.params
         count, dt = substeps(h, self.step_length())
         y = self.state
-        th, st, ve = arm.rotation, arm.stretch, arm.vertical
+        th, st, la = arm.rotation, arm.stretch, arm.lateral
 
         def net_moment(tau: float) -> float:
             # Joint motion extrapolated to τ with constant acceleration (JointSample.at).
             return joint_moment(
                 p, th.q + tau * (th.qd + 0.5 * tau * th.qdd), th.qd + tau * th.qdd, th.qdd,
                 st.q + tau * (st.qd + 0.5 * tau * st.qdd), st.qd + tau * st.qdd, st.qdd,
-                ve.q + tau * (ve.qd + 0.5 * tau * ve.qdd), ve.qdd) - self.m_trim
+                la.q + tau * (la.qd + 0.5 * tau * la.qdd), la.qdd) - self.m_trim
 
         moment_start = net_moment(0.0)
         for k in range(count):

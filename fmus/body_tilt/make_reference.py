@@ -18,6 +18,9 @@ the ODE is integrated as the linear system y' = A y + b(t). Run::
     python fmus/body_tilt/make_reference.py
 
 The output is deterministic (fixed sample grid, shortest round-trip float format).
+The script also prints the inclinometer range (max − min) of every 5-s segment for
+the quintic plan and for the cubic plan (order 3, q = q0 + Δ(3s² − 2s³)); only the
+quintic run is written to the files.
 """
 
 from __future__ import annotations
@@ -43,7 +46,7 @@ JOINTS = tuple(VIA_VALUES)
 # The FMU's default parameters (readme.md gives their sources).
 PARAMETERS = {
     "slope_deg": 10.0, "g": 9.8, "m_arm": 4.0, "m_hand": 1.0, "l_arm": 0.47,
-    "k_rotation": 1.0, "k_stretch": 0.0025, "h_base": 0.30, "y_base": 0.25,
+    "k_rotation": 1.0, "k_stretch": 0.0025, "h_base": 0.30, "z_base": 0.0,
     "I_body": 6.0, "K_body": 235.0, "c_body": 7.5, "T_sensor": 0.1,
 }
 OUTPUTS = ("tilt", "phi", "phi_dot", "end.x", "end.y", "end.z", "load.rotation",
@@ -71,19 +74,29 @@ def quintic_coefficients(duration: float, q0: float, q1: float) -> np.ndarray:
     return normalised / duration ** np.arange(6)
 
 
+def cubic_coefficients(duration: float, q0: float, q1: float) -> np.ndarray:
+    """Coefficients c0..c3 of the rest-to-rest cubic q = q0 + Δ(3s² − 2s³), s = τ/T."""
+    delta = q1 - q0
+    return np.array([q0, 0.0, 3.0 * delta, -2.0 * delta]) / duration ** np.arange(4)
+
+
+COEFFICIENTS = {5: quintic_coefficients, 3: cubic_coefficients}
 SEGMENTS = {
-    joint: [quintic_coefficients(VIA_TIMES[k + 1] - VIA_TIMES[k], values[k], values[k + 1])
-            for k in range(len(VIA_TIMES) - 1)]
-    for joint, values in VIA_VALUES.items()
+    order: {
+        joint: [make(VIA_TIMES[k + 1] - VIA_TIMES[k], values[k], values[k + 1])
+                for k in range(len(VIA_TIMES) - 1)]
+        for joint, values in VIA_VALUES.items()
+    }
+    for order, make in COEFFICIENTS.items()
 }
 
 
-def joint_motion(joint: str, t: np.ndarray) -> np.ndarray:
-    """Rows q, qd, qdd of ``joint`` at times ``t`` (array) from the quintic segments."""
+def joint_motion(joint: str, t: np.ndarray, order: int = 5) -> np.ndarray:
+    """Rows q, qd, qdd of ``joint`` at times ``t`` (array) for the plan of ``order``."""
     t = np.atleast_1d(np.asarray(t, dtype=float))
     index = np.clip(np.searchsorted(VIA_TIMES, t, side="right") - 1, 0, len(VIA_TIMES) - 2)
     out = np.empty((3, t.size))
-    for k, coeffs in enumerate(SEGMENTS[joint]):
+    for k, coeffs in enumerate(SEGMENTS[order][joint]):
         mask = index == k
         tau = t[mask] - VIA_TIMES[k]
         poly = np.polynomial.Polynomial(coeffs)
@@ -93,9 +106,9 @@ def joint_motion(joint: str, t: np.ndarray) -> np.ndarray:
     return out
 
 
-def motion(t: np.ndarray) -> dict[str, np.ndarray]:
+def motion(t: np.ndarray, order: int = 5) -> dict[str, np.ndarray]:
     """All four joints: name -> rows (q, qd, qdd)."""
-    return {joint: joint_motion(joint, t) for joint in JOINTS}
+    return {joint: joint_motion(joint, t, order) for joint in JOINTS}
 
 
 # -- closed-form outputs -------------------------------------------------------------
@@ -117,61 +130,60 @@ def closed_form(m: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     }
 
 
-# -- body pitch ---------------------------------------------------------------------
+# -- body roll ----------------------------------------------------------------------
 def point_masses(m: dict[str, np.ndarray]) -> list[tuple[float, np.ndarray, np.ndarray]]:
-    """(mass, position, acceleration) of arm CoM and hand in the X-Y plane.
+    """(mass, position, acceleration) of arm CoM and hand in the X-Z plane.
 
-    Positions and accelerations are arrays of shape (2, n): rows X (up), Y (along
-    the line), relative to the suspension point. The arm rotates in the X-Z plane,
-    so only its X component enters: p = b + r u(θ) + y e_Y with u = (sin θ, 0);
-    p'' = r'' u + 2 r' θ' u' + r (θ'' u' + θ'^2 u'') + y'' e_Y.
+    Positions and accelerations are arrays of shape (2, n): rows X (up), Z (lateral),
+    relative to the suspension point on the line. The arm lies in the X-Z plane:
+    p = b + d1 e_Z + r u(θ) with u = (sin θ, cos θ);
+    p'' = d1'' e_Z + r'' u + 2 r' θ' u' + r (θ'' u' + θ'^2 u''), u'' = −u.
+    The vertical joint d4 moves the hand along Y (out of this plane) and is absent.
     """
     p = PARAMETERS
     th, thd, thdd = m["rotation"]
     d3, d3d, d3dd = m["stretch"]
-    d4, _, d4dd = m["vertical"]
-    u = np.array([np.sin(th), np.zeros_like(th)])
-    du = np.array([np.cos(th), np.zeros_like(th)])
+    d1, _, d1dd = m["lateral"]
+    u = np.array([np.sin(th), np.cos(th)])
+    du = np.array([np.cos(th), -np.sin(th)])
     ddu = -u
-    base = np.array([[-p["h_base"]], [p["y_base"]]])
-    e_y = np.array([[0.0], [1.0]])
-    zero = np.zeros_like(th)
+    base = np.array([[-p["h_base"]], [p["z_base"]]])
+    e_z = np.array([[0.0], [1.0]])
     masses = []
-    for mass, r, y, ydd in ((p["m_arm"], d3 - p["l_arm"] / 2, zero, zero),
-                            (p["m_hand"], d3, d4, d4dd)):
-        pos = base + r * u + y * e_y
-        acc = d3dd * u + 2 * d3d * thd * du + r * (thdd * du + thd**2 * ddu) + ydd * e_y
+    for mass, r in ((p["m_arm"], d3 - p["l_arm"] / 2), (p["m_hand"], d3)):
+        pos = base + d1 * e_z + r * u
+        acc = d1dd * e_z + d3dd * u + 2 * d3d * thd * du + r * (thdd * du + thd**2 * ddu)
         masses.append((mass, pos, acc))
     return masses
 
 
 def moment_on_body(m: dict[str, np.ndarray]) -> np.ndarray:
-    """ΣM [N·m]: moment about the lateral axis of the forces the masses exert.
+    """ΣM [N·m]: moment about the line (+Y) of the forces the masses exert.
 
-    A mass needs the force m (p'' − g⃗), g⃗ = (−g, 0), from the body; the body feels
-    the opposite, whose moment is −(p × m (p'' − g⃗))_Z.
+    A mass needs the force F = m (p'' − g⃗), g⃗ = (−g, 0), from the body; the body
+    feels −F, whose moment about +Y is −(p × F)_Y = −(z F_X − x F_Z).
     """
     g_vec = np.array([[-PARAMETERS["g"]], [0.0]])
     total = 0.0
     for mass, pos, acc in point_masses(m):
         force = mass * (acc - g_vec)
-        total = total - (pos[0] * force[1] - pos[1] * force[0])
+        total = total - (pos[1] * force[0] - pos[0] * force[1])
     return total
 
 
-def check_accelerations() -> None:
+def check_accelerations(order: int) -> None:
     """Finite differences of the positions confirm the analytic accelerations."""
     t = np.linspace(0.3, 14.7, 97)
     h = 1e-4
-    exact = point_masses(motion(t))
-    before, after = point_masses(motion(t - h)), point_masses(motion(t + h))
+    exact = point_masses(motion(t, order))
+    before, after = point_masses(motion(t - h, order)), point_masses(motion(t + h, order))
     for (_, pos, acc), (_, pos_b, _), (_, pos_a, _) in zip(exact, before, after, strict=True):
         numeric = (pos_a - 2 * pos + pos_b) / h**2
         assert np.max(np.abs(numeric - acc)) < 1e-5, "point-mass acceleration mismatch"
 
 
-def body_response(t_eval: np.ndarray) -> dict[str, np.ndarray]:
-    """phi, phi_dot, tilt at ``t_eval`` driven by the exact trajectory."""
+def body_response(t_eval: np.ndarray, order: int = 5) -> dict[str, np.ndarray]:
+    """phi, phi_dot, tilt at ``t_eval`` driven by the exact plan of ``order``."""
     p = PARAMETERS
     # Trim: ΣM in the Table-1 pose at t = 0 with the arm at rest.
     rest0 = {j: np.array([[v[0]], [0.0], [0.0]]) for j, v in VIA_VALUES.items()}
@@ -183,14 +195,15 @@ def body_response(t_eval: np.ndarray) -> dict[str, np.ndarray]:
     ])
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
-        moment = float(moment_on_body(motion(np.array([t])))[0]) - m_trim
+        moment = float(moment_on_body(motion(np.array([t]), order))[0]) - m_trim
         b = np.array([0.0, moment / p["I_body"], p["slope_deg"] / p["T_sensor"]])
         return a @ y + b
 
     y = np.array([0.0, 0.0, p["slope_deg"]])
     result = np.empty((3, t_eval.size))
     result[:, 0] = y
-    # Integrate segment by segment: the jerk jumps at the via points.
+    # Integrate segment by segment: the jerk (the cubic's acceleration) jumps at the
+    # via points.
     for k in range(len(VIA_TIMES) - 1):
         t0, t1 = VIA_TIMES[k], VIA_TIMES[k + 1]
         mask = (t_eval > t0) & (t_eval <= t1)
@@ -200,6 +213,15 @@ def body_response(t_eval: np.ndarray) -> dict[str, np.ndarray]:
         result[:, mask] = sol.y
         y = sol.y[:, -1]
     return {"phi": result[0], "phi_dot": result[1], "tilt": result[2]}
+
+
+def tilt_ranges(t: np.ndarray, tilt: np.ndarray) -> list[tuple[float, float, float]]:
+    """(min, max, max − min) of ``tilt`` [deg] over every segment [t_k, t_k+1]."""
+    ranges = []
+    for k in range(len(VIA_TIMES) - 1):
+        seg = (t >= VIA_TIMES[k]) & (t <= VIA_TIMES[k + 1])
+        ranges.append((float(tilt[seg].min()), float(tilt[seg].max()), float(np.ptp(tilt[seg]))))
+    return ranges
 
 
 # -- files ----------------------------------------------------------------------------
@@ -224,7 +246,8 @@ def write_csv(path: Path, columns: dict[str, np.ndarray]) -> None:
 
 
 def main() -> None:
-    check_accelerations()
+    for order in COEFFICIENTS:
+        check_accelerations(order)
     t = sample_times()
     m = motion(t)
     inputs: dict[str, np.ndarray] = {"time": t}
@@ -239,11 +262,14 @@ def main() -> None:
     write_csv(HERE / "BodyTilt_ref.csv", outputs)
     (HERE / "BodyTilt_ref.opt").write_text(
         f"StartTime, {START!r}\nStopTime, {STOP!r}\nStepSize, {STEP!r}\nRelTol, 1e-06\n")
+    tilts = {5: values["tilt"], 3: body_response(t, order=3)["tilt"]}
+    print(f"tilt [deg] per segment, sampled every {STEP:g} s")
     for k in range(len(VIA_TIMES) - 1):
-        seg = (t >= VIA_TIMES[k]) & (t <= VIA_TIMES[k + 1])
-        tilt = values["tilt"][seg]
-        print(f"tilt {VIA_TIMES[k]:g}-{VIA_TIMES[k + 1]:g} s: "
-              f"{tilt.min():.6f} .. {tilt.max():.6f} deg (range {np.ptp(tilt):.3e})")
+        line = f"  {VIA_TIMES[k]:g}-{VIA_TIMES[k + 1]:g} s:"
+        for order, name in ((5, "quintic"), (3, "cubic")):
+            low, high, span = tilt_ranges(t, tilts[order])[k]
+            line += f"  {name} {low:.4f} .. {high:.4f} (range {span:.4f})"
+        print(line)
 
 
 if __name__ == "__main__":
