@@ -35,7 +35,7 @@ TABLE_1 = {
     "lateral": (0.0085, 0.0085, 0.1865, 0.1865),
     "vertical": (-0.1585, -0.1585, -0.1585, -0.0010),
 }
-U_MAX = 24.0  # V, paper / arm2_physical.ssv
+U_MAX = 24.0  # V, paper / parameters/physical/<joint>.ssv
 # Issue 4: tracking of the planned motion, rotation [rad] and prismatic joints [m].
 TRACKING = {"rotation": 1e-3, "stretch": 1e-4, "lateral": 1e-4, "vertical": 1e-4}
 # At rest at 5, 10, 15 s: |q - Table 1| and |qd| (rad, rad/s or m, m/s). Measured at
@@ -58,16 +58,16 @@ SYSTEM_TOLERANCE = {
     "stretch.qd": (3.79e-8, 1.5e-7),
     "stretch.i": (7.22e-5, 3e-4),
     "stretch.U_applied": (7.70e-5, 3e-4),
-    "lateral.q": (8.6e-16, 1e-12),
-    "lateral.qd": (4.5e-14, 1e-11),
+    "lateral.q": (8.3e-16, 1e-12),
+    "lateral.qd": (4.4e-14, 1e-11),
     "lateral.i": (1.7e-13, 1e-11),
-    "lateral.U_applied": (9.1e-12, 1e-9),
+    "lateral.U_applied": (8.9e-12, 1e-9),
     "vertical.q": (2.2e-16, 1e-12),
     "vertical.qd": (3.6e-14, 1e-11),
     "vertical.i": (8.4e-14, 1e-11),
     "vertical.U_applied": (7.4e-12, 1e-9),
-    "body.tilt": (1.25e-4, 5e-4),
-    "body.phi": (2.28e-6, 1e-5),
+    "body.tilt": (3.39e-4, 1.5e-3),
+    "body.phi": (5.97e-6, 2.5e-5),
     "body.end.x": (8.49e-8, 4e-7),
     "body.end.y": (2.2e-16, 1e-12),
     "body.end.z": (5.48e-8, 2.5e-7),

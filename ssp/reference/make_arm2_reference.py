@@ -4,14 +4,17 @@ The whole system of ``ssp/arm2`` is written here as ONE model and integrated wit
 co-simulation coupling. Nothing is imported from the FMUs (``fmus/``) or from the
 orchestrator: the equations are recoded from their documentation (the readmes and
 docstrings of the three FMUs, SPEC §2-§4), and every number is read from the SSP
-parameter sets ``ssp/arm2/parameters/table1.ssv`` and ``arm2_physical.ssv``
-(applied in that order, as the SSD binds them: a later set wins).
+parameter sets that ``ssp/arm2/SystemStructure.ssd`` binds to its components
+(``parameters/table1.ssv`` to ``planner``, ``parameters/physical/<name>.ssv`` to
+``rotation``, ``stretch``, ``lateral``, ``vertical`` and ``body``). A set bound to a
+component holds that component's bare variable names; they are read here as
+``<component>.<name>`` (``rotation.P``, ``planner.via_times``, ``body.z_base``).
 
 Model
 -----
 State (15 numbers): per joint j in (rotation, stretch, lateral, vertical) the motor
 angle θ_j [rad], speed ω_j [rad/s] and current i_j [A] (joint position q_j = k_j θ_j);
-then the body pitch φ [rad], its rate φ' [rad/s] and the inclinometer reading
+then the body roll φ [rad], its rate φ' [rad/s] and the inclinometer reading
 ``tilt`` [deg].
 
 * Motors, continuous time (SPEC §2 eq. (10)-(12) with a load torque)::
@@ -28,17 +31,20 @@ then the body pitch φ [rad], its rate φ' [rad/s] and the inclinometer reading
 
   (k_rot, k_str: the body's transmission parameters); lateral and vertical carry no
   load (τ = 0).
-* Body: 1-DOF pitch driven by the reaction of the two point masses (arm centre of
-  mass at r_a = d3 − l_arm/2 on the arm axis, hand at d3), evaluated *continuously*
+* Body: 1-DOF roll φ about the line (the Y axis through the suspension point),
+  driven by the reaction of the two point masses (arm centre of mass at
+  r_a = d3 − l_arm/2 on the arm axis, hand at r = d3), evaluated *continuously*
   from the joint positions, velocities and accelerations (q_j'' = k_j ω_j' from the
   motor equations above)::
 
-      I φ'' + c φ' + K φ = Σ (p × F) − M_trim,     F = −m (p'' − g_vec)
+      I φ'' + c φ' + K φ = Σ τ_y − M_trim,     τ_y = (p × F)_y = z F_x − x F_z
+      F = −m (p'' − g_vec),  g_vec = (−g, 0) in (X, Z)
       T_sensor tilt' = slope_deg + φ·180/π − tilt
 
-  with p the point mass in the body's X (up) – Y (along the line) plane,
-  p = (−h_base + r sin θ2, y_base + y), y = 0 (arm) or d4 (hand), g_vec = (−g, 0),
-  and the 2-D cross product p × F = p_x F_y − p_y F_x. M_trim is Σ (p × F) in the
+  with p = (x, z) the point mass in the body's X (up) – Z (lateral) plane, the arm
+  base at (x_b, z_b) = (−h_base, z_base): x = x_b + r sin θ2,
+  z = z_b + d1 + r cos θ2 (r = r_a or d3; d1 = q_lateral). The vertical joint d4
+  moves the hand along the roll axis and does not enter. M_trim is Σ τ_y in the
   initial pose at rest, so φ = 0 and tilt = slope at t = 0.
 * Drives, discrete time: at every sample instant t_n = n·Tc each drive evaluates the
   exact planned motion (rest-to-rest quintic or cubic segments through the Table-1
@@ -78,7 +84,8 @@ therefore repeats the run (a) with DOP853 at rtol 1e-12, atol/100 and at least 8
 steps per interval (max_step = Tc/8), and (b) with Radau IIA (implicit, order 5,
 another family) at rtol 1e-10, and prints the largest difference per column.
 Measured: (a) q ≤ 6.4e-15 (rad or m), qd ≤ 9.4e-13, i ≤ 1.4e-11 A, U_applied
-≤ 2.5e-10 V, tilt 2.8e-13 deg, phi 5.2e-15 rad; (b) the same or smaller. The
+≤ 2.5e-10 V, tilt 1.8e-13 deg, phi 3.4e-15 rad; (b) the same or smaller, except
+tilt 2.7e-13 deg and phi 5.5e-15 rad. The
 integration error is thus ~1e-14 of the positions, negligible against every
 tolerance of the system tests.
 
@@ -86,7 +93,7 @@ Cross-check of the model (``sampled_coupling=True`` of :func:`simulate`, used by
 tests/test_arm2_system.py): holding the gravity loads over each control period and
 feeding the body the sampled joint motion extrapolated with constant acceleration
 (what a Jacobi co-simulation with h = Tc does) reproduces the FMU co-simulation to
-round-off (3e-15 rad, 3e-13 deg, 5e-10 V), so the two implementations agree and
+round-off (3e-15 rad, 1e-12 deg, 5e-10 V), so the two implementations agree and
 the reference's difference to the co-simulation is the coupling error alone.
 
 Output (deterministic; shortest round-trip float format), next to this script:
@@ -116,11 +123,11 @@ from scipy.integrate import solve_ivp
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
-PARAMETER_SETS = (REPO / "ssp" / "arm2" / "parameters" / "table1.ssv",
-                  REPO / "ssp" / "arm2" / "parameters" / "arm2_physical.ssv")
+SSD = REPO / "ssp" / "arm2" / "SystemStructure.ssd"
+SSD_NS = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
 SSV_NS = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
 JOINTS = ("rotation", "stretch", "lateral", "vertical")
-ROT, STR, LAT, VER = range(4)
+ROT, STR, LAT = 0, 1, 2  # indices into JOINTS
 
 START, STOP, OUTPUT_STEP = 0.0, 15.0, 0.01
 RTOL = 1e-10
@@ -151,11 +158,36 @@ def read_ssv(path: Path) -> dict[str, float | int | str | bool]:
     return values
 
 
-def load_parameters(paths: tuple[Path, ...] = PARAMETER_SETS) -> dict[str, object]:
-    """All parameter sets merged in order (a later set overrides an earlier one)."""
+def parameter_bindings(ssd: Path = SSD) -> list[tuple[str, Path]]:
+    """(name prefix, parameter file) of every ParameterBinding of the SSD, in order.
+
+    Bindings of the system come first and keep their names as written; a binding of
+    a component names that component's variables, so its names get the prefix
+    ``<component>.``. Inline values and the ``prefix`` attribute are not used by
+    ssp/arm2 and are refused rather than half-supported.
+    """
+    system = ET.parse(ssd).getroot().find(f"{SSD_NS}System")
+    owners = [("", system)] + [(f"{c.get('name')}.", c)
+                               for c in system.iter(f"{SSD_NS}Component")]
+    bindings = []
+    for prefix, owner in owners:
+        block = owner.find(f"{SSD_NS}ParameterBindings")
+        for binding in [] if block is None else block.findall(f"{SSD_NS}ParameterBinding"):
+            source = binding.get("source")
+            if source is None or binding.get("prefix"):
+                raise ValueError(f"{ssd.name}: a ParameterBinding of {prefix or 'the system'} "
+                                 "has inline values or a prefix attribute (unsupported)")
+            bindings.append((prefix, ssd.parent / source))
+    if not bindings:
+        raise ValueError(f"{ssd} binds no parameter sets")
+    return bindings
+
+
+def load_parameters(ssd: Path = SSD) -> dict[str, object]:
+    """Every bound parameter set, names qualified by component; a later binding wins."""
     merged: dict[str, object] = {}
-    for path in paths:
-        merged.update(read_ssv(path))
+    for prefix, path in parameter_bindings(ssd):
+        merged.update({prefix + name: value for name, value in read_ssv(path).items()})
     return merged
 
 
@@ -201,7 +233,7 @@ class Body:
     k_rotation: float
     k_stretch: float
     h_base: float
-    y_base: float
+    z_base: float
     I_body: float
     K_body: float
     c_body: float
@@ -247,7 +279,7 @@ def build_model(values: dict[str, object]) -> tuple[list[Drive], Body, Plan]:
     """Drives, body and plan from the merged parameter values (all must be present)."""
     def get(name: str) -> object:
         if name not in values:
-            raise KeyError(f"parameter {name} is not set by {[p.name for p in PARAMETER_SETS]}")
+            raise KeyError(f"parameter {name} is not set by the parameter sets of {SSD}")
         return values[name]
 
     drives = []
@@ -261,7 +293,7 @@ def build_model(values: dict[str, object]) -> tuple[list[Drive], Body, Plan]:
         raise ValueError("all drives must share one control_period")
     body = Body(*(float(get(f"body.{n}")) for n in (
         "slope_deg", "g", "m_arm", "m_hand", "l_arm", "k_rotation", "k_stretch", "h_base",
-        "y_base", "I_body", "K_body", "c_body", "T_sensor")))
+        "z_base", "I_body", "K_body", "c_body", "T_sensor")))
     times = tuple(numbers(str(get("planner.via_times"))))
     plan = Plan(times, tuple(tuple(numbers(str(get(f"planner.{j}.via")))) for j in JOINTS),
                 int(get("planner.order")))
@@ -286,23 +318,27 @@ def joint_loads(body: Body, theta2: float, d3: float) -> tuple[float, float]:
 
 
 def reaction_moment(body: Body, th: float, th_d: float, th_dd: float, r3: float, r3_d: float,
-                    r3_dd: float, d4: float, d4_dd: float) -> float:
-    """Σ p × (−m (p'' − g_vec)) of the arm's centre of mass and the hand [N·m].
+                    r3_dd: float, d1: float, d1_dd: float) -> float:
+    """Σ (p × F)_y, F = −m (p'' − g_vec), of the arm's centre of mass and the hand [N·m].
 
-    A point on the arm axis at radius r(t) from the base, in the X–Y plane, has
-    p = (−h_base + r sin θ2, y_base + y). Differentiating twice,
-    p_x'' = r'' sin θ2 + 2 r' θ2' cos θ2 + r θ2'' cos θ2 − r θ2'² sin θ2, p_y'' = y''.
+    The roll moment about the line (Y) through the suspension point. A point on the
+    arm axis at radius r(t) from the base, in the X–Z plane, has
+    p = (−h_base + r sin θ2, z_base + d1 + r cos θ2). Differentiating twice,
+    x'' = r'' sin θ2 + 2 r' θ2' cos θ2 + r (θ2'' cos θ2 − θ2'² sin θ2),
+    z'' = d1'' + r'' cos θ2 − 2 r' θ2' sin θ2 − r (θ2'' sin θ2 + θ2'² cos θ2),
+    with r' = d3', r'' = d3'' for both masses. For p = (x, 0, z) and F = (F_x, 0, F_z)
+    the Y component of p × F is z F_x − x F_z.
     """
     s, c = math.sin(th), math.cos(th)
     total = 0.0
-    for mass, radius, y, y_dd in ((body.m_arm, r3 - 0.5 * body.l_arm, 0.0, 0.0),
-                                  (body.m_hand, r3, d4, d4_dd)):
+    for mass, radius in ((body.m_arm, r3 - 0.5 * body.l_arm), (body.m_hand, r3)):
         px = -body.h_base + radius * s
-        py = body.y_base + y
+        pz = body.z_base + d1 + radius * c
         ax = r3_dd * s + 2.0 * r3_d * th_d * c + radius * (th_dd * c - th_d * th_d * s)
-        fx = -mass * (ax + body.g)   # −m (p_x'' − (−g))
-        fy = -mass * y_dd
-        total += px * fy - py * fx
+        az = d1_dd + r3_dd * c - 2.0 * r3_d * th_d * s - radius * (th_dd * s + th_d * th_d * c)
+        fx = -mass * (ax + body.g)   # −m (x'' − (−g))
+        fz = -mass * az
+        total += pz * fx - px * fz
     return total
 
 
@@ -322,7 +358,7 @@ class System:
         self.y0 = np.array([v for j in range(4) for v in (theta0[j], 0.0, currents[j])]
                            + [0.0, 0.0, body.slope_deg])
         q0 = [d.q0 for d in drives]
-        self.m_trim = reaction_moment(body, q0[ROT], 0.0, 0.0, q0[STR], 0.0, 0.0, q0[VER], 0.0)
+        self.m_trim = reaction_moment(body, q0[ROT], 0.0, 0.0, q0[STR], 0.0, 0.0, q0[LAT], 0.0)
 
     def loads(self, y: np.ndarray) -> tuple[float, float, float, float]:
         d = self.drives
@@ -335,7 +371,7 @@ class System:
 
         ``held`` (verification only, see :func:`simulate`): ``(t_n, loads, motion)``
         replaces the continuous gravity loads by ``loads`` (held from t_n) and drives
-        the body with ``motion`` = (q, q', q'') of rotation, stretch and vertical at
+        the body with ``motion`` = (q, q', q'') of rotation, stretch and lateral at
         t_n, extrapolated with constant acceleration.
         """
         d, b = self.drives, self.body
@@ -355,13 +391,13 @@ class System:
             qdd[j] = m.k * alpha
         if held is None:
             moment = reaction_moment(b, d[ROT].k * yl[0], qd[ROT], qdd[ROT], d[STR].k * yl[3],
-                                     qd[STR], qdd[STR], d[VER].k * yl[9], qdd[VER])
+                                     qd[STR], qdd[STR], d[LAT].k * yl[6], qdd[LAT])
         else:
             tau = t - held[0]
-            (r, rd, rdd), (e, ed, edd), (v, vd, vdd) = held[2]
+            (r, rd, rdd), (e, ed, edd), (w, wd, wdd) = held[2]
             moment = reaction_moment(b, r + tau * rd + 0.5 * tau * tau * rdd, rd + tau * rdd,
                                      rdd, e + tau * ed + 0.5 * tau * tau * edd, ed + tau * edd,
-                                     edd, v + tau * vd + 0.5 * tau * tau * vdd, vdd)
+                                     edd, w + tau * wd + 0.5 * tau * tau * wdd, wdd)
         moment -= self.m_trim
         phi, phi_d, tilt = yl[12:15]
         dy[12] = phi_d
@@ -373,7 +409,7 @@ class System:
         """(t, loads, motion) of a sampled coupling at ``t``, see :meth:`rhs`."""
         taus = self.loads(y)
         motion = []
-        for j in (ROT, STR, VER):
+        for j in (ROT, STR, LAT):
             m = self.drives[j]
             alpha = (m.K_M * y[3 * j + 2] - m.Q - taus[j]) / m.P
             motion.append((m.k * y[3 * j], m.k * y[3 * j + 1], m.k * alpha))
