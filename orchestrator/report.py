@@ -229,10 +229,48 @@ def _finish_time(run: Run, joint: str, t0: float, t1: float, target: float,
     return float(t[bad[-1] + 1])
 
 
-def _static_tilt(params: dict[str, Any], d4: float, d4_0: float) -> float:
-    """Inclinometer reading at rest from the body readme: slope + m_hand g Δd4 / K_body."""
-    phi = params["body.m_hand"] * params["body.g"] * (d4 - d4_0) / params["body.K_body"]
-    return params["body.slope_deg"] + math.degrees(phi)
+Pose = tuple[Any, Any, Any]
+"""(θ2 [rad], d3 [m], d1 [m]): the joints that move the arm's masses across the line
+(floats or equally long arrays)."""
+
+
+def _static_moment(params: dict[str, Any], pose: Pose) -> Any:
+    """Gravity moment about the line of arm and hand at rest in ``pose`` [N·m].
+
+    BodyTilt readme: at rest each point mass contributes −m g z, with
+    z = z_base + d1 + r cos θ2, r = d3 − l_arm/2 for the arm's centre of mass and
+    r = d3 for the hand. The vertical joint moves the hand along the line (the roll
+    axis) and does not enter.
+    """
+    theta2, d3, d1 = pose
+    g, z_base = params["body.g"], params["body.z_base"]
+    r_arm = d3 - 0.5 * params["body.l_arm"]
+    z_arm = z_base + d1 + r_arm * np.cos(theta2)
+    z_hand = z_base + d1 + d3 * np.cos(theta2)
+    return -g * (params["body.m_arm"] * z_arm + params["body.m_hand"] * z_hand)
+
+
+def _static_roll(params: dict[str, Any], pose: Pose, pose0: Pose) -> Any:
+    """Static roll φ [rad] = (ΣM(pose) − ΣM(pose0))/K_body of the body trimmed in ``pose0``."""
+    return (_static_moment(params, pose) - _static_moment(params, pose0)) / params["body.K_body"]
+
+
+def _static_tilt(params: dict[str, Any], pose: Pose, pose0: Pose) -> Any:
+    """Inclinometer reading [deg] at rest in ``pose``: slope + the static roll."""
+    return params["body.slope_deg"] + np.degrees(_static_roll(params, pose, pose0))
+
+
+def _pose(run: Run, time: float | None = None) -> Pose:
+    """The drives' (θ2, d3, d1) at ``time``, or over the whole run if None."""
+    names = ("rotation.q", "stretch.q", "lateral.q")
+    if time is None:
+        return tuple(run.col(n) for n in names)  # type: ignore[return-value]
+    return tuple(run.at(n, time) for n in names)  # type: ignore[return-value]
+
+
+def _via_pose(via: dict[str, list[float]], k: int) -> Pose:
+    """Table 1's (θ2, d3, d1) at via point ``k``."""
+    return via["rotation"][k], via["stretch"][k], via["lateral"][k]
 
 
 def _g(x: float, digits: int = 4) -> str:
@@ -436,16 +474,17 @@ def _fig_tilt(quintic: Run, cubic: Run, times: list[float], seq: tuple[Run, Run]
     for ax, q, c, tv, title in panels:
         ax.plot(c.t, c.col("body.tilt"), "--", color="C1", label="cubic")
         ax.plot(q.t, q.col("body.tilt"), color="C0", label="quintic")
-        d4 = q.col("vertical.q")
-        static = [_static_tilt(q.params, v, d4[0]) for v in d4]
-        ax.plot(q.t, static, ":", color="k", lw=1, label="static tilt (body formula)")
+        pose = _pose(q)
+        static = _static_tilt(q.params, pose, tuple(c[0] for c in pose))
+        ax.plot(q.t, static, ":", color="k", lw=1,
+                label="static tilt of the pose (body formula), quintic")
         for k in range(len(tv) - 1):
             if k % 2 == 0:
                 ax.axvspan(tv[k], tv[k + 1], color="0.93")
         ax.set_ylabel("inclinometer [deg]")
         ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="upper left")
+        ax.legend(fontsize=8, loc="center right")
     axes[-1, 0].set_xlabel("time [s]")
     fig.suptitle("Inclinometer body.tilt on the 10° line slope (cf. Table 2, Fig. 5)",
                  fontsize=11)
@@ -492,7 +531,8 @@ def write_report(ssp_path: Path, out: Path, *, quick: bool = False) -> Path:
     if not quick:
         seq = tuple(_simulate(ssp_path, f"sequential {name}", stop_time=seq_times[-1],
                               overrides=[*seq_overrides, ("planner.order", order)],
-                              variables=("body.tilt", "vertical.q", "planner.vertical.q"))
+                              variables=("body.tilt", "rotation.q", "stretch.q",
+                                         "lateral.q", "vertical.q"))
                     for name, order in (("quintic", "5"), ("cubic", "3")))  # type: ignore
     with _parameter_folder(ssp_path) as folder:
         paper_set = folder / "paper_openloop.ssv"
@@ -544,7 +584,8 @@ def _run_open_loop(ssp_path: Path, paper_set: Path, quick: bool
 def _header(ssp_path: Path, quintic: Run, cubic: Run, seq: Any, open_loop: Run,
             quick: bool) -> list[str]:
     runs = [
-        f"`quintic`: the SSP as built (Table 1 + `arm2_physical.ssv`), `planner.order=5`, "
+        "`quintic`: the SSP as built (`table1.ssv` for the planner, the `physical/*.ssv` "
+        f"set of each drive and the body), `planner.order=5`, "
         f"0–{quintic.stop_time:g} s, step {quintic.step_size:g} s",
         "`cubic`: the same with `planner.order=3`",
         "`sequential quintic/cubic`: Table 1's start and end poses moved one joint at a "
@@ -804,8 +845,8 @@ def _section_end_effector(run: Run, times: list[float], via: dict[str, list[floa
          f"{_g(y_fixed, 2)} m during 0–10 s", "yes" if abs(dy2) > 0.1 and y_fixed < 1e-6
          else "no"],
         ["first 10 s: small jitter in Y (CoM motion, ADAMS)", f"Y varies by {_g(y_fixed, 2)} m",
-         "not reproduced: Y = d4 exactly, the body pitch does not feed back into the "
-         "kinematics"],
+         "not reproduced: Y = d4 exactly; the body only rolls about the line (Y) and its "
+         "roll does not feed back into the kinematics"],
     ]
     lines.append("The paper's description of Fig. 4(b) against ours:")
     lines.append("")
@@ -826,7 +867,8 @@ def _section_tilt(quintic: Run, cubic: Run, seq: tuple[Run, Run] | None, times: 
     lines = [SECTIONS[4], ""]
     slope = quintic.params["body.slope_deg"]
     lines.append(
-        f"`body.tilt` is the inclinometer: slope ({_g(slope)}°) + body pitch, through a "
+        f"`body.tilt` is the inclinometer: slope ({_g(slope)}°) + the body's roll about "
+        f"the line, through a "
         f"{_g(quintic.params['body.T_sensor'])} s sensor lag. Table 1 moves the rotation and "
         "the stretch together in the first segment, while the paper's Table 2 lists them "
         "as separate actions. We therefore give (i) the ranges per Table-1 segment, the "
@@ -845,45 +887,67 @@ def _section_tilt(quintic: Run, cubic: Run, seq: tuple[Run, Run] | None, times: 
         qui = "; ".join(f"{j}: {paper[j][2]}" for j in joints)
         return cub, qui
 
+    pose0 = _via_pose(via, 0)
+    static_all = _static_tilt(quintic.params, _pose(quintic), pose0)
+
+    def static_range(t0: float, t1: float) -> tuple[float, float]:
+        m = _window(quintic.t, t0, t1)
+        return float(np.min(static_all[m])), float(np.max(static_all[m]))
+
     rows = []
     for k in range(len(times) - 1):
         moving = _moving(via, k)
         qmin, qmax = _tilt_range(quintic, times[k], times[k + 1])
         cmin, cmax = _tilt_range(cubic, times[k], times[k + 1])
+        smin, smax = static_range(times[k], times[k + 1])
         pc, pq = paper_for(moving)
-        facts["combined"].append((moving, qmax - qmin, cmax - cmin))
+        facts["combined"].append((moving, qmax - qmin, cmax - cmin, smax - smin,
+                                  (qmin, qmax), (cmin, cmax)))
         rows.append([f"{times[k]:g}–{times[k + 1]:g} s", " + ".join(moving), pc,
                      f"{_f(cmin)} … {_f(cmax)} ({_g(cmax - cmin, 3)})", pq,
                      f"{_f(qmin)} … {_f(qmax)} ({_g(qmax - qmin, 3)})",
-                     "yes" if qmax - qmin < cmax - cmin else "**no**"])
+                     "yes" if qmax - qmin < cmax - cmin else "**no**",
+                     f"{_f(smin)} … {_f(smax)} ({_g(smax - smin, 3)})"])
     if quintic.stop_time > times[-1]:
         qmin, qmax = _tilt_range(quintic, times[-1], quintic.stop_time)
         cmin, cmax = _tilt_range(cubic, times[-1], cubic.stop_time)
+        smin, smax = static_range(times[-1], quintic.stop_time)
         rows.append([f"{times[-1]:g}–{quintic.stop_time:g} s", "(rest, ring-down)", "–",
                      f"{_f(cmin)} … {_f(cmax)} ({_g(cmax - cmin, 3)})", "–",
                      f"{_f(qmin)} … {_f(qmax)} ({_g(qmax - qmin, 3)})",
-                     "yes" if qmax - qmin < cmax - cmin else "no"])
-    lines.append("(i) Table 1 plan; tilt min … max (range) in degrees:")
+                     "yes" if qmax - qmin < cmax - cmin else "no",
+                     f"{_f(smin)} … {_f(smax)} ({_g(smax - smin, 3)})"])
+    lines.append(
+        "(i) Table 1 plan; tilt min … max (range) in degrees. The last column is the "
+        "static tilt of the pose the drives pass through (formula below, quintic run): "
+        "both plans pass through the same poses, only at different times, so this "
+        "quasi-static part is the same for both and only the rest of the range depends "
+        "on the plan's order:")
     lines.append("")
     lines += _table(["segment", "action", "paper: cubic", "ours: cubic", "paper: quintic",
-                     "ours: quintic", "ours: quintic range smaller"], rows)
+                     "ours: quintic", "ours: quintic range smaller",
+                     "ours: static tilt of the pose"], rows)
     if seq is not None:
         rows = []
+        seq_static = _static_tilt(seq[0].params, _pose(seq[0]), pose0)
         for k, joint in enumerate(JOINTS):
             t0, t1 = seq_times[k], seq_times[k + 1]
             qmin, qmax = _tilt_range(seq[0], t0, t1)
             cmin, cmax = _tilt_range(seq[1], t0, t1)
+            m = _window(seq[0].t, t0, t1)
+            smin, smax = float(np.min(seq_static[m])), float(np.max(seq_static[m]))
             pc, pq = paper[joint][1], paper[joint][2]
-            facts["sequential"].append((joint, qmax - qmin, cmax - cmin))
+            facts["sequential"].append((joint, qmax - qmin, cmax - cmin, smax - smin))
             rows.append([f"{t0:g}–{t1:g} s", joint, pc,
                          f"{_f(cmin)} … {_f(cmax)} ({_g(cmax - cmin, 3)})", pq,
                          f"{_f(qmin)} … {_f(qmax)} ({_g(qmax - qmin, 3)})",
-                         "yes" if qmax - qmin < cmax - cmin else "**no**"])
+                         "yes" if qmax - qmin < cmax - cmin else "**no**",
+                         f"{_f(smin)} … {_f(smax)} ({_g(smax - smin, 3)})"])
         lines.append("(ii) Sequential variant (same poses, one joint per segment):")
         lines.append("")
         lines += _table(["segment", "action", "paper: cubic", "ours: cubic",
-                         "paper: quintic", "ours: quintic", "ours: quintic range smaller"],
-                        rows)
+                         "paper: quintic", "ours: quintic", "ours: quintic range smaller",
+                         "ours: static tilt of the pose"], rows)
     else:
         lines += ["(ii) Sequential variant: *skipped (quick mode)*.", ""]
     lines.append(
@@ -891,20 +955,29 @@ def _section_tilt(quintic: Run, cubic: Run, seq: tuple[Run, Run] | None, times: 
         f"{PAPER['table2'][2][2]}) is an impact of the walking wheels on the line hardware, "
         "not an arm motion; it is outside the model.")
     lines.append("")
-    d4_0 = via["vertical"][0]
     rows = []
-    for tv in times[1:] + ([quintic.stop_time] if quintic.stop_time > times[-1] else []):
-        d4 = quintic.at("vertical.q", tv)
-        expect = _static_tilt(quintic.params, d4, d4_0)
-        rows.append([f"{tv:g} s", _f(expect, 4), _f(quintic.at("body.tilt", tv), 4),
-                     _f(cubic.at("body.tilt", tv), 4)])
+    facts["static"] = []
+    rest_times = times[1:] + ([quintic.stop_time] if quintic.stop_time > times[-1] else [])
+    for tv in rest_times:
+        k = min(len(times) - 1, max(i for i, t in enumerate(times) if t <= tv + 1e-9))
+        expect = _static_tilt(quintic.params, _via_pose(via, k), pose0)
+        facts["static"].append((tv, expect - slope))
+        rows.append([f"{tv:g} s", f"{_f(via['rotation'][k], 4)}, {_f(via['stretch'][k], 4)}, "
+                     f"{_f(via['lateral'][k], 4)}", _f(expect, 4),
+                     _f(quintic.at("body.tilt", tv), 4), _f(cubic.at("body.tilt", tv), 4)])
     lines.append(
-        "Tilt at the rest points against the static value of the body model, slope + "
-        "m_hand·g·Δd4/K_body (only the vertical joint moves a mass along the line, so only "
-        f"it shifts the static pitch). At 0 s both read {_f(quintic.at('body.tilt', 0.0), 4)}° "
-        "(the body is trimmed in the initial pose):")
+        "Tilt at the rest points against the static value of the body model (BodyTilt "
+        "readme): at rest only gravity acts, ΣM = −g Σ m z with z = z_base + d1 + r cos θ2 "
+        "(r = d3 − l_arm/2 for the arm's centre of mass, d3 for the hand), and the static "
+        "roll is φ = (ΣM(pose) − ΣM(initial pose))/K_body. With the arm vertical (θ2 = ±π/2, "
+        "every Table-1 via point) only the lateral joint d1 moves the masses across the line, "
+        "so only the lateral travel leaves a lasting shift; the vertical joint moves the hand "
+        "along the line, the roll axis, and does not enter. The rows at the end of a "
+        "segment still contain the ring-down of its motion. At 0 s both read "
+        f"{_f(quintic.at('body.tilt', 0.0), 4)}° (the body is trimmed in the initial pose):")
     lines.append("")
-    lines += _table(["t", "static formula [deg]", "ours: quintic", "ours: cubic"], rows)
+    lines += _table(["t", "Table-1 pose θ2, d3, d1", "static formula [deg]",
+                     "ours: quintic", "ours: cubic"], rows)
     rows = []
     finish: dict[str, list[float]] = {"quintic": [], "cubic": []}
     for k in range(len(times) - 1):
@@ -964,56 +1037,7 @@ def _section_discussion(quintic: Run, cubic: Run, analysis: list[OpenLoopJoint],
             "holds for our loads too (table in §3), including the cubic plan."
             if within else "does **not** hold for our loads (table in §3)."))
     lines.append("")
-    comb = tilt["combined"]
-    rot_q, rot_c = comb[0][1], comb[0][2]
-    v_start, v_end = _plan(p)[1]["vertical"][0], _plan(p)[1]["vertical"][-1]
-    freq = math.sqrt(p["body.K_body"] / p["body.I_body"]) / (2 * math.pi)
-    zeta = p["body.c_body"] / (2 * math.sqrt(p["body.K_body"] * p["body.I_body"]))
-    lines.append(
-        "**Tilt magnitudes (§5).** Our inclinometer moves by hundredths to tenths of a "
-        f"degree (largest range {_g(max(max(c[1], c[2]) for c in comb), 3)}°) where the "
-        "paper measured degrees. The paper gives no model of the robot body; ours is the "
-        f"documented 1-DOF pendulum of the BodyTilt FMU (I = {_g(p['body.I_body'])} kg·m², "
-        f"K = {_g(p['body.K_body'])} N·m/rad: {_g(freq, 2)} Hz, damping ratio "
-        f"{_g(zeta, 2)}; arm base {_g(p['body.y_base'])} m along the line from the suspension "
-        "point), and with plausible data the 5 kg arm cannot pitch it by degrees. Only "
-        "the vertical joint shifts the static pitch, by "
-        f"{_f(_static_tilt(p, v_end, v_start) - p['body.slope_deg'], 3)}° for the "
-        "Table-1 travel. "
-        "All body parameters are exposed in `arm2_physical.ssv` for studies.")
-    lines.append("")
-    smaller = [c for c in comb[1:] if c[1] < c[2]]
-    text = (
-        "**Quintic vs cubic (§5).** The paper's qualitative claim is a smaller tilt range "
-        "with the quintic plan for every arm action. ")
-    if rot_q >= rot_c:
-        text += (
-            f"For the rotation segment we find the opposite ({_g(rot_q, 3)}° quintic vs "
-            f"{_g(rot_c, 3)}° cubic). The cause is in the pitch model: the body pitches "
-            "about the lateral axis and feels only the *vertical* accelerations of the "
-            "arm's masses (and their shift along the line). At the start and end of the "
-            "rotation the arm is vertical, so the cubic's acceleration jumps are "
-            "horizontal (lateral) and do not pitch the body; in mid-motion the quintic's "
-            "higher peak speed (1.875 vs 1.5 times the mean) gives a larger centripetal "
-            "(vertical) acceleration. A lateral roll of the body, structural elasticity "
-            "or the drives' reaction to acceleration steps — none modelled — are the "
-            "likely source of the paper's observation. ")
-    else:
-        text += (f"For the rotation segment we agree ({_g(rot_q, 3)}° quintic vs "
-                 f"{_g(rot_c, 3)}° cubic). ")
-    text += (
-        f"In {len(smaller)} of the {len(comb) - 1} later segments the quintic range is "
-        "smaller, as the paper says: there the cubic's acceleration steps act along the "
-        "vertical (stretch with the arm vertical) or along the line (vertical joint) and "
-        "excite the body, whose ring-down also enters the next segment. The differences "
-        "are far below the paper's 1° resolution, at which both plans would read "
-        f"\"{PAPER['slope_deg']:g}\" for the stretch, lateral and vertical actions.")
-    if tilt["sequential"]:
-        seq_smaller = [s[0] for s in tilt["sequential"] if s[1] < s[2]]
-        text += (" In the sequential variant the quintic range is smaller for: "
-                 + (", ".join(seq_smaller) if seq_smaller else "none") + ".")
-    lines.append(text)
-    lines.append("")
+    lines += _discussion_tilt(quintic, tilt)
     fq, fc = tilt["finish"]["quintic"], tilt["finish"]["cubic"]
     earlier = sum(1 for a, b in zip(fq, fc) if a < b)
     lines.append(
@@ -1027,4 +1051,123 @@ def _section_discussion(quintic: Run, cubic: Run, analysis: list[OpenLoopJoint],
         "**What is not reproduced at all.** The ADAMS curves of Fig. 3 and the Y jitter "
         "of Fig. 4 (ADAMS contact/friction model, not published), the field measurements "
         "of Table 2 and Fig. 5, and the walking-wheel impact row of Table 2.")
+    return lines
+
+
+def _segment_of(comb: list[Any], joint: str) -> Any:
+    """The Table-1 segment in which ``joint`` moves (first one), or None."""
+    return next((c for c in comb if joint in c[0]), None)
+
+
+def _discussion_tilt(quintic: Run, tilt: dict[str, Any]) -> list[str]:
+    """The tilt paragraphs of §6: magnitudes, lasting shift, quintic vs cubic."""
+    p = quintic.params
+    slope = p["body.slope_deg"]
+    comb = tilt["combined"]
+    paper = {row[0].split()[0]: row for row in PAPER["table2"]}
+    rot, lat, ver = (_segment_of(comb, j) for j in ("rotation", "lateral", "vertical"))
+    freq = math.sqrt(p["body.K_body"] / p["body.I_body"]) / (2 * math.pi)
+    zeta = p["body.c_body"] / (2 * math.sqrt(p["body.K_body"] * p["body.I_body"]))
+    lines: list[str] = []
+
+    def span(c: Any, k: int) -> str:
+        lo, hi = c[k]
+        return f"{_f(lo, 2)}–{_f(hi, 2)}°"
+
+    text = "**Tilt magnitudes (§5).** "
+    if rot is not None:
+        qlo, qhi = rot[4]
+        k_rot = comb.index(rot)
+        times = _plan(p)[0]
+        reach = float(np.max(np.abs(quintic.col("body.end.z")[
+            _window(quintic.t, times[k_rot], times[k_rot + 1])])))
+        text += (
+            f"Our inclinometer swings by degrees, as the paper's does: in the rotation "
+            f"segment it reads {span(rot, 5)} (cubic) and {span(rot, 4)} (quintic), "
+            f"against the paper's {paper['rotation'][1]}° and {paper['rotation'][2]}°")
+        if lat is not None:
+            text += (f"; in the lateral segment {span(lat, 5)} and {span(lat, 4)}, against "
+                     f"{paper['lateral'][1]}° and {paper['lateral'][2]}°")
+        text += (
+            ". The size of the swing agrees in order of magnitude — arm and hand "
+            f"({_g(p['body.m_arm'] + p['body.m_hand'])} kg) swinging out to the side, the "
+            f"hand up to {_g(reach, 2)} m to the side of its base, roll the body "
+            f"(K = {_g(p['body.K_body'])} N·m/rad) by {_g(rot[3], 2)}° — but not in shape: "
+            f"{_g(rot[3], 3)}° of our {_g(rot[1], 3)}° rotation range (quintic) is the "
+            "quasi-static lever of the masses across the line (the static tilt of the pose, "
+            "table (i)), which the body follows on one side of the slope only, whereas the "
+            "paper's ranges reach on both sides of 10°. Which side the body rolls to depends "
+            "on conventions the paper does not give (the side of the line the arm swings "
+            "to, the inclinometer's sign); mirrored, our quintic rotation range would read "
+            f"{_f(2 * slope - qhi, 2)}–{_f(2 * slope - qlo, 2)}°. ")
+    text += (
+        "The paper gives no model of the robot body; ours is the documented 1-DOF "
+        f"pendulum of the BodyTilt FMU rolling about the line (I = {_g(p['body.I_body'])} "
+        f"kg·m², K = {_g(p['body.K_body'])} N·m/rad: {_g(freq, 2)} Hz, damping ratio "
+        f"{_g(zeta, 2)}; arm base {_g(p['body.h_base'])} m below the line"
+        + (" and right under it" if p["body.z_base"] == 0 else
+           f" and {_g(p['body.z_base'])} m to its side")
+        + "). All body parameters are in "
+        "`parameters/physical/body.ssv` for studies.")
+    lines += [text, ""]
+
+    static = tilt["static"]
+    if lat is not None and static:
+        k_lat = comb.index(lat)
+        lateral_via = _plan(p)[1]["lateral"]
+        travel = lateral_via[k_lat + 1] - lateral_via[k_lat]
+        t_end = static[k_lat][0]
+        shift = static[k_lat][1]
+        t_last = static[-1][0]
+        lines += [
+            "**The lateral move's lasting shift.** At rest with the arm vertical only the "
+            "lateral joint moves the masses across the line, so the lateral travel of "
+            f"Table 1 leaves a static roll of {_f(shift, 3)}° (formula in §5); ours reads "
+            f"{_f(quintic.at('body.tilt', t_end), 3)}° at {t_end:g} s and "
+            f"{_f(quintic.at('body.tilt', t_last), 3)}° at {t_last:g} s. The body is trimmed "
+            "in the initial pose and nothing re-balances it. The paper's lateral row "
+            f"({paper['lateral'][1]}° / {paper['lateral'][2]}°) stays at the slope, so either "
+            "the real robot is re-balanced during the lateral move (a counterweight, the "
+            "other arm, the clamp taking load) or its inclinometer does not see the roll "
+            "(our single reading is slope + roll, see the BodyTilt readme); the paper does "
+            "not say. This lasting "
+            f"{_f(abs(shift), 1)}° is a clear difference from Table 2 "
+            f"({_g(p['body.m_arm'] + p['body.m_hand'])} kg moved {_g(travel, 3)} m across "
+            "the line).", ""]
+    if ver is not None:
+        lines += [
+            "**Vertical joint.** It moves the hand along the line, the roll axis, so it "
+            f"does not roll the body: its segment's range ({_g(ver[2], 2)}° cubic, "
+            f"{_g(ver[1], 2)}° quintic) is only the ring-down of the lateral move. The "
+            f"paper measured {paper['vertical'][1]}° and {paper['vertical'][2]}°, which "
+            "needs a pitch along the line (held by the wheel base in our model) or a "
+            "coupling that we do not model.", ""]
+
+    smaller = [c for c in comb if c[1] < c[2]]
+    text = ("**Quintic vs cubic (§5).** The paper's qualitative claim is a smaller tilt "
+            "range with the quintic plan for every arm action. ")
+    text += (f"Ours agrees in {len(smaller)} of {len(comb)} Table-1 segments: "
+             + "; ".join(f"{' + '.join(c[0])} {_g(c[1], 4 if c[1] > 1 else 2)}° quintic "
+                         f"vs {_g(c[2], 4 if c[2] > 1 else 2)}° cubic" for c in comb) + ". ")
+    text += (
+        "The mechanism: the body rolls under the lateral (Z) accelerations of the masses "
+        "(the x·z̈ term); the arm is vertical at the start and end of the rotation, so the "
+        "cubic's acceleration jumps there are lateral and kick the body, as do those of "
+        "the lateral joint, whereas the quintic's acceleration starts and ends at zero. "
+        "The differences are small ("
+        + ", ".join(f"{_g(c[2] - c[1], 2)}° for {' + '.join(c[0])}" for c in comb
+                    if c is not ver)
+        + "): the order of the plan changes only the dynamic part of the range, while the "
+        "quasi-static part is the same for both plans. The paper's rotation ranges differ "
+        f"by several degrees ({paper['rotation'][1]}° vs {paper['rotation'][2]}°); at its 1° "
+        "resolution ours would read the same for both plans.")
+    if tilt["sequential"]:
+        seq = tilt["sequential"]
+        seq_smaller = [s[0] for s in seq if s[1] < s[2]]
+        text += (" In the sequential variant the quintic range is smaller for: "
+                 + (", ".join(seq_smaller) if seq_smaller else "none") + " ("
+                 + "; ".join(f"{s[0]} {_g(s[1], 4 if s[1] > 1 else 2)}° vs "
+                             f"{_g(s[2], 4 if s[2] > 1 else 2)}°" for s in seq)
+                 + ").")
+    lines += [text, ""]
     return lines

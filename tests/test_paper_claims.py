@@ -55,16 +55,31 @@ def _range(data: np.ndarray, name: str, t0: float, t1: float) -> float:
     return float(np.ptp(data[name][_window(data, t0, t1)]))
 
 
-def _static_tilt(params: dict, d4: float, d4_0: float) -> float:
-    """BodyTilt readme: at rest only the gravity moment m g y_p is left,
-    phi_eq = (ΣM − M_trim)/K_body, arm CoM at y_base, hand at y_base + d4."""
-    g, y_base = params["body.g"], params["body.y_base"]
+def _static_tilt(params: dict, pose: tuple, pose0: tuple):
+    """BodyTilt readme, body at rest: only the gravity moment −m g z of each point mass
+    is left, z = z_base + d1 + r cos θ2 (r = d3 − l_arm/2 for the arm's centre of mass,
+    r = d3 for the hand); phi_eq = (ΣM(pose) − ΣM(pose0))/K_body for the body trimmed
+    in pose0. A pose is (θ2, d3, d1), floats or arrays; d4 moves the hand along the roll
+    axis and does not enter."""
+    g, z_base = params["body.g"], params["body.z_base"]
 
-    def moment(d4_now: float) -> float:
-        return g * (params["body.m_arm"] * y_base + params["body.m_hand"] * (y_base + d4_now))
+    def moment(theta2, d3, d1):
+        z_arm = z_base + d1 + (d3 - params["body.l_arm"] / 2) * np.cos(theta2)
+        z_hand = z_base + d1 + d3 * np.cos(theta2)
+        return -g * (params["body.m_arm"] * z_arm + params["body.m_hand"] * z_hand)
 
-    phi_eq = (moment(d4) - moment(d4_0)) / params["body.K_body"]
-    return params["body.slope_deg"] + math.degrees(phi_eq)
+    phi_eq = (moment(*pose) - moment(*pose0)) / params["body.K_body"]
+    return params["body.slope_deg"] + np.degrees(phi_eq)
+
+
+def _table1_pose(params: dict, k: int) -> tuple[float, float, float]:
+    """(θ2, d3, d1) of Table 1's via point k."""
+    return tuple(_floats(params[f"planner.{j}.via"])[k]
+                 for j in ("rotation", "stretch", "lateral"))
+
+
+def _drive_pose(data: np.ndarray, mask=slice(None)) -> tuple:
+    return tuple(data[f"{j}.q"][mask] for j in ("rotation", "stretch", "lateral"))
 
 
 ORDERS = ("quintic", "cubic")
@@ -81,45 +96,63 @@ def test_tilt_reads_exactly_the_slope_at_the_start(runs, params, order):
 
 
 @pytest.mark.parametrize("order", ORDERS)
-@pytest.mark.parametrize("t", [10.0, 20.0])
+@pytest.mark.parametrize("t", [15.0, 20.0])
 def test_tilt_at_rest_is_slope_plus_static_shift(runs, params, order, t):
-    """10 s: 5 s after the rotation/stretch stopped (the lateral motion does not pitch
-    the body); 20 s: 5 s after the vertical motion. The ring-down of the body
-    (ζ ≈ 0.1, 1 Hz) is below 1e-3° by then."""
+    """15 s: 5 s after the lateral motion stopped (the vertical motion of 10-15 s moves
+    the hand along the roll axis and does not roll the body); 20 s: 5 s after the
+    vertical motion. The ring-down of the body (ζ ≈ 0.1, 1 Hz) is below 1e-3° by then.
+    The expected value uses the drives' pose at t (the arm is vertical, θ2 = π/2)."""
     data = runs[order]
-    d4_0 = float(_floats(params["planner.vertical.via"])[0])
-    expected = _static_tilt(params, _at(data, "vertical.q", t), d4_0)
+    pose = tuple(_at(data, f"{j}.q", t) for j in ("rotation", "stretch", "lateral"))
+    expected = _static_tilt(params, pose, _table1_pose(params, 0))
     assert _at(data, "body.tilt", t) == pytest.approx(expected, abs=1e-3)
 
 
-def test_static_shift_of_the_vertical_travel_is_significant(runs, params):
-    """The 20 s check above is meaningful: the vertical travel shifts the tilt by far
-    more than its tolerance (readme: 0.376° for Table 1)."""
-    via = _floats(params["planner.vertical.via"])
-    shift = _static_tilt(params, via[-1], via[0]) - params["body.slope_deg"]
-    assert shift == pytest.approx(0.376, abs=1e-3)
-    assert _at(runs["quintic"], "body.tilt", 20.0) - 10.0 > 0.3
+def test_static_shift_of_the_lateral_travel_is_significant(runs, params):
+    """The checks above are meaningful: the lateral travel leaves a lasting roll far
+    larger than their tolerance (readme: −5·9.8·0.178/235 rad = −2.13° for Table 1),
+    while the rotation and stretch alone, which end with the arm vertical again, leave
+    none."""
+    shift = _static_tilt(params, _table1_pose(params, 3), _table1_pose(params, 0)) - 10.0
+    assert shift == pytest.approx(math.degrees(-5 * 9.8 * 0.178 / 235), abs=1e-9)
+    assert shift == pytest.approx(-2.127, abs=1e-3)
+    after_rotation = _static_tilt(params, _table1_pose(params, 1), _table1_pose(params, 0))
+    assert after_rotation == pytest.approx(10.0, abs=1e-12)
+    assert _at(runs["quintic"], "body.tilt", 20.0) - 10.0 < -2.0
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_tilt_follows_the_static_lever_of_the_arm_during_the_rotation(runs, params, order):
+    """Readme: with the arm horizontal the masses' lateral lever is largest and the body
+    swings to about −2.5°. The dynamic part (lag, reaction of the accelerations) is small:
+    the tilt's minimum over 0-5 s is within 0.05° of the static tilt of the drives' pose."""
+    data = runs[order]
+    first = _window(data, 0.0, 5.0)
+    static = _static_tilt(params, _drive_pose(data, first), _table1_pose(params, 0))
+    assert float(np.min(static)) == pytest.approx(7.52, abs=0.01)
+    assert float(np.min(data["body.tilt"][first])) == pytest.approx(float(np.min(static)),
+                                                                   abs=0.05)
 
 
 def _floats(text: str) -> list[float]:
     return [float(x) for x in str(text).replace(",", " ").split()]
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "paper's claim not reproduced by the BodyTilt pitch model: it feels only vertical "
-    "accelerations; the arm is vertical at 0 s and 5 s, so the cubic's acceleration jumps "
-    "are horizontal, while the quintic's higher peak speed gives a larger centripetal "
-    "acceleration mid-motion (see docs/paper-reproduction.md, section 6)"))
-def test_quintic_tilt_range_smaller_than_cubic_for_the_rotation(runs):
-    assert (_range(runs["quintic"], "body.tilt", 0.0, 5.0)
-            < _range(runs["cubic"], "body.tilt", 0.0, 5.0))
-
-
-@pytest.mark.parametrize("window", [(5.0, 10.0), (10.0, 15.0), (15.0, 20.0)])
-def test_quintic_tilt_range_smaller_than_cubic_for_later_actions(runs, window):
-    """Lateral (with the ring-down of the stretch's acceleration step), vertical, rest."""
+@pytest.mark.parametrize("window", [(0.0, 5.0), (5.0, 10.0), (10.0, 15.0), (15.0, 20.0)])
+def test_quintic_tilt_range_smaller_than_cubic_for_every_action(runs, window):
+    """Rotation + stretch, lateral, vertical (only the ring-down of the lateral move:
+    the vertical joint does not roll the body), rest. The paper's qualitative claim."""
     assert (_range(runs["quintic"], "body.tilt", *window)
             < _range(runs["cubic"], "body.tilt", *window))
+
+
+@pytest.mark.parametrize("window, quintic, cubic", [
+    ((0.0, 5.0), 2.4872, 2.5045), ((5.0, 10.0), 2.1443, 2.1840)])
+def test_tilt_ranges_match_the_body_readme(runs, window, quintic, cubic):
+    """The BodyTilt readme's ranges (FMU alone driven by the exact plan, 0.01-s grid)
+    hold for the co-simulation with the drives in the loop to 0.001° (measured: 1e-4°)."""
+    assert _range(runs["quintic"], "body.tilt", *window) == pytest.approx(quintic, abs=1e-3)
+    assert _range(runs["cubic"], "body.tilt", *window) == pytest.approx(cubic, abs=1e-3)
 
 
 # -- gravity torque of the rotation (section 4.1) -------------------------------------------

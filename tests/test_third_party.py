@@ -127,7 +127,7 @@ def test_body_gravity_load_matches_readme_formula_after_row_shift(chain, physica
 
 @pytest.mark.parametrize("joint", JOINTS)
 def test_drive_follows_the_planner_through_fmpy(chain, joint):
-    """Servo mode with the arm2_physical parameters; rotation and stretch carry the
+    """Servo mode with the physical parameter set; rotation and stretch carry the
     body's gravity load. Tolerance 1e-3 rad for the rotation (1e-5 m prismatic); the
     drives track to ~1e-6."""
     planner, drive = chain["planner"], chain[joint]
@@ -153,8 +153,15 @@ def test_body_driven_by_the_drives(chain, physical):
     for name, expected in (("end.x", d3 * np.sin(theta)), ("end.y", d4),
                            ("end.z", d1 + d3 * np.cos(theta))):
         assert np.max(np.abs(_row_for_inputs_of_t(by_drives[name]) - expected)) < 1e-12
-    # at rest (20 s) the tilt is the slope plus the static shift of the hand's travel
-    shift = p["m_hand"] * p["g"] * (d4[-1] - d4[0]) / p["K_body"]
+    # at rest (20 s) the tilt is the slope plus the static roll of the pose (readme: only
+    # the gravity moment -m g z is left, z = z_base + d1 + r cos θ2; d4 does not enter)
+    def gravity_moment(k: int) -> float:
+        z_arm = p["z_base"] + d1[k] + (d3[k] - p["l_arm"] / 2) * math.cos(theta[k])
+        z_hand = p["z_base"] + d1[k] + d3[k] * math.cos(theta[k])
+        return -p["g"] * (p["m_arm"] * z_arm + p["m_hand"] * z_hand)
+
+    shift = (gravity_moment(-1) - gravity_moment(0)) / p["K_body"]
+    assert math.degrees(shift) == pytest.approx(-2.127, abs=1e-3)  # lateral travel 0.178 m
     assert by_drives["tilt"][-1] == pytest.approx(p["slope_deg"] + math.degrees(shift),
                                                   abs=1e-3)
 
