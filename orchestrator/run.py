@@ -21,7 +21,7 @@ from .errors import UsageError
 from .master import DEFAULT_STEP_SIZE, POLICIES, Master, Observer, RunSummary
 from .slave import FmuSlave
 from .ssp import ParameterBindingDecl, open_ssp, read_ssv
-from .system import System, assemble
+from .system import System, assemble, split_instance_name
 
 
 @dataclass(frozen=True)
@@ -56,11 +56,11 @@ def _columns(system: System, variables: Sequence[str] | None) -> list[tuple[str,
         return system.columns()
     chosen = []
     for name in variables:
-        owner = next((c for c in sorted(system.components, key=len, reverse=True)
-                      if name.startswith(c + ".")), None)
-        if owner is None or name[len(owner) + 1:] not in system.components[owner].variables:
+        split = split_instance_name(name, system.components)
+        if split is None or split[1] not in system.components[split[0]].variables:
             raise UsageError(f"--variables: '{name}' is not INSTANCE.VARIABLE of this system")
-        var = system.components[owner].variables[name[len(owner) + 1:]]
+        owner = split[0]
+        var = system.components[owner].variables[split[1]]
         if var.type == "String":
             raise UsageError(f"--variables: '{name}' is a String and cannot be a CSV column")
         chosen.append((owner, var.name))

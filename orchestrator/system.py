@@ -111,6 +111,14 @@ class System:
 
 # -- helpers ---------------------------------------------------------------------------
 
+def split_instance_name(name: str, instances: Iterable[str]) -> tuple[str, str] | None:
+    """'rotation.tau_load' -> ('rotation', 'tau_load'): the longest instance prefix wins
+    (variable names may contain dots themselves); None if no instance matches."""
+    owner = next((c for c in sorted(instances, key=len, reverse=True)
+                  if name.startswith(c + ".")), None)
+    return None if owner is None else (owner, name[len(owner) + 1:])
+
+
 def _unit_of(component: Component, variable: ModelVariable,
              ssd_units: dict[str, Unit]) -> Unit | None:
     name = variable.unit or (variable.declaredType.unit if variable.declaredType else None)
@@ -312,15 +320,14 @@ def _resolve_name(scope: str | None, value: ParameterValue, components: dict[str
         comp = components[scope]
         name = value.name
     else:
-        owner = next((c for c in sorted(declared, key=len, reverse=True)
-                      if value.name.startswith(c + ".")), None)
-        if owner is None:
+        split = split_instance_name(value.name, declared)
+        if split is None:
             problems.append(f"{value.origin}: '{value.name}' names no component of the system")
             return None
+        owner, name = split
         if owner not in components:
             return None  # its FMU failed to load: already reported
         comp = components[owner]
-        name = value.name[len(owner) + 1:]
     var = comp.variables.get(name)
     if var is None:
         problems.append(f"{value.origin}: component '{comp.name}' has no variable '{name}'")
