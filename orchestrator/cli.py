@@ -58,8 +58,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--parameter-set", dest="parameter_sets", type=Path, action="append",
                      default=[], metavar="FILE.ssv",
                      help="apply a system-level .ssv (names INSTANCE.VAR; repeatable)")
-    run.add_argument("--variables", help="comma-separated INSTANCE.VAR columns "
-                     "(default: every output of every component)")
+    run.add_argument("--variables", help="comma-separated INSTANCE.VAR columns or patterns "
+                     "such as 'body.*' (default: every output of every component)")
     run.add_argument("--event-time", dest="event_times", type=_float, action="append",
                      default=[], metavar="T", help="extra communication point [s] (repeatable)")
     run.add_argument("--plot", type=Path, metavar="FILE.png", help="also plot the results")

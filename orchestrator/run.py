@@ -9,6 +9,7 @@ terminated and freed on every way out, failures included.
 from __future__ import annotations
 
 import contextlib
+import fnmatch
 import shutil
 import tempfile
 from collections.abc import Iterator, Sequence
@@ -52,10 +53,19 @@ def _parameter_sets(settings: RunSettings) -> list[ParameterBindingDecl]:
 
 
 def _columns(system: System, variables: Sequence[str] | None) -> list[tuple[str, str]]:
+    """Result columns: every output, or the named INSTANCE.VARIABLEs; a name with
+    ``*``, ``?`` or ``[`` is a shell-style pattern over every output (``body.*``)."""
     if variables is None:
         return system.columns()
-    chosen = []
+    outputs = system.columns()
+    chosen: list[tuple[str, str]] = []
     for name in variables:
+        if any(ch in name for ch in "*?["):
+            matches = [c for c in outputs if fnmatch.fnmatchcase(f"{c[0]}.{c[1]}", name)]
+            if not matches:
+                raise UsageError(f"--variables: pattern '{name}' matches no output")
+            chosen += [m for m in matches if m not in chosen]
+            continue
         split = split_instance_name(name, system.components)
         if split is None or split[1] not in system.components[split[0]].variables:
             raise UsageError(f"--variables: '{name}' is not INSTANCE.VARIABLE of this system")
@@ -63,7 +73,8 @@ def _columns(system: System, variables: Sequence[str] | None) -> list[tuple[str,
         var = system.components[owner].variables[split[1]]
         if var.type == "String":
             raise UsageError(f"--variables: '{name}' is a String and cannot be a CSV column")
-        chosen.append((owner, var.name))
+        if (owner, var.name) not in chosen:
+            chosen.append((owner, var.name))
     return chosen
 
 

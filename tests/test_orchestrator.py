@@ -243,6 +243,14 @@ def test_fmu_event_times_become_communication_points(ssp_dir: Path) -> None:
     assert np.max(np.diff(result["time"])) <= 0.1 + 1e-15
 
 
+def test_variables_select_columns_and_patterns(ssp_dir: Path) -> None:
+    chain_ssd(ssp_dir)
+    result = run(ssp_dir, step_size=0.5, variables=("integrator.*", "gain.y", "ramp.y"))
+    assert result.dtype.names == ("time", "integrator.x", "integrator.steps", "gain.y",
+                                  "ramp.y")
+    assert list(result["integrator.steps"]) == [0, 1, 2]
+
+
 def test_no_drift_over_many_steps(ssp_dir: Path) -> None:
     chain_ssd(ssp_dir, stop_time=10.0)
     result = run(ssp_dir, step_size=1e-3, variables=("ramp.y",))
@@ -350,6 +358,7 @@ def test_cli_run_writes_csv_and_summary(ssp_dir: Path, tmp_path: Path) -> None:
     ["{ssp}", "--set", "gain.k=abc"],
     ["{ssp}", "--step-size", "-1"],
     ["{ssp}", "--variables", "gain.zzz"],
+    ["{ssp}", "--variables", "nothing.*"],
 ])
 def test_cli_bad_input_exits_2_with_one_line(ssp_dir: Path, args: list[str]) -> None:
     chain_ssd(ssp_dir)
