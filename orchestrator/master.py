@@ -120,31 +120,16 @@ class RunSummary:
 
 # -- the exchange layer: connections as array copies --------------------------------
 
-@dataclass(frozen=True)
-class Link:
-    """Copy ``target[t_index] = scale * source[s_index] + offset`` between buffers."""
-
-    source: str
-    s_type: str
-    s_index: int
-    target: str
-    t_type: str
-    t_index: int
-    scale: float
-    offset: float
-
-
 class Exchange:
     """Connections of a system compiled to index copies between slave buffers.
 
-    Buffers live as long as the slaves, so each link is bound once to its source and
-    target arrays; identity links (no unit conversion, no transformation) are plain
-    copies.
+    Buffers live as long as the slaves, so each connection is bound once to its source
+    and target arrays: ``target[t] = scale * source[s] + offset``, and a plain copy when
+    there is no unit conversion or transformation (or the target is not Real).
     """
 
     def __init__(self, system: System, slaves: dict[str, Port]) -> None:
         self.slaves = slaves
-        self.links_from: dict[str, list[Link]] = {name: [] for name in slaves}
         self._copies: dict[str, list[tuple[Any, int, Any, int]]] = {n: [] for n in slaves}
         self._affine: dict[str, list[tuple[Any, int, Any, int, float, float]]] = {
             n: [] for n in slaves}
@@ -152,18 +137,14 @@ class Exchange:
             src, dst = slaves[conn.source], slaves[conn.target]
             s_type = system.components[conn.source].variables[conn.source_var].type
             t_type = conn.type
-            link = Link(conn.source, s_type, src.read_names[s_type].index(conn.source_var),
-                        conn.target, t_type, dst.write_names[t_type].index(conn.target_var),
-                        conn.scale, conn.offset)
-            self.links_from[conn.source].append(link)
-            s_values = src.read[s_type].values
-            t_values = dst.write[t_type].values
-            if t_type != "Real" or (link.scale == 1.0 and link.offset == 0.0):
-                self._copies[conn.source].append(
-                    (s_values, link.s_index, t_values, link.t_index))
+            s_index = src.read_names[s_type].index(conn.source_var)
+            t_index = dst.write_names[t_type].index(conn.target_var)
+            s_values, t_values = src.read[s_type].values, dst.write[t_type].values
+            if t_type != "Real" or (conn.scale == 1.0 and conn.offset == 0.0):
+                self._copies[conn.source].append((s_values, s_index, t_values, t_index))
             else:
                 self._affine[conn.source].append(
-                    (s_values, link.s_index, t_values, link.t_index, link.scale, link.offset))
+                    (s_values, s_index, t_values, t_index, conn.scale, conn.offset))
 
     def propagate(self, source: str) -> None:
         """Push the outputs of ``source`` into its consumers' input buffers."""
