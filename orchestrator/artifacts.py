@@ -12,7 +12,7 @@ from pathlib import Path
 
 from fmus.build import write_zip
 
-from .errors import SspFormatError
+from .errors import SspFormatError, UsageError
 
 REPO = Path(__file__).resolve().parent.parent
 SSP_SOURCES = REPO / "ssp" / "arm2"
@@ -56,10 +56,29 @@ def build_everything(dest: Path) -> list[str]:
     return lines
 
 
-def ensure_built(path: Path) -> None:
-    """Build the project's own SSP archive if ``path`` is it and it is missing."""
+def _newest_source_time() -> float:
+    """Modification time of the newest file the arm2 archive is built from."""
+    fmus = REPO / "fmus"
+    paths = [p for p in SSP_SOURCES.rglob("*") if p.is_file()]
+    paths += [p for p in fmus.rglob("*") if p.suffix in (".py", ".md") and p.is_file()]
+    return max(p.stat().st_mtime for p in paths)
+
+
+def ensure_built(path: Path) -> Path | None:
+    """Build the project's own SSP archive when ``path`` is it and it is missing or
+    older than its sources (SSD, SSVs, FMU code); returns the archive if built.
+
+    Pointing at the source folder ``ssp/arm2`` itself, which holds no FMUs, gets a
+    one-line hint instead of six "FMU not found" problems.
+    """
     path = Path(path)
-    if path.exists() or path.suffix.lower() != ".ssp":
-        return
-    if path.resolve() == SSP_ARCHIVE.resolve() and (SSP_SOURCES / "SystemStructure.ssd").is_file():
-        build_ssp()
+    if not (SSP_SOURCES / "SystemStructure.ssd").is_file():
+        return None
+    if path.resolve() == SSP_SOURCES.resolve() and not (SSP_SOURCES / "resources").is_dir():
+        raise UsageError(f"{path} holds the sources of {SSP_ARCHIVE.name} (no FMUs); run "
+                         f"'orchestrate {SSP_ARCHIVE.relative_to(REPO)}', which builds it")
+    if path.suffix.lower() != ".ssp" or path.resolve() != SSP_ARCHIVE.resolve():
+        return None
+    if path.exists() and path.stat().st_mtime >= _newest_source_time():
+        return None
+    return build_ssp(SSP_ARCHIVE)

@@ -95,7 +95,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                            event_times=tuple(args.event_times))
     from .artifacts import ensure_built
 
-    ensure_built(args.path)
+    if ensure_built(args.path) is not None and not args.quiet:
+        print(f"built {args.path} from its sources")
     observers: list = [CsvWriter(args.output), RunRecordWriter.for_results(args.output)]
     recorder = Recorder() if args.plot else None
     if recorder is not None:

@@ -105,3 +105,21 @@ def test_arm2_archive_is_reproducible_and_valid(arm2_ssp: Path, tmp_path: Path) 
                      "bandwidth", "control_period"):
             assert (joint, name) in bound
     assert ("planner", "via_times") in bound and ("body", "slope_deg") in bound
+
+
+def test_archive_is_rebuilt_when_missing_or_stale(tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    import os
+
+    from orchestrator import artifacts
+    from orchestrator.errors import UsageError
+
+    archive = tmp_path / "arm2.ssp"
+    monkeypatch.setattr(artifacts, "SSP_ARCHIVE", archive)
+    assert artifacts.ensure_built(archive) == archive  # missing: built
+    assert artifacts.ensure_built(archive) is None  # fresh: left alone
+    os.utime(archive, (0, 0))  # older than every source
+    assert artifacts.ensure_built(archive) == archive
+    assert artifacts.ensure_built(tmp_path / "other.ssp") is None  # not ours: untouched
+    with pytest.raises(UsageError, match="holds the sources"):
+        artifacts.ensure_built(artifacts.SSP_SOURCES)
