@@ -75,8 +75,10 @@ def ensure_built(path: Path) -> Path | None:
     if not (SSP_SOURCES / "SystemStructure.ssd").is_file():
         return None
     if path.resolve() == SSP_SOURCES.resolve() and not (SSP_SOURCES / "resources").is_dir():
+        archive = (SSP_ARCHIVE.relative_to(REPO) if SSP_ARCHIVE.is_relative_to(REPO)
+                   else SSP_ARCHIVE)
         raise UsageError(f"{path} holds the sources of {SSP_ARCHIVE.name} (no FMUs); run "
-                         f"'orchestrate {SSP_ARCHIVE.relative_to(REPO)}', which builds it")
+                         f"'orchestrate {archive}', which builds it")
     if path.suffix.lower() != ".ssp" or path.resolve() != SSP_ARCHIVE.resolve():
         return None
     if path.exists() and path.stat().st_mtime >= _newest_source_time():
