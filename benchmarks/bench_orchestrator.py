@@ -158,33 +158,11 @@ def run_orchestrator(path: Path, stop: float, recorder: bool = False
 
 def io_sets(system: Any) -> tuple[dict[str, dict[str, list[str]]],
                                   dict[str, dict[str, list[str]]]]:
-    """What the orchestrator reads and writes per component and type, in its order:
-    reads = every output (the default CSV columns), connection sources, event outputs;
-    writes = connected inputs, in connection order."""
-    read: dict[str, dict[str, list[str]]] = {n: {} for n in system.components}
-    write: dict[str, dict[str, list[str]]] = {n: {} for n in system.components}
+    """What the orchestrator reads and writes per component and type, in its order
+    (every output as the default CSV columns): the bare loop makes exactly its calls."""
+    from orchestrator.run import io_sets as orchestrator_io_sets
 
-    def add(table_: dict[str, dict[str, list[str]]], comp: str, var: str) -> None:
-        names = table_[comp].setdefault(system.components[comp].variables[var].type, [])
-        if var not in names:
-            names.append(var)
-
-    for comp, var in system.columns():
-        add(read, comp, var)
-    for conn in system.connections:
-        add(read, conn.source, conn.source_var)
-        add(write, conn.target, conn.target_var)
-    for name, comp in system.components.items():
-        for var in comp.event_outputs:
-            add(read, name, var)
-    with contextlib.suppress(ImportError, AttributeError, TypeError):
-        from orchestrator import run as orchestrator_run  # a guard, not a dependency
-
-        if hasattr(orchestrator_run, "_io_sets"):
-            mine = (read, write)
-            theirs = orchestrator_run._io_sets(system, system.columns())
-            assert mine == tuple(theirs), "bench_orchestrator.io_sets no longer mirrors run.py"
-    return read, write
+    return orchestrator_io_sets(system, system.columns())
 
 
 _TYPES = ("Real", "Integer", "Enumeration", "Boolean")

@@ -78,7 +78,7 @@ def _columns(system: System, variables: Sequence[str] | None) -> list[tuple[str,
     return chosen
 
 
-def _io_sets(system: System, columns: Sequence[tuple[str, str]]
+def io_sets(system: System, columns: Sequence[tuple[str, str]]
              ) -> tuple[dict[str, dict[str, list[str]]], dict[str, dict[str, list[str]]]]:
     """Per component: variables to read (by type) and connected inputs to write."""
     read: dict[str, dict[str, list[str]]] = {n: {} for n in system.components}
@@ -165,7 +165,7 @@ def simulate(path: Path | str, settings: RunSettings = RunSettings(),
         if algorithm not in POLICIES:
             raise UsageError(f"algorithm '{algorithm}' is not one of {', '.join(POLICIES)}")
         columns = _columns(system, settings.variables)
-        read, write = _io_sets(system, columns)
+        read, write = io_sets(system, columns)
         slaves: dict[str, FmuSlave] = {}
         with _extracted(system) as folders:
             try:
