@@ -29,7 +29,7 @@ from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
-from pythonfmu.variables import Integer, Real, String
+from pythonfmu.variables import Boolean, Integer, Real, String
 
 # Base-unit exponents (kg, m, s, A, K, mol, cd, rad) of every unit the arm2 FMUs use.
 UNITS: dict[str, dict[str, int]] = {
@@ -58,6 +58,9 @@ UNITS: dict[str, dict[str, int]] = {
     "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
     "m/rad": {"m": 1, "rad": -1},
 }
+# Vendor annotation tool name under which an FMU lists its run-summary variables.
+SUMMARY_TOOL = "org.arm2-cosim.summary"
+SUMMARY_REDUCTIONS = ("final", "max", "min", "any")
 # Units that are not their base units: factor (and offset) to SI.
 UNIT_FACTORS: dict[str, float] = {"deg": math.pi / 180.0}
 
@@ -94,6 +97,8 @@ class Arm2Slave(Fmi2Slave):
         # name -> (unit, min, max, dependencies or None)
         self._meta: dict[str, tuple[str | None, float | None, float | None,
                                     tuple[str, ...] | None]] = {}
+        # name -> (reduction, label) of outputs listed for the master's run summary
+        self._summary: dict[str, tuple[str, str]] = {}
         self.failed = False
 
     # -- declaration -----------------------------------------------------------------
@@ -111,6 +116,8 @@ class Arm2Slave(Fmi2Slave):
         depends_on: Iterable[str] | None = None,
         getter: Callable[[], Any] | None = None,
         setter: Callable[[Any], None] | None = None,
+        summary: str | None = None,
+        summary_label: str = "",
     ) -> None:
         """Register one variable.
 
@@ -119,7 +126,7 @@ class Arm2Slave(Fmi2Slave):
         name : str
             FMI name; the Python attribute is ``name`` with dots replaced by ``_``.
         causality : {"parameter", "input", "output", "local"}
-        kind : {"Real", "Integer", "String"}
+        kind : {"Real", "Integer", "Boolean", "String"}
         variability : str, optional
             Default: ``fixed`` for parameters, ``continuous`` for Real signals,
             ``discrete`` for Integer/String signals.
@@ -129,6 +136,12 @@ class Arm2Slave(Fmi2Slave):
             Physical bounds written to the model description.
         depends_on : iterable of str, optional
             For outputs: the inputs it depends on directly (``()`` = states only).
+        summary : {"final", "max", "min", "any"}, optional
+            For outputs: list the variable in the model description's vendor
+            annotation :data:`SUMMARY_TOOL`, so that a master can state it in a run
+            summary (reduced over the run as named) without knowing the model.
+        summary_label : str
+            Short human label for that summary line (default: the name).
         """
         if unit is not None and unit not in UNITS:
             raise KeyError(f"unknown unit {unit!r} for {name}")
@@ -147,7 +160,7 @@ class Arm2Slave(Fmi2Slave):
             getter = lambda: getattr(self, attr)  # noqa: E731
         if setter is None and causality in ("parameter", "input"):
             setter = lambda value: setattr(self, attr, value)  # noqa: E731
-        cls = {"Real": Real, "Integer": Integer, "String": String}[kind]
+        cls = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}[kind]
         var = cls(
             name,
             causality=_CAUSALITY[causality],
@@ -160,6 +173,11 @@ class Arm2Slave(Fmi2Slave):
         self.register_variable(var, nested=False)
         deps = tuple(depends_on) if depends_on is not None else None
         self._meta[name] = (unit, min, max, deps)
+        if summary is not None:
+            if causality != "output" or summary not in SUMMARY_REDUCTIONS:
+                raise ValueError(f"summary={summary!r} for {name}: outputs only, one of "
+                                 f"{SUMMARY_REDUCTIONS}")
+            self._summary[name] = (summary, summary_label or name)
 
     # -- FMI life cycle -----------------------------------------------------------------
     def check_parameters(self) -> None:
@@ -178,6 +196,14 @@ class Arm2Slave(Fmi2Slave):
             raise
 
     # -- helpers for subclasses ------------------------------------------------------
+    def warn(self, message: str) -> None:
+        """Log ``message`` with status fmi2Warning (category ``logStatusWarning``).
+
+        A master that collects warnings (``orchestrate`` does) reports it with the
+        instance name; the step itself still returns fmi2OK.
+        """
+        self.log(message, Fmi2Status.warning)
+
     @staticmethod
     def require_finite(name: str, value: float) -> float:
         """Return ``value`` as float or raise :class:`ParameterError` naming it."""
@@ -222,6 +248,17 @@ class Arm2Slave(Fmi2Slave):
             children = list(root)
             position = next(i for i, c in enumerate(children) if c.tag == "CoSimulation")
             root.insert(position + 1, unit_defs)
+
+        if self._summary:
+            # FMI 2.0 order: ... LogCategories, DefaultExperiment, VendorAnnotations,
+            # ModelVariables.
+            annotations = Element("VendorAnnotations")
+            tool = SubElement(annotations, "Tool", name=SUMMARY_TOOL)
+            for name, (reduction, label) in self._summary.items():
+                SubElement(tool, "Summary", variable=name, reduce=reduction, label=label)
+            children = list(root)
+            position = next(i for i, c in enumerate(children) if c.tag == "ModelVariables")
+            root.insert(position, annotations)
 
         index_of = {var.name: vr + 1 for vr, var in self.vars.items()}
         model_vars = root.find("ModelVariables")
