@@ -359,8 +359,8 @@ def test_fmu_interface_and_dependencies(body_fmu):
     assert deps == {
         "tilt": set(), "phi": set(), "phi_dot": set(),
         "end.x": pose, "end.y": {"vertical.q"}, "end.z": pose | {"lateral.q"},
-        "load.rotation": pose, "load.stretch": pose,
-        "tau_load.rotation": pose, "tau_load.stretch": pose,
+        "load.rotation": pose, "load.stretch": {"rotation.q"},
+        "tau_load.rotation": pose, "tau_load.stretch": {"rotation.q"},
     }
     units = {n: v.unit for n, v in variables.items()}
     assert units["tilt"] == "deg" and units["tau_load.stretch"] == "N.m"

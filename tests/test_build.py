@@ -8,12 +8,14 @@ import shutil
 import sys
 import zipfile
 from pathlib import Path
+from xml.etree import ElementTree
 
 import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from fmus.build import FMU_SOURCES, FmuSource, build_all, build_fmu
+from tests.fmu_harness import BUILT
 
 pytestmark = pytest.mark.integration
 
@@ -31,6 +33,94 @@ def test_built_fmu_is_valid_with_units_everywhere(fmu_dir: Path, name: str) -> N
     declared = {u.variable.name for u in md.outputs}
     assert declared == {v.name for v in md.modelVariables if v.causality == "output"}
     assert all(u.dependencies is not None for u in md.outputs), "dependencies must be explicit"
+
+
+# FMI 2.0 XSD: the children of fmiModelDescription, in this order, each at most once.
+FMI2_SEQUENCE = ("ModelExchange", "CoSimulation", "UnitDefinitions", "TypeDefinitions",
+                 "LogCategories", "DefaultExperiment", "VendorAnnotations", "ModelVariables",
+                 "ModelStructure")
+
+
+def _model_description(fmu: Path) -> ElementTree.Element:
+    with zipfile.ZipFile(fmu) as archive:
+        return ElementTree.fromstring(archive.read("modelDescription.xml"))
+
+
+def _rewritten(fmu: Path, target: Path, edit) -> Path:
+    """A copy of ``fmu`` whose model description went through ``edit(root)``."""
+    with zipfile.ZipFile(fmu) as archive:
+        entries = {name: archive.read(name) for name in archive.namelist()}
+    root = ElementTree.fromstring(entries["modelDescription.xml"])
+    edit(root)
+    entries["modelDescription.xml"] = ElementTree.tostring(root, encoding="UTF-8")
+    with zipfile.ZipFile(target, "w") as archive:
+        for name, data in entries.items():
+            archive.writestr(name, data)
+    return target
+
+
+@pytest.mark.parametrize("name", BUILT)
+def test_model_description_elements_follow_the_fmi2_order(fmu_dir: Path, name: str) -> None:
+    root = _model_description(fmu_dir / f"{name}.fmu")
+    tags = [child.tag for child in root]
+    assert tags == [tag for tag in FMI2_SEQUENCE if tag in tags]
+    tools = [tool.get("name") for tool in root.iterfind("VendorAnnotations/Tool")]
+    assert len(tools) == len(set(tools)), "a Tool name must be unique"
+    for tool in root.iterfind("VendorAnnotations/Tool"):
+        assert len(tool) <= 1, "the schema allows one element inside a Tool"
+
+
+@pytest.fixture(scope="module")
+def summary_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A small FMU with two run-summary outputs (independent of the arm2 models)."""
+    folder = tmp_path_factory.mktemp("summary_src")
+    (folder / "CoSummary.py").write_text(
+        "from arm2_fmi import Arm2Slave\n\n\n"
+        "class CoSummary(Arm2Slave):\n"
+        "    def __init__(self, **kwargs):\n"
+        "        super().__init__(**kwargs)\n"
+        "        self.u = 0.0\n"
+        "        self.declare('u', 'input', unit='V')\n"
+        "        self.declare('peak', 'output', unit='V', depends_on=('u',),\n"
+        "                     getter=lambda: abs(self.u), summary='max', summary_label='peak')\n"
+        "        self.declare('last', 'output', unit='V', depends_on=('u',),\n"
+        "                     getter=lambda: self.u, summary='final')\n\n"
+        "    def do_step(self, current_time, step_size):\n"
+        "        return True\n")
+    return build_fmu(FmuSource("CoSummary", folder, ()), tmp_path_factory.mktemp("summary"))
+
+
+def test_summary_annotation_is_valid_and_placed_before_the_variables(summary_fmu: Path,
+                                                                      tmp_path: Path) -> None:
+    assert validate_fmu(str(summary_fmu)) == []
+    root = _model_description(summary_fmu)
+    tags = [child.tag for child in root]
+    assert tags.index("VendorAnnotations") == tags.index("ModelVariables") - 1
+    (tool,) = root.findall("VendorAnnotations/Tool")
+    assert tool.get("name") == "org.arm2-cosim.summary"
+    (wrapper,) = list(tool)
+    assert wrapper.tag == "Summaries"
+    assert [dict(s.attrib) for s in wrapper] == [
+        {"variable": "peak", "reduce": "max", "label": "peak"},
+        {"variable": "last", "reduce": "final", "label": "last"}]
+
+    # The validator really checks both rules: the block after ModelVariables, or the
+    # entries directly inside the Tool (more than one element), are errors.
+    def move_after_variables(root: ElementTree.Element) -> None:
+        block = root.find("VendorAnnotations")
+        root.remove(block)
+        root.append(block)
+
+    def without_wrapper(root: ElementTree.Element) -> None:
+        tool = root.find("VendorAnnotations/Tool")
+        wrapper = tool[0]
+        tool.remove(wrapper)
+        tool.extend(list(wrapper))
+
+    for edit in (move_after_variables, without_wrapper):
+        problems = validate_fmu(str(_rewritten(summary_fmu, tmp_path / f"{edit.__name__}.fmu",
+                                               edit)))
+        assert len(problems) == 1 and "is not expected" in problems[0], problems
 
 
 def test_builds_are_byte_identical(tmp_path: Path, fmu_dir: Path) -> None:
@@ -58,13 +148,18 @@ def test_guid_changes_with_the_interface(tmp_path: Path) -> None:
     assert first == same and changed != first
 
 
-def test_archive_layout(fmu_dir: Path) -> None:
-    with zipfile.ZipFile(fmu_dir / "JointMotor.fmu") as archive:
+@pytest.mark.parametrize("key", list(FMU_SOURCES))
+def test_archive_layout(fmu_dir: Path, key: str) -> None:
+    source = FMU_SOURCES[key]
+    name = source.model_identifier
+    with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as archive:
         names = set(archive.namelist())
         dates = {info.date_time for info in archive.infolist()}
-    assert {"modelDescription.xml", "resources/JointMotor.py", "resources/arm2_fmi.py",
-            "resources/joint_motor_model.py", "resources/slavemodule.txt",
-            "binaries/linux64/JointMotor.so", "documentation/readme.md"} <= names
+        assert archive.read("resources/slavemodule.txt") == name.encode()
+    assert {"modelDescription.xml", f"resources/{name}.py", "resources/arm2_fmi.py",
+            "resources/slavemodule.txt", f"binaries/linux64/{name}.so",
+            "documentation/readme.md"} <= names
+    assert {f"resources/{module}.py" for module in source.modules} <= names
     assert any(n.startswith("resources/pythonfmu/") for n in names)
     assert len(dates) == 1, "zip entry times must be fixed"
 
@@ -101,13 +196,14 @@ def test_arm2_archive_is_reproducible_and_valid(arm2_ssp: Path, tmp_path: Path) 
     # every parameter of every component that the physical set names is bound
     bound = {(a.component, a.variable) for a in system.assignments}
     for joint in ("rotation", "stretch", "lateral", "vertical"):
-        for name in ("P", "Q", "K_M", "K_a", "R", "L", "k", "U_max", "mode", "q0",
+        # q0 is not bound: each drive starts at the planner's first via point.
+        for name in ("P", "Q", "K_M", "K_a", "R", "L", "k", "U_max", "mode",
                      "bandwidth", "control_period"):
             assert (joint, name) in bound
     assert ("planner", "via_times") in bound and ("body", "slope_deg") in bound
 
 
-def test_archive_is_rebuilt_when_missing_or_stale(tmp_path: Path,
+def test_archive_is_built_when_missing(tmp_path: Path,
                                                   monkeypatch: pytest.MonkeyPatch) -> None:
     import os
 
@@ -118,8 +214,8 @@ def test_archive_is_rebuilt_when_missing_or_stale(tmp_path: Path,
     monkeypatch.setattr(artifacts, "SSP_ARCHIVE", archive)
     assert artifacts.ensure_built(archive) == archive  # missing: built
     assert artifacts.ensure_built(archive) is None  # fresh: left alone
-    os.utime(archive, (0, 0))  # older than every source
-    assert artifacts.ensure_built(archive) == archive
+    os.utime(archive, (0, 0))  # file times do not matter, the sources' content does
+    assert artifacts.ensure_built(archive) is None
     assert artifacts.ensure_built(tmp_path / "other.ssp") is None  # not ours: untouched
     with pytest.raises(UsageError, match="holds the sources"):
         artifacts.ensure_built(artifacts.SSP_SOURCES)

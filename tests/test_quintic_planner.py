@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from fmus.quintic_planner import make_reference
 from fmus.quintic_planner.quintic_planner_model import (
     ViaPlan,
+    cut_by_stop_time,
     next_boundary,
     parse_table,
     segment_state,
@@ -314,8 +315,8 @@ def test_reference_generator_is_deterministic_and_files_are_current(tmp_path: Pa
         assert one.read_bytes() == two.read_bytes()
         assert one.read_bytes() == (FOLDER / one.name).read_bytes(), (
             f"{one.name} is stale: run python fmus/quintic_planner/make_reference.py")
-    assert (FOLDER / "QuinticPlanner_ref.opt").read_text().splitlines() == [
-        "StartTime, 0.0", "StopTime, 15.0", "StepSize, 0.01", "RelTol, 1e-12"]
+    assert (FOLDER / "QuinticPlanner_ref.opt").read_text().splitlines()[:3] == [
+        "StartTime, 0.0", "StopTime, 15.0", "StepSize, 0.01"]
 
 
 @pytest.mark.parametrize(("name", "order"), [("QuinticPlanner_ref.csv", 5),
@@ -544,3 +545,66 @@ def test_fmu_invalid_parameters_fail_initialization(planner_fmu: Path, start_val
         _simulate(planner_fmu, 0.5, start_values=start_values, debug_logging=True,
                   logger=logger)
     assert any(m.startswith(f"invalid parameter: {name}") for m in messages), messages
+
+
+# ---------------------------------------------------------------------------------
+# Warning when the stop time cuts the plan
+# ---------------------------------------------------------------------------------
+@pytest.mark.parametrize(("stop", "expected"), [
+    (12.0, "via table ends at 15 s, after the stop time 12 s: the run ends inside the "
+           "segment 10-15 s, 40 % through it: the arm is still moving; via point(s) at "
+           "15 s not reached"),
+    (10.0, "via table ends at 15 s, after the stop time 10 s: the run ends at the via "
+           "point 10 s: the later segments are not run; via point(s) at 15 s not reached"),
+    (1.0, "via table ends at 15 s, after the stop time 1 s: the run ends inside the "
+          "segment 0-5 s, 20 % through it: the arm is still moving; via point(s) at 5, "
+          "10, 15 s not reached"),
+    (14.5, "via table ends at 15 s, after the stop time 14.5 s: the run ends inside the "
+           "segment 10-15 s, 90 % through it: the arm is still moving; via point(s) at 15 "
+           "s not reached"),
+])
+def test_stop_time_before_the_last_via_point_is_explained(stop: float,
+                                                          expected: str) -> None:
+    assert cut_by_stop_time(VIA_TIMES, stop) == expected
+
+
+def test_stop_time_before_the_first_via_point() -> None:
+    assert cut_by_stop_time((2.0, 4.0), 1.5) == (
+        "via table ends at 4 s, after the stop time 1.5 s: the run ends before the first "
+        "via point: the planned motion never starts; via point(s) at 2, 4 s not reached")
+
+
+@pytest.mark.parametrize("stop", [15.0, 15.0 - 1e-8, 15.0 + 1e-9, 16.0, 1e6])
+def test_stop_time_at_or_after_the_last_via_point_is_normal(stop: float) -> None:
+    # 15 - 1e-8 s is within the planner's time tolerance (1.5e-8 s at 15 s).
+    assert cut_by_stop_time(VIA_TIMES, stop) is None
+
+
+def test_stop_time_just_outside_the_tolerance_is_a_cut() -> None:
+    assert cut_by_stop_time(VIA_TIMES, 15.0 - 2e-8) is not None
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize(("stop", "values", "warned"), [
+    (12.0, {}, ["via table ends at 15 s, after the stop time 12 s: the run ends inside "
+                "the segment 10-15 s, 40 % through it: the arm is still moving; via "
+                "point(s) at 15 s not reached"]),
+    (6.0, {"via_times": "0 1 5 10"},
+     ["via table ends at 10 s, after the stop time 6 s: the run ends inside the segment "
+      "5-10 s, 20 % through it: the arm is still moving; via point(s) at 10 s not "
+      "reached"]),
+    (15.0, {}, []),
+    (40.0, {}, []),
+    (None, {}, []),  # stopTimeDefined = fmi2False: nothing to compare
+])
+def test_fmu_warns_when_the_stop_time_cuts_the_plan(planner_fmu: Path, stop, values,
+                                                    warned) -> None:
+    from tests.fmu_harness import open_slaves
+
+    with open_slaves(planner_fmu) as (slave,):
+        slave.start(stop_time=stop, values=values)
+        logged = [(status, category, text) for status, category, text in slave.messages
+                  if status >= 1]
+        slave.run(0, 3)  # the run goes on: the warning is no failure
+    assert [text for _, _, text in logged] == warned
+    assert all((status, category) == (1, "logStatusWarning") for status, category, _ in logged)

@@ -108,13 +108,14 @@ class BodyTilt(Arm2Slave):
         self.declare("load.rotation", out, unit="N.m", depends_on=pose,
                      getter=lambda: self._load(0),
                      description="Gravity torque on the rotation joint (opposes +rotation)")
-        self.declare("load.stretch", out, unit="N", depends_on=pose,
+        # (m_arm + m_hand) g sin(theta2): the stretch load does not depend on d3.
+        self.declare("load.stretch", out, unit="N", depends_on=("rotation.q",),
                      getter=lambda: self._load(1),
                      description="Gravity force on the stretch joint (opposes extension)")
         self.declare("tau_load.rotation", out, unit="N.m", depends_on=pose,
                      getter=lambda: self._torque(0),
                      description="Gravity load torque at the rotation motor shaft")
-        self.declare("tau_load.stretch", out, unit="N.m", depends_on=pose,
+        self.declare("tau_load.stretch", out, unit="N.m", depends_on=("rotation.q",),
                      getter=lambda: self._torque(1),
                      description="Gravity load torque at the stretch motor shaft")
 

@@ -27,7 +27,7 @@ Inside a communication step the joint inputs are extrapolated from their values 
 the communication point with constant acceleration; the states [φ, φ', tilt] are
 integrated with classical RK4 on equal substeps.
 
-Only the standard library is used: the FMU must load without numpy/scipy (SPEC §6).
+Only the standard library is used: the FMU must load without numpy/scipy.
 """
 
 from __future__ import annotations

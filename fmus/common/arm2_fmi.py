@@ -10,6 +10,24 @@ what a standard-conforming importer needs and pythonfmu does not write:
   which FMI 2.0 reads as direct feedthrough from every input) and
   ``<InitialUnknowns>`` for every output whose ``initial`` is ``calculated``.
 
+FMU state (``fmi2GetFMUstate``/``fmi2SetFMUstate``/``fmi2SerializeFMUstate``) is real:
+a state is a deep copy of every instance attribute of the slave except pythonfmu's and
+this module's plumbing (:data:`NOT_STATE`, plus a subclass's :attr:`Arm2Slave.not_state`),
+i.e. parameters, inputs, the model objects and their internal states, the time and the
+failure flag. Restoring replaces those attributes by a fresh copy of the snapshot, so a
+state can be restored any number of times. Serialized states are a tagged, checksummed
+pickle (:func:`state_to_bytes`); a foreign, corrupt or other model's blob is refused
+with a message instead of being mis-restored (pythonfmu reports the refusal as
+fmi2Fatal, the only error status it can return). Not state, and never restored: the
+log queue (pythonfmu's C++ side holds that list itself and forwards what is appended
+to it; messages already delivered must not come back) and the variable table (its
+getters and setters are bound to the live instance). Like any pickle, a serialized
+state is trusted data: the tag and checksum catch mistakes, not malice.
+
+Two reference-count defects of pythonfmu 0.7.0 that crash the importing process are
+compensated here (see ``_PINS``): it releases the slave module's namespace once per
+instantiation, and releases a failed instance's objects twice after an exception.
+
 Parameter checking also lives here: :meth:`Arm2Slave.exit_initialization_mode` calls
 the model's :meth:`Arm2Slave.check_parameters`; a :class:`ParameterError` is logged
 with the parameter's name (status fmi2Error) and re-raised; pythonfmu 0.7.0 turns every
@@ -22,10 +40,18 @@ stay backwards compatible because one process imports it only once.
 
 from __future__ import annotations
 
+import copy
+import functools
+import hashlib
+import io
 import math
+import pickle
+import sys
+import weakref
 from collections.abc import Callable, Iterable
-from typing import Any
-from xml.etree.ElementTree import Element, SubElement
+from pathlib import Path
+from typing import Any, ClassVar
+from xml.etree.ElementTree import Element, SubElement, parse
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
@@ -60,9 +86,28 @@ UNITS: dict[str, dict[str, int]] = {
 }
 # Vendor annotation tool name under which an FMU lists its run-summary variables.
 SUMMARY_TOOL = "org.arm2-cosim.summary"
+#: The one element inside that Tool; it holds one ``Summary`` element per variable.
+SUMMARY_WRAPPER = "Summaries"
 SUMMARY_REDUCTIONS = ("final", "max", "min", "any")
 # Units that are not their base units: factor (and offset) to SI.
 UNIT_FACTORS: dict[str, float] = {"deg": math.pi / 180.0}
+
+#: First bytes of a serialized FMU state; the format version follows on the same line.
+STATE_MAGIC = b"arm2-cosim FMU state v"
+#: Version of the serialized state layout (bump when :class:`FmuState` changes).
+STATE_VERSION = 1
+#: pickle protocol of serialized states (fixed, so the bytes do not depend on Python).
+STATE_PICKLE_PROTOCOL = 4
+#: Instance attributes that are plumbing, identity or interface, never model state:
+#: pythonfmu's variable table (its getters/setters are bound to the live instance),
+#: its log queue (messages already handed to the importer must not come back on a
+#: restore), the instance's name, resource folder and visibility given by the
+#: importer, the description metadata, and this module's declarations.
+NOT_STATE = frozenset({
+    "vars", "log_queue", "instance_name", "resources", "visible", "guid", "author",
+    "license", "version", "copyright", "modelName", "description", "default_experiment",
+    "_meta", "_summary", "_state_identity",
+})
 
 _CAUSALITY = {
     "parameter": Fmi2Causality.parameter,
@@ -78,8 +123,202 @@ _VARIABILITY = {
 }
 
 
+# -- pythonfmu 0.7.0 reference-count workarounds -------------------------------------
+# Its C++ side releases references it does not own, so objects the interpreter still
+# uses are freed and a later garbage collection crashes the importing process:
+# * every fmi2Instantiate executes the slave script once more in the module's
+#   namespace and then releases that namespace dict once too often (it is borrowed
+#   from PyModule_GetDict); a script defining few functions (e.g. a subclass that only
+#   sets class attributes) crashed the process within its first three instances;
+# * an exception escaping into pythonfmu (reported as fmi2Fatal) releases the
+#   instance, its class and its log list, which fmi2FreeInstance releases again.
+# Every over-release is matched here by one reference kept forever in _PINS (objects
+# that live for the whole process anyway, or a failed instance that is leaked).
+_PINS: list[Any] = []
+
+
+def _pin_module_namespace(cls: type) -> None:
+    """Keep one reference to the namespace of the module whose code defines ``cls``.
+
+    Called each time a subclass statement runs: the slave script's code runs once per
+    fmi2Instantiate (and once at import), so this matches every over-release.
+    """
+    module = sys.modules.get(cls.__module__)
+    if module is not None:
+        _PINS.append(vars(module))
+
+
+# Live slave instances: a state function that pythonfmu calls on the class cannot tell
+# which instance it serves, so on failure all instances of that class are kept.
+_LIVE: weakref.WeakSet[Any] = weakref.WeakSet()
+# Life-cycle methods whose exceptions reach pythonfmu (wrapped in every subclass).
+_GUARDED = ("setup_experiment", "enter_initialization_mode", "exit_initialization_mode",
+            "do_step", "terminate")
+
+
+def _pin_before_fatal(slave: Any) -> None:
+    """Keep the objects pythonfmu releases twice when an exception reaches it.
+
+    One reference each compensates the extra release, one more keeps the pin itself
+    valid: the failed instance is leaked instead of freed twice.
+    """
+    for obj in (slave, type(slave), slave.__dict__.get("log_queue")):
+        if obj is not None:
+            _PINS.extend((obj, obj))
+
+
+def _pin_class_before_fatal(cls: type) -> None:
+    """:func:`_pin_before_fatal` for every live instance of ``cls``."""
+    for slave in list(_LIVE):
+        if type(slave) is cls:
+            _pin_before_fatal(slave)
+
+
+def _guarded(method: Callable[..., Any]) -> Callable[..., Any]:
+    """Wrap a method called by pythonfmu so that an escaping exception pins the slave."""
+    if getattr(method, "_arm2_guarded", False):
+        return method
+
+    @functools.wraps(method)
+    def call(self: Any, *args: Any, **kwargs: Any) -> Any:
+        try:
+            return method(self, *args, **kwargs)
+        except BaseException:
+            _pin_before_fatal(self)
+            raise
+
+    call._arm2_guarded = True  # type: ignore[attr-defined]
+    return call
+
+
 class ParameterError(ValueError):
     """An invalid parameter value; the message starts with the parameter's name."""
+
+
+class FmuStateError(ValueError):
+    """An FMU state that cannot be taken, serialized or restored."""
+
+
+class _SlaveReference:
+    """Stands for the slave itself inside a snapshot (an attribute may refer to it)."""
+
+    def __repr__(self) -> str:
+        return "<the slave>"
+
+
+_SLAVE = _SlaveReference()
+
+
+class FmuState:
+    """One snapshot of a slave: what ``fmi2GetFMUstate`` hands to the importer.
+
+    Attributes
+    ----------
+    identity : tuple of str
+        (model class name, GUID of the FMU or ``""`` outside an FMU, interface digest):
+        a state is restored only into an instance of the same identity.
+    attributes : dict
+        Deep copy of the slave's state attributes; references to the slave itself are
+        replaced by a placeholder.
+    """
+
+    __slots__ = ("identity", "attributes")
+
+    def __init__(self, identity: tuple[str, str, str], attributes: dict[str, Any]) -> None:
+        self.identity = identity
+        self.attributes = attributes
+
+
+def state_to_bytes(state: FmuState) -> bytes:
+    """Serialize ``state`` into a tagged, checksummed blob.
+
+    Layout: ``STATE_MAGIC + version``, the model name and the SHA-256 (hex) of the
+    payload, one per line, then the payload: ``state`` pickled with protocol
+    :data:`STATE_PICKLE_PROTOCOL`.
+
+    Raises
+    ------
+    FmuStateError
+        If ``state`` is not an :class:`FmuState` or an attribute cannot be pickled
+        (the message names it).
+    """
+    if not isinstance(state, FmuState):
+        raise FmuStateError(f"not an arm2 FMU state: {type(state).__name__}")
+    try:
+        payload = _pickle(state)
+    except Exception:
+        for name, value in state.attributes.items():
+            try:
+                _pickle(value)
+            except Exception as err:
+                raise FmuStateError(f"FMU state of {state.identity[0]} cannot be serialized: "
+                                    f"attribute {name!r} ({type(value).__name__}): "
+                                    f"{err}") from None
+        raise
+    digest = hashlib.sha256(payload).hexdigest()
+    header = f"{STATE_VERSION}\n{state.identity[0]}\n{digest}\n".encode()
+    return STATE_MAGIC + header + payload
+
+
+def state_from_bytes(data: bytes, model: str | None = None) -> FmuState:
+    """Inverse of :func:`state_to_bytes`; refuses anything it did not write.
+
+    Parameters
+    ----------
+    data : bytes
+        A blob written by :func:`state_to_bytes`.
+    model : str, optional
+        The model that reads it: a blob of another model is refused before its
+        payload is unpickled.
+
+    Raises
+    ------
+    FmuStateError
+        For a blob without the tag, of another format version or model, whose
+        checksum does not match (truncated or corrupt), or that does not hold an
+        :class:`FmuState`.
+    """
+    data = bytes(data)
+    what = "serialized FMU state rejected"
+    if not data.startswith(STATE_MAGIC):
+        raise FmuStateError(f"{what}: {len(data)} bytes that are not an arm2-cosim FMU "
+                            "state (foreign data)")
+    version, _, rest = data[len(STATE_MAGIC):].partition(b"\n")
+    if version != str(STATE_VERSION).encode():
+        raise FmuStateError(f"{what}: format version {version.decode('ascii', 'replace')!r}"
+                            f", this FMU reads version {STATE_VERSION}")
+    owner, _, rest = rest.partition(b"\n")
+    owner_name = owner.decode("ascii", "replace")
+    if model is not None and owner_name != model:
+        raise FmuStateError(f"{what}: it is a state of {owner_name}, not of {model}")
+    digest, _, payload = rest.partition(b"\n")
+    if hashlib.sha256(payload).hexdigest().encode() != digest:
+        raise FmuStateError(f"{what}: checksum mismatch (truncated or corrupt)")
+    try:
+        state = _StateUnpickler(io.BytesIO(payload)).load()
+    except Exception as err:
+        raise FmuStateError(f"{what}: cannot read its payload: {err}") from None
+    if not isinstance(state, FmuState) or state.identity[0] != owner_name:
+        raise FmuStateError(f"{what}: it does not hold an FMU state of {owner_name}")
+    return state
+
+
+def _pickle(value: Any) -> bytes:
+    buffer = io.BytesIO()
+    _StatePickler(buffer, protocol=STATE_PICKLE_PROTOCOL).dump(value)
+    return buffer.getvalue()
+
+
+class _StatePickler(pickle.Pickler):
+    def persistent_id(self, obj: Any) -> str | None:
+        return "slave" if obj is _SLAVE else None
+
+
+class _StateUnpickler(pickle.Unpickler):
+    def persistent_load(self, pid: Any) -> Any:
+        if pid == "slave":
+            return _SLAVE
+        raise pickle.UnpicklingError(f"unknown persistent id {pid!r}")
 
 
 class Arm2Slave(Fmi2Slave):
@@ -91,9 +330,20 @@ class Arm2Slave(Fmi2Slave):
 
     author = "arm2 co-simulation project"
     license = "MIT"
+    #: Further instance attributes of a subclass that are not model state (caches,
+    #: handles); everything else in ``__dict__`` is saved and restored.
+    not_state: ClassVar[frozenset[str]] = frozenset()
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        _pin_module_namespace(cls)
+        for name in _GUARDED:
+            if name in cls.__dict__:
+                setattr(cls, name, _guarded(cls.__dict__[name]))
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
+        _LIVE.add(self)
         # name -> (unit, min, max, dependencies or None)
         self._meta: dict[str, tuple[str | None, float | None, float | None,
                                     tuple[str, ...] | None]] = {}
@@ -186,6 +436,7 @@ class Arm2Slave(Fmi2Slave):
     def initialize(self) -> None:
         """Compute the initial state and outputs from the (checked) parameters."""
 
+    @_guarded
     def exit_initialization_mode(self) -> None:
         try:
             self.check_parameters()
@@ -193,6 +444,86 @@ class Arm2Slave(Fmi2Slave):
         except ParameterError as err:
             self.failed = True
             self.log(f"invalid parameter: {err}", Fmi2Status.error)
+            raise
+
+    # -- FMU state (called by pythonfmu's fmi2Get/Set/(De)SerializeFMUstate) ----------
+    def _state_names(self) -> list[str]:
+        excluded = NOT_STATE | self.not_state
+        return [name for name in self.__dict__ if name not in excluded]
+
+    def state_identity(self) -> tuple[str, str, str]:
+        """(model, GUID, interface digest) that a restored state must carry.
+
+        The GUID is read from the FMU's ``modelDescription.xml`` beside the resources
+        folder (it changes with the model's code); outside an FMU it is ``""``. The
+        digest covers the variables' names, types and causalities.
+        """
+        identity = self.__dict__.get("_state_identity")
+        if identity is None:
+            guid = ""
+            if self.resources:
+                description = Path(self.resources).parent / "modelDescription.xml"
+                try:
+                    guid = parse(description).getroot().get("guid", "")
+                except (OSError, SyntaxError):
+                    guid = ""
+            interface = hashlib.sha256(repr([
+                (var.name, type(var).__name__, var.causality.name, var.variability.name)
+                for var in self.vars.values()]).encode()).hexdigest()
+            identity = (type(self).__name__, guid, interface)
+            self._state_identity = identity
+        return identity
+
+    @_guarded
+    def _get_fmu_state(self) -> FmuState:
+        live = {name: self.__dict__[name] for name in self._state_names()}
+        try:
+            # One copy of the whole dict keeps objects shared between attributes shared.
+            attributes = copy.deepcopy(live, {id(self): _SLAVE})
+        except Exception:
+            for name, value in live.items():
+                try:
+                    copy.deepcopy(value, {id(self): _SLAVE})
+                except Exception as err:
+                    raise FmuStateError(
+                        f"FMU state of {type(self).__name__}: attribute {name!r} "
+                        f"({type(value).__name__}) cannot be copied: {err}; list it in "
+                        "not_state if it is no model state") from None
+            raise
+        return FmuState(self.state_identity(), attributes)
+
+    @_guarded
+    def _set_fmu_state(self, state: FmuState) -> None:
+        if not isinstance(state, FmuState):
+            raise FmuStateError(f"{self.instance_name}: not an arm2 FMU state: "
+                                f"{type(state).__name__}")
+        mine = self.state_identity()
+        if state.identity != mine:
+            raise FmuStateError(f"{self.instance_name}: FMU state of {state.identity[0]} "
+                                f"(GUID {state.identity[1] or '-'}) cannot be restored into "
+                                f"{mine[0]} (GUID {mine[1] or '-'}): other model or build")
+        restored = copy.deepcopy(state.attributes, {id(_SLAVE): self})
+        for name in self._state_names():
+            if name not in restored:
+                delattr(self, name)
+        self.__dict__.update(restored)
+
+    @classmethod
+    def _fmu_state_to_bytes(cls, state: FmuState) -> bytes:
+        try:
+            return state_to_bytes(state)
+        except BaseException:
+            _pin_class_before_fatal(cls)
+            raise
+
+    @classmethod
+    def _fmu_state_from_bytes(cls, state: bytes) -> FmuState:
+        # pythonfmu calls this on the class (no instance): the model name is checked
+        # here, the GUID and interface when the state is set.
+        try:
+            return state_from_bytes(state, cls.__name__)
+        except BaseException:
+            _pin_class_before_fatal(cls)
             raise
 
     # -- helpers for subclasses ------------------------------------------------------
@@ -231,7 +562,10 @@ class Arm2Slave(Fmi2Slave):
 
     # -- model description ---------------------------------------------------------
     def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
-        root = super().to_xml(model_options or {})
+        # The state functions above save every internal variable: declare them.
+        options: dict[str, Any] = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
+        options.update(model_options or {})
+        root = super().to_xml(options)
         # Reproducible builds: the builder stamps the GUID from the sources.
         for key in ("generationDateAndTime",):
             root.attrib.pop(key, None)
@@ -251,11 +585,14 @@ class Arm2Slave(Fmi2Slave):
 
         if self._summary:
             # FMI 2.0 order: ... LogCategories, DefaultExperiment, VendorAnnotations,
-            # ModelVariables.
+            # ModelVariables. The schema allows at most one element inside a Tool, and
+            # a Tool name must be unique in VendorAnnotations: one Tool, one wrapper
+            # element, the Summary entries inside it (its content is not constrained).
             annotations = Element("VendorAnnotations")
             tool = SubElement(annotations, "Tool", name=SUMMARY_TOOL)
+            summaries = SubElement(tool, SUMMARY_WRAPPER)
             for name, (reduction, label) in self._summary.items():
-                SubElement(tool, "Summary", variable=name, reduce=reduction, label=label)
+                SubElement(summaries, "Summary", variable=name, reduce=reduction, label=label)
             children = list(root)
             position = next(i for i, c in enumerate(children) if c.tag == "ModelVariables")
             root.insert(position, annotations)

@@ -9,7 +9,7 @@ from typing import Any
 
 from arm2_fmi import Arm2Slave, ParameterError
 from pythonfmu import DefaultExperiment
-from quintic_planner_model import ViaPlan, parse_table
+from quintic_planner_model import ViaPlan, cut_by_stop_time, parse_table
 
 #: Axis name -> (position unit, default via values of Table 1 in SI, description).
 AXES: dict[str, tuple[str, str, str]] = {
@@ -49,6 +49,8 @@ class QuinticPlanner(Arm2Slave):
         for axis, (_, default, _) in AXES.items():
             setattr(self, f"{axis}_via", default)
         self.t_start = 0.0
+        # End of the run [s] from fmi2SetupExperiment; None when it is not defined.
+        self.t_stop: float | None = None
         self.plan: ViaPlan | None = None
         # Outputs at the current communication time: 4 values per axis, in AXES order.
         self._values: list[float] = [0.0] * (4 * len(AXES))
@@ -99,6 +101,7 @@ class QuinticPlanner(Arm2Slave):
     # -- life cycle -----------------------------------------------------------------
     def setup_experiment(self, start_time: float, stop_time: Any, tolerance: Any) -> None:
         self.t_start = float(start_time)
+        self.t_stop = None if stop_time is None else float(stop_time)
 
     def _build_plan(self) -> ViaPlan:
         """The plan from the parameters; :class:`ParameterError` naming the culprit."""
@@ -134,6 +137,10 @@ class QuinticPlanner(Arm2Slave):
     def initialize(self) -> None:
         self.plan = self._build_plan()
         self._update(self.t_start)
+        if self.t_stop is not None:
+            cut = cut_by_stop_time(self.plan.times, self.t_stop)
+            if cut is not None:
+                self.warn(cut)
 
     def _update(self, t: float) -> None:
         """Evaluate every output at time ``t`` [s]."""

@@ -16,7 +16,7 @@ zero). At a via point the planner is right-continuous: it reports the segment th
 Time instants closer than :func:`time_tolerance` count as equal, so a master whose
 communication time is a rounding error away from a via time still lands on it.
 
-Only the standard library is used: the FMU must load without numpy/scipy (SPEC §6).
+Only the standard library is used: the FMU must load without numpy/scipy.
 """
 
 from __future__ import annotations
@@ -287,3 +287,42 @@ class ViaPlan:
     def next_event(self, t: float) -> float | None:
         """Next segment boundary strictly after ``t`` [s], see :func:`next_boundary`."""
         return next_boundary(self.times, t)
+
+
+def cut_by_stop_time(times: Sequence[float], stop_time: float) -> str | None:
+    """Explain how a run that stops at ``stop_time`` cuts the plan, or ``None``.
+
+    The plan is cut when the run ends before the last via point: the final pose of
+    the table is then never reached. A stop time at or after the last via point is
+    normal (the final pose is held) and gives ``None``.
+
+    Parameters
+    ----------
+    times : sequence of float
+        Strictly increasing via times [s].
+    stop_time : float
+        End of the run [s].
+
+    Returns
+    -------
+    str or None
+        One sentence naming the via times that are not reached and whether the run
+        stops inside a segment (the arm still moving), at a via point, or before
+        the first one.
+    """
+    last = times[-1]
+    if stop_time >= last - time_tolerance(last):
+        return None
+    unreached = [t for t in times if t > stop_time + time_tolerance(stop_time)]
+    k = bisect.bisect_right(times, stop_time + time_tolerance(stop_time)) - 1
+    if k < 0:
+        where = "before the first via point: the planned motion never starts"
+    elif stop_time <= times[k] + time_tolerance(times[k]):
+        where = f"at the via point {times[k]:.9g} s: the later segments are not run"
+    else:
+        done = (stop_time - times[k]) / (times[k + 1] - times[k])
+        where = (f"inside the segment {times[k]:.9g}-{times[k + 1]:.9g} s, "
+                 f"{100.0 * done:.3g} % through it: the arm is still moving")
+    listed = ", ".join(f"{t:.9g}" for t in unreached)
+    return (f"via table ends at {last:.9g} s, after the stop time {stop_time:.9g} s: "
+            f"the run ends {where}; via point(s) at {listed} s not reached")
