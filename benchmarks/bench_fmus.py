@@ -380,7 +380,8 @@ def main(argv: list[str] | None = None) -> None:
         if args.fmu_dir is None:
             paths = build_bench_fmus(tmp_path / "fmus")
         else:
-            paths = {n: args.fmu_dir / f"{n}.fmu" for n in
+            files = {"JointMotor": "JointMotorRevolute"}
+            paths = {n: args.fmu_dir / f"{files.get(n, n)}.fmu" for n in
                      ("JointMotor", "QuinticPlanner", "BodyTilt", "EmptySlave")}
         models = {name: Model(path, tmp_path / "unzipped") for name, path in paths.items()}
 

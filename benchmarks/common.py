@@ -27,11 +27,13 @@ if str(REPO) not in sys.path:  # run as a script: make fmus/, orchestrator/, tes
 
 
 def build_bench_fmus(dest: Path) -> dict[str, Path]:
-    """Build JointMotor, QuinticPlanner, BodyTilt and EmptySlave into ``dest``."""
+    """Build JointMotor (revolute variant), QuinticPlanner, BodyTilt, EmptySlave into ``dest``."""
     from fmus.build import FmuSource, build_fmu
 
-    paths = {name: build_fmu(name, dest) for name in ("JointMotor", "QuinticPlanner",
-                                                       "BodyTilt")}
+    # "JointMotor" is the revolute variant: its defaults are the rotation drive's.
+    paths = {name: build_fmu(source, dest) for name, source in (
+        ("JointMotor", "JointMotorRevolute"), ("QuinticPlanner", "QuinticPlanner"),
+        ("BodyTilt", "BodyTilt"))}
     paths["EmptySlave"] = build_fmu(FmuSource("EmptySlave", BENCH_FMUS, ()), dest)
     return paths
 

@@ -74,7 +74,11 @@ class FmuSource:
 
 
 FMU_SOURCES: dict[str, FmuSource] = {
-    "JointMotor": FmuSource("JointMotor", FMUS_DIR / "joint_motor", ("joint_motor_model",)),
+    # One model source, two FMUs: the joint kind fixes the units of the joint side.
+    "JointMotorRevolute": FmuSource("JointMotorRevolute", FMUS_DIR / "joint_motor",
+                                    ("joint_motor_slave", "joint_motor_model")),
+    "JointMotorPrismatic": FmuSource("JointMotorPrismatic", FMUS_DIR / "joint_motor",
+                                     ("joint_motor_slave", "joint_motor_model")),
     "QuinticPlanner": FmuSource("QuinticPlanner", FMUS_DIR / "quintic_planner",
                                 ("quintic_planner_model",)),
     "BodyTilt": FmuSource("BodyTilt", FMUS_DIR / "body_tilt", ("body_tilt_model",)),

@@ -14,7 +14,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Folder holding JointMotor.fmu, QuinticPlanner.fmu and BodyTilt.fmu."""
+    """Folder holding the built FMUs (JointMotorRevolute/Prismatic, QuinticPlanner, BodyTilt)."""
     dest = tmp_path_factory.mktemp("fmus")
     build_all(dest)
     return dest

@@ -103,7 +103,8 @@ def test_servo_tracks_stretch_against_constant_load() -> None:
 
 
 def test_servo_saturates_and_recovers() -> None:
-    """With U_max too small to follow, the output stays within ±U_max, then converges."""
+    """With U_max too small to follow, the governor drives at its budget 0.9·U_max
+    (never at the clip), then the joint settles on the target."""
     params = MotorParameters(P=1.105, Q=0.0, K_M=1.0, K_a=0.5, R=1.0, L=0.1, k=1.0)
     drive = JointDrive(params, mode=1, u_max=2.0, bandwidth=20.0, control_period=1e-3)
     target = Reference(q=1.0)
@@ -111,7 +112,7 @@ def test_servo_saturates_and_recovers() -> None:
     for step in range(20000):
         drive.advance(step * 1e-3, 1e-3, 0.0, target, 0.0)
         voltages.append(drive.u_applied)
-    assert max(abs(v) for v in voltages) == pytest.approx(2.0)
+    assert max(abs(v) for v in voltages) == pytest.approx(0.9 * 2.0, abs=1e-12)
     assert abs(drive.x[0] - 1.0) < 1e-6  # anti-windup: settles without a large overshoot
 
 
@@ -133,24 +134,27 @@ def test_voltage_mode_is_independent_of_step() -> None:
 
 @pytest.fixture(scope="module")
 def joint_motor_fmu(fmu_dir: Path) -> str:
-    return str(fmu_dir / "JointMotor.fmu")
+    """The revolute build (the rotation joint's; the model is the same in both)."""
+    return str(fmu_dir / "JointMotorRevolute.fmu")
 
 
 @pytest.mark.integration
-def test_fmu_is_valid(joint_motor_fmu: str) -> None:
-    assert validate_fmu(joint_motor_fmu) == []
+@pytest.mark.parametrize("model", ["JointMotorRevolute", "JointMotorPrismatic"])
+def test_fmu_is_valid(fmu_dir: Path, model: str) -> None:
+    assert validate_fmu(str(fmu_dir / f"{model}.fmu")) == []
 
 
 @pytest.mark.integration
 @pytest.mark.parametrize("joint", list(ref.PAPER_SET))
 @pytest.mark.parametrize("step", [1e-3, 1e-2, 0.1, 1.0])
-def test_voltage_mode_matches_matrix_exponential(joint_motor_fmu: str, joint: str,
+def test_voltage_mode_matches_matrix_exponential(fmu_dir: Path, joint: str,
                                                  step: float) -> None:
     """Eq. (15)-(19), paper set, 24 V: relative error <= 1e-9 at every step size."""
-    reference = read_csv(str(HERE / "JointMotor_ref.csv"))
+    reference = read_csv(str(HERE / f"JointMotor_{joint}_ref.csv"))
     par = ref.PAPER_SET[joint]
     result = simulate_fmu(
-        joint_motor_fmu, stop_time=ref.STOP_TIME, step_size=step, output_interval=step,
+        str(fmu_dir / ref.FMU_OF_JOINT[joint]), stop_time=ref.STOP_TIME, step_size=step,
+        output_interval=step,
         start_values={"mode": 0, "U": ref.U_PAPER, "P": par["P"], "Q": par["Q"],
                       "k": par["k"], "U_max": 100.0},
         output=["theta", "omega", "i"],
@@ -162,7 +166,7 @@ def test_voltage_mode_matches_matrix_exponential(joint_motor_fmu: str, joint: st
     assert len(pairs) == min(len(result), len(reference))
     mine, theirs = (list(x) for x in zip(*pairs))
     for name in ("theta", "omega", "i"):
-        expected = reference[f"{joint}.{name}"][theirs]
+        expected = reference[name][theirs]
         assert relative_error(result[name][mine], expected) <= 1e-9, name
 
 
@@ -176,13 +180,36 @@ def test_servo_mode_matches_sampled_data_reference(joint_motor_fmu: str) -> None
         output_interval=p["control_period"], input=inputs,
         start_values={"mode": 1, "P": p["P"], "Q": p["Q"], "k": p["k"],
                       "U_max": p["U_max"], "bandwidth": p["bandwidth"],
-                      "control_period": p["control_period"], "q0": inputs["q_ref"][0]},
+                      "control_period": p["control_period"]},
         output=["theta", "omega", "i", "U_applied"],
     )
     index = {round(t, 9): n for n, t in enumerate(result["time"])}
     rows = [index[round(t, 9)] for t in reference["time"]]
     for name in ("theta", "omega", "i", "U_applied"):
         assert relative_error(result[name][rows], reference[name]) <= 1e-9, name
+
+
+@pytest.mark.integration
+def test_governed_servo_matches_sampled_data_reference(joint_motor_fmu: str) -> None:
+    """pi rad in 0.8 s, far beyond U_max: the governor, the hand-back and the saturation
+    outputs against the independent simulation of make_reference.py. Measured relative
+    errors: theta 1.4e-16, omega 6.6e-16, i 1.6e-15, U_applied 1.1e-14,
+    saturation_time 1.4e-16, peak_tracking_error 3.2e-16."""
+    inputs = read_csv(str(HERE / "JointMotor_governed_in.csv"))
+    reference = read_csv(str(HERE / "JointMotor_governed_ref.csv"))
+    p = ref.SERVO
+    result = simulate_fmu(
+        joint_motor_fmu, stop_time=ref.GOVERNED_STOP, step_size=p["control_period"],
+        output_interval=p["control_period"], input=inputs,
+        start_values={name: p[name] for name in ("P", "Q", "k", "U_max", "bandwidth",
+                                                 "control_period")},
+        output=list(ref.GOVERNED_COLUMNS),
+    )
+    index = {round(t, 9): n for n, t in enumerate(result["time"])}
+    rows = [index[round(t, 9)] for t in reference["time"]]
+    assert reference["saturation_time"][-1] > 1.0  # the case does exercise the governor
+    for name in ref.GOVERNED_COLUMNS:
+        assert relative_error(result[name][rows], reference[name]) <= 1e-13, name
 
 
 @pytest.mark.integration

@@ -90,7 +90,8 @@ def chain(fmu_dir: Path, physical: dict) -> dict[str, np.ndarray]:
         inputs = _structured(t, {"U": np.zeros_like(t), "q_ref": planner[f"{j}.q"],
                                  "qd_ref": planner[f"{j}.qd"], "qdd_ref": planner[f"{j}.qdd"],
                                  "qddd_ref": planner[f"{j}.qddd"], "tau_load": tau})
-        drives[j] = simulate_fmu(str(fmu_dir / "JointMotor.fmu"), stop_time=STOP,
+        variant = "JointMotorRevolute" if j == "rotation" else "JointMotorPrismatic"
+        drives[j] = simulate_fmu(str(fmu_dir / f"{variant}.fmu"), stop_time=STOP,
                                  output_interval=H, start_values=_instance(physical, j),
                                  input=inputs, output=["q", "qd", "qdd", "force", "U_applied"])
         drives[j + ".tau_load"] = tau
@@ -181,7 +182,7 @@ def _eq19_rotation(t: float) -> tuple[float, float]:
 def test_fmpy_command_line_runs_the_open_loop_motor(fmu_dir, tmp_path):
     out = tmp_path / "open_loop.csv"
     fmpy_cli = Path(sys.executable).with_name("fmpy")
-    command = [str(fmpy_cli), "simulate", str(fmu_dir / "JointMotor.fmu"),
+    command = [str(fmpy_cli), "simulate", str(fmu_dir / "JointMotorRevolute.fmu"),
                "--start-values", "mode", "0", "U", "24", "P", str(1 / 0.91),
                "--stop-time", "3", "--output-interval", "0.01",
                "--output-variables", "omega", "i", "--output-file", str(out)]
@@ -329,7 +330,7 @@ def test_c_host_needs_libpython_and_nothing_else(c_host, fmu_dir, tmp_path):
     libpython = _libpython()
     if libpython is None:
         pytest.skip("this interpreter has no shared libpython")
-    binary, uri, guid, ref = _unpacked(fmu_dir / "JointMotor.fmu", tmp_path / "jm")
+    binary, uri, guid, ref = _unpacked(fmu_dir / "JointMotorRevolute.fmu", tmp_path / "jm")
     args = [str(binary), uri, guid, "3", "0.01", f"i{ref['mode']}=0", f"r{ref['U']}=24",
             f"r{ref['P']}={1 / 0.91!r}", f"g{ref['omega']}", f"g{ref['i']}"]
     missing = _run_host(c_host, None, args)
@@ -347,7 +348,7 @@ def test_c_host_errors_are_fatal_and_logged_only_with_logging_on(c_host, fmu_dir
     libpython = _libpython()
     if libpython is None:
         pytest.skip("this interpreter has no shared libpython")
-    binary, uri, guid, ref = _unpacked(fmu_dir / "JointMotor.fmu", tmp_path / "jm")
+    binary, uri, guid, ref = _unpacked(fmu_dir / "JointMotorRevolute.fmu", tmp_path / "jm")
     args = [str(binary), uri, guid, "1", "0.01", f"r{ref['P']}=0", f"g{ref['omega']}"]
     logged = _run_host(c_host, libpython, args)
     assert logged.returncode == 1

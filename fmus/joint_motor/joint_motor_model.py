@@ -10,7 +10,15 @@ State x = [theta, omega, i]; input u = [U, Q + tau_load]. Between two instants a
 which ``U`` and ``tau_load`` change, the system is linear time-invariant with a
 constant input, so it is stepped exactly with the matrix exponential of the
 augmented matrix [[A, B], [0, 0]] (zero-order hold). Only the standard library is
-used: the FMU must load without numpy/scipy (see SPEC §6).
+used: the FMU must load without numpy/scipy.
+
+The servo drive (:class:`JointDrive`) is a linear state-feedback law with
+integral action. While the reference is feasible it is applied as is; when it is
+not (the law asks for more than ``U_max``), a reference governor takes over: a
+virtual copy of the motor, driven by a bounded virtual voltage and steered to the
+reference with a braking-distance law, provides a feasible reference for the
+same linear law until it has caught up with the external reference (see
+:class:`Governor` and the FMU readme).
 """
 
 from __future__ import annotations
@@ -191,6 +199,228 @@ class Reference:
         )
 
 
+@dataclass(frozen=True)
+class GovernorDesign:
+    """Gains and limits of the reference governor (the virtual motor's law).
+
+    The virtual motor is steered by a cascade: a braking-distance position law
+    gives a speed command, a proportional speed loop an acceleration command, a
+    proportional current loop the virtual voltage, clipped to ``budget``. For
+    errors small enough that the square-root branch is not active the cascade is
+    the linear state feedback with the three closed-loop poles at ``-mu``
+    (``lam_p = mu/3``, ``lam_w = mu``, ``lam_i = 3 mu - R/L``), whose step response is
+    monotonic. Beyond it the speed command follows the braking curve
+    ``sqrt(2 a |e|)`` and is capped so that the virtual motor can still stop where
+    the reference will stop (see the FMU readme).
+
+    Attributes
+    ----------
+    lam_p : float
+        Position-loop rate [1/s].
+    lam_w : float
+        Speed-loop rate [1/s].
+    lam_i : float
+        Current-loop rate beyond the armature's own R/L [1/s].
+    budget : float
+        Bound of the virtual voltage [V], ``BUDGET_FRACTION * U_max``: the rest
+        of ``U_max`` is left to the feedback that keeps the motor on the virtual one.
+    braking_fraction : float
+        Share of the deceleration available at standstill that the braking law
+        plans with; the rest covers the lag of the speed and current loops.
+    """
+
+    lam_p: float
+    lam_w: float
+    lam_i: float
+    budget: float
+    braking_fraction: float = 0.5
+
+    # mu = GOVERNOR_RATE * bandwidth; budget = BUDGET_FRACTION * U_max.
+    GOVERNOR_RATE = 0.25
+    BUDGET_FRACTION = 0.9
+
+    @classmethod
+    def for_drive(cls, params: MotorParameters, bandwidth: float,
+                  u_max: float) -> GovernorDesign:
+        """Design from the motor, the servo bandwidth [rad/s] and ``U_max`` [V]."""
+        mu = cls.GOVERNOR_RATE * bandwidth
+        return cls(lam_p=mu / 3.0, lam_w=mu, lam_i=3.0 * mu - params.R / params.L,
+                   budget=cls.BUDGET_FRACTION * u_max)
+
+
+@dataclass
+class Governor:
+    """Reference governor: a virtual motor that only ever receives feasible voltages.
+
+    While active, the servo law tracks the virtual motor's state instead of the
+    external reference. The virtual motor obeys the same equations as the real
+    one and is stepped exactly with the same hold, so its motion is one the drive
+    can follow; the voltage it is driven with is the feedforward of that motion.
+
+    Attributes
+    ----------
+    active : bool
+        Whether the governor currently provides the reference.
+    x : list of float
+        Virtual state [θ rad, ω rad/s, i A] at the motor shaft.
+    voltage : float
+        Virtual voltage held over the current control period [V].
+    """
+
+    design: GovernorDesign
+    params: MotorParameters
+    active: bool = False
+    x: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    voltage: float = 0.0
+
+    def seed(self, state: list[float]) -> None:
+        """Start (or restart) the virtual motor at the real motor's state."""
+        self.active = True
+        self.x = list(state)
+
+    def control(self, theta_r: float, omega_r: float, alpha_r: float, jerk_r: float,
+                load: float) -> float:
+        """Virtual voltage [V] steering the virtual motor to the reference.
+
+        Arguments are the external reference at the motor shaft (rad, rad/s,
+        rad/s², rad/s³) and the load ``Q + τ_load`` [N·m]. With the virtual motor on
+        the reference it returns exactly the reference's feedforward voltage.
+        """
+        p, d = self.params, self.design
+        theta, omega, current = self.x
+        error = theta_r - theta
+        shaped = d.lam_p * abs(error)
+        braking = 0.0
+        if p.R > 0.0:
+            # Deceleration the budget guarantees at standstill against the load.
+            available = (p.K_M * d.budget - p.R * abs(load)) / (p.R * p.P)
+            braking = d.braking_fraction * max(available, 0.0)
+            # Speed from which `braking` stops within |error|: v = sqrt(2 a |e|).
+            shaped = min(shaped, math.sqrt(2.0 * braking * abs(error)))
+        omega_c = omega_r + math.copysign(shaped, error)
+        if p.R > 0.0 and omega_r != 0.0:
+            # Do not outrun the point where the reference will stop: braking at
+            # `braking` (or harder, as it is doing now), it stops after
+            # omega_r**2 / (2 a); the virtual motor must be able to stop there too.
+            decelerating = alpha_r * omega_r < 0.0
+            a_ref = max(abs(alpha_r), braking) if decelerating else braking
+            if a_ref > 0.0:
+                stop = theta_r + omega_r * abs(omega_r) / (2.0 * a_ref) - theta
+                cap = math.sqrt(2.0 * braking * abs(stop))
+                omega_c = min(omega_c, cap) if stop > 0.0 else max(omega_c, -cap)
+        alpha_c = alpha_r + d.lam_w * (omega_c - omega)
+        current_c = (p.P * alpha_c + load) / p.K_M
+        voltage = (p.R * current_c + p.K_a * omega + p.L * d.lam_i * (current_c - current)
+                   + p.L * p.P * jerk_r / p.K_M)
+        self.voltage = min(max(voltage, -d.budget), d.budget)
+        return self.voltage
+
+
+@dataclass
+class SaturationMonitor:
+    """When, how long and how badly a drive could not do what it was asked.
+
+    Saturation is judged where the drive decides: at its sample instants in servo
+    mode, at communication points in voltage mode. ``events`` collects the
+    transitions (``("enter" | "leave", t, error, requested_voltage)``) until the
+    caller takes them.
+    """
+
+    saturated: bool = False
+    closed_time: float = 0.0
+    since: float | None = None
+    peak_error: float = 0.0
+    events: list[tuple[str, float, float, float]] = field(default_factory=list)
+
+    def update(self, t: float, saturated: bool, error: float, requested: float) -> None:
+        """Record the verdict of instant ``t`` [s] (error in joint units, voltage V)."""
+        if saturated and not self.saturated:
+            self.since = t
+            self.events.append(("enter", t, error, requested))
+        elif not saturated and self.saturated:
+            self.closed_time += t - (self.since if self.since is not None else t)
+            self.since = None
+            self.events.append(("leave", t, error, requested))
+        self.saturated = saturated
+
+    def saturation_time(self, now: float) -> float:
+        """Total time [s] spent saturated up to ``now`` [s]."""
+        if self.since is None:
+            return self.closed_time
+        return self.closed_time + (now - self.since)
+
+
+@dataclass
+class SaturationReport:
+    """Turns saturation events into a bounded number of log messages.
+
+    A leave is reported only once the drive has stayed unsaturated for
+    ``leave_delay`` seconds; re-entering before that continues the episode
+    silently, so a drive chattering at its limit yields one pair of messages.
+    After ``limit`` messages one final notice says that further ones are dropped.
+    """
+
+    unit: str
+    voltage_mode: bool = False
+    leave_delay: float = 0.1
+    limit: int = 10
+    sent: int = 0
+    episode_start: float = 0.0
+    pending_leave: tuple[float, float] | None = None
+
+    def _emit(self, out: list[str], message: str) -> None:
+        if self.sent < self.limit:
+            out.append(message)
+        elif self.sent == self.limit:
+            out.append(f"further saturation messages suppressed (limit {self.limit}); "
+                       "the saturation_time output keeps counting")
+        self.sent += 1
+
+    def _leave_message(self, t_left: float, error: float) -> str:
+        text = (f"left saturation at t = {t_left:.6g} s after "
+                f"{t_left - self.episode_start:.6g} s")
+        if not self.voltage_mode:
+            text += f"; tracking error |q_ref - q| = {error:.3g} {self.unit}"
+        return text
+
+    def feed(self, events: list[tuple[str, float, float, float]], now: float,
+             u_max: float) -> list[str]:
+        """Messages for ``events`` and for a leave that has now lasted long enough."""
+        out: list[str] = []
+        for kind, t, error, requested in events:
+            if kind == "enter":
+                if self.pending_leave is not None:  # chattering: same episode
+                    self.pending_leave = None
+                    continue
+                self.episode_start = t
+                if self.voltage_mode:
+                    text = (f"saturated at t = {t:.6g} s: input U = {requested:.6g} V "
+                            f"is beyond U_max = {u_max:.6g} V and is clipped")
+                else:
+                    text = (f"saturated at t = {t:.6g} s: the servo asks for "
+                            f"{requested:.6g} V beyond U_max = {u_max:.6g} V; tracking "
+                            f"error |q_ref - q| = {error:.3g} {self.unit}")
+                self._emit(out, text)
+            else:
+                self.pending_leave = (t, error)
+        if self.pending_leave is not None and now - self.pending_leave[0] >= \
+                self.leave_delay - 1e-12:
+            self._emit(out, self._leave_message(*self.pending_leave))
+            self.pending_leave = None
+        return out
+
+    def finish(self, now: float, monitor: SaturationMonitor) -> list[str]:
+        """Messages at the end of the run: a pending leave, or still saturated."""
+        out: list[str] = []
+        if self.pending_leave is not None:
+            self._emit(out, self._leave_message(*self.pending_leave))
+            self.pending_leave = None
+        if monitor.saturated:
+            self._emit(out, f"still saturated at the end (t = {now:.6g} s); saturated "
+                            f"for {monitor.saturation_time(now):.6g} s in total")
+        return out
+
+
 @dataclass
 class JointDrive:
     """The motor with either a voltage input or a digital servo drive.
@@ -223,11 +453,20 @@ class JointDrive:
     u_applied: float = 0.0
     integral: float = 0.0
     samples_done: int = 0
+    now: float = 0.0
+
+    # The governor hands back to the external reference when doing so changes the
+    # voltage by at most this fraction of U_max (a bumpless transfer).
+    HANDOVER_FRACTION = 0.01
 
     def __post_init__(self) -> None:
         self.stepper = ExactStepper(self.params)
         self.gains = DriveGains.pole_placement(self.params, self.bandwidth)
+        self.governor = Governor(
+            GovernorDesign.for_drive(self.params, self.bandwidth, self.u_max), self.params)
+        self.monitor = SaturationMonitor()
         self.x = [self.theta0, 0.0, 0.0]
+        self.now = self.t_start
 
     def hold_at_rest(self, tau_load: float) -> None:
         """Start in static equilibrium: the current that balances Q + τ_load [N·m].
@@ -246,9 +485,18 @@ class JointDrive:
         p = self.params
         return (p.K_M * self.x[2] - p.Q - tau_load) / p.P
 
+    def saturation_time(self) -> float:
+        """Time [s] spent saturated so far."""
+        return self.monitor.saturation_time(self.now)
+
     # -- servo law -----------------------------------------------------------------
     def control(self, t: float, ref: Reference, tau_load: float) -> float:
-        """Drive voltage [V] at sample instant ``t`` (updates the integrator)."""
+        """Drive voltage [V] at sample instant ``t`` (updates integrator and governor).
+
+        The linear law on the external reference is applied whenever it asks for
+        no more than ``U_max`` and the governor is idle; so a feasible reference is
+        tracked exactly as by the plain linear drive.
+        """
         p, g = self.params, self.gains
         q_r, qd_r, qdd_r, qddd_r = ref.at(t)
         theta_r, omega_r = q_r / p.k, qd_r / p.k
@@ -258,22 +506,61 @@ class JointDrive:
         e_theta = theta_r - self.x[0]
         u = (u_ff + g.k_theta * e_theta + g.k_omega * (omega_r - self.x[1])
              + g.k_current * (i_ff - self.x[2]) + g.k_integral * self.integral)
-        saturated = min(max(u, -self.u_max), self.u_max)
-        # Conditional integration (anti-windup): freeze while saturated outward.
-        if saturated == u or (u > self.u_max) != (e_theta > 0.0):
+        error = abs(q_r - p.k * self.x[0])
+        if error > self.monitor.peak_error:
+            self.monitor.peak_error = error
+        feasible = -self.u_max <= u <= self.u_max
+        governor = self.governor
+        if not governor.active:
+            if feasible:
+                self.integral += e_theta * self.control_period
+                if self.monitor.saturated:  # only a transition needs recording
+                    self.monitor.update(t, False, error, u)
+                return u
+            governor.seed(self.x)
+        load = p.Q + tau_load
+        args = (theta_r, omega_r, alpha_r, jerk_r, load)
+        u_gov, e_gov = self._track_virtual(governor.control(*args))
+        if feasible and abs(u - u_gov) <= self.HANDOVER_FRACTION * self.u_max:
+            governor.active = False
             self.integral += e_theta * self.control_period
-        return saturated
+            self.monitor.update(t, False, error, u)
+            return u
+        if not -self.u_max <= u_gov <= self.u_max:
+            # The motor left the virtual motor (load change, integrator): restart it
+            # from the motor's state, so the tracking error cannot build up.
+            governor.seed(self.x)
+            u_gov, e_gov = self._track_virtual(governor.control(*args))
+        clipped = min(max(u_gov, -self.u_max), self.u_max)
+        # Conditional integration: frozen while clipped in the direction of the error.
+        if clipped == u_gov or (u_gov > self.u_max) != (e_gov > 0.0):
+            self.integral += e_gov * self.control_period
+        self.monitor.update(t, not feasible or clipped != u_gov, error, u)
+        return clipped
+
+    def _track_virtual(self, voltage: float) -> tuple[float, float]:
+        """Servo law on the virtual motor's state; (voltage [V], angle error [rad]).
+
+        The virtual motion's feedforward voltage is the virtual voltage itself.
+        """
+        g, xv, x = self.gains, self.governor.x, self.x
+        e_theta = xv[0] - x[0]
+        u = (voltage + g.k_theta * e_theta + g.k_omega * (xv[1] - x[1])
+             + g.k_current * (xv[2] - x[2]) + g.k_integral * self.integral)
+        return u, e_theta
 
     # -- stepping ---------------------------------------------------------------
     def advance(self, t: float, h: float, u_in: float, ref: Reference,
                 tau_load: float) -> None:
         """Advance the state from ``t`` to ``t + h`` [s] with inputs held."""
         load = self.params.Q + tau_load
+        t_end = t + h
         if self.mode == 0:
             self.u_applied = min(max(u_in, -self.u_max), self.u_max)
+            self.monitor.update(t, self.u_applied != u_in, 0.0, u_in)
             self.x = self.stepper.step(self.x, (self.u_applied, load), h)
+            self.now = t_end
             return
-        t_end = t + h
         # Tolerance for float time: instants closer than this are the same instant.
         eps = 1e-9 * self.control_period
         now = t
@@ -286,4 +573,8 @@ class JointDrive:
             until = min(next_sample, t_end)
             if until - now > eps:
                 self.x = self.stepper.step(self.x, (self.u_applied, load), until - now)
+                if self.governor.active:
+                    self.governor.x = self.stepper.step(
+                        self.governor.x, (self.governor.voltage, load), until - now)
             now = until
+        self.now = t_end

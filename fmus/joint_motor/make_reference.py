@@ -2,11 +2,14 @@
 
 Writes beside this file, in the FMI cross-check layout:
 
-* ``JointMotor_in.csv`` / ``JointMotor_ref.csv`` / ``JointMotor_ref.opt`` — voltage
-  mode, the paper's eq. (15)-(19) with the SPEC's ``paper`` parameter set: each of the
-  four joints driven open loop by U = 24 V from rest. The solution at time t is
-  ``expm(M t) z0`` of the augmented affine system, evaluated directly at every output
-  time (no time stepping), with ``scipy.linalg.expm``.
+* ``JointMotor_in.csv`` and, per joint, ``JointMotor_<joint>_ref.csv`` /
+  ``JointMotor_<joint>_ref.opt`` (``<joint>`` = rotation, stretch, lateral, vertical)
+  — voltage mode, the paper's eq. (15)-(19) with the ``paper`` parameter set
+  (docs/parameters.md): one joint driven open loop by U = 24 V from rest. The solution
+  at time t is ``expm(M t) z0`` of the augmented affine system, evaluated directly at
+  every output time (no time stepping), with ``scipy.linalg.expm``. The ``.opt``
+  sidecar states every start value of the run, the input file and the comparison
+  tolerances (``fmus/sidecar.py``).
 * ``JointMotor_servo_in.csv`` / ``JointMotor_servo_ref.csv`` — servo mode of the
   rotation joint (``physical`` set) tracking Table 1's first quintic segment: a
   sampled-data simulation written here from the drive's specification (readme.md):
@@ -24,9 +27,11 @@ from pathlib import Path
 import numpy as np
 from scipy.linalg import expm
 
+from fmus.sidecar import write_sidecar
+
 HERE = Path(__file__).resolve().parent
 
-# SPEC §3 E4, set `paper`: reproduces eq. (15)-(19) as printed.
+# Set `paper` (errata E4, docs/errata.md): reproduces eq. (15)-(19) as printed.
 PAPER_SET: dict[str, dict[str, float]] = {
     "rotation": {"P": 1.0 / 0.91, "Q": 0.0, "k": 1.0},
     "stretch": {"P": 5.0, "Q": -19.6, "k": 2.5},
@@ -34,9 +39,27 @@ PAPER_SET: dict[str, dict[str, float]] = {
     "vertical": {"P": 2.5, "Q": 0.0, "k": 2.5},
 }
 MOTOR = {"K_M": 1.0, "K_a": 0.5, "R": 1.0, "L": 0.1}
+# The FMU built for each joint's kind (the joint kind fixes only the declared units).
+FMU_OF_JOINT = {"rotation": "JointMotorRevolute.fmu", "stretch": "JointMotorPrismatic.fmu",
+                "lateral": "JointMotorPrismatic.fmu", "vertical": "JointMotorPrismatic.fmu"}
 U_PAPER = 24.0
 STOP_TIME = 3.0
 OUTPUT_STEP = 0.01
+U_MAX_PAPER = 24.0  # the supply; U = 24 V is applied unclipped
+# Max |FMU - reference| of the open-loop runs, measured with `fmpy simulate` as each
+# sidecar says (communication step 0.01 s): `python -m tests.reference_runs`.
+# The sidecars' tolerances are 5-10x these (fmus/sidecar.py).
+OPEN_LOOP_MEASURED: dict[str, dict[str, float]] = {
+    "rotation": {"theta": 1.25e-12, "omega": 9.24e-13, "i": 4.27e-13},
+    "stretch": {"theta": 9.77e-14, "omega": 1.56e-13, "i": 1.08e-13},
+    "lateral": {"theta": 8.7e-14, "omega": 5.86e-14, "i": 1.1e-13},
+    "vertical": {"theta": 5.68e-13, "omega": 3.87e-13, "i": 2.34e-13},
+}
+# The same for the servo reference (communication step = control period 1 ms).
+# The same for the recovery (governed) reference.
+GOVERNED_MEASURED = {"theta": 4.44e-16, "omega": 4.44e-15, "i": 3.55e-14, "U_applied": 2.27e-13,
+                     "saturation_time": 2.22e-16, "peak_tracking_error": 2.22e-16}
+SERVO_MEASURED = {"theta": 3.33e-15, "omega": 1.42e-13, "i": 3.37e-12, "U_applied": 3.23e-11}
 
 # Servo reference: rotation joint, `physical` set (direct drive, P = J = 1.105 kg·m²).
 SERVO = {"P": 1.105, "Q": 0.0, "k": 1.0, "U_max": 24.0, "bandwidth": 50.0,
@@ -60,6 +83,13 @@ def open_loop(P: float, Q: float, times: np.ndarray, u: float = U_PAPER) -> np.n
     ])
     z0 = np.array([0.0, 0.0, 0.0, 1.0])
     return np.array([(expm(m * t) @ z0)[:3] for t in times])
+
+
+def open_loop_start_values(joint: str) -> dict[str, float | int]:
+    """Every FMU value the open-loop reference of ``joint`` assumes (mode 0 = voltage)."""
+    par = PAPER_SET[joint]
+    return {"mode": 0, "U": U_PAPER, "U_max": U_MAX_PAPER, "P": par["P"], "Q": par["Q"],
+            "k": par["k"], **MOTOR, "q0": 0.0, "start_at_reference": False}
 
 
 def quintic(t: np.ndarray, t0: float, tf: float, q0: float, qf: float) -> np.ndarray:
@@ -122,27 +152,121 @@ def servo_reference() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return times, ref, outputs
 
 
+# Recovery reference: the same rotation drive given a move it cannot follow, pi rad
+# in 0.8 s (it needs about 2.5 times U_max), so its reference governor takes over.
+GOVERNED_SEGMENT = (0.0, 0.8, 0.0, math.pi)  # t0, tf, q0, qf
+GOVERNED_STOP = 3.0
+GOVERNED_COLUMNS = ("theta", "omega", "i", "U_applied", "saturation_time",
+                    "peak_tracking_error")
+
+
+def governed_reference() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sampled-data simulation of the servo with its reference governor (readme.md).
+
+    Written from the readme's description of the drive: the linear law on the
+    external reference while it asks for at most U_max and no governor is active;
+    otherwise a virtual motor (same matrices, stepped with the same hold), started
+    at the motor's state, is steered by the braking-distance cascade within the
+    budget 0.9 U_max, and the linear law tracks it; the governor hands back when
+    the two laws differ by at most 1 % of U_max. Returns times, inputs, outputs
+    (columns :data:`GOVERNED_COLUMNS`).
+    """
+    p = SERVO
+    tc, u_max = p["control_period"], p["U_max"]
+    n = int(round(GOVERNED_STOP / tc))
+    times = np.arange(n + 1) * tc
+    ref = quintic(times, *GOVERNED_SEGMENT)
+    lam, pl = p["bandwidth"], p["P"] * p["L"] / p["K_M"]
+    gains = np.array([4 * lam**3 * pl, 6 * lam**2 * pl - p["K_a"], 4 * lam * p["L"] - p["R"]])
+    k_int = lam**4 * pl
+    mu = lam / 4.0  # governor: three poles at -mu in its linear range
+    lam_p, lam_w, lam_i = mu / 3.0, mu, 3.0 * mu - p["R"] / p["L"]
+    budget = 0.9 * u_max
+    a = np.array([[0, 1, 0], [0, 0, p["K_M"] / p["P"]], [0, -p["K_a"] / p["L"], -p["R"] / p["L"]]])
+    b = np.array([[0, 0], [0, -1 / p["P"]], [1 / p["L"], 0]])
+    aug = np.zeros((5, 5))
+    aug[:3, :3], aug[:3, 3:] = a, b
+    e = expm(aug * tc)
+    phi, gamma = e[:3, :3], e[:3, 3:]
+    load = p["Q"] + SERVO_TAU_LOAD
+    braking = 0.5 * (p["K_M"] * budget - p["R"] * abs(load)) / (p["R"] * p["P"])
+
+    def virtual_voltage(xv: np.ndarray, r: np.ndarray) -> float:
+        th_r, om_r, al_r, je_r = r
+        err = th_r - xv[0]
+        speed = min(lam_p * abs(err), math.sqrt(2 * braking * abs(err)))
+        om_c = om_r + np.sign(err) * speed
+        if om_r != 0.0:
+            a_ref = max(abs(al_r), braking) if al_r * om_r < 0 else braking
+            to_stop = th_r + om_r * abs(om_r) / (2 * a_ref) - xv[0]
+            cap = math.sqrt(2 * braking * abs(to_stop))
+            om_c = min(om_c, cap) if to_stop > 0 else max(om_c, -cap)
+        i_c = (p["P"] * (al_r + lam_w * (om_c - xv[1])) + load) / p["K_M"]
+        v = (p["R"] * i_c + p["K_a"] * xv[1] + p["L"] * lam_i * (i_c - xv[2])
+             + p["L"] * p["P"] * je_r / p["K_M"])
+        return float(np.clip(v, -budget, budget))
+
+    x = np.array([ref[0, 0] / p["k"], 0.0, 0.0])
+    xv = None  # virtual motor state while the governor is active
+    integral, saturated_samples, peak = 0.0, 0, 0.0
+    rows = [[*x, 0.0, 0.0, 0.0]]
+    for step in range(n):
+        r = ref[step] / p["k"]
+        i_ff = (p["P"] * r[2] + load) / p["K_M"]
+        x_ref = np.array([r[0], r[1], i_ff])
+        u_ff = p["R"] * i_ff + p["L"] * p["P"] * r[3] / p["K_M"] + p["K_a"] * r[1]
+        u_ext = u_ff + gains @ (x_ref - x) + k_int * integral
+        peak = max(peak, abs(ref[step, 0] - p["k"] * x[0]))
+        feasible = abs(u_ext) <= u_max
+        saturated = not feasible
+        if xv is None and not feasible:
+            xv = x.copy()
+        if xv is None:
+            u, e_theta = u_ext, r[0] - x[0]
+        else:
+            v = virtual_voltage(xv, r)
+            u_gov = v + gains @ (xv - x) + k_int * integral
+            if feasible and abs(u_ext - u_gov) <= 0.01 * u_max:
+                xv = None
+                u, e_theta = u_ext, r[0] - x[0]
+            else:
+                if abs(u_gov) > u_max:  # restart the virtual motor at the motor
+                    xv = x.copy()
+                    v = virtual_voltage(xv, r)
+                    u_gov = v + gains @ (xv - x) + k_int * integral
+                u, e_theta = u_gov, xv[0] - x[0]
+        u_applied = float(np.clip(u, -u_max, u_max))
+        if u_applied != u:
+            saturated = True
+        if u_applied == u or (u > u_max) != (e_theta > 0):
+            integral += e_theta * tc
+        saturated_samples += saturated
+        x = phi @ x + gamma @ np.array([u_applied, load])
+        if xv is not None:
+            xv = phi @ xv + gamma @ np.array([v, load])
+        rows.append([*x, u_applied, saturated_samples * tc, peak])
+    return times, ref, np.array(rows)
+
+
 def _write(path: Path, header: list[str], rows: np.ndarray) -> None:
     lines = [",".join(f'"{h}"' for h in header)]
     lines += [",".join(f"{v:.17g}" for v in row) for row in rows]
     path.write_text("\n".join(lines) + "\n")
 
 
-def _write_opt(path: Path, start: float, stop: float, step: float, tol: float) -> None:
-    path.write_text(f"StartTime, {start}\nStopTime, {stop}\nStepSize, {step}\nRelTol, {tol}\n")
-
-
 def main() -> None:
     times = np.round(np.arange(0.0, STOP_TIME + OUTPUT_STEP / 2, OUTPUT_STEP), 12)
     _write(HERE / "JointMotor_in.csv", ["time", "U"],
            np.column_stack([times, np.full_like(times, U_PAPER)]))
-    header, columns = ["time"], [times]
     for joint, par in PAPER_SET.items():
         sol = open_loop(par["P"], par["Q"], times)
-        header += [f"{joint}.theta", f"{joint}.omega", f"{joint}.i"]
-        columns += [sol[:, 0], sol[:, 1], sol[:, 2]]
-    _write(HERE / "JointMotor_ref.csv", header, np.column_stack(columns))
-    _write_opt(HERE / "JointMotor_ref.opt", 0.0, STOP_TIME, OUTPUT_STEP, 1e-9)
+        _write(HERE / f"JointMotor_{joint}_ref.csv", ["time", "theta", "omega", "i"],
+               np.column_stack([times, sol]))
+        write_sidecar(HERE / f"JointMotor_{joint}_ref.opt", start=0.0, stop=STOP_TIME,
+                      step=OUTPUT_STEP, output_interval=OUTPUT_STEP, fmu=FMU_OF_JOINT[joint],
+                      input_file="JointMotor_in.csv", start_values=open_loop_start_values(joint),
+                      measured=OPEN_LOOP_MEASURED[joint],
+                      scales=dict(zip(("theta", "omega", "i"), np.max(np.abs(sol), axis=0))))
 
     s_times, ref, out = servo_reference()
     _write(HERE / "JointMotor_servo_in.csv", ["time", "q_ref", "qd_ref", "qdd_ref", "qddd_ref"],
@@ -150,7 +274,27 @@ def main() -> None:
     every = int(round(OUTPUT_STEP / SERVO["control_period"]))  # keep the file small
     _write(HERE / "JointMotor_servo_ref.csv", ["time", "theta", "omega", "i", "U_applied"],
            np.column_stack([s_times, out])[::every])
-    _write_opt(HERE / "JointMotor_servo_ref.opt", 0.0, SERVO_STOP, SERVO["control_period"], 1e-9)
+    write_sidecar(HERE / "JointMotor_servo_ref.opt", start=0.0, stop=SERVO_STOP,
+                  step=OUTPUT_STEP, output_interval=SERVO["control_period"],
+                  fmu=FMU_OF_JOINT["rotation"], input_file="JointMotor_servo_in.csv",
+                  start_values={"mode": 1, **SERVO, "q0": SERVO_SEGMENT[2],
+                                "tau_load": SERVO_TAU_LOAD},
+                  measured=SERVO_MEASURED,
+                  scales=dict(zip(("theta", "omega", "i", "U_applied"),
+                                  np.max(np.abs(out), axis=0))))
+
+    g_times, g_ref, g_out = governed_reference()
+    _write(HERE / "JointMotor_governed_in.csv",
+           ["time", "q_ref", "qd_ref", "qdd_ref", "qddd_ref"], np.column_stack([g_times, g_ref]))
+    _write(HERE / "JointMotor_governed_ref.csv", ["time", *GOVERNED_COLUMNS],
+           np.column_stack([g_times, g_out])[::every])
+    write_sidecar(HERE / "JointMotor_governed_ref.opt", start=0.0, stop=GOVERNED_STOP,
+                  step=OUTPUT_STEP, output_interval=SERVO["control_period"],
+                  fmu=FMU_OF_JOINT["rotation"], input_file="JointMotor_governed_in.csv",
+                  start_values={"mode": 1, **SERVO, "q0": GOVERNED_SEGMENT[2],
+                                "tau_load": SERVO_TAU_LOAD},
+                  measured=GOVERNED_MEASURED,
+                  scales=dict(zip(GOVERNED_COLUMNS, np.max(np.abs(g_out), axis=0))))
 
 
 if __name__ == "__main__":

@@ -3,8 +3,9 @@
 The whole system of ``ssp/arm2`` is written here as ONE model and integrated without
 co-simulation coupling. Nothing is imported from the FMUs (``fmus/``) or from the
 orchestrator: the equations are recoded from their documentation (the readmes and
-docstrings of the three FMUs, SPEC §2-§4), and every number is read from the SSP
-parameter sets that ``ssp/arm2/SystemStructure.ssd`` binds to its components
+docstrings of the FMUs; the paper's model with the decisions of docs/errata.md), and
+every number is read from the SSP parameter sets that ``ssp/arm2/SystemStructure.ssd``
+binds to its components
 (``parameters/table1.ssv`` to ``planner``, ``parameters/physical/<name>.ssv`` to
 ``rotation``, ``stretch``, ``lateral``, ``vertical`` and ``body``). A set bound to a
 component holds that component's bare variable names; they are read here as
@@ -17,7 +18,7 @@ angle θ_j [rad], speed ω_j [rad/s] and current i_j [A] (joint position q_j = k
 then the body roll φ [rad], its rate φ' [rad/s] and the inclinometer reading
 ``tilt`` [deg].
 
-* Motors, continuous time (SPEC §2 eq. (10)-(12) with a load torque)::
+* Motors, continuous time (the paper's eq. (10)-(12) with a load torque)::
 
       P_j ω_j' = K_M,j i_j − Q_j − τ_j(t)
       L_j i_j' = U_j − R_j i_j − K_a,j ω_j
@@ -54,18 +55,21 @@ then the body roll φ [rad], its rate φ' [rad/s] and the inclinometer reading
       i_ff = (P α_r + Q + τ(t_n)) / K_M
       u_ff = R i_ff + L P j_r / K_M + K_a ω_r          (j_r: reference jerk / k)
       u    = u_ff + Kθ (θ_r − θ) + Kω (ω_r − ω) + Ki (i_ff − i) + KI z
-      U    = clip(u, −U_max, U_max)
+      U    = u                         (|u| ≤ U_max, see below)
 
   and holds U until t_{n+1}. z is the sampled integral of θ_r − θ: z += Tc (θ_r − θ)
-  *after* U is computed, except while the output is saturated and the error pushes
-  further into the limit (anti-windup by conditional integration).
+  *after* U is computed. The reference covers feasible plans only: a sample at
+  which u would exceed ±U_max (where the FMU's drive hands over to its reference
+  governor, fmus/joint_motor/readme.md) stops it with an error; the Table-1 plan
+  needs at most 13.3 V.
   The gains place the four poles of the continuous error loop at −λ
   (λ = ``bandwidth``). With e = reference − state and load fed forward, the error
   obeys P eω' = K_M ei, L ei' = −(R + Ki) ei − (K_a + Kω) eω − Kθ eθ − KI z,
   z' = eθ, eθ' = eω; its characteristic polynomial is
   s⁴ + (R+Ki)/L s³ + K_M (K_a+Kω)/(P L) s² + K_M Kθ/(P L) s + K_M KI/(P L).
   Equating it to (s + λ)⁴ = s⁴ + 4λ s³ + 6λ² s² + 4λ³ s + λ⁴ gives Ki, Kω, Kθ, KI.
-* Initial state: joints at the Table-1 values of t = 0, at rest (ω = 0), the
+* Initial state: each drive starts at its reference (the plan at t = 0; the
+  drives' ``start_at_reference`` default), at rest (ω = 0), the
   armature carrying the current that holds the static load, i = (Q + τ(0))/K_M,
   with the holding voltage R·i applied before the first sample; integrator z = 0;
   body trimmed (φ = φ' = 0, tilt = slope).
@@ -111,6 +115,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -286,9 +291,11 @@ def build_model(values: dict[str, object]) -> tuple[list[Drive], Body, Plan]:
     for joint in JOINTS:
         if int(get(f"{joint}.mode")) != 1:
             raise ValueError(f"{joint}.mode must be 1 (servo) for this reference")
+        if not bool(values.get(f"{joint}.start_at_reference", True)):
+            raise ValueError(f"{joint}.start_at_reference must be true for this reference")
         drives.append(Drive(*(float(get(f"{joint}.{n}")) for n in (
-            "P", "Q", "K_M", "K_a", "R", "L", "k", "U_max", "bandwidth", "control_period",
-            "q0"))))
+            "P", "Q", "K_M", "K_a", "R", "L", "k", "U_max", "bandwidth", "control_period")),
+            q0=math.nan))
     if len({d.Tc for d in drives}) != 1:
         raise ValueError("all drives must share one control_period")
     body = Body(*(float(get(f"body.{n}")) for n in (
@@ -297,9 +304,10 @@ def build_model(values: dict[str, object]) -> tuple[list[Drive], Body, Plan]:
     times = tuple(numbers(str(get("planner.via_times"))))
     plan = Plan(times, tuple(tuple(numbers(str(get(f"planner.{j}.via")))) for j in JOINTS),
                 int(get("planner.order")))
-    for joint, drive, via in zip(JOINTS, drives, plan.values):
-        if abs(drive.q0 - via[0]) > 1e-12:
-            raise ValueError(f"{joint}.q0 = {drive.q0} differs from the plan's start {via[0]}")
+    # A servo drive starts at its reference as given at initialization: the plan at
+    # the start time (start_at_reference = true, the FMU's default).
+    start = plan.at(START)
+    drives = [dataclasses.replace(d, q0=start[j][0]) for j, d in enumerate(drives)]
     return drives, body, plan
 
 
@@ -428,11 +436,14 @@ class System:
             error = q_r - theta
             u = (u_ff + k_th * error + k_om * (qd_r - omega) + k_i * (i_ff - current)
                  + k_int * integral[j])
-            u_sat = min(max(u, -m.U_max), m.U_max)
-            pushing_out = (u > m.U_max and error > 0.0) or (u < -m.U_max and error < 0.0)
-            if not pushing_out:
-                integral[j] += error * self.Tc
-            voltages.append(u_sat)
+            if not -m.U_max <= u <= m.U_max:
+                # Beyond U_max the drive hands over to its reference governor, which
+                # this reference does not model: it covers feasible plans only.
+                raise ValueError(f"{JOINTS[j]}: the drive saturates at t = {t!r} s "
+                                 f"(asks for {u:.6g} V, U_max = {m.U_max!r} V); this "
+                                 "reference models the unsaturated drive only")
+            integral[j] += error * self.Tc
+            voltages.append(u)
         return voltages
 
     def row(self, t: float, y: np.ndarray, voltages: list[float]) -> list[float]:
@@ -495,9 +506,40 @@ def write_csv(path: Path, data: np.ndarray) -> None:
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
-def write_opt(path: Path, step: float, rtol: float) -> None:
-    path.write_text(f"StartTime, {START!r}\nStopTime, {STOP!r}\nStepSize, {step!r}\n"
-                    f"RelTol, {rtol!r}\n", encoding="utf-8")
+# Max |co-simulation - reference| per column of a default `orchestrate ssp/arm2.ssp`
+# run (Jacobi, h = 1 ms), measured with `orchestrate compare RESULT arm2_ref.csv
+# --rtol 0 --atol 0` (its max |deviation| per column); arm2_ref.opt's tolerances for
+# `orchestrate compare` are 5-10x these (see tolerance_for), checked by
+# tests/test_reference_sidecars.py.
+COSIMULATION_MEASURED = {
+    "rotation.q": 2.17e-07, "rotation.qd": 3.99e-07, "rotation.i": 0.00402,
+    "rotation.U_applied": 0.00408, "stretch.q": 9.63e-09, "stretch.qd": 3.79e-08,
+    "stretch.i": 7.22e-05, "stretch.U_applied": 7.7e-05, "lateral.q": 8.33e-16,
+    "lateral.qd": 4.43e-14, "lateral.i": 1.65e-13, "lateral.U_applied": 8.89e-12,
+    "vertical.q": 2.22e-16, "vertical.qd": 3.56e-14, "vertical.i": 8.44e-14,
+    "vertical.U_applied": 7.44e-12, "body.tilt": 0.000339, "body.phi": 5.97e-06,
+    "body.end.x": 8.49e-08, "body.end.y": 2.22e-16, "body.end.z": 5.48e-08,
+    "body.load.rotation": 1.6e-06, "body.load.stretch": 1.02e-05,
+}
+
+
+def tolerance_for(measured: float) -> float:
+    """10 x a measured max error, rounded down to one significant digit (5-10 x it)."""
+    value = 10.0 * measured
+    if value == 0.0:
+        return 0.0
+    exponent = math.floor(math.log10(value))
+    return float(f"{math.floor(value / 10.0**exponent * (1 + 1e-12))}e{exponent}")
+
+
+def write_opt(path: Path, step: float) -> None:
+    """The experiment and the comparison band |Δ| <= AbsTol.<column> of every column."""
+    lines = [f"StartTime, {START!r}", f"StopTime, {STOP!r}", f"StepSize, {step!r}",
+             "RelTol, 0.0", "AbsTol, 0.0"]
+    lines += [f"AbsTol.{name}, {tolerance_for(error)!r}"
+              for name, error in COSIMULATION_MEASURED.items()]
+    lines += [f"MeasuredError.{name}, {error!r}" for name, error in COSIMULATION_MEASURED.items()]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -512,7 +554,7 @@ def main(argv: list[str] | None = None) -> int:
     seconds = time.perf_counter() - wall
     args.output_dir.mkdir(parents=True, exist_ok=True)
     write_csv(args.output_dir / "arm2_ref.csv", data)
-    write_opt(args.output_dir / "arm2_ref.opt", OUTPUT_STEP, RTOL)
+    write_opt(args.output_dir / "arm2_ref.opt", OUTPUT_STEP)
     print(f"wrote {args.output_dir / 'arm2_ref.csv'} ({len(data)} rows) in {seconds:.1f} s")
     if args.check:
         # DOP853 takes one step per 1-ms interval at rtol 1e-10 (|λ|·Tc ≈ 0.1, so

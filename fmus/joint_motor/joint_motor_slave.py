@@ -1,0 +1,270 @@
+"""Shared FMI 2.0 slave of one arm2 joint motor and its drive.
+
+FMI plumbing only; the equations are in ``joint_motor_model``. Two FMUs are built
+from this one class: ``JointMotorRevolute`` (joint unit rad) and
+``JointMotorPrismatic`` (joint unit m). Each is a two-line script that only sets
+:attr:`JointMotorSlave.joint_kind`; the joint kind decides the units declared for
+the joint-side variables (q, q_ref, q0, force, ...), nothing else.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+from arm2_fmi import Arm2Slave, ParameterError
+from joint_motor_model import JointDrive, MotorParameters, Reference, SaturationReport
+from pythonfmu import DefaultExperiment
+
+# Joint-side units per joint kind: position, velocity, acceleration, jerk,
+# transmission k (joint unit per motor rad), joint-side force.
+JOINT_UNITS: dict[str, dict[str, str | None]] = {
+    "revolute": {"q": "rad", "qd": "rad/s", "qdd": "rad/s2", "qddd": "rad/s3",
+                 "k": None, "force": "N.m"},
+    "prismatic": {"q": "m", "qd": "m/s", "qdd": "m/s2", "qddd": "m/s3",
+                  "k": "m/rad", "force": "N"},
+}
+# An explicit q0 further than this from q_ref [joint unit] is a start-pose mismatch.
+START_POSE_TOLERANCE = 1e-9
+
+
+class JointMotorSlave(Arm2Slave):
+    """DC joint motor of eq. (10)-(12) with a voltage input or a digital servo drive."""
+
+    joint_kind: ClassVar[str] = "revolute"
+    # Defaults: the arm2 rotation joint (direct drive) or stretch joint (screw).
+    DEFAULT_INERTIA: ClassVar[dict[str, float]] = {"revolute": 1.105, "prismatic": 0.00053125}
+    DEFAULT_TRANSMISSION: ClassVar[dict[str, float]] = {"revolute": 1.0, "prismatic": 0.0025}
+    description = ("Joint DC motor of the arm2 live-line robot, eq. (10)-(19), "
+                   "with a digital servo drive")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=15.0, step_size=1e-3)
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        units = JOINT_UNITS[self.joint_kind]
+        joint = units["q"]
+        # Defaults: the paper's motor data; P and k of the arm2 joint of this kind.
+        self.P = self.DEFAULT_INERTIA[self.joint_kind]
+        self.Q = 0.0
+        self.K_M = 1.0
+        self.K_a = 0.5
+        self.R = 1.0
+        self.L = 0.1
+        self.k = self.DEFAULT_TRANSMISSION[self.joint_kind]
+        self.U_max = 24.0
+        self.mode = 1
+        self.q0 = 0.0
+        self.q0_given = False
+        self.start_at_reference = True
+        self.bandwidth = 50.0
+        self.control_period = 1e-3
+        self.U = 0.0
+        self.q_ref = 0.0
+        self.qd_ref = 0.0
+        self.qdd_ref = 0.0
+        self.qddd_ref = 0.0
+        self.tau_load = 0.0
+        self.drive: JointDrive | None = None
+        self.report = SaturationReport(unit=joint)
+        self.t_start = 0.0
+
+        par = "parameter"
+        self.declare("P", par, unit="kg.m2", min=0.0,
+                     description="Inertia at the motor shaft (paper's P)")
+        self.declare("Q", par, unit="N.m", description="Constant load torque at the shaft")
+        self.declare("K_M", par, unit="N.m/A", min=0.0, description="Torque constant")
+        self.declare("K_a", par, unit="V.s/rad", min=0.0, description="Back-EMF constant")
+        self.declare("R", par, unit="Ohm", min=0.0, description="Armature resistance")
+        self.declare("L", par, unit="H", min=0.0, description="Armature inductance")
+        self.declare("k", par, unit=units["k"],
+                     description=f"Transmission q = k*theta ({joint} per motor rad)")
+        self.declare("U_max", par, unit="V", min=0.0, description="Drive voltage limit")
+        self.declare("mode", par, kind="Integer", min=0, max=1,
+                     description="0 = voltage input U (open loop), 1 = servo on q_ref")
+        self.declare("q0", par, unit=joint, setter=self._set_q0,
+                     description="Initial joint position; used in voltage mode or with "
+                                 "start_at_reference = false")
+        self.declare("start_at_reference", par, kind="Boolean",
+                     description="Servo mode: start at q_ref as given at initialization "
+                                 "(true) or at q0 (false)")
+        self.declare("bandwidth", par, unit="1/s", min=0.0,
+                     description="Servo closed-loop poles at -bandwidth")
+        self.declare("control_period", par, unit="s", min=0.0,
+                     description="Drive sample period (zero-order hold)")
+
+        self.declare("U", "input", unit="V", description="Armature voltage (mode 0)")
+        self.declare("q_ref", "input", unit=joint, description="Reference position")
+        self.declare("qd_ref", "input", unit=units["qd"], description="Reference velocity")
+        self.declare("qdd_ref", "input", unit=units["qdd"],
+                     description="Reference acceleration")
+        self.declare("qddd_ref", "input", unit=units["qddd"], description="Reference jerk")
+        self.declare("tau_load", "input", unit="N.m",
+                     description="External load torque at the motor shaft (opposes motion)")
+
+        out = "output"
+        state = ()
+        self.declare("theta", out, unit="rad", depends_on=state,
+                     getter=self._theta, description="Motor angle")
+        self.declare("omega", out, unit="rad/s", depends_on=state,
+                     getter=self._omega, description="Motor speed")
+        self.declare("i", out, unit="A", depends_on=state,
+                     getter=self._current, description="Armature current")
+        self.declare("q", out, unit=joint, depends_on=state, getter=self._q,
+                     description="Joint position")
+        self.declare("qd", out, unit=units["qd"], depends_on=state, getter=self._qd,
+                     description="Joint velocity")
+        self.declare("qdd", out, unit=units["qdd"], depends_on=("tau_load",),
+                     getter=self._qdd, description="Joint acceleration")
+        self.declare("tau", out, unit="N.m", depends_on=state, getter=self._tau,
+                     description="Motor torque K_M*i")
+        self.declare("force", out, unit=units["force"], depends_on=state,
+                     getter=self._force, description="Joint-side drive load K_M*i/k")
+        self.declare("U_applied", out, unit="V", depends_on=state,
+                     getter=self._u_applied,
+                     description="Armature voltage applied over the last hold")
+        self.declare("saturated", out, kind="Boolean", depends_on=state,
+                     getter=self._saturated,
+                     description="The drive could not apply what it was asked for at its "
+                                 "last decision (servo: the law on q_ref asked for more "
+                                 "than U_max; voltage mode: |U| > U_max)")
+        self.declare("saturation_time", out, unit="s", depends_on=state,
+                     getter=self._saturation_time, summary="final",
+                     summary_label="saturation time",
+                     description="Cumulative time spent saturated")
+        self.declare("peak_tracking_error", out, unit=joint, depends_on=state,
+                     getter=self._peak_error, summary="final",
+                     summary_label="peak tracking error",
+                     description="Largest |q_ref - q| so far at the drive's sample "
+                                 "instants (servo mode; 0 in voltage mode)")
+
+    # -- parameters with side effects ---------------------------------------------------
+    def _set_q0(self, value: float) -> None:
+        # A host that writes every start value writes q0 = 0.0: only another value
+        # counts as asking for an explicit start position.
+        self.q0 = value
+        self.q0_given = value != 0.0
+
+    # -- outputs -----------------------------------------------------------------
+    def _starts_at_reference(self) -> bool:
+        return self.mode == 1 and bool(self.start_at_reference)
+
+    def _x(self, index: int) -> float:
+        if self.drive is None:
+            # Before initialization ends: the pose the drive will start at, so that a
+            # model fed by q during initialization (the body's gravity load) sees it.
+            if index != 0 or not self.k:
+                return 0.0
+            start = self.q_ref if self._starts_at_reference() else self.q0
+            return start / self.k
+        return self.drive.x[index]
+
+    def _theta(self) -> float:
+        return self._x(0)
+
+    def _omega(self) -> float:
+        return self._x(1)
+
+    def _current(self) -> float:
+        return self._x(2)
+
+    def _q(self) -> float:
+        return self.k * self._x(0)
+
+    def _qd(self) -> float:
+        return self.k * self._x(1)
+
+    def _qdd(self) -> float:
+        if self.drive is None:
+            return 0.0
+        return self.k * self.drive.acceleration(self.tau_load)
+
+    def _tau(self) -> float:
+        return self.K_M * self._x(2)
+
+    def _force(self) -> float:
+        return self.K_M * self._x(2) / self.k if self.k else 0.0
+
+    def _u_applied(self) -> float:
+        return self.drive.u_applied if self.drive else 0.0
+
+    def _saturated(self) -> bool:
+        return bool(self.drive and self.drive.monitor.saturated)
+
+    def _saturation_time(self) -> float:
+        return self.drive.saturation_time() if self.drive else 0.0
+
+    def _peak_error(self) -> float:
+        return self.drive.monitor.peak_error if self.drive else 0.0
+
+    # -- life cycle -----------------------------------------------------------------
+    def setup_experiment(self, start_time: float, stop_time: Any, tolerance: Any) -> None:
+        self.t_start = float(start_time)
+
+    def check_parameters(self) -> None:
+        for name in ("P", "L", "K_M", "control_period"):
+            self.require_positive(name, getattr(self, name))
+        for name in ("R", "K_a", "U_max", "bandwidth"):
+            self.require_non_negative(name, getattr(self, name))
+        for name in ("Q", "q0"):
+            self.require_finite(name, getattr(self, name))
+        k = self.require_finite("k", self.k)
+        if k == 0.0:
+            raise ParameterError("k = 0 is not a transmission (q = k*theta)")
+        if self.mode not in (0, 1):
+            raise ParameterError(f"mode = {self.mode!r} must be 0 (voltage) or 1 (servo)")
+        if self.mode == 1 and self.bandwidth * self.control_period > 0.5:
+            raise ParameterError(
+                f"bandwidth = {self.bandwidth!r} is too high for control_period = "
+                f"{self.control_period!r} (bandwidth*control_period must be <= 0.5)")
+
+    def initialize(self) -> None:
+        unit = JOINT_UNITS[self.joint_kind]["q"]
+        servo = self.mode == 1
+        q_start = self.q0
+        if servo:
+            if not math.isfinite(self.q_ref):
+                raise ParameterError(f"q_ref = {self.q_ref!r} at initialization is not finite")
+            mismatch = abs(self.q0 - self.q_ref) > START_POSE_TOLERANCE
+            if self.start_at_reference:
+                q_start = self.q_ref
+                if self.q0_given and mismatch:
+                    self.warn(f"q0 = {self.q0!r} {unit} differs from q_ref = {self.q_ref!r} "
+                              f"{unit} at initialization; the drive starts at q_ref (set "
+                              "start_at_reference = false to start at q0)")
+            elif mismatch:
+                self.warn(f"start_at_reference = false: the joint starts at q0 = "
+                          f"{self.q0!r} {unit}, {abs(self.q0 - self.q_ref):.6g} {unit} from "
+                          f"q_ref = {self.q_ref!r} {unit}; expect a jump at t = "
+                          f"{self.t_start!r} s")
+        params = MotorParameters(P=self.P, Q=self.Q, K_M=self.K_M, K_a=self.K_a,
+                                 R=self.R, L=self.L, k=self.k)
+        self.drive = JointDrive(params, mode=int(self.mode), u_max=self.U_max,
+                                bandwidth=self.bandwidth,
+                                control_period=self.control_period,
+                                theta0=q_start / self.k, t_start=self.t_start)
+        self.report = SaturationReport(unit=unit, voltage_mode=not servo)
+        if servo:
+            self.drive.hold_at_rest(self.tau_load)
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if self.drive is None or self.failed:
+            return False
+        for name in ("U", "q_ref", "qd_ref", "qdd_ref", "qddd_ref", "tau_load"):
+            if not math.isfinite(getattr(self, name)):
+                self.log(f"input {name} = {getattr(self, name)!r} is not finite at "
+                         f"t = {current_time!r} s")
+                return False
+        ref = Reference(self.q_ref, self.qd_ref, self.qdd_ref, self.qddd_ref, current_time)
+        self.drive.advance(current_time, step_size, self.U, ref, self.tau_load)
+        events = self.drive.monitor.events
+        if events or self.report.pending_leave is not None:
+            messages = self.report.feed(events, self.drive.now, self.U_max)
+            events.clear()
+            for message in messages:
+                self.warn(message)
+        return all(math.isfinite(v) for v in self.drive.x)
+
+    def terminate(self) -> None:
+        if self.drive is not None:
+            for message in self.report.finish(self.drive.now, self.drive.monitor):
+                self.warn(message)
