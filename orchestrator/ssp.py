@@ -19,6 +19,12 @@ two annotations on the system:
 * ``org.arm2-cosim.master`` (namespace :data:`MASTER_NS`): ``<m:Master stepSize=".."
   algorithm="gauss-seidel|jacobi"><m:EventTime value=".."/>...</m:Master>``.
 
+Every number read here is checked with a one-line error naming file, line and element:
+times and step sizes finite, at most :data:`MAX_TIME` in magnitude, steps > 0, stop after
+start; ``LinearTransformation`` factor and offset finite; unit definitions with a finite,
+non-zero factor and a finite offset. Parameter values are checked against their variables
+in :mod:`orchestrator.system`.
+
 Anything else that changes the meaning of the system (nested systems, signal
 dictionaries, parameter mappings, other transformations, system connectors, other
 component types) raises :class:`~orchestrator.errors.UnsupportedError` naming the element.
@@ -27,6 +33,7 @@ component types) raises :class:`~orchestrator.errors.UnsupportedError` naming th
 from __future__ import annotations
 
 import contextlib
+import math
 import shutil
 import tempfile
 import zipfile
@@ -39,7 +46,7 @@ from urllib.parse import unquote, urlparse
 from lxml import etree
 
 from .errors import SspFormatError, UnsupportedError
-from .units import Unit
+from .units import BASE_UNITS, Unit, definition_problem
 
 NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -55,6 +62,10 @@ OSP_EXPERIMENT_ANNOTATION = "com.opensimulationplatform"
 FMU_MIME = "application/x-fmu-sharedlibrary"
 SSV_MIME = "application/x-ssp-parameter-set"
 SCALAR_TYPES = ("Real", "Integer", "Boolean", "String")
+# Largest time [s] accepted from an SSD (start, stop, step, event times): 1e15 s is 32
+# million years, and keeps every time an exact integer count of nanoseconds far from
+# float overflow (the master counts time in 1 ns ticks).
+MAX_TIME = 1e15
 
 
 def _schema_dir() -> Path:
@@ -190,12 +201,26 @@ def _parse(path: Path, schema_name: str) -> etree._ElementTree:
 
 
 def _float(text: str | None, what: str) -> float | None:
+    """A finite number from an attribute; None if absent; SspFormatError naming ``what``
+    for text that is not a number, NaN or infinite."""
     if text is None:
         return None
     try:
-        return float(text)
+        number = float(text)
     except ValueError:
         raise SspFormatError(f"{what}: {text!r} is not a number") from None
+    if not math.isfinite(number):
+        raise SspFormatError(f"{what}: {text!r} is not a finite number")
+    return number
+
+
+def _time(text: str | None, what: str) -> float | None:
+    """A time [s] from an attribute: finite and at most :data:`MAX_TIME` in magnitude."""
+    number = _float(text, what)
+    if number is not None and abs(number) > MAX_TIME:
+        raise SspFormatError(f"{what}: {text!r} s is beyond the largest supported time "
+                             f"{MAX_TIME:g} s")
+    return number
 
 
 def _resolve_uri(base_dir: Path, uri: str, what: str) -> Path:
@@ -207,22 +232,33 @@ def _resolve_uri(base_dir: Path, uri: str, what: str) -> Path:
     return path
 
 
-def _units(parent: etree._Element | None) -> dict[str, Unit]:
+def _units(parent: etree._Element | None, path: Path) -> dict[str, Unit]:
+    """The ``ssc:Unit`` children of ``parent`` (``ssd:Units``/``ssv:Units``), checked:
+    a zero or non-finite factor, a non-finite offset or a name defined twice is an
+    SspFormatError naming file, line and unit."""
     units: dict[str, Unit] = {}
     if parent is None:
         return units
     for unit in parent.findall("ssc:Unit", NS):
+        name = unit.get("name")
+        where = f"{_where(path, unit)} ssc:Unit '{name}'"
+        if name in units:
+            raise SspFormatError(f"{where}: defined twice")
         base = unit.find("ssc:BaseUnit", NS)
         exps: list[tuple[str, int]] = []
         factor, offset = 1.0, 0.0
         if base is not None:
-            for key in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"):
+            for key in BASE_UNITS:
                 value = int(base.get(key, "0"))
                 if value:
                     exps.append((key, value))
+            # float() accepts the xs:double spellings NaN/INF; definition_problem refuses.
             factor = float(base.get("factor", "1"))
             offset = float(base.get("offset", "0"))
-        units[unit.get("name")] = Unit(unit.get("name"), tuple(exps), factor, offset)
+            problem = definition_problem(factor, offset)
+            if problem:
+                raise SspFormatError(f"{where}: {problem}")
+        units[name] = Unit(name, tuple(exps), factor, offset)
     return units
 
 
@@ -249,7 +285,7 @@ def _parameter_set(root: etree._Element, path: Path, prefix: str) -> ParameterBi
             raise UnsupportedError(f"{origin}: parameter type ssv:{kind} is not supported")
         values.append(ParameterValue(name, kind, value, typed[0].get("unit"), origin))
     return ParameterBindingDecl(origin=f"{path.name}:{root.sourceline}", values=values,
-                                units=_units(root.find("ssv:Units", NS)))
+                                units=_units(root.find("ssv:Units", NS), path))
 
 
 def read_ssv(path: Path, prefix: str = "") -> ParameterBindingDecl:
@@ -325,9 +361,17 @@ def _experiment_annotation(experiment: etree._Element, ssd: Path,
         algorithm = annotation.find("osp:Algorithm/osp:FixedStepAlgorithm", NS)
         if algorithm is not None and algorithm.get("baseStepSize") is not None:
             where = _where(ssd, annotation)
-            desc.step_size = _float(algorithm.get("baseStepSize"),
-                                    f"{where} osp:FixedStepAlgorithm/@baseStepSize")
+            desc.step_size = _step(algorithm.get("baseStepSize"),
+                                   f"{where} osp:FixedStepAlgorithm/@baseStepSize")
             desc.step_size_origin = f"SSD annotation {OSP_EXPERIMENT_ANNOTATION} ({where})"
+
+
+def _step(text: str | None, what: str) -> float | None:
+    """A communication step [s] from an annotation: a finite time > 0."""
+    step = _time(text, what)
+    if step is not None and step <= 0.0:
+        raise SspFormatError(f"{what}: step size {text!r} s must be > 0")
+    return step
 
 
 def _master_annotation(system: etree._Element, ssd: Path, desc: SystemDescription) -> None:
@@ -340,19 +384,20 @@ def _master_annotation(system: etree._Element, ssd: Path, desc: SystemDescriptio
         if kind == OSP_ANNOTATION:
             master = annotation.find("osp:SimulationInformation/osp:FixedStepMaster", NS)
             if master is not None and master.get("stepSize") is not None:
-                desc.step_size = _float(master.get("stepSize"), f"{where} osp:FixedStepMaster")
+                desc.step_size = _step(master.get("stepSize"),
+                                       f"{where} osp:FixedStepMaster/@stepSize")
                 desc.step_size_origin = f"SSD annotation {OSP_ANNOTATION} ({where})"
         elif kind == MASTER_ANNOTATION:
             master = annotation.find(f"{{{MASTER_NS}}}Master")
             if master is None:
                 raise SspFormatError(f"{where}: annotation {kind} needs a Master element")
             if master.get("stepSize") is not None:
-                desc.step_size = _float(master.get("stepSize"), f"{where} Master/@stepSize")
+                desc.step_size = _step(master.get("stepSize"), f"{where} Master/@stepSize")
                 desc.step_size_origin = f"SSD annotation {MASTER_ANNOTATION} ({where})"
             if master.get("algorithm") is not None:
                 desc.algorithm = master.get("algorithm")
             for event in master.findall(f"{{{MASTER_NS}}}EventTime"):
-                value = _float(event.get("value"), f"{_where(ssd, event)} EventTime/@value")
+                value = _time(event.get("value"), f"{_where(ssd, event)} EventTime/@value")
                 if value is None:
                     raise SspFormatError(f"{_where(ssd, event)}: EventTime needs a value")
                 desc.event_times.append(value)
@@ -365,7 +410,7 @@ def read_ssd(ssd: Path) -> SystemDescription:
     system = root.find("ssd:System", NS)
     desc = SystemDescription(name=system.get("name"), ssd_path=ssd, components={},
                              connections=[], system_bindings=[],
-                             units=_units(root.find("ssd:Units", NS)))
+                             units=_units(root.find("ssd:Units", NS), ssd))
     if system.find("ssd:Connectors", NS) is not None:
         raise UnsupportedError(f"{_where(ssd, system)}: system connectors are not supported "
                                "(flat systems of components only)")
@@ -418,20 +463,26 @@ def read_ssd(ssd: Path) -> SystemDescription:
                 continue
             local = etree.QName(child).localname
             if local == "LinearTransformation":
-                transform = LinearTransform(float(child.get("factor", "1")),
-                                            float(child.get("offset", "0")))
+                what = f"{_where(ssd, child)} ssc:LinearTransformation"
+                transform = LinearTransform(
+                    _float(child.get("factor", "1"), f"{what}/@factor"),  # type: ignore[arg-type]
+                    _float(child.get("offset", "0"), f"{what}/@offset"))  # type: ignore[arg-type]
             elif local.endswith("Transformation"):
                 raise UnsupportedError(f"{where}: ssc:{local} is not supported")
         desc.connections.append(ConnectionDecl(
             start, conn.get("startConnector"), end, conn.get("endConnector"), transform,
-            conn.get("suppressUnitConversion", "false") == "true", where))
+            conn.get("suppressUnitConversion", "false").strip() in ("true", "1"), where))
     desc.system_bindings = _bindings(system, ssd)
     experiment = root.find("ssd:DefaultExperiment", NS)
     if experiment is not None:
-        desc.start_time = _float(experiment.get("startTime"),
-                                 f"{_where(ssd, experiment)} DefaultExperiment/@startTime")
-        desc.stop_time = _float(experiment.get("stopTime"),
-                                f"{_where(ssd, experiment)} DefaultExperiment/@stopTime")
+        where = _where(ssd, experiment)
+        desc.start_time = _time(experiment.get("startTime"),
+                                f"{where} DefaultExperiment/@startTime")
+        desc.stop_time = _time(experiment.get("stopTime"), f"{where} DefaultExperiment/@stopTime")
+        start = desc.start_time if desc.start_time is not None else 0.0
+        if desc.stop_time is not None and desc.stop_time <= start:
+            raise SspFormatError(f"{where} DefaultExperiment: stopTime {desc.stop_time!r} s "
+                                 f"must be after startTime {start!r} s")
     _master_annotation(system, ssd, desc)
     if experiment is not None:  # libcosim's DefaultExperiment form wins if present
         _experiment_annotation(experiment, ssd, desc)

@@ -28,10 +28,12 @@ from fmpy.model_description import ModelDescription, ModelVariable
 
 from .errors import SystemCheckError
 from .ssp import ParameterBindingDecl, ParameterValue, SystemDescription
-from .units import Unit, from_fmpy
+from .units import Unit, definition_problem, from_fmpy
 
 EVENT_OUTPUT = "next_event_time"
 SETTABLE_CAUSALITIES = ("parameter", "input")
+# FMI 2.0 fmi2Integer (and Enumeration values) is a 32-bit signed integer.
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
 
 
 @dataclass
@@ -103,6 +105,9 @@ class System:
     assignments: list[Assignment]
     order: list[str]
     settle_order: list[str]
+    warnings: list[str] = field(default_factory=list)
+    """Suspicious but valid constructs (one line each), e.g. a connection that drops a
+    unit; listed by ``orchestrate validate`` and in the run record."""
 
     def columns(self) -> list[tuple[str, str]]:
         """Every output of every component, in component order: (instance, variable)."""
@@ -119,12 +124,59 @@ def split_instance_name(name: str, instances: Iterable[str]) -> tuple[str, str] 
     return None if owner is None else (owner, name[len(owner) + 1:])
 
 
-def _unit_of(component: Component, variable: ModelVariable,
-             ssd_units: dict[str, Unit]) -> Unit | None:
-    name = variable.unit or (variable.declaredType.unit if variable.declaredType else None)
+def unit_name(variable: ModelVariable) -> str | None:
+    """The unit a Real variable declares, itself or through its declaredType."""
+    if variable.type != "Real":
+        return None
+    declared = variable.declaredType
+    return variable.unit or (declared.unit if declared is not None else None) or None
+
+
+def _unit_of(component: Component, variable: ModelVariable) -> Unit | None:
+    """The variable's unit from its FMU's UnitDefinitions; a unit name the FMU does not
+    define is known by name only; None when the variable has no unit."""
+    name = unit_name(variable)
     if not name:
         return None
-    return component.units.get(name) or ssd_units.get(name)
+    return component.units.get(name) or Unit(name, (), defined=False)
+
+
+def _bounds(variable: ModelVariable) -> tuple[float | None, float | None]:
+    """(min, max) of a Real, Integer or Enumeration variable, from the variable or else
+    its declaredType; None where no bound is declared."""
+    declared = variable.declaredType
+    bounds = []
+    for key in ("min", "max"):
+        text = getattr(variable, key, None)
+        if text is None and declared is not None:
+            text = getattr(declared, key, None)
+        try:
+            bounds.append(None if text is None else float(text))
+        except ValueError:
+            bounds.append(None)  # fmpy validated the XML; never reached for a valid FMU
+    return bounds[0], bounds[1]
+
+
+def _range_problems(value: Any, var: ModelVariable, unit: str | None, where: str) -> list[str]:
+    """Every declared bound ``value`` violates (min/max, Enumeration items), one line
+    each; ``value`` is already in the variable's unit."""
+    found: list[str] = []
+    if var.type not in ("Real", "Integer", "Enumeration") or value is None:
+        return found
+    low, high = _bounds(var)
+    suffix = f" {unit}" if unit else ""
+    if low is not None and value < low:
+        found.append(f"{where}: value {value!r}{suffix} is below the minimum {low:g}{suffix}")
+    if high is not None and value > high:
+        found.append(f"{where}: value {value!r}{suffix} is above the maximum {high:g}{suffix}")
+    declared = var.declaredType
+    if var.type == "Enumeration" and declared is not None and declared.items:
+        allowed = {int(item.value): item.name for item in declared.items}
+        if value not in allowed:
+            items = ", ".join(f"{v} ({n})" for v, n in sorted(allowed.items()))
+            found.append(f"{where}: value {value!r} is not an item of enumeration "
+                         f"'{declared.name}' ({items})")
+    return found
 
 
 def _coerce(value: Any, var_type: str, where: str, problems: list[str]) -> Any:
@@ -133,17 +185,21 @@ def _coerce(value: Any, var_type: str, where: str, problems: list[str]) -> Any:
             if isinstance(value, bool):
                 raise ValueError
             number = float(value)
-            if math.isnan(number):
-                problems.append(f"{where}: value is NaN")
+            if not math.isfinite(number):
+                problems.append(f"{where}: value {number!r} is not a finite number")
             return number
         if var_type in ("Integer", "Enumeration"):
             if isinstance(value, float):
                 if not value.is_integer():
                     raise ValueError
-                return int(value)
+                value = int(value)
             if isinstance(value, bool):
                 raise ValueError
-            return int(value)
+            number = int(value)
+            if not INT32_MIN <= number <= INT32_MAX:
+                problems.append(f"{where}: value {number} is outside the 32-bit range of "
+                                f"FMI 2.0 {var_type} [{INT32_MIN}, {INT32_MAX}]")
+            return number
         if var_type == "Boolean":
             if isinstance(value, str):
                 lowered = value.strip().lower()
@@ -152,7 +208,7 @@ def _coerce(value: Any, var_type: str, where: str, problems: list[str]) -> Any:
                 return lowered in ("true", "1")
             return bool(value)
         return str(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         problems.append(f"{where}: value {value!r} does not fit type {var_type}")
         return None
 
@@ -282,7 +338,15 @@ def load_component(name: str, fmu: Path, problems: list[str], origin: str) -> Co
     if model.coSimulation is None:
         problems.append(f"{origin}: component '{name}': FMU has no co-simulation interface")
         return None
-    units = {u.name: from_fmpy(u) for u in model.unitDefinitions}
+    units: dict[str, Unit] = {}
+    for definition in model.unitDefinitions:
+        unit = from_fmpy(definition)
+        problem = definition_problem(unit.factor, unit.offset)
+        if problem:
+            problems.append(f"{origin}: component '{name}': FMU '{fmu.name}' UnitDefinitions "
+                            f"unit '{unit.name}': {problem}")
+            continue
+        units[unit.name] = unit
     component = Component(name, fmu, model, {v.name: v for v in model.modelVariables}, units)
     inputs = [v.name for v in model.modelVariables if v.causality == "input"]
     declared = {u.variable.name: u for u in model.outputs}
@@ -299,8 +363,13 @@ def load_component(name: str, fmu: Path, problems: list[str], origin: str) -> Co
 def _bind_values(system_desc: SystemDescription, components: dict[str, Component],
                  bindings: list[tuple[str | None, ParameterBindingDecl]],
                  problems: list[str]) -> list[Assignment]:
-    """Resolve parameter values; later entries override earlier ones."""
-    resolved: dict[tuple[str, str], Assignment] = {}
+    """Resolve parameter values; later entries override earlier ones.
+
+    Every value is checked for its type and unit where it is bound; the declared range
+    (min/max, Enumeration items) is checked on the value that is finally applied, so a
+    later binding (``--set``) can replace an out-of-range value of a file.
+    """
+    resolved: dict[tuple[str, str], tuple[Assignment, str]] = {}
     for scope, binding in bindings:
         for value in binding.values:
             target = _resolve_name(scope, value, components, system_desc.components, problems)
@@ -309,8 +378,21 @@ def _bind_values(system_desc: SystemDescription, components: dict[str, Component
             comp, var = target
             assignment = _assignment(comp, var, value, binding, system_desc, problems)
             if assignment is not None:
-                resolved[(comp.name, var.name)] = assignment
-    return list(resolved.values())
+                where = f"{value.origin} -> {comp.name}.{var.name}"
+                # Re-insert so that problems come in the order of the values applied.
+                resolved.pop((comp.name, var.name), None)
+                resolved[(comp.name, var.name)] = (assignment, where)
+    checked = []
+    for (comp_name, var_name), (assignment, where) in resolved.items():
+        comp = components[comp_name]
+        var = comp.variables[var_name]
+        unit = _unit_of(comp, var)
+        found = _range_problems(assignment.value, var, unit.name if unit else None, where)
+        if found:
+            problems += found
+        else:
+            checked.append(assignment)
+    return checked
 
 
 def _resolve_name(scope: str | None, value: ParameterValue, components: dict[str, Component],
@@ -344,31 +426,72 @@ def _resolve_name(scope: str | None, value: ParameterValue, components: dict[str
 def _assignment(comp: Component, var: ModelVariable, value: ParameterValue,
                 binding: ParameterBindingDecl | None, desc: SystemDescription,
                 problems: list[str]) -> Assignment | None:
+    """The value to set: coerced to the variable's type (finite, 32-bit integers) and
+    converted from the value's unit to the variable's; None (and every problem appended)
+    otherwise. The declared range is checked by :func:`_bind_values`."""
     where = f"{value.origin} -> {comp.name}.{var.name}"
     before = len(problems)
     converted = _coerce(value.value, var.type, where, problems)
     if len(problems) > before:
         return None
-    if value.unit and var.type == "Real":
+    target_unit = _unit_of(comp, var)
+    if value.unit:
         source_unit = ((binding.units.get(value.unit) if binding else None)
                        or desc.units.get(value.unit) or comp.units.get(value.unit))
-        target_unit = _unit_of(comp, var, desc.units)
+        if (source_unit is None and target_unit is not None
+                and target_unit.name == value.unit):
+            source_unit = target_unit  # named by the FMU itself without a definition
         if source_unit is None:
-            if target_unit is None or target_unit.name != value.unit:
-                problems.append(f"{where}: unit '{value.unit}' is not defined")
-                return None
-        elif target_unit is not None and source_unit.name != target_unit.name:
-            if not source_unit.compatible(target_unit):
-                problems.append(f"{where}: unit '{value.unit}' is incompatible with "
-                                f"'{target_unit.name}'")
-                return None
-            scale, shift = source_unit.conversion_to(target_unit)
-            converted = scale * converted + shift
+            problems.append(f"{where}: unit '{value.unit}' is not defined (no ssv:Unit, "
+                            f"ssd:Unit or UnitDefinitions unit of {comp.fmu.name} has "
+                            "that name)")
+            return None
+        if target_unit is None:
+            problems.append(f"{where}: value {value.value!r} has unit '{value.unit}' but "
+                            f"'{comp.name}.{var.name}' has no unit: give the variable a "
+                            "unit or the value none (it would be applied as a plain number)")
+            return None
+        if not source_unit.compatible(target_unit):
+            problems.append(f"{where}: unit '{value.unit}' ({source_unit.describe()}) is "
+                            f"incompatible with '{target_unit.name}' "
+                            f"({target_unit.describe()})")
+            return None
+        scale, shift = source_unit.conversion_to(target_unit)
+        converted = scale * converted + shift
+        if not math.isfinite(converted):
+            problems.append(f"{where}: value {value.value!r} {value.unit} is "
+                            f"{converted!r} in '{target_unit.name}' (not finite)")
+            return None
     return Assignment(comp.name, var.name, var.type, converted, value.origin)
 
 
+def _end_units(desc: SystemDescription, comp: Component, var: ModelVariable,
+               ) -> tuple[Unit | None, Unit | None]:
+    """(FMU variable unit, SSD connector unit) of one connection end; a connector unit
+    is only used when it is defined and compatible (checked in :func:`_check_connectors`)."""
+    fmu_unit = _unit_of(comp, var)
+    connector = _connector_unit(desc, comp, var.name)
+    if connector is None or fmu_unit is None or not connector.compatible(fmu_unit):
+        return fmu_unit, None
+    return fmu_unit, connector
+
+
+def _connection_warning(where: str, src: str, src_unit: Unit | None, dst: str,
+                        dst_unit: Unit | None) -> str | None:
+    """The warning for a Real connection that has a unit on exactly one side."""
+    if (src_unit is None) == (dst_unit is None):
+        return None
+    unit = src_unit or dst_unit
+    if unit is not None and unit.is_plain_number:
+        return None
+    with_unit, without = (src, dst) if src_unit is not None else (dst, src)
+    return (f"{where}: '{with_unit}' has unit '{unit.name}' but '{without}' has none: "  # type: ignore[union-attr]
+            "the number is passed unchanged; give both a unit or set "
+            'suppressUnitConversion="true"')
+
+
 def _check_connections(desc: SystemDescription, components: dict[str, Component],
-                       problems: list[str]) -> list[Connection]:
+                       problems: list[str], warnings: list[str]) -> list[Connection]:
     connections: list[Connection] = []
     fed: dict[tuple[str, str], str] = {}
     for decl in desc.connections:
@@ -410,36 +533,78 @@ def _check_connections(desc: SystemDescription, components: dict[str, Component]
             problems.append(f"{where}: input '{dst.name}.{dst_var.name}' is already fed by "
                             f"{fed[key]}")
         fed[key] = decl.label
-        scale, offset = 1.0, 0.0
-        if dst_var.type == "Real" and not decl.suppress_unit_conversion:
-            src_unit = _connector_unit(desc, decl.start_element, decl.start_connector) \
-                or _unit_of(src, src_var, desc.units)
-            dst_unit = _connector_unit(desc, decl.end_element, decl.end_connector) \
-                or _unit_of(dst, dst_var, desc.units)
-            if src_unit is not None and dst_unit is not None and src_unit.name != dst_unit.name:
-                if not src_unit.compatible(dst_unit):
+        # target = after(factor * before(source) + offset): ``before`` converts the
+        # source's unit to the unit the transformation acts in (the end connector's unit,
+        # else the end variable's), ``after`` from there to the end variable's unit.
+        before, after = (1.0, 0.0), (1.0, 0.0)
+        if (dst_var.type == "Real" and src_var.type == "Real"
+                and not decl.suppress_unit_conversion):
+            src_unit, _ = _end_units(desc, src, src_var)
+            dst_unit, dst_connector = _end_units(desc, dst, dst_var)
+            middle = dst_connector or dst_unit
+            if src_unit is not None and middle is not None:
+                if not src_unit.compatible(middle):
                     problems.append(f"{where}: unit '{src_unit.name}' ({src_unit.describe()}) "
-                                    f"is incompatible with '{dst_unit.name}' "
-                                    f"({dst_unit.describe()})")
+                                    f"is incompatible with '{middle.name}' "
+                                    f"({middle.describe()})")
                 else:
-                    scale, offset = src_unit.conversion_to(dst_unit)
+                    before = src_unit.conversion_to(middle)
+                    if dst_connector is not None and dst_unit is not None:
+                        after = dst_connector.conversion_to(dst_unit)
+            warning = _connection_warning(where, f"{src.name}.{src_var.name}", src_unit,
+                                          f"{dst.name}.{dst_var.name}", dst_unit)
+            if warning:
+                warnings.append(warning)
+        factor, shift = 1.0, 0.0
         if decl.transform is not None:
             if dst_var.type != "Real":
                 problems.append(f"{where}: LinearTransformation needs Real connectors")
-            # Unit conversion first, then the transformation in the target's unit.
-            scale, offset = (decl.transform.factor * scale,
-                             decl.transform.factor * offset + decl.transform.offset)
+            factor, shift = decl.transform.factor, decl.transform.offset
+        scale = after[0] * factor * before[0]
+        offset = after[0] * (factor * before[1] + shift) + after[1]
+        if not (math.isfinite(scale) and math.isfinite(offset)):
+            problems.append(f"{where}: unit conversion and LinearTransformation give "
+                            f"target = {scale!r} * source + {offset!r} (not finite)")
         connections.append(Connection(src.name, src_var.name, dst.name, dst_var.name,
                                       dst_var.type, scale, offset, decl.origin))
     return connections
 
 
-def _connector_unit(desc: SystemDescription, element: str, connector: str) -> Unit | None:
-    decl = desc.components[element].connectors.get(connector)
+def _connector_unit(desc: SystemDescription, comp: Component, connector: str) -> Unit | None:
+    """The unit an SSD connector declares, from ``ssd:Units`` else the FMU's
+    UnitDefinitions; None if it declares none or an undefined one."""
+    decl = desc.components[comp.name].connectors.get(connector)
     if decl is None or not decl.unit:
         return None
-    unit = desc.units.get(decl.unit)
-    return unit
+    return desc.units.get(decl.unit) or comp.units.get(decl.unit)
+
+
+def _check_connectors(desc: SystemDescription, comp: Component, problems: list[str]) -> None:
+    """Every SSD connector of ``comp`` names an FMU variable; a connector unit is defined,
+    and the variable has a compatible unit."""
+    decl = desc.components[comp.name]
+    for connector in decl.connectors.values():
+        var = comp.variables.get(connector.name)
+        where = f"{decl.origin}: connector '{comp.name}.{connector.name}'"
+        if var is None:
+            problems.append(f"{where} is not a variable of {decl.source.name}")
+            continue
+        if not connector.unit:
+            continue
+        unit = _connector_unit(desc, comp, connector.name)
+        fmu_unit = _unit_of(comp, var)
+        if unit is None and fmu_unit is not None and fmu_unit.name == connector.unit:
+            continue  # the FMU names the unit without defining it: the same name
+        if unit is None:
+            problems.append(f"{where}: unit '{connector.unit}' is not defined (no ssd:Unit "
+                            f"or UnitDefinitions unit of {decl.source.name} has that name)")
+        elif fmu_unit is None:
+            problems.append(f"{where} has unit '{connector.unit}' but FMU variable "
+                            f"'{var.name}' of {decl.source.name} has no unit")
+        elif not unit.compatible(fmu_unit):
+            problems.append(f"{where}: unit '{connector.unit}' ({unit.describe()}) is "
+                            f"incompatible with the FMU variable's '{fmu_unit.name}' "
+                            f"({fmu_unit.describe()})")
 
 
 def assemble(desc: SystemDescription,
@@ -457,16 +622,14 @@ def assemble(desc: SystemDescription,
         ``--set INSTANCE.VAR=VALUE`` pairs, applied last; text parsed by variable type.
     """
     problems: list[str] = []
+    warnings: list[str] = []
     components: dict[str, Component] = {}
     for name, decl in desc.components.items():
         comp = load_component(name, decl.source, problems, decl.origin)
         if comp is not None:
             components[name] = comp
-            for connector in decl.connectors.values():
-                if connector.name not in comp.variables:
-                    problems.append(f"{decl.origin}: connector '{name}.{connector.name}' is "
-                                    f"not a variable of {decl.source.name}")
-    connections = _check_connections(desc, components, problems)
+            _check_connectors(desc, comp, problems)
+    connections = _check_connections(desc, components, problems, warnings)
 
     bindings: list[tuple[str | None, ParameterBindingDecl]] = []
     for name, decl in desc.components.items():
@@ -511,4 +674,4 @@ def assemble(desc: SystemDescription,
         if deps and any((comp_name, d) in connected_inputs for d in deps):
             if not settle or settle[-1] != comp_name:
                 settle.append(comp_name)
-    return System(desc, components, connections, assignments, order, settle)
+    return System(desc, components, connections, assignments, order, settle, warnings)

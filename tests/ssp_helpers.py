@@ -75,3 +75,29 @@ def write_ssd(folder: Path, elements: list[str], connections: list[str], *,
     path = folder / "SystemStructure.ssd"
     path.write_text(text)
     return path
+
+
+def build_unit_fmu(dest: Path) -> Path:
+    """Build the CoUnits test FMU (values in K, degC, degF, ms, s, rad, deg and none;
+    bounded, typed and enumeration parameters) into ``dest``."""
+    return build_fmu(FmuSource("CoUnits", TEST_FMUS, ()), dest)
+
+
+def units_block(definitions: dict[str, str], element: str = "ssd:Units") -> str:
+    """``<ssd:Units>`` (or ``ssv:Units``) from ``name -> BaseUnit attributes``, e.g.
+    ``{"ms": 's="1" factor="0.001"'}``."""
+    units = "".join(f'<ssc:Unit name="{name}"><ssc:BaseUnit {attrs}/></ssc:Unit>'
+                    for name, attrs in definitions.items())
+    return f"<{element}>{units}</{element}>"
+
+
+def inline_values(values: dict[str, tuple[str, str, str | None]]) -> str:
+    """Inline ParameterBindings from ``name -> (ssv type, value text, unit or None)``."""
+    params = "".join(
+        f'<ssv:Parameter name="{name}"><ssv:{kind} value="{text}"'
+        + (f' unit="{unit}"' if unit else "") + "/></ssv:Parameter>"
+        for name, (kind, text, unit) in values.items())
+    return ("<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>"
+            f'<ssv:ParameterSet version="1.0" name="inline"><ssv:Parameters>{params}'
+            "</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues>"
+            "</ssd:ParameterBinding></ssd:ParameterBindings>")

@@ -36,10 +36,10 @@ def valid_system(tmp_path_factory: pytest.TempPathFactory) -> Path:
                 "</ssd:ParameterBindings>")
     units = ('<ssd:Units><ssc:Unit name="ms"><ssc:BaseUnit s="1" factor="0.001"/>'
              "</ssc:Unit></ssd:Units>")
-    write_ssd(folder, [component("ramp", "CoRamp"),
-                       component("gain", "CoGain", bindings=inline_parameters({"k": 3.0}),
-                                 connectors='<ssd:Connector name="u" kind="input">'
+    write_ssd(folder, [component("ramp", "CoRamp",
+                                 connectors='<ssd:Connector name="y" kind="output">'
                                             '<ssc:Real unit="ms"/></ssd:Connector>'),
+                       component("gain", "CoGain", bindings=inline_parameters({"k": 3.0})),
                        component("integrator", "CoIntegrator")],
               [connection("ramp.y", "gain.u", '<ssc:LinearTransformation factor="2"/>'),
                connection("gain.y", "integrator.u")],
