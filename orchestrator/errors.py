@@ -6,7 +6,10 @@
         ``SspFormatError``: an SSD/SSV file is unreadable or violates the SSP 1.0 XSD.
         ``UnsupportedError``: a valid SSP construct this master does not implement.
         ``SystemCheckError``: the assembled system is inconsistent (all problems listed).
+        ``InitializationError``: an FMU refused its parameters or start values (it failed
+        in instantiation, setting start values or initialization mode).
     ``SimulationError`` (exit 1): a component failed during the run.
+        ``NonFiniteError``: an output read by the master is NaN or infinite.
 
 Every message is one line that names the file, element, component or variable.
 Exceptions subclass ``ValueError``/``RuntimeError`` so callers that know only the
@@ -59,6 +62,27 @@ class SystemCheckError(InputError):
         super().__init__(head + more)
 
 
+class InitializationError(InputError):
+    """A component failed before the first step: its FMU rejected the values it was
+    given (instantiation, start values, initialization mode).
+
+    Attributes
+    ----------
+    component : str
+        Instance name of the failing component.
+    problems : list of str
+        One line per failing component (``orchestrate validate`` collects several).
+    """
+
+    def __init__(self, component: str, message: str, problems: list[str] | None = None) -> None:
+        self.component = component
+        line = f"component '{component}' failed to initialize: {message}"
+        self.problems = [one_line(p) for p in problems] if problems else [one_line(line)]
+        count = len(self.problems)
+        more = f" (and {count - 1} more problem{'s' if count > 2 else ''})" if count > 1 else ""
+        super().__init__(self.problems[0] + more)
+
+
 class SimulationError(OrchestratorError, RuntimeError):
     """A component failed during the run.
 
@@ -76,3 +100,20 @@ class SimulationError(OrchestratorError, RuntimeError):
         self.component = component
         self.time = time
         super().__init__(f"component '{component}' failed at t = {time:.9g} s: {message}")
+
+
+class NonFiniteError(SimulationError):
+    """An output the master reads became NaN or infinite; the run stops there.
+
+    Attributes
+    ----------
+    variable : str
+        Name of the variable in its component.
+    value : float
+        The offending value (NaN, +inf or -inf).
+    """
+
+    def __init__(self, component: str, variable: str, time: float, value: float) -> None:
+        self.variable = variable
+        self.value = value
+        super().__init__(component, time, f"output '{variable}' is {value!r} (not finite)")

@@ -18,19 +18,27 @@ Stepping policies (:class:`GaussSeidel`, :class:`Jacobi`) decide the order of
 with the same *settle* pass that re-reads direct-feedthrough outputs in dependency
 order, so every recorded row is consistent at its time stamp. Results go to
 observers only (:mod:`orchestrator.observers`); nothing here knows about files.
+
+At every communication point the master also checks that every Real output it read is
+finite (one sum per component; the culprit is located only when a sum is not finite:
+:class:`~orchestrator.errors.NonFiniteError`), folds the FMU-declared summary values
+(:class:`~orchestrator.diagnostics.SummaryValue`) and, at the end, gathers every
+component's warnings and states the run's verdict.
 """
 
 from __future__ import annotations
 
+import datetime
 import heapq
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from .errors import UsageError
-from .system import System
+from .diagnostics import LogEntry, SummaryValue, WarningLog
+from .errors import NonFiniteError, UsageError
+from .system import EVENT_OUTPUT, System
 
 TICKS_PER_SECOND = 1_000_000_000
 DEFAULT_STEP_SIZE = 1e-3
@@ -62,6 +70,7 @@ class Port(Protocol):
 
     name: str
     seconds: float
+    log: WarningLog  # optional: a port without one reports no warnings
     read: dict[str, Buffer]
     write: dict[str, Buffer]
     read_names: dict[str, list[str]]
@@ -82,9 +91,50 @@ class Observer(Protocol):
     def fail(self, error: Exception, summary: RunSummary) -> None: ...
 
 
+def utc_now() -> str:
+    """The current time as ISO 8601 UTC, e.g. ``2026-12-15T01:02:03.456789Z``."""
+    return datetime.datetime.now(datetime.UTC).isoformat().replace("+00:00", "Z")
+
+
+@dataclass(frozen=True)
+class ColumnInfo:
+    """What one result column holds.
+
+    Attributes
+    ----------
+    name : str
+        Column name, ``instance.variable``.
+    component, variable : str
+        Where the values come from.
+    type : str
+        FMI type (``Real``, ``Integer``, ``Boolean``, ``Enumeration``).
+    unit : str or None
+        The variable's unit (its own or its declared type's); None when it has none.
+    display_unit : str or None
+        The FMU's preferred display unit, if it declares one (values stay in ``unit``).
+    """
+
+    name: str
+    component: str
+    variable: str
+    type: str
+    unit: str | None = None
+    display_unit: str | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "component": self.component, "variable": self.variable,
+                "type": self.type, "unit": self.unit, "display_unit": self.display_unit}
+
+
 @dataclass(frozen=True)
 class RunInfo:
-    """What a run is about to do."""
+    """What a run is about to do.
+
+    ``columns`` describes each result column in order (units included); ``strict``
+    makes any FMU warning fail the verdict; ``provenance`` is what produced the run
+    (input files and hashes, parameters, FMUs, versions), opaque to the master and
+    passed on to observers.
+    """
 
     start_time: float
     stop_time: float
@@ -92,6 +142,9 @@ class RunInfo:
     step_size_origin: str
     algorithm: str
     algorithm_origin: str = ""
+    columns: tuple[ColumnInfo, ...] = ()
+    strict: bool = False
+    provenance: Mapping[str, Any] = field(default_factory=dict, compare=False)
 
 
 @dataclass
@@ -105,6 +158,25 @@ class RunSummary:
     event_times: list[float] = field(default_factory=list)
     component_seconds: dict[str, float] = field(default_factory=dict)
     error: str | None = None
+    started_at: str = ""
+    finished_at: str = ""
+    warnings: dict[str, list[LogEntry]] = field(default_factory=dict)
+    warnings_dropped: dict[str, int] = field(default_factory=dict)
+    values: list[SummaryValue] = field(default_factory=list)
+    check_warnings: list[str] = field(default_factory=list)
+    verdict: str = ""
+    verdict_reasons: list[str] = field(default_factory=list)
+
+    @property
+    def status(self) -> str:
+        """``completed`` (reached the stop time) or ``failed``."""
+        return "failed" if self.error is not None else "completed"
+
+    @property
+    def warning_count(self) -> int:
+        """Every warning logged by every component, kept or dropped."""
+        return (sum(len(v) for v in self.warnings.values())
+                + sum(self.warnings_dropped.values()))
 
     @property
     def real_time_factor(self) -> float:
@@ -227,13 +299,22 @@ class Master:
         [s]; step_size is the communication step h.
     event_times : sequence of float
         Fixed event times [s] (SSD annotation, command line).
+    summary_values : sequence of SummaryValue
+        Values to reduce over the run (each variable must be in its slave's read set);
+        they end up, reduced, in ``RunSummary.values``.
+    strict : bool
+        Any FMU warning makes the verdict ``failed`` (the run itself completes).
+    provenance : mapping, optional
+        Handed to observers in ``RunInfo.provenance``.
     """
 
     def __init__(self, system: System, slaves: dict[str, Port],
                  columns: Sequence[tuple[str, str]], policy: SteppingPolicy,
                  start_time: float, stop_time: float, step_size: float,
                  step_size_origin: str = "", event_times: Sequence[float] = (),
-                 observers: Sequence[Observer] = (), algorithm_origin: str = "") -> None:
+                 observers: Sequence[Observer] = (), algorithm_origin: str = "",
+                 summary_values: Sequence[SummaryValue] = (), strict: bool = False,
+                 provenance: Mapping[str, Any] | None = None) -> None:
         if not (math.isfinite(step_size) and step_size > 0):
             raise UsageError(f"step size {step_size!r} must be a positive number of seconds")
         if not math.isfinite(start_time):
@@ -256,7 +337,9 @@ class Master:
             raise UsageError(f"step size {step_size!r} s is below the time resolution "
                              f"1/{TICKS_PER_SECOND} s")
         self.info = RunInfo(start_time, stop_time, to_seconds(self.h), step_size_origin,
-                            policy.name, algorithm_origin)
+                            policy.name, algorithm_origin,
+                            tuple(column_info(system, c, v) for c, v in columns), strict,
+                            dict(provenance or {}))
         self.summary = RunSummary(self.info)
         self._events: list[int] = []
         self._seen_events: set[int] = set()
@@ -273,6 +356,37 @@ class Master:
         self._event_sources = [
             (slaves[name], *self._locate(slaves[name], var))
             for name in system.order for var in system.components[name].event_outputs]
+        try:
+            self._reducers = [(item, slaves[item.component].read[var_type].values, index)
+                              for item in summary_values
+                              for var_type, index in [self._locate(slaves[item.component],
+                                                                   item.variable)]]
+        except KeyError as err:
+            raise UsageError(f"summary value {err.args[0]}") from None
+        self.summary.values = list(summary_values)
+        # Warnings of the system check (e.g. a unit dropped across a connection).
+        self.summary.check_warnings = list(getattr(system, "warnings", None) or [])
+        self._finite_ranges = self._finite_checks()
+
+    def _finite_checks(self) -> list[tuple[Any, int, int]]:
+        """(Real read buffer, lo, hi) ranges checked for finiteness at every point:
+        every Real output read except event announcements (where +inf means "no
+        event")."""
+        ranges: list[tuple[Any, int, int]] = []
+        for slave in self.slaves.values():
+            names = slave.read_names.get("Real", [])
+            if not names:
+                continue
+            values = slave.read["Real"].values
+            lo = 0
+            for index, name in enumerate([*names, EVENT_OUTPUT]):
+                is_event = index == len(names) or name == EVENT_OUTPUT or name.endswith(
+                    "." + EVENT_OUTPUT)
+                if is_event:
+                    if index > lo:
+                        ranges.append((values, lo, index))
+                    lo = index + 1
+        return ranges
 
     @staticmethod
     def _locate(slave: Port, variable: str) -> tuple[str, int]:
@@ -335,13 +449,34 @@ class Master:
     def _row(self) -> list[float]:
         return [values[index] for values, index in self._cells]
 
+    def _check_finite(self, tick: int) -> None:
+        """Raise NonFiniteError if a Real output read is NaN or ±inf. One sum per
+        buffer range; a non-finite sum of finite values (overflow) is not an error."""
+        isfinite = math.isfinite
+        for values, lo, hi in self._finite_ranges:
+            if not isfinite(sum(values[lo:hi])):
+                self._locate_non_finite(tick)
+
+    def _locate_non_finite(self, tick: int) -> None:
+        for slave in self.slaves.values():
+            values = slave.read["Real"].values if "Real" in slave.read else ()
+            for index, name in enumerate(slave.read_names.get("Real", [])):
+                value = values[index]
+                if not math.isfinite(value) and not (
+                        name == EVENT_OUTPUT or name.endswith("." + EVENT_OUTPUT)):
+                    raise NonFiniteError(slave.name, name, to_seconds(tick), value)
+
     def _notify_record(self, tick: int) -> None:
-        if not self.observers:
-            return
-        row = self._row()
+        """Reduce, hand the row at ``tick`` to every observer, then check it: a row
+        with a non-finite value is recorded (it shows what went wrong) and ends the run."""
         t = to_seconds(tick)
-        for observer in self.observers:
-            observer.record(t, row)
+        for item, values, index in self._reducers:
+            item.update(t, values[index])
+        if self.observers:
+            row = self._row()
+            for observer in self.observers:
+                observer.record(t, row)
+        self._check_finite(tick)
 
     def run(self, prepare: Callable[[], None] | None = None) -> RunSummary:
         """Initialize and step to the stop time.
@@ -350,6 +485,7 @@ class Master:
         the observers have started, so a failure there is recorded like any other.
         """
         summary = self.summary
+        summary.started_at = utc_now()
         for observer in self.observers:
             observer.start(self.column_names, self.info)
         wall = time.perf_counter()
@@ -383,7 +519,47 @@ class Master:
 
     def _finish(self, summary: RunSummary, wall: float) -> None:
         summary.wall_seconds = time.perf_counter() - wall
+        summary.finished_at = utc_now()
         summary.event_times = [to_seconds(t) for t in self._hit_events]
         summary.component_seconds = {name: s.seconds for name, s in self.slaves.items()}
         if summary.end_time == 0.0 and summary.steps == 0:
             summary.end_time = self.info.start_time
+        logs = {name: log for name, s in self.slaves.items()
+                if (log := getattr(s, "log", None)) is not None}  # a Port without a log
+        summary.warnings = {name: list(log.entries) for name, log in logs.items() if log.count}
+        summary.warnings_dropped = {name: log.dropped for name, log in logs.items()
+                                    if log.dropped}
+        summary.verdict, summary.verdict_reasons = verdict(summary)
+
+
+def verdict(summary: RunSummary) -> tuple[str, list[str]]:
+    """``passed``, ``warnings`` (completed; FMUs or the system check warned; not strict)
+    or ``failed`` (the run failed, or there were warnings in strict mode), with the
+    reasons."""
+    reasons: list[str] = []
+    count = summary.warning_count
+    checks = len(summary.check_warnings)
+    strict = " in strict mode" if summary.info.strict else ""
+    if summary.error is not None:
+        reasons.append(f"run failed: {summary.error}")
+    if count:
+        where = ", ".join(sorted(set(summary.warnings) | set(summary.warnings_dropped)))
+        reasons.append(f"{count} FMU warning{'s' if count != 1 else ''} ({where}){strict}")
+    if checks:
+        reasons.append(f"{checks} system check warning{'s' if checks != 1 else ''}{strict}")
+    if summary.error is not None or ((count or checks) and summary.info.strict):
+        return "failed", reasons
+    return ("warnings" if count or checks else "passed"), reasons
+
+
+def column_info(system: System, component: str, variable: str) -> ColumnInfo:
+    """Name, source, type and unit of the result column ``component.variable``."""
+    comp = system.components.get(component)
+    var = comp.variables.get(variable) if comp is not None else None
+    if var is None:
+        return ColumnInfo(f"{component}.{variable}", component, variable, "Real")
+    declared = var.declaredType
+    unit = var.unit or (declared.unit if declared is not None else None) or None
+    display = var.displayUnit or (declared.displayUnit if declared is not None else None)
+    return ColumnInfo(f"{component}.{variable}", component, variable, var.type, unit,
+                      display or None)

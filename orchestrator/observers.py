@@ -6,14 +6,17 @@ after initialization and after every communication step, then ``finish`` or ``fa
 
 from __future__ import annotations
 
+import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 
 from .master import RunInfo, RunSummary
+
+WARNINGS_SHOWN = 5  # warnings printed in the summary; all are in the run record
 
 
 class CsvWriter:
@@ -54,46 +57,84 @@ class CsvWriter:
 
 
 class RunRecordWriter:
-    """Writes ``<results>.run.json``: status, error, settings and statistics of a run.
+    """Writes ``<results>.run.json``: what produced a run and how it went.
 
-    Written at the end of every run, successful or failed, next to the CSV.
+    At ``start`` a record with status ``running`` replaces any earlier one (so a killed
+    run never leaves the previous run's record beside a new CSV); ``finish``/``fail``
+    rewrite it with status ``completed``/``failed``, the verdict, warnings, summary
+    values and statistics. Each write goes to a temporary file renamed into place.
+    The schema is documented in docs/orchestrator.md.
     """
 
-    def __init__(self, path: Path) -> None:
+    SCHEMA = 1
+
+    def __init__(self, path: Path, results: Path | None = None) -> None:
         self.path = Path(path)
+        self.results = Path(results) if results is not None else None
+        self.columns: list[str] = []
+        self.info: RunInfo | None = None
 
     @staticmethod
     def for_results(csv: Path) -> RunRecordWriter:
-        return RunRecordWriter(Path(csv).with_suffix(".run.json"))
+        return RunRecordWriter(Path(csv).with_suffix(".run.json"), Path(csv))
 
     def start(self, columns: Sequence[str], info: RunInfo) -> None:
-        self.columns = list(columns)
+        self.columns, self.info = list(columns), info
+        self._write(self._base(info) | {"status": "running"})
 
     def record(self, time: float, values: Sequence[float]) -> None:
         pass
 
-    def _write(self, summary: RunSummary, status: str) -> None:
-        import json
-
-        info = summary.info
-        record = {
-            "status": status, "error": summary.error,
+    def _base(self, info: RunInfo) -> dict[str, Any]:
+        provenance = dict(info.provenance)
+        return {
+            "schema": self.SCHEMA, "status": "running",
+            "results": str(self.results.resolve()) if self.results else None,
+            "input": provenance.get("input"), "strict": info.strict,
             "start_time": info.start_time, "stop_time": info.stop_time,
-            "end_time": summary.end_time, "step_size": info.step_size,
-            "step_size_origin": info.step_size_origin, "algorithm": info.algorithm,
-            "algorithm_origin": info.algorithm_origin,
-            "steps": summary.steps, "wall_seconds": summary.wall_seconds,
-            "real_time_factor": summary.real_time_factor, "event_times": summary.event_times,
-            "component_seconds": summary.component_seconds, "columns": len(self.columns),
+            "step_size": info.step_size, "step_size_origin": info.step_size_origin,
+            "algorithm": info.algorithm, "algorithm_origin": info.algorithm_origin,
+            "columns": [c.as_dict() for c in info.columns] if info.columns
+            else [{"name": c} for c in self.columns],
+            **{k: v for k, v in provenance.items() if k != "input"},
         }
+
+    def _write(self, record: dict[str, Any]) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.path.write_text(json.dumps(record, indent=1) + "\n")
+        partial = self.path.with_name(self.path.name + ".part")
+        partial.write_text(json.dumps(record, indent=1, default=str) + "\n")
+        partial.replace(self.path)
+
+    def _final(self, summary: RunSummary) -> None:
+        record = self._base(summary.info)
+        record.update({
+            "status": summary.status, "verdict": summary.verdict,
+            "verdict_reasons": summary.verdict_reasons, "error": summary.error,
+            "started_at": summary.started_at, "finished_at": summary.finished_at,
+            "end_time": summary.end_time, "steps": summary.steps,
+            "wall_seconds": summary.wall_seconds,
+            "real_time_factor": summary.real_time_factor,
+            "event_times": summary.event_times,
+            "component_seconds": summary.component_seconds,
+            "summary_values": [v.as_dict() for v in summary.values],
+            "check_warnings": summary.check_warnings,
+            "warnings": {
+                "count": summary.warning_count,
+                "components": {
+                    name: {"count": len(summary.warnings.get(name, []))
+                           + summary.warnings_dropped.get(name, 0),
+                           "dropped": summary.warnings_dropped.get(name, 0),
+                           "entries": [e.as_dict() for e in summary.warnings.get(name, [])]}
+                    for name in sorted(set(summary.warnings) | set(summary.warnings_dropped))},
+            },
+        })
+        self._write(record)
 
     def finish(self, summary: RunSummary) -> None:
-        self._write(summary, "completed")
+        self._final(summary)
 
     def fail(self, error: Exception, summary: RunSummary) -> None:
-        self._write(summary, "failed")
+        self._final(summary)
 
 
 class Recorder:
@@ -102,12 +143,22 @@ class Recorder:
     def __init__(self) -> None:
         self.columns: list[str] = []
         self.rows: list[tuple[float, ...]] = []
+        self.info: RunInfo | None = None
         self.summary: RunSummary | None = None
         self.error: Exception | None = None
 
     def start(self, columns: Sequence[str], info: RunInfo) -> None:
         self.columns = ["time", *columns]
         self.rows = []
+        self.info = info
+
+    @property
+    def units(self) -> dict[str, str | None]:
+        """Column name -> unit (None when the variable has none); ``time`` is in s."""
+        units: dict[str, str | None] = {"time": "s"}
+        if self.info is not None:
+            units.update({c.name: c.unit for c in self.info.columns})
+        return units
 
     def record(self, time: float, values: Sequence[float]) -> None:
         self.rows.append((time, *values))
@@ -185,6 +236,34 @@ def format_summary(summary: RunSummary) -> str:
         parts = ", ".join(f"{name} {100 * share:.0f}%" for name, share in
                           sorted(shares.items(), key=lambda kv: -kv[1]))
         lines.append(f"time in components: {parts}")
+    by_component: dict[str, list[str]] = {}
+    for value in summary.values:
+        by_component.setdefault(value.component, []).append(value.text())
+    for name, texts in by_component.items():
+        lines.append(f"{name}: {', '.join(texts)}")
+    for warning in summary.check_warnings[:WARNINGS_SHOWN]:
+        lines.append(f"system check warning: {warning}")
+    if len(summary.check_warnings) > WARNINGS_SHOWN:
+        lines.append(f"  ... {len(summary.check_warnings) - WARNINGS_SHOWN} more system "
+                     "check warnings in the run record")
+    count = summary.warning_count
+    if count:
+        per = ", ".join(f"{name} {len(summary.warnings.get(name, [])) + dropped}"
+                        for name in summary.warnings
+                        for dropped in [summary.warnings_dropped.get(name, 0)])
+        lines.append(f"{count} FMU warning{'s' if count != 1 else ''} ({per}); first:")
+        shown = sorted(((name, e) for name, entries in summary.warnings.items()
+                        for e in entries), key=lambda item: item[1].time)[:WARNINGS_SHOWN]
+        for name, entry in shown:
+            lines.append(f"  t = {entry.time:.9g} s {name}: [{entry.status}] {entry.message}")
+        if count > len(shown):
+            lines.append(f"  ... {count - len(shown)} more in the run record")
     if summary.error:
         lines.append(f"FAILED: {summary.error}")
+    if summary.verdict == "failed":
+        lines.append("verdict: FAILED: " + ("the run failed" if summary.error else
+                                            "; ".join(summary.verdict_reasons)))
+    elif summary.verdict:
+        lines.append(f"verdict: {summary.verdict}" + (
+            f" ({'; '.join(summary.verdict_reasons)})" if summary.verdict_reasons else ""))
     return "\n".join(lines)

@@ -1,38 +1,112 @@
-"""``--plot``: one PNG with a panel per component (matplotlib, headless Agg backend)."""
+"""``--plot``: one figure with a panel per component and unit (matplotlib, Agg backend).
+
+Every recorded column is drawn: the columns of one component are grouped by unit, one
+panel per (component, unit) with the unit on its y axis, so quantities of different
+units never share an axis and none is dropped.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
+from .errors import UsageError
 from .observers import Recorder
 
-MAX_LINES = 8
+NO_UNIT = "no unit"
+PANEL_HEIGHT = 2.1  # inches per panel
+PANEL_WIDTH = 4.2  # inches per panel
+PANELS_PER_ROW = 4
 
 
-def plot_results(recorder: Recorder, path: Path) -> Path:
-    """Plot every recorded column against time, grouped by component instance."""
+def writable_formats() -> dict[str, str]:
+    """File extensions (without the dot) matplotlib can write -> description."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    return dict(Figure().canvas.get_supported_filetypes())
+
+
+def check_plot_path(path: Path | str) -> Path:
+    """Refuse, before a run, a ``--plot`` file whose format matplotlib cannot write.
+
+    Raises
+    ------
+    UsageError
+        The extension is missing or not a format matplotlib writes.
+    """
+    path = Path(path)
+    formats = writable_formats()
+    extension = path.suffix.lower().lstrip(".")
+    if extension not in formats:
+        raise UsageError(f"--plot {path}: cannot write '{path.suffix or 'no extension'}' "
+                         f"files; use one of {', '.join('.' + f for f in sorted(formats))}")
+    return path
+
+
+def panels(recorder: Recorder) -> dict[tuple[str, str], list[str]]:
+    """(component, unit label) -> the columns drawn in that panel, in column order."""
+    units = recorder.units
+    groups: dict[tuple[str, str], list[str]] = {}
+    for column in recorder.columns[1:]:
+        component = column.split(".", 1)[0]
+        info = next((c for c in recorder.info.columns if c.name == column), None) \
+            if recorder.info is not None else None
+        if info is not None:
+            component = info.component
+        groups.setdefault((component, units.get(column) or NO_UNIT), []).append(column)
+    return groups
+
+
+def plot_results(recorder: Recorder, path: Path) -> Any:
+    """Plot every recorded column against time; returns the closed matplotlib figure
+    (its axes and lines can be inspected).
+
+    Layout: each component starts a new row of panels, one panel per unit, at most
+    :data:`PANELS_PER_ROW` per row (a component with more units wraps onto further
+    rows); all panels share the time axis.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     data = recorder.array()
-    groups: dict[str, list[str]] = {}
-    for column in recorder.columns[1:]:
-        groups.setdefault(column.split(".", 1)[0], []).append(column)
-    rows = max(len(groups), 1)
-    fig, axes = plt.subplots(rows, 1, figsize=(9, 2.4 * rows), sharex=True, squeeze=False)
-    for axis, (name, columns) in zip(axes[:, 0], groups.items()):
-        for column in columns[:MAX_LINES]:
-            axis.plot(data["time"], data[column], label=column.split(".", 1)[1], lw=1)
-        more = f" (+{len(columns) - MAX_LINES} not shown)" if len(columns) > MAX_LINES else ""
-        axis.set_title(name + more, fontsize=9, loc="left")
-        axis.legend(fontsize=7, ncol=4, loc="upper right")
-        axis.grid(alpha=0.3)
-    axes[-1, 0].set_xlabel("time [s]")
+    groups = panels(recorder)
+    by_component: dict[str, list[tuple[str, list[str]]]] = {}
+    for (component, unit), columns in groups.items():
+        by_component.setdefault(component, []).append((unit, columns))
+    cols = max([min(len(v), PANELS_PER_ROW) for v in by_component.values()] or [1])
+    layout: list[list[tuple[str, str, list[str]]]] = []
+    for component, entries in by_component.items():
+        for first in range(0, len(entries), cols):
+            layout.append([(component, unit, columns)
+                           for unit, columns in entries[first:first + cols]])
+    rows = max(len(layout), 1)
+    fig, axes = plt.subplots(rows, cols, figsize=(PANEL_WIDTH * cols, PANEL_HEIGHT * rows + 0.5),
+                             sharex=True, squeeze=False)
+    names = {c.name: c.variable for c in recorder.info.columns} if recorder.info else {}
+    for row, entries in zip(axes, layout or [[]], strict=False):
+        for axis in row[len(entries):]:
+            axis.set_visible(False)
+        for axis, (component, unit, columns) in zip(row, entries, strict=False):
+            for column in columns:
+                label = names.get(column) or column.split(".", 1)[-1]
+                axis.plot(data["time"], data[column], label=label, lw=1)
+            axis.set_title(f"{component} [{unit}]" if unit != NO_UNIT else
+                           f"{component} ({NO_UNIT})", fontsize=9, loc="left")
+            axis.set_ylabel(unit, fontsize=8)
+            axis.tick_params(labelsize=7)
+            axis.legend(fontsize=6, ncol=min(3, len(columns)), loc="best")
+            axis.grid(alpha=0.3)
+    for axis in axes[-1]:
+        axis.set_xlabel("time [s]", fontsize=8)
+        axis.xaxis.set_tick_params(labelbottom=True)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=90)
     plt.close(fig)
-    return path
+    return fig

@@ -1,27 +1,32 @@
-"""One function that runs an SSP file end to end: :func:`simulate`.
+"""Run an SSP file end to end (:func:`simulate`) or check it without running
+(:func:`check`).
 
 files → :mod:`.ssp` (description) → :mod:`.system` (checked structure) →
 :mod:`.slave` (running FMUs) → :mod:`.master` (execution) → observers (results).
 Temporary folders (the extracted archive and FMUs) are removed and every FMU is
-terminated and freed on every way out, failures included.
+terminated and freed on every way out, failures included; after fmi2Fatal no further
+call is made to any instance sharing the failed instance's loaded library.
 """
 
 from __future__ import annotations
 
 import contextlib
 import fnmatch
+import math
 import shutil
 import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import fmpy
 
-from .errors import UsageError
-from .master import DEFAULT_STEP_SIZE, POLICIES, Master, Observer, RunSummary
+from .diagnostics import SummaryValue, summary_specs
+from .errors import InitializationError, InputError, OrchestratorError, SystemCheckError, UsageError
+from .master import DEFAULT_STEP_SIZE, POLICIES, Exchange, Master, Observer, RunSummary
+from .provenance import provenance
 from .slave import FmuSlave
-from .ssp import ParameterBindingDecl, open_ssp, read_ssv
+from .ssp import ParameterBindingDecl, SystemDescription, open_ssp, read_ssv
 from .system import System, assemble, split_instance_name
 
 
@@ -36,13 +41,89 @@ class RunSettings:
     parameter_sets: tuple[Path, ...] = ()
     variables: tuple[str, ...] | None = None
     event_times: tuple[float, ...] = ()
+    strict: bool = False
 
 
-def check(path: Path | str, settings: RunSettings = RunSettings()) -> System:
-    """Load and assemble without running; raises on the first file error or all
-    system problems at once."""
+def check(path: Path | str, settings: RunSettings = RunSettings(),
+          initialize: bool = False) -> System:
+    """Load and assemble without running.
+
+    Parameters
+    ----------
+    path : Path or str
+        ``.ssp`` archive, SSP folder or ``.ssd`` file.
+    settings : RunSettings
+        Parameter sets and ``--set`` values are applied as a run would.
+    initialize : bool
+        After the static checks pass, also instantiate every FMU, set its parameters
+        and start values and enter and exit initialization mode (no step), so that an
+        FMU's own rejection of its values is found too.
+
+    Raises
+    ------
+    SspFormatError, UnsupportedError
+        The first file error.
+    SystemCheckError
+        Every static problem of the system, at once.
+    InitializationError
+        Every component that failed to initialize (``problems``, one line each).
+    """
     with open_ssp(path) as desc:
-        return assemble(desc, _parameter_sets(settings), settings.overrides)
+        system = _assemble(desc, settings)
+        summary_values(system)
+        if initialize:
+            problems = initialize_all(system, *_experiment(desc, settings)[:2])
+            if problems:
+                first = problems[0]
+                raise InitializationError(first[0], first[1],
+                                          [message for _, message in problems])
+        return system
+
+
+def _assemble(desc: SystemDescription, settings: RunSettings) -> System:
+    """assemble(), then refuse non-finite parameter values (NaN and ±inf alike)."""
+    system = assemble(desc, _parameter_sets(settings), settings.overrides)
+    bad = [f"{a.origin} -> {a.component}.{a.variable}: value {a.value!r} is not finite"
+           for a in system.assignments
+           if a.type == "Real" and isinstance(a.value, float) and not math.isfinite(a.value)]
+    if bad:
+        raise SystemCheckError(bad)
+    return system
+
+
+def _experiment(desc: SystemDescription, settings: RunSettings) -> tuple[float, float]:
+    """Start and stop time [s] of a run with ``settings``."""
+    start = desc.start_time if desc.start_time is not None else 0.0
+    stop = settings.stop_time if settings.stop_time is not None else desc.stop_time
+    if stop is None:
+        raise UsageError(f"{desc.ssd_path.name}: no stop time: give --stop-time or an "
+                         "ssd:DefaultExperiment stopTime")
+    return start, stop
+
+
+def summary_values(system: System) -> list[SummaryValue]:
+    """The run-summary values every component's FMU declares (vendor annotation
+    ``org.arm2-cosim.summary``), checked against its variables.
+
+    Raises
+    ------
+    InputError
+        A declared variable does not exist or cannot be read after a step.
+    """
+    found: list[SummaryValue] = []
+    for name in system.order:
+        comp = system.components[name]
+        for spec in summary_specs(comp.fmu):
+            var = comp.variables.get(spec.variable)
+            if var is None or var.causality not in ("output", "local") or var.type == "String":
+                what = "is not a variable" if var is None else (
+                    f"is a {var.type} {var.causality}, not a numeric output")
+                raise InputError(f"{comp.fmu.name}: component '{name}': summary variable "
+                                 f"'{spec.variable}' {what}")
+            unit = var.unit or (var.declaredType.unit if var.declaredType else None)
+            found.append(SummaryValue(name, spec.variable, spec.reduce, spec.label,
+                                      unit or None))
+    return found
 
 
 def _parameter_sets(settings: RunSettings) -> list[ParameterBindingDecl]:
@@ -78,9 +159,14 @@ def _columns(system: System, variables: Sequence[str] | None) -> list[tuple[str,
     return chosen
 
 
-def io_sets(system: System, columns: Sequence[tuple[str, str]]
-             ) -> tuple[dict[str, dict[str, list[str]]], dict[str, dict[str, list[str]]]]:
-    """Per component: variables to read (by type) and connected inputs to write."""
+def io_sets(system: System, columns: Sequence[tuple[str, str]],
+            extra: Sequence[tuple[str, str]] = ()
+            ) -> tuple[dict[str, dict[str, list[str]]], dict[str, dict[str, list[str]]]]:
+    """Per component: variables to read (by type) and connected inputs to write.
+
+    Read: the columns, connection sources, event announcements and ``extra``
+    (instance, variable) pairs such as summary values.
+    """
     read: dict[str, dict[str, list[str]]] = {n: {} for n in system.components}
     write: dict[str, dict[str, list[str]]] = {n: {} for n in system.components}
 
@@ -98,22 +184,110 @@ def io_sets(system: System, columns: Sequence[tuple[str, str]]
     for name, comp in system.components.items():
         for var in comp.event_outputs:
             add(read, name, var)
+    for comp, var in extra:
+        add(read, comp, var)
     return read, write
 
 
 @contextlib.contextmanager
-def _extracted(system: System) -> Iterator[dict[Path, Path]]:
+def _extracted(system: System, per_component: bool = False) -> Iterator[dict[str, Path]]:
+    """Instance name -> folder of its extracted FMU. Instances of one FMU share a folder
+    (one loaded library) unless ``per_component``: then each gets its own copy, so one
+    instance's fmi2Fatal does not stop the others from being checked."""
     tmp = Path(tempfile.mkdtemp(prefix="orchestrate_fmu_"))
     try:
-        folders: dict[Path, Path] = {}
-        for comp in system.components.values():
-            if comp.fmu not in folders:
-                target = tmp / f"{len(folders)}_{comp.fmu.stem}"
+        by_fmu: dict[Path, Path] = {}
+        folders: dict[str, Path] = {}
+        for name, comp in system.components.items():
+            key = Path(f"{comp.fmu}#{name}") if per_component else comp.fmu
+            if key not in by_fmu:
+                target = tmp / f"{len(by_fmu)}_{comp.fmu.stem}"
                 fmpy.extract(str(comp.fmu), str(target))
-                folders[comp.fmu] = target
+                by_fmu[key] = target
+            folders[name] = by_fmu[key]
         yield folders
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _close_all(slaves: dict[str, FmuSlave]) -> None:
+    """Terminate and free every instance; none sharing a library with a fatal one."""
+    fatal = {s.unzip_dir for s in slaves.values() if s.fatal}
+    for slave in slaves.values():
+        slave.close(abandon=slave.unzip_dir in fatal)
+
+
+def _start_values(system: System, name: str) -> list[tuple[str, str, object]]:
+    return [(a.variable, a.type, a.value) for a in system.assignments if a.component == name]
+
+
+def initialize_all(system: System, start: float, stop: float) -> list[tuple[str, str]]:
+    """Instantiate and initialize every component as a run would (no step); returns
+    (component, message) of every one that failed, in order.
+
+    Each component uses its own copy of its FMU's library, and a component that failed
+    gets no further call. Inputs hold their start values, then their producers'
+    initialization outputs, as in a run; an output that is not finite after
+    initialization is a problem too.
+    """
+    read, write = io_sets(system, system.columns())  # every output is checked
+    slaves: dict[str, FmuSlave] = {}
+    problems: list[tuple[str, str]] = []
+    failed: set[str] = set()
+
+    def attempt(name: str, call: Callable[[FmuSlave], None]) -> None:
+        if name in failed:
+            return
+        try:
+            call(slaves[name])
+        except OrchestratorError as err:
+            failed.add(name)
+            problems.append((name, str(err)))
+
+    with _extracted(system, per_component=True) as folders:
+        try:
+            for name in system.order:
+                comp = system.components[name]
+                try:
+                    slaves[name] = FmuSlave(comp, folders[name], read[name], write[name])
+                except InputError as err:
+                    failed.add(name)
+                    problems.append((name, str(err)))
+                    continue
+                _initial_inputs(system, slaves[name])
+            live = [n for n in system.order if n in slaves]
+            for name in live:
+                attempt(name, lambda s: s.instantiate(start, stop))
+            for name in live:
+                values = _start_values(system, name)
+                attempt(name, lambda s, values=values: s.set_start_values(values))  # type: ignore[misc]
+            for name in live:
+                attempt(name, lambda s: s.enter_initialization())
+            exchange = Exchange(system, slaves) if len(live) == len(system.order) else None
+            for stage in ("inputs", "exit"):
+                for name in live:
+                    if stage == "exit":
+                        attempt(name, lambda s: (s.set_values(), s.exit_initialization(),
+                                                 s.get_values()))
+                    else:
+                        attempt(name, lambda s: (s.set_values(), s.get_values()))
+                    if name not in failed and exchange is not None:
+                        exchange.propagate(name)
+            for name in live:
+                if name not in failed:
+                    slave = slaves[name]
+                    for index, var in enumerate(slave.read_names.get("Real", [])):
+                        value = slave.read["Real"].values[index]
+                        if not math.isfinite(value) and var not in (
+                                system.components[name].event_outputs):
+                            problems.append((name, f"component '{name}': output '{var}' is "
+                                             f"{value!r} after initialization"))
+                            break
+        finally:
+            _close_all(slaves)
+    order = {name: i for i, name in enumerate(system.order)}
+    problems.sort(key=lambda p: order.get(p[0], len(order)))
+    return problems
 
 
 def _initial_inputs(system: System, slave: FmuSlave) -> None:
@@ -139,20 +313,26 @@ def simulate(path: Path | str, settings: RunSettings = RunSettings(),
              observers: Sequence[Observer] = ()) -> RunSummary:
     """Run an SSP system; results go to ``observers``.
 
+    Returns
+    -------
+    RunSummary
+        Statistics, FMU warnings, the FMU-declared summary values and the verdict
+        (``failed`` with ``settings.strict`` and any warning: the caller decides the
+        exit code).
+
     Raises
     ------
     InputError
-        Invalid files or settings (nothing was run).
+        Invalid files or settings (nothing was run), or an FMU rejected its values while
+        initializing (:class:`~orchestrator.errors.InitializationError`; observers have
+        been told).
     SimulationError
-        A component failed; observers have received every completed row.
+        A component failed or an output became non-finite; observers have received
+        every completed row.
     """
     with open_ssp(path) as desc:
-        system = assemble(desc, _parameter_sets(settings), settings.overrides)
-        start = desc.start_time if desc.start_time is not None else 0.0
-        stop = settings.stop_time if settings.stop_time is not None else desc.stop_time
-        if stop is None:
-            raise UsageError(f"{desc.ssd_path.name}: no stop time: give --stop-time or an "
-                             "ssd:DefaultExperiment stopTime")
+        system = _assemble(desc, settings)
+        start, stop = _experiment(desc, settings)
         if settings.step_size is not None:
             step, origin = settings.step_size, "--step-size"
         elif desc.step_size is not None:
@@ -165,25 +345,25 @@ def simulate(path: Path | str, settings: RunSettings = RunSettings(),
         if algorithm not in POLICIES:
             raise UsageError(f"algorithm '{algorithm}' is not one of {', '.join(POLICIES)}")
         columns = _columns(system, settings.variables)
-        read, write = io_sets(system, columns)
+        values = summary_values(system)
+        read, write = io_sets(system, columns, [(v.component, v.variable) for v in values])
+        record = provenance(path, desc, system, settings.parameter_sets)
         slaves: dict[str, FmuSlave] = {}
         with _extracted(system) as folders:
             try:
                 for name in system.order:
                     comp = system.components[name]
-                    slaves[name] = FmuSlave(comp, folders[comp.fmu], read[name], write[name])
+                    slaves[name] = FmuSlave(comp, folders[name], read[name], write[name])
                     _initial_inputs(system, slaves[name])
                 master = Master(system, slaves, columns, POLICIES[algorithm](), start, stop,
                                 step, origin, [*desc.event_times, *settings.event_times],
-                                observers, algorithm_origin)
-
+                                observers, algorithm_origin, values, settings.strict, record)
 
                 def prepare() -> None:
                     for name in system.order:
                         slaves[name].instantiate(start, stop)
                     for name in system.order:
-                        values = [(a.variable, a.type, a.value) for a in system.assignments
-                                  if a.component == name]
+                        values = _start_values(system, name)
                         if values:
                             slaves[name].set_start_values(values)
                     for name in system.order:
@@ -191,6 +371,4 @@ def simulate(path: Path | str, settings: RunSettings = RunSettings(),
 
                 return master.run(prepare)
             finally:
-                fatal = {s.component.fmu for s in slaves.values() if s.fatal}
-                for slave in slaves.values():
-                    slave.close(abandon=slave.component.fmu in fatal)
+                _close_all(slaves)

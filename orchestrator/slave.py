@@ -3,7 +3,13 @@
 Every FMI call goes through fmpy's wrapped functions, which raise
 ``FMICallException`` for a status worse than warning; :meth:`FmuSlave._guard` is the
 single checkpoint that turns it into :class:`~orchestrator.errors.SimulationError`
-naming the component, the call, the time and the FMU's last log message.
+naming the component, the call, the time and the FMU's last log message; before the
+instance has left initialization mode it raises
+:class:`~orchestrator.errors.InitializationError` instead (the FMU rejected the values
+it was given: invalid input, exit 2).
+
+Every message the FMU logs with status warning or worse is kept in :attr:`FmuSlave.log`
+(a :class:`~orchestrator.diagnostics.WarningLog`) with the simulation time.
 
 Per component and type, the values the master exchanges are kept in ctypes arrays
 allocated once (value references and values), so a communication step costs one
@@ -33,7 +39,8 @@ from fmpy.fmi2 import (
     fmi2ValueReference,
 )
 
-from .errors import InputError, SimulationError
+from .diagnostics import LogEntry, WarningLog
+from .errors import InitializationError, InputError, SimulationError
 from .system import Component
 
 _CTYPES = {"Real": fmi2Real, "Integer": fmi2Integer, "Boolean": fmi2Boolean,
@@ -75,6 +82,14 @@ class FmuSlave:
         Type -> variable names read after each step (outputs the master needs).
     write : dict
         Type -> input variable names the master sets before each step.
+
+    Attributes
+    ----------
+    log : WarningLog
+        Every message logged with status warning or worse, with the time.
+    unzip_dir : Path
+        The extracted FMU whose library this instance uses: after fmi2Fatal no call is
+        made to any instance sharing it.
     """
 
     def __init__(self, component: Component, unzip_dir: Path,
@@ -84,6 +99,8 @@ class FmuSlave:
         self.time = 0.0
         self.seconds = 0.0  # wall time spent in this component's FMI calls
         self.messages: list[str] = []
+        self.log = WarningLog()
+        self.unzip_dir = Path(unzip_dir)
         md = component.model
         try:
             self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip_dir),
@@ -109,7 +126,11 @@ class FmuSlave:
         def logger(env: Any, instance: bytes, status: int, category: bytes,
                    message: bytes) -> None:
             text = message.decode("utf-8", "replace") if message else ""
-            self.messages.append(f"[{_STATUS.get(status, status)}] {text}")
+            name = _STATUS.get(status, str(status))
+            self.messages.append(f"[{name}] {text}")
+            if 1 <= status <= 4:  # warning, discard, error, fatal (pending is no problem)
+                kind = category.decode("utf-8", "replace") if category else ""
+                self.log.add(LogEntry(self.time, name, kind, " ".join(text.split())))
 
         callbacks = fmi2CallbackFunctions()
         callbacks.logger = fmi2CallbackLoggerTYPE(logger)
@@ -203,9 +224,12 @@ class FmuSlave:
                 self.fatal = True
             detail = self.first_problem(logged)
             status = _STATUS.get(err.status, err.status)
-            raise SimulationError(self.name, self.time, f"{what} returned {status}"
-                                  + (f": {detail}" if detail else "")) from None
-        raise SimulationError(self.name, self.time, f"{what}: {err}") from None
+            message = f"{what} returned {status}" + (f": {detail}" if detail else "")
+        else:
+            message = f"{what}: {err}"
+        if not self.initialized:  # the FMU rejected its parameters or start values
+            raise InitializationError(self.name, message) from None
+        raise SimulationError(self.name, self.time, message) from None
 
     def get_values(self) -> None:
         """Read every variable of the read set into its buffer."""

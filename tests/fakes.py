@@ -19,7 +19,12 @@ Behaviours (subclasses): :class:`Constant`, :class:`Counter` (number of complete
 steps), :class:`Delay` (output at t + h = the input held during the step from t),
 :class:`Feedthrough` (``y = gain * u + bias``, declared as direct feedthrough),
 :class:`Integrator` (explicit Euler), :class:`TimeRecorder`, :class:`EventSource` (a
-``next_event_time`` output announcing configured times) and :class:`Failing`.
+``next_event_time`` output announcing configured times), :class:`Failing`,
+:class:`Warner` (logs warnings at configured times, like an FMU's logger would) and
+:class:`Scripted` (outputs a given value per step, e.g. a NaN).
+
+Every fake has a ``log`` (:class:`orchestrator.diagnostics.WarningLog`), as
+``FmuSlave`` has.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ from typing import Any
 
 from fmpy.model_description import ModelDescription, ModelVariable
 
+from orchestrator.diagnostics import LogEntry, WarningLog
 from orchestrator.errors import SimulationError
 from orchestrator.master import TICKS_PER_SECOND, RunInfo, RunSummary
 from orchestrator.system import EVENT_OUTPUT, Component, Connection, System
@@ -87,6 +93,7 @@ class FakeSlave:
         self.name = name
         self.seconds = 0.0
         self.time = start
+        self.log = WarningLog()
         self.write_names = _typed(inputs)
         self.read_names = _typed(outputs)
         self.write = {t: Buffer(t, len(n)) for t, n in self.write_names.items()}
@@ -230,6 +237,40 @@ class EventSource(FakeSlave):
         now, eps = self.time, 0.5 / TICKS_PER_SECOND
         self.out[self.output] = next(
             (t for t in self.times if now + eps < t <= now + self.lookahead + eps), math.inf)
+
+
+class Warner(FakeSlave):
+    """Logs one warning in each step that starts at one of ``times`` (as an FMU's logger
+    callback would reach ``FmuSlave.log``); output ``y`` counts them."""
+
+    def __init__(self, name: str, times: Iterable[float], limit: int | None = None,
+                 **kwargs: Any) -> None:
+        super().__init__(name, (), ("y",), **kwargs)
+        self.times = list(times)
+        if limit is not None:
+            self.log = WarningLog(limit)
+
+    def advance(self, t: float, h: float) -> None:
+        if any(abs(t - w) <= TIME_SLACK for w in self.times):
+            self.log.add(LogEntry(t, "warning", "logStatusWarning", f"warned at {t:g}"))
+            self.out["y"] += 1.0
+
+
+class Scripted(FakeSlave):
+    """Outputs ``values[n]`` on ``output`` after step n (``values[0]`` in
+    initialization), then the last one."""
+
+    def __init__(self, name: str, values: Sequence[float], outputs: Names = ("a", "y"),
+                 output: str = "y", **kwargs: Any) -> None:
+        super().__init__(name, (), outputs, **kwargs)
+        self.values = list(values)
+        self.output = output
+        self.n = 0
+        self.out[output] = self.values[0]
+
+    def advance(self, t: float, h: float) -> None:
+        self.n += 1
+        self.out[self.output] = self.values[min(self.n, len(self.values) - 1)]
 
 
 class Failing(FakeSlave):

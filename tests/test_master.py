@@ -2,7 +2,9 @@
 
 In the style of libcosim's tests: time ticks and communication points, events,
 coupling delays of Gauss–Seidel and Jacobi, the settle pass, the observer protocol,
-failures, the exchange's linear transformation and the 1 ns time resolution.
+failures, the exchange's linear transformation and the 1 ns time resolution; then
+what the master states about a run: non-finite outputs, FMU warnings and the verdict,
+summary values reduced over the run.
 """
 
 from __future__ import annotations
@@ -16,7 +18,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from orchestrator.errors import SimulationError, UsageError
+from orchestrator.diagnostics import SummaryValue, WarningLog
+from orchestrator.errors import NonFiniteError, SimulationError, UsageError
 from orchestrator.master import (
     POLICIES,
     TICKS_PER_SECOND,
@@ -38,7 +41,9 @@ from tests.fakes import (
     Feedthrough,
     Integrator,
     LogObserver,
+    Scripted,
     TimeRecorder,
+    Warner,
     build_system,
     connect,
 )
@@ -51,14 +56,15 @@ def make_master(slaves: Sequence[FakeSlave], connections: Sequence[Connection] =
                 step: float = 0.1, events: Sequence[float] = (),
                 columns: Sequence[tuple[str, str]] | None = None,
                 order: Sequence[str] | None = None, settle_order: Sequence[str] | None = None,
-                observers: Sequence[object] = ()) -> tuple[Master, LogObserver]:
+                observers: Sequence[object] = (), strict: bool = False,
+                values: Sequence[SummaryValue] = ()) -> tuple[Master, LogObserver]:
     system = build_system(slaves, connections, order=order, settle_order=settle_order)
     log = LogObserver()
     master = Master(system, {s.name: s for s in slaves},
                     system.columns() if columns is None else list(columns),
                     POLICIES[algorithm](), start_time=start, stop_time=stop, step_size=step,
                     step_size_origin="test", event_times=list(events),
-                    observers=[log, *observers])
+                    observers=[log, *observers], summary_values=values, strict=strict)
     return master, log
 
 
@@ -616,3 +622,97 @@ def test_summary_lists_only_events_reached_before_a_failure() -> None:
     with pytest.raises(SimulationError):
         master.run()
     assert log.summary is not None and log.summary.event_times == [0.25]
+
+
+# == (7) non-finite outputs, warnings, verdicts, summary values ===================================
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_non_finite_output_stops_the_run_after_recording_its_row(bad: float,
+                                                                 algorithm: str) -> None:
+    source = Scripted("s", [0.0, 1.0, bad, 3.0])
+    master, log = make_master([source], algorithm=algorithm, stop=1.0, step=0.1)
+    with pytest.raises(NonFiniteError) as caught:
+        master.run()
+    error = caught.value
+    assert (error.component, error.variable, error.time) == ("s", "y", 0.2)
+    assert str(error) == f"component 's' failed at t = 0.2 s: output 'y' is {bad!r} (not finite)"
+    assert log.times == [0.0, 0.1, 0.2] and math.isnan(log.column("s.y")[2]) == math.isnan(bad)
+    assert log.calls[-1] == ("fail",) and log.summary is not None
+    assert log.summary.status == "failed" and log.summary.verdict == "failed"
+
+
+def test_non_finite_output_that_is_no_column_is_found() -> None:
+    source = Scripted("s", [0.0, math.nan])
+    master, log = make_master([source], columns=[("s", "a")], stop=1.0, step=0.1)
+    with pytest.raises(NonFiniteError, match="output 'y'"):
+        master.run()
+    assert log.times == [0.0, 0.1]
+
+
+def test_overflowing_sum_of_finite_outputs_is_no_error() -> None:
+    """The per-step check sums a component's outputs: 1e308 + 1e308 overflows to inf,
+    but every value is finite, so the run goes on."""
+    source = Scripted("s", [1e308])
+    source.out["a"] = 1e308
+    log, summary = run([source], stop=0.3, step=0.1)
+    assert summary.status == "completed" and len(log.times) == 4
+
+
+def test_infinite_event_announcement_is_no_error() -> None:
+    log, summary = run([EventSource("e", [])], stop=0.3, step=0.1)
+    assert log.column("e.next_event_time") == [math.inf] * 4
+    assert summary.error is None and summary.verdict == "passed"
+
+
+def test_warnings_are_gathered_per_component_with_time() -> None:
+    log, summary = run([Warner("w", [0.1, 0.3]), Counter("c")], stop=0.5, step=0.1)
+    assert [(e.time, e.message) for e in summary.warnings["w"]] == [
+        (pytest.approx(0.1), "warned at 0.1"), (pytest.approx(0.3), "warned at 0.3")]
+    assert "c" not in summary.warnings and summary.warning_count == 2
+    assert (summary.status, summary.verdict) == ("completed", "warnings")
+    assert summary.verdict_reasons == ["2 FMU warnings (w)"]
+
+
+def test_strict_fails_the_verdict_but_completes_the_run() -> None:
+    log, summary = run([Warner("w", [0.2])], stop=0.5, step=0.1, strict=True)
+    assert log.times == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.4, 0.5])
+    assert log.calls[-1] == ("finish",)
+    assert (summary.status, summary.verdict) == ("completed", "failed")
+    assert summary.verdict_reasons == ["1 FMU warning (w) in strict mode"]
+
+
+def test_no_warnings_passes_even_in_strict_mode() -> None:
+    _, summary = run([Counter("c")], stop=0.2, step=0.1, strict=True)
+    assert (summary.verdict, summary.verdict_reasons) == ("passed", [])
+
+
+def test_warning_log_keeps_a_bounded_number_and_counts_the_rest() -> None:
+    log, summary = run([Warner("w", [0.0, 0.1, 0.2, 0.3, 0.4], limit=2)], stop=0.5, step=0.1)
+    assert [e.time for e in summary.warnings["w"]] == pytest.approx([0.0, 0.1])
+    assert summary.warnings_dropped == {"w": 3} and summary.warning_count == 5
+
+
+def test_warning_log_limit() -> None:
+    from orchestrator.diagnostics import LogEntry
+
+    log = WarningLog(limit=1)
+    for t in (0.0, 1.0, 2.0):
+        log.add(LogEntry(t, "warning", "", f"at {t}"))
+    assert [e.message for e in log.entries] == ["at 0.0"]
+    assert (log.dropped, log.count) == (2, 3)
+
+
+def test_summary_values_reduce_every_recorded_point() -> None:
+    """Counter: y = number of completed steps (0 after initialization)."""
+    values = [SummaryValue("c", "y", reduce, reduce, None)
+              for reduce in ("final", "max", "min", "any")]
+    _, summary = run([Counter("c")], stop=0.5, step=0.1, values=values)
+    got = {v.reduce: (v.value, v.time) for v in summary.values}
+    assert got == {"final": (5.0, 0.5), "max": (5.0, 0.5), "min": (0.0, 0.0),
+                   "any": (True, pytest.approx(0.1))}
+
+
+def test_summary_value_must_be_read() -> None:
+    with pytest.raises(UsageError, match="summary value 'c.nope' is not read"):
+        make_master([Counter("c")], values=[SummaryValue("c", "nope", "max", "x", None)])

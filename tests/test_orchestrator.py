@@ -14,7 +14,13 @@ import pytest
 from fmpy.util import read_csv
 
 from orchestrator.cli import main
-from orchestrator.errors import SimulationError, SspFormatError, SystemCheckError, UnsupportedError
+from orchestrator.errors import (
+    InitializationError,
+    SimulationError,
+    SspFormatError,
+    SystemCheckError,
+    UnsupportedError,
+)
 from orchestrator.observers import Recorder
 from orchestrator.run import RunSettings, check, simulate
 from tests.ssp_helpers import (
@@ -90,40 +96,7 @@ def test_results_are_stamped_with_their_time(ssp_dir: Path) -> None:
     assert np.allclose(result["ramp.y"], result["time"], rtol=0, atol=1e-15)
 
 
-def test_linear_transformation_and_unit_conversion(ssp_dir: Path) -> None:
-    """ramp.y [s] -> gain.u declared in ms: ×1000, then factor 3 and offset 1."""
-    units = ('<ssd:Units><ssc:Unit name="ms"><ssc:BaseUnit s="1" factor="0.001"/></ssc:Unit>'
-             "</ssd:Units>")
-    elements = [component("ramp", "CoRamp"),
-                component("gain", "CoGain", connectors='<ssd:Connector name="u" kind="input">'
-                          '<ssc:Real unit="ms"/></ssd:Connector>'),
-                component("integrator", "CoIntegrator")]
-    transform = '<ssc:LinearTransformation factor="3" offset="1"/>'
-    write_ssd(ssp_dir, elements, [connection("ramp.y", "gain.u", transform)], units=units)
-    result = run(ssp_dir, step_size=0.1)
-    assert np.allclose(result["gain.y"], 3 * 1000 * result["time"] + 1, rtol=1e-14)
-
-
-def test_suppress_unit_conversion(ssp_dir: Path) -> None:
-    units = ('<ssd:Units><ssc:Unit name="ms"><ssc:BaseUnit s="1" factor="0.001"/></ssc:Unit>'
-             "</ssd:Units>")
-    elements = [component("ramp", "CoRamp"),
-                component("gain", "CoGain", connectors='<ssd:Connector name="u" kind="input">'
-                          '<ssc:Real unit="ms"/></ssd:Connector>')]
-    write_ssd(ssp_dir, elements, [connection("ramp.y", "gain.u",
-                                             attrs='suppressUnitConversion="true"')], units=units)
-    result = run(ssp_dir, step_size=0.1)
-    assert np.allclose(result["gain.y"], result["time"], rtol=1e-14)
-
-
-def test_incompatible_units_are_an_error(ssp_dir: Path) -> None:
-    units = '<ssd:Units><ssc:Unit name="m"><ssc:BaseUnit m="1"/></ssc:Unit></ssd:Units>'
-    elements = [component("ramp", "CoRamp"),
-                component("gain", "CoGain", connectors='<ssd:Connector name="u" kind="input">'
-                          '<ssc:Real unit="m"/></ssd:Connector>')]
-    write_ssd(ssp_dir, elements, [connection("ramp.y", "gain.u")], units=units)
-    with pytest.raises(SystemCheckError, match="unit 's' .* incompatible with 'm'"):
-        check(ssp_dir)
+# Unit conversions, LinearTransformations and unit errors: tests/test_units.py.
 
 
 # -- parameters -------------------------------------------------------------------------
@@ -291,7 +264,9 @@ def test_invalid_parameter_fails_initialization_with_its_name(ssp_dir: Path) -> 
     elements = [component("integrator", "CoIntegrator",
                           bindings=inline_parameters({"fail_at": -1.0}))]
     write_ssd(ssp_dir, elements, [])
-    with pytest.raises(SimulationError, match="fmi2ExitInitializationMode.*fail_at"):
+    with pytest.raises(InitializationError,
+                       match="'integrator' failed to initialize: fmi2ExitInitializationMode "
+                             "returned fatal: .*invalid parameter: fail_at = -1.0 must be >= 0"):
         simulate(ssp_dir, RunSettings(step_size=0.01), [])
 
 

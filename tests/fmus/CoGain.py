@@ -1,4 +1,5 @@
-"""Test FMU: y = k * u, direct feedthrough, no state."""
+"""Test FMU: y = k * u, direct feedthrough, no state; u and y in s (k is a plain
+number), so the tests can feed it the ramp's time in any time unit."""
 
 from arm2_fmi import Arm2Slave
 
@@ -9,8 +10,9 @@ class CoGain(Arm2Slave):
         self.k = 1.0
         self.u = 0.0
         self.declare("k", "parameter")
-        self.declare("u", "input")
-        self.declare("y", "output", depends_on=("u",), getter=lambda: self.k * self.u)
+        self.declare("u", "input", unit="s")
+        self.declare("y", "output", unit="s", depends_on=("u",),
+                     getter=lambda: self.k * self.u)
 
     def do_step(self, current_time, step_size):
         return True

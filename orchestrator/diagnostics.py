@@ -1,0 +1,187 @@
+"""What FMUs tell the master about a run besides their outputs.
+
+* :class:`LogEntry` / :class:`WarningLog`: every FMU log message with status warning or
+  worse, per component, with the simulation time (bounded, the overflow counted);
+* :class:`SummarySpec` / :func:`summary_specs`: the run-summary values an FMU declares
+  in its ``modelDescription.xml`` vendor annotation :data:`SUMMARY_TOOL`, and
+  :class:`SummaryValue`, their reduction over a run.
+
+fmpy does not read ``VendorAnnotations``, so the annotation is read here from the FMU
+archive itself. The orchestrator knows no model: it states what the FMUs declare.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+from xml.etree import ElementTree
+
+from .errors import InputError
+
+SUMMARY_TOOL = "org.arm2-cosim.summary"
+REDUCTIONS = ("final", "max", "min", "any")
+# Warnings kept per component; further ones are only counted (a chatty FMU logging at
+# every step must not grow the run record without bound).
+WARNINGS_KEPT = 200
+
+
+@dataclass(frozen=True)
+class LogEntry:
+    """One FMU log message.
+
+    Attributes
+    ----------
+    time : float
+        Simulation time [s] of the communication point the call started from.
+    status : str
+        ``warning``, ``discard``, ``error`` or ``fatal``.
+    category : str
+        The FMU's log category (e.g. ``logStatusWarning``).
+    message : str
+    """
+
+    time: float
+    status: str
+    category: str
+    message: str
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"time": self.time, "status": self.status, "category": self.category,
+                "message": self.message}
+
+
+@dataclass
+class WarningLog:
+    """The warnings of one component: the first :data:`WARNINGS_KEPT` and a count of the
+    rest."""
+
+    limit: int = WARNINGS_KEPT
+    entries: list[LogEntry] = field(default_factory=list)
+    dropped: int = 0
+
+    def add(self, entry: LogEntry) -> None:
+        if len(self.entries) < self.limit:
+            self.entries.append(entry)
+        else:
+            self.dropped += 1
+
+    @property
+    def count(self) -> int:
+        """Every warning logged, kept or dropped."""
+        return len(self.entries) + self.dropped
+
+
+@dataclass(frozen=True)
+class SummarySpec:
+    """One run-summary value declared by an FMU.
+
+    Attributes
+    ----------
+    variable : str
+        The FMU variable (an output).
+    reduce : {"final", "max", "min", "any"}
+        How the values at every communication point reduce to one number: the value at
+        the end, the maximum, the minimum, or whether it was ever non-zero (true).
+    label : str
+        Short human label for the summary line.
+    """
+
+    variable: str
+    reduce: str
+    label: str
+
+
+@dataclass
+class SummaryValue:
+    """A declared summary value of one component, reduced over a run.
+
+    ``value`` is None until the first communication point; for ``any`` it is a bool.
+    ``time`` is the time [s] the value was reached (the last time for ``final``, the
+    first time of the extremum for ``max``/``min``, the first true for ``any``).
+    """
+
+    component: str
+    variable: str
+    reduce: str
+    label: str
+    unit: str | None
+    value: Any = None
+    time: float | None = None
+
+    def update(self, t: float, value: Any) -> None:
+        """Fold the value at time ``t`` [s] into the reduction."""
+        current = self.value
+        if self.reduce == "final":
+            self.value, self.time = value, t
+        elif self.reduce == "any":
+            if current is None:
+                self.value = False
+            if value and not self.value:
+                self.value, self.time = True, t
+        elif current is None or (value > current if self.reduce == "max" else value < current):
+            self.value, self.time = value, t
+
+    def text(self) -> str:
+        """``label value unit``, e.g. ``peak tracking error 2e-06 rad``."""
+        if self.value is None:
+            shown = "n/a"
+        elif isinstance(self.value, bool):
+            shown = "yes" if self.value else "no"
+        elif isinstance(self.value, float):
+            shown = f"{self.value:.3g}" + (f" {self.unit}" if self.unit else "")
+        else:
+            shown = f"{self.value}" + (f" {self.unit}" if self.unit else "")
+        return f"{self.label} {shown}"
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"component": self.component, "variable": self.variable,
+                "reduce": self.reduce, "label": self.label, "unit": self.unit,
+                "value": self.value, "time": self.time}
+
+
+def _local(tag: str) -> str:
+    return tag.rsplit("}", 1)[-1]
+
+
+@lru_cache(maxsize=64)
+def _summary_specs_cached(fmu: Path, mtime_ns: int, size: int) -> tuple[SummarySpec, ...]:
+    try:
+        with zipfile.ZipFile(fmu) as archive:
+            data = archive.read("modelDescription.xml")
+        root = ElementTree.fromstring(data)
+    except (OSError, KeyError, zipfile.BadZipFile, ElementTree.ParseError) as err:
+        raise InputError(f"{fmu.name}: cannot read modelDescription.xml: {err}") from None
+    specs: list[SummarySpec] = []
+    for vendor in (c for c in root if _local(c.tag) == "VendorAnnotations"):
+        for tool in vendor:
+            if _local(tool.tag) != "Tool" or tool.get("name") != SUMMARY_TOOL:
+                continue
+            for item in tool.iter():  # directly inside, or inside one wrapper element
+                if not isinstance(item.tag, str) or _local(item.tag) != "Summary":
+                    continue
+                variable = item.get("variable") or ""
+                reduce = item.get("reduce") or ""
+                if not variable or reduce not in REDUCTIONS:
+                    raise InputError(
+                        f"{fmu.name}: VendorAnnotations {SUMMARY_TOOL}: Summary "
+                        f"variable={variable!r} reduce={reduce!r}: needs a variable and "
+                        f"reduce one of {', '.join(REDUCTIONS)}")
+                specs.append(SummarySpec(variable, reduce, item.get("label") or variable))
+    return tuple(specs)
+
+
+def summary_specs(fmu: Path) -> tuple[SummarySpec, ...]:
+    """The run-summary values FMU ``fmu`` declares (empty when it declares none).
+
+    Raises
+    ------
+    InputError
+        The archive cannot be read, or an entry lacks a variable or has an unknown
+        reduction.
+    """
+    fmu = Path(fmu)
+    stat = fmu.stat()
+    return _summary_specs_cached(fmu.resolve(), stat.st_mtime_ns, stat.st_size)

@@ -1,0 +1,303 @@
+"""Warnings, --strict, FMU-declared summary values, non-finite outputs, column units and
+--plot, on the CoSummary test FMU whose every answer is known in closed form.
+
+CoSummary (tests/fmus/CoSummary.py) at h = 0.1 s to 1 s with slope 2 m/s and limit
+1.5 m: ramp = 2t peaks at 2 m (t = 1 s), dip = -2t bottoms at -2 m, ramp > limit
+first at t = 0.8 s (1.6 m; 1.4 m at 0.7 s), elapsed ends at 1 s, the local hidden = 20t
+peaks at 20 m. With warn_every = 0.25 s it warns in the steps that cross 0.25, 0.5,
+0.75 and 1 s, i.e. the steps from 0.2, 0.4, 0.7 and 0.9 s.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.util import read_csv
+
+from orchestrator.cli import main
+from orchestrator.errors import InitializationError, NonFiniteError
+from orchestrator.master import ColumnInfo, RunInfo
+from orchestrator.observers import Recorder
+from orchestrator.plotting import NO_UNIT, plot_results
+from orchestrator.run import RunSettings, simulate
+from tests.summary_system import build_fmus, probe, system_folder, write_probe_system
+
+pytestmark = pytest.mark.integration
+
+H = 0.1
+KNOWN = dict(slope=2.0, limit=1.5, warn_every=0.25)
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    return build_fmus(tmp_path_factory.mktemp("summary_fmus"))
+
+
+@pytest.fixture
+def folder(tmp_path: Path, fmus: dict[str, Path]) -> Path:
+    return system_folder(tmp_path, fmus)
+
+
+def cli(folder: Path, tmp_path: Path, *extra: str) -> tuple[int, Path]:
+    out = tmp_path / "out.csv"
+    code = main([str(folder), "-o", str(out), "--step-size", str(H), *extra])
+    return code, out
+
+
+# -- FMU-declared summary values --------------------------------------------------------
+
+def test_summary_values_are_reduced_over_the_run(folder: Path) -> None:
+    write_probe_system(folder, probe(**KNOWN))
+    recorder = Recorder()
+    summary = simulate(folder, RunSettings(step_size=H), [recorder])
+    got = {v.variable: (v.reduce, v.label, v.unit, v.value, v.time) for v in summary.values}
+    assert got == {
+        "ramp": ("max", "peak ramp", "m", pytest.approx(2.0, abs=1e-15), pytest.approx(1.0)),
+        "dip": ("min", "lowest dip", "m", pytest.approx(-2.0, abs=1e-15), pytest.approx(1.0)),
+        "over": ("any", "over limit", None, True, pytest.approx(0.8)),
+        "elapsed": ("final", "elapsed", "s", pytest.approx(1.0, abs=1e-15),
+                    pytest.approx(1.0)),
+        "hidden": ("max", "peak hidden", "m", pytest.approx(20.0, abs=1e-14),
+                   pytest.approx(1.0)),
+    }
+    # A summary variable is read even when it is no result column (a local here).
+    assert "probe.hidden" not in recorder.columns
+
+
+def test_summary_value_any_stays_false_and_is_read_without_columns(folder: Path) -> None:
+    write_probe_system(folder, probe(slope=1.0, limit=5.0))
+    summary = simulate(folder, RunSettings(step_size=H, variables=("probe.elapsed",)), [])
+    values = {v.variable: v.value for v in summary.values}
+    assert values["over"] is False
+    assert values["ramp"] == pytest.approx(1.0, abs=1e-15)
+
+
+def test_summary_line_and_run_record(folder: Path, tmp_path: Path,
+                                     capsys: pytest.CaptureFixture) -> None:
+    write_probe_system(folder, probe(slope=2.0, limit=1.5))
+    code, out = cli(folder, tmp_path)
+    assert code == 0
+    stdout = capsys.readouterr().out
+    assert ("probe: peak ramp 2 m, lowest dip -2 m, over limit yes, elapsed 1 s, "
+            "peak hidden 20 m") in stdout.splitlines()
+    assert "verdict: passed" in stdout.splitlines()
+    record = json.loads(out.with_suffix(".run.json").read_text())
+    over = next(v for v in record["summary_values"] if v["variable"] == "over")
+    assert over == {"component": "probe", "variable": "over", "reduce": "any",
+                    "label": "over limit", "unit": None, "value": True,
+                    "time": pytest.approx(0.8)}
+    assert record["verdict"] == "passed" and record["warnings"]["count"] == 0
+
+
+# -- warnings and --strict ----------------------------------------------------------------
+
+def test_warnings_are_collected_with_their_time(folder: Path, tmp_path: Path,
+                                                capsys: pytest.CaptureFixture) -> None:
+    write_probe_system(folder, probe(**KNOWN))
+    code, out = cli(folder, tmp_path)
+    assert code == 0  # warnings alone do not fail a run
+    lines = capsys.readouterr().out.splitlines()
+    assert "4 FMU warnings (probe 4); first:" in lines
+    assert "  t = 0.2 s probe: [warning] crossed 0.25 s" in lines
+    assert "  t = 0.9 s probe: [warning] crossed 1 s" in lines
+    assert "verdict: warnings (4 FMU warnings (probe))" in lines
+    record = json.loads(out.with_suffix(".run.json").read_text())
+    assert record["status"] == "completed" and record["verdict"] == "warnings"
+    entries = record["warnings"]["components"]["probe"]["entries"]
+    assert [(e["time"], e["message"]) for e in entries] == [
+        (pytest.approx(0.2), "crossed 0.25 s"), (pytest.approx(0.4), "crossed 0.5 s"),
+        (pytest.approx(0.7), "crossed 0.75 s"), (pytest.approx(0.9), "crossed 1 s")]
+    assert {e["status"] for e in entries} == {"warning"}
+    assert {e["category"] for e in entries} == {"logStatusWarning"}
+    assert record["warnings"]["components"]["probe"]["dropped"] == 0
+
+
+def test_strict_turns_a_warning_into_exit_1_with_every_row(folder: Path, tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture
+                                                            ) -> None:
+    write_probe_system(folder, probe(**KNOWN))
+    code, out = cli(folder, tmp_path, "--strict")
+    assert code == 1
+    stdout = capsys.readouterr().out
+    assert "verdict: FAILED: 4 FMU warnings (probe) in strict mode" in stdout.splitlines()
+    assert len(read_csv(str(out))) == 11  # t = 0, 0.1, ..., 1: the run completed
+    record = json.loads(out.with_suffix(".run.json").read_text())
+    assert (record["status"], record["verdict"], record["strict"]) == (
+        "completed", "failed", True)
+    assert record["verdict_reasons"] == ["4 FMU warnings (probe) in strict mode"]
+
+
+def test_strict_without_warnings_passes(folder: Path, tmp_path: Path) -> None:
+    write_probe_system(folder, probe(slope=2.0))
+    code, out = cli(folder, tmp_path, "--strict", "-q")
+    assert code == 0
+    assert json.loads(out.with_suffix(".run.json").read_text())["verdict"] == "passed"
+
+
+# -- non-finite outputs -------------------------------------------------------------------
+
+@pytest.mark.parametrize(("inf", "shown"), [(False, "nan"), (True, "inf")])
+def test_non_finite_output_stops_the_run(folder: Path, tmp_path: Path,
+                                         capsys: pytest.CaptureFixture,
+                                         inf: bool, shown: str) -> None:
+    write_probe_system(folder, probe(nan_at=0.35, inf=inf))
+    code, out = cli(folder, tmp_path, "-q")
+    assert code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"orchestrate: error: component 'probe' failed at t = 0.4 s: output "
+                   f"'bad' is {shown} (not finite)"]
+    data = read_csv(str(out))
+    assert list(np.round(data["time"], 12)) == [0.0, 0.1, 0.2, 0.3, 0.4]
+    assert np.all(data["probe.bad"][:4] == 0.0) and not math.isfinite(data["probe.bad"][4])
+    record = json.loads(out.with_suffix(".run.json").read_text())
+    assert record["status"] == "failed" and record["verdict"] == "failed"
+    assert "output 'bad'" in record["error"]
+
+
+def test_non_finite_error_names_component_variable_and_time(folder: Path) -> None:
+    write_probe_system(folder, probe(nan_at=0.0))
+    with pytest.raises(NonFiniteError) as caught:
+        simulate(folder, RunSettings(step_size=H), [])
+    assert (caught.value.component, caught.value.variable, caught.value.time) == (
+        "probe", "bad", 0.0)
+    assert caught.value.exit_code == 1
+
+
+@pytest.mark.parametrize("text", ["inf", "-inf", "nan"])
+def test_set_non_finite_is_refused(folder: Path, tmp_path: Path,
+                                   capsys: pytest.CaptureFixture, text: str) -> None:
+    write_probe_system(folder, probe())
+    code, out = cli(folder, tmp_path, "-q", "--set", f"probe.slope={text}")
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "probe.slope" in err[0], err
+    assert not out.exists()
+
+
+# -- initialization failures are invalid input ---------------------------------------------
+
+def test_initialization_failure_is_exit_2_with_the_fmu_message(
+        folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    write_probe_system(folder, probe(limit=-1.0))
+    code, out = cli(folder, tmp_path, "-q")
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["orchestrate: error: component 'probe' failed to initialize: "
+                   "fmi2ExitInitializationMode returned fatal: [error] invalid parameter: "
+                   "limit = -1.0 must be >= 0"]
+    record = json.loads(out.with_suffix(".run.json").read_text())
+    assert record["status"] == "failed" and "failed to initialize" in record["error"]
+    with pytest.raises(InitializationError) as caught:
+        simulate(folder, RunSettings(step_size=H), [])
+    assert caught.value.component == "probe"
+
+
+# -- units of the results and --plot ----------------------------------------------------------
+
+def test_columns_carry_unit_type_and_source(folder: Path, tmp_path: Path) -> None:
+    write_probe_system(folder, probe())
+    recorder = Recorder()
+    simulate(folder, RunSettings(step_size=H), [recorder])
+    assert recorder.info is not None
+    assert recorder.info.columns == (
+        ColumnInfo("probe.ramp", "probe", "ramp", "Real", "m"),
+        ColumnInfo("probe.dip", "probe", "dip", "Real", "m"),
+        ColumnInfo("probe.over", "probe", "over", "Boolean", None),
+        ColumnInfo("probe.elapsed", "probe", "elapsed", "Real", "s"),
+        ColumnInfo("probe.bad", "probe", "bad", "Real", "m"))
+    assert recorder.units == {"time": "s", "probe.ramp": "m", "probe.dip": "m",
+                              "probe.over": None, "probe.elapsed": "s", "probe.bad": "m"}
+    code, out = cli(folder, tmp_path, "-q")
+    record = json.loads(out.with_suffix(".run.json").read_text())
+    assert record["columns"][2] == {"name": "probe.over", "component": "probe",
+                                    "variable": "over", "type": "Boolean", "unit": None,
+                                    "display_unit": None}
+    assert [c["unit"] for c in record["columns"]] == ["m", "m", None, "s", "m"]
+
+
+def _drawn(figure) -> dict[tuple[str, str], set[str]]:
+    """(panel title, y label) -> labels of the lines drawn in it."""
+    return {(axis.get_title(loc="left"), axis.get_ylabel()):
+            {line.get_label() for line in axis.get_lines()}
+            for axis in figure.axes if axis.get_visible()}
+
+
+def test_plot_draws_every_column_on_an_axis_per_unit(folder: Path, tmp_path: Path) -> None:
+    write_probe_system(folder, probe())
+    recorder = Recorder()
+    simulate(folder, RunSettings(step_size=H), [recorder])
+    figure = plot_results(recorder, tmp_path / "p.png")
+    assert _drawn(figure) == {("probe [m]", "m"): {"ramp", "dip", "bad"},
+                              ("probe [s]", "s"): {"elapsed"},
+                              (f"probe ({NO_UNIT})", NO_UNIT): {"over"}}
+    assert (tmp_path / "p.png").stat().st_size > 1000
+
+
+def test_plot_keeps_more_than_eight_columns_of_one_component(tmp_path: Path) -> None:
+    """The old plot drew 8 lines per component and dropped the rest."""
+    names = [f"v{i}" for i in range(11)] + ["a0", "a1"]
+    units = ["V"] * 11 + ["A", "A"]
+    recorder = Recorder()
+    info = RunInfo(0.0, 1.0, 0.5, "", "jacobi", columns=tuple(
+        ColumnInfo(f"drive.{n}", "drive", n, "Real", u) for n, u in zip(names, units,
+                                                                        strict=True)))
+    recorder.start([f"drive.{n}" for n in names], info)
+    for t in (0.0, 0.5, 1.0):
+        recorder.record(t, [t * (i + 1) for i in range(len(names))])
+    figure = plot_results(recorder, tmp_path / "many.png")
+    assert _drawn(figure) == {("drive [V]", "V"): set(names[:11]),
+                              ("drive [A]", "A"): {"a0", "a1"}}
+
+
+def test_plot_format_is_checked_before_the_run(folder: Path, tmp_path: Path,
+                                               capsys: pytest.CaptureFixture) -> None:
+    write_probe_system(folder, probe())
+    code, out = cli(folder, tmp_path, "-q", "--plot", str(tmp_path / "figure.xyz"))
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot write '.xyz' files" in err[0] and ".png" in err[0]
+    assert not out.exists() and not out.with_suffix(".run.json").exists()
+
+
+# -- the vendor annotation itself ------------------------------------------------------------
+
+def _fmu_with(tmp_path: Path, annotation: str) -> Path:
+    import zipfile
+
+    path = tmp_path / "A.fmu"
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("modelDescription.xml",
+                         '<?xml version="1.0"?><fmiModelDescription fmiVersion="2.0" '
+                         f'modelName="A" guid="x"><VendorAnnotations>{annotation}'
+                         "</VendorAnnotations><ModelVariables/></fmiModelDescription>")
+    return path
+
+
+@pytest.mark.parametrize("inner", [
+    '<Summaries><Summary variable="a" reduce="max" label="peak a"/>'
+    '<Summary variable="b" reduce="any"/></Summaries>',
+    '<Summary variable="a" reduce="max" label="peak a"/>',
+])
+def test_summary_annotation_forms(tmp_path: Path, inner: str) -> None:
+    from orchestrator.diagnostics import SummarySpec, summary_specs
+
+    path = _fmu_with(tmp_path, '<Tool name="other"><Summary variable="z" reduce="max"/></Tool>'
+                     f'<Tool name="org.arm2-cosim.summary">{inner}</Tool>')
+    expected = [SummarySpec("a", "max", "peak a")]
+    if "Summaries" in inner:
+        expected.append(SummarySpec("b", "any", "b"))  # the label defaults to the name
+    assert list(summary_specs(path)) == expected
+
+
+def test_summary_annotation_with_an_unknown_reduction_is_invalid_input(tmp_path: Path) -> None:
+    from orchestrator.diagnostics import summary_specs
+    from orchestrator.errors import InputError
+
+    path = _fmu_with(tmp_path, '<Tool name="org.arm2-cosim.summary">'
+                     '<Summary variable="a" reduce="mean"/></Tool>')
+    with pytest.raises(InputError, match="A.fmu: .*reduce='mean'"):
+        summary_specs(path)
