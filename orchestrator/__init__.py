@@ -1,0 +1,57 @@
+"""orchestrate: an FMI 2.0 / SSP 1.0 co-simulation master.
+
+The public Python API (docs/api.md):
+
+* :func:`simulate` runs an SSP system and returns a :class:`SimulationResult`
+  (numpy arrays, a pandas DataFrame with units, the run summary and record);
+* :func:`compare` checks a result against a reference CSV and returns a
+  :class:`Comparison` (per column worst deviation, band, verdict);
+* the errors of :mod:`orchestrator.errors` (``OrchestratorError`` and its subclasses).
+
+The names are loaded on first use, so ``import orchestrator`` (and the command line)
+stays quick.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from .errors import (
+    InitializationError,
+    InputError,
+    NonFiniteError,
+    OrchestratorError,
+    SimulationError,
+    SspFormatError,
+    SystemCheckError,
+    UnsupportedError,
+    UsageError,
+)
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .api import SimulationResult, simulate
+    from .comparison import ColumnComparison, Comparison, Tolerance, compare, read_table
+
+_LAZY = {
+    "simulate": "api", "SimulationResult": "api",
+    "compare": "comparison", "Comparison": "comparison", "ColumnComparison": "comparison",
+    "Tolerance": "comparison", "read_table": "comparison",
+}
+
+__all__ = [
+    "simulate", "SimulationResult", "compare", "Comparison", "ColumnComparison",
+    "Tolerance", "read_table",
+    "OrchestratorError", "InputError", "UsageError", "SspFormatError", "UnsupportedError",
+    "SystemCheckError", "InitializationError", "SimulationError", "NonFiniteError",
+]
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'orchestrator' has no attribute '{name}'")
+    from importlib import import_module
+
+    value = getattr(import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value

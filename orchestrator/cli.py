@@ -4,9 +4,12 @@
     orchestrate validate PATH         list every problem of a system, run nothing
     orchestrate build [--dest DIR]    build the FMUs (and the arm2 SSP) from source
     orchestrate report [PATH]         write docs/paper-reproduction.md with figures
+    orchestrate compare RESULT REF    check a result CSV against a reference CSV
 
-Exit codes: 0 success; 1 a component failed during the run (rows computed so far
-are kept in the CSV, the failure recorded in it); 2 invalid input or usage.
+Exit codes: 0 success; 1 the run failed (a component failed or an output became
+non-finite; rows computed so far are kept in the CSV, the failure recorded in the run
+record) or, with ``--strict``, an FMU warned; 2 invalid input or usage, including an
+FMU that rejects its parameters while initializing.
 User errors print one line, never a traceback. ``argparse`` (standard library) is
 enough here: subcommands, repeatable flags and generated help are all it needs.
 """
@@ -18,9 +21,9 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .errors import OrchestratorError, SystemCheckError, UsageError
+from .errors import InitializationError, OrchestratorError, SystemCheckError, UsageError
 
-COMMANDS = ("run", "validate", "build", "report")
+COMMANDS = ("run", "validate", "build", "report", "compare")
 
 
 def _float(text: str) -> float:
@@ -63,6 +66,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--event-time", dest="event_times", type=_float, action="append",
                      default=[], metavar="T", help="extra communication point [s] (repeatable)")
     run.add_argument("--plot", type=Path, metavar="FILE.png", help="also plot the results")
+    run.add_argument("--strict", action="store_true",
+                     help="any FMU warning fails the run's verdict (exit 1, rows kept)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
 
     validate = sub.add_parser("validate", help="check a system and list every problem")
@@ -71,6 +76,9 @@ def _parser() -> argparse.ArgumentParser:
                           default=[], metavar="INSTANCE.VAR=VALUE")
     validate.add_argument("--parameter-set", dest="parameter_sets", type=Path,
                           action="append", default=[], metavar="FILE.ssv")
+    validate.add_argument("--no-initialize", dest="initialize", action="store_false",
+                          help="static checks only: do not instantiate and initialize "
+                               "the FMUs")
 
     build = sub.add_parser("build", help="build the FMUs and the arm2 SSP from source")
     build.add_argument("--dest", type=Path, default=Path("build"),
@@ -79,6 +87,7 @@ def _parser() -> argparse.ArgumentParser:
     report = sub.add_parser("report", help="write the paper-reproduction report")
     report.add_argument("path", type=Path, nargs="?", default=Path("ssp/arm2.ssp"))
     report.add_argument("--out", type=Path, default=Path("docs/paper-reproduction.md"))
+    _add_compare_parser(sub)
     return parser
 
 
@@ -92,12 +101,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     settings = RunSettings(stop_time=args.stop_time, step_size=args.step_size,
                            algorithm=args.algorithm, overrides=tuple(args.overrides),
                            parameter_sets=tuple(args.parameter_sets), variables=variables,
-                           event_times=tuple(args.event_times))
+                           event_times=tuple(args.event_times), strict=args.strict)
     from .artifacts import ensure_built
 
+    if args.plot is not None:
+        from .plotting import check_plot_path
+
+        check_plot_path(args.plot)
     if ensure_built(args.path) is not None and not args.quiet:
         print(f"built {args.path} from its sources")
-    observers: list = [CsvWriter(args.output), RunRecordWriter.for_results(args.output)]
+    # The record first: it replaces any earlier one before the CSV is truncated.
+    observers: list = [RunRecordWriter.for_results(args.output), CsvWriter(args.output)]
     recorder = Recorder() if args.plot else None
     if recorder is not None:
         observers.append(recorder)
@@ -113,24 +127,34 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(format_summary(summary))
         print(f"results: {args.output}" + (f", plot: {args.plot}" if args.plot else ""))
+    if summary.verdict == "failed":
+        if args.quiet:
+            print(f"orchestrate: verdict failed: {'; '.join(summary.verdict_reasons)}",
+                  file=sys.stderr)
+        return 1
     return 0
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
+    from .artifacts import ensure_built
     from .run import RunSettings, check
 
     settings = RunSettings(overrides=tuple(args.overrides),
                            parameter_sets=tuple(args.parameter_sets))
+    ensure_built(args.path)
     try:
-        system = check(args.path, settings)
-    except SystemCheckError as err:
+        system = check(args.path, settings, initialize=args.initialize)
+    except (SystemCheckError, InitializationError) as err:
         for problem in err.problems:
             print(f"{args.path}: {problem}", file=sys.stderr)
         print(f"{args.path}: {len(err.problems)} problem(s)", file=sys.stderr)
         return err.exit_code
+    for warning in getattr(system, "warnings", None) or []:
+        print(f"{args.path}: warning: {warning}")
+    initialized = ", every FMU initialized" if args.initialize else ""
     print(f"{args.path}: valid: {len(system.components)} components, "
           f"{len(system.connections)} connections, {len(system.assignments)} parameter "
-          f"values; order {' -> '.join(system.order)}")
+          f"values{initialized}; order {' -> '.join(system.order)}")
     return 0
 
 
@@ -151,6 +175,51 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_compare_parser(sub: argparse._SubParsersAction) -> None:
+    compare = sub.add_parser(
+        "compare", help="check a result CSV against a reference CSV",
+        description="Compare RESULT with REFERENCE column by column on the reference's time "
+        "grid; a column passes when |result - reference| <= atol + rtol*|reference| "
+        "(+ range_tol*(max - min of the reference)) at every reference time. Exit 0 "
+        "within tolerance, 1 not, 2 bad input. See docs/compare.md.")
+    compare.add_argument("result", type=Path, help="result CSV (time first)")
+    compare.add_argument("reference", type=Path, help="reference CSV (time first)")
+    compare.add_argument("--rtol", type=_float, help="relative tolerance (default 1e-5)")
+    compare.add_argument("--atol", type=_float,
+                         help="absolute tolerance, in each column's unit (default 1e-8)")
+    compare.add_argument("--range-tol", type=_float, dest="range_tol",
+                         help="tolerance relative to each column's range (default 0)")
+    compare.add_argument("--tolerance", dest="column_tolerances", action="append", default=[],
+                         metavar="COLUMN=RTOL[,ATOL]",
+                         help="tolerance of one column or pattern (repeatable)")
+    compare.add_argument("--tolerances", type=Path, metavar="FILE.opt",
+                         help="tolerance file (RelTol/AbsTol[.COLUMN], value lines; default: "
+                         "<reference stem>.opt beside the reference, if any)")
+    compare.add_argument("--variables", help="comma-separated reference columns or "
+                         "patterns such as 'body.*' (default: every reference column)")
+    compare.add_argument("--allow-partial", action="store_true",
+                         help="accept a result covering only part of the reference's time")
+    compare.add_argument("--plot", type=Path, metavar="FILE.png",
+                         help="plot result, reference and deviation with its band")
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .comparison import compare, parse_tolerance_override, plot_comparison
+
+    variables = None
+    if args.variables:
+        variables = [v.strip() for v in args.variables.split(",") if v.strip()]
+    overrides = [parse_tolerance_override(text) for text in args.column_tolerances]
+    result = compare(args.result, args.reference, rtol=args.rtol, atol=args.atol,
+                     range_tol=args.range_tol, tolerance=overrides,
+                     tolerances=args.tolerances, variables=variables,
+                     allow_partial=args.allow_partial)
+    print(result.report())
+    if args.plot:
+        print(f"plot: {plot_comparison(result, args.plot)}")
+    return result.exit_code
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -158,7 +227,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv.insert(0, "run")
     args = _parser().parse_args(argv)
     handlers = {"run": _cmd_run, "validate": _cmd_validate, "build": _cmd_build,
-                "report": _cmd_report}
+                "report": _cmd_report, "compare": _cmd_compare}
     try:
         return handlers[args.command](args)
     except OrchestratorError as err:

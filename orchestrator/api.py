@@ -1,0 +1,310 @@
+"""The Python API: run an SSP system and get its results (:func:`simulate`); check
+results against a reference (:func:`orchestrator.comparison.compare`).
+
+    import orchestrator
+
+    result = orchestrator.simulate("ssp/arm2.ssp", stop_time=2.0,
+                                   parameters={"planner.order": 3})
+    df = result.dataframe()              # pandas, time index, columns INSTANCE.VAR
+    df.attrs["units"]["rotation.q"]      # 'rad'
+    result.record["status"]              # the run record, as written to .run.json
+
+Everything the command line does for a run is available here with the same meaning
+(docs/api.md); errors are those of :mod:`orchestrator.errors`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tempfile
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .errors import InputError, OrchestratorError, SimulationError, UsageError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas
+
+    from .comparison import Table
+    from .master import ColumnInfo, RunSummary
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Results of one run: values, units, statistics and the run record.
+
+    Attributes
+    ----------
+    time : ndarray, shape (n,)
+        Time of each row [s].
+    columns : tuple of str
+        Result columns, ``INSTANCE.VARIABLE``, in CSV order (``time`` excluded).
+    values : ndarray, shape (n, len(columns))
+        One column per result column, in the variable's unit.
+    units : dict
+        Column name -> unit (``None`` for a variable without one); ``time`` is ``s``.
+    column_info : tuple of ColumnInfo
+        Per column: component, variable, FMI type, unit, display unit.
+    summary : RunSummary
+        Steps, wall time, event times, FMU warnings, summary values, verdict.
+    record : dict
+        The run record (what ``<output>.run.json`` holds; kept in memory when no
+        ``output`` was given).
+    output : Path or None
+        The CSV written, if any.
+    """
+
+    time: np.ndarray = field(repr=False)
+    columns: tuple[str, ...] = field(repr=False)
+    values: np.ndarray = field(repr=False)
+    units: dict[str, str | None] = field(repr=False)
+    column_info: tuple[ColumnInfo, ...] = field(repr=False)
+    summary: RunSummary = field(repr=False)
+    record: dict[str, Any] = field(repr=False)
+    output: Path | None = None
+
+    def __repr__(self) -> str:
+        span = f"{self.time[0]:g} .. {self.time[-1]:g} s" if len(self.time) else "no rows"
+        return (f"SimulationResult({len(self.time)} rows, {span}, {len(self.columns)} columns, "
+                f"{self.status}, verdict {self.verdict or '-'})")
+
+    @property
+    def status(self) -> str:
+        """``completed`` or ``failed``."""
+        return self.summary.status
+
+    @property
+    def verdict(self) -> str:
+        """``passed``, ``warnings`` or ``failed`` (see ``summary.verdict_reasons``)."""
+        return self.summary.verdict
+
+    def __len__(self) -> int:
+        return len(self.time)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """One column by name (``"time"`` included)."""
+        if name == "time":
+            return self.time
+        try:
+            return self.values[:, self.columns.index(name)]
+        except ValueError:
+            raise KeyError(f"no result column '{name}'") from None
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """``{"time": ..., "INSTANCE.VAR": ...}`` as float arrays (views, not copies)."""
+        return {"time": self.time, **{n: self.values[:, k] for k, n in enumerate(self.columns)}}
+
+    def structured(self) -> np.ndarray:
+        """A numpy structured array, ``time`` first (the layout of ``fmpy.simulate_fmu``)."""
+        dtype = [("time", np.float64), *((n, np.float64) for n in self.columns)]
+        table = np.empty(len(self.time), dtype=dtype)
+        for name, column in self.arrays().items():
+            table[name] = column
+        return table
+
+    def dataframe(self) -> pandas.DataFrame:
+        """A pandas DataFrame indexed by ``time`` [s], one column per result column.
+
+        Integer and Boolean variables get integer and bool columns, Real ones float.
+        ``df.attrs["units"]`` maps each column (and ``time``) to its unit, ``None``
+        where the variable has none.
+        """
+        import pandas as pd
+
+        kinds = {c.name: c.type for c in self.column_info}
+        data: dict[str, np.ndarray] = {}
+        for index, name in enumerate(self.columns):
+            column = self.values[:, index]
+            kind = kinds.get(name, "Real")
+            if kind in ("Integer", "Enumeration"):
+                column = column.astype(np.int64)
+            elif kind == "Boolean":
+                column = column != 0
+            data[name] = column
+        frame = pd.DataFrame(data, index=pd.Index(self.time, name="time"))
+        frame.attrs["units"] = dict(self.units)
+        return frame
+
+    def to_table(self) -> Table:
+        """The result as a :class:`orchestrator.comparison.Table` (what ``compare`` reads)."""
+        from .comparison import Table
+
+        source = str(self.output) if self.output is not None else "simulation result"
+        columns = {name: self.values[:, k] for k, name in enumerate(self.columns)}
+        units = {k: v for k, v in self.units.items() if v and k != "time"}
+        return Table.from_arrays(source, self.time, columns, units)
+
+
+def _parameter_text(name: str, value: Any) -> str:
+    """A ``parameters`` value as the text ``--set`` would take."""
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    if isinstance(value, str):
+        return value
+    if isinstance(value, (Sequence, np.ndarray)) and not isinstance(value, (bytes, bytearray)):
+        return " ".join(_parameter_text(name, item) for item in value)
+    raise UsageError(f"parameters['{name}']: {type(value).__name__} {value!r} is not a "
+                     "number, bool, string or sequence of numbers")
+
+
+def _overrides(parameters: Mapping[str, Any] | None) -> tuple[tuple[str, str], ...]:
+    if not parameters:
+        return ()
+    pairs = []
+    for name, value in parameters.items():
+        if not isinstance(name, str) or "." not in name or not name.split(".", 1)[1]:
+            raise UsageError(f"parameters: {name!r} is not 'INSTANCE.VARIABLE'")
+        pairs.append((name, _parameter_text(name, value)))
+    return tuple(pairs)
+
+
+def _variables(variables: str | Iterable[str] | None) -> tuple[str, ...] | None:
+    if variables is None:
+        return None
+    if isinstance(variables, str):
+        variables = variables.split(",")
+    chosen = tuple(v.strip() for v in variables if v.strip())
+    if not chosen:
+        raise UsageError("variables: no column named")
+    return chosen
+
+
+def _number(name: str, value: float | None) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise UsageError(f"{name}: {value!r} is not a number of seconds")
+    value = float(value)
+    if not math.isfinite(value):
+        raise UsageError(f"{name}: {value!r} is not finite")
+    return value
+
+
+def _result(recorder: Any, record: dict[str, Any], output: Path | None) -> SimulationResult:
+    info = recorder.summary.info
+    names = tuple(recorder.columns[1:])
+    rows = np.array(recorder.rows, dtype=np.float64).reshape(len(recorder.rows), len(names) + 1)
+    units: dict[str, str | None] = {"time": "s"}
+    units.update({c.name: c.unit for c in info.columns})
+    for name in names:
+        units.setdefault(name, None)
+    return SimulationResult(rows[:, 0].copy(), names, rows[:, 1:].copy(), units,
+                            tuple(info.columns), recorder.summary, record, output)
+
+
+def _read_record(path: Path) -> dict[str, Any]:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def simulate(path: Path | str, *, stop_time: float | None = None,
+             step_size: float | None = None, algorithm: str | None = None,
+             parameters: Mapping[str, Any] | None = None,
+             parameter_sets: Sequence[Path | str] = (),
+             variables: str | Sequence[str] | None = None,
+             event_times: Sequence[float] = (),
+             output: Path | str | None = None, strict: bool = False) -> SimulationResult:
+    """Run an SSP system and return its results.
+
+    Parameters
+    ----------
+    path : Path or str
+        ``.ssp`` archive, unpacked SSP folder or ``.ssd`` file. The project's own
+        ``ssp/arm2.ssp`` is built (or rebuilt) from its sources first when needed.
+    stop_time, step_size : float, optional
+        [s]; default: the SSD's ``DefaultExperiment`` stop time and step annotation
+        (else 1 ms).
+    algorithm : {"gauss-seidel", "jacobi"}, optional
+        Default: the SSD's annotation, else Gauss-Seidel.
+    parameters : mapping, optional
+        ``{"INSTANCE.VAR": value}``, applied last like ``--set``; values are numbers,
+        bools, strings, or sequences of numbers (written space-separated, e.g. a
+        via-point table ``[0, 1, 5, 10]``).
+    parameter_sets : sequence of path
+        System-level ``.ssv`` files (names ``INSTANCE.VAR``), applied in order before
+        ``parameters``.
+    variables : str or sequence of str, optional
+        Result columns, names or patterns (``"body.*"``); default every output.
+    event_times : sequence of float
+        Extra communication points [s].
+    output : Path or str, optional
+        Also write the CSV and its ``.run.json`` run record there.
+    strict : bool
+        Any FMU warning fails the run: :class:`SimulationError` is raised after the
+        run completed (its ``result`` holds every row).
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    InputError
+        Invalid files, parameters or settings (exit code 2 on the command line),
+        including an FMU rejecting its values at initialization.
+    SimulationError
+        A component failed, an output became NaN/inf, or (``strict``) an FMU warned.
+        The exception's ``result`` attribute is the :class:`SimulationResult` of the
+        rows computed up to the failure (``None`` if no row was computed).
+    """
+    from fmus.build import BuildError
+
+    from .artifacts import ensure_built
+    from .observers import CsvWriter, Recorder, RunRecordWriter
+    from .run import RunSettings
+    from .run import simulate as run_system
+
+    path = Path(path)
+    settings = RunSettings(
+        stop_time=_number("stop_time", stop_time), step_size=_number("step_size", step_size),
+        algorithm=algorithm, overrides=_overrides(parameters),
+        parameter_sets=tuple(Path(p) for p in parameter_sets), variables=_variables(variables),
+        event_times=tuple(_number("event_times", t) for t in event_times),  # type: ignore[misc]
+        strict=bool(strict))
+    try:
+        ensure_built(path)
+    except BuildError as err:  # the project's own archive: its sources do not build
+        raise InputError(f"{path}: cannot be built from its sources: {err}") from None
+    recorder = Recorder()
+    output_path = Path(output) if output is not None else None
+    with tempfile.TemporaryDirectory(prefix="orchestrate_api_") as tmp:
+        if output_path is not None:
+            writer = RunRecordWriter.for_results(output_path)
+            observers: list[Any] = [CsvWriter(output_path), writer, recorder]
+        else:
+            writer = RunRecordWriter(Path(tmp) / "run.json")
+            observers = [writer, recorder]
+        try:
+            run_system(path, settings, observers)
+        except OrchestratorError as err:
+            partial = None
+            if recorder.summary is not None and recorder.rows:
+                partial = _result(recorder, _read_record(writer.path), output_path)
+            err.result = partial  # type: ignore[attr-defined]
+            raise
+        result = _result(recorder, _read_record(writer.path), output_path)
+    if strict and result.verdict == "failed":
+        first = min(((name, entry) for name, entries in result.summary.warnings.items()
+                     for entry in entries), key=lambda item: item[1].time, default=None)
+        checks = list(getattr(result.summary, "check_warnings", []) or [])
+        if first is not None:
+            component, time, detail = first[0], first[1].time, first[1].message
+        else:  # only warnings of the system check (units, ranges): no component to name
+            component, time, detail = "(system)", result.time[0], checks[0] if checks else ""
+        detail = f"; first warning: {detail}" if detail else ""
+        error = SimulationError(component, time,
+                                "; ".join(result.summary.verdict_reasons) + detail)
+        error.result = result  # type: ignore[attr-defined]
+        raise error
+    return result
