@@ -716,7 +716,7 @@ def _section_trajectories(quintic: Run, cubic: Run, times: list[float],
                      f"{_g(np.max(np.abs(cubic.col(f'planner.{j}.qdd'))))} {UNITS[j][2]}"])
     lines += _table(["joint", "peak |q̇|", "peak |q̈|"], rows)
     lines += [f"![trajectories](figures/{FIGURES[1]})", "",
-              "Errata (decided in the project specification; in short):", "",
+              "Errata (the project's decisions, in full in `docs/errata.md`; in short):", "",
               "- **E1** Table 1 prints centimetres, but the numbers are millimetres (a "
               "315.5–465.5 stretch on a 0.47 m arm; ADAMS loads in N·mm). We use metres.",
               "- **E2** Eq. (29)–(32) as printed do not meet their own boundary conditions "

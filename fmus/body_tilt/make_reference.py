@@ -8,7 +8,8 @@ Writes, next to this script:
   ``tau_load.*`` in closed form; ``phi``, ``phi_dot``, ``tilt`` by
   ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-10, atol 1e-12) of the body ODE
   driven by the exact, continuous trajectory;
-* ``BodyTilt_ref.opt`` -- the experiment (start, stop, step, tolerance).
+* ``BodyTilt_ref.opt`` -- the sidecar (``fmus/sidecar.py``): the experiment, every
+  parameter of the run, the input file and the comparison tolerances.
 
 Nothing here imports the FMU code: the trajectory is computed by solving the 6x6
 boundary-condition system of each quintic segment, the point-mass accelerations are
@@ -30,8 +31,23 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from fmus.sidecar import write_sidecar
+
 HERE = Path(__file__).resolve().parent
 START, STOP, STEP = 0.0, 15.0, 0.01
+# Communication step (= output interval) of the FMU run the tolerances were measured
+# with: inputs from the 0.01-s CSV, interpolated linearly by fmpy in between.
+RUN_STEP = 0.001
+# Max |FMU - reference| per output, measured with `fmpy simulate` as the sidecar says:
+# `python -m tests.reference_runs`. The sidecar's tolerances are 5-10x these. The
+# direct-feedthrough outputs (end.*, load.*, tau_load.*) are exact in the FMU; their
+# error is fmpy's recording convention (outputs recorded before the inputs of the same
+# time are set: one step of lag), first order in RUN_STEP.
+MEASURED: dict[str, float] = {
+    "tilt": 6.41e-05, "phi": 1.23e-06, "phi_dot": 5.27e-06, "end.x": 0.000469,
+    "end.y": 5.91e-05, "end.z": 0.000301, "load.rotation": 0.00808, "load.stretch": 0.0577,
+    "tau_load.rotation": 0.00808, "tau_load.stretch": 0.000144,
+}
 
 # Table 1 (errata E1: millimetres, here metres), rest-to-rest at every via point.
 VIA_TIMES = np.array([0.0, 5.0, 10.0, 15.0])
@@ -260,8 +276,10 @@ def main() -> None:
         outputs[name] = values[name]
     write_csv(HERE / "BodyTilt_in.csv", inputs)
     write_csv(HERE / "BodyTilt_ref.csv", outputs)
-    (HERE / "BodyTilt_ref.opt").write_text(
-        f"StartTime, {START!r}\nStopTime, {STOP!r}\nStepSize, {STEP!r}\nRelTol, 1e-06\n")
+    write_sidecar(HERE / "BodyTilt_ref.opt", start=START, stop=STOP, step=STEP,
+                  output_interval=RUN_STEP, fmu="BodyTilt.fmu", input_file="BodyTilt_in.csv",
+                  start_values=PARAMETERS, measured=MEASURED,
+                  scales={name: float(np.max(np.abs(outputs[name]))) for name in OUTPUTS})
     tilts = {5: values["tilt"], 3: body_response(t, order=3)["tilt"]}
     print(f"tilt [deg] per segment, sampled every {STEP:g} s")
     for k in range(len(VIA_TIMES) - 1):

@@ -22,7 +22,9 @@ Writes beside this file:
 
 * ``QuinticPlanner_ref.csv`` — order 5, default parameters (Table 1 in SI);
 * ``QuinticPlanner_cubic_ref.csv`` — order 3, same table;
-* ``QuinticPlanner_ref.opt`` — StartTime, StopTime, StepSize, RelTol.
+* ``QuinticPlanner_ref.opt`` / ``QuinticPlanner_cubic_ref.opt`` — the sidecars
+  (``fmus/sidecar.py``): experiment, every parameter of the run (``order`` and the
+  via-point tables as the FMU's String values), comparison tolerances.
 
 Run: ``python fmus/quintic_planner/make_reference.py``. The output is deterministic.
 """
@@ -33,6 +35,8 @@ import math
 from pathlib import Path
 
 import numpy as np
+
+from fmus.sidecar import write_sidecar
 
 HERE = Path(__file__).resolve().parent
 
@@ -46,7 +50,23 @@ TABLE_1 = {
 }
 SUFFIXES = ("q", "qd", "qdd", "qddd")
 START, STOP, STEP = 0.0, 15.0, 0.01
-RELTOL = 1e-12
+# Max |FMU - reference| per column, measured with `fmpy simulate` as each sidecar says
+# (communication step 0.01 s): `python -m tests.reference_runs`. The sidecars'
+# tolerances are 5-10x these, at least 10 ulp of the column (fmus/sidecar.py).
+MEASURED: dict[int, dict[str, float]] = {
+    5: {"rotation.q": 4.44e-15, "rotation.qd": 3.66e-15, "rotation.qdd": 2.66e-15,
+        "rotation.qddd": 2.22e-15, "stretch.q": 4.44e-16, "stretch.qd": 2.12e-16,
+        "stretch.qdd": 1.41e-16, "stretch.qddd": 1.11e-16, "lateral.q": 3.33e-16,
+        "lateral.qd": 2.5e-16, "lateral.qdd": 2.62e-16, "lateral.qddd": 1.25e-16,
+        "vertical.q": 4.72e-16, "vertical.qd": 2.56e-16, "vertical.qdd": 1.32e-16,
+        "vertical.qddd": 1.25e-16, "next_event_time": 0.0},
+    3: {"rotation.q": 1.33e-15, "rotation.qd": 5.55e-16, "rotation.qdd": 4.44e-16,
+        "rotation.qddd": 5.55e-17, "stretch.q": 1.11e-16, "stretch.qd": 4.34e-17,
+        "stretch.qdd": 2.08e-17, "stretch.qddd": 5.2e-18, "lateral.q": 5.55e-17,
+        "lateral.qd": 3.64e-17, "lateral.qdd": 2.08e-17, "lateral.qddd": 0.0,
+        "vertical.q": 5.55e-17, "vertical.qd": 4.7e-17, "vertical.qdd": 2.08e-17,
+        "vertical.qddd": 1.73e-18, "next_event_time": 0.0},
+}
 
 
 def boundary_matrix(order: int) -> np.ndarray:
@@ -139,19 +159,31 @@ def write_csv(path: Path, header: list[str], rows: list[list[float]]) -> None:
 
 
 REFERENCE_FILES = ("QuinticPlanner_ref.csv", "QuinticPlanner_cubic_ref.csv",
-                   "QuinticPlanner_ref.opt")
+                   "QuinticPlanner_ref.opt", "QuinticPlanner_cubic_ref.opt")
+
+
+def start_values(order: int) -> dict[str, object]:
+    """Every parameter of the planner run of ``order`` (the tables as FMU Strings)."""
+    values: dict[str, object] = {"order": order,
+                                 "via_times": " ".join(repr(t) for t in VIA_TIMES)}
+    for axis, via in TABLE_1.items():
+        values[f"{axis}.via"] = " ".join(repr(q) for q in via)
+    return values
 
 
 def main(dest: Path = HERE) -> list[Path]:
     """Write the reference files into ``dest`` (default: beside this script)."""
     dest.mkdir(parents=True, exist_ok=True)
-    ref, cubic, options = (dest / name for name in REFERENCE_FILES)
-    for order, path in ((5, ref), (3, cubic)):
+    ref, cubic, ref_opt, cubic_opt = (dest / name for name in REFERENCE_FILES)
+    for order, path, opt in ((5, ref, ref_opt), (3, cubic, cubic_opt)):
         header, rows = table(order)
         write_csv(path, header, rows)
-    opt = f"StartTime, {START!r}\nStopTime, {STOP!r}\nStepSize, {STEP!r}\nRelTol, {RELTOL!r}\n"
-    options.write_text(opt, encoding="ascii", newline="\n")
-    return [ref, cubic, options]
+        scales = dict(zip(header[1:], np.max(np.abs(np.array(rows)[:, 1:]), axis=0)))
+        write_sidecar(opt, start=START, stop=STOP, step=STEP, output_interval=STEP,
+                      fmu="QuinticPlanner.fmu", start_values=start_values(order),
+                      measured=MEASURED[order],
+                      scales={name: float(value) for name, value in scales.items()})
+    return [ref, cubic, ref_opt, cubic_opt]
 
 
 if __name__ == "__main__":

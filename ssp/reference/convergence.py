@@ -221,7 +221,7 @@ def report(result: dict) -> str:
         "Jacobi's, strictly first order (p = 1.00), and it stays a lead of h (not Tc)",
         "below Tc. The body, stepped after the drives, also receives the leading",
         f"motion: its tilt error is {tilt_ratio:.1f}× Jacobi's. At the default h = 1 ms",
-        "this lead alone breaks the issue's rotation tracking bound",
+        "this lead alone breaks the project's rotation tracking bound",
         "(max |q − q_plan| = 1.18e-3 rad > 1e-3 rad), which is why the SSD selects",
         "Jacobi. Gauss–Seidel still converges to the same reference as h → 0.",
         "",

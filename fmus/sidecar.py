@@ -1,0 +1,126 @@
+"""The ``.opt`` sidecar of a reference CSV: how to reproduce it and how closely to compare.
+
+Every reference ``<name>_ref.csv`` of the project has ``<name>_ref.opt`` beside it, in
+the ``key, value`` line form of the FMI cross-check ``.opt`` files (the value is the
+rest of the line after the first comma, so it may hold spaces), written by the same
+script that writes the CSV. Keys:
+
+``StartTime``, ``StopTime``, ``StepSize``
+    The experiment [s], as in the FMI cross-check: ``StepSize`` is the spacing of the
+    reference's time column.
+``OutputInterval``
+    [s] ``fmpy simulate --output-interval`` of the run that reproduces the reference
+    and that the tolerances were measured with (fmpy steps a co-simulation FMU with
+    its output interval); it may be finer than ``StepSize``: the comparison is made
+    on the reference's times.
+``FMU``
+    The FMU file the reference is for (``JointMotor.fmu``, ...), when it is one FMU.
+``InputFile``
+    The input CSV (relative to the ``.opt``), when the FMU has inputs.
+``StartValue.<variable>``
+    Every parameter and start value the reference assumes, in the FMU's own type
+    (``0`` for an Integer, ``0 5 10 15`` for a String).
+``RelTol``, ``AbsTol``, ``RelTol.<column>``, ``AbsTol.<column>``
+    The comparison band ``|result - reference| <= AbsTol + RelTol * |reference|`` used
+    by ``orchestrate compare``; per-column entries win over the global ones.
+``MeasuredError.<column>``
+    Max |result - reference| measured when the tolerance was set, with the run the
+    other keys describe. ``AbsTol.<column>`` is :func:`tolerance_for` of it: at most 10
+    times the measured error.
+
+Lines starting with ``#`` and blank lines are comments. Only the standard library is
+used; nothing here runs a model.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+
+#: Relative size of one unit in the last place of a double.
+EPS = 2.220446049250313e-16
+
+
+def tolerance_for(measured: float, scale: float = 0.0) -> float:
+    """The absolute tolerance for a measured max error: 10 x the error, rounded down
+    to one significant digit (so between 5 and 10 times it).
+
+    ``scale`` (the column's largest magnitude) sets a floor of one unit in the last
+    place, ``EPS * scale``, for columns that matched to the last bit: a band of zero
+    would fail on any other platform's rounding.
+    """
+    value = 10.0 * max(measured, EPS * scale)
+    if value == 0.0:
+        return 0.0
+    exponent = math.floor(math.log10(value))
+    digit = math.floor(value / 10.0**exponent * (1 + 1e-12))
+    return float(f"{digit}e{exponent}")
+
+
+def format_value(value: object) -> str:
+    """A value as the ``.opt`` file writes it: shortest round-trip floats, ints, text."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value + 0.0)
+    return str(value)
+
+
+def write_sidecar(path: Path, *, start: float, stop: float, step: float,
+                  output_interval: float, fmu: str | None = None,
+                  input_file: str | None = None,
+                  start_values: Mapping[str, object] | None = None,
+                  measured: Mapping[str, float] | None = None,
+                  scales: Mapping[str, float] | None = None) -> Path:
+    """Write the ``.opt`` sidecar of one reference (see the module docstring).
+
+    Parameters
+    ----------
+    measured : mapping, optional
+        Column -> max |error| measured [column unit]; each gives ``AbsTol.<column>``
+        (:func:`tolerance_for`) and ``MeasuredError.<column>``. The global band is then
+        ``RelTol, 0`` and ``AbsTol, 0``: every compared column has its own entry.
+    scales : mapping, optional
+        Column -> largest |value| of the reference, for the one-ulp floor.
+    """
+    lines = [f"StartTime, {format_value(float(start))}",
+             f"StopTime, {format_value(float(stop))}",
+             f"StepSize, {format_value(float(step))}",
+             f"OutputInterval, {format_value(float(output_interval))}"]
+    if fmu is not None:
+        lines.append(f"FMU, {fmu}")
+    if input_file is not None:
+        lines.append(f"InputFile, {input_file}")
+    for name, value in (start_values or {}).items():
+        lines.append(f"StartValue.{name}, {format_value(value)}")
+    if measured:
+        lines += ["RelTol, 0.0", "AbsTol, 0.0"]
+        for column, error in measured.items():
+            scale = (scales or {}).get(column, 0.0)
+            lines.append(f"AbsTol.{column}, {format_value(tolerance_for(error, scale))}")
+        for column, error in measured.items():
+            lines.append(f"MeasuredError.{column}, {format_value(float(error))}")
+    path = Path(path)
+    path.write_text("\n".join(lines) + "\n", encoding="ascii", newline="\n")
+    return path
+
+
+def read_sidecar(path: Path) -> dict[str, str]:
+    """The ``key -> value`` text of a sidecar (comments and blank lines skipped).
+
+    Raises
+    ------
+    ValueError
+        A line that is not ``key, value``, naming the file and line.
+    """
+    entries: dict[str, str] = {}
+    for number, raw in enumerate(Path(path).read_text(encoding="utf-8").splitlines(), 1):
+        line = raw.strip()
+        if not line or line.startswith("#"):
+            continue
+        key, sep, value = line.partition(",")
+        if not sep or not key.strip():
+            raise ValueError(f"{path}: line {number}: {line!r} is not 'key, value'")
+        entries[key.strip()] = value.strip()
+    return entries

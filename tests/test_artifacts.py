@@ -1,0 +1,191 @@
+"""When ``orchestrate ssp/arm2.ssp`` rebuilds the archive: by the content of its
+sources (a build manifest of SHA-256 digests stored inside the archive), never by
+file times. Every test works on copies of the sources and an archive in a temporary
+folder; the repository's own ``ssp/arm2.ssp`` is never built here."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import zipfile
+from pathlib import Path
+
+import pytest
+
+import fmus.build as fmu_build
+from fmus.build import FmuSource
+from orchestrator import artifacts
+from orchestrator.errors import UsageError
+
+pytestmark = pytest.mark.integration
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture()
+def sandbox(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict[str, Path]:
+    """Copies (times preserved) of ssp/arm2 and fmus/, wired in as the build's sources;
+    the archive lives in ``tmp_path``."""
+    sources = tmp_path / "ssp" / "arm2"
+    shutil.copytree(REPO / "ssp" / "arm2", sources)
+    fmus = tmp_path / "fmus"
+    shutil.copytree(REPO / "fmus", fmus, ignore=shutil.ignore_patterns("__pycache__"))
+    archive = tmp_path / "ssp" / "arm2.ssp"
+    copies = {name: FmuSource(s.model_identifier, fmus / s.folder.name, s.modules)
+              for name, s in fmu_build.FMU_SOURCES.items()}
+    monkeypatch.setattr(fmu_build, "FMU_SOURCES", copies)
+    monkeypatch.setattr(fmu_build, "COMMON_MODULE", fmus / "common" / "arm2_fmi.py")
+    monkeypatch.setattr(artifacts, "SSP_SOURCES", sources)
+    monkeypatch.setattr(artifacts, "SSP_ARCHIVE", archive)
+    return {"sources": sources, "fmus": fmus, "archive": archive}
+
+
+def _edit_keeping_time(path: Path, old: str, new: str) -> None:
+    """Change ``path``'s content and give it back its old modification time (cp -p)."""
+    stat = path.stat()
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new, 1))
+    os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+    assert path.stat().st_mtime_ns == stat.st_mtime_ns
+
+
+def _member(archive: Path, name: str) -> bytes:
+    with zipfile.ZipFile(archive) as packed:
+        return packed.read(name)
+
+
+def test_missing_archive_is_built_and_then_left_alone(sandbox) -> None:
+    archive = sandbox["archive"]
+    assert artifacts.ensure_built(archive) == archive
+    stamp = archive.stat().st_mtime_ns
+    assert artifacts.ensure_built(archive) is None  # untouched sources: no rebuild
+    assert archive.stat().st_mtime_ns == stamp
+
+
+def test_edited_fmu_source_with_preserved_time_is_rebuilt(sandbox) -> None:
+    archive = sandbox["archive"]
+    artifacts.ensure_built(archive)
+    model = sandbox["fmus"] / "joint_motor" / "joint_motor_model.py"
+    os.utime(archive, (0, 0))  # the archive even looks older than nothing: times are ignored
+    assert artifacts.ensure_built(archive) is None
+    _edit_keeping_time(model, '"""', '"""Edited copy. ')
+    assert artifacts.ensure_built(archive) == archive
+    fmus = [name for name, s in fmu_build.FMU_SOURCES.items() if s.folder == model.parent]
+    assert fmus
+    with zipfile.ZipFile(archive) as packed:
+        for name in fmus:
+            with zipfile.ZipFile(packed.open(f"resources/{name}.fmu")) as fmu:
+                assert fmu.read("resources/joint_motor_model.py") == model.read_bytes()
+    assert artifacts.ensure_built(archive) is None
+
+
+def test_edited_parameter_set_with_preserved_time_is_rebuilt(sandbox) -> None:
+    archive = sandbox["archive"]
+    artifacts.ensure_built(archive)
+    ssv = sandbox["sources"] / "parameters" / "physical" / "body.ssv"
+    _edit_keeping_time(ssv, 'name="slope_deg"', 'name="slope_deg" ')
+    assert artifacts.ensure_built(archive) == archive
+    assert _member(archive, "parameters/physical/body.ssv") == ssv.read_bytes()
+
+
+def test_touched_but_unchanged_sources_are_not_rebuilt(sandbox) -> None:
+    archive = sandbox["archive"]
+    artifacts.ensure_built(archive)
+    os.utime(archive, (0, 0))
+    for path in [*sandbox["sources"].rglob("*"), *sandbox["fmus"].rglob("*.py")]:
+        os.utime(path)  # every source newer than the archive, same bytes
+    assert artifacts.ensure_built(archive) is None
+
+
+def test_archive_without_manifest_or_broken_is_rebuilt(sandbox) -> None:
+    archive = sandbox["archive"]
+    artifacts.ensure_built(archive)
+    with zipfile.ZipFile(archive) as packed:
+        kept = [(i.filename, packed.read(i)) for i in packed.infolist()
+                if i.filename != artifacts.MANIFEST_ENTRY]
+    fmu_build.write_zip(archive, kept)  # an archive from an older builder
+    assert artifacts.stored_manifest(archive) is None
+    assert artifacts.ensure_built(archive) == archive
+    archive.write_bytes(b"not a zip")
+    assert artifacts.ensure_built(archive) == archive
+    assert artifacts.is_current(archive)
+
+
+def test_manifest_names_every_input_of_the_archive(sandbox) -> None:
+    manifest = artifacts.source_manifest()
+    files = manifest["files"]
+    ssp_files = {f"ssp/{p.relative_to(sandbox['sources']).as_posix()}"
+                 for p in sandbox["sources"].rglob("*") if p.is_file()}
+    assert ssp_files <= set(files) and "ssp/SystemStructure.ssd" in files
+    assert {"QuinticPlanner", "BodyTilt"} < set(fmu_build.FMU_SOURCES)
+    for model, source in fmu_build.FMU_SOURCES.items():
+        for arc in (f"resources/{source.script.name}",
+                    *(f"resources/{module}.py" for module in source.modules),
+                    "resources/arm2_fmi.py", "resources/pythonfmu/fmi2slave.py",
+                    "binaries/linux64/libpythonfmu-export.so"):
+            assert f"fmu/{model}/{arc}" in files, (model, arc)
+    for module in ("joint_motor_model", "quintic_planner_model", "body_tilt_model"):
+        assert any(key.endswith(f"/resources/{module}.py") for key in files), module
+    assert {"builder/build.py", "builder/artifacts.py"} <= set(files)
+    import pythonfmu
+
+    assert manifest["pythonfmu"] == pythonfmu.__version__
+    digest = files["ssp/parameters/table1.ssv"]
+    import hashlib
+
+    assert digest == hashlib.sha256(
+        (sandbox["sources"] / "parameters" / "table1.ssv").read_bytes()).hexdigest()
+
+
+def test_added_or_removed_source_file_changes_the_manifest(sandbox) -> None:
+    before = artifacts.source_manifest()
+    extra = sandbox["sources"] / "parameters" / "study.ssv"
+    shutil.copy2(sandbox["sources"] / "parameters" / "table1.ssv", extra)
+    added = artifacts.source_manifest()
+    assert "ssp/parameters/study.ssv" in added["files"] and added != before
+    extra.unlink()
+    assert artifacts.source_manifest() == before
+
+
+def test_pythonfmu_version_is_part_of_the_manifest(sandbox,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    archive = sandbox["archive"]
+    artifacts.ensure_built(archive)
+    monkeypatch.setattr(artifacts.pythonfmu, "__version__", "0.0.0-other")
+    assert not artifacts.is_current(archive)
+
+
+def test_stored_manifest_is_the_manifest_of_the_sources(arm2_ssp: Path) -> None:
+    """The session archive (built from the repository) carries the repository's manifest,
+    as readable JSON."""
+    stored = json.loads(_member(arm2_ssp, artifacts.MANIFEST_ENTRY))
+    assert stored == artifacts.source_manifest()
+
+
+def test_other_paths_are_never_built(sandbox, tmp_path: Path) -> None:
+    other = tmp_path / "other.ssp"
+    assert artifacts.ensure_built(other) is None and not other.exists()
+    assert artifacts.ensure_built(sandbox["sources"] / "SystemStructure.ssd") is None
+    with pytest.raises(UsageError, match="holds the sources"):
+        artifacts.ensure_built(sandbox["sources"])
+    assert not sandbox["archive"].exists()
+
+
+def test_component_parameter_sets_share_one_name() -> None:
+    """Tools that apply one named parameter set to every component (Ecos) need all
+    component-level sets of the archive to carry the same set name."""
+    import xml.etree.ElementTree as ET
+
+    ssd_ns = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
+    sources = REPO / "ssp" / "arm2"
+    ssd = ET.parse(sources / "SystemStructure.ssd").getroot()
+    names = {}
+    for component in ssd.iter(f"{ssd_ns}Component"):
+        bindings = list(component.iter(f"{ssd_ns}ParameterBinding"))
+        assert len(bindings) == 1, component.get("name")
+        ssv = ET.parse(sources / bindings[0].get("source")).getroot()
+        names[component.get("name")] = ssv.get("name")
+    assert set(names) == {"planner", "rotation", "stretch", "lateral", "vertical", "body"}
+    assert set(names.values()) == {"arm2"}, names

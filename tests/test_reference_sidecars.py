@@ -1,0 +1,193 @@
+"""Every reference CSV is usable on its own: its ``.opt`` sidecar states every start value
+and the input file of the run that reproduces it (the values the reference script
+used), and tolerances for ``orchestrate compare`` that the run meets and that are at
+most 10 times its measured error."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmus.body_tilt import make_reference as body_ref
+from fmus.joint_motor import make_reference as motor_ref
+from fmus.quintic_planner import make_reference as planner_ref
+from fmus.sidecar import EPS, format_value, read_sidecar, tolerance_for, write_sidecar
+from orchestrator.comparison import compare, read_table
+
+from . import reference_runs
+
+pytestmark = pytest.mark.integration
+
+REPO = Path(__file__).resolve().parents[1]
+ARM2_REF = REPO / "ssp" / "reference" / "arm2_ref.csv"
+JOINTS = tuple(motor_ref.PAPER_SET)
+ALL_REFERENCES = sorted([*(REPO / "fmus").glob("*/*_ref.csv"), ARM2_REF])
+
+
+def _check_band(name: str, entries: dict[str, str], measured_now: float, scale: float) -> None:
+    """The run is inside the band, and the band is at most 10x what the run measures
+    (one ulp of the column where it matches to the last bit)."""
+    tolerance = float(entries[f"AbsTol.{name}"])
+    assert measured_now <= tolerance, f"{name}: {measured_now:.3g} > AbsTol {tolerance:.3g}"
+    assert tolerance <= 10 * max(measured_now, EPS * scale), (
+        f"{name}: AbsTol {tolerance:.3g} > 10x the measured {measured_now:.3g}: "
+        "re-measure (python -m tests.reference_runs) and update the script's table")
+    recorded = float(entries[f"MeasuredError.{name}"])
+    assert tolerance == tolerance_for(recorded, scale) or tolerance == tolerance_for(recorded)
+
+
+def test_every_reference_has_a_sidecar_with_a_band_per_column() -> None:
+    names = {p.name for p in ALL_REFERENCES}
+    assert {f"JointMotor_{j}_ref.csv" for j in JOINTS} | {
+        "JointMotor_servo_ref.csv", "QuinticPlanner_ref.csv", "QuinticPlanner_cubic_ref.csv",
+        "BodyTilt_ref.csv", "arm2_ref.csv"} <= names
+    for csv in ALL_REFERENCES:
+        opt = csv.with_suffix(".opt")
+        assert opt.is_file(), f"{csv.name} has no sidecar"
+        entries = read_sidecar(opt)
+        columns = read_table(csv).names
+        assert float(entries["RelTol"]) == 0.0 and float(entries["AbsTol"]) == 0.0
+        assert {f"AbsTol.{c}" for c in columns} <= set(entries), opt.name
+        assert float(entries["StartTime"]) == read_table(csv).time[0]
+        assert float(entries["StopTime"]) == pytest.approx(read_table(csv).time[-1], abs=1e-12)
+        input_file = entries.get("InputFile")
+        if input_file is not None:
+            inputs = read_table(opt.parent / input_file)
+            assert inputs.time[0] <= float(entries["StartTime"])
+            assert inputs.time[-1] >= float(entries["StopTime"]) - 1e-12
+
+
+@pytest.mark.parametrize("opt", reference_runs.FMU_SIDECARS, ids=lambda p: p.stem)
+def test_fmu_run_as_the_sidecar_says_meets_its_tolerances(fmu_dir: Path, opt: Path) -> None:
+    run = reference_runs.load(opt)
+    comparison = reference_runs.compare_run(run, reference_runs.simulate(run, fmu_dir))
+    reference = read_table(run.csv)
+    for column in comparison.columns:
+        scale = float(np.max(np.abs(reference.column(column.name))))
+        _check_band(column.name, run.entries, column.max_abs_deviation, scale)
+    assert comparison.passed and comparison.exit_code == 0
+
+
+def _typed(entries: dict[str, str]) -> dict[str, str]:
+    return {k.removeprefix("StartValue."): v for k, v in entries.items()
+            if k.startswith("StartValue.")}
+
+
+@pytest.mark.parametrize("joint", JOINTS)
+def test_open_loop_sidecar_holds_the_values_the_reference_used(joint: str) -> None:
+    opt = motor_ref.HERE / f"JointMotor_{joint}_ref.opt"
+    entries = read_sidecar(opt)
+    values = _typed(entries)
+    expected = motor_ref.open_loop_start_values(joint)
+    assert values == {k: format_value(v) for k, v in expected.items()}
+    assert entries["InputFile"] == "JointMotor_in.csv"
+    assert entries["FMU"] == motor_ref.FMU_OF_JOINT[joint]
+    inputs = read_table(motor_ref.HERE / "JointMotor_in.csv")
+    assert np.all(inputs.column("U") == float(values["U"]))
+    # the reference computed from the sidecar's numbers is the committed CSV
+    reference = read_table(motor_ref.HERE / f"JointMotor_{joint}_ref.csv")
+    motor = {k: float(values[k]) for k in motor_ref.MOTOR}
+    assert motor == motor_ref.MOTOR and float(values["U_max"]) >= float(values["U"])
+    again = motor_ref.open_loop(float(values["P"]), float(values["Q"]), reference.time,
+                                u=float(values["U"]))
+    np.testing.assert_array_equal(again, reference.values)
+
+
+@pytest.mark.parametrize("name", ["servo", "governed"])
+def test_servo_sidecars_hold_the_values_the_references_used(name: str) -> None:
+    entries = read_sidecar(motor_ref.HERE / f"JointMotor_{name}_ref.opt")
+    values = _typed(entries)
+    segment = {"servo": motor_ref.SERVO_SEGMENT, "governed": motor_ref.GOVERNED_SEGMENT}[name]
+    expected = {"mode": 1, **motor_ref.SERVO, "q0": segment[2],
+                "tau_load": motor_ref.SERVO_TAU_LOAD}
+    assert values == {k: format_value(v) for k, v in expected.items()}
+    assert float(entries["OutputInterval"]) == motor_ref.SERVO["control_period"]
+    inputs = read_table(motor_ref.HERE / entries["InputFile"])
+    assert inputs.column("q_ref")[0] == float(values["q0"])
+
+
+@pytest.mark.parametrize(("name", "order"), [("QuinticPlanner_ref", 5),
+                                             ("QuinticPlanner_cubic_ref", 3)])
+def test_planner_sidecar_holds_the_table_the_reference_used(name: str, order: int) -> None:
+    values = _typed(read_sidecar(planner_ref.HERE / f"{name}.opt"))
+    assert int(values["order"]) == order
+    assert [float(x) for x in values["via_times"].split()] == planner_ref.VIA_TIMES
+    for axis, via in planner_ref.TABLE_1.items():
+        assert [float(x) for x in values[f"{axis}.via"].split()] == via
+
+
+def test_reference_scripts_write_the_committed_files(tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    for path in planner_ref.main(tmp_path / "planner"):
+        assert path.read_bytes() == (planner_ref.HERE / path.name).read_bytes(), path.name
+    monkeypatch.setattr(motor_ref, "HERE", tmp_path)
+    motor_ref.main()
+    for path in sorted(tmp_path.glob("JointMotor_*")):
+        committed = REPO / "fmus" / "joint_motor" / path.name
+        assert path.read_bytes() == committed.read_bytes(), path.name
+
+
+def test_body_sidecar_holds_the_values_the_reference_used(tmp_path: Path) -> None:
+    opt = body_ref.HERE / "BodyTilt_ref.opt"
+    entries = read_sidecar(opt)
+    assert {k: float(v) for k, v in _typed(entries).items()} == body_ref.PARAMETERS
+    assert entries["InputFile"] == "BodyTilt_in.csv"
+    assert float(entries["OutputInterval"]) == body_ref.RUN_STEP
+    # the sidecar is what the script's writer gives for the script's tables
+    reference = read_table(body_ref.HERE / "BodyTilt_ref.csv")
+    rewritten = write_sidecar(
+        tmp_path / "BodyTilt_ref.opt", start=body_ref.START, stop=body_ref.STOP,
+        step=body_ref.STEP, output_interval=body_ref.RUN_STEP, fmu="BodyTilt.fmu",
+        input_file="BodyTilt_in.csv", start_values=body_ref.PARAMETERS,
+        measured=body_ref.MEASURED,
+        scales={n: float(np.max(np.abs(reference.column(n)))) for n in body_ref.OUTPUTS})
+    assert rewritten.read_text() == opt.read_text()
+
+
+def test_tolerance_rule() -> None:
+    assert tolerance_for(1.25e-12) == 1e-11
+    assert tolerance_for(4.27e-13) == 4e-12
+    assert tolerance_for(1e-3) == 1e-2  # exactly 10x
+    assert tolerance_for(0.0) == 0.0
+    assert tolerance_for(0.0, scale=15.0) == pytest.approx(3e-14)  # 10 ulp of 15
+    for measured in (1.01e-7, 1.99e-7, 9.99e-7, 3.39e-4):
+        assert 5 * measured <= tolerance_for(measured) <= 10 * measured
+
+
+@pytest.fixture(scope="module")
+def arm2_model():
+    spec = importlib.util.spec_from_file_location(
+        "make_arm2_reference_sidecar", REPO / "ssp" / "reference" / "make_arm2_reference.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault(spec.name, module)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_arm2_sidecar_is_what_the_reference_script_writes(arm2_model, tmp_path: Path) -> None:
+    arm2_model.write_opt(tmp_path / "arm2_ref.opt", arm2_model.OUTPUT_STEP)
+    assert (tmp_path / "arm2_ref.opt").read_text() == ARM2_REF.with_suffix(".opt").read_text()
+    assert arm2_model.tolerance_for(3.39e-4) == tolerance_for(3.39e-4)
+
+
+def test_default_arm2_run_passes_orchestrate_compare(arm2_ssp: Path, tmp_path: Path) -> None:
+    """The CI check of the README: a default run of the archive against arm2_ref.csv."""
+    orchestrate = Path(sys.executable).with_name("orchestrate")
+    result = tmp_path / "arm2.csv"
+    subprocess.run([str(orchestrate), str(arm2_ssp), "-q", "-o", str(result)], check=True,
+                   capture_output=True, timeout=300)
+    done = subprocess.run([str(orchestrate), "compare", str(result), str(ARM2_REF)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stdout.strip().splitlines()[-1].startswith("PASS: 23 column(s)")
+    entries = read_sidecar(ARM2_REF.with_suffix(".opt"))
+    measured = compare(result, ARM2_REF, rtol=0.0, atol=0.0, tolerances=False)
+    reference = read_table(ARM2_REF)
+    for column in measured.columns:
+        scale = float(np.max(np.abs(reference.column(column.name))))
+        _check_band(column.name, entries, column.max_abs_deviation, scale)
