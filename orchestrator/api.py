@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import InputError, OrchestratorError, SimulationError, UsageError
+from .errors import OrchestratorError, SimulationError, UsageError
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas
@@ -258,8 +258,6 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
         The exception's ``result`` attribute is the :class:`SimulationResult` of the
         rows computed up to the failure (``None`` if no row was computed).
     """
-    from fmus.build import BuildError
-
     from .artifacts import ensure_built
     from .observers import CsvWriter, Recorder, RunRecordWriter
     from .run import RunSettings
@@ -272,10 +270,7 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
         parameter_sets=tuple(Path(p) for p in parameter_sets), variables=_variables(variables),
         event_times=tuple(_number("event_times", t) for t in event_times),  # type: ignore[misc]
         strict=bool(strict))
-    try:
-        ensure_built(path)
-    except BuildError as err:  # the project's own archive: its sources do not build
-        raise InputError(f"{path}: cannot be built from its sources: {err}") from None
+    ensure_built(path)  # raises BuildFailedError (an InputError) if its sources do not build
     recorder = Recorder()
     output_path = Path(output) if output is not None else None
     with tempfile.TemporaryDirectory(prefix="orchestrate_api_") as tmp:

@@ -29,7 +29,7 @@ import pythonfmu
 import fmus.build as fmu_build
 from fmus.build import write_zip
 
-from .errors import SspFormatError, UsageError
+from .errors import BuildFailedError, SspFormatError, UsageError
 
 REPO = Path(__file__).resolve().parent.parent
 SSP_SOURCES = REPO / "ssp" / "arm2"
@@ -45,7 +45,10 @@ def build_fmus(dest: Path) -> list[Path]:
     """Build and validate the three FMUs into ``dest``."""
     from fmpy.validation import validate_fmu
 
-    paths = fmu_build.build_all(Path(dest))
+    try:
+        paths = fmu_build.build_all(Path(dest))
+    except fmu_build.BuildError as err:  # a source that does not import, a bad declaration
+        raise BuildFailedError(f"cannot build the FMUs from their sources: {err}") from None
     for path in paths:
         problems = validate_fmu(str(path))
         if problems:

@@ -8,6 +8,8 @@
         ``SystemCheckError``: the assembled system is inconsistent (all problems listed).
         ``InitializationError``: an FMU refused its parameters or start values (it failed
         in instantiation, setting start values or initialization mode).
+        ``BuildFailedError``: the project's own FMUs or archive cannot be built from
+        their sources (``orchestrate build``, or a run that rebuilds ``ssp/arm2.ssp``).
     ``SimulationError`` (exit 1): a component failed during the run.
         ``NonFiniteError``: an output read by the master is NaN or infinite.
 
@@ -60,6 +62,10 @@ class SystemCheckError(InputError):
         head = self.problems[0] if self.problems else "invalid system"
         more = f" (and {count - 1} more problem{'s' if count > 2 else ''})" if count > 1 else ""
         super().__init__(head + more)
+
+
+class BuildFailedError(InputError):
+    """An FMU or archive of the project could not be built from its sources."""
 
 
 class InitializationError(InputError):

@@ -38,6 +38,7 @@ from typing import Any, Protocol
 
 from .diagnostics import LogEntry, SummaryValue, WarningLog
 from .errors import NonFiniteError, UsageError
+from .ssp import MAX_TIME
 from .system import EVENT_OUTPUT, System
 
 TICKS_PER_SECOND = 1_000_000_000
@@ -315,16 +316,18 @@ class Master:
                  observers: Sequence[Observer] = (), algorithm_origin: str = "",
                  summary_values: Sequence[SummaryValue] = (), strict: bool = False,
                  provenance: Mapping[str, Any] | None = None) -> None:
-        if not (math.isfinite(step_size) and step_size > 0):
+        for what, value in (("step size", step_size), ("start time", start_time),
+                            ("stop time", stop_time), *(("event time", t) for t in event_times)):
+            # The tick grid is exact integers; beyond MAX_TIME a float time has no
+            # meaningful nanosecond and the conversion would overflow at inf.
+            if not (math.isfinite(value) and abs(value) <= MAX_TIME):
+                raise UsageError(f"{what} {value!r} must be a finite number of seconds of "
+                                 f"magnitude at most {MAX_TIME:g}")
+        if not step_size > 0:
             raise UsageError(f"step size {step_size!r} must be a positive number of seconds")
-        if not math.isfinite(start_time):
-            raise UsageError(f"start time {start_time!r} must be a finite number of seconds")
-        if not (math.isfinite(stop_time) and to_ticks(stop_time) > to_ticks(start_time)):
+        if not to_ticks(stop_time) > to_ticks(start_time):
             raise UsageError(f"stop time {stop_time!r} must be after the start time "
                              f"{start_time!r} (resolution 1/{TICKS_PER_SECOND} s)")
-        for t in event_times:
-            if not math.isfinite(t):
-                raise UsageError(f"event time {t!r} must be a finite number of seconds")
         self.system = system
         self.slaves = slaves
         self.policy = policy

@@ -1,4 +1,4 @@
-"""The arm2 system (ssp/arm2) against the monolithic reference and the issue's
+"""The arm2 system (ssp/arm2) against the monolithic reference and the
 tracking requirements.
 
 The co-simulation runs once per module at the SSD's default settings (Jacobi,
@@ -36,7 +36,7 @@ TABLE_1 = {
     "vertical": (-0.1585, -0.1585, -0.1585, -0.0010),
 }
 U_MAX = 24.0  # V, paper / parameters/physical/<joint>.ssv
-# Issue 4: tracking of the planned motion, rotation [rad] and prismatic joints [m].
+# Tracking of the planned motion, rotation [rad] and prismatic joints [m].
 TRACKING = {"rotation": 1e-3, "stretch": 1e-4, "lateral": 1e-4, "vertical": 1e-4}
 # At rest at 5, 10, 15 s: |q - Table 1| and |qd| (rad, rad/s or m, m/s). Measured at
 # the default settings: rotation 2.0e-7 rad, 2.4e-6 rad/s (at 5 s); prismatic
@@ -185,7 +185,7 @@ def test_sampled_coupling_reproduces_the_cosimulation(quintic: np.ndarray,
         assert error <= tolerance, f"{name}: {error:.3e} > {tolerance:.0e}"
 
 
-# -- the issue's requirements ----------------------------------------------------------
+# -- system requirements ----------------------------------------------------------
 @pytest.mark.parametrize("joint", JOINTS)
 def test_quintic_tracking(quintic: np.ndarray, joint: str) -> None:
     t = quintic["time"]

@@ -189,3 +189,18 @@ def test_component_parameter_sets_share_one_name() -> None:
         names[component.get("name")] = ssv.get("name")
     assert set(names) == {"planner", "rotation", "stretch", "lateral", "vertical", "body"}
     assert set(names.values()) == {"arm2"}, names
+
+
+def test_sources_that_do_not_build_are_an_input_error(sandbox, capsys) -> None:
+    """A slave script with a syntax error: one line naming the script, exit 2, no
+    traceback (the build error belongs to the orchestrator's error hierarchy)."""
+    from orchestrator.cli import main
+
+    script = sandbox["fmus"] / "body_tilt" / "BodyTilt.py"
+    script.write_text(script.read_text() + "\ndef broken(:\n")
+    code = main([str(sandbox["archive"]), "-q", "-o", str(sandbox["archive"].with_suffix(".csv"))])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "BodyTilt.py" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert not sandbox["archive"].exists()

@@ -281,7 +281,7 @@ def test_explicit_q0_that_differs_is_ignored_with_a_warning(fmu_dir: Path) -> No
 
 
 def test_start_at_q0_on_request_warns_about_the_jump(fmu_dir: Path) -> None:
-    """The issue's case: 34.5 mm from the reference at t = 0."""
+    """A mismatched start: 34.5 mm from the reference at t = 0."""
     result, messages = _start(fmu_dir, {"q0": 0.281, "start_at_reference": False}, 0.3155)
     assert result["q"][0] == pytest.approx(0.281, abs=1e-15)
     assert any(m.startswith("start_at_reference = false: the joint starts at q0 = 0.281 m, "

@@ -571,6 +571,16 @@ def test_invalid_stop_is_a_usage_error(start: float, stop: float) -> None:
         make_master([Counter("c")], start=start, stop=stop)
 
 
+@pytest.mark.parametrize(("what", "kwargs"), [
+    ("stop time", {"stop": 1e300}), ("step size", {"step": 1e300}),
+    ("start time", {"start": -1e300, "stop": 1.0}), ("event time", {"events": [1e300]}),
+    ("stop time", {"stop": 1e15 * 1.0000001})])
+def test_times_beyond_max_time_are_a_usage_error_not_an_overflow(what: str, kwargs) -> None:
+    """1e300 s used to overflow the tick conversion (an OverflowError traceback)."""
+    with pytest.raises(UsageError, match=f"{what} .* at most 1e\\+15"):
+        make_master([Counter("c")], **kwargs)
+
+
 def test_column_not_read_is_refused() -> None:
     with pytest.raises(UsageError, match="c.nope"):
         make_master([Counter("c")], columns=[("c", "nope")])
@@ -585,12 +595,9 @@ def test_huge_next_event_time_means_no_event() -> None:
 
 
 @pytest.mark.parametrize("event", [math.nan, math.inf, 1e300])
-def test_bad_event_time_is_a_usage_error_or_ignored(event: float) -> None:
-    try:
-        master, _ = make_master([Counter("c")], events=[event])
-    except UsageError:
-        return
-    assert master.run().event_times == []
+def test_bad_event_time_is_a_usage_error(event: float) -> None:
+    with pytest.raises(UsageError, match="event time"):
+        make_master([Counter("c")], events=[event])
 
 
 def test_infinite_start_is_a_usage_error() -> None:
@@ -716,3 +723,14 @@ def test_summary_values_reduce_every_recorded_point() -> None:
 def test_summary_value_must_be_read() -> None:
     with pytest.raises(UsageError, match="summary value 'c.nope' is not read"):
         make_master([Counter("c")], values=[SummaryValue("c", "nope", "max", "x", None)])
+
+
+@pytest.mark.parametrize("flag", ["--stop-time", "--step-size", "--event-time"])
+@pytest.mark.parametrize("text", ["inf", "-inf", "nan"])
+def test_command_line_times_must_be_finite(flag: str, text: str, capsys) -> None:
+    from orchestrator.cli import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["run", "never-read.ssp", f"{flag}={text}"])
+    assert exit_info.value.code == 2
+    assert f"argument {flag}: '{text}' is not a finite number" in capsys.readouterr().err
