@@ -54,10 +54,18 @@ class UnsupportedError(InputError):
 
 
 class SystemCheckError(InputError):
-    """The system is inconsistent; ``problems`` holds every problem found."""
+    """The system is inconsistent; ``problems`` holds every problem found.
 
-    def __init__(self, problems: list[str]) -> None:
+    When every problem is a value outside its declared range, the structure is sound:
+    ``system`` then holds the system without those values and ``rejected`` the
+    components they belong to, so that a checker can still initialize the others.
+    """
+
+    def __init__(self, problems: list[str], system: object | None = None,
+                 rejected: frozenset[str] = frozenset()) -> None:
         self.problems = [one_line(p) for p in problems]
+        self.system = system
+        self.rejected = rejected
         count = len(self.problems)
         head = self.problems[0] if self.problems else "invalid system"
         more = f" (and {count - 1} more problem{'s' if count > 2 else ''})" if count > 1 else ""

@@ -15,7 +15,7 @@ import fnmatch
 import math
 import shutil
 import tempfile
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Collection, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -69,7 +69,16 @@ def check(path: Path | str, settings: RunSettings = RunSettings(),
         Every component that failed to initialize (``problems``, one line each).
     """
     with open_ssp(path) as desc:
-        system = _assemble(desc, settings)
+        try:
+            system = _assemble(desc, settings)
+        except SystemCheckError as err:
+            if not initialize or not isinstance(err.system, System):
+                raise
+            # Only values out of range: initialize the other components too, so that
+            # validate lists their problems in the same report.
+            found = initialize_all(err.system, *_experiment(desc, settings)[:2],
+                                   skip=err.rejected)
+            raise SystemCheckError(err.problems + [message for _, message in found]) from None
         summary_values(system)
         if initialize:
             problems = initialize_all(system, *_experiment(desc, settings)[:2])
@@ -221,9 +230,11 @@ def _start_values(system: System, name: str) -> list[tuple[str, str, object]]:
     return [(a.variable, a.type, a.value) for a in system.assignments if a.component == name]
 
 
-def initialize_all(system: System, start: float, stop: float) -> list[tuple[str, str]]:
+def initialize_all(system: System, start: float, stop: float,
+                   skip: Collection[str] = ()) -> list[tuple[str, str]]:
     """Instantiate and initialize every component as a run would (no step); returns
-    (component, message) of every one that failed, in order.
+    (component, message) of every one that failed, in order. Components in ``skip``
+    are left out (their consumers' inputs keep their start values).
 
     Each component uses its own copy of its FMU's library, and a component that failed
     gets no further call. Inputs hold their start values, then their producers'
@@ -247,6 +258,8 @@ def initialize_all(system: System, start: float, stop: float) -> list[tuple[str,
     with _extracted(system, per_component=True) as folders:
         try:
             for name in system.order:
+                if name in skip:
+                    continue
                 comp = system.components[name]
                 try:
                     slaves[name] = FmuSlave(comp, folders[name], read[name], write[name])

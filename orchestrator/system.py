@@ -362,12 +362,14 @@ def load_component(name: str, fmu: Path, problems: list[str], origin: str) -> Co
 
 def _bind_values(system_desc: SystemDescription, components: dict[str, Component],
                  bindings: list[tuple[str | None, ParameterBindingDecl]],
-                 problems: list[str]) -> list[Assignment]:
+                 problems: list[str], out_of_range: dict[str, int] | None = None
+                 ) -> list[Assignment]:
     """Resolve parameter values; later entries override earlier ones.
 
     Every value is checked for its type and unit where it is bound; the declared range
     (min/max, Enumeration items) is checked on the value that is finally applied, so a
-    later binding (``--set``) can replace an out-of-range value of a file.
+    later binding (``--set``) can replace an out-of-range value of a file. Range
+    problems are counted per component in ``out_of_range``.
     """
     resolved: dict[tuple[str, str], tuple[Assignment, str]] = {}
     for scope, binding in bindings:
@@ -390,6 +392,8 @@ def _bind_values(system_desc: SystemDescription, components: dict[str, Component
         found = _range_problems(assignment.value, var, unit.name if unit else None, where)
         if found:
             problems += found
+            if out_of_range is not None:
+                out_of_range[comp_name] = out_of_range.get(comp_name, 0) + len(found)
         else:
             checked.append(assignment)
     return checked
@@ -642,7 +646,8 @@ def assemble(desc: SystemDescription,
         cli_values.append(ParameterValue(name, "text", text, None, f"--set {name}={text}"))
     if cli_values:
         bindings.append((None, ParameterBindingDecl("--set", cli_values)))
-    assignments = _bind_values(desc, components, bindings, problems)
+    out_of_range: dict[str, int] = {}
+    assignments = _bind_values(desc, components, bindings, problems, out_of_range)
 
     names = [n for n in desc.components if n in components]
     edges: dict[str, set[str]] = {n: set() for n in names}
@@ -662,7 +667,7 @@ def assemble(desc: SystemDescription,
         loop = " -> ".join(f"{c}.{v}" for c, v in cycle)
         problems.append(f"algebraic loop (direct feedthrough cycle): {loop}; declare the "
                         "real output dependencies in the FMUs' ModelStructure or break the loop")
-    if problems:
+    if len(problems) > sum(out_of_range.values()):
         raise SystemCheckError(problems)
 
     order = [n for group in _strongly_connected(names, edges) for n in group]
@@ -674,4 +679,7 @@ def assemble(desc: SystemDescription,
         if deps and any((comp_name, d) in connected_inputs for d in deps):
             if not settle or settle[-1] != comp_name:
                 settle.append(comp_name)
-    return System(desc, components, connections, assignments, order, settle, warnings)
+    system = System(desc, components, connections, assignments, order, settle, warnings)
+    if problems:  # values out of range only: the structure is sound (see SystemCheckError)
+        raise SystemCheckError(problems, system, frozenset(out_of_range))
+    return system

@@ -168,3 +168,49 @@ def test_validate_prints_system_check_warnings(folder: Path,
     assert out[0].startswith(f"{folder}: warning: SystemStructure.ssd:")
     assert "'gain.y' has unit 's' but 'integrator.u' has none" in out[0]
     assert "valid: 2 components" in out[1]
+
+
+def test_values_out_of_range_and_an_fmu_refusal_are_listed_together(
+        arm2_ssp: Path, capsys: pytest.CaptureFixture) -> None:
+    """Values outside their declared min/max leave the structure sound: validate still
+    initializes the other components and lists every problem in one report. The body
+    and the rotation drive (with out-of-range values) get no call at all."""
+    code = main(["validate", str(arm2_ssp), "--set", "body.K_body=-5",
+                 "--set", "body.slope_deg=95", "--set", "rotation.mode=2",
+                 "--set", "planner.via_times=0 1 5"])
+    err = [line.removeprefix(f"{arm2_ssp}: ")
+           for line in capsys.readouterr().err.strip().splitlines()]
+    assert code == 2
+    assert err == [
+        "--set body.K_body=-5 -> body.K_body: value -5.0 N.m/rad is below the minimum "
+        "0 N.m/rad",
+        "--set body.slope_deg=95 -> body.slope_deg: value 95.0 deg is above the maximum "
+        "90 deg",
+        "--set rotation.mode=2 -> rotation.mode: value 2 is above the maximum 1",
+        "component 'planner' failed to initialize: fmi2ExitInitializationMode returned "
+        "fatal: [error] invalid parameter: rotation.via has 4 value(s) but via_times has 3",
+        "4 problem(s)"]
+
+
+def test_out_of_range_components_are_not_instantiated(
+        arm2_ssp: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    instantiated: list[str] = []
+    original = slave_module.FmuSlave.instantiate
+
+    def spy(self, start: float, stop: float) -> None:
+        instantiated.append(self.name)
+        original(self, start, stop)
+
+    monkeypatch.setattr(slave_module.FmuSlave, "instantiate", spy)
+    with pytest.raises(SystemCheckError) as caught:
+        check(arm2_ssp, RunSettings(overrides=(("body.K_body", "-5"),)), initialize=True)
+    assert len(caught.value.problems) == 1
+    assert sorted(instantiated) == ["lateral", "planner", "rotation", "stretch", "vertical"]
+
+
+def test_a_run_with_a_value_out_of_range_is_refused_before_any_fmu_runs(
+        arm2_ssp: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "r.csv"
+    assert main([str(arm2_ssp), "-q", "-o", str(out), "--set", "rotation.mode=2"]) == 2
+    assert "rotation.mode: value 2 is above the maximum 1" in capsys.readouterr().err
+    assert not out.exists()
