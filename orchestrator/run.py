@@ -120,7 +120,8 @@ def summary_values(system: System) -> list[SummaryValue]:
         A declared variable does not exist or cannot be read after a step.
     """
     found: list[SummaryValue] = []
-    for name in system.order:
+    # In the SSD's document order: the order a user wrote the components in.
+    for name in (n for n in system.description.components if n in system.components):
         comp = system.components[name]
         for spec in summary_specs(comp.fmu):
             var = comp.variables.get(spec.variable)
