@@ -40,6 +40,11 @@ def _copy_tree(dest: Path) -> None:
         shutil.copy2(REPO / name, target)
 
 
+def _without_mutmut_table(text: str) -> str:
+    """``pyproject.toml`` without its ``[tool.mutmut]`` table (replaced per run)."""
+    return re.sub(r"^\[tool\.mutmut\]\n(?:(?!\[).*\n?)*", "", text, flags=re.M)
+
+
 def _config(sources: list[str], tests: list[str]) -> str:
     def toml_list(items: list[str]) -> str:
         return "[" + ", ".join(f'"{item}"' for item in items) + "]"
@@ -62,8 +67,8 @@ def run(sources: list[str], tests: list[str], keep: bool = False,
     scratch = Path(tempfile.mkdtemp(prefix="arm2_mutation_"))
     try:
         _copy_tree(scratch)
-        with (scratch / "pyproject.toml").open("a") as project:
-            project.write(_config(sources, tests))
+        project = scratch / "pyproject.toml"
+        project.write_text(_without_mutmut_table(project.read_text()) + _config(sources, tests))
         subprocess.run([mutmut, "run", "--max-children", str(max_children)], cwd=scratch,
                        check=False, stdout=subprocess.DEVNULL)
         listing = subprocess.run([mutmut, "results", "--all", "true"], cwd=scratch,
