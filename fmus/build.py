@@ -169,19 +169,26 @@ def build_fmu(name: str | FmuSource, dest: Path) -> Path:
 def write_zip(target: Path, entries: list[tuple[str, bytes]]) -> Path:
     """Write a reproducible zip: entries sorted, fixed dates and permissions.
 
-    The archive is written beside ``target`` and renamed into place, so a reader
-    never sees a half-written file.
+    The archive is written beside ``target`` under a name of its own (so concurrent
+    builds of the same target never share a file) and renamed into place atomically:
+    a reader sees the old file or the new complete one, and the last build wins.
     """
     target.parent.mkdir(parents=True, exist_ok=True)
-    partial = target.with_name(target.name + ".part")
+    fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
+    partial = Path(name)
     stamp = _zip_time()
-    with zipfile.ZipFile(partial, "w") as archive:
-        for arcname, data in sorted(entries):
-            info = zipfile.ZipInfo(arcname, date_time=stamp)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
-            archive.writestr(info, data)
-    partial.replace(target)
+    try:
+        with os.fdopen(fd, "wb") as raw, zipfile.ZipFile(raw, "w") as archive:
+            for arcname, data in sorted(entries):
+                info = zipfile.ZipInfo(arcname, date_time=stamp)
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = 0o644 << 16
+                archive.writestr(info, data)
+        os.chmod(partial, 0o644)
+        os.replace(partial, target)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
     return target
 
 

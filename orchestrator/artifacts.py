@@ -13,6 +13,12 @@ binaries, the readme), the two builder modules — plus the pythonfmu version an
 ``SOURCE_DATE_EPOCH``. The archive is rebuilt when the manifest of the current
 sources differs from the stored one (``cp -p`` of an edited file, a ``git checkout``
 that restores old times, a deleted or added SSV all count).
+
+Builds may run at the same time (several ``orchestrate build``, several runs that find
+the archive out of date): every archive is written to a temporary file of its own and
+renamed into place (:func:`fmus.build.write_zip`), and the decision to rebuild
+``ssp/arm2.ssp`` is taken under an exclusive lock (``ssp/.arm2.ssp.lock``), so one
+process builds and the others wait and then find it current.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ import fmus.build as fmu_build
 from fmus.build import write_zip
 
 from .errors import BuildFailedError, SspFormatError, UsageError
+from .outputs import OutputLock
 
 REPO = Path(__file__).resolve().parent.parent
 SSP_SOURCES = REPO / "ssp" / "arm2"
@@ -121,7 +128,8 @@ def build_everything(dest: Path) -> list[str]:
     """``orchestrate build``: FMUs into ``dest``, then the arm2 SSP; report lines."""
     lines = [f"built {p} (validate_fmu: no problems)" for p in build_fmus(dest)]
     if (SSP_SOURCES / "SystemStructure.ssd").is_file():
-        lines.append(f"built {build_ssp(SSP_ARCHIVE, SSP_SOURCES)}")
+        with OutputLock(SSP_ARCHIVE, wait=True):  # one build of the archive at a time
+            lines.append(f"built {build_ssp(SSP_ARCHIVE, SSP_SOURCES)}")
     return lines
 
 
@@ -150,4 +158,9 @@ def ensure_built(path: Path) -> Path | None:
         return None
     if is_current(path, SSP_SOURCES):
         return None
-    return build_ssp(SSP_ARCHIVE, SSP_SOURCES)
+    # Concurrent runs decide under one lock: the first rebuilds, the others wait and
+    # then find the archive current (every build writes its own temporary file).
+    with OutputLock(SSP_ARCHIVE, wait=True):
+        if is_current(path, SSP_SOURCES):
+            return None
+        return build_ssp(SSP_ARCHIVE, SSP_SOURCES)

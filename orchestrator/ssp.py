@@ -33,9 +33,11 @@ component types) raises :class:`~orchestrator.errors.UnsupportedError` naming th
 from __future__ import annotations
 
 import contextlib
+import contextvars
+import io
 import math
+import os
 import shutil
-import tempfile
 import zipfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -45,6 +47,7 @@ from urllib.parse import unquote, urlparse
 
 from lxml import etree
 
+from .archive import check_fmu, extract_ssp, private_tempdir
 from .errors import SspFormatError, UnsupportedError
 from .units import BASE_UNITS, Unit, definition_problem
 
@@ -180,22 +183,54 @@ class SystemDescription:
 
 # -- helpers ------------------------------------------------------------------------
 
+@dataclass(frozen=True)
+class _Package:
+    """What :func:`open_ssp` tells the readers: the folder sources must stay in, whether
+    they may leave it, and the archive files were unpacked from (for messages)."""
+
+    root: Path | None = None
+    allow_outside: bool = False
+    archive: Path | None = None
+
+
+_NO_PACKAGE = _Package()
+_PACKAGE: contextvars.ContextVar[_Package] = contextvars.ContextVar(
+    "ssp_package", default=_NO_PACKAGE)  # noqa: B039 - _Package is frozen
+
+
+def _label(path: Path) -> str:
+    """``path`` as messages show it: ``archive.ssp:member`` for a file unpacked from an
+    archive (never the temporary folder), else the path itself."""
+    package = _PACKAGE.get()
+    if package.archive is not None and package.root is not None:
+        with contextlib.suppress(ValueError):
+            member = Path(path).resolve().relative_to(package.root.resolve()).as_posix()
+            return f"{package.archive.name}:{member}"
+    return str(path)
+
+
 def _where(path: Path, element: etree._Element) -> str:
-    return f"{path.name}:{element.sourceline}"
+    package = _PACKAGE.get()
+    name = _label(path) if package.archive is not None else path.name
+    return f"{name}:{element.sourceline}"
 
 
 def _parse(path: Path, schema_name: str) -> etree._ElementTree:
+    label = _label(path)
     try:
-        tree = etree.parse(str(path))
+        # From bytes: lxml cannot encode a file name (or the current folder) that is
+        # not UTF-8, and a file name it would resolve external references against.
+        tree = etree.parse(io.BytesIO(Path(path).read_bytes()))
     except OSError:
-        raise SspFormatError(f"{path}: cannot be read") from None
+        raise SspFormatError(f"{label}: cannot be read") from None
     except etree.XMLSyntaxError as err:
-        raise SspFormatError(f"{path}: not well-formed XML: {err.msg}") from None
+        line = f":{err.lineno}" if getattr(err, "lineno", None) else ""
+        raise SspFormatError(f"{label}{line}: not well-formed XML: {err.msg}") from None
     schema = _schema(schema_name)
     if not schema.validate(tree):
         errors = [f"line {e.line}: {e.message}" for e in schema.error_log]
         extra = f" (+{len(errors) - 1} more)" if len(errors) > 1 else ""
-        raise SspFormatError(f"{path}: invalid against the SSP 1.0 schema {schema_name}: "
+        raise SspFormatError(f"{label}: invalid against the SSP 1.0 schema {schema_name}: "
                              f"{errors[0]}{extra}")
     return tree
 
@@ -229,6 +264,19 @@ def _resolve_uri(base_dir: Path, uri: str, what: str) -> Path:
         raise UnsupportedError(f"{what}: source URI scheme '{parsed.scheme}' is not supported")
     relative = unquote(parsed.path)
     path = Path(relative) if Path(relative).is_absolute() else base_dir / relative
+    package = _PACKAGE.get()
+    # normpath, not resolve: a symlink inside an unpacked folder is the user's choice.
+    if package.root is not None and not Path(os.path.normpath(path)).is_relative_to(
+            os.path.normpath(package.root)):
+        where = "archive" if package.archive is not None else "SSP folder"
+        if not package.allow_outside:
+            raise SspFormatError(f"{what}: source '{uri}' points outside the {where}; "
+                                 "pass --allow-outside-sources to allow it")
+        if package.archive is not None and not Path(relative).is_absolute():
+            # As if the archive were unpacked into a folder of its name beside it, not
+            # relative to the temporary folder it was unpacked into.
+            unpacked = package.archive.parent / package.archive.stem
+            path = unpacked / os.path.relpath(path, package.root)
     return path
 
 
@@ -279,7 +327,7 @@ def _parameter_set(root: etree._Element, path: Path, prefix: str) -> ParameterBi
             value = int(raw)
         elif kind == "Boolean":
             value = raw.strip() in ("true", "1")
-        elif kind == "String":
+        elif kind in ("String", "Enumeration"):  # an Enumeration value is an item name
             value = raw
         else:
             raise UnsupportedError(f"{origin}: parameter type ssv:{kind} is not supported")
@@ -328,7 +376,8 @@ def _bindings(element: etree._Element, ssd: Path) -> list[ParameterBindingDecl]:
             schema = _schema("SystemStructureParameterValues.xsd")
             if not schema.validate(etree.ElementTree(sets[0])):
                 error = schema.error_log[0]
-                raise SspFormatError(f"{ssd}: inline ssv:ParameterSet invalid: {error.message}")
+                raise SspFormatError(f"{_label(ssd)}:{error.line}: inline ssv:ParameterSet "
+                                     f"invalid: {error.message}")
             decl = _parameter_set(sets[0], ssd, prefix)
             decl.origin = where
         else:
@@ -440,7 +489,7 @@ def read_ssd(ssd: Path) -> SystemDescription:
         for connector in container if container is not None else []:
             if isinstance(connector.tag, str) and etree.QName(connector).localname == "Connector":
                 decl = _connector_decl(connector)
-                if decl.type in ("Enumeration", "Binary"):
+                if decl.type == "Binary":  # no FMI 2.0 type (Enumeration is one)
                     raise UnsupportedError(f"{_where(ssd, connector)}: connector "
                                            f"'{name}.{decl.name}' of type {decl.type} "
                                            "is not supported")
@@ -490,11 +539,18 @@ def read_ssd(ssd: Path) -> SystemDescription:
 
 
 @contextlib.contextmanager
-def open_ssp(path: Path | str) -> Iterator[SystemDescription]:
+def open_ssp(path: Path | str, allow_outside_sources: bool = False
+             ) -> Iterator[SystemDescription]:
     """Read an ``.ssp`` archive, an SSP folder or an ``.ssd`` file.
 
-    Archives are extracted to a temporary folder that lives as long as the context
-    and is removed on every way out (the FMUs are loaded from it).
+    From an archive only the SSD and the files it references are unpacked
+    (:func:`orchestrator.archive.extract_ssp`, with its size and member checks), into
+    a temporary folder that lives as long as the context and is removed on every way
+    out (the FMUs are loaded from it). Messages name ``archive.ssp:member``.
+
+    Component and parameter-set sources must stay inside the archive (or the folder
+    holding the SSD) unless ``allow_outside_sources``. The members of every
+    component's FMU are checked (:func:`orchestrator.archive.check_fmu`).
     """
     path = Path(path)
     if not path.exists():
@@ -503,27 +559,37 @@ def open_ssp(path: Path | str) -> Iterator[SystemDescription]:
         ssd = path / "SystemStructure.ssd"
         if not ssd.is_file():
             raise SspFormatError(f"{path}: folder has no SystemStructure.ssd")
-        yield read_ssd(ssd)
+        with _reading(_Package(path, allow_outside_sources)):
+            yield _read_checked(ssd)
         return
     if path.suffix.lower() == ".ssd":
-        yield read_ssd(path)
+        with _reading(_Package(path.parent, allow_outside_sources)):
+            yield _read_checked(path)
         return
     if not zipfile.is_zipfile(path):
         raise SspFormatError(f"{path}: neither an SSP (zip) archive nor an .ssd file")
-    tmp = Path(tempfile.mkdtemp(prefix="orchestrate_"))
+    tmp = private_tempdir("orchestrate_")
     try:
-        with zipfile.ZipFile(path) as archive:
-            for member in archive.infolist():
-                target = (tmp / member.filename).resolve()
-                if not str(target).startswith(str(tmp.resolve())):
-                    raise SspFormatError(f"{path}: entry '{member.filename}' escapes the archive")
-            try:
-                archive.extractall(tmp)
-            except (zipfile.BadZipFile, OSError) as err:
-                raise SspFormatError(f"{path}: cannot extract: {err}") from None
-        ssd = tmp / "SystemStructure.ssd"
-        if not ssd.is_file():
-            raise SspFormatError(f"{path}: archive has no SystemStructure.ssd")
-        yield read_ssd(ssd)
+        ssd = extract_ssp(path, tmp)
+        with _reading(_Package(tmp, allow_outside_sources, path)):
+            yield _read_checked(ssd)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def _reading(package: _Package) -> Iterator[None]:
+    token = _PACKAGE.set(package)
+    try:
+        yield
+    finally:
+        _PACKAGE.reset(token)
+
+
+def _read_checked(ssd: Path) -> SystemDescription:
+    """read_ssd, then check the members of every component's FMU that exists."""
+    desc = read_ssd(ssd)
+    for decl in desc.components.values():
+        if decl.source.is_file():
+            check_fmu(decl.source, _label(decl.source))
+    return desc

@@ -1,0 +1,307 @@
+"""Safe unpacking of ``.ssp`` and ``.fmu`` archives (zip files from anyone).
+
+Only the members a run uses are unpacked: from an ``.ssp`` the SSD, the parameter sets
+and FMUs it references; from an ``.fmu`` its ``modelDescription.xml``, the binaries of
+this platform and ``resources/``. Before a byte is written every member used is
+checked, and any problem is an :class:`~orchestrator.errors.SspFormatError` (exit 2)
+naming the archive and the member:
+
+* its name: no absolute path, drive letter, backslash, NUL or ``..`` part;
+* not encrypted, and compressed with a method this reader implements (stored,
+  deflate, bzip2, lzma; Deflate64 and others are refused);
+* at most :data:`MAX_MEMBERS` members in the archive and at most
+  :data:`MAX_UNPACKED_BYTES` unpacked in total (a zip bomb stops here, before its
+  first byte; the declared sizes are what :mod:`zipfile` stops reading at, so a
+  member cannot unpack to more than it declares);
+* a corrupt compressed stream or a CRC mismatch found while unpacking.
+
+Temporary folders are made under a base whose path is plain ASCII
+(:func:`private_tempdir`): FMUs get their resource folder as a ``file:`` URI, and some
+FMU runtimes (pythonfmu 0.7.0) decode a percent-encoded URI wrongly and crash.
+"""
+
+from __future__ import annotations
+
+import os
+import posixpath
+import re
+import shutil
+import tempfile
+import zipfile
+import zlib
+from collections.abc import Iterable
+from pathlib import Path, PurePosixPath
+
+from .errors import SspFormatError
+
+MAX_MEMBERS = 10_000
+"""Members an archive may hold (the arm2 archive has 13, its FMUs about 20 each)."""
+MAX_UNPACKED_BYTES = 1 << 30
+"""Bytes [B] the members used from one archive may unpack to (1 GiB)."""
+SUPPORTED_COMPRESSION = {zipfile.ZIP_STORED: "stored", zipfile.ZIP_DEFLATED: "deflate",
+                         zipfile.ZIP_BZIP2: "bzip2", zipfile.ZIP_LZMA: "lzma"}
+_COMPRESSION_NAMES = {9: "Deflate64", 6: "implode", 12: "bzip2", 14: "lzma", 93: "zstd",
+                      99: "AES (WinZip)"}
+_PLAIN_PATH = re.compile(r"[A-Za-z0-9/._+-]+")
+_CHUNK = 1 << 20
+
+
+def is_plain_path(path: str | Path) -> bool:
+    """True when ``path`` is spelled with ASCII letters, digits and ``/._+-`` only, so
+    that its ``file:`` URI needs no percent-encoding."""
+    return _PLAIN_PATH.fullmatch(str(path)) is not None
+
+
+def private_tempdir(prefix: str) -> Path:
+    """A new private temporary folder whose path is plain ASCII (:func:`is_plain_path`).
+
+    The first of ``$TMPDIR`` (:func:`tempfile.gettempdir`), ``/tmp``, ``/var/tmp``,
+    ``/dev/shm`` and the current folder that is plain and writable is used; if none
+    is, the usual temporary folder.
+    """
+    candidates = [tempfile.gettempdir(), "/tmp", "/var/tmp", "/dev/shm", os.getcwd()]
+    for base in candidates:
+        if is_plain_path(base) and os.path.isdir(base) and os.access(base, os.W_OK | os.X_OK):
+            try:
+                return Path(tempfile.mkdtemp(prefix=prefix, dir=base))
+            except OSError:
+                continue
+    return Path(tempfile.mkdtemp(prefix=prefix))
+
+
+def member_problem(info: zipfile.ZipInfo) -> str | None:
+    """Why member ``info`` may not be unpacked, or None."""
+    name = info.filename
+    if "\\" in name:
+        return "has a backslash in its name (zip names use '/')"
+    if "\x00" in name:
+        return "has a NUL byte in its name"
+    if name.startswith("/") or re.match(r"[A-Za-z]:", name):
+        return "has an absolute path"
+    if ".." in PurePosixPath(name).parts:
+        return "escapes the archive ('..' in its path)"
+    if info.flag_bits & 0x1:
+        return "is encrypted"
+    if info.compress_type not in SUPPORTED_COMPRESSION:
+        method = _COMPRESSION_NAMES.get(info.compress_type, "unknown")
+        return f"uses compression method {info.compress_type} ({method}), which is not supported"
+    return None
+
+
+def open_archive(path: Path, what: str = "archive", shown: str | None = None
+                 ) -> zipfile.ZipFile:
+    """Open zip ``path`` (called ``shown`` in messages); a file that is no readable zip,
+    or one with more than :data:`MAX_MEMBERS` members, is an SspFormatError."""
+    name = shown or str(path)
+    try:
+        archive = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as err:
+        raise SspFormatError(f"{name}: not a readable {what}: {err}") from None
+    if len(archive.infolist()) > MAX_MEMBERS:
+        count = len(archive.infolist())
+        archive.close()
+        raise SspFormatError(f"{name}: {count} members, more than the {MAX_MEMBERS} an "
+                             f"{what} may hold")
+    return archive
+
+
+def check_members(path: Path | str, archive: zipfile.ZipFile,
+                  members: Iterable[zipfile.ZipInfo]) -> list[zipfile.ZipInfo]:
+    """Check the names, encryption, compression and total declared size of
+    ``members`` of ``archive`` (called ``path`` in messages); returns them as a list."""
+    chosen = list(members)
+    total = 0
+    for info in chosen:
+        problem = member_problem(info)
+        if problem:
+            raise SspFormatError(f"{path}: member '{info.filename}' {problem}")
+        total += info.file_size
+        if total > MAX_UNPACKED_BYTES:
+            raise SspFormatError(
+                f"{path}: member '{info.filename}': the members used unpack to more than "
+                f"{MAX_UNPACKED_BYTES} bytes (a zip bomb?); refused")
+    return chosen
+
+
+def read_member(path: Path | str, archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> bytes:
+    """The bytes of one checked member (for small members such as XML files)."""
+    check_members(path, archive, [info])
+    try:
+        return archive.read(info)
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, RuntimeError,
+            NotImplementedError, ValueError) as err:
+        raise SspFormatError(f"{path}: member '{info.filename}' cannot be unpacked: "
+                             f"{_reason(err)}") from None
+
+
+def _reason(err: BaseException) -> str:
+    text = " ".join(str(err).split()) or type(err).__name__
+    if isinstance(err, zlib.error):
+        return f"corrupt compressed data ({text})"
+    return text
+
+
+def extract_members(path: Path | str, archive: zipfile.ZipFile,
+                    members: Iterable[zipfile.ZipInfo], dest: Path) -> None:
+    """Unpack the checked ``members`` into folder ``dest``, never more bytes than
+    declared."""
+    chosen = check_members(path, archive, members)
+    dest = Path(dest)
+    for info in chosen:
+        target = dest.joinpath(*PurePosixPath(info.filename).parts)
+        if info.is_dir():
+            target.mkdir(parents=True, exist_ok=True)
+            continue
+        target.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            with archive.open(info) as source, open(target, "wb") as sink:
+                shutil.copyfileobj(source, sink, _CHUNK)
+        except (zipfile.BadZipFile, zlib.error, EOFError, RuntimeError,
+                NotImplementedError, ValueError) as err:
+            raise SspFormatError(f"{path}: member '{info.filename}' cannot be unpacked: "
+                                 f"{_reason(err)}") from None
+        except OSError as err:
+            raise SspFormatError(f"{path}: member '{info.filename}' cannot be written to "
+                                 f"{target.parent}: {err.strerror or err}") from None
+
+
+def _member(archive: zipfile.ZipFile, name: str) -> zipfile.ZipInfo | None:
+    try:
+        return archive.getinfo(name)
+    except KeyError:
+        return None
+
+
+def fmu_members(archive: zipfile.ZipFile, platform: str | None = None) -> list[zipfile.ZipInfo]:
+    """The members of an FMU that loading it needs: ``modelDescription.xml``,
+    ``binaries/<platform>/`` and ``resources/`` (``platform`` default: fmpy's)."""
+    if platform is None:
+        import fmpy
+
+        platform = fmpy.platform
+    wanted = []
+    for info in archive.infolist():
+        name = info.filename
+        if (name == "modelDescription.xml" or name.startswith(f"binaries/{platform}/")
+                or name.startswith("resources/")):
+            wanted.append(info)
+    return wanted
+
+
+def check_fmu(fmu: Path, shown: str | None = None) -> None:
+    """Check the members of FMU ``fmu`` that a run would unpack, and unpack (in
+    memory) its ``modelDescription.xml``, so that a broken member is reported by name
+    before fmpy reads the file; messages call the FMU ``shown`` (default: its path).
+    A file that is no zip is left to the FMU loader."""
+    if not zipfile.is_zipfile(fmu):
+        return
+    name = shown or str(fmu)
+    with open_archive(Path(fmu), "FMU", name) as archive:
+        # Every member name is checked, used or not: it says the FMU was made wrongly.
+        for info in archive.infolist():
+            problem = member_problem(info)
+            if problem:
+                raise SspFormatError(f"{name}: member '{info.filename}' {problem}")
+        check_members(name, archive, fmu_members(archive))
+        description = _member(archive, "modelDescription.xml")
+        if description is not None:
+            read_member(name, archive, description)
+
+
+def extract_fmu(fmu: Path, dest: Path) -> Path:
+    """Unpack what loading FMU ``fmu`` needs (:func:`fmu_members`) into ``dest``."""
+    with open_archive(Path(fmu), "FMU") as archive:
+        extract_members(Path(fmu), archive, fmu_members(archive), Path(dest))
+    return Path(dest)
+
+
+def extract_ssp(path: Path, dest: Path) -> Path:
+    """Unpack ``SystemStructure.ssd`` of archive ``path`` and the members it
+    references (component FMUs, parameter sets) into ``dest``; returns the SSD.
+
+    References that name no member are left alone (the loader reports them); a
+    reference that leaves the archive is refused by the SSD reader, not here.
+    """
+    path = Path(path)
+    with open_archive(path, "SSP archive") as archive:
+        for info in archive.infolist():
+            problem = member_problem(info)
+            if problem:
+                raise SspFormatError(f"{path}: member '{info.filename}' {problem}")
+        ssd_info = _member(archive, "SystemStructure.ssd")
+        if ssd_info is None:
+            raise SspFormatError(f"{path}: archive has no SystemStructure.ssd")
+        ssd = Path(dest) / "SystemStructure.ssd"
+        extract_members(path, archive, [ssd_info], Path(dest))
+        used = [info for name in referenced_sources(ssd)
+                if (info := _member(archive, name)) is not None and not info.is_dir()]
+        check_members(path, archive, [ssd_info, *used])  # the bound is on all of them
+        extract_members(path, archive, used, Path(dest))
+    return ssd
+
+
+def referenced_sources(ssd: Path) -> list[str]:
+    """Archive-relative names of the files an SSD references (``source`` attributes of
+    components and parameter bindings, resolved against the SSD's folder); references
+    that leave the folder or cannot be parsed are skipped."""
+    from urllib.parse import unquote, urlparse
+
+    from lxml import etree
+
+    try:
+        root = etree.fromstring(Path(ssd).read_bytes(),
+                                etree.XMLParser(resolve_entities=False, no_network=True))
+    except (OSError, etree.XMLSyntaxError):
+        return []
+    names: list[str] = []
+    for element in root.iter():
+        source = element.get("source") if isinstance(element.tag, str) else None
+        if not source:
+            continue
+        parsed = urlparse(source)
+        if parsed.scheme not in ("", "file") or parsed.netloc:
+            continue
+        relative = unquote(parsed.path)
+        name = posixpath.normpath(relative) if relative else ""
+        if not name or name.startswith(("/", "../")) or name in ("..", "."):
+            continue
+        if name not in names:
+            names.append(name)
+    return names
+
+
+def read_fmu_description(fmu: Path, shown: str | None = None):  # noqa: ANN201 - fmpy type
+    """fmpy's ``read_model_description(validate=True)`` of FMU ``fmu``, made safe.
+
+    The ``modelDescription.xml`` member is checked and unpacked
+    (:func:`check_fmu`) into a private folder with a plain path and parsed from there:
+    fmpy parsing it straight from the zip makes lxml encode the current folder's name,
+    which fails when that name is not UTF-8. A schema violation names its first
+    problem (fmpy's own message ends with a line break instead).
+
+    Raises
+    ------
+    SspFormatError
+        A broken member (see :func:`check_fmu`), no ``modelDescription.xml``, or a
+        description fmpy rejects (the reason in one line).
+    """
+    from fmpy.model_description import ValidationError, read_model_description
+
+    name = shown or str(fmu)
+    check_fmu(Path(fmu), name)
+    tmp = private_tempdir("orchestrate_md_")
+    try:
+        with open_archive(Path(fmu), "FMU", name) as archive:
+            info = _member(archive, "modelDescription.xml")
+            if info is None:
+                raise SspFormatError(f"{name}: has no modelDescription.xml")
+            (tmp / "modelDescription.xml").write_bytes(read_member(name, archive, info))
+        try:
+            return read_model_description(str(tmp), validate=True)
+        except ValidationError as err:
+            problems = list(err.problems) or ["no detail given"]
+            more = f" (+{len(problems) - 1} more)" if len(problems) > 1 else ""
+            raise SspFormatError(f"modelDescription.xml is invalid: {problems[0]}{more}"
+                                 ) from None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
