@@ -15,6 +15,7 @@ Everything the command line does for a run is available here with the same meani
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import tempfile
@@ -45,7 +46,8 @@ class SimulationResult:
     columns : tuple of str
         Result columns, ``INSTANCE.VARIABLE``, in CSV order (``time`` excluded).
     values : ndarray, shape (n, len(columns))
-        One column per result column, in the variable's unit.
+        One float column per result column, in the variable's unit (Integer and
+        Enumeration values as their numbers, Boolean as 1/0; NaN for a String column).
     units : dict
         Column name -> unit (``None`` for a variable without one); ``time`` is ``s``.
     column_info : tuple of ColumnInfo
@@ -57,6 +59,8 @@ class SimulationResult:
         ``output`` was given).
     output : Path or None
         The CSV written, if any.
+    text : dict
+        String columns, name -> object array of ``str`` (``result[name]`` returns it).
     """
 
     time: np.ndarray = field(repr=False)
@@ -67,6 +71,7 @@ class SimulationResult:
     summary: RunSummary = field(repr=False)
     record: dict[str, Any] = field(repr=False)
     output: Path | None = None
+    text: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     def __repr__(self) -> str:
         span = f"{self.time[0]:g} .. {self.time[-1]:g} s" if len(self.time) else "no rows"
@@ -90,18 +95,25 @@ class SimulationResult:
         """One column by name (``"time"`` included)."""
         if name == "time":
             return self.time
+        if name in self.text:
+            return self.text[name]
         try:
             return self.values[:, self.columns.index(name)]
         except ValueError:
             raise KeyError(f"no result column '{name}'") from None
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """``{"time": ..., "INSTANCE.VAR": ...}`` as float arrays (views, not copies)."""
-        return {"time": self.time, **{n: self.values[:, k] for k, n in enumerate(self.columns)}}
+        """``{"time": ..., "INSTANCE.VAR": ...}``: float arrays (views, not copies), an
+        object array of ``str`` for a String column."""
+        return {"time": self.time, **{n: self.text.get(n, self.values[:, k])
+                                      for k, n in enumerate(self.columns)}}
 
     def structured(self) -> np.ndarray:
         """A numpy structured array, ``time`` first (the layout of ``fmpy.simulate_fmu``)."""
-        dtype = [("time", np.float64), *((n, np.float64) for n in self.columns)]
+        kinds = {c.name: c.type for c in self.column_info}
+        dtype = [("time", np.float64),
+                 *((n, object if kinds.get(n) == "String" else np.float64)
+                   for n in self.columns)]
         table = np.empty(len(self.time), dtype=dtype)
         for name, column in self.arrays().items():
             table[name] = column
@@ -110,7 +122,8 @@ class SimulationResult:
     def dataframe(self) -> pandas.DataFrame:
         """A pandas DataFrame indexed by ``time`` [s], one column per result column.
 
-        Integer and Boolean variables get integer and bool columns, Real ones float.
+        Integer and Enumeration variables get integer columns, Boolean ones bool,
+        String ones ``str`` (object), Real ones float.
         ``df.attrs["units"]`` maps each column (and ``time``) to its unit, ``None``
         where the variable has none.
         """
@@ -121,7 +134,9 @@ class SimulationResult:
         for index, name in enumerate(self.columns):
             column = self.values[:, index]
             kind = kinds.get(name, "Real")
-            if kind in ("Integer", "Enumeration"):
+            if name in self.text:
+                column = self.text[name]
+            elif kind in ("Integer", "Enumeration"):
                 column = column.astype(np.int64)
             elif kind == "Boolean":
                 column = column != 0
@@ -135,9 +150,12 @@ class SimulationResult:
         from .comparison import Table
 
         source = str(self.output) if self.output is not None else "simulation result"
-        columns = {name: self.values[:, k] for k, name in enumerate(self.columns)}
+        columns = {name: self.values[:, k] for k, name in enumerate(self.columns)
+                   if name not in self.text}
         units = {k: v for k, v in self.units.items() if v and k != "time"}
-        return Table.from_arrays(source, self.time, columns, units)
+        table = Table.from_arrays(source, self.time, columns, units)
+        text = {name: tuple(column) for name, column in self.text.items()}
+        return dataclasses.replace(table, text=text) if text else table
 
 
 def _parameter_text(name: str, value: Any) -> str:
@@ -192,13 +210,23 @@ def _number(name: str, value: float | None) -> float | None:
 def _result(recorder: Any, record: dict[str, Any], output: Path | None) -> SimulationResult:
     info = recorder.summary.info
     names = tuple(recorder.columns[1:])
-    rows = np.array(recorder.rows, dtype=np.float64).reshape(len(recorder.rows), len(names) + 1)
+    strings = [k for k, c in enumerate(info.columns) if c.type == "String"] \
+        if len(info.columns) == len(names) else []
+    text: dict[str, np.ndarray] = {}
+    cells = recorder.rows
+    if strings:
+        table = np.array(recorder.rows, dtype=object).reshape(len(recorder.rows), len(names) + 1)
+        for k in strings:
+            text[names[k]] = table[:, k + 1].copy()
+            table[:, k + 1] = math.nan
+        cells = table
+    rows = np.array(cells, dtype=np.float64).reshape(len(recorder.rows), len(names) + 1)
     units: dict[str, str | None] = {"time": "s"}
     units.update({c.name: c.unit for c in info.columns})
     for name in names:
         units.setdefault(name, None)
     return SimulationResult(rows[:, 0].copy(), names, rows[:, 1:].copy(), units,
-                            tuple(info.columns), recorder.summary, record, output)
+                            tuple(info.columns), recorder.summary, record, output, text)
 
 
 def _read_record(path: Path) -> dict[str, Any]:

@@ -9,7 +9,9 @@
 Exit codes: 0 success; 1 the run failed (a component failed or an output became
 non-finite; rows computed so far are kept in the CSV, the failure recorded in the run
 record) or, with ``--strict``, an FMU warned; 2 invalid input or usage, including an
-FMU that rejects its parameters while initializing.
+FMU that rejects its parameters while initializing; 130, 143, 129 (128 + the signal) a
+run interrupted by SIGINT, SIGTERM or SIGHUP (rows kept, record ``interrupted``; see
+:mod:`orchestrator.interrupts`).
 User errors print one line, never a traceback. ``argparse`` (standard library) is
 enough here: subcommands, repeatable flags and generated help are all it needs.
 """
@@ -17,12 +19,23 @@ enough here: subcommands, repeatable flags and generated help are all it needs.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, NoReturn
 
-from .errors import InitializationError, OrchestratorError, SystemCheckError, UsageError
+from .errors import (
+    InitializationError,
+    Interrupted,
+    OrchestratorError,
+    SystemCheckError,
+    UsageError,
+)
+
+if TYPE_CHECKING:
+    from .run import RunSettings
 
 COMMANDS = ("run", "validate", "build", "report", "compare")
 
@@ -44,8 +57,16 @@ def _assignment(text: str) -> tuple[str, str]:
     return name.strip(), value.strip()
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error and a ``--help`` hint instead of the usage block."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} "
+                     f"(see '{self.prog} --help')\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="orchestrate",
         description="Co-simulate SSP 1.0 systems of FMI 2.0 co-simulation FMUs.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -73,6 +94,14 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--strict", action="store_true",
                      help="any FMU warning fails the run's verdict (exit 1, rows kept)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
+    run.add_argument("--allow-outside-sources", action="store_true",
+                     help="accept SSD sources (FMUs, .ssv) outside the archive or SSP folder")
+    run.add_argument("--step-timeout", type=_float, metavar="S",
+                     help="fail the run (exit 1, component named) when one FMI call takes "
+                          "longer than S seconds")
+    run.add_argument("--isolate", action="store_true",
+                     help="run the FMUs in a child process: an FMU that crashes the process "
+                          "fails the run (exit 1, component named) instead of killing it")
 
     validate = sub.add_parser("validate", help="check a system and list every problem")
     validate.add_argument("path", type=Path)
@@ -83,6 +112,8 @@ def _parser() -> argparse.ArgumentParser:
     validate.add_argument("--no-initialize", dest="initialize", action="store_false",
                           help="static checks only: do not instantiate and initialize "
                                "the FMUs")
+    validate.add_argument("--allow-outside-sources", action="store_true",
+                          help="accept SSD sources outside the archive or SSP folder")
 
     build = sub.add_parser("build", help="build the FMUs and the arm2 SSP from source")
     build.add_argument("--dest", type=Path, default=Path("build"),
@@ -96,8 +127,9 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .observers import CsvWriter, ProgressBar, Recorder, RunRecordWriter, format_summary
-    from .run import RunSettings, simulate
+    from .observers import RunRecordWriter
+    from .outputs import OutputLock, check_outputs, input_files
+    from .run import RunSettings
 
     variables = None
     if args.variables:
@@ -105,8 +137,28 @@ def _cmd_run(args: argparse.Namespace) -> int:
     settings = RunSettings(stop_time=args.stop_time, step_size=args.step_size,
                            algorithm=args.algorithm, overrides=tuple(args.overrides),
                            parameter_sets=tuple(args.parameter_sets), variables=variables,
-                           event_times=tuple(args.event_times), strict=args.strict)
+                           event_times=tuple(args.event_times), strict=args.strict,
+                           allow_outside_sources=args.allow_outside_sources)
+    record_path = RunRecordWriter.for_results(args.output).path
+    outputs = [("-o", args.output), ("run record", record_path)]
+    if args.plot is not None:
+        outputs.append(("--plot", args.plot))
+    check_outputs(outputs, input_files(args.path, args.parameter_sets))
+    if args.step_timeout is not None and not args.step_timeout > 0:
+        raise UsageError(f"--step-timeout {args.step_timeout!r} must be a positive number "
+                         "of seconds")
+    from .interrupts import guarded
+
+    # SIGINT/SIGTERM/SIGHUP end the run between FMI calls (exit 128 + signal).
+    with guarded(args.step_timeout), OutputLock(args.output):
+        return _run_locked(args, settings)
+
+
+def _run_locked(args: argparse.Namespace, settings: RunSettings) -> int:
+    """The run itself, with ``-o`` locked and checked against the inputs."""
     from .artifacts import ensure_built
+    from .observers import CsvWriter, ProgressBar, Recorder, RunRecordWriter, format_summary
+    from .run import simulate
 
     if args.plot is not None:
         from .plotting import check_plot_path
@@ -115,15 +167,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if ensure_built(args.path) is not None and not args.quiet:
         print(f"built {args.path} from its sources")
     # The record first: it replaces any earlier one before the CSV is truncated.
-    observers: list = [RunRecordWriter.for_results(args.output), CsvWriter(args.output)]
+    csv = CsvWriter(args.output)
+    observers: list = [RunRecordWriter.for_results(args.output), csv]
     recorder = Recorder() if args.plot else None
     if recorder is not None:
         observers.append(recorder)
     if not args.quiet:
         observers.append(ProgressBar())
     try:
-        summary = simulate(args.path, settings, observers)
+        if args.isolate:
+            from .isolation import simulate_isolated
+
+            summary = simulate_isolated(args.path, settings, observers, args.step_timeout)
+        else:
+            summary = simulate(args.path, settings, observers)
     finally:
+        csv.close()  # the rows land under -o even if an observer before it failed
         if recorder is not None and recorder.rows:
             from .plotting import plot_results
 
@@ -144,7 +203,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from .run import RunSettings, check
 
     settings = RunSettings(overrides=tuple(args.overrides),
-                           parameter_sets=tuple(args.parameter_sets))
+                           parameter_sets=tuple(args.parameter_sets),
+                           allow_outside_sources=args.allow_outside_sources)
     ensure_built(args.path)
     try:
         system = check(args.path, settings, initialize=args.initialize)
@@ -224,25 +284,46 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return result.exit_code
 
 
+def _printable_paths() -> None:
+    """Print a file name that is not valid UTF-8 (a surrogate-escaped byte) as its own
+    bytes rather than failing with UnicodeEncodeError."""
+    for stream in (sys.stdout, sys.stderr):
+        if getattr(stream, "errors", None) == "strict" and hasattr(stream, "reconfigure"):
+            with contextlib.suppress(Exception):
+                stream.reconfigure(errors="surrogateescape")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
+    console = argv is None  # the process is ours: a thread left by an FMU must not hold it
     argv = list(sys.argv[1:] if argv is None else argv)
+    _printable_paths()
     if argv and argv[0] not in COMMANDS and not argv[0].startswith("-"):
         argv.insert(0, "run")
     args = _parser().parse_args(argv)
     handlers = {"run": _cmd_run, "validate": _cmd_validate, "build": _cmd_build,
                 "report": _cmd_report, "compare": _cmd_compare}
     try:
-        return handlers[args.command](args)
+        code = handlers[args.command](args)
+    except Interrupted as err:
+        print(f"orchestrate: {err}", file=sys.stderr)
+        code = err.exit_code
     except OrchestratorError as err:
         print(f"orchestrate: error: {err}", file=sys.stderr)
-        return err.exit_code
+        code = err.exit_code
     except KeyboardInterrupt:
         print("orchestrate: interrupted", file=sys.stderr)
-        return 130
+        code = 130
     except OSError as err:
-        print(f"orchestrate: error: {err}", file=sys.stderr)
-        return UsageError.exit_code
+        from .outputs import describe_os_error
+
+        print(f"orchestrate: error: {describe_os_error(err)}", file=sys.stderr)
+        code = UsageError.exit_code
+    if console:
+        from .interrupts import exit_if_threads_linger
+
+        exit_if_threads_linger(code)
+    return code
 
 
 if __name__ == "__main__":  # pragma: no cover

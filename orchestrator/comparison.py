@@ -72,6 +72,9 @@ class Table:
         File line of each row (for messages); row index + 2 when not from a file.
     units : dict
         Column name -> unit, where known.
+    text : dict
+        Non-numeric columns (String variables), name -> their cells; not in ``names``
+        and never compared (a report names them).
     """
 
     source: str
@@ -80,6 +83,7 @@ class Table:
     values: np.ndarray
     lines: np.ndarray | None = None
     units: Mapping[str, str] = field(default_factory=dict)
+    text: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
 
     def column(self, name: str) -> np.ndarray:
         return self.values[:, self.names.index(name)]
@@ -121,8 +125,10 @@ def read_table(path: Path | str) -> Table:
     """Read a CSV with a header row, time first (FMI cross-check layout).
 
     Accepts what ``orchestrate``, ``fmpy simulate`` and the repository's references
-    write: quoted or bare names, ``true``/``false`` as 1/0. Units are taken from a run
-    record (``<stem>.run.json``) beside the file when it lists them.
+    write: quoted or bare names (RFC 4180: a name may hold ``"`` doubled, ``,`` or a
+    line break), ``true``/``false`` as 1/0. Units and types are taken from a run record
+    (``<stem>.run.json``) beside the file when it lists them. A non-numeric column
+    (type String in the run record, or no cell of it a number) goes to ``Table.text``.
 
     Raises
     ------
@@ -161,6 +167,13 @@ def read_table(path: Path | str) -> Table:
                              "columns")
     cells = [row for _, row in body]
     lines = np.array([line for line, _ in body])
+    strings = _strings_beside(path)
+    text = {name: tuple(row[col] for row in cells) for col, name in enumerate(header)
+            if col > 0 and (name in strings or not any(_is_number(row[col]) for row in cells))}
+    if text:
+        keep = [col for col, name in enumerate(header) if name not in text]
+        header = [header[col] for col in keep]
+        cells = [[row[col] for col in keep] for row in cells]
     try:
         data = np.array(cells, dtype=np.float64)
     except ValueError:
@@ -173,9 +186,32 @@ def read_table(path: Path | str) -> Table:
                     raise InputError(f"{path}: column '{name}', line {lines[index]}: "
                                      f"{row[col].strip()!r} is not a number") from None
     table = Table(str(path), tuple(header[1:]), data[:, 0].copy(), data[:, 1:].copy(), lines,
-                  _units_beside(path))
+                  _units_beside(path), text)
     _check_time(table)
     return table
+
+
+def _is_number(text: str) -> bool:
+    try:
+        _number(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _strings_beside(path: Path) -> set[str]:
+    """Names of the String columns the run record beside a result CSV lists."""
+    import json
+
+    try:
+        record = json.loads(path.with_suffix(".run.json").read_text())
+    except (OSError, ValueError):
+        return set()
+    columns = record.get("columns") if isinstance(record, dict) else None
+    if not isinstance(columns, list):
+        return set()
+    return {str(c["name"]) for c in columns
+            if isinstance(c, dict) and c.get("type") == "String" and c.get("name")}
 
 
 def _units_beside(path: Path) -> dict[str, str]:
@@ -446,6 +482,8 @@ class Comparison:
         Result columns not in the reference (not compared).
     not_selected : list of str
         Reference columns left out by ``variables``.
+    not_numeric : list of str
+        Non-numeric (String) reference columns: never compared, named in the report.
     tolerance_file : ToleranceFile or None
     reference_rows : int
         Rows of the reference.
@@ -471,6 +509,7 @@ class Comparison:
     partial_allowed: bool = False
     result_table: Table | None = field(default=None, repr=False)
     reference_table: Table | None = field(default=None, repr=False)
+    not_numeric: list[str] = field(default_factory=list)
 
     @property
     def uncovered_rows(self) -> int:
@@ -551,6 +590,8 @@ def _select(reference_columns: Sequence[str], variables: Sequence[str] | None,
             source: str) -> list[str]:
     if variables is None:
         return list(reference_columns)
+    if not variables:  # else nothing is compared and the comparison passes vacuously
+        raise UsageError(f"--variables: no column named (to compare with {source})")
     chosen: list[str] = []
     for name in variables:
         if _is_pattern(name):
@@ -657,10 +698,16 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
             raise UsageError(f"{label} {value!r} must be a finite number >= 0")
 
     reference_columns = list(reference_table.names)
+    not_numeric = [c for c in reference_table.text
+                   if variables is None or any(fnmatch.fnmatchcase(c, v) for v in variables)]
     if not reference_columns:
         raise InputError(f"{reference_table.source}: no column besides time to compare")
     columns = _select(reference_columns, variables, reference_table.source)
     not_selected = [c for c in reference_columns if c not in columns]
+    textual = [c for c in columns if c in result_table.text]
+    if textual:
+        raise InputError(f"{result_table.source}: column '{textual[0]}' is not numeric, but "
+                         f"it is in the reference {reference_table.source}")
     missing = [c for c in columns if c not in result_table.names]
     if missing:
         more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
@@ -730,6 +777,7 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
     return Comparison(
         result_source=result_table.source, reference_source=reference_table.source,
         columns=comparisons, ignored=ignored, not_selected=not_selected,
+        not_numeric=not_numeric,
         tolerance_file=tolerance_file, reference_rows=len(ref_time),
         compared_rows=int(rows.size), result_range=(float(res_time[0]), float(res_time[-1])),
         reference_range=(float(ref_time[0]), float(ref_time[-1])),
@@ -765,6 +813,9 @@ def format_comparison(comparison: Comparison) -> str:
         notes.append(f"{len(c.ignored)} result column(s) not in the reference ignored")
     if c.not_selected:
         notes.append(f"{len(c.not_selected)} reference column(s) not selected")
+    if c.not_numeric:
+        notes.append(f"{len(c.not_numeric)} non-numeric reference column(s) not compared: "
+                     + ", ".join(c.not_numeric))
     lines.append("; ".join(notes))
     if c.uncovered_rows:
         lines.append(f"{c.uncovered_rows} reference row(s) outside the result's time range "
@@ -817,7 +868,17 @@ def verdict(comparison: Comparison) -> str:
 # -- the plot ---------------------------------------------------------------------------
 
 def plot_comparison(comparison: Comparison, path: Path | str) -> Path:
-    """One row per column: result and reference (left), deviation and band (right)."""
+    """One row per column: result and reference (left), deviation and band (right).
+
+    Raises
+    ------
+    UsageError
+        ``path`` cannot be written (see :func:`orchestrator.plotting.check_plot_path`,
+        which a caller should also run before comparing).
+    """
+    from .plotting import check_plot_path
+
+    check_plot_path(path)
     import matplotlib
 
     matplotlib.use("Agg")

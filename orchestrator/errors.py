@@ -12,6 +12,12 @@
         their sources (``orchestrate build``, or a run that rebuilds ``ssp/arm2.ssp``).
     ``SimulationError`` (exit 1): a component failed during the run.
         ``NonFiniteError``: an output read by the master is NaN or infinite.
+        ``StepTimeoutError``: an FMI call outlasted ``--step-timeout``.
+        ``ProcessCrashError``: with ``--isolate``, an FMU crashed the child process.
+    ``Interrupted`` (exit 128 + signal: 130, 143, 129): SIGINT, SIGTERM or SIGHUP.
+
+``TerminationRequest`` is no error: a component asked to end the run (FMI 2.0
+fmi2Discard with fmi2Terminated); the master ends it successfully.
 
 Every message is one line that names the file, element, component or variable.
 Exceptions subclass ``ValueError``/``RuntimeError`` so callers that know only the
@@ -131,3 +137,46 @@ class NonFiniteError(SimulationError):
         self.variable = variable
         self.value = value
         super().__init__(component, time, f"output '{variable}' is {value!r} (not finite)")
+
+
+class StepTimeoutError(SimulationError):
+    """An FMI call did not return within ``--step-timeout`` seconds (the run is ended
+    from a watchdog thread; the hung call is abandoned, not freed)."""
+
+
+class ProcessCrashError(SimulationError):
+    """With ``--isolate``: the child process running the FMUs died (a segmentation fault,
+    ``os._exit``) while a component's FMI call was running."""
+
+
+class Interrupted(OrchestratorError):
+    """The run was ended by a signal (SIGINT, SIGTERM, SIGHUP): exit 128 + the signal
+    number. ``signum`` is the signal; ``time`` the simulation time reached [s]."""
+
+    def __init__(self, signum: int, time: float | None = None) -> None:
+        import signal
+
+        self.signum = signum
+        self.time = time
+        self.exit_code = 128 + signum
+        name = signal.Signals(signum).name
+        at = f" at t = {time:.9g} s" if time is not None else ""
+        super().__init__(f"interrupted by {name}{at}")
+
+
+class TerminationRequest(Exception):  # noqa: N818 - a request, not an error
+    """A component asked to end the simulation (fmi2DoStep returned fmi2Discard and
+    fmi2GetBooleanStatus(fmi2Terminated) is true): the run ends there successfully.
+
+    Attributes
+    ----------
+    component : str
+        Instance name of the component.
+    time : float
+        Its fmi2LastSuccessfulTime [s].
+    """
+
+    def __init__(self, component: str, time: float) -> None:
+        self.component = component
+        self.time = time
+        super().__init__(f"terminated by {component} at t = {time:.9g} s")

@@ -36,8 +36,9 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from . import interrupts
 from .diagnostics import LogEntry, SummaryValue, WarningLog
-from .errors import NonFiniteError, UsageError
+from .errors import Interrupted, NonFiniteError, TerminationRequest, UsageError
 from .ssp import MAX_TIME
 from .system import EVENT_OUTPUT, System
 
@@ -108,7 +109,7 @@ class ColumnInfo:
     component, variable : str
         Where the values come from.
     type : str
-        FMI type (``Real``, ``Integer``, ``Boolean``, ``Enumeration``).
+        FMI type (``Real``, ``Integer``, ``Boolean``, ``String``, ``Enumeration``).
     unit : str or None
         The variable's unit (its own or its declared type's); None when it has none.
     display_unit : str or None
@@ -167,11 +168,19 @@ class RunSummary:
     check_warnings: list[str] = field(default_factory=list)
     verdict: str = ""
     verdict_reasons: list[str] = field(default_factory=list)
+    terminated_by: str | None = None  # the component that asked to end the run
+    terminated_at: float | None = None  # its fmi2LastSuccessfulTime [s]
+    interrupted_by: str | None = None  # the signal that ended the run (SIGINT, ...)
 
     @property
     def status(self) -> str:
-        """``completed`` (reached the stop time) or ``failed``."""
-        return "failed" if self.error is not None else "completed"
+        """``completed`` (reached the stop time), ``terminated`` (a component asked to
+        end the run), ``interrupted`` (a signal ended it) or ``failed``."""
+        if self.interrupted_by is not None:
+            return "interrupted"
+        if self.error is not None:
+            return "failed"
+        return "terminated" if self.terminated_by is not None else "completed"
 
     @property
     def warning_count(self) -> int:
@@ -360,7 +369,9 @@ class Master:
             (slaves[name], *self._locate(slaves[name], var))
             for name in system.order for var in system.components[name].event_outputs]
         try:
-            self._reducers = [(item, slaves[item.component].read[var_type].values, index)
+            # A Boolean buffer holds fmi2Boolean integers: reduce it as bool (True/False).
+            self._reducers = [(item, slaves[item.component].read[var_type].values, index,
+                               var_type == "Boolean")
                               for item in summary_values
                               for var_type, index in [self._locate(slaves[item.component],
                                                                    item.variable)]]
@@ -473,8 +484,8 @@ class Master:
         """Reduce, hand the row at ``tick`` to every observer, then check it: a row
         with a non-finite value is recorded (it shows what went wrong) and ends the run."""
         t = to_seconds(tick)
-        for item, values, index in self._reducers:
-            item.update(t, values[index])
+        for item, values, index, boolean in self._reducers:
+            item.update(t, bool(values[index]) if boolean else values[index])
         if self.observers:
             row = self._row()
             for observer in self.observers:
@@ -491,7 +502,8 @@ class Master:
         summary.started_at = utc_now()
         for observer in self.observers:
             observer.start(self.column_names, self.info)
-        wall = time.perf_counter()
+        wall = self._wall = time.perf_counter()
+        interrupts.started(self)  # from here a signal is acted on between FMI calls
         now = self.start
         try:
             if prepare is not None:
@@ -500,6 +512,8 @@ class Master:
             self._notify_record(now)
             self._collect_events(now)
             while now < self.stop:
+                if interrupts.STATE.signum:  # a signal arrived: act on it between calls
+                    interrupts.raise_pending(to_seconds(now))
                 nxt = self.next_point(now)
                 self.policy.step(self, to_seconds(now), to_seconds(nxt - now))
                 now = nxt
@@ -509,8 +523,14 @@ class Master:
                 summary.end_time = to_seconds(now)
                 self._notify_record(now)
                 self._collect_events(now)
+            if interrupts.STATE.signum:
+                interrupts.raise_pending(to_seconds(now))
+        except TerminationRequest as request:  # FMI 2.0: the master may end the run here
+            summary.terminated_by, summary.terminated_at = request.component, request.time
         except BaseException as err:  # observers learn of every failure, Ctrl-C included
             summary.error = str(err) or type(err).__name__
+            if isinstance(err, Interrupted | KeyboardInterrupt):
+                summary.interrupted_by = interrupts.signal_name(err)
             self._finish(summary, wall)
             for observer in self.observers:
                 observer.fail(err, summary)
@@ -545,6 +565,9 @@ def verdict(summary: RunSummary) -> tuple[str, list[str]]:
     strict = " in strict mode" if summary.info.strict else ""
     if summary.error is not None:
         reasons.append(f"run failed: {summary.error}")
+    elif summary.terminated_by is not None:
+        reasons.append(f"terminated by {summary.terminated_by} at t = "
+                       f"{summary.terminated_at:.9g} s")
     if count:
         where = ", ".join(sorted(set(summary.warnings) | set(summary.warnings_dropped)))
         reasons.append(f"{count} FMU warning{'s' if count != 1 else ''} ({where}){strict}")

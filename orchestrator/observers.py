@@ -15,6 +15,8 @@ from typing import IO, Any
 import numpy as np
 
 from .master import RunInfo, RunSummary
+from .outputs import RowFile, write_atomically
+from .values import RowFormat, column_types, csv_header, numpy_dtype
 
 WARNINGS_SHOWN = 5  # warnings printed in the summary; all are in the run record
 
@@ -25,24 +27,25 @@ class CsvWriter:
     Each row is flushed, so a crash (or a failing component) loses nothing that was
     computed; the file stays a plain CSV (the failure itself goes to
     :class:`RunRecordWriter`). Values are
-    written with 17 significant digits (round-trip exact). The layout follows the FMI
-    cross-check convention: a header with quoted names, ``time`` first.
+    written per FMI type as :mod:`orchestrator.values` documents (Real with 17
+    significant digits, round-trip exact; String quoted per RFC 4180). The layout
+    follows the FMI cross-check convention: a header with quoted names, ``time`` first.
     """
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
-        self._file: IO[str] | None = None
+        self._file: RowFile | None = None
 
     def start(self, columns: Sequence[str], info: RunInfo) -> None:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = self.path.open("w", encoding="utf-8", newline="\n")
-        self._file.write(",".join(f'"{c}"' for c in ["time", *columns]) + "\n")
-        self._file.flush()
+        # Rows go to a temporary file renamed to ``path`` when the run ends, however it
+        # ends: a reader never sees two runs mixed (orchestrator.outputs).
+        self._file = RowFile(self.path)
+        self._format = RowFormat(column_types(columns, info.columns))
+        self._file.write(csv_header(columns).encode("utf-8"))
 
     def record(self, time: float, values: Sequence[float]) -> None:
         assert self._file is not None
-        self._file.write(f"{time:.17g}," + ",".join(f"{v:.17g}" for v in values) + "\n")
-        self._file.flush()
+        self._file.write(self._format(time, values).encode("utf-8"))  # unbuffered: flushed
 
     def finish(self, summary: RunSummary) -> None:
         self._close()
@@ -52,8 +55,12 @@ class CsvWriter:
 
     def _close(self) -> None:
         if self._file is not None:
-            self._file.close()
-            self._file = None
+            file, self._file = self._file, None
+            file.publish()
+
+    def close(self) -> None:
+        """Publish the rows if the run ended without telling this writer (idempotent)."""
+        self._close()
 
 
 class RunRecordWriter:
@@ -100,16 +107,15 @@ class RunRecordWriter:
         }
 
     def _write(self, record: dict[str, Any]) -> None:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        partial = self.path.with_name(self.path.name + ".part")
-        partial.write_text(json.dumps(record, indent=1, default=str) + "\n")
-        partial.replace(self.path)
+        write_atomically(self.path, (json.dumps(record, indent=1, default=str) + "\n").encode())
 
     def _final(self, summary: RunSummary) -> None:
         record = self._base(summary.info)
         record.update({
             "status": summary.status, "verdict": summary.verdict,
             "verdict_reasons": summary.verdict_reasons, "error": summary.error,
+            "terminated_by": summary.terminated_by, "terminated_at": summary.terminated_at,
+            "interrupted_by": summary.interrupted_by,
             "started_at": summary.started_at, "finished_at": summary.finished_at,
             "end_time": summary.end_time, "steps": summary.steps,
             "wall_seconds": summary.wall_seconds,
@@ -170,7 +176,10 @@ class Recorder:
         self.summary, self.error = summary, error
 
     def array(self) -> np.ndarray:
-        dtype = [(name, np.float64) for name in self.columns]
+        types = column_types(self.columns[1:], self.info.columns if self.info else ())
+        dtype = [("time", np.float64),
+                 *((name, numpy_dtype(t)) for name, t in zip(self.columns[1:], types,
+                                                              strict=True))]
         return np.array(self.rows, dtype=dtype)
 
 

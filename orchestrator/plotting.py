@@ -1,17 +1,22 @@
 """``--plot``: one figure with a panel per component and unit (matplotlib, Agg backend).
 
-Every recorded column is drawn: the columns of one component are grouped by unit, one
-panel per (component, unit) with the unit on its y axis, so quantities of different
-units never share an axis and none is dropped.
+Every recorded numeric column is drawn (Real, Integer, Enumeration; Boolean as 0/1):
+the columns of one component are grouped by unit, one panel per (component, unit) with
+the unit on its y axis, so quantities of different units never share an axis and none
+is dropped. String columns cannot be drawn against time: they are left out and named in
+a note at the foot of the figure (:func:`not_plotted`).
 """
 
 from __future__ import annotations
 
+import os
+import textwrap
 from pathlib import Path
 from typing import Any
 
 from .errors import UsageError
 from .observers import Recorder
+from .values import NUMERIC_TYPES
 
 NO_UNIT = "no unit"
 PANEL_HEIGHT = 2.1  # inches per panel
@@ -35,7 +40,8 @@ def check_plot_path(path: Path | str) -> Path:
     Raises
     ------
     UsageError
-        The extension is missing or not a format matplotlib writes.
+        The extension is missing or not a format matplotlib writes, the path is a
+        folder, or its folder cannot be created or written.
     """
     path = Path(path)
     formats = writable_formats()
@@ -43,14 +49,34 @@ def check_plot_path(path: Path | str) -> Path:
     if extension not in formats:
         raise UsageError(f"--plot {path}: cannot write '{path.suffix or 'no extension'}' "
                          f"files; use one of {', '.join('.' + f for f in sorted(formats))}")
+    if path.is_dir():
+        raise UsageError(f"--plot {path}: is a folder, not a file")
+    folder = next((p for p in [path.parent, *path.parent.parents] if p.exists()), Path("."))
+    if not folder.is_dir():
+        raise UsageError(f"--plot {path}: '{folder}' is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise UsageError(f"--plot {path}: folder '{folder}' is not writable")
     return path
+
+
+def _types(recorder: Recorder) -> dict[str, str]:
+    return {c.name: c.type for c in recorder.info.columns} if recorder.info else {}
+
+
+def not_plotted(recorder: Recorder) -> list[str]:
+    """The recorded columns that are not drawn (String columns), in column order."""
+    types = _types(recorder)
+    return [c for c in recorder.columns[1:] if types.get(c, "Real") not in NUMERIC_TYPES]
 
 
 def panels(recorder: Recorder) -> dict[tuple[str, str], list[str]]:
     """(component, unit label) -> the columns drawn in that panel, in column order."""
     units = recorder.units
     groups: dict[tuple[str, str], list[str]] = {}
+    skipped = set(not_plotted(recorder))
     for column in recorder.columns[1:]:
+        if column in skipped:
+            continue
         component = column.split(".", 1)[0]
         info = next((c for c in recorder.info.columns if c.name == column), None) \
             if recorder.info is not None else None
@@ -94,7 +120,7 @@ def plot_results(recorder: Recorder, path: Path) -> Any:
         for axis, (component, unit, columns) in zip(row, entries, strict=False):
             for column in columns:
                 label = names.get(column) or column.split(".", 1)[-1]
-                axis.plot(data["time"], data[column], label=label, lw=1)
+                axis.plot(data["time"], data[column].astype(float), label=label, lw=1)
             axis.set_title(f"{component} [{unit}]" if unit != NO_UNIT else
                            f"{component} ({NO_UNIT})", fontsize=9, loc="left")
             axis.set_ylabel(unit, fontsize=8)
@@ -104,7 +130,18 @@ def plot_results(recorder: Recorder, path: Path) -> Any:
     for axis in axes[-1]:
         axis.set_xlabel("time [s]", fontsize=8)
         axis.xaxis.set_tick_params(labelbottom=True)
-    fig.tight_layout()
+    skipped = not_plotted(recorder)
+    if skipped:
+        shown = ", ".join(skipped[:8]) + (f" and {len(skipped) - 8} more" if len(skipped) > 8
+                                          else "")
+        # About 17 characters of 7-point text per inch of figure width.
+        note = textwrap.fill(f"not plotted (String): {shown}",
+                             width=int(17 * fig.get_figwidth()))
+        fig.text(0.01, 0.005, note, fontsize=7, va="bottom")
+        height = fig.get_figheight()
+        fig.tight_layout(rect=(0, min(0.5, 0.14 * (note.count("\n") + 1) / height), 1, 1))
+    else:
+        fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=90)

@@ -14,13 +14,12 @@ import contextlib
 import fnmatch
 import math
 import shutil
-import tempfile
 from collections.abc import Callable, Collection, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import fmpy
-
+from . import interrupts
+from .archive import extract_fmu, private_tempdir
 from .diagnostics import SummaryValue, summary_specs
 from .errors import InitializationError, InputError, OrchestratorError, SystemCheckError, UsageError
 from .master import DEFAULT_STEP_SIZE, POLICIES, Exchange, Master, Observer, RunSummary
@@ -42,6 +41,7 @@ class RunSettings:
     variables: tuple[str, ...] | None = None
     event_times: tuple[float, ...] = ()
     strict: bool = False
+    allow_outside_sources: bool = False
 
 
 def check(path: Path | str, settings: RunSettings = RunSettings(),
@@ -68,7 +68,7 @@ def check(path: Path | str, settings: RunSettings = RunSettings(),
     InitializationError
         Every component that failed to initialize (``problems``, one line each).
     """
-    with open_ssp(path) as desc:
+    with open_ssp(path, settings.allow_outside_sources) as desc:
         try:
             system = _assemble(desc, settings)
         except SystemCheckError as err:
@@ -125,9 +125,12 @@ def summary_values(system: System) -> list[SummaryValue]:
         comp = system.components[name]
         for spec in summary_specs(comp.fmu):
             var = comp.variables.get(spec.variable)
-            if var is None or var.causality not in ("output", "local") or var.type == "String":
+            # A String has no order: only its final value can be stated.
+            if var is None or var.causality not in ("output", "local") or (
+                    var.type == "String" and spec.reduce != "final"):
                 what = "is not a variable" if var is None else (
-                    f"is a {var.type} {var.causality}, not a numeric output")
+                    f"is a {var.type} {var.causality}, not a numeric output"
+                    if var.type != "String" else "is a String: only reduce=\"final\" applies")
                 raise InputError(f"{comp.fmu.name}: component '{name}': summary variable "
                                  f"'{spec.variable}' {what}")
             unit = var.unit or (var.declaredType.unit if var.declaredType else None)
@@ -162,8 +165,6 @@ def _columns(system: System, variables: Sequence[str] | None) -> list[tuple[str,
             raise UsageError(f"--variables: '{name}' is not INSTANCE.VARIABLE of this system")
         owner = split[0]
         var = system.components[owner].variables[split[1]]
-        if var.type == "String":
-            raise UsageError(f"--variables: '{name}' is a String and cannot be a CSV column")
         if (owner, var.name) not in chosen:
             chosen.append((owner, var.name))
     return chosen
@@ -204,7 +205,8 @@ def _extracted(system: System, per_component: bool = False) -> Iterator[dict[str
     """Instance name -> folder of its extracted FMU. Instances of one FMU share a folder
     (one loaded library) unless ``per_component``: then each gets its own copy, so one
     instance's fmi2Fatal does not stop the others from being checked."""
-    tmp = Path(tempfile.mkdtemp(prefix="orchestrate_fmu_"))
+    tmp = private_tempdir("orchestrate_fmu_")  # plain ASCII: see orchestrator.archive
+    interrupts.track_temp(tmp)  # removed by the watchdog if it must end the run
     try:
         by_fmu: dict[Path, Path] = {}
         folders: dict[str, Path] = {}
@@ -212,7 +214,7 @@ def _extracted(system: System, per_component: bool = False) -> Iterator[dict[str
             key = Path(f"{comp.fmu}#{name}") if per_component else comp.fmu
             if key not in by_fmu:
                 target = tmp / f"{len(by_fmu)}_{comp.fmu.stem}"
-                fmpy.extract(str(comp.fmu), str(target))
+                extract_fmu(comp.fmu, target)
                 by_fmu[key] = target
             folders[name] = by_fmu[key]
         yield folders
@@ -344,7 +346,8 @@ def simulate(path: Path | str, settings: RunSettings = RunSettings(),
         A component failed or an output became non-finite; observers have received
         every completed row.
     """
-    with open_ssp(path) as desc:
+    with open_ssp(path, settings.allow_outside_sources) as desc:
+        interrupts.track_unpacked(path, desc.ssd_path)
         system = _assemble(desc, settings)
         start, stop = _experiment(desc, settings)
         if settings.step_size is not None:

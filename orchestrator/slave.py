@@ -19,8 +19,10 @@ conversion beyond the arrays themselves.
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import ctypes
+import re
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -39,6 +41,7 @@ from fmpy.fmi2 import (
     fmi2ValueReference,
 )
 
+from . import fmistatus
 from .diagnostics import LogEntry, WarningLog
 from .errors import InitializationError, InputError, SimulationError
 from .system import Component
@@ -53,10 +56,33 @@ _libc.calloc.argtypes = [ctypes.c_size_t, ctypes.c_size_t]
 _libc.free.argtypes = [ctypes.c_void_p]
 
 
+def _text(value: bytes | str | None) -> str:
+    """A String value as ``str``: fmpy hands back UTF-8 ``bytes`` (undecodable bytes
+    are replaced, a NULL pointer is the empty string)."""
+    if value is None:
+        return ""
+    return value.decode("utf-8", "replace") if isinstance(value, bytes) else value
+
+
+_PY_EXCEPTION = re.compile(r"(?P<type>[A-Za-z_][\w.]*)\((?P<text>'.*'|\".*\")\)", re.S)
+
+
+def fmu_message(message: str) -> str:
+    """An FMU's log message in full, on one line. pythonfmu logs an exception as a
+    generic first line and the exception's ``repr`` on the next: that becomes
+    ``Type: text`` with the text unescaped (never cut at its first line break)."""
+    head, _, rest = message.partition("\n")
+    match = _PY_EXCEPTION.fullmatch(rest.strip())
+    if match:
+        with contextlib.suppress(ValueError, SyntaxError):
+            rest = f"{match['type']}: {ast.literal_eval(match['text'])}"
+    return " ".join(f"{head} {rest}".split())
+
+
 class ValueBatch:
     """Value references and a value buffer of one type, allocated once.
 
-    Strings are held in a Python list (fmpy converts them per call).
+    Strings are held in a Python list of ``str`` (fmpy converts them per call).
     """
 
     def __init__(self, var_type: str, vrs: Sequence[int]) -> None:
@@ -144,8 +170,8 @@ class FmuSlave:
         recent = self.messages[since:]
         for message in recent:
             if not message.startswith("[OK]"):
-                return message.split("\n")[0]
-        return recent[-1].split("\n")[0] if recent else ""
+                return fmu_message(message)
+        return fmu_message(recent[-1]) if recent else ""
 
     @contextlib.contextmanager
     def _guard(self, what: str) -> Iterator[None]:
@@ -233,12 +259,13 @@ class FmuSlave:
 
     def get_values(self) -> None:
         """Read every variable of the read set into its buffer."""
-        start, logged = time.perf_counter(), len(self.messages)
+        start, logged, warned = time.perf_counter(), len(self.messages), self.log.count
         try:
             for function, comp, vrs, size, values in self._gets:
-                function(comp, vrs, size, values)
-            for batch in self._get_strings:
-                batch.values[:] = self.fmu.getString(list(batch.vrs))
+                if function(comp, vrs, size, values) == 1:
+                    fmistatus.note_warning(self, "fmi2Get", warned)
+            for batch in self._get_strings:  # fmpy returns bytes (NULL: None)
+                batch.values[:] = [_text(v) for v in self.fmu.getString(list(batch.vrs))]
         except (FMICallException, OSError) as err:
             self._raise(err, "fmi2Get", logged)
         finally:
@@ -248,10 +275,11 @@ class FmuSlave:
         """Write the input buffers to the FMU."""
         if not self.write:
             return
-        start, logged = time.perf_counter(), len(self.messages)
+        start, logged, warned = time.perf_counter(), len(self.messages), self.log.count
         try:
             for function, comp, vrs, size, values in self._sets:
-                function(comp, vrs, size, values)
+                if function(comp, vrs, size, values) == 1:
+                    fmistatus.note_warning(self, "fmi2Set", warned)
             for batch in self._set_strings:
                 self.fmu.setString(list(batch.vrs), list(batch.values))
         except (FMICallException, OSError) as err:
@@ -263,10 +291,21 @@ class FmuSlave:
         self.time = current_time
         if len(self.messages) > 500:  # a chatty FMU must not grow memory without bound
             del self.messages[:-100]
-        start, logged = time.perf_counter(), len(self.messages)
+        start, logged, warned = time.perf_counter(), len(self.messages), self.log.count
         try:
-            self._step(self.fmu.component, current_time, step_size, self._true)
-        except (FMICallException, OSError) as err:
+            if self._step(self.fmu.component, current_time, step_size, self._true) == 1:
+                fmistatus.note_warning(self, "fmi2DoStep", warned)
+        except FMICallException as err:
+            what = f"fmi2DoStep(h = {step_size:.9g} s)"
+            if err.status not in (fmistatus.DISCARD, fmistatus.PENDING):
+                self._raise(err, what, logged)
+            # May raise TerminationRequest: the slave asks to end the run.
+            problem = fmistatus.after_step(self, err.status, current_time, step_size, warned)
+            if problem is fmistatus.REFUSED:
+                self._raise(err, what, logged)
+            if problem is not None:
+                self._raise(OSError(problem), what, logged)
+        except OSError as err:
             self._raise(err, f"fmi2DoStep(h = {step_size:.9g} s)", logged)
         finally:
             self.seconds += time.perf_counter() - start

@@ -18,20 +18,27 @@ Ordering rules (documented in docs/orchestrator.md):
 from __future__ import annotations
 
 import math
+import zipfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fmpy import read_model_description
+import fmpy
 from fmpy.model_description import ModelDescription, ModelVariable
 
+from .archive import read_fmu_description
 from .errors import SystemCheckError
 from .ssp import ParameterBindingDecl, ParameterValue, SystemDescription
 from .units import Unit, definition_problem, from_fmpy
 
 EVENT_OUTPUT = "next_event_time"
 SETTABLE_CAUSALITIES = ("parameter", "input")
+#: FMI 2.0 causality -> the SSD connector kinds that may stand for such a variable
+#: (``inout`` is SSP's kind for a connector that is both; FMI 2.0 has no such causality).
+CONNECTOR_KINDS = {"input": ("input", "inout"), "output": ("output", "inout"),
+                   "parameter": ("parameter",),
+                   "calculatedParameter": ("calculatedParameter",)}
 # FMI 2.0 fmi2Integer (and Enumeration values) is a 32-bit signed integer.
 INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
 
@@ -179,6 +186,28 @@ def _range_problems(value: Any, var: ModelVariable, unit: str | None, where: str
     return found
 
 
+def _items(var: ModelVariable) -> dict[str, int]:
+    """Item name -> value of an Enumeration variable's declared type ({} if none)."""
+    declared = var.declaredType
+    return {item.name: int(item.value) for item in (declared.items if declared else [])}
+
+
+def _enumeration_item(text: str, var: ModelVariable, where: str, problems: list[str]) -> Any:
+    """An Enumeration value given as text: an item name -> its value; an integer literal
+    is left to :func:`_coerce` (and the range check); anything else is a problem."""
+    items = _items(var)
+    name = text.strip()
+    if name in items:
+        return items[name]
+    try:
+        int(name)
+    except ValueError:
+        listed = ", ".join(f"{v} ({n})" for n, v in sorted(items.items(), key=lambda i: i[1]))
+        problems.append(f"{where}: value {text!r} is not an item of enumeration "
+                        f"'{var.declaredType.name if var.declaredType else '?'}' ({listed})")
+    return text
+
+
 def _coerce(value: Any, var_type: str, where: str, problems: list[str]) -> Any:
     try:
         if var_type == "Real":
@@ -320,13 +349,32 @@ def _topological_ports(nodes: list[tuple[str, str]],
 
 # -- assembly ---------------------------------------------------------------------
 
+def _missing_binary(fmu: Path, model_identifier: str) -> str | None:
+    """Why the FMU cannot run on this platform (no ``binaries/<platform>/<model
+    identifier><extension>`` member), or None. Read from the archive's member list: the
+    library is not loaded."""
+    wanted = f"binaries/{fmpy.platform}/{model_identifier}{fmpy.sharedLibraryExtension}"
+    try:
+        with zipfile.ZipFile(fmu) as archive:
+            names = {n.replace("\\", "/") for n in archive.namelist()}
+    except (OSError, zipfile.BadZipFile):
+        return None  # fmpy has read its model description: reported elsewhere if broken
+    if wanted in names:
+        return None
+    platforms = sorted({n.split("/")[1] for n in names
+                        if n.startswith("binaries/") and n.count("/") >= 2 and n.split("/")[1]})
+    has = f"it has binaries for {', '.join(platforms)}" if platforms else "it has no binaries"
+    return (f"has no binary for this platform ({fmpy.platform}): '{wanted}' is missing; "
+            f"{has}")
+
+
 def load_component(name: str, fmu: Path, problems: list[str], origin: str) -> Component | None:
     """Read and check one FMU's model description; problems are appended."""
     if not fmu.is_file():
         problems.append(f"{origin}: component '{name}': FMU '{fmu.name}' not found")
         return None
     try:
-        model = read_model_description(str(fmu), validate=True)
+        model = read_fmu_description(fmu, fmu.name)  # checked members, reason in full
     except Exception as err:  # fmpy raises many types for a broken FMU
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         problems.append(f"{origin}: component '{name}': invalid FMU '{fmu.name}': {first}")
@@ -338,6 +386,9 @@ def load_component(name: str, fmu: Path, problems: list[str], origin: str) -> Co
     if model.coSimulation is None:
         problems.append(f"{origin}: component '{name}': FMU has no co-simulation interface")
         return None
+    missing = _missing_binary(fmu, model.coSimulation.modelIdentifier)
+    if missing:  # the other checks of the component still run: every problem at once
+        problems.append(f"{origin}: component '{name}': FMU '{fmu.name}' {missing}")
     units: dict[str, Unit] = {}
     for definition in model.unitDefinitions:
         unit = from_fmpy(definition)
@@ -434,8 +485,19 @@ def _assignment(comp: Component, var: ModelVariable, value: ParameterValue,
     converted from the value's unit to the variable's; None (and every problem appended)
     otherwise. The declared range is checked by :func:`_bind_values`."""
     where = f"{value.origin} -> {comp.name}.{var.name}"
+    if value.type != "text" and value.type != var.type and (value.type, var.type) not in (
+            ("Integer", "Real"), ("Integer", "Enumeration")):
+        # e.g. ssv:Real 1.5 for a String (silently "1.5") or ssv:String for a Boolean
+        problems.append(f"{where}: an ssv:{value.type} value cannot set {var.type} variable "
+                        f"'{comp.name}.{var.name}'")
+        return None
     before = len(problems)
-    converted = _coerce(value.value, var.type, where, problems)
+    raw = value.value
+    if var.type == "Enumeration" and isinstance(raw, str):
+        raw = _enumeration_item(raw, var, where, problems)
+        if len(problems) > before:
+            return None
+    converted = _coerce(raw, var.type, where, problems)
     if len(problems) > before:
         return None
     target_unit = _unit_of(comp, var)
@@ -532,6 +594,11 @@ def _check_connections(desc: SystemDescription, components: dict[str, Component]
                       or (src_var.type == "Integer" and dst_var.type == "Real"))
         if not compatible:
             problems.append(f"{where}: type {src_var.type} cannot feed type {dst_var.type}")
+        elif src_var.type == "Enumeration" and _items(src_var) != _items(dst_var):
+            names = [v.declaredType.name if v.declaredType else "?" for v in (src_var, dst_var)]
+            problems.append(f"{where}: enumeration '{names[0]}' of '{src.name}.{src_var.name}' "
+                            f"has other items than enumeration '{names[1]}' of "
+                            f"'{dst.name}.{dst_var.name}'")
         key = (dst.name, dst_var.name)
         if key in fed:
             problems.append(f"{where}: input '{dst.name}.{dst_var.name}' is already fed by "
@@ -593,6 +660,12 @@ def _check_connectors(desc: SystemDescription, comp: Component, problems: list[s
         if var is None:
             problems.append(f"{where} is not a variable of {decl.source.name}")
             continue
+        allowed = CONNECTOR_KINDS.get(var.causality, ())
+        if connector.kind and connector.kind not in allowed:
+            problems.append(f"{where}: kind '{connector.kind}' contradicts the FMU variable's "
+                            f"causality '{var.causality}'"
+                            + (f" (expected kind {' or '.join(repr(k) for k in allowed)})"
+                               if allowed else " (it cannot be a connector)"))
         if not connector.unit:
             continue
         unit = _connector_unit(desc, comp, connector.name)
@@ -609,6 +682,23 @@ def _check_connectors(desc: SystemDescription, comp: Component, problems: list[s
             problems.append(f"{where}: unit '{connector.unit}' ({unit.describe()}) is "
                             f"incompatible with the FMU variable's '{fmu_unit.name}' "
                             f"({fmu_unit.describe()})")
+
+
+def _check_single_instance(components: dict[str, Component], desc: SystemDescription,
+                           problems: list[str]) -> None:
+    """An FMU declaring ``canBeInstantiatedOnlyOncePerProcess="true"`` (by its GUID: the
+    same FMU however many copies of the file) may be used by one component only."""
+    users: dict[str, list[Component]] = {}
+    for comp in components.values():
+        if comp.model.coSimulation.canBeInstantiatedOnlyOncePerProcess:
+            users.setdefault(comp.model.guid, []).append(comp)
+    for group in users.values():
+        if len(group) > 1:
+            names = ", ".join(f"'{c.name}'" for c in group)
+            problems.append(f"{desc.components[group[1].name].origin}: components {names} "
+                            f"all instantiate FMU '{group[0].fmu.name}', which declares "
+                            'canBeInstantiatedOnlyOncePerProcess="true" (one instance per '
+                            "process)")
 
 
 def assemble(desc: SystemDescription,
@@ -633,6 +723,7 @@ def assemble(desc: SystemDescription,
         if comp is not None:
             components[name] = comp
             _check_connectors(desc, comp, problems)
+    _check_single_instance(components, desc, problems)
     connections = _check_connections(desc, components, problems, warnings)
 
     bindings: list[tuple[str | None, ParameterBindingDecl]] = []
