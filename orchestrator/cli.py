@@ -274,6 +274,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     if args.variables:
         variables = [v.strip() for v in args.variables.split(",") if v.strip()]
     overrides = [parse_tolerance_override(text) for text in args.column_tolerances]
+    if args.plot:  # refused before the comparison is printed, not after
+        from .plotting import check_plot_path
+
+        check_plot_path(args.plot)
     result = compare(args.result, args.reference, rtol=args.rtol, atol=args.atol,
                      range_tol=args.range_tol, tolerance=overrides,
                      tolerances=args.tolerances, variables=variables,

@@ -10,6 +10,7 @@
         in instantiation, setting start values or initialization mode).
         ``BuildFailedError``: the project's own FMUs or archive cannot be built from
         their sources (``orchestrate build``, or a run that rebuilds ``ssp/arm2.ssp``).
+    ``OutputError`` (exit 2): a result file could not be written (disk full, ...).
     ``SimulationError`` (exit 1): a component failed during the run.
         ``NonFiniteError``: an output read by the master is NaN or infinite.
         ``StepTimeoutError``: an FMI call outlasted ``--step-timeout``.
@@ -76,6 +77,13 @@ class SystemCheckError(InputError):
         head = self.problems[0] if self.problems else "invalid system"
         more = f" (and {count - 1} more problem{'s' if count > 2 else ''})" if count > 1 else ""
         super().__init__(head + more)
+
+
+class OutputError(OrchestratorError):
+    """A result file could not be written (disk full, file too large, no permission);
+    the rows written before stay in the file. Exit 2 like every other OS-level error."""
+
+    exit_code = 2
 
 
 class BuildFailedError(InputError):

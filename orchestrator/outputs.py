@@ -26,17 +26,10 @@ import tempfile
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
-from .errors import OrchestratorError, UsageError
+from .errors import OutputError, UsageError
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)  # read once: the published file gets the usual permissions
-
-
-class OutputError(OrchestratorError):
-    """A result file could not be written (disk full, file too large, no permission);
-    the rows written before stay in the file. Exit 2 like every other OS-level error."""
-
-    exit_code = 2
 
 
 def describe_os_error(err: OSError, path: Path | str | None = None) -> str:

@@ -213,8 +213,10 @@ def test_compare_plot_path_is_refused_with_one_line(tmp_path: Path,
     path = tmp_path / "r.csv"
     path.write_text('"time","x"\n0,1\n1,2\n')
     assert main(["compare", str(path), str(path), "--plot", str(tmp_path / "p.xyz")]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
     assert len(err) == 1 and "cannot write '.xyz' files" in err[0]
+    assert "PASS" not in captured.out  # refused before comparing, not after the report
 
 
 def test_single_instance_fmu_is_recognized_in_two_copies(tmp_path: Path,
