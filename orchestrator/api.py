@@ -15,6 +15,7 @@ Everything the command line does for a run is available here with the same meani
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -301,7 +302,15 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
     ensure_built(path)  # raises BuildFailedError (an InputError) if its sources do not build
     recorder = Recorder()
     output_path = Path(output) if output is not None else None
-    with tempfile.TemporaryDirectory(prefix="orchestrate_api_") as tmp:
+    with contextlib.ExitStack() as stack:
+        if output_path is not None:  # the command line's rules for -o: checked and locked
+            from .outputs import OutputLock, check_outputs, input_files
+
+            check_outputs([("output", output_path),
+                           ("run record", RunRecordWriter.for_results(output_path).path)],
+                          input_files(path, settings.parameter_sets))
+            stack.enter_context(OutputLock(output_path))
+        tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="orchestrate_api_"))
         if output_path is not None:
             writer = RunRecordWriter.for_results(output_path)
             observers: list[Any] = [CsvWriter(output_path), writer, recorder]

@@ -45,10 +45,12 @@ def test_simulate_known_answer_and_parameters(chain: Path) -> None:
                                    parameters={"gain.k": 3})
     n = np.arange(11)
     assert len(result) == 11 and result.status == "completed"
-    assert np.allclose(result.time, n * H, rtol=0, atol=1e-15)
-    assert np.allclose(result["integrator.x"], 1.5 * H**2 * n * (n + 1), rtol=1e-12,
-                       atol=1e-15)
-    assert np.allclose(result["gain.y"], 3 * result.time, rtol=1e-15)
+    assert np.allclose(result.time, n * H, rtol=0, atol=1e-15)  # measured 1.1e-16; 9x
+    # measured relative 2.1e-16 (x_0 = 0 exactly); 10x
+    assert np.allclose(result["integrator.x"], 1.5 * H**2 * n * (n + 1), rtol=2e-15,
+                       atol=0)
+    # measured relative 2.5e-16 (one rounding of 3 t); 10x
+    assert np.allclose(result["gain.y"], 3 * result.time, rtol=2.4e-15, atol=0)
     assert result.columns == ("ramp.y", "ramp.next_event_time", "gain.y", "integrator.x",
                               "integrator.steps")
     assert repr(result) == ("SimulationResult(11 rows, 0 .. 1 s, 5 columns, completed, "
@@ -110,7 +112,8 @@ def test_failure_keeps_rows_on_the_error(tmp_path: Path, fmus: dict[str, Path]) 
     with pytest.raises(orchestrator.SimulationError, match="integrator") as info:
         orchestrator.simulate(folder, step_size=H)
     partial = info.value.result
-    assert np.allclose(partial.time, [0.0, 0.1, 0.2, 0.3], rtol=0, atol=1e-15)
+    # The master's grid is integer ticks: the stamps are the decimal times exactly.
+    assert list(partial.time) == [0.0, 0.1, 0.2, 0.3]
     assert partial.status == "failed" and partial.record["status"] == "failed"
     assert info.value.exit_code == 1
 
@@ -207,10 +210,27 @@ def test_example_script(tmp_path: Path) -> None:
     lines = dict(line.split(": ", 1) for line in proc.stdout.strip().splitlines()
                  if ": " in line)
     assert lines["status"] == "completed"
-    final_tilt, unit = lines["final body.tilt"].split()
-    assert float(final_tilt) == pytest.approx(data["body.tilt"][-1], rel=1e-9)
-    assert unit == "deg"
-    peak, unit = lines["peak |rotation.U_applied|"].split()
-    assert float(peak) == pytest.approx(np.max(np.abs(data["rotation.U_applied"])), rel=1e-9)
-    assert unit == "V"
+    # The script prints 10 significant digits of what the CSV holds: the same text.
+    assert lines["final body.tilt"] == f"{data['body.tilt'][-1]:.10g} deg"
+    peak = np.max(np.abs(data["rotation.U_applied"]))
+    assert lines["peak |rotation.U_applied|"] == f"{peak:.10g} V"
     assert lines["compare with ssp/reference/arm2_ref.csv"].startswith("PASS: 23 column(s)")
+
+
+def test_output_that_is_an_input_is_refused(chain: Path) -> None:
+    """The command line's rules for -o hold for the API: the SSD is never overwritten."""
+    ssd = chain / "SystemStructure.ssd"
+    before = ssd.read_bytes()
+    with pytest.raises(orchestrator.UsageError, match="SystemStructure.ssd"):
+        orchestrator.simulate(chain, step_size=H, output=ssd)
+    assert ssd.read_bytes() == before
+
+
+def test_output_locked_by_another_run_is_refused(chain: Path, tmp_path: Path) -> None:
+    from orchestrator.outputs import OutputLock
+
+    out = tmp_path / "r.csv"
+    with OutputLock(out), pytest.raises(orchestrator.UsageError, match="r.csv"):
+        orchestrator.simulate(chain, step_size=H, output=out)
+    assert not out.exists()
+    assert orchestrator.simulate(chain, step_size=H, output=out).time[-1] == 1.0
