@@ -191,6 +191,26 @@ def _guarded(method: Callable[..., Any]) -> Callable[..., Any]:
     return call
 
 
+def _checked_step(do_step: Callable[..., bool]) -> Callable[..., bool]:
+    """Refuse a communication step that FMI 2.0 does not allow (a step size that is not
+    positive and finite, a non-finite time): log an error and fail the step before the
+    model sees it, so the state is left as it was."""
+    if getattr(do_step, "_arm2_checked", False):
+        return do_step
+
+    @functools.wraps(do_step)
+    def step(self: Any, current_time: float, step_size: float) -> bool:
+        if not (math.isfinite(step_size) and step_size > 0.0 and math.isfinite(current_time)):
+            self.log(f"fmi2DoStep(currentCommunicationPoint = {current_time!r}, "
+                     f"communicationStepSize = {step_size!r}): the step size must be > 0 "
+                     "and both finite; the step is refused", Fmi2Status.error)
+            return False
+        return do_step(self, current_time, step_size)
+
+    step._arm2_checked = True  # type: ignore[attr-defined]
+    return step
+
+
 class ParameterError(ValueError):
     """An invalid parameter value; the message starts with the parameter's name."""
 
@@ -337,6 +357,8 @@ class Arm2Slave(Fmi2Slave):
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
         _pin_module_namespace(cls)
+        if "do_step" in cls.__dict__:
+            cls.do_step = _checked_step(cls.__dict__["do_step"])  # type: ignore[method-assign]
         for name in _GUARDED:
             if name in cls.__dict__:
                 setattr(cls, name, _guarded(cls.__dict__[name]))
