@@ -3,7 +3,8 @@ tracking requirements.
 
 The co-simulation runs once per module at the SSD's default settings (Jacobi,
 communication step 1 ms = the drives' control period) and once with the cubic plan
-(``planner.order=3``). Tolerances and their measured values: ssp/reference/readme.md.
+(``planner.order=3``). Every tolerance is at most 10x the error measured, which is
+in the comment next to it.
 """
 
 from __future__ import annotations
@@ -36,19 +37,53 @@ TABLE_1 = {
     "vertical": (-0.1585, -0.1585, -0.1585, -0.0010),
 }
 U_MAX = 24.0  # V, paper / parameters/physical/<joint>.ssv
-# Tracking of the planned motion, rotation [rad] and prismatic joints [m].
-TRACKING = {"rotation": 1e-3, "stretch": 1e-4, "lateral": 1e-4, "vertical": 1e-4}
-# At rest at 5, 10, 15 s: |q - Table 1| and |qd| (rad, rad/s or m, m/s). Measured at
-# the default settings: rotation 2.0e-7 rad, 2.4e-6 rad/s (at 5 s); prismatic
-# <= 5.7e-8 m, 7.2e-8 m/s; cubic plan: rotation 1.3e-6 rad, 6.2e-7 rad/s.
-REST_POSITION = {"rotation": 1e-5, "stretch": 1e-6, "lateral": 1e-6, "vertical": 1e-6}
-REST_SPEED = {"rotation": 1e-4, "stretch": 1e-5, "lateral": 1e-5, "vertical": 1e-5}
+PLANS = ("quintic", "cubic")
+# Every tolerance below is at most 10x the error measured at the SSD's default settings
+# (and --set planner.order=3 for the cubic plan); the measured figure is in the comment.
+# The requirement (tracking within 1e-3 rad / 1e-4 m) is far looser: these catch drift.
+# Tracking max |q - planned q| over 0-15 s, rotation [rad] and prismatic joints [m].
+TRACKING = {
+    "quintic": {"rotation": 1.9e-5,   # measured 1.99e-6
+                "stretch": 1.0e-6,    # measured 1.08e-7
+                "lateral": 5.7e-7,    # measured 5.72e-8
+                "vertical": 5.2e-7},  # measured 5.25e-8
+    "cubic": {"rotation": 3.7e-4,     # measured 3.75e-5
+              "stretch": 1.8e-5,      # measured 1.84e-6
+              "lateral": 2.1e-5,      # measured 2.18e-6
+              "vertical": 1.9e-5},    # measured 1.94e-6
+}
+# The planner's output against the closed form of Table 1's quintic: round-off.
+PLANNER_ROUNDOFF = {"rotation": 7.5e-14,   # measured 7.55e-15
+                    "stretch": 3.8e-15,    # measured 3.89e-16
+                    "lateral": 3.0e-15,    # measured 3.05e-16
+                    "vertical": 2.7e-15}   # measured 2.78e-16
+# At rest at 5, 10, 15 s: max |q - Table 1| and max |qd| (rad, rad/s or m, m/s).
+REST_POSITION = {
+    "quintic": {"rotation": 2.0e-6,   # measured 2.03e-7
+                "stretch": 4.7e-7,    # measured 4.77e-8
+                "lateral": 5.6e-7,    # measured 5.66e-8
+                "vertical": 5.2e-7},  # measured 5.25e-8
+    "cubic": {"rotation": 1.2e-5,     # measured 1.30e-6
+              "stretch": 1.1e-7,      # measured 1.10e-8
+              "lateral": 1.2e-7,      # measured 1.25e-8
+              "vertical": 1.1e-7},    # measured 1.16e-8
+}
+REST_SPEED = {
+    "quintic": {"rotation": 2.4e-5,   # measured 2.44e-6
+                "stretch": 6.1e-7,    # measured 6.13e-8
+                "lateral": 7.2e-7,    # measured 7.24e-8
+                "vertical": 6.7e-7},  # measured 6.72e-8
+    "cubic": {"rotation": 6.1e-6,     # measured 6.18e-7
+              "stretch": 1.0e-7,      # measured 1.06e-8
+              "lateral": 6.4e-11,     # measured 6.48e-12
+              "vertical": 6.0e-11},   # measured 6.02e-12
+}
 
 # Co-simulation (defaults) vs monolithic reference: column -> (measured max |error|
-# over the 1501 instants of the 0.01-s grid, tolerance). Tolerance = 3.5-5x the
+# over the 1501 instants of the 0.01-s grid, tolerance). Tolerance = 3.5-10x the
 # measured error; for the lateral and vertical joints, which carry no load and are
 # therefore coupled one way only (planner -> drive, exact at h = Tc under Jacobi), the
-# error is round-off of two different integrators and the tolerance is a floor.
+# error is round-off of two different integrators.
 SYSTEM_TOLERANCE = {
     "rotation.q": (2.17e-7, 1e-6),
     "rotation.qd": (3.99e-7, 2e-6),
@@ -58,21 +93,49 @@ SYSTEM_TOLERANCE = {
     "stretch.qd": (3.79e-8, 1.5e-7),
     "stretch.i": (7.22e-5, 3e-4),
     "stretch.U_applied": (7.70e-5, 3e-4),
-    "lateral.q": (8.3e-16, 1e-12),
-    "lateral.qd": (4.4e-14, 1e-11),
-    "lateral.i": (1.7e-13, 1e-11),
-    "lateral.U_applied": (8.9e-12, 1e-9),
-    "vertical.q": (2.2e-16, 1e-12),
-    "vertical.qd": (3.6e-14, 1e-11),
-    "vertical.i": (8.4e-14, 1e-11),
-    "vertical.U_applied": (7.4e-12, 1e-9),
+    "lateral.q": (8.3e-16, 8e-15),
+    "lateral.qd": (4.4e-14, 4.4e-13),
+    "lateral.i": (1.65e-13, 1.6e-12),
+    "lateral.U_applied": (8.9e-12, 8.8e-11),
+    "vertical.q": (2.2e-16, 2.2e-15),
+    "vertical.qd": (3.56e-14, 3.5e-13),
+    "vertical.i": (8.4e-14, 8.4e-13),
+    "vertical.U_applied": (7.4e-12, 7.4e-11),
     "body.tilt": (3.39e-4, 1.5e-3),
     "body.phi": (5.97e-6, 2.5e-5),
     "body.end.x": (8.49e-8, 4e-7),
-    "body.end.y": (2.2e-16, 1e-12),
+    "body.end.y": (2.2e-16, 2.2e-15),
     "body.end.z": (5.48e-8, 2.5e-7),
     "body.load.rotation": (1.60e-6, 8e-6),
     "body.load.stretch": (1.02e-5, 5e-5),
+}
+
+# The reference model with sampled coupling vs the co-simulation, max |error| over the
+# 15 001 communication points: round-off of the same equations (10x measured).
+SAMPLED_TOLERANCE = {
+    "rotation.q": 2.8e-14,            # measured 2.89e-15
+    "rotation.qd": 2.0e-12,           # measured 2.00e-13
+    "rotation.i": 9.5e-11,            # measured 9.55e-12
+    "rotation.U_applied": 5.3e-9,     # measured 5.33e-10
+    "stretch.q": 1.8e-14,             # measured 1.83e-15
+    "stretch.qd": 6.9e-13,            # measured 6.97e-14
+    "stretch.i": 3.7e-12,             # measured 3.79e-13
+    "stretch.U_applied": 1.3e-10,     # measured 1.40e-11
+    "lateral.q": 8.6e-15,             # measured 8.60e-16
+    "lateral.qd": 4.4e-13,            # measured 4.50e-14
+    "lateral.i": 1.6e-12,             # measured 1.68e-13
+    "lateral.U_applied": 9.0e-11,     # measured 9.06e-12
+    "vertical.q": 2.2e-15,            # measured 2.22e-16
+    "vertical.qd": 3.5e-13,           # measured 3.56e-14
+    "vertical.i": 8.4e-13,            # measured 8.44e-14
+    "vertical.U_applied": 7.4e-11,    # measured 7.44e-12
+    "body.tilt": 1.0e-11,             # measured 1.03e-12
+    "body.phi": 3.6e-13,              # measured 3.61e-14
+    "body.end.x": 1.8e-14,            # measured 1.83e-15
+    "body.end.y": 2.2e-15,            # measured 2.22e-16
+    "body.end.z": 1.3e-14,            # measured 1.35e-15
+    "body.load.rotation": 3.9e-13,    # measured 3.93e-14
+    "body.load.stretch": 5.6e-13,     # measured 5.68e-14
 }
 
 
@@ -131,9 +194,10 @@ def reference_model():
 
 
 def at_times(result: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """Rows of ``result`` at exactly ``times`` (all must be communication points)."""
-    idx = np.minimum(np.searchsorted(result["time"], times - 1e-9), len(result) - 1)
-    assert np.max(np.abs(result["time"][idx] - times)) < 1e-9, "missing output instants"
+    """Rows of ``result`` at exactly ``times`` (all must be communication points: the
+    master's time grid is integer ticks, so the stamps equal the reference's exactly)."""
+    idx = np.minimum(np.searchsorted(result["time"], times), len(result) - 1)
+    assert np.array_equal(result["time"][idx], times), "missing output instants"
     return result[idx]
 
 
@@ -141,7 +205,9 @@ def at_times(result: np.ndarray, times: np.ndarray) -> np.ndarray:
 def test_reference_files_cover_the_experiment(reference: np.ndarray) -> None:
     assert set(SYSTEM_TOLERANCE) == set(reference.dtype.names) - {"time"}
     assert len(reference) == 1501
-    np.testing.assert_allclose(reference["time"], np.arange(1501) * 0.01, atol=1e-12)
+    # measured 1.8e-15 (the CSV's decimal times vs k * 0.01); 10x
+    np.testing.assert_allclose(reference["time"], np.arange(1501) * 0.01, rtol=0,
+                               atol=1.8e-14)
     options = dict(line.split(",") for line in
                    (REFERENCE_DIR / "arm2_ref.opt").read_text().splitlines())
     assert float(options["StartTime"]) == 0.0 and float(options["StopTime"]) == 15.0
@@ -153,9 +219,8 @@ def test_reference_is_up_to_date(reference: np.ndarray, reference_model) -> None
     m = reference_model
     system = m.System(*m.build_model(m.load_parameters()))
     fresh = m.simulate(system, stop=1.0)
-    for index, name in enumerate(m.COLUMNS):
-        np.testing.assert_allclose(fresh[:, index], reference[name][:101], rtol=1e-9,
-                                   atol=1e-12, err_msg=name)
+    for index, name in enumerate(m.COLUMNS):  # measured: bit-identical
+        np.testing.assert_array_equal(fresh[:, index], reference[name][:101], err_msg=name)
 
 
 # -- co-simulation vs monolithic reference ------------------------------------------
@@ -179,10 +244,11 @@ def test_sampled_coupling_reproduces_the_cosimulation(quintic: np.ndarray,
     system = m.System(*m.build_model(m.load_parameters()))
     sampled = m.simulate(system, sampled_coupling=True)
     rows = at_times(quintic, sampled[:, 0])
+    assert set(SAMPLED_TOLERANCE) == set(m.COLUMNS[1:])
     for index, name in enumerate(m.COLUMNS[1:], start=1):
-        tolerance = 1e-8 if name.endswith("U_applied") else 1e-9
+        tolerance = SAMPLED_TOLERANCE[name]
         error = float(np.max(np.abs(rows[name] - sampled[:, index])))
-        assert error <= tolerance, f"{name}: {error:.3e} > {tolerance:.0e}"
+        assert error <= tolerance, f"{name}: {error:.3e} > {tolerance:.1e}"
 
 
 # -- system requirements ----------------------------------------------------------
@@ -190,33 +256,34 @@ def test_sampled_coupling_reproduces_the_cosimulation(quintic: np.ndarray,
 def test_quintic_tracking(quintic: np.ndarray, joint: str) -> None:
     t = quintic["time"]
     error = np.max(np.abs(quintic[f"{joint}.q"] - planned(joint, t, 5)))
-    assert error <= TRACKING[joint]
+    assert error <= TRACKING["quintic"][joint]
     # The drive follows the planner's output, which is Table 1's quintic.
-    assert np.max(np.abs(quintic[f"planner.{joint}.q"] - planned(joint, t, 5))) < 1e-12
+    roundoff = np.max(np.abs(quintic[f"planner.{joint}.q"] - planned(joint, t, 5)))
+    assert roundoff <= PLANNER_ROUNDOFF[joint]
 
 
-@pytest.mark.parametrize("plan", ["quintic", "cubic"])
+@pytest.mark.parametrize("plan", PLANS)
 def test_voltage_within_limit(plan: str, request: pytest.FixtureRequest) -> None:
     result = request.getfixturevalue(plan)
     for joint in JOINTS:
         assert np.max(np.abs(result[f"{joint}.U_applied"])) <= U_MAX
 
 
-@pytest.mark.parametrize("plan", ["quintic", "cubic"])
+@pytest.mark.parametrize("plan", PLANS)
 def test_at_rest_at_table_values(plan: str, request: pytest.FixtureRequest) -> None:
     result = request.getfixturevalue(plan)
     rows = at_times(result, np.array(VIA_TIMES[1:]))
     for joint in JOINTS:
         target = np.array(TABLE_1[joint][1:])
-        assert np.max(np.abs(rows[f"{joint}.q"] - target)) <= REST_POSITION[joint], joint
-        assert np.max(np.abs(rows[f"{joint}.qd"])) <= REST_SPEED[joint], joint
+        assert np.max(np.abs(rows[f"{joint}.q"] - target)) <= REST_POSITION[plan][joint], joint
+        assert np.max(np.abs(rows[f"{joint}.qd"])) <= REST_SPEED[plan][joint], joint
 
 
 @pytest.mark.parametrize("joint", JOINTS)
 def test_cubic_comparison_follows_the_cubic(cubic: np.ndarray, joint: str) -> None:
     t = cubic["time"]
     q = cubic[f"{joint}.q"]
-    assert np.max(np.abs(q - planned(joint, t, 3))) <= TRACKING[joint]
+    assert np.max(np.abs(q - planned(joint, t, 3))) <= TRACKING["cubic"][joint]
     # ... and not the quintic: the two plans differ by up to 5.4 % of each travel.
     travel = np.ptp(TABLE_1[joint])
     assert np.max(np.abs(q - planned(joint, t, 5))) > 0.04 * travel

@@ -138,7 +138,7 @@ def test_benchmarks_md_fmpy_ssp_figures(arm2_ssp: Path, tmp_path: Path) -> None:
                 assert b'value="20.0"' in data
             target.writestr(info, data)
     start = simulate_ssp(str(changed), stop_time=0.01, step_size=1e-3)
-    assert start["body.tilt"][0] == pytest.approx(10.0, abs=1e-6)
+    assert start["body.tilt"][0] == pytest.approx(10.0, abs=1e-6)  # measured 1.5e-7; 6.5x
     assert "`slope_deg` = 20 bound starts at 10°" in text
 
 

@@ -6,6 +6,7 @@ import json
 import shutil
 import subprocess
 import sys
+import tempfile
 import zipfile
 from pathlib import Path
 
@@ -73,9 +74,11 @@ def test_gauss_seidel_known_answer(ssp_dir: Path) -> None:
     chain_ssd(ssp_dir)
     result = run(ssp_dir, step_size=H, algorithm="gauss-seidel")
     n = np.arange(len(result))
-    assert np.allclose(result["time"], n * H, rtol=0, atol=1e-15)
-    assert np.allclose(result["integrator.x"], H**2 * n * (n + 1), rtol=1e-12, atol=1e-15)
-    assert np.allclose(result["gain.y"], 2 * result["time"], rtol=1e-15)
+    assert np.allclose(result["time"], n * H, rtol=0, atol=1e-15)  # measured 1.1e-16; 9x
+    # measured relative 3.8e-16 (x_0 = 0 exactly); 10x
+    assert np.allclose(result["integrator.x"], H**2 * n * (n + 1), rtol=3.8e-15, atol=0)
+    # measured relative 2.0e-16 (one rounding of 2 t); 10x
+    assert np.allclose(result["gain.y"], 2 * result["time"], rtol=2e-15, atol=0)
 
 
 def test_jacobi_known_answer(ssp_dir: Path) -> None:
@@ -83,9 +86,11 @@ def test_jacobi_known_answer(ssp_dir: Path) -> None:
     chain_ssd(ssp_dir)
     result = run(ssp_dir, step_size=H, algorithm="jacobi")
     n = np.arange(len(result))
-    assert np.allclose(result["integrator.x"], H**2 * n * (n - 1), rtol=1e-12, atol=1e-15)
-    # Rows are consistent at their time stamps: gain.y is 2 * ramp.y of the same row.
-    assert np.allclose(result["gain.y"], 2 * result["ramp.y"], rtol=1e-15)
+    # measured relative 4.8e-16 (x_0 = x_1 = 0 exactly); 10x
+    assert np.allclose(result["integrator.x"], H**2 * n * (n - 1), rtol=4.7e-15, atol=0)
+    # Rows are consistent at their time stamps: gain.y is 2 * ramp.y of the same row
+    # (exact: doubling is exact in binary floating point).
+    assert np.array_equal(result["gain.y"], 2 * result["ramp.y"])
 
 
 def test_results_are_stamped_with_their_time(ssp_dir: Path) -> None:
@@ -93,7 +98,7 @@ def test_results_are_stamped_with_their_time(ssp_dir: Path) -> None:
     result = run(ssp_dir, step_size=H)
     assert result["time"][0] == 0.0 and result["ramp.y"][0] == 0.0
     # The ramp computes t + h itself: equal to the stamp up to one rounding.
-    assert np.allclose(result["ramp.y"], result["time"], rtol=0, atol=1e-15)
+    assert np.allclose(result["ramp.y"], result["time"], rtol=0, atol=1e-15)  # measured 1.1e-16
 
 
 # Unit conversions, LinearTransformations and unit errors: tests/test_units.py.
@@ -113,10 +118,11 @@ def test_ssv_binding_and_precedence(ssp_dir: Path) -> None:
                                   connection("gain.y", "integrator.u")],
               system_bindings=bindings)
     result = run(ssp_dir, step_size=0.5)
-    assert np.allclose(result["gain.y"], 5 * result["time"])
+    # On the 0.5-s grid every product is exact (measured: bit-identical).
+    assert np.array_equal(result["gain.y"], 5 * result["time"])
     assert result["integrator.x"][0] == 1.5
     result = run(ssp_dir, step_size=0.5, overrides=(("gain.k", "7"),))
-    assert np.allclose(result["gain.y"], 7 * result["time"])
+    assert np.array_equal(result["gain.y"], 7 * result["time"])
 
 
 def test_prefix_binds_a_component_set_at_system_level(ssp_dir: Path) -> None:
@@ -126,14 +132,14 @@ def test_prefix_binds_a_component_set_at_system_level(ssp_dir: Path) -> None:
     write_ssd(ssp_dir, [component("ramp", "CoRamp"), component("gain", "CoGain")],
               [connection("ramp.y", "gain.u")], system_bindings=bindings)
     result = run(ssp_dir, step_size=0.5)
-    assert np.allclose(result["gain.y"], 4 * result["time"])
+    assert np.array_equal(result["gain.y"], 4 * result["time"])  # exact on the 0.5-s grid
 
 
 def test_parameter_set_flag(ssp_dir: Path, tmp_path: Path) -> None:
     chain_ssd(ssp_dir)
     extra = write_ssv(tmp_path / "extra.ssv", {"gain.k": -1.0})
     result = run(ssp_dir, step_size=0.5, parameter_sets=(extra,))
-    assert np.allclose(result["gain.y"], -result["time"])
+    assert np.array_equal(result["gain.y"], -result["time"])  # exact on the 0.5-s grid
 
 
 def test_every_problem_is_reported_at_once(ssp_dir: Path) -> None:
@@ -154,7 +160,8 @@ def test_every_problem_is_reported_at_once(ssp_dir: Path) -> None:
     assert "component 'gain' has no variable 'kk'" in text
     assert "'nobody.k' names no component" in text
     assert "component 'gain' has no variable 'missing'" in text
-    assert len(info.value.problems) >= 6
+    assert "input 'integrator.u' is already fed by gain.u -> integrator.u" in text
+    assert len(info.value.problems) == 7  # one per mistake, none twice
 
 
 def test_input_fed_twice_is_an_error(ssp_dir: Path) -> None:
@@ -181,7 +188,8 @@ def test_feedback_without_feedthrough_is_accepted(ssp_dir: Path) -> None:
                                   connection("gain.y", "integrator.u")])
     result = run(ssp_dir, step_size=H, algorithm="jacobi")
     n = np.arange(len(result))
-    assert np.allclose(result["integrator.x"], (1 - H) ** n, rtol=1e-12)
+    # measured relative 1.3e-15 (n roundings of the product vs one power); 10x
+    assert np.allclose(result["integrator.x"], (1 - H) ** n, rtol=1.3e-14, atol=0)
 
 
 # -- time grid and events -------------------------------------------------------------
@@ -272,17 +280,37 @@ def test_invalid_parameter_fails_initialization_with_its_name(ssp_dir: Path) -> 
 
 # -- inputs in every accepted form ----------------------------------------------------------
 
-def test_archive_folder_and_ssd_give_the_same_result(ssp_dir: Path, tmp_path: Path) -> None:
+def test_archive_folder_and_ssd_give_the_same_result(ssp_dir: Path, tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """Same rows from the three forms; every temporary folder the runs made is removed.
+
+    The runs' temporary folders go to a private folder (``tempfile.tempdir``), so other
+    processes using the shared /tmp at the same time cannot make the check fail.
+    """
     ssd = chain_ssd(ssp_dir)
     archive = tmp_path / "chain.ssp"
     with zipfile.ZipFile(archive, "w") as zf:
         for path in ssp_dir.rglob("*"):
             if path.is_file():
                 zf.write(path, path.relative_to(ssp_dir).as_posix())
-    before = set(Path(p) for p in Path("/tmp").glob("orchestrate_*"))
+    private = tmp_path / "tmp"
+    private.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(private))
+    made: list[Path] = []
+    mkdtemp = tempfile.mkdtemp
+
+    def recording_mkdtemp(*args, **kwargs) -> str:
+        made.append(Path(mkdtemp(*args, **kwargs)))
+        return str(made[-1])
+
+    monkeypatch.setattr(tempfile, "mkdtemp", recording_mkdtemp)
     results = [run(p, step_size=0.1) for p in (archive, ssp_dir, ssd)]
-    after = set(Path(p) for p in Path("/tmp").glob("orchestrate_*"))
-    assert after <= before, "temporary extraction folders must be removed"
+    # The archive was unpacked, and the FMUs extracted, in the private folder ...
+    assert any(p.name.startswith("orchestrate_") and not p.name.startswith("orchestrate_fmu_")
+               for p in made), made
+    assert all(p.parent == private for p in made), made
+    # ... and nothing the runs made is left.
+    assert list(private.iterdir()) == [], "temporary extraction folders must be removed"
     for other in results[1:]:
         assert np.array_equal(results[0], other)
 
@@ -323,7 +351,8 @@ def test_cli_run_writes_csv_and_summary(ssp_dir: Path, tmp_path: Path) -> None:
     data = read_csv(str(out))
     assert data.dtype.names[0] == "time"
     assert {"ramp.y", "gain.y", "integrator.x", "integrator.steps"} <= set(data.dtype.names)
-    assert np.allclose(data["gain.y"], 3 * data["time"])
+    # measured relative 2.5e-16 (the CSV holds every digit); 10x
+    assert np.allclose(data["gain.y"], 3 * data["time"], rtol=2.4e-15, atol=0)
     assert (tmp_path / "p.png").stat().st_size > 1000
 
 

@@ -22,6 +22,36 @@ pytestmark = pytest.mark.integration
 
 STOP = 20.0
 
+# Tolerances: at most 10x the error measured (the figure in the comment), per plan.
+#: |tilt - static tilt of the drives' pose| at rest [deg], at 15 s and 20 s.
+REST_TILT = {("quintic", 15.0): 1.0e-3,   # measured 1.04e-4
+             ("quintic", 20.0): 4.6e-5,   # measured 4.63e-6
+             ("cubic", 15.0): 1.4e-3,     # measured 1.42e-4
+             ("cubic", 20.0): 1.8e-5}     # measured 1.82e-6
+#: |body.load.rotation| at 5 s, arm vertical again [N·m]: the servo error left.
+LOAD_AT_REST = {"quintic": 2.7e-5,   # measured 2.76e-6
+                "cubic": 1.7e-4}     # measured 1.77e-5
+#: Largest step back of end.z during the lateral motion [m] (monotone up to this).
+LATERAL_BACKSTEP = {"quintic": 3.9e-8,   # measured 3.98e-9
+                    "cubic": 0.0}        # measured 0 (monotone)
+#: |end.z rise over 5-10 s - lateral travel| [m].
+LATERAL_RISE = {"quintic": 1.5e-6,   # measured 1.51e-7
+                "cubic": 5.9e-6}     # measured 5.92e-7
+#: |end.y step over 10-15 s - vertical travel| [m] and its range over 15-20 s.
+VERTICAL_STEP = {"quintic": 5.2e-7,   # measured 5.25e-8
+                 "cubic": 1.1e-7}     # measured 1.16e-8
+END_Y_SETTLE = {"quintic": 5.3e-7,    # measured 5.31e-8
+                "cubic": 2.5e-5}      # measured 2.50e-6
+#: |end.x at 5 s - d3 sin(theta2)| and the range of end.x over 5-20 s [m].
+END_X_AT_5 = {"quintic": 4.7e-7,      # measured 4.77e-8
+              "cubic": 1.1e-7}        # measured 1.10e-8
+END_X_SETTLE = {"quintic": 4.8e-7,    # measured 4.82e-8
+                "cubic": 2.3e-5}      # measured 2.39e-6
+#: min over 0-5 s of the static tilt of the drives' pose vs that of the planned pose
+#: (closed form of Table 1) [deg].
+STATIC_OF_DRIVES = {"quintic": 5.3e-6,   # measured 5.31e-7
+                    "cubic": 4.0e-6}     # measured 4.08e-7
+
 
 @pytest.fixture(scope="module")
 def runs(arm2_ssp: Path) -> dict[str, np.ndarray]:
@@ -42,7 +72,7 @@ def params(arm2_ssp: Path) -> dict[str, float | int | str]:
 
 def _at(data: np.ndarray, name: str, t: float) -> float:
     k = int(np.argmin(np.abs(data["time"] - t)))
-    assert abs(data["time"][k] - t) < 1e-9, f"no sample at {t} s"
+    assert data["time"][k] == t, f"no sample at {t} s"  # the grid is integer ticks
     return float(data[name][k])
 
 
@@ -105,7 +135,7 @@ def test_tilt_at_rest_is_slope_plus_static_shift(runs, params, order, t):
     data = runs[order]
     pose = tuple(_at(data, f"{j}.q", t) for j in ("rotation", "stretch", "lateral"))
     expected = _static_tilt(params, pose, _table1_pose(params, 0))
-    assert _at(data, "body.tilt", t) == pytest.approx(expected, abs=1e-3)
+    assert _at(data, "body.tilt", t) == pytest.approx(expected, abs=REST_TILT[order, t])
 
 
 def test_static_shift_of_the_lateral_travel_is_significant(runs, params):
@@ -114,10 +144,11 @@ def test_static_shift_of_the_lateral_travel_is_significant(runs, params):
     while the rotation and stretch alone, which end with the arm vertical again, leave
     none."""
     shift = _static_tilt(params, _table1_pose(params, 3), _table1_pose(params, 0)) - 10.0
-    assert shift == pytest.approx(math.degrees(-5 * 9.8 * 0.178 / 235), abs=1e-9)
-    assert shift == pytest.approx(-2.127, abs=1e-3)
+    # measured 4.4e-16; 10x
+    assert shift == pytest.approx(math.degrees(-5 * 9.8 * 0.178 / 235), abs=4.4e-15)
+    assert shift == pytest.approx(-2.127, abs=1e-3)  # measured 4.7e-4: the quoted rounding
     after_rotation = _static_tilt(params, _table1_pose(params, 1), _table1_pose(params, 0))
-    assert after_rotation == pytest.approx(10.0, abs=1e-12)
+    assert after_rotation == 10.0  # measured: exact
     assert _at(runs["quintic"], "body.tilt", 20.0) - 10.0 < -2.0
 
 
@@ -129,13 +160,36 @@ def test_tilt_follows_the_static_lever_of_the_arm_during_the_rotation(runs, para
     data = runs[order]
     first = _window(data, 0.0, 5.0)
     static = _static_tilt(params, _drive_pose(data, first), _table1_pose(params, 0))
-    assert float(np.min(static)) == pytest.approx(7.52, abs=0.01)
+    plan = _static_tilt(params, _planned_pose(params, data["time"][first], order),
+                        _table1_pose(params, 0))
+    assert float(np.min(static)) == pytest.approx(float(np.min(plan)),
+                                                  abs=STATIC_OF_DRIVES[order])
+    assert float(np.min(plan)) == pytest.approx(7.52, abs=0.005)  # readme; measured 3.4e-3
+    # The dynamic part: measured 0.0133 deg (quintic), 0.0083 deg (cubic); the claim is
+    # "within 0.05 deg" (3.8x, 6x).
     assert float(np.min(data["body.tilt"][first])) == pytest.approx(float(np.min(static)),
                                                                    abs=0.05)
 
 
 def _floats(text: str) -> list[float]:
     return [float(x) for x in str(text).replace(",", " ").split()]
+
+
+def _planned_pose(params: dict, t: np.ndarray, order: str) -> tuple:
+    """(θ2, d3, d1) of Table 1's plan at times ``t``: closed-form rest-to-rest quintic
+    s³(10 − 15 s + 6 s²) or cubic s²(3 − 2 s) per segment (the planner readme)."""
+    times = _floats(params["planner.via_times"])
+    pose = []
+    for joint in ("rotation", "stretch", "lateral"):
+        via = _floats(params[f"planner.{joint}.via"])
+        q = np.full_like(t, via[-1], dtype=float)
+        for k in range(len(times) - 1):
+            inside = (t >= times[k]) & (t < times[k + 1])
+            s = (t[inside] - times[k]) / (times[k + 1] - times[k])
+            shape = s**3 * (10 - 15 * s + 6 * s**2) if order == "quintic" else s**2 * (3 - 2 * s)
+            q[inside] = via[k] + (via[k + 1] - via[k]) * shape
+        pose.append(q)
+    return tuple(pose)
 
 
 @pytest.mark.parametrize("window", [(0.0, 5.0), (5.0, 10.0), (10.0, 15.0), (15.0, 20.0)])
@@ -146,13 +200,17 @@ def test_quintic_tilt_range_smaller_than_cubic_for_every_action(runs, window):
             < _range(runs["cubic"], "body.tilt", *window))
 
 
-@pytest.mark.parametrize("window, quintic, cubic", [
-    ((0.0, 5.0), 2.4872, 2.5045), ((5.0, 10.0), 2.1443, 2.1840)])
-def test_tilt_ranges_match_the_body_readme(runs, window, quintic, cubic):
+@pytest.mark.parametrize("window, quintic, quintic_tol, cubic, cubic_tol", [
+    ((0.0, 5.0), 2.4872, 1.2e-5, 2.5045, 6.7e-4),    # measured 1.25e-6, 6.76e-5
+    ((5.0, 10.0), 2.1443, 4.6e-4, 2.1840, 4.1e-4)])  # measured 4.67e-5, 4.15e-5
+def test_tilt_ranges_match_the_body_readme(runs, window, quintic, quintic_tol, cubic,
+                                           cubic_tol):
     """The BodyTilt readme's ranges (FMU alone driven by the exact plan, 0.01-s grid)
-    hold for the co-simulation with the drives in the loop to 0.001° (measured: 1e-4°)."""
-    assert _range(runs["quintic"], "body.tilt", *window) == pytest.approx(quintic, abs=1e-3)
-    assert _range(runs["cubic"], "body.tilt", *window) == pytest.approx(cubic, abs=1e-3)
+    hold for the co-simulation with the drives in the loop (10x the measured error,
+    which includes the rounding of the quoted 4 decimals)."""
+    assert _range(runs["quintic"], "body.tilt", *window) == pytest.approx(quintic,
+                                                                         abs=quintic_tol)
+    assert _range(runs["cubic"], "body.tilt", *window) == pytest.approx(cubic, abs=cubic_tol)
 
 
 # -- gravity torque of the rotation (section 4.1) -------------------------------------------
@@ -163,24 +221,21 @@ def test_rotation_gravity_torque_zero_when_vertical_largest_when_horizontal(runs
     load = data["body.load.rotation"]
     peak = float(np.max(np.abs(load)))
     assert peak > 5.0  # N·m: the 5 kg arm and hand at ~0.2-0.4 m
-    assert abs(_at(data, "body.load.rotation", 0.0)) < 1e-9 * peak
-    assert abs(_at(data, "body.load.rotation", 5.0)) < 1e-4 * peak  # servo error ~1e-6 rad
+    # cos(-pi/2) = 6e-17, not 0: measured 3.8e-16 N·m; 10x
+    assert abs(_at(data, "body.load.rotation", 0.0)) <= 3.8e-15
+    assert abs(_at(data, "body.load.rotation", 5.0)) <= LOAD_AT_REST[order]
     theta = data["rotation.q"]
     k = int(np.argmax(np.abs(load)))
-    assert abs(theta[k]) < 0.3  # rad: the peak is close to horizontal
+    assert abs(theta[k]) < 0.3  # rad: the peak is close to horizontal (measured 0.221)
     first = _window(data, 0.0, 5.0)
     k0 = int(np.argmin(np.abs(np.where(first, theta, np.inf))))  # θ2 crosses 0
-    assert abs(load[k0]) > 0.95 * peak
+    assert abs(load[k0]) > 0.95 * peak  # measured 0.974
 
 
-#: What a joint does after its motion, from the servo settling [m]: "constant" means
-#: within this, monotone means never back by more than this.
-SETTLE = 1e-5
-
-
-def _assert_monotone(values: np.ndarray, sign: int) -> None:
+def _assert_monotone(values: np.ndarray, sign: int, backstep: float = 0.0) -> None:
+    """``values`` never go back (against ``sign``) by more than ``backstep``."""
     v = sign * values
-    assert np.all(v - np.maximum.accumulate(v) > -SETTLE)
+    assert np.all(v - np.maximum.accumulate(v) >= -backstep)
 
 
 # -- end-effector path (Fig. 4) -------------------------------------------------------------
@@ -201,18 +256,18 @@ def test_end_z_rises_during_lateral(runs, params, order):
     data = runs[order]
     z = data["body.end.z"][_window(data, 5.0, 10.0)]
     travel = _floats(params["planner.lateral.via"])
-    assert z[-1] - z[0] == pytest.approx(travel[2] - travel[1], abs=1e-5)
-    _assert_monotone(z, +1)
+    assert z[-1] - z[0] == pytest.approx(travel[2] - travel[1], abs=LATERAL_RISE[order])
+    _assert_monotone(z, +1, LATERAL_BACKSTEP[order])
 
 
 @pytest.mark.parametrize("order", ORDERS)
 def test_end_y_changes_during_vertical_only(runs, params, order):
     data = runs[order]
     via = _floats(params["planner.vertical.via"])
-    assert _range(data, "body.end.y", 0.0, 10.0) < 1e-9
-    assert _range(data, "body.end.y", 15.0, STOP) < SETTLE
+    assert _range(data, "body.end.y", 0.0, 10.0) == 0.0  # measured: exact
+    assert _range(data, "body.end.y", 15.0, STOP) <= END_Y_SETTLE[order]
     assert _at(data, "body.end.y", 15.0) - _at(data, "body.end.y", 10.0) == pytest.approx(
-        via[3] - via[2], abs=1e-6)
+        via[3] - via[2], abs=VERTICAL_STEP[order])
 
 
 @pytest.mark.parametrize("order", ORDERS)
@@ -222,9 +277,9 @@ def test_end_x_changes_during_rotation_only(runs, params, order):
     theta = _floats(params["planner.rotation.via"])
     x0 = d3[0] * math.sin(theta[0])
     x5 = d3[1] * math.sin(theta[1])
-    assert _at(data, "body.end.x", 0.0) == pytest.approx(x0, abs=1e-12)
-    assert _at(data, "body.end.x", 5.0) == pytest.approx(x5, abs=1e-5)
-    assert _range(data, "body.end.x", 5.0, STOP) < SETTLE
+    assert _at(data, "body.end.x", 0.0) == x0  # measured: exact
+    assert _at(data, "body.end.x", 5.0) == pytest.approx(x5, abs=END_X_AT_5[order])
+    assert _range(data, "body.end.x", 5.0, STOP) <= END_X_SETTLE[order]
 
 
 # -- the report -----------------------------------------------------------------------------

@@ -54,12 +54,12 @@ def test_every_reference_has_a_sidecar_with_a_band_per_column() -> None:
         assert float(entries["RelTol"]) == 0.0 and float(entries["AbsTol"]) == 0.0
         assert {f"AbsTol.{c}" for c in columns} <= set(entries), opt.name
         assert float(entries["StartTime"]) == read_table(csv).time[0]
-        assert float(entries["StopTime"]) == pytest.approx(read_table(csv).time[-1], abs=1e-12)
+        assert float(entries["StopTime"]) == read_table(csv).time[-1]  # measured: exact
         input_file = entries.get("InputFile")
         if input_file is not None:
             inputs = read_table(opt.parent / input_file)
             assert inputs.time[0] <= float(entries["StartTime"])
-            assert inputs.time[-1] >= float(entries["StopTime"]) - 1e-12
+            assert inputs.time[-1] >= float(entries["StopTime"])  # measured: equal
 
 
 @pytest.mark.parametrize("opt", reference_runs.FMU_SIDECARS, ids=lambda p: p.stem)
@@ -154,7 +154,7 @@ def test_tolerance_rule() -> None:
     assert tolerance_for(4.27e-13) == 4e-12
     assert tolerance_for(1e-3) == 1e-2  # exactly 10x
     assert tolerance_for(0.0) == 0.0
-    assert tolerance_for(0.0, scale=15.0) == pytest.approx(3e-14)  # 10 ulp of 15
+    assert tolerance_for(0.0, scale=15.0) == 3e-14  # 10 ulp of 15 (measured: exact)
     for measured in (1.01e-7, 1.99e-7, 9.99e-7, 3.39e-4):
         assert 5 * measured <= tolerance_for(measured) <= 10 * measured
 

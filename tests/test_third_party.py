@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
+from fmpy.util import read_csv
 
 pytestmark = pytest.mark.integration
 
@@ -111,7 +112,7 @@ def test_planner_alone_reaches_table1(chain):
         via = [float(x) for x in table1[f"{j}.via"].split()]
         for tv, qv in zip(times, via):
             k = int(np.argmin(np.abs(planner["time"] - tv)))
-            assert planner[f"{j}.q"][k] == pytest.approx(qv, abs=1e-12)
+            assert planner[f"{j}.q"][k] == qv  # measured: exact at the via points
 
 
 def test_body_gravity_load_matches_readme_formula_after_row_shift(chain, physical):
@@ -121,39 +122,72 @@ def test_body_gravity_load_matches_readme_formula_after_row_shift(chain, physica
     theta, d3 = planner["rotation.q"], planner["stretch.q"]
     expected = p["g"] * np.cos(theta) * (p["m_arm"] * (d3 - p["l_arm"] / 2) + p["m_hand"] * d3)
     aligned = _row_for_inputs_of_t(body["load.rotation"])
-    assert np.max(np.abs(aligned - expected)) < 1e-12
+    assert np.array_equal(aligned, expected)  # measured: bit-identical
     # without the shift the comparison is off by the one-step change of the load
     assert np.max(np.abs(body["load.rotation"] - expected)) > 1e-4
 
 
+#: max |drive q - planner q| over 0-20 s [rad or m]: 10x the measured tracking error.
+FMPY_TRACKING = {"rotation": 1.9e-5,   # measured 1.99e-6
+                 "stretch": 1.0e-6,    # measured 1.08e-7
+                 "lateral": 5.7e-7,    # measured 5.72e-8
+                 "vertical": 5.3e-7}   # measured 5.31e-8
+#: max |drive q - monolithic reference| over 0-15 s [rad or m], 10x measured: the
+#: loaded joints see the coupling error, the others round-off.
+FMPY_VS_REFERENCE = {"rotation": 2.1e-6,   # measured 2.17e-7
+                     "stretch": 9.6e-8,    # measured 9.63e-9
+                     "lateral": 3.8e-15,   # measured 3.89e-16
+                     "vertical": 1.9e-15}  # measured 1.94e-16
+
+
+@pytest.fixture(scope="module")
+def reference() -> np.ndarray:
+    """The monolithic reference (ssp/reference/arm2_ref.csv, 0-15 s on a 0.01-s grid)."""
+    return read_csv(str(REPO / "ssp" / "reference" / "arm2_ref.csv"))
+
+
+def _at_reference_times(data: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    idx = np.searchsorted(data["time"], reference["time"] - 1e-12)
+    # measured 1.8e-15 (fmpy's k * h vs the CSV's decimal times); 10x
+    assert np.max(np.abs(data["time"][idx] - reference["time"])) <= 1.8e-14
+    return data[idx]
+
+
 @pytest.mark.parametrize("joint", JOINTS)
-def test_drive_follows_the_planner_through_fmpy(chain, joint):
+def test_drive_follows_the_planner_through_fmpy(chain, reference, joint):
     """Servo mode with the physical parameter set; rotation and stretch carry the
-    body's gravity load. Tolerance 1e-3 rad for the rotation (1e-5 m prismatic); the
-    drives track to ~1e-6."""
+    body's gravity load."""
     planner, drive = chain["planner"], chain[joint]
     err = np.max(np.abs(drive["q"] - planner[f"{joint}.q"]))
-    assert err < (1e-3 if joint == "rotation" else 1e-5)
+    assert err <= FMPY_TRACKING[joint]
+    rows = _at_reference_times(drive, reference)
+    assert np.max(np.abs(rows["q"] - reference[f"{joint}.q"])) <= FMPY_VS_REFERENCE[joint]
     assert np.max(np.abs(drive["U_applied"])) <= 24.0
     # at rest after the motion the drive holds exactly the static load
     k = -1
     tau = chain[f"{joint}.tau_load"][k]
     k_joint = 1.0 if joint == "rotation" else 0.0025
-    assert drive["force"][k] == pytest.approx(tau / k_joint, abs=1e-6)
+    assert drive["force"][k] == pytest.approx(tau / k_joint, abs=7.5e-11)  # measured 7.5e-12
 
 
-def test_body_driven_by_the_drives(chain, physical):
+def test_body_driven_by_the_drives(chain, physical, reference):
     p = _instance(physical, "body")
     by_plan, by_drives = chain["body_plan"], chain["body_drives"]
     assert by_drives["tilt"][0] == p["slope_deg"]
     # the drives follow the plan closely, so the body barely notices the difference
+    # (measured 3.8e-4 deg; 2.7x) ...
     assert np.max(np.abs(by_drives["tilt"] - by_plan["tilt"])) < 1e-3
+    # ... and the chain is the monolithic model (tilt is a state: no row shift);
+    # measured 4.2e-4 deg (the coupling error of the hand-wired chain); 10x
+    rows = _at_reference_times(by_drives, reference)
+    assert np.max(np.abs(rows["tilt"] - reference["body.tilt"])) <= 4.2e-3
     # kinematics of the drive outputs, with the row shift of direct feedthrough
     theta, d3 = chain["rotation"]["q"], chain["stretch"]["q"]
     d1, d4 = chain["lateral"]["q"], chain["vertical"]["q"]
     for name, expected in (("end.x", d3 * np.sin(theta)), ("end.y", d4),
                            ("end.z", d1 + d3 * np.cos(theta))):
-        assert np.max(np.abs(_row_for_inputs_of_t(by_drives[name]) - expected)) < 1e-12
+        # measured: bit-identical
+        assert np.array_equal(_row_for_inputs_of_t(by_drives[name]), expected), name
     # at rest (20 s) the tilt is the slope plus the static roll of the pose (readme: only
     # the gravity moment -m g z is left, z = z_base + d1 + r cos θ2; d4 does not enter)
     def gravity_moment(k: int) -> float:
@@ -162,9 +196,11 @@ def test_body_driven_by_the_drives(chain, physical):
         return -p["g"] * (p["m_arm"] * z_arm + p["m_hand"] * z_hand)
 
     shift = (gravity_moment(-1) - gravity_moment(0)) / p["K_body"]
-    assert math.degrees(shift) == pytest.approx(-2.127, abs=1e-3)  # lateral travel 0.178 m
+    # lateral travel 0.178 m; measured 4.7e-4 (the rounding of the quoted -2.127 deg)
+    assert math.degrees(shift) == pytest.approx(-2.127, abs=1e-3)
+    # measured 4.6e-6 deg (ring-down left at 20 s); 10x
     assert by_drives["tilt"][-1] == pytest.approx(p["slope_deg"] + math.degrees(shift),
-                                                  abs=1e-3)
+                                                  abs=4.6e-5)
 
 
 # -- fmpy's command line ----------------------------------------------------------------------
@@ -189,9 +225,9 @@ def test_fmpy_command_line_runs_the_open_loop_motor(fmu_dir, tmp_path):
     subprocess.run(command, check=True, capture_output=True, timeout=120)
     data = np.genfromtxt(out, delimiter=",", names=True)
     omega, current = _eq19_rotation(3.0)
-    assert data["time"][-1] == pytest.approx(3.0)
-    assert data["omega"][-1] == pytest.approx(omega, rel=1e-10)
-    assert data["i"][-1] == pytest.approx(current, rel=1e-10)
+    assert data["time"][-1] == 3.0
+    assert data["omega"][-1] == pytest.approx(omega, rel=2.2e-13)  # measured 2.2e-14
+    assert data["i"][-1] == pytest.approx(current, rel=5.9e-13)  # measured 5.95e-14
 
 
 # -- a host that is not Python -------------------------------------------------------------------
@@ -340,8 +376,8 @@ def test_c_host_needs_libpython_and_nothing_else(c_host, fmu_dir, tmp_path):
     t, omega, current = (float(x) for x in done.stdout.split(","))
     expected = _eq19_rotation(3.0)
     assert t == 3.0
-    assert omega == pytest.approx(expected[0], rel=1e-10)
-    assert current == pytest.approx(expected[1], rel=1e-10)
+    assert omega == pytest.approx(expected[0], rel=2.2e-13)  # measured 2.2e-14
+    assert current == pytest.approx(expected[1], rel=5.9e-13)  # measured 5.95e-14
 
 
 def test_c_host_errors_are_fatal_and_logged_only_with_logging_on(c_host, fmu_dir, tmp_path):
@@ -373,5 +409,5 @@ def test_c_host_runs_the_other_fmus(c_host, fmu_dir, tmp_path, fmu, outputs, exp
                                          *[f"g{ref[name]}" for name in outputs]])
     assert done.returncode == 0, done.stderr
     values = [float(x) for x in done.stdout.split(",")[1:]]
-    assert values == pytest.approx(list(expected), abs=1e-12)
+    assert values == list(expected)  # measured: exact (printed with 17 digits)
 
