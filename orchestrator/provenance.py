@@ -71,8 +71,7 @@ def parameter_set_files(ssd: Path) -> list[Path]:
         parsed = urlparse(source)
         if parsed.scheme not in ("", "file"):
             continue
-        relative = Path(unquote(parsed.path))
-        path = relative if relative.is_absolute() else ssd.parent / relative
+        path = ssd.parent / unquote(parsed.path)  # an absolute path stays as it is
         if path.is_file() and path not in found:
             found.append(path)
     return found

@@ -4,14 +4,18 @@ A unit is known by SI base-unit exponents plus ``factor`` and ``offset`` to SI
 (FMI 2.0 ``<BaseUnit>``, SSP ``ssc:BaseUnit``): ``value_SI = factor * value + offset``.
 Two units are compatible when their exponents are equal; a value then converts by
 way of SI. A unit that an FMU names on a variable but does not define in its
-``UnitDefinitions`` is known by name only (``defined`` is false): it is compatible
-with itself and nothing else.
+``UnitDefinitions``, or defines there without a ``<BaseUnit>``, is known by name only
+(``defined`` is false): it is compatible with itself and nothing else.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import fmpy.model_description
 
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
@@ -66,11 +70,15 @@ def definition_problem(factor: float, offset: float) -> str | None:
     return None
 
 
-def from_fmpy(unit: object) -> Unit:
-    """A :class:`Unit` from an ``fmpy.model_description.Unit`` (not checked: see
-    :func:`definition_problem`)."""
-    base = getattr(unit, "baseUnit", None)
+def from_fmpy(unit: fmpy.model_description.Unit) -> Unit:
+    """A :class:`Unit` from an FMU's ``UnitDefinitions`` entry (not checked: see
+    :func:`definition_problem`).
+
+    Without a ``<BaseUnit>`` the FMU gives the unit no meaning in SI: it is known by
+    name only, never taken for the plain number ``1``.
+    """
+    base = unit.baseUnit
     if base is None:
-        return Unit(unit.name, ())  # type: ignore[attr-defined]
+        return Unit(unit.name, (), defined=False)
     exps = tuple((k, int(getattr(base, k))) for k in BASE_UNITS if int(getattr(base, k) or 0))
-    return Unit(unit.name, exps, float(base.factor), float(base.offset))  # type: ignore[attr-defined]
+    return Unit(unit.name, exps, float(base.factor), float(base.offset))

@@ -364,8 +364,12 @@ def test_cli_report_and_exit_codes(tmp_path: Path, linear: Path,
     ("time-only", "{tmp}/ref.csv: no column besides time to compare"),
     ("bad-tolerance", "--tolerance 'a': expected COLUMN=RTOL[,ATOL]"),
     ("bad-pattern", "--variables: pattern 'q.*' matches no column of {tmp}/ref.csv"),
+    ("no-variables", "--variables: no column named (to compare with {tmp}/ref.csv)"),
 ])
-def test_cli_bad_input_exits_2_with_one_line(tmp_path: Path, case: str, message: str) -> None:
+def test_cli_bad_input_exits_2_with_one_line(tmp_path: Path, case: str, message: str,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    """In process (where mutation testing sees the code), then as the installed command
+    (no traceback, nothing on stdout)."""
     reference = write_csv(tmp_path / "ref.csv", ["time", "a", "b"], [[0, 1, 2], [1, 1, 2]])
     rows = {"no-overlap": [[5, 1, 2], [6, 1, 2]], "not-a-number": [[0, 1, 2], [1, 1, "abc"]],
             "nan": [[0, 1, 2], [1, 1, "nan"]], "short-row": [[0, 1, 2], [1, 1]],
@@ -389,6 +393,12 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path: Path, case: str, message:
         argv += ["--tolerance", "a"]
     elif case == "bad-pattern":
         argv += ["--variables", "q.*"]
+    elif case == "no-variables":  # used to compare nothing and pass (exit 0)
+        argv += ["--variables", ","]
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.err.strip().splitlines() == ["orchestrate: error: "
+                                                 + message.format(tmp=tmp_path)]
     proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", *argv],
                           capture_output=True, text=True)
     assert proc.returncode == 2, proc.stdout + proc.stderr
@@ -466,3 +476,198 @@ def test_real_run_against_closed_form(tmp_path: Path) -> None:
     # Measured: 2.8e-16 relative at t = 1, 1.1e-16 absolute over all rows.
     assert column.worst_deviation == pytest.approx(0.2, rel=2e-15, abs=0)
     assert column.deviation == pytest.approx(2 * h * h * np.arange(11), rel=0, abs=1e-15)
+
+
+# -- the report, line by line ---------------------------------------------------------------
+
+@pytest.fixture
+def partial(tmp_path: Path) -> tuple[Path, Path]:
+    """Reference t = 0.5, 1, 2, 3 (a = t, long_name = 0, c = 7); result t = 1, 2, 2.5
+    (a off by 0.25 at t = 1, long_name off by 2 at t = 2, an extra column z), with a run
+    record giving a the unit m. Only reference times 1 and 2 are inside the result."""
+    reference = write_csv(tmp_path / "ref.csv", ["time", "a", "long_name", "c"],
+                          [[0.5, 0.5, 0, 7], [1, 1, 0, 7], [2, 2, 0, 7], [3, 3, 0, 7]],
+                          quote=False)
+    result = write_csv(tmp_path / "res.csv", ["time", "a", "long_name", "z"],
+                       [[1, 1.25, 0, 0], [2, 2, 2, 0], [2.5, 2.5, 0, 0]], quote=False)
+    (tmp_path / "res.run.json").write_text('{"columns": [{"name": "a", "unit": "m"}]}')
+    return result, reference
+
+
+def test_report_of_a_failing_partial_comparison(partial: tuple[Path, Path]) -> None:
+    """atol 0.5: a deviates 0.25 (ratio 0.5), long_name 2 (ratio 4, outside)."""
+    result, reference = partial
+    report = compare(result, reference, rtol=0, atol=0.5, tolerances=False,
+                     variables=["a", "long_name"]).report()
+    assert report.splitlines() == [
+        f"result:    {result} (3 rows, 1 .. 2.5 s)",
+        f"reference: {reference} (4 rows, 0.5 .. 3 s)",
+        "band: |result - reference| <= atol + rtol*|reference|",
+        "2 column(s) compared at 2 reference times; 1 result column(s) not in the reference "
+        "ignored; 1 reference column(s) not selected",
+        "2 reference row(s) outside the result's time range not compared (use "
+        "--allow-partial to accept that)",
+        "column      worst dev    at t [s]       band    ratio     rtol     atol  unit",
+        "a           2.500e-01           1        0.5      0.5        0      0.5  m",
+        "long_name   2.000e+00           2        0.5        4        0      0.5         "
+        "FAIL (1 point(s) outside)",
+        "FAIL: 1 of 2 column(s) outside tolerance: long_name (4x at t = 2 s); the result "
+        "covers 1 .. 2.5 s of the reference's 0.5 .. 3 s",
+    ]
+
+
+def test_report_with_a_range_band_and_partial_coverage_allowed(
+        partial: tuple[Path, Path]) -> None:
+    """range_tol 0.25 of a's range over the compared rows (1 .. 2, not 0.5 .. 3): band
+    0.25, so the deviation 0.25 at t = 1 is exactly on the boundary (ratio 1, inside)."""
+    result, reference = partial
+    report = compare(result, reference, rtol=0, atol=0, range_tol=0.25, tolerances=False,
+                     variables=["a"], allow_partial=True).report()
+    assert report.splitlines()[2:] == [
+        "band: |result - reference| <= atol + rtol*|reference| + range_tol*(max - min of "
+        "reference)",
+        "1 column(s) compared at 2 reference times; 1 result column(s) not in the reference "
+        "ignored; 2 reference column(s) not selected",
+        "2 reference row(s) outside the result's time range not compared",
+        "column   worst dev    at t [s]       band    ratio     rtol     atol    range  unit",
+        "a        2.500e-01           1       0.25        1        0        0     0.25  m",
+        "PASS: 1 column(s) within tolerance (worst: a, 1 of its band at t = 1 s)",
+    ]
+
+
+@pytest.mark.parametrize(("count", "tail"), [
+    (5, ", c1 (1.11x at t = 1 s)"),
+    (6, " and 1 more"),
+])
+def test_verdict_names_the_five_worst_columns(count: int, tail: str) -> None:
+    """Column ck is 1.11111 k off where the band is 1: ratio 1.11111 k, shown to 3 digits."""
+    from orchestrator.comparison import Table
+
+    names = [f"c{k}" for k in range(1, count + 1)]
+    reference = Table.from_arrays("ref", [0.0, 1.0], {n: [0.0, 0.0] for n in names})
+    result = Table.from_arrays("res", [0.0, 1.0], {n: [0.0, 1.11111 * k]
+                                                   for k, n in enumerate(names, start=1)})
+    comparison = compare(result, reference, rtol=0, atol=1)
+    shown = ", ".join(f"c{k} ({text}x at t = 1 s)" for k, text in
+                      [(6, "6.67"), (5, "5.56"), (4, "4.44"), (3, "3.33"), (2, "2.22")]
+                      if k <= count)
+    assert comparison.report().splitlines()[-1] == (
+        f"FAIL: {count} of {count} column(s) outside tolerance: {shown}{tail}")
+
+
+def test_verdict_of_a_zero_band_says_inf() -> None:
+    from orchestrator.comparison import Table
+
+    reference = Table.from_arrays("ref", [0.0, 1.0], {"a": [0.0, 0.0]})
+    result = Table.from_arrays("res", [0.0, 1.0], {"a": [0.0, 1e-300]})
+    assert compare(result, reference, rtol=0, atol=0).report().splitlines()[-1] == (
+        "FAIL: 1 of 1 column(s) outside tolerance: a (infx at t = 1 s)")
+
+
+def test_comparison_lookup_by_name() -> None:
+    from orchestrator.comparison import Table
+
+    table = Table.from_arrays("t", [0.0], {"a": [1.0]})
+    comparison = compare(table, table)
+    assert comparison["a"].name == "a"
+    with pytest.raises(KeyError) as info:
+        comparison["b"]
+    assert info.value.args == ("b",)
+
+
+def test_plot_draws_result_reference_deviation_band_and_outside_points(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Reference a = 0, 0, 0 at t = 0, 1, 2; result -1, 0.5, 2 at t = -1, 1, 2 (its row at
+    t = -1, before the reference, is not drawn; at t = 0 it interpolates to -0.25); band 1:
+    only the point at t = 2 is outside."""
+    import matplotlib.pyplot as plt
+
+    from orchestrator.comparison import Table, plot_comparison
+
+    figures = []
+    monkeypatch.setattr(plt, "close", figures.append)
+    reference = Table.from_arrays("ref", [0.0, 1.0, 2.0], {"a": [0.0, 0.0, 0.0]}, {"a": "m"})
+    result = Table.from_arrays("res", [-1.0, 1.0, 2.0], {"a": [-1.0, 0.5, 2.0]})
+    comparison = compare(result, reference, rtol=0, atol=1)
+    path = plot_comparison(comparison, tmp_path / "sub" / "plot.png")
+    assert path == tmp_path / "sub" / "plot.png" and path.is_file()
+    (figure,) = figures
+    value_axis, deviation_axis = figure.axes
+    (ref_line, res_line) = value_axis.get_lines()
+    assert list(ref_line.get_xdata()) == [0, 1, 2] and list(ref_line.get_ydata()) == [0, 0, 0]
+    assert list(res_line.get_xdata()) == [1, 2] and list(res_line.get_ydata()) == [0.5, 2]
+    assert value_axis.get_title(loc="left") == "a [m]"
+    deviation, outside = deviation_axis.get_lines()
+    assert list(deviation.get_ydata()) == [-0.25, 0.5, 2.0]
+    assert list(outside.get_xdata()) == [2.0] and list(outside.get_ydata()) == [2.0]
+    (band,) = deviation_axis.collections
+    assert band.get_paths()[0].get_extents().bounds == (0.0, -1.0, 2.0, 2.0)
+    assert deviation_axis.get_title(loc="right") == "deviation [m]: worst 2 of band (FAIL)"
+    assert [axis.get_xlabel() for axis in figure.axes] == ["time [s]", "time [s]"]
+    assert figure.get_suptitle() == comparison.report().splitlines()[-1]
+
+
+# -- edge cases of the grid, the tolerance file and the overrides ---------------------------
+
+def test_result_jump_at_a_single_reference_row_uses_the_closer_limit_left(
+        tmp_path: Path) -> None:
+    """The reference is 0 at t = 1 (one row), the result jumps 0 -> 1 there: the left limit
+    0 is the closer and is compared (the right would be 1 off)."""
+    reference = write_csv(tmp_path / "ref.csv", ["time", "y"], [[0, 0], [1, 0], [2, 1]])
+    result = write_csv(tmp_path / "res.csv", ["time", "y"], [[0, 0], [1, 0], [1, 1], [2, 1]])
+    column = compare(result, reference, rtol=0, atol=0, tolerances=False)["y"]
+    assert column.passed and list(column.result) == [0, 0, 1]
+
+
+def test_jump_within_the_time_match_is_compared_limit_by_limit_exactly(
+        tmp_path: Path) -> None:
+    """The result's jump at 1 + 4e-10 s is the reference's jump at 1 s: its rows are taken
+    as they are, not interpolated (which would give 1 / (1 + 4e-10) for the left limit)."""
+    reference = write_csv(tmp_path / "ref.csv", ["time", "y"],
+                          [[0, 0], [1, 1], [1, 5], [2, 5]])
+    result = write_csv(tmp_path / "res.csv", ["time", "y"],
+                       [[0, 0], [1 + 4e-10, 1], [1 + 4e-10, 5], [2, 5]])
+    column = compare(result, reference, rtol=0, atol=0, tolerances=False)["y"]
+    assert column.passed and list(column.result) == [0, 1, 5, 5]
+
+
+def test_tolerance_file_with_bom_comments_blank_lines(tmp_path: Path) -> None:
+    path = tmp_path / "t.opt"
+    path.write_bytes(b"\xef\xbb\xbfRelTol, 0.5\n# a comment\n\nAbsTol.a, 0.25\n")
+    values = read_tolerance_file(path).values
+    assert values == {("rtol", None): (0.5, 1), ("atol", "a"): (0.25, 4)}
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    (None, "{path}: no such file"),
+    (b"RelTol, \xff\xfe\n", "{path}: cannot read: "),
+    (b"RelTol, 0.5, 3\n", "{path}: line 1: RelTol: '0.5, 3' is not a number"),
+])
+def test_tolerance_file_errors(tmp_path: Path, content: bytes | None, message: str) -> None:
+    path = tmp_path / "t.opt"
+    if content is not None:
+        path.write_bytes(content)
+    with pytest.raises(InputError) as info:
+        read_tolerance_file(path)
+    assert str(info.value).startswith(message.format(path=path))
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("a", "--tolerance 'a': expected COLUMN=RTOL[,ATOL]"),
+    ("a=x", "--tolerance a=x: 'x' is not a number"),
+    ("a=1,y", "--tolerance a=1,y: 'y' is not a number"),
+    ("a=1=2", "--tolerance a=1=2: '1=2' is not a number"),
+])
+def test_tolerance_override_errors(text: str, message: str) -> None:
+    with pytest.raises(InputError) as info:
+        parse_tolerance_override(text)
+    assert str(info.value) == message
+
+
+def test_a_pattern_tolerance_applies_only_to_the_columns_it_matches() -> None:
+    from orchestrator.comparison import Table
+
+    table = Table.from_arrays("t", [0.0], {"body.x": [1.0], "arm.q": [1.0]})
+    comparison = compare(table, table, tolerance={"body.*": 0.5})
+    assert (comparison["body.x"].tolerance.rtol, comparison["arm.q"].tolerance.rtol) == \
+        (0.5, DEFAULT_RTOL)

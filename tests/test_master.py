@@ -734,3 +734,58 @@ def test_command_line_times_must_be_finite(flag: str, text: str, capsys) -> None
         main(["run", "never-read.ssp", f"{flag}={text}"])
     assert exit_info.value.code == 2
     assert f"argument {flag}: '{text}' is not a finite number" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("reduce", "expected"), [
+    ("final", (1.0, 0.5)),
+    ("max", (3.0, 0.1)),   # reached again at 0.2: the first time is kept
+    ("min", (-1.0, 0.3)),  # reached again at 0.4
+    ("any", (True, 0.1)),
+])
+def test_summary_value_update_keeps_the_first_time_of_the_extremum(
+        reduce: str, expected: tuple[float, float]) -> None:
+    value = SummaryValue("c", "y", reduce, reduce, None)
+    for t, y in [(0.0, 0.0), (0.1, 3.0), (0.2, 3.0), (0.3, -1.0), (0.4, -1.0), (0.5, 1.0)]:
+        value.update(t, y)
+    assert (value.value, value.time) == expected
+
+
+def test_summary_value_any_of_only_zeros_is_false_with_no_time() -> None:
+    value = SummaryValue("c", "y", "any", "ever", None)
+    assert (value.value, value.time) == (None, None)
+    for t in (0.0, 0.1):
+        value.update(t, 0.0)
+    assert value.value is False and value.time is None
+
+
+@pytest.mark.parametrize(("value", "unit", "text"), [
+    (None, "rad", "peak n/a"),
+    (True, None, "peak yes"),
+    (False, None, "peak no"),
+    (2e-06, "rad", "peak 2e-06 rad"),
+    (1234.5678, None, "peak 1.23e+03"),
+    (7, "s", "peak 7 s"),
+    (7, None, "peak 7"),
+])
+def test_summary_value_text(value: object, unit: str | None, text: str) -> None:
+    assert SummaryValue("c", "y", "max", "peak", unit, value, 0.0).text() == text
+
+
+def test_summary_value_and_log_entry_as_dict() -> None:
+    from orchestrator.diagnostics import LogEntry
+
+    assert SummaryValue("c", "y", "max", "peak", "m", 2.5, 0.5).as_dict() == {
+        "component": "c", "variable": "y", "reduce": "max", "label": "peak", "unit": "m",
+        "value": 2.5, "time": 0.5}
+    assert LogEntry(0.25, "warning", "logStatusWarning", "hot").as_dict() == {
+        "time": 0.25, "status": "warning", "category": "logStatusWarning", "message": "hot"}
+
+
+def test_warning_log_keeps_200_by_default() -> None:
+    from orchestrator.diagnostics import LogEntry
+
+    log = WarningLog()
+    for k in range(201):
+        log.add(LogEntry(float(k), "warning", "", str(k)))
+    assert (len(log.entries), log.entries[-1].message, log.dropped, log.count) == \
+        (200, "199", 1, 201)

@@ -196,7 +196,9 @@ def test_killed_run_leaves_a_running_record_not_the_old_one(folder: Path,
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
-            if out.exists() and out.read_text().count("\n") > 10:
+            # Rows go to a temporary file beside the CSV until the run ends.
+            partial = list(tmp_path.glob("out.csv.*.part"))
+            if partial and partial[0].read_text().count("\n") > 10:
                 break
             time.sleep(0.05)
         else:
@@ -207,3 +209,114 @@ def test_killed_run_leaves_a_running_record_not_the_old_one(folder: Path,
     record = json.loads(record_path.read_text())
     assert record["status"] == "running" and "old" not in record
     assert record["stop_time"] == 1e6
+    assert out.read_text() == '"time"\n0\n'  # the old CSV whole, never a mix
+
+
+# -- the pieces, with known answers --------------------------------------------------------
+
+def test_sha256_of_a_file_larger_than_one_read_block(tmp_path: Path) -> None:
+    from orchestrator.provenance import sha256_file
+
+    path = tmp_path / "big.bin"
+    path.write_bytes(bytes(range(256)) * 5000)  # 1.28 MB: two 1 MiB blocks
+    assert sha256_file(path) == hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_a_missing_package_has_no_version(monkeypatch: pytest.MonkeyPatch) -> None:
+    from orchestrator import provenance
+
+    monkeypatch.setattr(provenance, "PACKAGES", {"absent": "no-such-distribution-xyz"})
+    assert provenance.versions() == {"absent": None, "python": platform.python_version()}
+
+
+def test_platform_facts() -> None:
+    from orchestrator.provenance import platform_facts
+
+    assert platform_facts() == {
+        "system": platform.system(), "release": platform.release(),
+        "machine": platform.machine(), "platform": platform.platform(),
+        "python_implementation": platform.python_implementation(),
+        "python_executable": sys.executable}
+
+
+def test_parameter_set_files_in_document_order_once_each(tmp_path: Path) -> None:
+    """An empty source and an http URI (skipped, the files after them still found),
+    relative, file: URI with an escaped space, absolute, a duplicate, a missing file and
+    an inline binding: three files, in order."""
+    from orchestrator.provenance import parameter_set_files
+
+    for name in ("a.ssv", "b c.ssv", "d.ssv"):
+        (tmp_path / name).write_text("<x/>")
+    sources = ["", "http://example.org/e.ssv", "a.ssv", "file:b%20c.ssv",
+               str(tmp_path / "d.ssv"), "a.ssv", "missing.ssv"]
+    bindings = "".join(f'<ssd:ParameterBinding source="{s}"/>' for s in sources)
+    ssd = tmp_path / "SystemStructure.ssd"
+    ssd.write_text(
+        '<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/'
+        f'SystemStructureDescription"><ssd:ParameterBindings>{bindings}<ssd:ParameterBinding/>'
+        "</ssd:ParameterBindings></ssd:SystemStructureDescription>")
+    assert parameter_set_files(ssd) == [tmp_path / "a.ssv", tmp_path / "b c.ssv",
+                                        tmp_path / "d.ssv"]
+    ssd.write_text("<unclosed")
+    assert parameter_set_files(ssd) == []
+    assert parameter_set_files(tmp_path / "none.ssd") == []
+
+
+@pytest.mark.parametrize(("kind", "start", "expected"), [
+    ("Real", "2.5", 2.5),
+    ("Integer", "3", 3),
+    ("Enumeration", "2", 2),
+    ("Boolean", "true", True),
+    ("Boolean", " 1 ", True),
+    ("Boolean", "false", False),
+    ("String", "text", "text"),
+    ("Real", None, None),
+    ("Integer", "3.5", "3.5"),  # not an integer: kept as written
+])
+def test_typed_start_value(kind: str, start: str | None, expected: object) -> None:
+    from types import SimpleNamespace
+
+    from orchestrator.provenance import _typed_start
+
+    value = _typed_start(SimpleNamespace(type=kind, start=start))
+    assert value == expected and type(value) is type(expected)
+
+
+def test_ssd_input_is_named_as_such(folder: Path, tmp_path: Path) -> None:
+    ssd = folder / "SystemStructure.ssd"
+    record = run_record(ssd, tmp_path)
+    assert record["input"] == {"path": str(ssd.resolve()), "kind": "ssd", "sha256": None}
+    assert [f["role"] for f in record["files"]] == ["ssd", "ssv", "fmu", "fmu", "fmu"]
+
+
+def test_parameters_and_fmus_of_a_system(tmp_path: Path) -> None:
+    """Two instances of one FMU: one FMU entry naming both; an output listed before a
+    parameter does not hide it; a unit from the declared type; an output given a value
+    is listed with its origin."""
+    from types import SimpleNamespace as Fake
+
+    from orchestrator.provenance import fmus, parameters
+
+    def variable(name: str, causality: str, unit: str | None = None,
+                 declared: str | None = None) -> Fake:
+        return Fake(name=name, causality=causality, type="Real", start="1.5", unit=unit,
+                    declaredType=Fake(unit=declared) if declared else None)
+
+    fmu = tmp_path / "M.fmu"
+    fmu.write_bytes(b"archive")
+    model = Fake(modelName="M", guid="{1}", generationTool="tool", fmiVersion="2.0",
+                 modelVariables=[variable("y", "output"), variable("k", "parameter", "m"),
+                                 variable("q", "parameter", None, "rad"),
+                                 variable("z", "output", "")])
+    component = Fake(fmu=fmu, model=model)
+    system = Fake(order=["a", "b"], components={"a": component, "b": component},
+                  assignments=[Fake(component="b", variable="z", value=2.0, origin="--set")])
+    assert [(r["component"], r["variable"], r["value"], r["unit"], r["origin"])
+            for r in parameters(system)] == [
+        ("a", "k", 1.5, "m", "FMU default"), ("a", "q", 1.5, "rad", "FMU default"),
+        ("b", "k", 1.5, "m", "FMU default"), ("b", "q", 1.5, "rad", "FMU default"),
+        ("b", "z", 2.0, None, "--set")]
+    assert fmus(system, None) == [{
+        "path": str(fmu.resolve()), "sha256": hashlib.sha256(b"archive").hexdigest(),
+        "model_name": "M", "guid": "{1}", "generation_tool": "tool", "fmi_version": "2.0",
+        "instances": ["a", "b"]}]

@@ -21,6 +21,7 @@ import pytest
 from orchestrator.errors import SspFormatError, SystemCheckError
 from orchestrator.observers import Recorder
 from orchestrator.run import RunSettings, check, simulate
+from orchestrator.units import Unit, from_fmpy
 from tests.ssp_helpers import (
     build_test_fmus,
     build_unit_fmu,
@@ -323,16 +324,7 @@ def test_bad_unit_definitions_are_one_line_errors(folder: Path, attrs: str, prob
 ])
 def test_bad_fmu_unit_definitions_are_reported(folder: Path, old: str, new: str,
                                                problem: str) -> None:
-    fmu = folder / "resources" / "CoUnits.fmu"
-    broken = folder / "resources" / "Broken.fmu"
-    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(broken, "w") as dst:
-        for item in src.infolist():
-            data = src.read(item)
-            if item.filename == "modelDescription.xml":
-                text = data.decode()
-                assert old in text
-                data = text.replace(old, new, 1).encode()
-            dst.writestr(item, data)
+    patched_fmu(folder, old, new)
     write_ssd(folder, [component("a", "Broken")], [])
     with pytest.raises(SystemCheckError) as info:
         check(folder)
@@ -375,6 +367,106 @@ def test_value_overflowing_in_conversion_is_an_error(folder: Path) -> None:
     write_ssd(folder, [component("a", "CoUnits", bindings=real({"p_ms": "1e306"}, "s"))], [])
     with pytest.raises(SystemCheckError, match=r"a\.p_ms: value 1e\+306 s is inf in 'ms'"):
         check(folder)
+
+
+def patched_fmu(folder: Path, old: str, new: str) -> None:
+    """Broken.fmu: CoUnits.fmu with ``old`` replaced by ``new`` in modelDescription.xml."""
+    fmu = folder / "resources" / "CoUnits.fmu"
+    with zipfile.ZipFile(fmu) as src, \
+            zipfile.ZipFile(folder / "resources" / "Broken.fmu", "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                text = data.decode()
+                assert old in text
+                data = text.replace(old, new, 1).encode()
+            dst.writestr(item, data)
+
+
+def test_fmu_unit_without_base_unit_is_known_by_name_only(folder: Path) -> None:
+    """CoUnits' ms stripped of its BaseUnit: 50 percent (dimensionless, factor 0.01) is
+    not silently 0.5 ms; ms is compatible with itself only."""
+    patched_fmu(folder, '<BaseUnit s="1" factor="0.001" offset="0.0"/>', "")
+    write_ssd(folder, [component("a", "Broken", bindings=real({"p_ms": "50"}, "percent"))],
+              [], units=units_block({"percent": 'factor="0.01"'}))
+    with pytest.raises(SystemCheckError, match=r"a\.p_ms: unit 'percent' \(1\) is "
+                                               r"incompatible with 'ms' \(undefined\)"):
+        check(folder)
+    write_ssd(folder, [component("a", "Broken", bindings=real({"p_ms": "50"}, "ms"))], [])
+    assert assigned(folder)["a.p_ms"] == 50.0
+
+
+# -- the Unit type itself: each rule with a known answer ---------------------------------
+
+KELVIN = Unit("K", (("K", 1),))
+CELSIUS = Unit("degC", (("K", 1),), offset=273.15)
+DOUBLE_K = Unit("2K", (("K", 1),), factor=2.0, offset=3.0)  # value_SI = 2 v + 3
+QUAD_K = Unit("4K", (("K", 1),), factor=4.0, offset=1.0)    # value_SI = 4 v + 1
+MILLISECOND = Unit("ms", (("s", 1),), factor=0.001)
+ONE = Unit("1", ())
+
+
+def test_a_unit_defaults_to_si_itself() -> None:
+    assert (KELVIN.factor, KELVIN.offset, KELVIN.defined) == (1.0, 0.0, True)
+
+
+def test_compatibility_of_defined_units_is_by_exponents() -> None:
+    assert KELVIN.compatible(CELSIUS) and CELSIUS.compatible(DOUBLE_K)
+    assert not KELVIN.compatible(MILLISECOND)
+    assert not ONE.compatible(Unit("rad", (("rad", 1),)))
+
+
+def test_an_undefined_unit_is_compatible_by_name_only() -> None:
+    """Not with the plain number 1 (whose exponents, none, it shares), only its name."""
+    foo = Unit("foo", (), defined=False)
+    assert foo.compatible(Unit("foo", (), defined=False))
+    assert not foo.compatible(Unit("bar", (), defined=False))
+    assert not foo.compatible(ONE) and not ONE.compatible(foo)
+    # An SSD that defines "ms" matches an FMU that only names it.
+    assert Unit("ms", (), defined=False).compatible(MILLISECOND)
+    assert MILLISECOND.compatible(Unit("ms", (), defined=False))
+
+
+def test_conversion_goes_by_way_of_si() -> None:
+    """2K -> 4K: SI = 2 v + 3 = 4 w + 1, so w = 0.5 v + 0.5."""
+    assert DOUBLE_K.conversion_to(QUAD_K) == (0.5, 0.5)
+    assert QUAD_K.conversion_to(DOUBLE_K) == (2.0, -1.0)  # v = 2 w - 1
+    assert CELSIUS.conversion_to(KELVIN) == (1.0, 273.15)
+    assert MILLISECOND.conversion_to(Unit("s", (("s", 1),))) == (0.001, 0.0)
+
+
+def test_conversion_within_one_name_or_with_an_undefined_unit_is_the_identity() -> None:
+    assert CELSIUS.conversion_to(CELSIUS) == (1.0, 0.0)
+    assert DOUBLE_K.conversion_to(DOUBLE_K) == (1.0, 0.0)
+    named = Unit("ms", (), defined=False)
+    assert named.conversion_to(MILLISECOND) == (1.0, 0.0)  # not 1 / 0.001
+    assert MILLISECOND.conversion_to(named) == (1.0, 0.0)  # not 0.001
+
+
+def test_plain_number_is_dimensionless_factor_1_offset_0_and_defined() -> None:
+    assert ONE.is_plain_number
+    assert not Unit("percent", (), factor=0.01).is_plain_number
+    assert not Unit("shifted", (), offset=1.0).is_plain_number
+    assert not Unit("rad", (("rad", 1),)).is_plain_number
+    assert not Unit("1", (), defined=False).is_plain_number
+
+
+def test_describe_lists_the_exponents() -> None:
+    assert Unit("N", (("kg", 1), ("m", 1), ("s", -2))).describe() == "kg.m.s^-2"
+    assert Unit("m2", (("m", 2),)).describe() == "m^2"
+    assert KELVIN.describe() == "K"
+    assert ONE.describe() == "1"
+    assert Unit("foo", (), defined=False).describe() == "undefined"
+
+
+def test_from_fmpy_reads_the_base_unit() -> None:
+    from fmpy.model_description import BaseUnit
+    from fmpy.model_description import Unit as FmpyUnit
+
+    torque = FmpyUnit("N.m", BaseUnit(kg=1, m=2, s=-2, factor=0.5, offset=0.25))
+    assert from_fmpy(torque) == Unit("N.m", (("kg", 1), ("m", 2), ("s", -2)), 0.5, 0.25)
+    assert from_fmpy(FmpyUnit("one", BaseUnit())) == Unit("one", ())
+    assert from_fmpy(FmpyUnit("foo")) == Unit("foo", (), defined=False)
 
 
 # -- the shipped FMUs' unit definitions ------------------------------------------------------
@@ -425,8 +517,6 @@ def test_every_fmu_unit_definition_has_the_si_exponents(fmu_dir: Path, fmus: lis
     whose definitions are checked against T[K] = T[degC] + 273.15 = (T[degF] + 459.67)
     * 5/9)."""
     from fmpy import read_model_description
-
-    from orchestrator.units import from_fmpy
 
     checked = 0
     for fmu in sorted(fmu_dir.glob("*.fmu")):

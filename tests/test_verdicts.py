@@ -301,3 +301,74 @@ def test_summary_annotation_with_an_unknown_reduction_is_invalid_input(tmp_path:
                      '<Summary variable="a" reduce="mean"/></Tool>')
     with pytest.raises(InputError, match="A.fmu: .*reduce='mean'"):
         summary_specs(path)
+
+
+def test_summary_annotation_without_a_variable_names_what_is_needed(tmp_path: Path) -> None:
+    from orchestrator.diagnostics import summary_specs
+    from orchestrator.errors import InputError
+
+    path = _fmu_with(tmp_path, '<Tool name="org.arm2-cosim.summary">'
+                     '<Summary reduce="max"/></Tool>')
+    with pytest.raises(InputError) as info:
+        summary_specs(path)
+    assert str(info.value) == (
+        "A.fmu: VendorAnnotations org.arm2-cosim.summary: Summary variable='' "
+        "reduce='max': needs a variable and reduce one of final, max, min, any")
+
+
+def test_summary_annotation_only_in_a_tool_element_of_that_name(tmp_path: Path) -> None:
+    from orchestrator.diagnostics import summary_specs
+
+    path = _fmu_with(tmp_path, '<Other name="org.arm2-cosim.summary">'
+                     '<Summary variable="a" reduce="max"/></Other>')
+    assert summary_specs(path) == ()
+
+
+def test_summary_annotation_is_read_again_when_the_fmu_changes(tmp_path: Path) -> None:
+    import os
+
+    from orchestrator.diagnostics import SummarySpec, summary_specs
+
+    tool = '<Tool name="org.arm2-cosim.summary"><Summary variable="{}" reduce="max"/></Tool>'
+    path = _fmu_with(tmp_path, tool.format("a"))
+    assert summary_specs(path) == (SummarySpec("a", "max", "a"),)
+    stamp = path.stat().st_mtime_ns
+    _fmu_with(tmp_path, tool.format("b"))  # same size, a later time
+    os.utime(path, ns=(stamp + 10**9, stamp + 10**9))
+    assert summary_specs(path) == (SummarySpec("b", "max", "b"),)
+    _fmu_with(tmp_path, tool.format("longer"))  # another size, the same time
+    os.utime(path, ns=(stamp + 10**9, stamp + 10**9))
+    assert summary_specs(path) == (SummarySpec("longer", "max", "longer"),)
+
+
+def test_summary_annotation_in_a_namespace(tmp_path: Path) -> None:
+    from orchestrator.diagnostics import SummarySpec, summary_specs
+
+    path = _fmu_with(tmp_path, '<Tool xmlns="urn:example" name="org.arm2-cosim.summary">'
+                     '<Summary variable="a" reduce="min"/></Tool>')
+    assert summary_specs(path) == (SummarySpec("a", "min", "a"),)
+
+
+@pytest.mark.parametrize(("content", "reason"), [
+    (None, "File is not a zip file"),
+    ({"other.txt": "x"}, "There is no item named 'modelDescription.xml' in the archive"),
+    ({"modelDescription.xml": "<fmiModelDescription"}, "unclosed token"),
+])
+def test_summary_annotation_of_an_unreadable_fmu_is_invalid_input(
+        tmp_path: Path, content: dict[str, str] | None, reason: str) -> None:
+    import zipfile
+
+    from orchestrator.diagnostics import summary_specs
+    from orchestrator.errors import InputError
+
+    path = tmp_path / "B.fmu"
+    if content is None:
+        path.write_text("not an archive")
+    else:
+        with zipfile.ZipFile(path, "w") as archive:
+            for name, text in content.items():
+                archive.writestr(name, text)
+    with pytest.raises(InputError) as info:
+        summary_specs(path)
+    message = str(info.value)
+    assert message.startswith("B.fmu: cannot read modelDescription.xml: ") and reason in message
