@@ -209,6 +209,72 @@ def test_inputs_are_extrapolated_with_constant_acceleration():
     assert (joint.q, joint.qd, joint.qdd) == (1.0 + 1.0 + 0.5, 4.0, 4.0)
 
 
+# Every joint moving with velocity and acceleration (the vertical one too).
+MOVING = ArmInputs(JointSample(-1.0, 0.8, 0.6), JointSample(0.35, 0.05, -0.02),
+                   JointSample(0.01, 0.03, 0.04), JointSample(-0.1, 0.1, 0.2))
+
+
+def test_arm_inputs_extrapolate_rest_and_check_every_joint():
+    binary = ArmInputs(JointSample(-1.0, 0.5, 0.25), JointSample(0.25, 0.125, -0.5),
+                       JointSample(0.5, 0.25, 1.0), JointSample(-0.125, 0.5, 2.0))
+    assert binary.at(0.5) == ArmInputs(  # q + 0.5 (qd + 0.25 qdd), qd + 0.5 qdd: exact
+        JointSample(-0.71875, 0.625, 0.25), JointSample(0.25, -0.125, -0.5),
+        JointSample(0.75, 0.75, 1.0), JointSample(0.375, 1.5, 2.0))
+    assert MOVING.at_rest() == pose(-1.0, 0.35, 0.01, -0.1)
+    assert MOVING.is_finite()
+    for joint in ("rotation", "stretch", "lateral", "vertical"):
+        for field in ("q", "qd", "qdd"):
+            sample = dataclasses.replace(getattr(MOVING, joint), **{field: math.nan})
+            assert not dataclasses.replace(MOVING, **{joint: sample}).is_finite(), (joint,
+                                                                                    field)
+
+
+def test_one_long_step_equals_short_steps_fed_the_extrapolated_motion():
+    """Inside a step the joints follow q + qd τ + qdd τ²/2: one 0.1-s step from the
+    sample at its start gives the same states as 100 steps of 1 ms, each fed the motion
+    extrapolated to its own start (ArmInputs.at). Measured: bit-identical."""
+    one, many = (BodyTiltModel.trimmed(P, MOVING, 1e-3) for _ in range(2))
+    one.advance(0.1, MOVING)
+    for k in range(100):
+        many.advance(1e-3, MOVING.at(k * 1e-3))
+    assert one.phi != 0.0 and one.tilt != P.slope_deg
+    assert one.state == many.state
+
+
+def test_rk4_is_fourth_order_in_the_substep():
+    """Arm moving, body swinging and sensor off its equilibrium, over 0.4 s: halving the
+    substep from 10 ms to 5 ms divides the error of every state by about 2^4 (measured
+    16.0, 23.5, 15.0 for φ, φ', tilt; a lower-order stage or a moment sampled at the
+    wrong instant gives 2 to 8). Errors against 0.1-ms substeps; measured at 10 ms:
+    3.4e-9 rad, 1.8e-9 rad/s, 7.3e-8 deg."""
+    start = MOVING.at_rest()
+
+    def run(max_step: float) -> tuple[float, float, float]:
+        model = BodyTiltModel.trimmed(P, start, max_step)
+        model.phi_dot, model.tilt = 0.05, 9.0
+        model.advance(0.4, MOVING)
+        return model.state
+
+    fine = run(1e-4)
+    coarse = [abs(a - b) for a, b in zip(run(1e-2), fine)]
+    finer = [abs(a - b) for a, b in zip(run(5e-3), fine)]
+    assert coarse <= [3.4e-8, 1.8e-8, 7.3e-7]
+    for error, smaller in zip(coarse, finer):
+        assert error / smaller > 12.0
+
+
+@pytest.mark.parametrize(("changes", "expected"), [
+    # roll rate c/I + sqrt(K/I) = 2 + 3 = 5 1/s beats the sensor's 1 1/s: 0.5/5
+    ({"I_body": 2.0, "c_body": 4.0, "K_body": 18.0, "T_sensor": 1.0}, 0.1),
+    # a slow body: rate 0.5/2 + 0 = 0.25 1/s beats the sensor's 1/8: 0.5/0.25 = 2 s
+    ({"I_body": 2.0, "c_body": 0.5, "K_body": 0.0, "T_sensor": 8.0}, 2.0),
+    # nothing moves by itself: no bound
+    ({"c_body": 0.0, "K_body": 0.0, "T_sensor": math.inf}, math.inf),
+])
+def test_max_stable_step_bounds_the_fastest_rate(changes, expected):
+    assert dataclasses.replace(P, **changes).max_stable_step() == expected
+
+
 def test_substeps_are_equal_and_cover_the_step():
     assert substeps(0.01, 1e-3) == (10, 0.001)
     assert substeps(1e-3, 1e-3) == (1, 1e-3)

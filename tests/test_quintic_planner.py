@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from fmus.quintic_planner import make_reference
 from fmus.quintic_planner.quintic_planner_model import (
+    JointState,
     ViaPlan,
     cut_by_stop_time,
     next_boundary,
@@ -164,6 +165,86 @@ def test_quintic_is_smoother_than_cubic() -> None:
         before = plan.evaluate(5.0 - 1e-6)[0].qdd
         after = plan.evaluate(5.0)[0].qdd
         assert (abs(before - after) > 0.1) is jumps
+
+
+def test_parse_table_error_messages_name_the_entry() -> None:
+    """Entries are counted from 1 in the order written, separators not counted."""
+    with pytest.raises(ValueError) as bad:
+        parse_table("0, 5, five", "via_times")
+    assert str(bad.value) == "via_times: entry 3 ('five') is not a number"
+    with pytest.raises(ValueError) as infinite:
+        parse_table(" 1 inf", "rotation.via")
+    assert str(infinite.value) == "rotation.via: entry 2 ('inf') must be finite"
+    with pytest.raises(ValueError) as not_text:
+        parse_table(5.0, "via_times")  # type: ignore[arg-type]
+    assert str(not_text.value) == "via_times = 5.0 is not a string of numbers"
+
+
+def test_shape_rejects_other_orders_by_name() -> None:
+    with pytest.raises(ValueError, match=r"^order = 4 must be 3 or 5$"):
+        shape(4, 0.5)
+
+
+def test_within_the_tolerance_before_a_via_point_the_state_is_exactly_on_it() -> None:
+    """Just before a via point (inside the tolerance) the next segment starts at s = 0:
+    the position is the via value and velocity and acceleration are exactly zero, as
+    at the via time itself; on the last via point the final pose is held."""
+    plan = table_1_plan(5)
+    lateral = plan.evaluate(5.0 - 1e-10)[2]
+    assert (lateral.q, lateral.qd, lateral.qdd) == (0.0085, 0.0, 0.0)
+    two_points = ViaPlan((1.0, 2.0), ((3.0, 4.0),), 5)
+    assert two_points.evaluate(2.0 - 5e-10) == (JointState(4.0),)
+    assert two_points.evaluate(1.0 - 5e-10)[0].q == 3.0
+
+
+@pytest.mark.parametrize(("times", "message"), [
+    ((5.0, 5.0, 10.0), "entry 2 (5.0) is not greater than entry 1 (5.0)"),
+    # exactly one tolerance apart (1e-9 s at 1 s): the same instant
+    ((1.0, 1.0 + 1e-9, 10.0), "entry 2 (1.000000001) is not greater than entry 1 (1.0)"),
+    # the tolerance scales with the earlier time: 5e-8 s < 1e-7 s at 100 s
+    ((0.0, 100.0, 100.0 + 5e-8), "entry 3 (100.00000005) is not greater than entry 2 "
+                                 "(100.0)"),
+])
+def test_via_times_not_increasing_name_both_entries(times: tuple, message: str) -> None:
+    with pytest.raises(ValueError) as error:
+        ViaPlan(times, ((0.0,) * len(times),), 5)
+    assert str(error.value) == f"via_times must be strictly increasing: {message}"
+
+
+def test_a_short_first_segment_beyond_the_tolerance_is_accepted() -> None:
+    """5 ns after t = 0 is more than the 1 ns tolerance at 0 s (the 10 ns of the last
+    via time do not apply to the first step)."""
+    plan = ViaPlan((0.0, 5e-9, 10.0), ((0.0, 1.0, 1.0),), 5)
+    assert plan.evaluate(5e-9)[0].q == 1.0
+
+
+def test_segment_state_is_quintic_by_default_and_holds_outside() -> None:
+    """Rotation segment of Table 1: at s = 1/2, h' = 15/8 and h''' = -30; before the
+    segment q0 and after it qf are held with every derivative zero."""
+    middle = segment_state(2.5, 0.0, 5.0, -math.pi / 2, math.pi / 2)
+    assert middle.qd == pytest.approx(math.pi / 5 * 15 / 8, rel=1e-15)
+    assert middle.qddd == pytest.approx(math.pi / 125 * -30, rel=1e-14)
+    for order in (3, 5):
+        assert segment_state(-1e-9, 0.0, 5.0, -1.0, 2.0, order) == JointState(-1.0)
+        assert segment_state(7.5, 0.0, 5.0, -1.0, 2.0, order) == JointState(2.0)
+        assert segment_state(1e9, 0.0, 5.0, -1.0, 2.0, order) == JointState(2.0)
+    with pytest.raises(ValueError, match=r"^duration = 0\.0 must be > 0$"):
+        segment_state(1.0, 0.0, 0.0, 0.0, 1.0)
+
+
+def test_segment_state_ends_belong_to_the_segment() -> None:
+    """The segment is closed: at t0 and at t0 + T the polynomial's own end values are
+    reported (Δ = 3, T = 5: quintic jerk 60 Δ/T³ at both ends; cubic acceleration
+    ±6 Δ/T², jerk -12 Δ/T³), not the hold outside it."""
+    start = segment_state(0.0, 0.0, 5.0, -1.0, 2.0, 5)
+    end = segment_state(5.0, 0.0, 5.0, -1.0, 2.0, 5)
+    assert (start.q, start.qd, start.qdd) == (-1.0, 0.0, 0.0)
+    assert (end.q, end.qd, end.qdd) == (2.0, 0.0, 0.0)
+    assert start.qddd == end.qddd == 60 * 3 / 125  # exact: 1.44
+    cubic_start = segment_state(0.0, 0.0, 5.0, -1.0, 2.0, 3)
+    cubic_end = segment_state(5.0, 0.0, 5.0, -1.0, 2.0, 3)
+    assert cubic_start.qdd == -cubic_end.qdd == 6 * 3 / 25
+    assert cubic_end.qddd == -12 * 3 / 125
 
 
 # ---------------------------------------------------------------------------------
@@ -582,6 +663,21 @@ def test_stop_time_at_or_after_the_last_via_point_is_normal(stop: float) -> None
 
 def test_stop_time_just_outside_the_tolerance_is_a_cut() -> None:
     assert cut_by_stop_time(VIA_TIMES, 15.0 - 2e-8) is not None
+
+
+def test_stop_time_exactly_one_tolerance_from_a_via_point_counts_as_on_it() -> None:
+    """The tolerance is inclusive, as in next_boundary: a stop time exactly
+    time_tolerance away from a via point is on it."""
+    assert cut_by_stop_time(VIA_TIMES, 15.0 - time_tolerance(15.0)) is None
+    on_ten = ("via table ends at 15 s, after the stop time {} s: the run ends at the via "
+              "point 10 s: the later segments are not run; via point(s) at 15 s not "
+              "reached")
+    # 10 + 1e-8 s prints as 10 s at 9 significant digits
+    assert cut_by_stop_time(VIA_TIMES, 10.0 + time_tolerance(10.0)) == on_ten.format("10")
+    # 10 - 1e-8 plus its own tolerance (1e-8 - 1e-17) rounds to 10.0 exactly.
+    before = 10.0 - 1e-8
+    assert before + time_tolerance(before) == 10.0
+    assert cut_by_stop_time(VIA_TIMES, before) == on_ten.format("9.99999999")
 
 
 @pytest.mark.integration

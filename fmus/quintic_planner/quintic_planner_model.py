@@ -141,8 +141,8 @@ def segment_state(t: float, t0: float, duration: float, q0: float, qf: float,
     Parameters
     ----------
     t : float
-        Time [s]; it is clamped to the segment ``[t0, t0 + duration]``, outside of
-        which the end positions are held.
+        Time [s]. Outside the segment ``[t0, t0 + duration]`` the end position is
+        held: ``q0`` before it, ``qf`` after it, all derivatives zero.
     t0 : float
         Segment start [s].
     duration : float
@@ -161,9 +161,9 @@ def segment_state(t: float, t0: float, duration: float, q0: float, qf: float,
         raise ValueError(f"duration = {duration!r} must be > 0")
     s = (t - t0) / duration
     if s < 0.0:
-        s = 0.0
-    elif s > 1.0:
-        s = 1.0
+        return JointState(q0)
+    if s > 1.0:
+        return JointState(qf)
     h, h1, h2, h3 = shape(order, s)
     delta = qf - q0
     rate = delta / duration
