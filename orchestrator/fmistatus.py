@@ -106,8 +106,6 @@ def after_step(slave: Any, status: int, current_time: float, step_size: float,
             status = wait_pending(slave)
         except (FMICallException, OSError) as err:
             return f"returned pending and fmi2GetStatus(fmi2DoStepStatus) failed: {err}"
-        if status == PENDING:  # pragma: no cover - wait_pending loops until it is not
-            return "stayed pending"
     if status == OK:
         return None
     if status == WARNING:
