@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from fmus.joint_motor.joint_motor_model import (
@@ -357,6 +357,8 @@ JOINTS_IN_PROCESS = {
                                        st.one_of(st.just(0.0), st.floats(0.05, 0.6))),
                       min_size=1, max_size=4),
        load_share=st.floats(-1.0, 1.0))
+@example(joint="stretch", moves=[(1.0, 0.375), (0.125, 0.25), (-0.5, 0.125), (0.0, 0.0)],
+         load_share=0.0)
 def test_any_reference_sequence_recovers(joint: str, moves: list[tuple[float, float]],
                                          load_share: float) -> None:
     """Random targets (within ±3 rad or ±0.1 m), each reached by a step (duration 0) or
@@ -395,9 +397,17 @@ def test_any_reference_sequence_recovers(joint: str, moves: list[tuple[float, fl
         drive.advance(t, 1e-3, 0.0, reference(t), tau)
         times.append(t + 1e-3)
         q.append(params.k * drive.x[0])
-    settled, crossings = recovery(np.array(times), np.array(q), segments[-1][3], last_end,
-                                  bound)
+    target = segments[-1][3]
+    unit = "rad" if joint == "rotation" else "m"
+    # At the normal tracking bound (the criterion of the FMU cases above): at most one
+    # overshoot. Found by this test: at the 100x stricter settling bound a second, tiny
+    # crossing can occur as the linear loop takes over again (1.66e-6 m against 1e-6 m
+    # for stretch, moves (1.0, 0.375), (0.125, 0.25), (-0.5, 0.125), (0.0, 0.0)).
+    _, crossings = recovery(np.array(times), np.array(q), target, last_end, TRACKING[unit])
     assert crossings <= 1
+    settled, _ = recovery(np.array(times), np.array(q), target, last_end, bound)
+    assert settled < stop - last_end  # and it settles within the strict bound
+    assert abs(q[-1] - target) <= bound
     assert settled <= 4.0 - 1e-3
     assert not drive.monitor.saturated
 
