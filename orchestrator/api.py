@@ -3,10 +3,10 @@ results against a reference (:func:`orchestrator.comparison.compare`).
 
     import orchestrator
 
-    result = orchestrator.simulate("ssp/arm2.ssp", stop_time=2.0,
-                                   parameters={"planner.order": 3})
+    result = orchestrator.simulate("system.ssp", stop_time=2.0,
+                                   parameters={"gain.k": 3})
     df = result.dataframe()              # pandas, time index, columns INSTANCE.VAR
-    df.attrs["units"]["rotation.q"]      # 'rad'
+    df.attrs["units"]["integrator.x"]    # the column's unit, e.g. 'm'
     result.record["status"]              # the run record, as written to .run.json
 
 Everything the command line does for a run is available here with the same meaning
@@ -249,8 +249,9 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
     Parameters
     ----------
     path : Path or str
-        ``.ssp`` archive, unpacked SSP folder or ``.ssd`` file. The project's own
-        ``ssp/arm2.ssp`` is built (or rebuilt) from its sources first when needed.
+        ``.ssp`` archive, unpacked SSP folder or ``.ssd`` file. An archive that
+        :func:`orchestrator.artifacts.ensure_built` knows how to build from sources is
+        built (or rebuilt) first when needed.
     stop_time, step_size : float, optional
         [s]; default: the SSD's ``DefaultExperiment`` stop time and step annotation
         (else 1 ms).
@@ -264,7 +265,7 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
         System-level ``.ssv`` files (names ``INSTANCE.VAR``), applied in order before
         ``parameters``.
     variables : str or sequence of str, optional
-        Result columns, names or patterns (``"body.*"``); default every output.
+        Result columns, names or patterns (``"integrator.*"``); default every output.
     event_times : sequence of float
         Extra communication points [s].
     output : Path or str, optional

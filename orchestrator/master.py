@@ -40,7 +40,7 @@ from . import interrupts
 from .diagnostics import LogEntry, SummaryValue, WarningLog
 from .errors import Interrupted, NonFiniteError, TerminationRequest, UsageError
 from .ssp import MAX_TIME
-from .system import EVENT_OUTPUT, System
+from .system import EVENT_OUTPUT, System, is_event_output
 
 TICKS_PER_SECOND = 1_000_000_000
 DEFAULT_STEP_SIZE = 1e-3
@@ -394,8 +394,7 @@ class Master:
             values = slave.read["Real"].values
             lo = 0
             for index, name in enumerate([*names, EVENT_OUTPUT]):
-                is_event = index == len(names) or name == EVENT_OUTPUT or name.endswith(
-                    "." + EVENT_OUTPUT)
+                is_event = index == len(names) or is_event_output(name)
                 if is_event:
                     if index > lo:
                         ranges.append((values, lo, index))
@@ -476,8 +475,7 @@ class Master:
             values = slave.read["Real"].values if "Real" in slave.read else ()
             for index, name in enumerate(slave.read_names.get("Real", [])):
                 value = values[index]
-                if not math.isfinite(value) and not (
-                        name == EVENT_OUTPUT or name.endswith("." + EVENT_OUTPUT)):
+                if not math.isfinite(value) and not is_event_output(name):
                     raise NonFiniteError(slave.name, name, to_seconds(tick), value)
 
     def _notify_record(self, tick: int) -> None:

@@ -33,6 +33,12 @@ from .ssp import ParameterBindingDecl, ParameterValue, SystemDescription
 from .units import Unit, definition_problem, from_fmpy
 
 EVENT_OUTPUT = "next_event_time"
+
+
+def is_event_output(name: str) -> bool:
+    """Whether output ``name`` announces event times (``next_event_time`` or
+    ``<prefix>.next_event_time``); +inf there means "no event", not a failure."""
+    return name == EVENT_OUTPUT or name.endswith("." + EVENT_OUTPUT)
 SETTABLE_CAUSALITIES = ("parameter", "input")
 #: FMI 2.0 causality -> the SSD connector kinds that may stand for such a variable
 #: (``inout`` is SSP's kind for a connector that is both; FMI 2.0 has no such causality).
@@ -74,7 +80,7 @@ class Component:
     @property
     def event_outputs(self) -> list[str]:
         return [v.name for v in self.outputs if v.type == "Real"
-                and (v.name == EVENT_OUTPUT or v.name.endswith("." + EVENT_OUTPUT))]
+                and is_event_output(v.name)]
 
 
 @dataclass(frozen=True)
