@@ -23,17 +23,36 @@ and over the ``--instances``-1 later instances in each (default 5 per process).
 Run from the repository root::
 
     python -m benchmarks.bench_fmus [--json out.json]
+
+``--host-time`` runs instead the host-time benchmark: the cost of one JointMotor per
+step and its matrix-exponential count when the host's time is (a) orchestrate's integer
+ticks, (b) summed in floating point, (c) on 0.7-ms steps, (d) on random steps of
+0.2-2 ms summed in floating point; arm2 as a whole under ``orchestrate`` and under
+``fmpy.ssp.simulate_ssp`` (float time); BodyTilt per step (setReal, doStep, getReal).
+Every variant runs in a fresh process (two versions of a model module cannot share
+one), all interleaved round-robin, medians of ``--repeats``. ``--baseline REV`` adds
+the same for the sources of git revision ``REV`` (``git archive``), for before/after
+ratios in one run::
+
+    python -m benchmarks.bench_fmus --host-time --baseline HEAD --repeats 3
 """
 
 from __future__ import annotations
 
 import argparse
 import ctypes
+import io
 import json
+import math
+import os
+import random
 import subprocess
 import sys
+import tarfile
 import tempfile
 import time
+import types
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,6 +61,7 @@ if __package__ in (None, ""):  # run as a script
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from benchmarks.common import (
+    REPO,
     best,
     build_bench_fmus,
     fmt,
@@ -359,6 +379,250 @@ def report(calls: dict[str, dict[str, dict[str, float | None]]],
     return "\n\n".join(parts)
 
 
+# -- host-time: FMU cost under different representations of the host's time ------------
+
+HOST_PATTERNS = {
+    "tick": "orchestrate's 1-ns ticks, 1 ms",
+    "float": "time summed in floating point, 1 ms",
+    "0.7ms": "ticks, 0.7-ms steps (not whole periods)",
+    "varying": "float-summed random steps of 0.2-2 ms",
+}
+_BUILD_SSP = """
+import sys
+from pathlib import Path
+sys.path.insert(0, sys.argv[1])
+try:
+    from arm2.build import build_ssp
+except ImportError:
+    from orchestrator.artifacts import build_ssp
+build_ssp(Path(sys.argv[2]))
+"""
+_BUILD_FMUS = """
+import sys
+from pathlib import Path
+sys.path.insert(0, sys.argv[1])
+from fmus.build import build_fmu
+for name in sys.argv[3:]:
+    build_fmu(name, Path(sys.argv[2]))
+"""
+
+
+def host_instants(pattern: str, stop: float) -> tuple[list[float], list[float]]:
+    """Communication points and step sizes [s] a host of ``pattern`` hands an FMU."""
+    if pattern in ("tick", "0.7ms"):
+        ticks = 10**6 if pattern == "tick" else 7 * 10**5
+        n = round(stop * 1e9) // ticks
+        return [(k * ticks) / 1e9 for k in range(n)], [ticks / 1e9] * n
+    rng = random.Random(1)
+    instants, steps, t = [], [], 0.0
+    while t < stop - 1e-9:
+        h = 1e-3 if pattern == "float" else rng.uniform(0.2e-3, 2e-3)
+        instants.append(t)
+        steps.append(h)
+        t += h
+    return instants, steps
+
+
+def build_tree(tree: Path, dest: Path) -> dict[str, Path]:
+    """JointMotorRevolute, BodyTilt and arm2.ssp built from the sources in ``tree``
+    (each in a fresh process, with ``tree`` first on the path)."""
+    dest.mkdir(parents=True, exist_ok=True)
+    subprocess.run([sys.executable, "-c", _BUILD_FMUS, str(tree), str(dest),
+                    "JointMotorRevolute", "BodyTilt"], check=True, cwd=str(tree))
+    subprocess.run([sys.executable, "-c", _BUILD_SSP, str(tree), str(dest / "arm2.ssp")],
+                   check=True, cwd=str(tree), capture_output=True)
+    return {"JointMotor": dest / "JointMotorRevolute.fmu", "BodyTilt": dest / "BodyTilt.fmu",
+            "arm2": dest / "arm2.ssp"}
+
+
+def _count_model_calls(source: str) -> dict[str, int]:
+    """Load the joint motor's model module from ``source`` as the FMUs will find it
+    (one process imports it once) and count its exponentials and closed forms."""
+    module = types.ModuleType("joint_motor_model")
+    module.__file__ = "joint_motor_model.py"
+    sys.modules["joint_motor_model"] = module
+    exec(compile(source, module.__file__, "exec"), module.__dict__)  # noqa: S102
+    counts = {"exponentials": 0, "closed_forms": 0}
+    for name, key in (("expm", "exponentials"), ("hold_matrices", "closed_forms")):
+        real = getattr(module, name, None)
+        if real is None:
+            continue
+
+        def counted(*args: Any, _real: Any = real, _key: str = key) -> Any:
+            counts[_key] += 1
+            return _real(*args)
+
+        setattr(module, name, counted)
+    return counts
+
+
+def _model_source(fmu_or_ssp: Path) -> str:
+    with zipfile.ZipFile(fmu_or_ssp) as archive:
+        if fmu_or_ssp.suffix == ".ssp":
+            inner = next(n for n in archive.namelist() if n.endswith("JointMotorRevolute.fmu"))
+            with zipfile.ZipFile(io.BytesIO(archive.read(inner))) as fmu:
+                return fmu.read("resources/joint_motor_model.py").decode()
+        return archive.read("resources/joint_motor_model.py").decode()
+
+
+def _host_child(spec: dict[str, Any]) -> dict[str, Any]:
+    """Runs in a fresh process (two versions of a model cannot share one)."""
+    from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+
+    if spec.get("path_first"):
+        sys.path.insert(0, spec["path_first"])
+    kind, path, stop = spec["kind"], Path(spec["path"]), spec["stop"]
+    counts = _count_model_calls(_model_source(path)) if kind != "body" else {}
+    if kind == "arm2-orchestrate":
+        from orchestrator.run import RunSettings, simulate
+
+        marks: list[float] = []
+
+        class Clock:
+            def start(self, columns: Any, info: Any) -> None: ...
+            def record(self, t: float, values: Any) -> None:
+                marks.append(time.perf_counter())
+            def finish(self, summary: Any) -> None: ...
+            def fail(self, error: Exception, summary: Any) -> None: ...
+
+        summary = simulate(path, RunSettings(stop_time=stop, step_size=H), [Clock()])
+        return {"us_per_step": 1e6 * (marks[-1] - marks[0]) / summary.steps,
+                "steps": summary.steps, **counts}
+    if kind == "arm2-fmpy-ssp":
+        import fmpy.ssp.simulation as fs
+
+        stamps: dict[str, float] = {}
+        inst, free = fs.instantiate_fmu, fs.free_fmu
+
+        def timed_instantiate(*args: Any, **kwargs: Any) -> Any:
+            result = inst(*args, **kwargs)
+            stamps["start"] = time.perf_counter()
+            return result
+
+        def timed_free(component: Any) -> Any:
+            stamps.setdefault("end", time.perf_counter())
+            return free(component)
+
+        fs.instantiate_fmu, fs.free_fmu = timed_instantiate, timed_free
+        result = fs.simulate_ssp(str(path), stop_time=stop, step_size=H)
+        return {"us_per_step": 1e6 * (stamps["end"] - stamps["start"]) / len(result),
+                "steps": len(result), "tilt": float(result["body.tilt"][-1]), **counts}
+    model = Model(path, Path(spec["unzip"]))
+    fmu = open_instance(model, {})
+    try:
+        comp, do_step = fmu.component, fmu.fmi2DoStep
+        instants, steps = host_instants(spec["host"], stop)
+        if kind == "body":
+            # What a master does per step: set the 12 inputs, step, read every output.
+            n_out, n_in = len(model.outputs), len(model.inputs)
+            out_vrs = (fmi2ValueReference * n_out)(*model.outputs)
+            out_vals = (fmi2Real * n_out)()
+            in_vrs = (fmi2ValueReference * n_in)(*[vr for vr, _ in model.inputs])
+            start = [value for _, value in model.inputs]
+            moving = [[v + 1e-4 * math.sin(k * 1e-3 + j) for j, v in enumerate(start)]
+                      for k in range(len(instants))]
+            arrays = [(fmi2Real * n_in)(*values) for values in moving]
+            set_real, get_real = fmu.fmi2SetReal, fmu.fmi2GetReal
+            t0 = time.perf_counter()
+            for t, h, values in zip(instants, steps, arrays):
+                set_real(comp, in_vrs, n_in, values)
+                do_step(comp, t, h, 1)
+                get_real(comp, out_vrs, n_out, out_vals)
+        else:
+            t0 = time.perf_counter()
+            for t, h in zip(instants, steps):
+                do_step(comp, t, h, 1)
+        seconds = time.perf_counter() - t0
+    finally:
+        close_instance(fmu)
+    return {"us_per_step": 1e6 * seconds / len(instants), "steps": len(instants),
+            "us_per_ms": 1e3 * seconds / stop, **counts}
+
+
+def run_host_child(spec: dict[str, Any], attempts: int = 3) -> dict[str, Any]:
+    """One variant in a fresh process. A process that dies before it reports (a rare
+    heap-corruption abort inside the pythonfmu runtime, seen about once in 30 runs on
+    a loaded machine) is run again; the retries are counted in ``crashes``."""
+    for attempt in range(attempts):
+        out = subprocess.run([sys.executable, "-m", "benchmarks.bench_fmus", "--_host_child",
+                              json.dumps(spec)], capture_output=True, text=True,
+                             cwd=str(Path(__file__).resolve().parent.parent))
+        lines = out.stdout.strip().splitlines()
+        if lines and lines[-1].startswith("{"):
+            return {**json.loads(lines[-1]), "crashes": attempt}
+    raise RuntimeError(f"host-time run {spec} failed ({out.returncode}):\n"
+                       f"{out.stderr[-3000:]}")
+
+
+def host_time(args: argparse.Namespace, tmp: Path) -> tuple[str, dict[str, Any]]:
+    """The host-time benchmark: every variant in its own process, interleaved."""
+    versions = {"current": build_tree(REPO, tmp / "current")}
+    if args.baseline:
+        tree = tmp / "baseline-tree"
+        tree.mkdir()
+        archive = subprocess.run(["git", "archive", args.baseline], cwd=str(REPO),
+                                 capture_output=True, check=True).stdout
+        with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+            tar.extractall(tree, filter="data")
+        versions["baseline"] = build_tree(tree, tmp / "baseline")
+    specs: dict[str, dict[str, Any]] = {}
+    for version, paths in versions.items():
+        first = str(tmp / "baseline-tree") if version == "baseline" else None
+        for pattern in HOST_PATTERNS:
+            specs[f"{version}|JointMotor|{pattern}"] = {
+                "kind": "motor", "path": str(paths["JointMotor"]), "host": pattern,
+                "stop": args.stop_time, "unzip": str(tmp / f"unz-{version}")}
+        specs[f"{version}|BodyTilt|tick"] = {
+            "kind": "body", "path": str(paths["BodyTilt"]), "host": "tick",
+            "stop": args.stop_time, "unzip": str(tmp / f"unz-{version}")}
+        for kind in ("arm2-orchestrate", "arm2-fmpy-ssp"):
+            specs[f"{version}|{kind}"] = {"kind": kind, "path": str(paths["arm2"]),
+                                          "stop": args.arm2_stop_time, "path_first": first}
+    samples: dict[str, list[dict[str, Any]]] = {key: [] for key in specs}
+    for _ in range(args.repeats):
+        for key, spec in specs.items():
+            samples[key].append(run_host_child(spec))
+    medians = {key: {metric: median([run[metric] for run in runs]) for metric in runs[0]}
+               for key, runs in samples.items()}
+    return host_time_report(medians, list(versions), args), {"samples": samples,
+                                                             "medians": medians}
+
+
+def host_time_report(m: dict[str, dict[str, float]], versions: list[str],
+                     args: argparse.Namespace) -> str:
+    parts = []
+    for version in versions:
+        base = m[f"{version}|JointMotor|tick"]
+        rows = []
+        for pattern, text in HOST_PATTERNS.items():
+            r = m[f"{version}|JointMotor|{pattern}"]
+            rows.append([f"{pattern}: {text}", str(int(r["steps"])), fmt(r["us_per_step"]),
+                         ratio(r["us_per_step"], base["us_per_step"]), fmt(r["us_per_ms"]),
+                         ratio(r["us_per_ms"], base["us_per_ms"]), str(int(r["exponentials"])),
+                         str(int(r.get("closed_forms", 0)))])
+        parts.append(f"### JointMotor (servo, defaults), {version} sources, "
+                     f"{args.stop_time:g} s\n\n" + table(
+                         ["host", "steps", "µs/step", "× tick", "µs per simulated ms",
+                          "× tick", "exponentials", "closed forms"], rows))
+        a = m[f"{version}|arm2-orchestrate"]
+        c = m[f"{version}|arm2-fmpy-ssp"]
+        parts.append(f"### arm2, {version} sources, {args.arm2_stop_time:g} s at 1 ms\n\n"
+                     + table(["host", "µs/step", "× orchestrate", "exponentials (4 drives)"],
+                             [["orchestrate (ticks)", fmt(a["us_per_step"]), "1.00×",
+                               str(int(a["exponentials"]))],
+                              ["fmpy.ssp.simulate_ssp (float time)", fmt(c["us_per_step"]),
+                               ratio(c["us_per_step"], a["us_per_step"]),
+                               str(int(c["exponentials"]))]]))
+    rows = [[version, fmt(m[f"{version}|BodyTilt|tick"]["us_per_step"])]
+            for version in versions]
+    if len(versions) == 2:
+        rows.append(["current / baseline", ratio(m["current|BodyTilt|tick"]["us_per_step"],
+                                                 m["baseline|BodyTilt|tick"]["us_per_step"])])
+    parts.append("### BodyTilt per step: setReal(12 inputs) + doStep + getReal(all outputs)"
+                 "\n\n" + table(["sources", "µs/step"], rows))
+    return "\n\n".join(parts)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=5000, help="calls per sample (>= 2000)")
@@ -369,10 +633,33 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--fmu-dir", type=Path, default=None,
                         help="use FMUs already built there instead of building them")
     parser.add_argument("--json", default=None, help="also write all samples to this file")
+    parser.add_argument("--host-time", action="store_true",
+                        help="run the host-time benchmark instead (see the module docstring)")
+    parser.add_argument("--baseline", default=None, metavar="REV",
+                        help="host-time: also measure the sources of this git revision")
+    parser.add_argument("--stop-time", type=float, default=15.0,
+                        help="host-time: simulated seconds of the single-FMU runs")
+    parser.add_argument("--arm2-stop-time", type=float, default=5.0,
+                        help="host-time: simulated seconds of the arm2 runs")
     parser.add_argument("--_child", default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--_host_child", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args._child is not None:
         _child(json.loads(args._child))
+        return
+    if args._host_child is not None:
+        sys.stdout.write(json.dumps(_host_child(json.loads(args._host_child))) + "\n")
+        sys.stdout.flush()
+        os._exit(0)  # measured and reported: skip the FMU runtimes' teardown
+    if args.host_time:
+        with tempfile.TemporaryDirectory(prefix="bench_host_time_") as tmp:
+            text, payload = host_time(args, Path(tmp))
+        facts = machine_facts()
+        print(f"# FMU cost and host time (medians of {args.repeats} interleaved runs, "
+              "each in a fresh process)\n")
+        print("machine: " + ", ".join(f"{k} {v}" for k, v in facts.items()) + "\n")
+        print(text)
+        write_json(args.json, {"machine": facts, "settings": vars(args), **payload})
         return
 
     with tempfile.TemporaryDirectory(prefix="bench_fmus_") as tmp:

@@ -367,6 +367,60 @@ def test_direct_outputs_follow_the_inputs_before_any_step(slave):
     assert get("tau_load.stretch") == 0.0
 
 
+def test_direct_outputs_are_computed_once_per_pose(slave, monkeypatch):
+    """After initialization all seven direct outputs come from one evaluation of the
+    kinematics and loads per pose, recomputed only when a position input is set; the
+    values are those of the model functions, to the bit."""
+    import BodyTilt as module
+
+    calls = []
+    real = module.gravity_loads
+
+    def counted(*args):
+        calls.append(args[1:])
+        return real(*args)
+
+    monkeypatch.setattr(module, "gravity_loads", counted)
+    vr = {var.name: ref for ref, var in slave.vars.items()}
+    refs = [vr[name] for name in DIRECT]
+    slave.get_real(refs)
+    slave.get_real(refs)
+    assert len(calls) == 14  # before initialization: parameters may still change
+    slave.setup_experiment(0.0, None, None)
+    slave.exit_initialization_mode()
+    calls.clear()
+    first = slave.get_real(refs)
+    assert slave.get_real(refs) == first and len(calls) == 1
+    slave.set_real([vr["rotation.qd"], vr["stretch.qdd"]], [0.5, 0.25])  # not the pose
+    assert slave.get_real(refs) == first and len(calls) == 1
+    slave.do_step(0.0, 1e-3)  # the state advances, the pose inputs stay
+    assert slave.get_real(refs) == first and len(calls) == 1
+    for name, value in (("rotation.q", 0.3), ("stretch.q", 0.4), ("lateral.q", 0.05),
+                        ("vertical.q", -0.1)):
+        before = len(calls)
+        slave.set_real([vr[name]], [value])
+        assert len(calls) == before  # lazily: nothing computed on a set
+        slave.get_real(refs)
+        assert len(calls) == before + 1
+    assert calls[1:] == [(0.3, 0.3155), (0.3, 0.4), (0.3, 0.4), (0.3, 0.4)]
+    rotation, stretch = gravity_loads(P, 0.3, 0.4)
+    assert slave.get_real(refs) == [*end_effector(0.3, 0.4, 0.05, -0.1), rotation, stretch,
+                                    *shaft_torques(P, 0.3, 0.4)]
+    assert len(calls) == 5
+
+
+def test_integrate_is_advance_without_objects():
+    """The slave's tuple interface gives the states of the dataclass one, to the bit."""
+    one, two = (BodyTiltModel.trimmed(P, MOVING.at_rest(), 1e-3) for _ in range(2))
+    one.advance(0.0123, MOVING)
+    th, stv, la = MOVING.rotation, MOVING.stretch, MOVING.lateral
+    two.integrate(0.0123, (th.q, th.qd, th.qdd), (stv.q, stv.qd, stv.qdd),
+                  (la.q, la.qd, la.qdd))
+    assert one.state == two.state and one.phi != 0.0
+    two.integrate(0.0, (1.0, 1.0, 1.0), (1.0, 1.0, 1.0), (1.0, 1.0, 1.0))
+    assert one.state == two.state
+
+
 @pytest.mark.parametrize(("name", "value"), [
     ("m_arm", 0.0), ("m_hand", -1.0), ("l_arm", 0.0), ("I_body", 0.0), ("T_sensor", 0.0),
     ("max_internal_step", 0.0), ("K_body", -1.0), ("c_body", -0.1), ("g", -9.8),

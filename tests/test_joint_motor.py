@@ -21,6 +21,7 @@ from fmus.joint_motor.joint_motor_model import (
     JointDrive,
     MotorParameters,
     Reference,
+    SampleGrid,
     expm,
 )
 
@@ -46,11 +47,15 @@ def test_expm_matches_scipy(entries: list[float]) -> None:
 def test_exact_stepper_composes() -> None:
     """Two holds of h/2 equal one hold of h: the discretisation is exact."""
     params = MotorParameters(P=1.105, Q=0.3, K_M=1.0, K_a=0.5, R=1.0, L=0.1, k=1.0)
-    stepper = ExactStepper(params)
+    stepper = ExactStepper(params, SampleGrid(0.0, 1e-3))
     x0, u = [0.1, -2.0, 3.0], (24.0, 0.7)
     once = stepper.step(x0, u, 0.37)
     twice = stepper.step(stepper.step(x0, u, 0.185), u, 0.185)
     assert np.allclose(once, twice, rtol=1e-13, atol=1e-13)
+    # The same with holds that are not whole periods (closed form, no exponential).
+    thrice = stepper.step(stepper.step(stepper.step(x0, u, 0.1234), u, 0.2), u, 0.0466)
+    assert np.allclose(once, thrice, rtol=1e-13, atol=1e-13)
+    assert stepper.exponentials == 3 and stepper.closed_forms == 2
 
 
 def test_pole_placement_gives_quadruple_pole() -> None:

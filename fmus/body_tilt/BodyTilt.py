@@ -16,7 +16,6 @@ from body_tilt_model import (
     JointSample,
     end_effector,
     gravity_loads,
-    shaft_torques,
 )
 from pythonfmu import DefaultExperiment
 
@@ -27,6 +26,8 @@ JOINT_UNITS = {
     "lateral": ("m", "m/s", "m/s2"),
     "vertical": ("m", "m/s", "m/s2"),
 }
+# Attributes of BodyTiltModel behind the outputs phi, phi_dot, tilt.
+STATE_NAMES = ("phi", "phi_dot", "tilt")
 JOINT_SYMBOLS = {"rotation": "theta2", "stretch": "d3", "lateral": "d1", "vertical": "d4"}
 # Table 1 at t = 0 (errata E1: millimetres, here in metres).
 INITIAL_POSE = {"rotation": -math.pi / 2.0, "stretch": 0.3155, "lateral": 0.0085,
@@ -72,6 +73,9 @@ class BodyTilt(Arm2Slave):
             setattr(self, f"{joint}_qd", 0.0)
             setattr(self, f"{joint}_qdd", 0.0)
         self.model: BodyTiltModel | None = None
+        # The direct outputs (end, loads, shaft torques) of the present pose, computed
+        # once after the pose inputs change; None: not yet computed.
+        self._pose_outputs: tuple[float, ...] | None = None
 
         for name, (unit, low, high, text) in PARAMETERS.items():
             self.declare(name, "parameter", unit=unit, min=low, max=high, description=text)
@@ -81,7 +85,9 @@ class BodyTilt(Arm2Slave):
             symbol = JOINT_SYMBOLS[joint]
             for suffix, unit, what in zip(("q", "qd", "qdd"), units,
                                           ("position", "velocity", "acceleration"), strict=True):
-                self.declare(f"{joint}.{suffix}", "input", unit=unit,
+                setter = (lambda value, attr=f"{joint}_q": self._set_pose(attr, value)) \
+                    if suffix == "q" else None
+                self.declare(f"{joint}.{suffix}", "input", unit=unit, setter=setter,
                              description=f"{joint.capitalize()} joint {symbol} {what}")
 
         out = "output"
@@ -96,27 +102,27 @@ class BodyTilt(Arm2Slave):
         self.declare("phi_dot", out, unit="rad/s", depends_on=state,
                      getter=lambda: self._state(1), description="Body roll rate")
         self.declare("end.x", out, unit="m", depends_on=pose,
-                     getter=lambda: self._end(0),
+                     getter=lambda: self._pose(0),
                      description="End effector X (vertical) = d3 sin(theta2)")
         self.declare("end.y", out, unit="m", depends_on=("vertical.q",),
-                     getter=lambda: self._end(1),
+                     getter=lambda: self._pose(1),
                      description="End effector Y (longitudinal) = d4")
         self.declare("end.z", out, unit="m",
                      depends_on=("rotation.q", "stretch.q", "lateral.q"),
-                     getter=lambda: self._end(2),
+                     getter=lambda: self._pose(2),
                      description="End effector Z (lateral) = d1 + d3 cos(theta2)")
         self.declare("load.rotation", out, unit="N.m", depends_on=pose,
-                     getter=lambda: self._load(0),
+                     getter=lambda: self._pose(3),
                      description="Gravity torque on the rotation joint (opposes +rotation)")
         # (m_arm + m_hand) g sin(theta2): the stretch load does not depend on d3.
         self.declare("load.stretch", out, unit="N", depends_on=("rotation.q",),
-                     getter=lambda: self._load(1),
+                     getter=lambda: self._pose(4),
                      description="Gravity force on the stretch joint (opposes extension)")
         self.declare("tau_load.rotation", out, unit="N.m", depends_on=pose,
-                     getter=lambda: self._torque(0),
+                     getter=lambda: self._pose(5),
                      description="Gravity load torque at the rotation motor shaft")
         self.declare("tau_load.stretch", out, unit="N.m", depends_on=("rotation.q",),
-                     getter=lambda: self._torque(1),
+                     getter=lambda: self._pose(6),
                      description="Gravity load torque at the stretch motor shaft")
 
     # -- values ------------------------------------------------------------------
@@ -133,17 +139,29 @@ class BodyTilt(Arm2Slave):
     def _state(self, index: int) -> float:
         if self.model is None:
             return (0.0, 0.0, float(self.slope_deg))[index]
-        return self.model.state[index]
+        return getattr(self.model, STATE_NAMES[index])
 
-    def _end(self, index: int) -> float:
-        return end_effector(self.rotation_q, self.stretch_q, self.lateral_q,
-                            self.vertical_q)[index]
+    def _set_pose(self, attr: str, value: float) -> None:
+        setattr(self, attr, value)
+        self._pose_outputs = None
 
-    def _load(self, index: int) -> float:
-        return gravity_loads(self._params(), self.rotation_q, self.stretch_q)[index]
+    def _pose(self, index: int) -> float:
+        """Direct output ``index`` of (end.x, end.y, end.z, load.rotation, load.stretch,
+        tau_load.rotation, tau_load.stretch), all computed once per pose.
 
-    def _torque(self, index: int) -> float:
-        return shaft_torques(self._params(), self.rotation_q, self.stretch_q)[index]
+        Before initialization ends the parameters may still change: nothing is kept.
+        """
+        values = self._pose_outputs
+        if values is None:
+            params = self._params()
+            theta2, d3 = self.rotation_q, self.stretch_q
+            loads = gravity_loads(params, theta2, d3)
+            # shaft_torques(params, theta2, d3), without computing the loads again.
+            values = (*end_effector(theta2, d3, self.lateral_q, self.vertical_q), *loads,
+                      params.k_rotation * loads[0], params.k_stretch * loads[1])
+            if self.model is not None:
+                self._pose_outputs = values
+        return values[index]
 
     # -- life cycle -----------------------------------------------------------------
     def check_parameters(self) -> None:
@@ -168,16 +186,21 @@ class BodyTilt(Arm2Slave):
                                          "initialization (the inputs set the trim)")
         arm = self._inputs()
         self.model = BodyTiltModel.trimmed(params, arm, float(self.max_internal_step))
+        self._pose_outputs = None
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self.model is None or self.failed:
             return False
-        arm = self._inputs()
-        if not arm.is_finite():
-            self.log(f"joint inputs are not finite at t = {current_time!r} s: {arm}")
+        rotation = (self.rotation_q, self.rotation_qd, self.rotation_qdd)
+        stretch = (self.stretch_q, self.stretch_qd, self.stretch_qdd)
+        lateral = (self.lateral_q, self.lateral_qd, self.lateral_qdd)
+        if not all(map(math.isfinite, (*rotation, *stretch, *lateral, self.vertical_q,
+                                       self.vertical_qd, self.vertical_qdd))):
+            self.log(f"joint inputs are not finite at t = {current_time!r} s: "
+                     f"{self._inputs()}")
             return False
         before = self.model.state
-        self.model.advance(step_size, arm)
+        self.model.integrate(step_size, rotation, stretch, lateral)
         if not all(math.isfinite(v) for v in self.model.state):
             # Keep the last finite state so that no output ever reads NaN.
             self.model.phi, self.model.phi_dot, self.model.tilt = before

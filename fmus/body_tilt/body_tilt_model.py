@@ -334,19 +334,32 @@ class BodyTiltModel:
         ``arm`` holds the joint values at the start of the step; inside it,
         q(τ) = q + qd τ + qdd τ²/2 and qd(τ) = qd + qdd τ.
         """
+        th, st, la = arm.rotation, arm.stretch, arm.lateral
+        self.integrate(h, (th.q, th.qd, th.qdd), (st.q, st.qd, st.qdd),
+                       (la.q, la.qd, la.qdd))
+
+    def integrate(self, h: float, rotation: tuple[float, float, float],
+                  stretch: tuple[float, float, float],
+                  lateral: tuple[float, float, float]) -> None:
+        """:meth:`advance` with the joints as (q, qd, qdd) tuples (no objects built).
+
+        The vertical joint does not enter the roll, so it is not an argument.
+        """
         if h <= 0.0:
             return
         p = self.params
         count, dt = substeps(h, self.step_length())
-        y = self.state
-        th, st, la = arm.rotation, arm.stretch, arm.lateral
+        y = self.phi, self.phi_dot, self.tilt
+        th_q, th_qd, th_qdd = rotation
+        st_q, st_qd, st_qdd = stretch
+        la_q, la_qd, la_qdd = lateral
 
         def net_moment(tau: float) -> float:
             # Joint motion extrapolated to τ with constant acceleration (JointSample.at).
             return joint_moment(
-                p, th.q + tau * (th.qd + 0.5 * tau * th.qdd), th.qd + tau * th.qdd, th.qdd,
-                st.q + tau * (st.qd + 0.5 * tau * st.qdd), st.qd + tau * st.qdd, st.qdd,
-                la.q + tau * (la.qd + 0.5 * tau * la.qdd), la.qdd) - self.m_trim
+                p, th_q + tau * (th_qd + 0.5 * tau * th_qdd), th_qd + tau * th_qdd, th_qdd,
+                st_q + tau * (st_qd + 0.5 * tau * st_qdd), st_qd + tau * st_qdd, st_qdd,
+                la_q + tau * (la_qd + 0.5 * tau * la_qdd), la_qdd) - self.m_trim
 
         moment_start = net_moment(0.0)
         for k in range(count):

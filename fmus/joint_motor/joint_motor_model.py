@@ -9,8 +9,12 @@ The unified joint model of the paper, eq. (10)-(12), with a load torque added:
 State x = [theta, omega, i]; input u = [U, Q + tau_load]. Between two instants at
 which ``U`` and ``tau_load`` change, the system is linear time-invariant with a
 constant input, so it is stepped exactly with the matrix exponential of the
-augmented matrix [[A, B], [0, 0]] (zero-order hold). Only the standard library is
-used: the FMU must load without numpy/scipy.
+augmented matrix [[A, B], [0, 0]] (zero-order hold): cached for holds of whole
+control periods, in closed form for any other hold (:class:`ExactStepper`). Host
+instants within a tolerance of the drive's sample grid are snapped to it
+(:class:`SampleGrid`), so the cost and the result do not depend on how the host
+represents time. Only the standard library is used: the FMU must load without
+numpy/scipy.
 
 The servo drive (:class:`JointDrive`) is a linear state-feedback law with
 integral action. While the reference is feasible it is applied as is; when it is
@@ -24,9 +28,30 @@ same linear law until it has caught up with the external reference (see
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, field
+from fractions import Fraction
 
 Matrix = list[list[float]]
+
+# Host instants within this fraction of the control period of a sample instant are that
+# instant (1 ns at 1 kHz): far above the drift of a host that sums its steps in floating
+# point (2.9e-12 s after 15 000 steps of 1 ms, 0.6 ns after 200 000), far below any
+# time constant here.
+SNAP_FRACTION = 1e-6
+# The series of the closed-form hold is summed for |eigenvalues| * duration below this
+# bound; longer holds are halved that many times and doubled back.
+SERIES_BOUND = 0.5
+# Series terms below this (the sums are of order 1/2) no longer change a double.
+SERIES_CUTOFF = 1e-18
+# Hold matrices kept by ExactStepper (least recently used dropped first): whole periods
+# per duration rounded to 1e-15 s, fragments per exact duration (a tick-counting host
+# with 0.7-ms steps cuts 100 distinct fragments in 15 s).
+PERIOD_CACHE_SIZE = 64
+FRAGMENT_CACHE_SIZE = 128
+
+Hold = tuple[Matrix, Matrix]
+"""Φ (3×3) and Γ (3×2) of one zero-order hold."""
 
 
 def mat_mul(a: Matrix, b: Matrix) -> Matrix:
@@ -103,27 +128,199 @@ class MotorParameters:
         return [[0.0, 0.0], [0.0, -1.0 / self.P], [1.0 / self.L, 0.0]]
 
 
-@dataclass
+class SampleGrid:
+    """The drive's sample instants ``start + n * period`` as a tick-counting host has them.
+
+    ``start`` and ``period`` are read as the decimals they print as (``repr``), so the
+    instants are exact rationals; :meth:`instant` is the double nearest to one, which
+    is what a host that counts time in integer ticks passes (``ticks / 1e9``, correctly
+    rounded). A host instant within :attr:`tolerance` of a sample instant *is* that
+    instant (:meth:`snap`); every host on the grid, whether it counts ticks or sums its
+    steps in floating point, therefore hands the drive the same numbers.
+
+    Parameters
+    ----------
+    start : float
+        First sample instant [s] (the experiment's start time).
+    period : float
+        Sample period Tc [s], > 0.
+    """
+
+    def __init__(self, start: float, period: float) -> None:
+        first, step = Fraction(repr(start)), Fraction(repr(period))
+        self.start, self.period = start, period
+        self.denominator = math.lcm(first.denominator, step.denominator)
+        self.start_ticks = first.numerator * (self.denominator // first.denominator)
+        self.period_ticks = step.numerator * (self.denominator // step.denominator)
+        self.tolerance = SNAP_FRACTION * period  # [s]
+
+    def instant(self, n: int) -> float:
+        """Sample instant ``n`` [s], correctly rounded."""
+        return (self.start_ticks + n * self.period_ticks) / self.denominator
+
+    def duration(self, k: int) -> float:
+        """``k`` periods [s], correctly rounded."""
+        return k * self.period_ticks / self.denominator
+
+    def index(self, t: float) -> int | None:
+        """Number of the sample instant within :attr:`tolerance` of ``t`` [s], or None."""
+        n = round((t - self.start) / self.period)
+        return n if abs(t - self.instant(n)) <= self.tolerance else None
+
+    def snap(self, t: float) -> float:
+        """``t`` [s], or the sample instant it is within :attr:`tolerance` of."""
+        n = self.index(t)
+        return t if n is None else self.instant(n)
+
+    def periods(self, h: float) -> int:
+        """``k >= 1`` if ``h`` [s] is within :attr:`tolerance` of ``k`` periods, else 0."""
+        k = round(h / self.period)
+        return k if k >= 1 and abs(h - self.duration(k)) <= self.tolerance else 0
+
+    def span(self, t: float, h: float) -> tuple[float, float]:
+        """Start and end [s] of the host step from ``t`` over ``h`` seconds, snapped.
+
+        A step from one sample instant to another becomes what a tick-counting host
+        passes: the start instant plus the correctly rounded whole periods. An end off
+        the grid stays the host's ``t + h``, so that it meets the next step's start.
+        """
+        # index() and instant() inlined: this runs once per step.
+        start, period, tolerance = self.start, self.period, self.tolerance
+        ticks, step, denominator = self.start_ticks, self.period_ticks, self.denominator
+        t_end = t + h
+        first, last = round((t - start) / period), round((t_end - start) / period)
+        t_first = (ticks + first * step) / denominator
+        on_grid = abs(t - t_first) <= tolerance
+        t_last = (ticks + last * step) / denominator
+        if abs(t_end - t_last) <= tolerance:
+            if on_grid:
+                return t_first, t_first + (last - first) * step / denominator
+            return t, t_last
+        return (t_first if on_grid else t), t_end
+
+
+def hold_matrices(params: MotorParameters, h: float) -> Hold:
+    """Φ(h), Γ(h) of the zero-order hold in closed form, without a matrix exponential.
+
+    θ' = ω only integrates, so everything follows from the 2×2 block
+    N = [[0, a], [−b, −c]] of (ω, i) (a = K_M/P, b = K_a/L, c = R/L):
+    W = e^{Nh}, F = ∫₀ʰ W, G = ∫₀ʰ F. By Cayley–Hamilton (N² = −c N − ab I) each is
+    α I + β N with scalars α, β, summed from the power series of N·τ (Z^k = u_k I + v_k Z)
+    for |eigenvalues|·τ ≤ :data:`SERIES_BOUND`; a longer hold is halved s times and
+    doubled back with W(2τ) = W², F(2τ) = F + W F, G(2τ) = G + τ F + W G. Every
+    parameter case (complex, real or repeated eigenvalues, K_a = 0, R = 0) takes the
+    same path. Measured (tests/test_host_time.py): for holds up to 1 ms (the servo
+    loop's fragments are shorter than one control period) every entry within 4.3e-16
+    of its value, relative, against a 60-digit Taylor series; longer holds within
+    5e-14 of their row's largest entry against scipy (3 s), like any matrix
+    exponential.
+
+    Parameters
+    ----------
+    params : MotorParameters
+    h : float
+        Hold duration [s], >= 0.
+    """
+    a, b, c = params.K_M / params.P, params.K_a / params.L, params.R / params.L
+    det = a * b  # det N; trace N = -c
+    rate = c + math.sqrt(det)  # bounds |eigenvalues of N|
+    squarings = 0
+    if rate * h > SERIES_BOUND:
+        squarings = math.ceil(math.log2(rate * h / SERIES_BOUND))
+    tau = h * 0.5**squarings
+    trace_z, det_z = -c * tau, det * tau * tau
+    # φ2(Z) = Σ Z^k/(k+2)! = s0 I + s1 Z, term by term (p I + q Z = Z^k/(k+2)!); then
+    # φ1 = Z φ2 + I and e^Z = Z φ1 + I (Z² = trace_z Z − det_z I).
+    p, q = 0.5, 0.0
+    s0, s1 = 0.5, 0.0
+    k = 0
+    while abs(p) + abs(q) >= SERIES_CUTOFF:
+        k += 1
+        p, q = -det_z * q / (k + 2), (p + trace_z * q) / (k + 2)
+        s0 += p
+        s1 += q
+    f0, f1 = 1.0 - det_z * s1, s0 + trace_z * s1
+    e0, e1 = 1.0 - det_z * f1, f0 + trace_z * f1
+    # In the basis (I, N): W = w0 I + w1 N, F = F0 I + F1 N, G = G0 I + G1 N.
+    w0, w1 = e0, e1 * tau
+    F0, F1 = f0 * tau, f1 * tau * tau
+    G0, G1 = s0 * tau * tau, s1 * tau * tau * tau
+    for _ in range(squarings):
+        wg0, wg1 = w0 * G0 - det * w1 * G1, w0 * G1 + w1 * G0 - c * w1 * G1
+        wf0, wf1 = w0 * F0 - det * w1 * F1, w0 * F1 + w1 * F0 - c * w1 * F1
+        G0, G1 = G0 + tau * F0 + wg0, G1 + tau * F1 + wg1
+        F0, F1 = F0 + wf0, F1 + wf1
+        w0, w1 = w0 * w0 - det * w1 * w1, 2.0 * w0 * w1 - c * w1 * w1
+        tau *= 2.0
+    inv_l, inv_p = 1.0 / params.L, 1.0 / params.P
+    phi = [[1.0, F0, F1 * a], [0.0, w0, w1 * a], [0.0, -w1 * b, w0 - w1 * c]]
+    gamma = [[G1 * a * inv_l, -G0 * inv_p], [F1 * a * inv_l, -F0 * inv_p],
+             [(F0 - F1 * c) * inv_l, F1 * b * inv_p]]
+    return phi, gamma
+
+
 class ExactStepper:
-    """Zero-order-hold discretisation x+ = Φ(h) x + Γ(h) u, cached per duration."""
+    """Zero-order-hold discretisation x+ = Φ(h) x + Γ(h) u of the motor.
 
-    params: MotorParameters
-    _cache: dict[float, tuple[Matrix, Matrix]] = field(default_factory=dict)
+    Holds of whole control periods (the servo's hold between two samples, or a voltage-
+    mode step of k periods) recur: their matrices are computed once from the matrix
+    exponential of the augmented matrix (:func:`expm`) and cached per duration rounded
+    to 1e-15 s (durations that differ less, float differences of grid instants, share
+    one). Any other hold (a fragment cut by a host instant off the grid) is computed in
+    closed form (:func:`hold_matrices`), so hosts with steps of any length cost no
+    matrix exponential, and kept per exact duration (fragments recur when the host's
+    steps do). ``exponentials`` and ``closed_forms`` count both.
 
-    def matrices(self, h: float) -> tuple[Matrix, Matrix]:
+    Parameters
+    ----------
+    params : MotorParameters
+    grid : SampleGrid
+        Tells whole periods from fragments (:meth:`SampleGrid.periods`).
+    """
+
+    def __init__(self, params: MotorParameters, grid: SampleGrid) -> None:
+        self.params = params
+        self.grid = grid
+        self.exponentials = 0
+        self.closed_forms = 0
+        self._periods: OrderedDict[float, Hold] = OrderedDict()
+        self._fragments: OrderedDict[float, Hold] = OrderedDict()
+
+    def _exponential(self, h: float) -> Hold:
+        a = self.params.state_matrix()
+        b = self.params.input_matrix()
+        augmented = [[x * h for x in a[r]] + [x * h for x in b[r]] for r in range(3)]
+        augmented += [[0.0] * 5, [0.0] * 5]
+        e = expm(augmented)
+        self.exponentials += 1
+        return [row[:3] for row in e[:3]], [row[3:] for row in e[:3]]
+
+    def matrices(self, h: float) -> Hold:
         """Φ (3×3) and Γ (3×2) for a hold of ``h`` seconds."""
+        # A duration whose 1e-15 key is a whole period's is itself within the grid's
+        # tolerance of that period: look there first (the servo's every sample).
         key = round(h, 15)
-        found = self._cache.get(key)
+        found = self._periods.get(key)
+        if found is not None:
+            self._periods.move_to_end(key)
+            return found
+        whole = self.grid.periods(h) > 0
+        cache, size = ((self._periods, PERIOD_CACHE_SIZE) if whole
+                       else (self._fragments, FRAGMENT_CACHE_SIZE))
+        if not whole:
+            key = h
+        found = cache.get(key)
         if found is None:
-            a = self.params.state_matrix()
-            b = self.params.input_matrix()
-            augmented = [[x * h for x in a[r]] + [x * h for x in b[r]] for r in range(3)]
-            augmented += [[0.0] * 5, [0.0] * 5]
-            e = expm(augmented)
-            found = ([row[:3] for row in e[:3]], [row[3:] for row in e[:3]])
-            if len(self._cache) > 64:  # comm steps vary near events: keep it bounded
-                self._cache.clear()
-            self._cache[key] = found
+            if whole:
+                found = self._exponential(h)
+            else:
+                found = hold_matrices(self.params, h)
+                self.closed_forms += 1
+            if len(cache) >= size:
+                cache.popitem(last=False)
+            cache[key] = found
+        else:
+            cache.move_to_end(key)
         return found
 
     def step(self, x: list[float], u: tuple[float, float], h: float) -> list[float]:
@@ -460,7 +657,8 @@ class JointDrive:
     HANDOVER_FRACTION = 0.01
 
     def __post_init__(self) -> None:
-        self.stepper = ExactStepper(self.params)
+        self.grid = SampleGrid(self.t_start, self.control_period)
+        self.stepper = ExactStepper(self.params, self.grid)
         self.gains = DriveGains.pole_placement(self.params, self.bandwidth)
         self.governor = Governor(
             GovernorDesign.for_drive(self.params, self.bandwidth, self.u_max), self.params)
@@ -552,15 +750,28 @@ class JointDrive:
     # -- stepping ---------------------------------------------------------------
     def advance(self, t: float, h: float, u_in: float, ref: Reference,
                 tau_load: float) -> None:
-        """Advance the state from ``t`` to ``t + h`` [s] with inputs held."""
+        """Advance the state from ``t`` to ``t + h`` [s] with inputs held.
+
+        Servo mode: the host's instants are first snapped to the sample grid
+        (:meth:`SampleGrid.span`), so a host whose time drifts off the grid in the last
+        digits samples and steps exactly as one that counts ticks; a reference given at
+        the communication point (``ref.t0 == t``) is moved with it. Voltage mode has no
+        samples: the hold is the host's ``h`` (whole periods within the grid's tolerance:
+        exactly those), and its saturation bookkeeping runs on the host's clock.
+        """
         load = self.params.Q + tau_load
-        t_end = t + h
         if self.mode == 0:
+            periods = self.grid.periods(h)
+            hold = self.grid.duration(periods) if periods else h
             self.u_applied = min(max(u_in, -self.u_max), self.u_max)
             self.monitor.update(t, self.u_applied != u_in, 0.0, u_in)
-            self.x = self.stepper.step(self.x, (self.u_applied, load), h)
-            self.now = t_end
+            self.x = self.stepper.step(self.x, (self.u_applied, load), hold)
+            self.now = t + h
             return
+        start, t_end = self.grid.span(t, h)
+        if ref.t0 == t:
+            ref.t0 = start
+        t = start
         # Tolerance for float time: instants closer than this are the same instant.
         eps = 1e-9 * self.control_period
         now = t

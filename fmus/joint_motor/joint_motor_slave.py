@@ -254,6 +254,7 @@ class JointMotorSlave(Arm2Slave):
                 self.log(f"input {name} = {getattr(self, name)!r} is not finite at "
                          f"t = {current_time!r} s")
                 return False
+        # Given at the communication point: the drive moves it onto its grid with the step.
         ref = Reference(self.q_ref, self.qd_ref, self.qdd_ref, self.qddd_ref, current_time)
         self.drive.advance(current_time, step_size, self.U, ref, self.tau_load)
         events = self.drive.monitor.events

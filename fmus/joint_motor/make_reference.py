@@ -59,7 +59,7 @@ OPEN_LOOP_MEASURED: dict[str, dict[str, float]] = {
 # The same for the recovery (governed) reference.
 GOVERNED_MEASURED = {"theta": 4.44e-16, "omega": 4.44e-15, "i": 3.55e-14, "U_applied": 2.27e-13,
                      "saturation_time": 2.22e-16, "peak_tracking_error": 2.22e-16}
-SERVO_MEASURED = {"theta": 3.33e-15, "omega": 1.42e-13, "i": 3.37e-12, "U_applied": 3.23e-11}
+SERVO_MEASURED = {"theta": 2.44e-15, "omega": 1.03e-13, "i": 2.56e-12, "U_applied": 2.41e-11}
 
 # Servo reference: rotation joint, `physical` set (direct drive, P = J = 1.105 kg·m²).
 SERVO = {"P": 1.105, "Q": 0.0, "k": 1.0, "U_max": 24.0, "bandwidth": 50.0,
