@@ -20,8 +20,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from arm2.build import build_ssp
 from benchmarks.common import best, fmt, interleaved, machine_facts, median, table, write_json
-from orchestrator.artifacts import build_ssp
 from orchestrator.isolation import simulate_isolated
 from orchestrator.run import RunSettings, simulate
 

@@ -76,7 +76,7 @@ TICKS = 1_000_000_000  # the orchestrator's time resolution (orchestrator.master
 # -- systems ----------------------------------------------------------------------------
 
 def build_arm2(dest: Path) -> Path:
-    from orchestrator.artifacts import build_ssp
+    from arm2.build import build_ssp
 
     return build_ssp(dest / "arm2.ssp")
 

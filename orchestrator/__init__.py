@@ -4,6 +4,8 @@ The public Python API (docs/api.md):
 
 * :func:`simulate` runs an SSP system and returns a :class:`SimulationResult`
   (numpy arrays, a pandas DataFrame with units, the run summary and record);
+* :func:`sweep` runs a system over many cases on dask.distributed and returns one
+  pandas DataFrame row per case (parameters, metrics, status, verdict);
 * :func:`compare` checks a result against a reference CSV and returns a
   :class:`Comparison` (per column worst deviation, band, verdict);
 * the errors of :mod:`orchestrator.errors` (``OrchestratorError`` and its subclasses).
@@ -31,15 +33,17 @@ from .errors import (
 if TYPE_CHECKING:  # pragma: no cover
     from .api import SimulationResult, simulate
     from .comparison import ColumnComparison, Comparison, Tolerance, compare, read_table
+    from .sweeps import sweep
 
 _LAZY = {
     "simulate": "api", "SimulationResult": "api",
+    "sweep": "sweeps",
     "compare": "comparison", "Comparison": "comparison", "ColumnComparison": "comparison",
     "Tolerance": "comparison", "read_table": "comparison",
 }
 
 __all__ = [
-    "simulate", "SimulationResult", "compare", "Comparison", "ColumnComparison",
+    "simulate", "SimulationResult", "sweep", "compare", "Comparison", "ColumnComparison",
     "Tolerance", "read_table",
     "OrchestratorError", "InputError", "UsageError", "SspFormatError", "UnsupportedError",
     "SystemCheckError", "InitializationError", "SimulationError", "NonFiniteError",

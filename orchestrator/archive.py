@@ -35,7 +35,7 @@ from pathlib import Path, PurePosixPath
 from .errors import SspFormatError
 
 MAX_MEMBERS = 10_000
-"""Members an archive may hold (the arm2 archive has 13, its FMUs about 20 each)."""
+"""Members an archive may hold (a system of a few FMUs has tens; an FMU about 20)."""
 MAX_UNPACKED_BYTES = 1 << 30
 """Bytes [B] the members used from one archive may unpack to (1 GiB)."""
 SUPPORTED_COMPRESSION = {zipfile.ZIP_STORED: "stored", zipfile.ZIP_DEFLATED: "deflate",

@@ -1,61 +1,108 @@
-"""Build products from source: the FMUs and the arm2 SSP archive.
+"""Products: SSP archives built from sources, rebuilt automatically when stale.
 
-``orchestrate build`` rebuilds everything; ``orchestrate ssp/arm2.ssp`` builds the
-archive first when it is missing or was built from other sources
-(:func:`ensure_built`). Both are deterministic: the same sources give byte-identical
-FMUs and archive.
+A *product* (:class:`Product`) is an SSP archive that a system built on this master
+can make from its sources: an SSP folder (SSD, SSVs) plus the FMUs its builder makes.
+Products are registered as package entry points (group ``orchestrator.products``, see
+:mod:`orchestrator.plugins`); ``orchestrate build`` builds every registered product
+(:func:`build_product`) and ``orchestrate ARCHIVE`` builds the archive of a product
+first when it is missing or was built from other sources (:func:`ensure_built`). The
+master itself knows no product: everything product-specific is in the recipe.
 
-Whether the archive is current is decided by content, never by file times: the
-archive carries a build manifest (``resources/build-manifest.json``), the SHA-256 of
-every file that went into it — the SSD and SSVs, every file embedded in each FMU
-(slave, model modules, the shared base, pythonfmu's Python files and export
-binaries, the readme), the two builder modules — plus the pythonfmu version and
-``SOURCE_DATE_EPOCH``. The archive is rebuilt when the manifest of the current
-sources differs from the stored one (``cp -p`` of an edited file, a ``git checkout``
-that restores old times, a deleted or added SSV all count).
+Whether an archive is current is decided by content, never by file times: the archive
+carries a build manifest (``resources/build-manifest.json``), the SHA-256 of every file
+that went into it — every file of the SSP folder, every input the product names (FMU
+sources, the builder modules), this module — plus the product's build settings (tool
+versions, ``SOURCE_DATE_EPOCH``). The archive is rebuilt when the manifest of the
+current sources differs from the stored one (``cp -p`` of an edited file, a
+``git checkout`` that restores old times, a deleted or added SSV all count).
 
 Builds may run at the same time (several ``orchestrate build``, several runs that find
-the archive out of date): every archive is written to a temporary file of its own and
-renamed into place (:func:`fmus.build.write_zip`), and the decision to rebuild
-``ssp/arm2.ssp`` is taken under an exclusive lock (``ssp/.arm2.ssp.lock``), so one
-process builds and the others wait and then find it current.
+the archive out of date): the product's writer puts every archive in a temporary file
+of its own and renames it into place, and the decision to rebuild is taken under an
+exclusive lock beside the archive (``.NAME.ssp.lock``), so one process builds and the
+others wait and then find it current.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import os
 import tempfile
 import zipfile
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-import pythonfmu
-
-import fmus.build as fmu_build
-from fmus.build import write_zip
-
-from .errors import BuildFailedError, SspFormatError, UsageError
+from .errors import SspFormatError, UsageError
 from .outputs import OutputLock
 
-REPO = Path(__file__).resolve().parent.parent
-SSP_SOURCES = REPO / "ssp" / "arm2"
-SSP_ARCHIVE = REPO / "ssp" / "arm2.ssp"
-SSP_FMUS = {"JointMotorRevolute": "JointMotorRevolute.fmu",
-            "JointMotorPrismatic": "JointMotorPrismatic.fmu",
-            "QuinticPlanner": "QuinticPlanner.fmu", "BodyTilt": "BodyTilt.fmu"}
 MANIFEST_ENTRY = "resources/build-manifest.json"
 MANIFEST_FORMAT = 1
+SSD_NAME = "SystemStructure.ssd"
+# This module decides how an archive is laid out, so it is one of every archive's inputs.
+_BUILDER_LABEL = f"builder/{Path(__file__).parent.name}/{Path(__file__).name}"
 
 
-def build_fmus(dest: Path) -> list[Path]:
-    """Build and validate the three FMUs into ``dest``."""
+@dataclass(frozen=True)
+class Product:
+    """The recipe of one SSP archive built from sources.
+
+    Attributes
+    ----------
+    name : str
+        Short name (the entry point's name), used in messages and temporary folders.
+    archive : Path
+        Where the archive goes; a run of exactly this path rebuilds it when stale.
+    sources : Path
+        The SSP folder (``SystemStructure.ssd``, ``.ssv`` sets, ...) packed as the
+        archive's root. A product whose folder is absent (an installed copy without
+        sources) is never built.
+    build_fmus : callable
+        ``build_fmus(dest) -> list[Path]``: build the product's FMUs into the folder
+        ``dest``; they are packed under ``resources/``. Raises
+        :class:`~orchestrator.errors.BuildFailedError` when a source does not build.
+    inputs : callable
+        ``inputs() -> {label: Path}``: every other file the archive is made of (the
+        files embedded in each FMU, the builder modules), labelled independently of
+        where the checkout is, e.g. ``fmu/MODEL/resources/model.py``.
+    write_zip : callable
+        ``write_zip(target, [(name, bytes), ...]) -> target``: the product's
+        reproducible zip writer. It must write to a temporary file of its own beside
+        ``target`` and rename it into place, so that concurrent builds never share a
+        file and a reader sees the old archive or the new complete one.
+    settings : callable
+        ``settings() -> {key: JSON value}``: what else decides the bytes (tool
+        versions, ``SOURCE_DATE_EPOCH``); stored in the manifest beside ``files``.
+    """
+
+    name: str
+    archive: Path
+    sources: Path
+    build_fmus: Callable[[Path], list[Path]]
+    inputs: Callable[[], Mapping[str, Path]]
+    write_zip: Callable[[Path, list[tuple[str, bytes]]], Path]
+    settings: Callable[[], Mapping[str, Any]] = field(default=dict)
+
+    @property
+    def buildable(self) -> bool:
+        """True when the SSP sources are present (a source checkout)."""
+        return (Path(self.sources) / SSD_NAME).is_file()
+
+
+def registered_products() -> dict[str, Product]:
+    """Every product installed through the ``orchestrator.products`` entry points,
+    by name (see :mod:`orchestrator.plugins`)."""
+    from .plugins import PRODUCTS_GROUP, load_group
+
+    return load_group(PRODUCTS_GROUP, Product)
+
+
+def build_fmus(product: Product, dest: Path) -> list[Path]:
+    """Build the product's FMUs into ``dest`` and validate each with fmpy."""
     from fmpy.validation import validate_fmu
 
-    try:
-        paths = fmu_build.build_all(Path(dest))
-    except fmu_build.BuildError as err:  # a source that does not import, a bad declaration
-        raise BuildFailedError(f"cannot build the FMUs from their sources: {err}") from None
+    paths = product.build_fmus(Path(dest))
     for path in paths:
         problems = validate_fmu(str(path))
         if problems:
@@ -63,42 +110,32 @@ def build_fmus(dest: Path) -> list[Path]:
     return paths
 
 
-def _ssp_source_files(sources: Path) -> list[tuple[str, Path]]:
-    """(archive name, file) of every source file packed from ``sources``."""
+def _source_files(sources: Path) -> list[tuple[str, Path]]:
+    """(archive name, file) of every file packed from the SSP folder ``sources``."""
     return [(path.relative_to(sources).as_posix(), path)
             for path in sorted(Path(sources).rglob("*"))
             if path.is_file() and "__pycache__" not in path.parts]
 
 
 def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def source_manifest(sources: Path | None = None) -> dict:
-    """What an archive built now from ``sources`` (default :data:`SSP_SOURCES`) and the
-    current FMU sources is made of.
+def source_manifest(product: Product) -> dict:
+    """What an archive of ``product`` built now from the current sources is made of.
 
     Returns
     -------
     dict
-        ``format``, ``pythonfmu`` (version), ``source_date_epoch`` and ``files``:
-        label -> SHA-256 hex digest, labels ``ssp/<path in the archive>``,
-        ``fmu/<model>/<path in the FMU>`` and ``builder/<module file>``. Labels do
-        not depend on where the files are, so a moved checkout is still current.
+        ``format``, the product's :attr:`~Product.settings` and ``files``: label ->
+        SHA-256 hex digest, labels ``ssp/<path in the archive>`` for the SSP folder,
+        the product's own input labels and ``builder/orchestrator/artifacts.py``.
+        Labels do not depend on where the files are, so a moved checkout is current.
     """
-    sources = SSP_SOURCES if sources is None else Path(sources)
-    files = {f"ssp/{name}": _sha256(path) for name, path in _ssp_source_files(sources)}
-    binaries = fmu_build._export_binaries()
-    for model, source in sorted(fmu_build.FMU_SOURCES.items()):
-        embedded = {f"resources/{arc}": path for arc, path in source.embedded_files().items()}
-        embedded.update({f"binaries/{platform}/{path.name}": path
-                         for platform, path in binaries})
-        files.update({f"fmu/{model}/{arc}": _sha256(path)
-                      for arc, path in sorted(embedded.items())})
-    for module in (Path(fmu_build.__file__), Path(__file__)):
-        files[f"builder/{module.name}"] = _sha256(module)
-    return {"format": MANIFEST_FORMAT, "pythonfmu": pythonfmu.__version__,
-            "source_date_epoch": os.environ.get("SOURCE_DATE_EPOCH"), "files": files}
+    files = {f"ssp/{name}": _sha256(path) for name, path in _source_files(product.sources)}
+    files.update({label: _sha256(path) for label, path in sorted(product.inputs().items())})
+    files[_BUILDER_LABEL] = _sha256(Path(__file__))
+    return {"format": MANIFEST_FORMAT, **product.settings(), "files": files}
 
 
 def stored_manifest(archive: Path) -> dict | None:
@@ -110,57 +147,78 @@ def stored_manifest(archive: Path) -> dict | None:
         return None
 
 
-def build_ssp(archive: Path = SSP_ARCHIVE, sources: Path = SSP_SOURCES) -> Path:
-    """Pack ``sources`` (SSD, SSVs) plus freshly built FMUs and the build manifest
-    into ``archive``."""
-    manifest = source_manifest(sources)
-    with tempfile.TemporaryDirectory(prefix="arm2_fmus_") as tmp:
-        fmus = {p.name: p.read_bytes() for p in build_fmus(Path(tmp))}
-    entries = [(name, path.read_bytes()) for name, path in _ssp_source_files(sources)]
-    for name, data in fmus.items():
-        entries.append((f"resources/{name}", data))
+def build_archive(product: Product, archive: Path | None = None) -> Path:
+    """Pack the product's SSP folder, freshly built FMUs and the build manifest into
+    ``archive`` (default: the product's). Not locked: see :func:`build_product`."""
+    archive = Path(product.archive if archive is None else archive)
+    manifest = source_manifest(product)
+    with tempfile.TemporaryDirectory(prefix=f"{product.name}_fmus_") as tmp:
+        fmus = {path.name: path.read_bytes() for path in build_fmus(product, Path(tmp))}
+    entries = [(name, path.read_bytes()) for name, path in _source_files(product.sources)]
+    entries += [(f"resources/{name}", data) for name, data in fmus.items()]
     text = json.dumps(manifest, indent=1, sort_keys=True) + "\n"
     entries.append((MANIFEST_ENTRY, text.encode()))
-    return write_zip(archive, entries)
+    return product.write_zip(archive, entries)
 
 
-def build_everything(dest: Path) -> list[str]:
-    """``orchestrate build``: FMUs into ``dest``, then the arm2 SSP; report lines."""
-    lines = [f"built {p} (validate_fmu: no problems)" for p in build_fmus(dest)]
-    if (SSP_SOURCES / "SystemStructure.ssd").is_file():
-        with OutputLock(SSP_ARCHIVE, wait=True):  # one build of the archive at a time
-            lines.append(f"built {build_ssp(SSP_ARCHIVE, SSP_SOURCES)}")
+def build_product(product: Product, dest: Path) -> list[str]:
+    """``orchestrate build`` of one product: its FMUs into ``dest``, then its archive
+    (only from a source checkout); returns the report lines."""
+    lines = [f"built {path} (validate_fmu: no problems)"
+             for path in build_fmus(product, Path(dest))]
+    if product.buildable:
+        with OutputLock(product.archive, wait=True):  # one build of the archive at a time
+            lines.append(f"built {build_archive(product)}")
     return lines
 
 
-def is_current(archive: Path, sources: Path | None = None) -> bool:
+def is_current(archive: Path, product: Product) -> bool:
     """True when ``archive`` exists and was built from exactly the current sources."""
-    return Path(archive).is_file() and stored_manifest(archive) == source_manifest(sources)
+    return Path(archive).is_file() and stored_manifest(archive) == source_manifest(product)
 
 
-def ensure_built(path: Path) -> Path | None:
-    """Build the project's own SSP archive when ``path`` is it and it is missing or its
+def _display(path: Path) -> str:
+    """``path`` relative to the working directory when it is below it."""
+    path = Path(path).resolve()
+    return str(path.relative_to(Path.cwd()) if path.is_relative_to(Path.cwd()) else path)
+
+
+def ensure_built(path: Path, products: Iterable[Product] | None = None) -> Path | None:
+    """Build the archive ``path`` when it is a product's archive and is missing or its
     build manifest differs from the current sources (see the module docstring);
-    returns the archive if built.
+    returns the archive if built, None when nothing was done.
 
-    Pointing at the source folder ``ssp/arm2`` itself, which holds no FMUs, gets a
-    one-line hint instead of six "FMU not found" problems.
+    Parameters
+    ----------
+    path : Path
+        What a run was given: an archive, an SSP folder or an ``.ssd`` file.
+    products : iterable of Product, optional
+        Default: :func:`registered_products`.
+
+    Pointing at a product's SSP source folder itself, which holds no FMUs, gets a
+    one-line hint instead of one "FMU not found" problem per component.
     """
     path = Path(path)
-    if not (SSP_SOURCES / "SystemStructure.ssd").is_file():
-        return None
-    if path.resolve() == SSP_SOURCES.resolve() and not (SSP_SOURCES / "resources").is_dir():
-        archive = (SSP_ARCHIVE.relative_to(REPO) if SSP_ARCHIVE.is_relative_to(REPO)
-                   else SSP_ARCHIVE)
-        raise UsageError(f"{path} holds the sources of {SSP_ARCHIVE.name} (no FMUs); run "
-                         f"'orchestrate {archive}', which builds it")
-    if path.suffix.lower() != ".ssp" or path.resolve() != SSP_ARCHIVE.resolve():
-        return None
-    if is_current(path, SSP_SOURCES):
+    candidates = registered_products().values() if products is None else products
+    for product in candidates:
+        if not product.buildable:
+            continue
+        sources = Path(product.sources)
+        if path.resolve() == sources.resolve() and not (sources / "resources").is_dir():
+            raise UsageError(f"{path} holds the sources of {Path(product.archive).name} (no "
+                             f"FMUs); run 'orchestrate {_display(product.archive)}', which "
+                             "builds it")
+        if path.suffix.lower() == ".ssp" and path.resolve() == Path(product.archive).resolve():
+            return _rebuild_if_stale(product)
+    return None
+
+
+def _rebuild_if_stale(product: Product) -> Path | None:
+    if is_current(product.archive, product):
         return None
     # Concurrent runs decide under one lock: the first rebuilds, the others wait and
     # then find the archive current (every build writes its own temporary file).
-    with OutputLock(SSP_ARCHIVE, wait=True):
-        if is_current(path, SSP_SOURCES):
+    with OutputLock(product.archive, wait=True):
+        if is_current(product.archive, product):
             return None
-        return build_ssp(SSP_ARCHIVE, SSP_SOURCES)
+        return build_archive(product)

@@ -2,9 +2,11 @@
 
     orchestrate PATH [options]        run an SSP system (same as ``orchestrate run``)
     orchestrate validate PATH         list every problem of a system, run nothing
-    orchestrate build [--dest DIR]    build the FMUs (and the arm2 SSP) from source
-    orchestrate report [PATH]         write docs/paper-reproduction.md with figures
+    orchestrate build [--dest DIR]    build every registered product (FMUs, archive)
+    orchestrate NAME ...              a subcommand that an installed package registers
+                                      (:mod:`orchestrator.plugins`), e.g. ``report``
     orchestrate compare RESULT REF    check a result CSV against a reference CSV
+    orchestrate sweep PATH -o DIR     run many cases on dask (docs/sweeps.md)
 
 Exit codes: 0 success; 1 the run failed (a component failed or an output became
 non-finite; rows computed so far are kept in the CSV, the failure recorded in the run
@@ -37,7 +39,7 @@ from .errors import (
 if TYPE_CHECKING:
     from .run import RunSettings
 
-COMMANDS = ("run", "validate", "build", "report", "compare")
+COMMANDS = ("run", "validate", "build", "compare", "sweep")  # built in; plugins add more
 
 
 def _float(text: str) -> float:
@@ -87,7 +89,7 @@ def _parser() -> argparse.ArgumentParser:
                      default=[], metavar="FILE.ssv",
                      help="apply a system-level .ssv (names INSTANCE.VAR; repeatable)")
     run.add_argument("--variables", help="comma-separated INSTANCE.VAR columns or patterns "
-                     "such as 'body.*' (default: every output of every component)")
+                     "such as 'integrator.*' (default: every output of every component)")
     run.add_argument("--event-time", dest="event_times", type=_float, action="append",
                      default=[], metavar="T", help="extra communication point [s] (repeatable)")
     run.add_argument("--plot", type=Path, metavar="FILE.png", help="also plot the results")
@@ -115,15 +117,51 @@ def _parser() -> argparse.ArgumentParser:
     validate.add_argument("--allow-outside-sources", action="store_true",
                           help="accept SSD sources outside the archive or SSP folder")
 
-    build = sub.add_parser("build", help="build the FMUs and the arm2 SSP from source")
+    build = sub.add_parser("build", help="build the registered products from source: "
+                           "their FMUs into --dest, their archives in place")
+    build.add_argument("products", nargs="*", metavar="PRODUCT",
+                       help="products to build (default: every registered one)")
     build.add_argument("--dest", type=Path, default=Path("build"),
                        help="folder for the FMUs (default: build)")
-
-    report = sub.add_parser("report", help="write the paper-reproduction report")
-    report.add_argument("path", type=Path, nargs="?", default=Path("ssp/arm2.ssp"))
-    report.add_argument("--out", type=Path, default=Path("docs/paper-reproduction.md"))
     _add_compare_parser(sub)
+    from .sweep_cli import add_sweep_parser
+
+    add_sweep_parser(sub, _float, _assignment)
+    _add_plugin_parsers(sub)
     return parser
+
+
+def _add_plugin_parsers(sub: argparse._SubParsersAction) -> None:
+    """One subcommand per ``orchestrator.commands`` entry point; one that cannot be
+    loaded is still listed and fails with its PluginError when used."""
+    from .errors import PluginError
+    from .plugins import COMMANDS_GROUP, Command, entry_point_names, load
+
+    for name in entry_point_names(COMMANDS_GROUP):
+        if name in sub.choices:
+            print(f"orchestrate: warning: entry point '{name}' of group {COMMANDS_GROUP} "
+                  "is ignored: a built-in command has that name", file=sys.stderr)
+            continue
+        try:
+            command = load(COMMANDS_GROUP, name, Command)
+        except PluginError as err:
+            broken = sub.add_parser(name, help=f"(cannot be loaded: {err})")
+            broken.add_argument("rest", nargs=argparse.REMAINDER)
+            broken.set_defaults(plugin_run=lambda _args, err=err: _raise(err))
+            continue
+        parser = sub.add_parser(name, help=command.help,
+                                description=command.description or command.help)
+        command.add_arguments(parser)
+        parser.set_defaults(plugin_run=command.run)
+
+
+def _raise(err: Exception) -> NoReturn:
+    raise err
+
+
+def _cmd_plugin(args: argparse.Namespace) -> int:
+    """A subcommand registered by a plugin (:func:`_add_plugin_parsers`)."""
+    return args.plugin_run(args)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -223,19 +261,20 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    from .artifacts import build_everything
+    from .artifacts import build_product, registered_products
+    from .plugins import PRODUCTS_GROUP
 
-    for line in build_everything(args.dest):
-        print(line)
-    return 0
-
-
-def _cmd_report(args: argparse.Namespace) -> int:
-    from .artifacts import ensure_built
-    from .report import write_report
-
-    ensure_built(args.path)
-    print(f"report: {write_report(args.path, args.out)}")
+    products = registered_products()
+    if not products:
+        raise UsageError(f"no product to build: none is registered (entry points of "
+                         f"group {PRODUCTS_GROUP}, see docs/orchestrator.md)")
+    for name in args.products:
+        if name not in products:
+            raise UsageError(f"build: unknown product '{name}' (registered: "
+                             f"{', '.join(products)})")
+    for name in args.products or products:
+        for line in build_product(products[name], args.dest):
+            print(line)
     return 0
 
 
@@ -260,7 +299,7 @@ def _add_compare_parser(sub: argparse._SubParsersAction) -> None:
                          help="tolerance file (RelTol/AbsTol[.COLUMN], value lines; default: "
                          "<reference stem>.opt beside the reference, if any)")
     compare.add_argument("--variables", help="comma-separated reference columns or "
-                         "patterns such as 'body.*' (default: every reference column)")
+                         "patterns such as 'integrator.*' (default: every reference column)")
     compare.add_argument("--allow-partial", action="store_true",
                          help="accept a result covering only part of the reference's time")
     compare.add_argument("--plot", type=Path, metavar="FILE.png",
@@ -288,6 +327,12 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return result.exit_code
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep_cli import run_sweep
+
+    return run_sweep(args)
+
+
 def _printable_paths() -> None:
     """Print a file name that is not valid UTF-8 (a surrogate-escaped byte) as its own
     bytes rather than failing with UnicodeEncodeError."""
@@ -302,13 +347,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     console = argv is None  # the process is ours: a thread left by an FMU must not hold it
     argv = list(sys.argv[1:] if argv is None else argv)
     _printable_paths()
-    if argv and argv[0] not in COMMANDS and not argv[0].startswith("-"):
-        argv.insert(0, "run")
+    if argv and not argv[0].startswith("-") and argv[0] not in COMMANDS:
+        from .plugins import COMMANDS_GROUP, entry_point_names
+
+        if argv[0] not in entry_point_names(COMMANDS_GROUP):
+            argv.insert(0, "run")
     args = _parser().parse_args(argv)
     handlers = {"run": _cmd_run, "validate": _cmd_validate, "build": _cmd_build,
-                "report": _cmd_report, "compare": _cmd_compare}
+                "compare": _cmd_compare, "sweep": _cmd_sweep}
     try:
-        code = handlers[args.command](args)
+        code = handlers.get(args.command, _cmd_plugin)(args)
     except Interrupted as err:
         print(f"orchestrate: {err}", file=sys.stderr)
         code = err.exit_code

@@ -645,7 +645,7 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
         Global tolerances (relative to |ref|, absolute in the column's unit, relative
         to the column's range max - min of the reference).
     tolerance : mapping or sequence, optional
-        Per column (an exact name or a pattern such as ``body.*``): ``{name: rtol}``,
+        Per column (an exact name or a pattern such as ``integrator.*``): ``{name: rtol}``,
         ``{name: (rtol, atol)}`` or ``[(name, rtol, atol or None), ...]``.
     tolerances : path, False or None
         A ``.opt`` tolerance file. ``None`` (default): ``<reference stem>.opt`` beside a

@@ -8,8 +8,9 @@
         ``SystemCheckError``: the assembled system is inconsistent (all problems listed).
         ``InitializationError``: an FMU refused its parameters or start values (it failed
         in instantiation, setting start values or initialization mode).
-        ``BuildFailedError``: the project's own FMUs or archive cannot be built from
-        their sources (``orchestrate build``, or a run that rebuilds ``ssp/arm2.ssp``).
+        ``BuildFailedError``: a product's FMUs or archive cannot be built from their
+        sources (``orchestrate build``, or a run that rebuilds a stale archive).
+        ``PluginError``: an installed extension (entry point) cannot be loaded.
     ``OutputError`` (exit 2): a result file could not be written (disk full, ...).
     ``SimulationError`` (exit 1): a component failed during the run.
         ``NonFiniteError``: an output read by the master is NaN or infinite.
@@ -87,7 +88,12 @@ class OutputError(OrchestratorError):
 
 
 class BuildFailedError(InputError):
-    """An FMU or archive of the project could not be built from its sources."""
+    """An FMU or archive of a product could not be built from its sources."""
+
+
+class PluginError(InputError):
+    """An extension of ``orchestrate`` (a package entry point, see
+    :mod:`orchestrator.plugins`) is missing, does not import or is of the wrong kind."""
 
 
 class InitializationError(InputError):

@@ -148,7 +148,7 @@ def _parameter_sets(settings: RunSettings) -> list[ParameterBindingDecl]:
 
 def _columns(system: System, variables: Sequence[str] | None) -> list[tuple[str, str]]:
     """Result columns: every output, or the named INSTANCE.VARIABLEs; a name with
-    ``*``, ``?`` or ``[`` is a shell-style pattern over every output (``body.*``)."""
+    ``*``, ``?`` or ``[`` is a shell-style pattern over every output (``integrator.*``)."""
     if variables is None:
         return system.columns()
     outputs = system.columns()

@@ -130,7 +130,7 @@ class System:
 # -- helpers ---------------------------------------------------------------------------
 
 def split_instance_name(name: str, instances: Iterable[str]) -> tuple[str, str] | None:
-    """'rotation.tau_load' -> ('rotation', 'tau_load'): the longest instance prefix wins
+    """'motor.shaft.speed' -> ('motor', 'shaft.speed'): the longest instance prefix wins
     (variable names may contain dots themselves); None if no instance matches."""
     owner = next((c for c in sorted(instances, key=len, reverse=True)
                   if name.startswith(c + ".")), None)

@@ -32,6 +32,6 @@ def slave_modules() -> None:
 @pytest.fixture(scope="session")
 def arm2_ssp(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The arm2 SSP archive, freshly built from ssp/arm2 and the FMU sources."""
-    from orchestrator.artifacts import build_ssp
+    from arm2.build import build_ssp
 
     return build_ssp(tmp_path_factory.mktemp("ssp") / "arm2.ssp")

@@ -17,8 +17,8 @@ from pathlib import Path
 
 from fmpy import simulate_fmu
 
+from arm2.build import build_ssp
 from fmus.build import build_fmu
-from orchestrator.artifacts import build_ssp
 from orchestrator.observers import Recorder
 from orchestrator.run import RunSettings, simulate
 from tests.test_joint_motor_saturation import CASES, TRACKING, recovery

@@ -5,6 +5,8 @@ folder; the repository's own ``ssp/arm2.ssp`` is never built here."""
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import json
 import os
 import shutil
@@ -13,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+import arm2.build
 import fmus.build as fmu_build
 from fmus.build import FmuSource
 from orchestrator import artifacts
@@ -25,8 +28,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 @pytest.fixture()
 def sandbox(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict[str, Path]:
-    """Copies (times preserved) of ssp/arm2 and fmus/, wired in as the build's sources;
-    the archive lives in ``tmp_path``."""
+    """Copies (times preserved) of ssp/arm2 and fmus/, wired in as the sources of the
+    only registered product (arm2's recipe); the archive lives in ``tmp_path``."""
     sources = tmp_path / "ssp" / "arm2"
     shutil.copytree(REPO / "ssp" / "arm2", sources)
     fmus = tmp_path / "fmus"
@@ -36,9 +39,9 @@ def sandbox(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict[str, Path]:
               for name, s in fmu_build.FMU_SOURCES.items()}
     monkeypatch.setattr(fmu_build, "FMU_SOURCES", copies)
     monkeypatch.setattr(fmu_build, "COMMON_MODULE", fmus / "common" / "arm2_fmi.py")
-    monkeypatch.setattr(artifacts, "SSP_SOURCES", sources)
-    monkeypatch.setattr(artifacts, "SSP_ARCHIVE", archive)
-    return {"sources": sources, "fmus": fmus, "archive": archive}
+    product = dataclasses.replace(arm2.build.PRODUCT, archive=archive, sources=sources)
+    monkeypatch.setattr(artifacts, "registered_products", lambda: {"arm2": product})
+    return {"sources": sources, "fmus": fmus, "archive": archive, "product": product}
 
 
 def _edit_keeping_time(path: Path, old: str, new: str) -> None:
@@ -110,11 +113,11 @@ def test_archive_without_manifest_or_broken_is_rebuilt(sandbox) -> None:
     assert artifacts.ensure_built(archive) == archive
     archive.write_bytes(b"not a zip")
     assert artifacts.ensure_built(archive) == archive
-    assert artifacts.is_current(archive)
+    assert artifacts.is_current(archive, sandbox["product"])
 
 
 def test_manifest_names_every_input_of_the_archive(sandbox) -> None:
-    manifest = artifacts.source_manifest()
+    manifest = artifacts.source_manifest(sandbox["product"])
     files = manifest["files"]
     ssp_files = {f"ssp/{p.relative_to(sandbox['sources']).as_posix()}"
                  for p in sandbox["sources"].rglob("*") if p.is_file()}
@@ -128,40 +131,42 @@ def test_manifest_names_every_input_of_the_archive(sandbox) -> None:
             assert f"fmu/{model}/{arc}" in files, (model, arc)
     for module in ("joint_motor_model", "quintic_planner_model", "body_tilt_model"):
         assert any(key.endswith(f"/resources/{module}.py") for key in files), module
-    assert {"builder/build.py", "builder/artifacts.py"} <= set(files)
+    assert {"builder/fmus/build.py", "builder/arm2/build.py",
+            "builder/orchestrator/artifacts.py"} <= set(files)
+    assert files["builder/orchestrator/artifacts.py"] == hashlib.sha256(
+        Path(artifacts.__file__).read_bytes()).hexdigest()
     import pythonfmu
 
     assert manifest["pythonfmu"] == pythonfmu.__version__
     digest = files["ssp/parameters/table1.ssv"]
-    import hashlib
-
     assert digest == hashlib.sha256(
         (sandbox["sources"] / "parameters" / "table1.ssv").read_bytes()).hexdigest()
 
 
 def test_added_or_removed_source_file_changes_the_manifest(sandbox) -> None:
-    before = artifacts.source_manifest()
+    product = sandbox["product"]
+    before = artifacts.source_manifest(product)
     extra = sandbox["sources"] / "parameters" / "study.ssv"
     shutil.copy2(sandbox["sources"] / "parameters" / "table1.ssv", extra)
-    added = artifacts.source_manifest()
+    added = artifacts.source_manifest(product)
     assert "ssp/parameters/study.ssv" in added["files"] and added != before
     extra.unlink()
-    assert artifacts.source_manifest() == before
+    assert artifacts.source_manifest(product) == before
 
 
 def test_pythonfmu_version_is_part_of_the_manifest(sandbox,
                                                    monkeypatch: pytest.MonkeyPatch) -> None:
     archive = sandbox["archive"]
     artifacts.ensure_built(archive)
-    monkeypatch.setattr(artifacts.pythonfmu, "__version__", "0.0.0-other")
-    assert not artifacts.is_current(archive)
+    monkeypatch.setattr(arm2.build.pythonfmu, "__version__", "0.0.0-other")
+    assert not artifacts.is_current(archive, sandbox["product"])
 
 
 def test_stored_manifest_is_the_manifest_of_the_sources(arm2_ssp: Path) -> None:
     """The session archive (built from the repository) carries the repository's manifest,
     as readable JSON."""
     stored = json.loads(_member(arm2_ssp, artifacts.MANIFEST_ENTRY))
-    assert stored == artifacts.source_manifest()
+    assert stored == artifacts.source_manifest(arm2.build.PRODUCT)
 
 
 def test_other_paths_are_never_built(sandbox, tmp_path: Path) -> None:
@@ -204,3 +209,13 @@ def test_sources_that_do_not_build_are_an_input_error(sandbox, capsys) -> None:
     assert "BodyTilt.py" in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
     assert not sandbox["archive"].exists()
+
+
+def test_a_product_without_its_sources_is_never_built(sandbox, tmp_path: Path) -> None:
+    """An installed copy (no SSP folder): its archive path is left to the run, which
+    then reports the missing file like any other."""
+    product = dataclasses.replace(sandbox["product"], sources=tmp_path / "absent")
+    assert not product.buildable
+    assert artifacts.ensure_built(sandbox["archive"], [product]) is None
+    assert not sandbox["archive"].exists()
+    assert artifacts.ensure_built(sandbox["archive"], []) is None  # no product at all

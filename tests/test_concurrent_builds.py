@@ -123,13 +123,15 @@ _REBUILDER = """
 import sys, time
 from pathlib import Path
 sys.path.insert(0, {repo!r})
+import dataclasses
 import orchestrator.artifacts as artifacts
+from arm2.build import PRODUCT
 go, archive = Path(sys.argv[1]), Path(sys.argv[2])
-artifacts.SSP_ARCHIVE = archive
+product = dataclasses.replace(PRODUCT, archive=archive)
 Path(sys.argv[3]).touch()
 while not go.exists():
     time.sleep(0.005)
-print("built" if artifacts.ensure_built(archive) else "current")
+print("built" if artifacts.ensure_built(archive, [product]) else "current")
 """
 
 
@@ -144,7 +146,8 @@ def test_concurrent_automatic_rebuilds_build_once_and_all_succeed(tmp_path: Path
         assert proc.returncode == 0, err
         outcomes.append(out.strip())
     assert sorted(outcomes) == ["built", "current", "current"]
+    from arm2.build import PRODUCT
     from orchestrator.artifacts import is_current
 
-    assert is_current(archive)
+    assert is_current(archive, PRODUCT)
     assert sorted(p.name for p in tmp_path.iterdir() if "arm2" in p.name) == ["arm2.ssp"]

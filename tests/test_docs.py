@@ -15,7 +15,8 @@ from orchestrator.comparison import read_table
 
 REPO = Path(__file__).resolve().parents[1]
 DOCS = sorted([REPO / "README.md", *(REPO / "docs").glob("*.md"),
-               *(REPO / "fmus").glob("*/readme.md"), *(REPO / "ssp").glob("**/readme.md")])
+               *(REPO / "fmus").glob("*/readme.md"), *(REPO / "ssp").glob("**/readme.md"),
+               *(REPO / "arm2").glob("**/*.md")])
 ORCHESTRATE = Path(sys.executable).with_name("orchestrate")
 
 # A document of the repository must stand alone: no pointer to a specification,
@@ -43,7 +44,7 @@ def test_the_documents_exist() -> None:
     assert {"README.md", "docs/errata.md", "docs/parameters.md", "docs/benchmarks.md",
             "docs/third-party-tools.md", "ssp/reference/readme.md",
             "fmus/joint_motor/readme.md", "fmus/body_tilt/readme.md",
-            "fmus/quintic_planner/readme.md"} <= names
+            "fmus/quintic_planner/readme.md", "arm2/readme.md"} <= names
 
 
 @pytest.mark.parametrize("path", DOCS, ids=lambda p: p.relative_to(REPO).as_posix())

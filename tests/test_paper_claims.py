@@ -285,7 +285,7 @@ def test_end_x_changes_during_rotation_only(runs, params, order):
 # -- the report -----------------------------------------------------------------------------
 
 def test_write_report_writes_all_sections_and_figures(arm2_ssp, tmp_path):
-    from orchestrator.report import FIGURES, SECTIONS, write_report
+    from arm2.report import FIGURES, SECTIONS, write_report
 
     out = tmp_path / "docs" / "paper-reproduction.md"
     assert write_report(arm2_ssp, out, quick=True) == out

@@ -238,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="arm2_convergence_") as tmp:
         ssp = args.ssp
         if ssp is None:
-            from orchestrator.artifacts import build_ssp
+            from arm2.build import build_ssp
 
             ssp = build_ssp(Path(tmp) / "arm2.ssp")
         result = study(ssp, reference)

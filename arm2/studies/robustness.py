@@ -1,0 +1,235 @@
+"""Study 2: how robust Table 2 is to the body parameters the paper does not give.
+
+A Latin-hypercube sample of the body (roll inertia, stiffness, damping ratio, arm-base
+offset below and beside the line; ranges and reasons in ``README.md``) is run with
+both plans on the *sequential* plan: Table 1's start and end poses moved one joint at
+a time, each in its own 5-s segment (rotation, stretch, lateral, vertical), so that
+the tilt of each action in Table 2 is measured apart (Table 1 moves the rotation and
+the stretch together). Each body is run with ``planner.order`` 3 and 5 (a paired
+comparison), plus the shipped body. Only :func:`run` simulates.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from arm2.report import sequential_overrides
+
+from .common import JOINTS, Plan, body_parameters, table1, wilson_interval
+
+SAMPLES = 200
+SEED = 2026
+#: name -> (distribution, low, high, unit, reason); ``zeta`` is the damping ratio,
+#: turned into ``c_body = 2 zeta sqrt(K_body I_body)``.
+RANGES: dict[str, tuple[str, float, float, str, str]] = {
+    "I_body": ("loguniform", 3.0, 12.0, "kg.m2",
+               "roll inertia about the line: the nominal 6 (60 kg, radius of gyration "
+               "0.3 m) within a factor of 2 either way"),
+    "K_body": ("loguniform", 117.5, 470.0, "N.m/rad",
+               "pendulum stiffness m g l: the nominal 235 (60 kg, centre of mass 0.4 m "
+               "below the line) within a factor of 2"),
+    "zeta": ("uniform", 0.03, 0.30, "-",
+             "damping ratio of the roll: a body hanging from wheels is lightly damped; "
+             "the nominal 0.10 within 0.03-0.30"),
+    "h_base": ("uniform", 0.15, 0.45, "m",
+               "arm base below the line: the nominal 0.30 m +- 50 %"),
+    "z_base": ("uniform", -0.10, 0.10, "m",
+               "arm base beside the line: the nominal 0 +- 0.10 m (half a body width)"),
+}
+BODY_COLUMNS = ("body.I_body", "body.K_body", "body.c_body", "body.h_base", "body.z_base")
+ORDERS = (3, 5)
+PLAN_NAME = {3: "cubic", 5: "quintic"}
+QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
+
+
+def sample_bodies(count: int = SAMPLES, seed: int = SEED) -> list[dict[str, float]]:
+    """``count`` bodies from a Latin hypercube over :data:`RANGES` (scipy, seeded)."""
+    from scipy.stats import qmc
+
+    unit = qmc.LatinHypercube(d=len(RANGES), seed=seed).random(count)
+    bodies = []
+    for point in unit:
+        drawn = {}
+        for u, (name, (kind, low, high, _, _)) in zip(point, RANGES.items()):
+            u = float(u)
+            drawn[name] = (math.exp(math.log(low) + u * (math.log(high) - math.log(low)))
+                           if kind == "loguniform" else low + u * (high - low))
+        bodies.append(_body(drawn))
+    return bodies
+
+
+def _body(drawn: dict[str, float]) -> dict[str, float]:
+    damping = 2.0 * drawn["zeta"] * math.sqrt(drawn["K_body"] * drawn["I_body"])
+    return {"I_body": drawn["I_body"], "K_body": drawn["K_body"], "c_body": damping,
+            "h_base": drawn["h_base"], "z_base": drawn["z_base"]}
+
+
+def nominal_body() -> dict[str, float]:
+    """The shipped body (``physical/body.ssv``)."""
+    values = body_parameters()
+    return {name.split(".", 1)[1]: values[name.split(".", 1)[1]] for name in BODY_COLUMNS}
+
+
+def actions(plan: Plan | None = None) -> list[dict[str, Any]]:
+    """The sequential plan's actions: joint and window [s]; and the plan's overrides."""
+    plan = table1() if plan is None else plan
+    _, times = sequential_overrides(list(plan.times), {j: list(v) for j, v in plan.via.items()})
+    return [{"action": joint, "window": (times[k], times[k + 1])}
+            for k, joint in enumerate(JOINTS)]
+
+
+def plan_parameters(plan: Plan | None = None) -> tuple[dict[str, str], float]:
+    """Common ``parameters`` of every case (the sequential plan) and its stop time [s]."""
+    plan = table1() if plan is None else plan
+    overrides, times = sequential_overrides(list(plan.times),
+                                            {j: list(v) for j, v in plan.via.items()})
+    return dict(overrides), times[-1]
+
+
+def metrics(action_list: Sequence[dict[str, Any]]) -> list[str]:
+    """The tilt range of each action's window and the largest saturation time."""
+    found = [f"tilt_range_{a['action']}=range(body.tilt, window={a['window'][0]:g}:"
+             f"{a['window'][1]:g})" for a in action_list]
+    return found + [f"saturation_{j}=final({j}.saturation_time)" for j in JOINTS]
+
+
+def cases(bodies: Sequence[dict[str, float]]) -> list[dict[str, str]]:
+    """Every body with both plans (cubic first), values as exact decimal text."""
+    return [{"planner.order": str(order), **{f"body.{k}": repr(v) for k, v in body.items()}}
+            for body in bodies for order in ORDERS]
+
+
+def paired(table: Any, action_list: Sequence[dict[str, Any]]) -> Any:
+    """One row per body: its parameters and each action's range for both plans
+    (``<action>_cubic``, ``<action>_quintic``); bodies with a failed run are dropped."""
+    import pandas as pd
+
+    done = table[table["status"] == "completed"]
+    columns = [f"tilt_range_{a['action']}" for a in action_list]
+    wide = done.pivot_table(index=list(BODY_COLUMNS), columns="planner.order",
+                            values=columns, aggfunc="first")
+    frame = pd.DataFrame(index=wide.index)
+    for action in action_list:
+        for order in ORDERS:
+            key = (f"tilt_range_{action['action']}", order)
+            frame[f"{action['action']}_{PLAN_NAME[order]}"] = wide[key] if key in wide else np.nan
+    return frame.dropna().reset_index()
+
+
+def analyse(pairs: Any, action_list: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per action: quantiles of the range per plan [deg], the probability that the
+    quintic's range is smaller than the cubic's with its Wilson 95 % interval, and the
+    median difference cubic - quintic [deg]."""
+    rows = []
+    for action in action_list:
+        name = action["action"]
+        cubic = pairs[f"{name}_cubic"].to_numpy(float)
+        quintic = pairs[f"{name}_quintic"].to_numpy(float)
+        smaller = int(np.sum(quintic < cubic))
+        low, high = wilson_interval(smaller, len(cubic))
+        rows.append({"action": name, "window": action["window"], "bodies": len(cubic),
+                     "quintic_smaller": smaller,
+                     "probability": smaller / len(cubic) if len(cubic) else math.nan,
+                     "interval": (low, high),
+                     "median_difference": float(np.median(cubic - quintic))
+                     if len(cubic) else math.nan,
+                     "cubic": np.quantile(cubic, QUANTILES).tolist() if len(cubic) else [],
+                     "quintic": np.quantile(quintic, QUANTILES).tolist() if len(cubic) else []})
+    return rows
+
+
+def run(out: Path, work: Path, *, samples: int = SAMPLES, seed: int = SEED,
+        workers: int | None = None, scheduler: str | None = None,
+        archive: Path | None = None) -> Path:
+    """Run the study, write ``out/robustness.md`` and its figure; the sweep's table goes
+    to ``work``."""
+    import orchestrator
+
+    from .common import ARCHIVE
+
+    archive = ARCHIVE if archive is None else archive
+    action_list = actions()
+    parameters, stop = plan_parameters()
+    bodies = [nominal_body(), *sample_bodies(samples, seed)]
+    table = orchestrator.sweep(archive, cases=cases(bodies), metrics=metrics(action_list),
+                               parameters=parameters, stop_time=stop, workers=workers,
+                               scheduler=scheduler, output_dir=work, resume=True)
+    return write_report(table, action_list, out, samples=samples, seed=seed)
+
+
+def _is_nominal(pairs: Any) -> Any:
+    nominal = nominal_body()
+    return np.logical_and.reduce([np.isclose(pairs[c], nominal[c.split(".", 1)[1]],
+                                             rtol=0, atol=1e-12) for c in BODY_COLUMNS])
+
+
+def write_report(table: Any, action_list: Sequence[dict[str, Any]], out: Path, *,
+                 samples: int, seed: int) -> Path:
+    """``out/robustness.md`` and ``out/figures/robustness_tilt_range.png``."""
+    pairs = paired(table, action_list)
+    nominal = _is_nominal(pairs)
+    sampled = pairs[~nominal]
+    rows = analyse(sampled, action_list)
+    failed = int((table["status"] != "completed").sum())
+    saturated = int((table[[f"saturation_{j}" for j in JOINTS]].max(axis=1) > 0).sum())
+    plot_ranges(sampled, action_list, out / "figures" / "robustness_tilt_range.png")
+    lines = ["# Robustness of Table 2 to the unknown body", "",
+             "*Generated by `python -m arm2.studies robustness` (`arm2/studies/"
+             "robustness.py`); design and ranges: `arm2/studies/README.md`.*", "",
+             f"{len(sampled)} bodies (Latin hypercube, seed {seed}, {samples} drawn) and the "
+             f"shipped one, each with the cubic and the quintic plan on the sequential plan "
+             f"(one joint at a time, 5 s each); {failed} run(s) failed, {saturated} run(s) "
+             "saturated a drive.", "",
+             "| action (window) | plan | min | 5 % | 25 % | median | 75 % | 95 % | max |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        for plan in ("cubic", "quintic"):
+            cells = " | ".join(f"{v:.4g}" for v in row[plan])
+            lines.append(f"| {row['action']} ({row['window'][0]:g}–{row['window'][1]:g} s) "
+                         f"| {plan} | {cells} |")
+    lines += ["", "Tilt range [°] of each action (max − min of the inclinometer in its "
+              "window).", "",
+              "| action | P(quintic range < cubic range) | 95 % interval (Wilson) | median "
+              "cubic − quintic [°] | shipped body: cubic / quintic [°] |",
+              "|---|---|---|---|---|"]
+    for row in rows:
+        shipped = pairs[nominal]
+        reference = (f"{float(shipped.iloc[0][row['action'] + '_cubic']):.4g} / "
+                     f"{float(shipped.iloc[0][row['action'] + '_quintic']):.4g}"
+                     if len(shipped) else "–")
+        lines.append(f"| {row['action']} | {row['quintic_smaller']}/{row['bodies']} = "
+                     f"{row['probability']:.3f} | {row['interval'][0]:.3f}–"
+                     f"{row['interval'][1]:.3f} | {row['median_difference']:.3g} | "
+                     f"{reference} |")
+    lines += ["", "![tilt range per action](figures/robustness_tilt_range.png)", ""]
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "robustness.md"
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
+
+
+def plot_ranges(pairs: Any, action_list: Sequence[dict[str, Any]], path: Path) -> Path:
+    """Box plots of each action's tilt range, cubic beside quintic."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(action_list), figsize=(3.2 * len(action_list), 3.6),
+                             squeeze=False)
+    for axis, action in zip(axes[0], action_list):
+        name = action["action"]
+        axis.boxplot([pairs[f"{name}_cubic"], pairs[f"{name}_quintic"]], whis=(5, 95))
+        axis.set_xticks([1, 2], ["cubic", "quintic"])
+        axis.set_title(f"{name} ({action['window'][0]:g}–{action['window'][1]:g} s)")
+    axes[0][0].set_ylabel("tilt range [deg] (whiskers 5–95 %)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

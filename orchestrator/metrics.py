@@ -1,0 +1,1094 @@
+"""Summary metrics of a run: a small, safe expression language over its result columns.
+
+A metric is ``NAME=EXPR``: ``EXPR`` reduces the run's time series to one number with a
+unit, e.g. ``peak_U=max(abs(drive.U), window=5:10)``. The language, each function's
+exact definition and unit, windows, NaN and errors are documented in docs/metrics.md.
+
+Why a hand-written parser rather than ``ast.parse(mode="eval")`` with a whitelist: the
+grammar is a dozen rules, and every construct it accepts is written here, so nothing
+(attribute access, subscripts, lambdas, comprehensions, calls of arbitrary names) needs to
+be refused after the fact; and the notation the metrics need is not Python: a column is
+``INSTANCE.VARIABLE`` (a Python attribute access), an instance name may start with a
+digit, a window is ``window=5:10`` (a slice outside a subscript is a syntax error in
+Python) and a constant may carry a unit, ``24[V]``. Nothing is ever evaluated as code:
+the parser builds a tree of the node classes below and the evaluator walks it with numpy.
+
+Signals are the result columns, sampled at the result times and taken as the straight
+line between samples (the meaning of a result file). Every elementwise expression is
+computed at the samples; reductions integrate, interpolate and find crossings on that
+piecewise-linear signal exactly.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import difflib
+import math
+import re
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import UsageError, one_line
+
+__all__ = [
+    "Metric", "parse_metric", "parse_metrics", "read_metric_file", "evaluate",
+    "check_metrics", "result_units", "FUNCTIONS",
+]
+
+#: Deepest nesting of parentheses and calls accepted (a guard against recursion limits).
+MAX_DEPTH = 25
+#: Longest expression accepted [characters].
+MAX_LENGTH = 4000
+
+# --------------------------------------------------------------------------- units
+# A unit is a tuple of (symbol, exponent) in order of first appearance, e.g. "N.m/A" ->
+# (("N", 1), ("m", 1), ("A", -1)). Units are compared by symbol (so "N.m" equals "m.N",
+# but "J" is not "N.m" and "deg" is not "rad": the metric refuses rather than convert).
+_UnitTerms = tuple[tuple[str, int], ...]
+_FACTOR = re.compile(r"([A-Za-z_%\u00b0\u00b5][A-Za-z_%\u00b0\u00b5]*)(-?\d+)?$")
+
+
+def _parse_unit(text: str | None) -> _UnitTerms:
+    """Symbols and exponents of a unit name in the FMI/Modelica notation.
+
+    ``"m/s2"`` -> m s^-2, ``"kg.m2"`` -> kg m^2, ``"1/s"`` -> s^-1, ``"N.m/(A.s)"``.
+    A name that does not follow that notation is one opaque symbol.
+    """
+    if text is None:
+        return ()
+    text = text.strip()
+    numerator, _, denominator = text.partition("/")
+    if denominator.startswith("(") and denominator.endswith(")"):
+        denominator = denominator[1:-1]
+    terms: dict[str, int] = {}
+    for part, sign in ((numerator, 1), (denominator, -1)):
+        if part.strip() in ("", "1"):
+            continue
+        for factor in part.split("."):
+            match = _FACTOR.match(factor.strip())
+            if match is None:  # also a second "/": "/" is no symbol
+                return ((text, 1),)
+            exponent = int(match.group(2) or 1) * sign
+            terms[match.group(1)] = terms.get(match.group(1), 0) + exponent
+    return tuple((k, v) for k, v in terms.items() if v)
+
+
+def _combine(left: _UnitTerms, right: _UnitTerms, sign: int) -> _UnitTerms:
+    terms = dict(left)
+    for symbol, exponent in right:
+        terms[symbol] = terms.get(symbol, 0) + sign * exponent
+    return tuple((k, v) for k, v in terms.items() if v)
+
+
+def _same_unit(left: _UnitTerms, right: _UnitTerms) -> bool:
+    return dict(left) == dict(right)
+
+
+def _render_unit(terms: _UnitTerms) -> str | None:
+    """The unit name of ``terms`` (``None`` for a plain number), e.g. ``"N.m/(A.s)"``."""
+    if not terms:
+        return None
+
+    def factor(symbol: str, exponent: int) -> str:
+        return symbol if exponent == 1 else f"{symbol}{exponent}"
+
+    top = ".".join(factor(s, e) for s, e in terms if e > 0) or "1"
+    bottom = [factor(s, -e) for s, e in terms if e < 0]
+    if not bottom:
+        return top
+    if len(bottom) == 1:
+        return f"{top}/{bottom[0]}"
+    return f"{top}/({'.'.join(bottom)})"
+
+
+_SECOND: _UnitTerms = (("s", 1),)
+
+
+@dataclass(frozen=True)
+class _Quantity:
+    """Static type of an expression: its unit, and whether it is a bare number that
+    takes the unit of what it is added to or compared with."""
+
+    unit: _UnitTerms
+    adapts: bool = False
+
+
+# --------------------------------------------------------------------------- tree
+@dataclass(frozen=True)
+class _Node:
+    text: str  # the source text of the node (for messages)
+
+
+@dataclass(frozen=True)
+class _Number(_Node):
+    value: float
+    unit: _UnitTerms | None  # None: a bare number
+
+
+@dataclass(frozen=True)
+class _Column(_Node):
+    name: str  # "time" for the time column
+
+
+@dataclass(frozen=True)
+class _Negate(_Node):
+    operand: _Node
+
+
+@dataclass(frozen=True)
+class _Arithmetic(_Node):
+    operator: str  # + - * /
+    left: _Node
+    right: _Node
+
+
+@dataclass(frozen=True)
+class _Compare(_Node):
+    operator: str  # < <= > >=
+    left: _Node
+    right: _Node
+
+
+@dataclass(frozen=True)
+class _Logic(_Node):
+    operator: str  # and, or, not
+    operands: tuple[_Node, ...]
+
+
+@dataclass(frozen=True)
+class _Call(_Node):
+    function: str
+    arguments: tuple[_Node, ...]
+    window: tuple[float | None, float | None] | None = None
+    at_time: float | None = None
+
+
+# Kinds of expressions: a time series, a time series of truth values, one number.
+SIGNAL, CONDITION, SCALAR = "signal", "condition", "number"
+
+
+@dataclass(frozen=True)
+class _Function:
+    """A function of the language: the kinds of its positional arguments and result."""
+
+    arguments: tuple[str, ...]
+    result: str
+    window: bool
+    summary: str
+
+
+#: Every function of the language ("value" arguments are a signal or a number).
+FUNCTIONS: dict[str, _Function] = {
+    "abs": _Function(("value",), SIGNAL, False, "elementwise absolute value, same unit"),
+    "max": _Function(("value",), SCALAR, True, "largest value in the window, same unit"),
+    "min": _Function(("value",), SCALAR, True, "smallest value in the window, same unit"),
+    "range": _Function(("value",), SCALAR, True, "max - min in the window, same unit"),
+    "final": _Function(("value",), SCALAR, True, "value at the window's end, same unit"),
+    "at": _Function(("value", "time"), SCALAR, False,
+                    "value at time t (linear interpolation), same unit"),
+    "mean": _Function(("value",), SCALAR, True, "time-weighted mean, same unit"),
+    "rms": _Function(("value",), SCALAR, True, "root mean square over time, same unit"),
+    "integral": _Function(("value",), SCALAR, True, "integral over time, unit times s"),
+    "time_above": _Function(("value", "value"), SCALAR, True,
+                            "total time with x > threshold [s]"),
+    "duration": _Function(("condition",), SCALAR, True,
+                          "total time the condition holds [s]"),
+    "first_time": _Function(("condition",), SCALAR, True,
+                            "first time the condition holds [s], NaN if never"),
+    "settle_time": _Function(("condition",), SCALAR, True,
+                             "time from which the condition holds to the window's end [s]"),
+}
+
+
+# --------------------------------------------------------------------------- metric
+@dataclass(frozen=True)
+class Metric:
+    """One parsed ``NAME=EXPR``.
+
+    Attributes
+    ----------
+    name : str
+        The metric's name (a column of the sweep's table).
+    expression : str
+        The source text of ``EXPR``.
+    source : str
+        Where it was written: ``--metric`` or ``FILE:LINE`` (named in every message).
+    """
+
+    name: str
+    expression: str
+    source: str = "--metric"
+    tree: _Node | None = field(default=None, compare=False, repr=False)
+
+    def columns(self) -> frozenset[str]:
+        """The result columns the metric reads (``INSTANCE.VARIABLE``; ``time`` excluded)."""
+        found: set[str] = set()
+        _walk_columns(self.tree, found)
+        found.discard("time")
+        return frozenset(found)
+
+    def windows(self) -> list[tuple[float | None, float | None]]:
+        """Every time span the metric reads: its windows and its ``at`` times [s]."""
+        spans: list[tuple[float | None, float | None]] = []
+        _walk_windows(self.tree, spans)
+        return spans
+
+    def _fail(self, problem: str) -> UsageError:
+        return UsageError(f"{self.source}: metric '{self.name}': {problem}")
+
+
+def _children(node: _Node | None) -> tuple[_Node, ...]:
+    if isinstance(node, _Negate):
+        return (node.operand,)
+    if isinstance(node, (_Arithmetic, _Compare)):
+        return (node.left, node.right)
+    if isinstance(node, _Logic):
+        return node.operands
+    if isinstance(node, _Call):
+        return node.arguments
+    return ()
+
+
+def _walk_columns(node: _Node | None, found: set[str]) -> None:
+    if isinstance(node, _Column):
+        found.add(node.name)
+    for child in _children(node):
+        _walk_columns(child, found)
+
+
+def _walk_windows(node: _Node | None, spans: list) -> None:
+    if isinstance(node, _Call):
+        if node.window is not None:
+            spans.append(node.window)
+        if node.at_time is not None:
+            spans.append((node.at_time, node.at_time))
+    for child in _children(node):
+        _walk_windows(child, spans)
+
+
+# --------------------------------------------------------------------------- lexer
+_TOKEN = re.compile(r"""
+    (?P<space>\s+)
+  | (?P<column>(?=[A-Za-z0-9_]*[A-Za-z_])[A-Za-z0-9_]+(?:\.[A-Za-z0-9_]+)+)
+  | (?P<number>(?:\d+\.\d*|\.\d+|\d+)(?:[eE][+-]?\d+)?)
+  | (?P<name>[A-Za-z_][A-Za-z0-9_]*)
+  | (?P<quoted>'[^']*')
+  | (?P<unit>\[[^\]]*\])
+  | (?P<op><=|>=|==|!=|\*\*|[-+*/()<>,:=])
+""", re.VERBOSE)
+
+_UNIT_TEXT = re.compile(r"[A-Za-z0-9_.%/()\u00b0\u00b5-]+$")
+
+_HINTS = {
+    "==": "'==' is not supported (exact equality of samples is meaningless): use <= and >=",
+    "!=": "'!=' is not supported: use < or >",
+    "**": "powers are not supported: multiply, or use rms()",
+    "&": "use 'and' instead of '&'",
+    "|": "use 'or' instead of '|'",
+    "!": "use 'not' instead of '!'",
+}
+
+
+@dataclass(frozen=True)
+class _Token:
+    kind: str
+    text: str
+    position: int  # 0-based character offset in the expression
+
+
+def _tokenize(expression: str, fail) -> list[_Token]:
+    tokens: list[_Token] = []
+    position = 0
+    while position < len(expression):
+        match = _TOKEN.match(expression, position)
+        if match is None:
+            char = expression[position]
+            hint = _HINTS.get(char, f"unexpected character {char!r}")
+            raise fail(f"{hint} at character {position + 1} of '{expression}'")
+        kind = str(match.lastgroup)
+        if kind != "space":
+            text = match.group()
+            if kind == "op" and text in _HINTS:
+                raise fail(f"{_HINTS[text]} at character {position + 1} of '{expression}'")
+            tokens.append(_Token(kind, text, position))
+        position = match.end()
+    tokens.append(_Token("end", "", len(expression)))
+    return tokens
+
+
+# --------------------------------------------------------------------------- parser
+class _Parser:
+    """Recursive descent over the grammar of docs/metrics.md::
+
+        expr       := or_expr
+        or_expr    := and_expr ("or" and_expr)*
+        and_expr   := not_expr ("and" not_expr)*
+        not_expr   := "not" not_expr | comparison
+        comparison := sum (("<" | "<=" | ">" | ">=") sum)?
+        sum        := term (("+" | "-") term)*
+        term       := unary (("*" | "/") unary)*
+        unary      := ("-" | "+") unary | primary
+        primary    := NUMBER [UNIT] | COLUMN | "time" | FUNCTION "(" args ")" | "(" expr ")"
+        args       := expr ("," expr)* ["," "window" "=" [NUMBER] ":" [NUMBER]]
+    """
+
+    def __init__(self, expression: str, fail) -> None:
+        self.expression = expression
+        self.fail = fail
+        self.tokens = _tokenize(expression, fail)
+        self.index = 0
+        self.depth = 0
+
+    # helpers
+    def peek(self, offset: int = 0) -> _Token:
+        return self.tokens[min(self.index + offset, len(self.tokens) - 1)]
+
+    def advance(self) -> _Token:
+        token = self.tokens[self.index]
+        self.index += 1
+        return token
+
+    def accept(self, *texts: str) -> _Token | None:
+        token = self.peek()
+        if token.kind in ("op", "name") and token.text in texts:
+            return self.advance()
+        return None
+
+    def error(self, token: _Token, problem: str) -> UsageError:
+        where = ("at the end" if token.kind == "end"
+                 else f"'{token.text}' at character {token.position + 1}")
+        return self.fail(f"{problem}: {where} of '{self.expression}'")
+
+    def expect(self, text: str, problem: str) -> _Token:
+        token = self.accept(text)
+        if token is None:
+            raise self.error(self.peek(), problem)
+        return token
+
+    def text_from(self, start: int) -> str:
+        end = self.tokens[self.index - 1]
+        return self.expression[start:end.position + len(end.text)]
+
+    # grammar
+    def parse(self) -> _Node:
+        node = self.expr()
+        token = self.peek()
+        if token.kind != "end":
+            raise self.error(token, "unexpected text after the expression")
+        return node
+
+    @contextlib.contextmanager
+    def nested(self) -> Iterator[None]:
+        """One level deeper for what is parsed inside (bounded by MAX_DEPTH)."""
+        if self.depth == MAX_DEPTH:
+            raise self.error(self.peek(), f"nested deeper than {MAX_DEPTH} levels")
+        self.depth += 1
+        try:
+            yield
+        finally:
+            self.depth -= 1
+
+    def expr(self) -> _Node:
+        with self.nested():
+            return self.or_expr()
+
+    def or_expr(self) -> _Node:
+        start = self.peek().position
+        operands = [self.and_expr()]
+        while self.accept("or"):
+            operands.append(self.and_expr())
+        if len(operands) == 1:
+            return operands[0]
+        return self.logic("or", operands, start)
+
+    def and_expr(self) -> _Node:
+        start = self.peek().position
+        operands = [self.not_expr()]
+        while self.accept("and"):
+            operands.append(self.not_expr())
+        if len(operands) == 1:
+            return operands[0]
+        return self.logic("and", operands, start)
+
+    def logic(self, operator: str, operands: list[_Node], start: int) -> _Node:
+        text = self.text_from(start)
+        for operand in operands:
+            if _kind(operand) != CONDITION:
+                raise self.fail(f"'{operator}' needs conditions (comparisons), "
+                                f"not '{operand.text}'")
+        return _Logic(text, operator, tuple(operands))
+
+    def not_expr(self) -> _Node:
+        start = self.peek().position
+        if self.accept("not"):
+            with self.nested():
+                operand = self.not_expr()
+            if _kind(operand) != CONDITION:
+                raise self.fail(f"'not' needs a condition (comparison), not '{operand.text}'")
+            return _Logic(self.text_from(start), "not", (operand,))
+        return self.comparison()
+
+    def comparison(self) -> _Node:
+        start = self.peek().position
+        left = self.sum()
+        token = self.accept("<", "<=", ">", ">=")
+        if token is None:
+            return left
+        right = self.sum()
+        node = _Compare(self.text_from(start), token.text, left, right)
+        for side in (left, right):
+            if _kind(side) == CONDITION:
+                raise self.fail(f"comparison '{node.text}' compares a condition")
+        if self.peek().text in ("<", "<=", ">", ">="):
+            raise self.error(self.peek(), "chained comparisons are not supported "
+                             "(write 'a < b and b < c')")
+        return node
+
+    def sum(self) -> _Node:
+        start = self.peek().position
+        node = self.term()
+        with contextlib.ExitStack() as levels:  # each operator of a chain is a level
+            while (token := self.accept("+", "-")) is not None:
+                levels.enter_context(self.nested())
+                right = self.term()
+                node = self.arithmetic(token.text, node, right, start)
+        return node
+
+    def term(self) -> _Node:
+        start = self.peek().position
+        node = self.unary()
+        with contextlib.ExitStack() as levels:
+            while (token := self.accept("*", "/")) is not None:
+                levels.enter_context(self.nested())
+                right = self.unary()
+                node = self.arithmetic(token.text, node, right, start)
+        return node
+
+    def arithmetic(self, operator: str, left: _Node, right: _Node, start: int) -> _Node:
+        node = _Arithmetic(self.text_from(start), operator, left, right)
+        for side in (left, right):
+            if _kind(side) == CONDITION:
+                raise self.fail(f"'{operator}' needs numbers, not the condition '{side.text}'")
+        return node
+
+    def unary(self) -> _Node:
+        start = self.peek().position
+        sign = self.accept("+", "-")
+        if sign is not None:
+            with self.nested():
+                operand = self.unary()
+            if sign.text == "+":
+                return operand
+            if _kind(operand) == CONDITION:
+                raise self.fail(f"'-' needs a number, not the condition '{operand.text}'")
+            if isinstance(operand, _Number):
+                return _Number(self.text_from(start), -operand.value, operand.unit)
+            return _Negate(self.text_from(start), operand)
+        return self.primary()
+
+    def primary(self) -> _Node:
+        token = self.peek()
+        if token.kind == "number":
+            self.advance()
+            unit: _UnitTerms | None = None
+            if self.peek().kind == "unit":
+                unit = self.unit(self.advance())
+            return _Number(self.text_from(token.position), float(token.text), unit)
+        if token.kind == "unit":
+            raise self.error(token, "a unit in brackets must follow a number")
+        if token.kind in ("column", "quoted"):
+            self.advance()
+            name = token.text[1:-1] if token.kind == "quoted" else token.text
+            if not name:
+                raise self.error(token, "empty column name")
+            self.reject_postfix()
+            return _Column(token.text, name)
+        if token.kind == "name":
+            if token.text == "time":
+                self.advance()
+                self.reject_postfix()
+                return _Column(token.text, "time")
+            if self.peek(1).text == "(":
+                return self.call()
+            if token.text in ("and", "or", "not", "window"):
+                raise self.error(token, f"'{token.text}' is misplaced")
+            raise self.error(token, f"unknown name '{token.text}' (a column is written "
+                             "INSTANCE.VARIABLE, a function as NAME(...))")
+        if self.accept("("):
+            node = self.expr()
+            self.expect(")", "expected ')'")
+            return node
+        if token.kind == "end":
+            raise self.error(token, "the expression is incomplete")
+        raise self.error(token, "expected a number, a column, a function or '('")
+
+    def unit(self, token: _Token) -> _UnitTerms:
+        text = token.text[1:-1].strip()
+        if not _UNIT_TEXT.match(text):
+            raise self.error(token, "a unit is written like [V], [N.m/A] or [rad/s2]")
+        return _parse_unit(text)
+
+    def reject_postfix(self) -> None:
+        token = self.peek()
+        if token.kind == "unit" or token.text == "(":
+            raise self.error(token, "a column cannot be subscripted or called")
+
+    def call(self) -> _Node:
+        name_token = self.advance()
+        name = name_token.text
+        function = FUNCTIONS.get(name)
+        if function is None:
+            known = ", ".join(sorted(FUNCTIONS))
+            raise self.error(name_token, f"unknown function '{name}' (known: {known})")
+        self.advance()  # "("
+        arguments: list[_Node] = []
+        window: tuple[float | None, float | None] | None = None
+        while True:
+            if self.peek().text == ")" and not arguments:
+                break
+            if self.peek().kind == "name" and self.peek().text == "window" \
+                    and self.peek(1).text == "=":
+                window = self.window(name, function)
+                break
+            arguments.append(self.expr())
+            if not self.accept(","):
+                break
+        self.expect(")", f"expected ')' closing {name}(")
+        text = self.text_from(name_token.position)
+        expected = len(function.arguments)
+        if len(arguments) != expected:
+            raise self.fail(f"{name}() takes {expected} argument{'s' * (expected > 1)}"
+                            f"{' and an optional window=' if function.window else ''}, "
+                            f"got {len(arguments)} in '{text}'")
+        for index, wanted in enumerate(function.arguments):
+            argument = arguments[index]
+            kind = _kind(argument)
+            if wanted == "condition" and kind != CONDITION:
+                raise self.fail(f"{name}() takes a condition (a comparison such as "
+                                f"'x < 1'), not '{argument.text}'")
+            if wanted == "value" and kind == CONDITION:
+                raise self.fail(f"{name}() takes a signal or a number, not the condition "
+                                f"'{argument.text}'")
+            if wanted == "time":
+                if not isinstance(argument, _Number) or argument.unit not in (None, _SECOND):
+                    raise self.fail(f"{name}(): the time must be a number of seconds "
+                                    f"(such as 2.5 or 2.5[s]), not '{argument.text}'")
+        if name == "time_above":
+            # time_above(x, threshold) is the duration of x > threshold.
+            condition = _Compare(text, ">", arguments[0], arguments[1])
+            return _Call(text, "duration", (condition,), window)
+        if name == "at":
+            at_time = arguments[1]
+            assert isinstance(at_time, _Number)
+            return _Call(text, name, (arguments[0],), None, at_time.value)
+        return _Call(text, name, tuple(arguments), window)
+
+    def window(self, name: str, function: _Function) -> tuple[float | None, float | None]:
+        start_token = self.advance()  # "window"
+        self.advance()  # "="
+        if not function.window:
+            raise self.error(start_token, f"{name}() takes no window")
+        start = self.bound()
+        self.expect(":", "expected ':' in window=START:END")
+        end = self.bound()
+        if start is not None and end is not None and not start < end:
+            raise self.fail(f"window={start:g}:{end:g} of {name}() is empty "
+                            "(START must be less than END)")
+        return start, end
+
+    def bound(self) -> float | None:
+        token = self.peek()
+        sign = 1.0
+        if token.text in ("+", "-"):
+            sign = -1.0 if token.text == "-" else 1.0
+            self.advance()
+            token = self.peek()
+        if token.kind == "number":
+            self.advance()
+            if self.peek().kind == "unit":
+                unit_token = self.advance()
+                if self.unit(unit_token) != _SECOND:
+                    raise self.error(unit_token, "a window is in seconds")
+            return sign * float(token.text)
+        if token.text in (":", ")") and sign == 1.0:
+            return None
+        raise self.error(token, "a window bound must be a number of seconds")
+
+
+def _kind(node: _Node) -> str:
+    if isinstance(node, (_Compare, _Logic)):
+        return CONDITION
+    if isinstance(node, _Number):
+        return SCALAR
+    if isinstance(node, _Column):
+        return SIGNAL
+    if isinstance(node, _Call):
+        return FUNCTIONS[node.function].result if node.function != "abs" \
+            else _kind(node.arguments[0])
+    return SCALAR if all(_kind(c) == SCALAR for c in _children(node)) else SIGNAL
+
+
+# --------------------------------------------------------------------------- parsing API
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def _parse(name: str, expression: str, source: str) -> Metric:
+    metric = Metric(name, expression, source)  # the name is checked by parse_metric
+    if not expression:
+        raise metric._fail("the expression is empty")
+    if len(expression) > MAX_LENGTH:
+        raise metric._fail(f"the expression is longer than {MAX_LENGTH} characters")
+    tree = _Parser(expression, metric._fail).parse()
+    if _kind(tree) != SCALAR:
+        raise metric._fail(f"'{expression}' is a {_kind(tree)} over time, not one number: "
+                           "reduce it with max(), min(), final(), mean(), ...")
+    return dataclasses.replace(metric, tree=tree)
+
+
+def parse_metric(spec: str, where: str = "--metric") -> Metric:
+    """Parse one ``NAME=EXPR``.
+
+    Parameters
+    ----------
+    spec : str
+        The metric, e.g. ``"peak_U=max(abs(drive.U))"``.
+    where : str
+        Its source for messages: ``--metric`` or ``FILE:LINE``.
+
+    Raises
+    ------
+    UsageError
+        Bad syntax, unknown function or name, wrong number or kind of arguments,
+        a disallowed construct: one line naming the source, the metric and the part.
+    """
+    spec = one_line(spec)
+    name, equals, expression = spec.partition("=")
+    name, expression = name.strip(), expression.strip()
+    if not equals or not _NAME.match(name):
+        raise UsageError(f"{where}: '{spec}' is not NAME=EXPR (NAME is letters, digits, '_')")
+    return _parse(name, expression, where)
+
+
+def parse_metrics(specs: Sequence[str], where: str = "--metric") -> list[Metric]:
+    """Parse several ``NAME=EXPR``; a name given twice is a :class:`UsageError`."""
+    metrics = [parse_metric(spec, where) for spec in specs]
+    _check_unique(metrics)
+    return metrics
+
+
+def _check_unique(metrics: Sequence[Metric]) -> None:
+    seen: dict[str, Metric] = {}
+    for metric in metrics:
+        if metric.name in seen:
+            raise UsageError(f"{metric.source}: metric '{metric.name}' is defined twice "
+                             f"(first at {seen[metric.name].source})")
+        seen[metric.name] = metric
+
+
+def _strip_comment(line: str) -> str:
+    quoted = False
+    for index, char in enumerate(line):
+        if char == "'":
+            quoted = not quoted
+        elif char == "#" and not quoted:
+            return line[:index]
+    return line
+
+
+def read_metric_file(path: Path) -> list[Metric]:
+    """Metrics of a file: one ``NAME = EXPR`` a line; ``#`` starts a comment.
+
+    Raises
+    ------
+    UsageError
+        The file cannot be read, or a line is not a valid metric (named ``FILE:LINE``),
+        or a name is defined twice.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"{path}: cannot read the metric file: {exc}") from None
+    metrics = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        content = _strip_comment(line).strip()
+        if content:
+            metrics.append(parse_metric(content, f"{path}:{number}"))
+    _check_unique(metrics)
+    return metrics
+
+
+# --------------------------------------------------------------------------- units check
+def _quantity(metric: Metric, node: _Node, units: Mapping[str, str | None]) -> _Quantity:
+    """Unit of ``node`` given the column units; incompatible units raise UsageError."""
+    if isinstance(node, _Number):
+        return _Quantity(node.unit or (), adapts=node.unit is None)
+    if isinstance(node, _Column):
+        return _Quantity(_SECOND if node.name == "time" else _parse_unit(units.get(node.name)))
+    if isinstance(node, _Negate):
+        return _quantity(metric, node.operand, units)
+    if isinstance(node, (_Arithmetic, _Compare)):
+        left = _quantity(metric, node.left, units)
+        right = _quantity(metric, node.right, units)
+        if isinstance(node, _Arithmetic) and node.operator in ("*", "/"):
+            sign = 1 if node.operator == "*" else -1
+            return _Quantity(_combine(left.unit, right.unit, sign), left.adapts and right.adapts)
+        if left.adapts:
+            return right
+        if right.adapts or _same_unit(left.unit, right.unit):
+            return left
+        what = "compares" if isinstance(node, _Compare) else "adds or subtracts"
+        raise metric._fail(
+            f"'{node.text}' {what} {_render_unit(left.unit) or 'a plain number'} "
+            f"('{node.left.text}') and {_render_unit(right.unit) or 'a plain number'} "
+            f"('{node.right.text}')")
+    if isinstance(node, _Logic):
+        for operand in node.operands:
+            _quantity(metric, operand, units)
+        return _Quantity(())
+    if isinstance(node, _Call):
+        inner = [_quantity(metric, argument, units) for argument in node.arguments]
+        if node.function in ("duration", "first_time", "settle_time"):
+            return _Quantity(_SECOND)
+        if node.function == "integral":
+            return _Quantity(_combine(inner[0].unit, _SECOND, 1))
+        # abs, max, min, range, final, at, mean, rms: the argument's unit (a bare
+        # number stays bare: max(3) + x has the unit of x).
+        return inner[0]
+    raise TypeError(f"unknown node {node!r}")  # pragma: no cover - the parser makes no other
+
+
+def result_units(metrics: Sequence[Metric], units: Mapping[str, str | None]
+                 ) -> dict[str, str | None]:
+    """Unit of each metric's value (``None``: a plain number) given the column units."""
+    return {m.name: _render_unit(_quantity(m, m.tree, units).unit) for m in metrics}
+
+
+def check_metrics(metrics: Sequence[Metric], available_columns: Mapping[str, str | None], *,
+                  start_time: float | None = None, stop_time: float | None = None) -> None:
+    """Check metrics against a system's result columns before a sweep starts.
+
+    Parameters
+    ----------
+    metrics : sequence of Metric
+    available_columns : mapping
+        Result column (``INSTANCE.VARIABLE``) -> its unit (``None`` without one).
+    start_time, stop_time : float, optional
+        The run's time span [s]; when given, a window or ``at`` time outside it is an
+        error here (otherwise the metric is NaN in each case, with a note).
+
+    Raises
+    ------
+    UsageError
+        An unknown column, incompatible units, a window outside the run: one line
+        naming the source, the metric and the column or part.
+    """
+    for metric in metrics:
+        for column in sorted(metric.columns()):
+            if column not in available_columns:
+                close = difflib.get_close_matches(column, list(available_columns), n=1)
+                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                raise metric._fail(f"unknown column '{column}'{hint}")
+        _quantity(metric, metric.tree, available_columns)
+        for low, high in metric.windows():
+            for bound in (low, high):
+                outside = bound is not None and (
+                    (start_time is not None and bound < start_time - _slack(start_time))
+                    or (stop_time is not None and bound > stop_time + _slack(stop_time)))
+                if outside:
+                    raise metric._fail(
+                        f"time {bound:g} s is outside the run "
+                        f"({_fmt(start_time)} to {_fmt(stop_time)} s)")
+
+
+def _fmt(value: float | None) -> str:
+    return "?" if value is None else f"{value:g}"
+
+
+def _slack(t: float) -> float:
+    """Tolerance on the run's end times: result times carry rounding of the time grid."""
+    return 1e-9 * max(1.0, abs(t))
+
+
+# --------------------------------------------------------------------------- evaluation
+class _NotCovered(Exception):
+    """The run does not cover a window or time the metric reads (the value is NaN)."""
+
+
+class _Data:
+    def __init__(self, time: np.ndarray, columns: Mapping[str, np.ndarray]) -> None:
+        self.time = np.asarray(time, dtype=float)
+        self.columns = columns
+        self.cache: dict[str, np.ndarray] = {}
+
+    def column(self, name: str) -> np.ndarray:
+        if name == "time":
+            return self.time
+        if name not in self.cache:
+            self.cache[name] = np.asarray(self.columns[name], dtype=float)
+        return self.cache[name]
+
+
+def _interp(t: np.ndarray, times: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Linear interpolation at ``t`` (inside ``times``); a sample time gives its sample
+    exactly (a NaN in a neighbouring sample does not leak into it)."""
+    t = np.atleast_1d(t)
+    right = np.minimum(np.searchsorted(times, t), len(times) - 1)
+    exact = times[right] == t
+    # Not exact: times[left] < t < times[right] (searchsorted finds the first time >= t),
+    # so the span is positive; exact: the span may be 0 and ``between`` is not used.
+    left = np.maximum(right - 1, 0)
+    with np.errstate(invalid="ignore", over="ignore"):  # 0/0 where exact; huge values
+        fraction = (t - times[left]) / (times[right] - times[left])
+        between = values[left] + (values[right] - values[left]) * fraction
+    return np.where(exact, values[right], between)
+
+
+def _resolve(data: _Data, window: tuple[float | None, float | None] | None
+             ) -> tuple[float, float]:
+    time = data.time
+    if len(time) == 0:
+        raise _NotCovered("the run has no samples")
+    first, last = float(time[0]), float(time[-1])
+    start, end = window if window is not None else (None, None)
+    start = first if start is None else start
+    end = last if end is None else end
+    if (start < first - _slack(first) or end > last + _slack(last)
+            or start > last + _slack(last) or end < first - _slack(first)):
+        raise _NotCovered(f"window {start:g}:{end:g} s is not inside the run "
+                          f"({first:g} to {last:g} s)")
+    return max(start, first), min(end, last)
+
+
+def _windowed(data: _Data, values: np.ndarray, start: float, end: float
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Times and values of the piecewise-linear signal on [start, end]: the samples inside
+    plus the interpolated values at the ends that fall between samples."""
+    time = data.time
+    inside = (time >= start) & (time <= end)
+    times, vals = time[inside], values[inside]
+    if len(times) == 0 or times[0] > start:
+        times = np.concatenate(([start], times))
+        vals = np.concatenate((_interp(start, time, values), vals))
+    if times[-1] < end:
+        times = np.concatenate((times, [end]))
+        vals = np.concatenate((vals, _interp(end, time, values)))
+    return times, vals
+
+
+def _signal(data: _Data, node: _Node) -> np.ndarray | float:
+    """Value of an elementwise expression: an array on the time grid, or one float."""
+    if isinstance(node, _Number):
+        return node.value
+    if isinstance(node, _Column):
+        return data.column(node.name)
+    if isinstance(node, _Negate):
+        return -_signal(data, node.operand)
+    if isinstance(node, _Arithmetic):
+        left, right = _signal(data, node.left), _signal(data, node.right)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            if node.operator == "+":
+                return left + right
+            if node.operator == "-":
+                return left - right
+            if node.operator == "*":
+                return left * right
+            return np.divide(left, right)  # IEEE also for two floats: 1/0 is inf
+    if isinstance(node, _Call):
+        if node.function == "abs":
+            return abs(_signal(data, node.arguments[0]))
+        return _reduce(data, node)
+    raise TypeError(f"not a number: {node!r}")  # pragma: no cover - checked by the parser
+
+
+def _full(data: _Data, value: np.ndarray | float) -> np.ndarray:
+    if isinstance(value, np.ndarray):
+        return value
+    return np.full(len(data.time), float(value))
+
+
+def _reduce(data: _Data, node: _Call) -> float:
+    function = node.function
+    if function == "at":
+        assert node.at_time is not None
+        t = node.at_time
+        values = _full(data, _signal(data, node.arguments[0]))
+        point = _resolve_point(data, t)
+        return float(_interp(point, data.time, values)[0])
+    start, end = _resolve(data, node.window)
+    if function in ("duration", "first_time", "settle_time"):
+        return _condition_reduce(data, node, start, end)
+    values = _full(data, _signal(data, node.arguments[0]))
+    times, vals = _windowed(data, values, start, end)
+    if np.isnan(vals).any():
+        return math.nan
+    if function == "max":
+        return float(vals.max())
+    if function == "min":
+        return float(vals.min())
+    if function == "range":
+        return float(vals.max() - vals.min())
+    if function == "final":
+        return float(vals[-1])
+    steps = np.diff(times)
+    length = end - start
+    if function == "integral":
+        return float(np.sum(steps * (vals[:-1] + vals[1:]) / 2))
+    if function == "mean":
+        if length == 0:
+            return float(vals[0])
+        return float(np.sum(steps * (vals[:-1] + vals[1:]) / 2) / length)
+    if function == "rms":
+        if length == 0:
+            return float(abs(vals[0]))
+        a, b = vals[:-1], vals[1:]
+        # Exact integral of the square of the straight line between two samples.
+        return float(math.sqrt(np.sum(steps * (a * a + a * b + b * b) / 3) / length))
+    raise TypeError(f"unknown reduction {function}")  # pragma: no cover
+
+
+def _resolve_point(data: _Data, t: float) -> float:
+    time = data.time
+    if len(time) == 0:
+        raise _NotCovered("the run has no samples")
+    first, last = float(time[0]), float(time[-1])
+    if t < first - _slack(first) or t > last + _slack(last):
+        raise _NotCovered(f"time {t:g} s is not inside the run ({first:g} to {last:g} s)")
+    return min(max(t, first), last)
+
+
+def _comparisons(node: _Node, found: list[_Compare]) -> None:
+    if isinstance(node, _Compare):
+        found.append(node)
+    elif isinstance(node, _Logic):
+        for operand in node.operands:
+            _comparisons(operand, found)
+
+
+def _truth(node: _Node, margins: dict[int, np.ndarray]) -> np.ndarray:
+    if isinstance(node, _Compare):
+        margin = margins[id(node)]
+        if node.operator == ">":
+            return margin > 0
+        if node.operator == ">=":
+            return margin >= 0
+        if node.operator == "<":
+            return margin < 0
+        return margin <= 0
+    assert isinstance(node, _Logic)
+    parts = [_truth(operand, margins) for operand in node.operands]
+    if node.operator == "not":
+        return ~parts[0]
+    if node.operator == "and":
+        return np.logical_and.reduce(parts)
+    return np.logical_or.reduce(parts)
+
+
+def _condition_reduce(data: _Data, node: _Call, start: float, end: float) -> float:
+    """duration / first_time / settle_time of a condition on [start, end], exactly for
+    piecewise-linear signals.
+
+    Each comparison ``a OP b`` is the sign of its margin ``a - b``, a straight line
+    between samples. The window grid is refined by every margin's zero crossing, so that
+    no margin changes sign inside a sub-interval: the condition is then known exactly at
+    each grid point and (from the mid-point) on each open sub-interval.
+    """
+    condition = node.arguments[0]
+    comparisons: list[_Compare] = []
+    _comparisons(condition, comparisons)
+    windowed: list[np.ndarray] = []
+    crossings: list[np.ndarray] = []
+    for comparison in comparisons:
+        margin = _full(data, _signal(data, comparison.left)) - \
+            _full(data, _signal(data, comparison.right))
+        times, vals = _windowed(data, margin, start, end)
+        if np.isnan(vals).any():
+            return math.nan
+        a, b = vals[:-1], vals[1:]
+        steps = np.diff(times)
+        change = (((a < 0) & (b > 0)) | ((a > 0) & (b < 0))) & (steps > 0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            crossings.append((times[:-1] + steps * a / (a - b))[change])
+        windowed.append(vals)
+    # The grid: the window's points (a repeated sample time stays repeated) and every
+    # crossing, in time order.
+    points = np.concatenate([times, *crossings])
+    order = np.argsort(points, kind="stable")
+    grid = points[order]
+    at_points: dict[int, np.ndarray] = {}
+    at_middles: dict[int, np.ndarray] = {}
+    offset = len(times)
+    for own, comparison in enumerate(comparisons):
+        vals = windowed[own]
+        values = np.concatenate([vals, *(_interp(c, times, vals) for c in crossings)])
+        first = offset + sum(len(c) for c in crossings[:own])
+        values[first:first + len(crossings[own])] = 0.0  # exactly zero where it crosses
+        values = values[order]
+        at_points[id(comparison)] = values
+        at_middles[id(comparison)] = values[:-1] + values[1:]  # twice the mid-point value
+    holds_at = _truth(condition, at_points)
+    holds_between = _truth(condition, at_middles)
+    widths = np.diff(grid)
+    real = widths > 0  # a repeated time is a point, not an interval
+    if node.function == "duration":
+        return float(np.sum(widths[holds_between & real]))
+    if node.function == "first_time":
+        candidates = np.concatenate((grid[holds_at], grid[:-1][holds_between & real]))
+        return float(candidates.min()) if len(candidates) else math.nan
+    # settle_time: the end of the last span where the condition fails.
+    if not holds_at[-1]:
+        return math.nan
+    failing = np.concatenate((grid[~holds_at], grid[1:][~holds_between & real]))
+    return float(failing.max()) if len(failing) else float(grid[0])
+
+
+def evaluate(metrics: Sequence[Metric], time: np.ndarray, columns: Mapping[str, np.ndarray],
+             units: Mapping[str, str | None], *, problems: list[str] | None = None
+             ) -> dict[str, tuple[float, str | None]]:
+    """Value and unit of each metric on one run.
+
+    Parameters
+    ----------
+    metrics : sequence of Metric
+    time : numpy.ndarray
+        The run's result times [s], non-decreasing.
+    columns : mapping
+        Result column -> values at ``time`` (at least the columns the metrics read).
+    units : mapping
+        Result column -> unit (``None`` or missing: no unit).
+    problems : list of str, optional
+        Receives one line per metric that is NaN because the run does not cover a window
+        or time it reads (a run that ended early), naming the metric.
+
+    Returns
+    -------
+    dict
+        Metric name -> (value, unit of the value or ``None``). The value is NaN when a
+        NaN lies in a window it reads, a condition never holds (``first_time``,
+        ``settle_time``) or the run does not cover its window.
+
+    Raises
+    ------
+    UsageError
+        A metric reads a column the run does not have, or mixes incompatible units
+        (:func:`check_metrics` finds both before a sweep starts).
+    """
+    data = _Data(time, columns)
+    results: dict[str, tuple[float, str | None]] = {}
+    for metric in metrics:
+        for column in sorted(metric.columns()):
+            if column not in columns:
+                raise metric._fail(f"unknown column '{column}' (not in this run's results)")
+        unit = _render_unit(_quantity(metric, metric.tree, units).unit)
+        try:
+            value = _signal(data, metric.tree)
+        except _NotCovered as exc:
+            if problems is not None:
+                problems.append(f"{metric.source}: metric '{metric.name}' is NaN: {exc}")
+            value = math.nan
+        results[metric.name] = (float(value), unit)
+    return results

@@ -1,0 +1,122 @@
+"""``orchestrate sweep``: the command-line form of :func:`orchestrator.sweeps.sweep`.
+
+Kept apart from :mod:`orchestrator.sweeps` so that building the command line's parser
+imports neither numpy nor dask (``orchestrate --help`` stays quick).
+
+Exit codes: 0 every case completed with a verdict other than ``failed``; 1 the sweep
+ran but at least one case failed or has the verdict ``failed`` (its row says why);
+2 invalid input (nothing was run); 130/143/129 interrupted (finished cases kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+FAILED_SHOWN = 5  # failed cases named on stderr; all are in the table
+
+
+def add_sweep_parser(sub: argparse._SubParsersAction, number: Callable[[str], float],
+                     assignment: Callable[[str], tuple[str, str]]) -> None:
+    """The ``sweep`` subcommand (``number``/``assignment``: the command line's types)."""
+    sweep = sub.add_parser(
+        "sweep", help="run many cases of a system on dask (grid, case file, sample)",
+        description="Run an SSP system over many cases on a dask.distributed cluster (a "
+        "LocalCluster of processes by default) and write one table with each case's "
+        "parameters, metrics, status and verdict. See docs/sweeps.md.")
+    sweep.add_argument("path", type=Path, help=".ssp archive, SSP folder or .ssd file")
+    sweep.add_argument("-o", "--output", type=Path, required=True, metavar="DIR",
+                       help="folder of the table (cases.parquet, cases.csv), run records "
+                            "and kept results")
+    cases = sweep.add_argument_group("cases (combined as a product when several are given)")
+    cases.add_argument("--grid", action="append", default=[],
+                       metavar="INSTANCE.VAR=v1,v2,...|start:stop:count",
+                       help="values of one variable (repeatable: full factorial)")
+    cases.add_argument("--cases", type=Path, metavar="FILE.csv",
+                       help="one case a row, header of INSTANCE.VAR names")
+    cases.add_argument("--sample", type=int, metavar="N",
+                       help="draw N cases from the --dist distributions")
+    cases.add_argument("--dist", action="append", default=[],
+                       metavar="INSTANCE.VAR=KIND(ARGS)",
+                       help="distribution of a sampled variable: uniform(a,b), normal(mu,"
+                            "sigma), lognormal(mu,sigma), loguniform(a,b), "
+                            "triangular(a,mode,b), choice(v1,...) (repeatable)")
+    cases.add_argument("--lhs", action="store_true",
+                       help="Latin hypercube sample instead of independent draws")
+    cases.add_argument("--seed", type=int, help="seed of the sample (default 0)")
+    metrics = sweep.add_argument_group("metrics (docs/metrics.md)")
+    metrics.add_argument("--metric", dest="metrics", action="append", default=[],
+                         metavar="NAME=EXPR", help="a summary value of each case (repeatable)")
+    metrics.add_argument("--metrics", dest="metric_files", action="append", default=[],
+                         type=Path, metavar="FILE", help="a file of NAME=EXPR lines")
+    run = sweep.add_argument_group("run options (common to every case)")
+    run.add_argument("--set", dest="overrides", type=assignment, action="append",
+                     default=[], metavar="INSTANCE.VAR=VALUE",
+                     help="set a value in every case (a case's own values come after)")
+    run.add_argument("--parameter-set", dest="parameter_sets", type=Path, action="append",
+                     default=[], metavar="FILE.ssv", help="apply a system-level .ssv")
+    run.add_argument("--stop-time", type=number, help="stop time [s] (default: the SSD's)")
+    run.add_argument("--step-size", type=number, help="communication step [s]")
+    run.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"))
+    run.add_argument("--event-time", dest="event_times", type=number, action="append",
+                     default=[], metavar="T", help="extra communication point [s]")
+    run.add_argument("--strict", action="store_true",
+                     help="any FMU warning fails the case's verdict")
+    run.add_argument("--step-timeout", type=number, metavar="S",
+                     help="fail a case when one of its FMI calls takes longer than S s")
+    run.add_argument("--variables", help="comma-separated columns or patterns to keep "
+                     "with --keep-results (default: every output)")
+    run.add_argument("--keep-results", action="store_true",
+                     help="write each case's time series to DIR/results/<case_id>.parquet")
+    where = sweep.add_argument_group("where the cases run")
+    where.add_argument("--workers", type=int, metavar="N",
+                       help="processes of the local cluster (default: the CPU count)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on an existing dask cluster: tcp://HOST:PORT or a "
+                            "scheduler file")
+    sweep.add_argument("--resume", action="store_true",
+                       help="skip the cases already in DIR's table (same case id)")
+    sweep.add_argument("-q", "--quiet", action="store_true",
+                       help="no progress bar, no summary")
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    """Run ``orchestrate sweep``; returns the exit code."""
+    from .sweeps import sweep
+
+    counted: dict[str, Any] = {"run": 0}
+
+    def finished(row: dict[str, Any]) -> None:
+        counted["run"] += 1
+
+    table = sweep(args.path, args.cases, grid=args.grid, sample=args.sample,
+                  distributions=args.dist, lhs=args.lhs, seed=args.seed,
+                  metrics=args.metrics, metric_files=args.metric_files,
+                  parameters=list(args.overrides), parameter_sets=args.parameter_sets,
+                  stop_time=args.stop_time, step_size=args.step_size,
+                  algorithm=args.algorithm, event_times=args.event_times,
+                  strict=args.strict, step_timeout=args.step_timeout,
+                  workers=args.workers, scheduler=args.scheduler, output_dir=args.output,
+                  resume=args.resume, keep_results=args.keep_results,
+                  variables=args.variables, progress=False if args.quiet else None,
+                  on_case=finished)
+    failed = table[(table["status"] != "completed") | (table["verdict"] == "failed")]
+    if not args.quiet:
+        completed = int((table["status"] == "completed").sum())
+        warned = int((table["verdict"] == "warnings").sum())
+        skipped = len(table) - counted["run"]
+        print(f"sweep: {len(table)} cases ({counted['run']} run, {skipped} already in the "
+              f"table): {completed} completed ({warned} with warnings), "
+              f"{len(table) - completed} failed")
+        print(f"table: {args.output / 'cases.parquet'}, {args.output / 'cases.csv'}")
+    for row in failed.head(FAILED_SHOWN).to_dict("records"):
+        why = row["error"] or row["verdict_reasons"]
+        print(f"orchestrate: case {row['case']} ({row['case_id']}): {row['status']}, "
+              f"verdict {row['verdict']}: {why}", file=sys.stderr)
+    if len(failed) > FAILED_SHOWN:
+        print(f"orchestrate: ... {len(failed) - FAILED_SHOWN} more failed cases in the table",
+              file=sys.stderr)
+    return 1 if len(failed) else 0

@@ -1,0 +1,769 @@
+"""Sweeps: many runs of one SSP system on dask.distributed, one tidy table of results.
+
+    import orchestrator
+
+    table = orchestrator.sweep("system.ssp", grid={"gain.k": [1, 2, 3]},
+                               metrics=["peak=max(integrator.x)"], stop_time=2.0,
+                               output_dir="study")
+    table["peak"], table.attrs["units"]["peak"]
+
+:func:`sweep` (and ``orchestrate sweep``) builds the cases (:mod:`orchestrator.cases`),
+checks every value as ``--set`` would and every metric against the system before
+anything runs, then hands the cases to a dask cluster: a ``LocalCluster`` of worker
+processes (one thread each) started for the sweep, or an existing scheduler. The
+system travels to the workers as bytes (the archive, or the SSP folder packed as one),
+so no shared file system is needed; each worker unpacks it once and keeps it for every
+case it runs. Each case is then the same run as ``orchestrate``/``simulate`` performs
+(the steps of :func:`orchestrator.run.simulate`, on instances kept from the worker's
+previous case and reset: :mod:`orchestrator.sweep_worker`): its metrics are computed
+on the worker from the in-memory result and only a small row travels back, with the
+run record and, with ``keep_results``, the chosen columns. The client writes, as cases finish:
+
+* ``DIR/cases.parquet`` and ``DIR/cases.csv``: one row per case (rewritten atomically,
+  so an interrupted sweep keeps every finished case), units in the Parquet metadata,
+  in ``df.attrs["units"]`` and in ``DIR/cases.units.json``;
+* ``DIR/runs/<case_id>.run.json``: each case's run record (the schema of a run's
+  ``.run.json``, with a ``sweep`` entry);
+* ``DIR/results/<case_id>.parquet`` with ``keep_results``: the case's time series;
+* ``DIR/sweep.json``: what the sweep was (input, common settings, metrics).
+
+Why instances are reset rather than instantiated again, and the evidence that a reset
+instance gives bit-identical results, are in docs/sweeps.md.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import json
+import logging
+import math
+import os
+import signal
+import sys
+import threading
+import time
+import zipfile
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .cases import Case, build_cases, case_id, check_cases, value_text
+from .errors import Interrupted, UsageError, one_line
+from .sweep_worker import SweepSpec, SystemPlugin, run_case
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas
+
+    from .metrics import Metric
+
+TABLE = "cases.parquet"
+CSV_TABLE = "cases.csv"
+UNITS_FILE = "cases.units.json"
+MANIFEST = "sweep.json"
+RUNS = "runs"
+RESULTS = "results"
+WRITE_INTERVAL = 0.5
+"""Least time [s] between two rewrites of the table while cases finish (the last
+finished cases are always written when the sweep ends, however it ends)."""
+IN_FLIGHT_PER_WORKER = 2
+"""Cases submitted ahead per worker: enough to keep each busy, few to cancel on Ctrl-C."""
+STATUS_COLUMNS = ("status", "verdict", "verdict_reasons", "error", "warnings",
+                  "first_warning", "end_time", "steps", "started_at", "wall_seconds",
+                  "run_seconds", "worker", "run_record")
+RESERVED = frozenset({"case", "case_id", *STATUS_COLUMNS})
+
+
+# -- the client side --------------------------------------------------------------------
+
+def _packed(path: Path) -> tuple[str, bytes]:
+    """(file name, bytes) of the system as one ``.ssp`` archive: an archive as it is; an
+    SSP folder (or the folder of an ``.ssd``) as its SSD and the files the SSD references,
+    packed in memory with fixed timestamps, so that the same files give the same bytes
+    (and the same case ids) whatever else the folder holds."""
+    from .archive import referenced_sources
+
+    if path.is_file() and path.suffix.lower() != ".ssd":
+        return path.name, path.read_bytes()
+    ssd = path / "SystemStructure.ssd" if path.is_dir() else path
+    folder = ssd.parent
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as packed:
+        members = [("SystemStructure.ssd", ssd)]
+        members += [(name, folder / name) for name in sorted(referenced_sources(ssd))]
+        for name, file in members:
+            if not file.is_file():
+                continue  # the client's check has named what is missing
+            info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            packed.writestr(info, file.read_bytes())
+    return f"{folder.name or 'system'}.ssp", buffer.getvalue()
+
+
+def _as_overrides(parameters: Mapping[str, Any] | Sequence[tuple[str, Any]] | None
+                  ) -> tuple[tuple[str, str], ...]:
+    if not parameters:
+        return ()
+    pairs = parameters.items() if isinstance(parameters, Mapping) else parameters
+    found = []
+    for name, value in pairs:
+        if not isinstance(name, str) or "." not in name:
+            raise UsageError(f"parameters: {name!r} is not 'INSTANCE.VARIABLE'")
+        found.append((name.strip(), value if isinstance(value, str) else value_text(value)))
+    return tuple(found)
+
+
+def _grid_specs(grid: Mapping[str, Any] | Sequence[str] | None) -> list[str]:
+    """``{"a.b": [1, 2]}`` or ``{"a.b": "0:1:5"}`` or ``["a.b=1,2"]`` -> spec strings."""
+    if not grid:
+        return []
+    if isinstance(grid, Mapping):
+        specs = []
+        for name, values in grid.items():
+            if isinstance(values, str):
+                specs.append(f"{name}={values}")
+            else:
+                texts = [value_text(v) for v in values]
+                if any("," in t for t in texts):
+                    raise UsageError(f"grid {name}: a value holds a comma; give the cases "
+                                     "as a list of dicts instead")
+                specs.append(f"{name}={','.join(texts)}")
+        return specs
+    return [str(spec) for spec in grid]
+
+
+def _case_source(cases: Any) -> tuple[Path | None, list[tuple[str, dict[str, str]]] | None]:
+    """A case file path, or a list of dicts / a DataFrame of cases."""
+    if cases is None:
+        return None, None
+    if isinstance(cases, (str, os.PathLike)):
+        return Path(cases), None
+    rows = cases.to_dict("records") if hasattr(cases, "to_dict") else list(cases)
+    found = []
+    for k, row in enumerate(rows):
+        if not isinstance(row, Mapping):
+            raise UsageError(f"cases[{k}]: {type(row).__name__} is not a mapping of "
+                             "INSTANCE.VARIABLE to value")
+        found.append((f"cases[{k}]", {str(n): v if isinstance(v, str) else value_text(v)
+                                      for n, v in row.items()}))
+    if not found:
+        raise UsageError("cases: no case given")
+    return None, found
+
+
+def _metrics(metrics: Iterable[Any], metric_files: Iterable[Path | str]) -> list[Metric]:
+    from .metrics import Metric, parse_metric, read_metric_file
+
+    found: list[Metric] = []
+    for path in metric_files:
+        found += read_metric_file(Path(path))
+    for item in metrics:
+        found.append(item if isinstance(item, Metric) else parse_metric(str(item)))
+    names = [m.name for m in found]
+    for metric in found:
+        if names.count(metric.name) > 1:
+            raise UsageError(f"{metric.source}: metric '{metric.name}' is defined twice")
+        if metric.name in RESERVED or "." in metric.name:
+            raise UsageError(f"{metric.source}: metric name '{metric.name}' is a column of "
+                             "the table itself (choose another name)")
+    return found
+
+
+def _parameter_kinds(system: Any, names: Iterable[str]) -> dict[str, tuple[str, str | None]]:
+    """Per varied variable: (FMI type, unit) for the table's column types."""
+    from .system import split_instance_name, unit_name
+
+    kinds = {}
+    for name in names:
+        split = split_instance_name(name, system.components)
+        var = system.components[split[0]].variables[split[1]] if split else None
+        kinds[name] = (var.type, unit_name(var)) if var is not None else ("String", None)
+    return kinds
+
+
+def _typed(text: str, kind: str) -> Any:
+    try:
+        if kind == "Real":
+            return float(text)
+        if kind == "Integer":
+            return int(text)
+        if kind == "Boolean":
+            return text.strip().lower() in ("true", "1")
+        if kind == "Enumeration":
+            return int(text)
+    except ValueError:
+        pass
+    return text
+
+
+class _Table:
+    """The sweep's table in memory, written atomically to Parquet and CSV."""
+
+    def __init__(self, folder: Path | None, parameters: Sequence[str],
+                 kinds: Mapping[str, tuple[str, str | None]], metrics: Sequence[str],
+                 units: dict[str, str | None]) -> None:
+        self.folder = folder
+        self.parameters = list(parameters)
+        self.kinds = dict(kinds)
+        self.metrics = list(metrics)
+        self.units = units
+        self.rows: list[dict[str, Any]] = []
+        self.written_at = 0.0
+        self.dirty = False
+
+    def add(self, row: dict[str, Any]) -> None:
+        self.rows.append(row)
+        self.dirty = True
+
+    def frame(self) -> pandas.DataFrame:
+        import pandas as pd
+
+        columns = ["case", "case_id", *self.parameters, *self.metrics, *STATUS_COLUMNS]
+        for row in self.rows:
+            for name in row:
+                if name not in columns:
+                    columns.append(name)
+        frame = pd.DataFrame(sorted(self.rows, key=lambda r: r["case"]), columns=columns)
+        for name in self.parameters:
+            kind = self.kinds.get(name, ("String", None))[0]
+            if kind == "Boolean":
+                frame[name] = frame[name].astype("boolean")
+            elif kind in ("Integer", "Enumeration") and all(
+                    isinstance(v, (int, np.integer)) for v in frame[name].dropna()):
+                frame[name] = frame[name].astype("Int64")
+        for name in self.metrics:
+            frame[name] = frame[name].astype(float)
+        frame = frame.reset_index(drop=True)
+        frame.attrs["units"] = {name: self.units.get(name) for name in frame.columns
+                                if name in self.units}
+        return frame
+
+    def write(self, force: bool = False) -> None:
+        if self.folder is None or not (self.dirty or force):
+            return
+        if not force and time.monotonic() - self.written_at < WRITE_INTERVAL:
+            return
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        from .outputs import write_atomically
+
+        frame = self.frame()
+        table = pa.Table.from_pandas(frame, preserve_index=False)
+        units = json.dumps(frame.attrs["units"], sort_keys=True)
+        table = table.replace_schema_metadata({**(table.schema.metadata or {}),
+                                               b"orchestrator.units": units.encode()})
+        sink = pa.BufferOutputStream()
+        pq.write_table(table, sink)
+        write_atomically(self.folder / TABLE, sink.getvalue().to_pybytes())
+        write_atomically(self.folder / CSV_TABLE, frame.to_csv(index=False).encode())
+        write_atomically(self.folder / UNITS_FILE, (units + "\n").encode())
+        self.written_at, self.dirty = time.monotonic(), False
+
+
+def read_table(folder: Path | str) -> pandas.DataFrame:
+    """``DIR/cases.parquet`` as a DataFrame, units in ``attrs["units"]``."""
+    import pyarrow.parquet as pq
+
+    path = Path(folder) / TABLE
+    try:
+        table = pq.read_table(path)
+    except FileNotFoundError:
+        raise UsageError(f"{path}: no such file") from None
+    except Exception as err:  # pyarrow raises several types for a damaged file
+        raise UsageError(f"{path}: not a readable sweep table: {one_line(err)}") from None
+    frame = table.to_pandas()
+    raw = (table.schema.metadata or {}).get(b"orchestrator.units", b"{}")
+    frame.attrs["units"] = json.loads(raw)
+    return frame
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    from .outputs import write_atomically
+
+    write_atomically(path, (json.dumps(data, indent=1, default=str) + "\n").encode())
+
+
+def _write_results(path: Path, results: Mapping[str, np.ndarray],
+                   units: Mapping[str, str | None]) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from .outputs import write_atomically
+
+    table = pa.table({name: np.asarray(values) for name, values in results.items()})
+    table = table.replace_schema_metadata({b"orchestrator.units": json.dumps(
+        {name: units.get(name) for name in results}, sort_keys=True).encode()})
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink)
+    write_atomically(path, sink.getvalue().to_pybytes())
+
+
+class _Stop:
+    """SIGINT/SIGTERM/SIGHUP end the sweep: the first one raises :class:`Interrupted`
+    (exit 128 + signal) in the main thread — at once while it waits for cases, after
+    the row being recorded when it arrives then (no half-written table or record)."""
+
+    def __init__(self) -> None:
+        self.signum = 0
+        self.holding = 0
+        self.raised = False
+
+    def handler(self, signum: int, frame: Any) -> None:
+        if self.signum:  # the first signal ends the sweep; cleanup is not cut short
+            return
+        self.signum = signum
+        if not self.holding:
+            self._raise()
+
+    def _raise(self) -> None:
+        self.raised = True
+        raise Interrupted(self.signum)
+
+    @contextlib.contextmanager
+    def hold(self) -> Iterator[None]:
+        """Defer a signal until the block is done."""
+        self.holding += 1
+        try:
+            yield
+        finally:
+            self.holding -= 1
+        if not self.holding and self.signum and not self.raised:
+            self._raise()
+
+
+@contextlib.contextmanager
+def _signals() -> Iterator[_Stop]:
+    """Install :class:`_Stop`'s handler (main thread only; elsewhere it never fires)."""
+    from .interrupts import SIGNALS
+
+    stop = _Stop()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+    previous = {s: signal.signal(s, stop.handler) for s in SIGNALS}
+    try:
+        yield stop
+    finally:
+        for s, old in previous.items():
+            signal.signal(s, old)
+
+
+@contextlib.contextmanager
+def _client(workers: int | None, scheduler: str | None, cases: int) -> Iterator[Any]:
+    """A dask Client: on the cluster at ``scheduler`` (an address or a scheduler file),
+    else on a LocalCluster of ``workers`` processes with one thread each."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            if Path(scheduler).is_file():
+                client = Client(scheduler_file=scheduler, timeout="30s")
+            else:
+                client = Client(scheduler, timeout="30s")
+        except (OSError, TimeoutError, ValueError) as err:
+            raise UsageError(f"--scheduler {scheduler}: cannot connect: {one_line(err)}") \
+                from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    count = workers if workers is not None else (os.cpu_count() or 1)
+    if count < 1:
+        raise UsageError(f"--workers {count}: must be at least 1")
+    # The worker processes are started with SIGINT ignored (inherited): a terminal's
+    # Ctrl-C reaches the whole process group, and only this process must act on it (it
+    # cancels the cases and closes the cluster, which ends the workers).
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        cluster = LocalCluster(n_workers=max(1, min(count, cases)), threads_per_worker=1,
+                               processes=True, dashboard_address=None,
+                               # no dashboard; its HTTP server (health, metrics) on a free
+                               # port rather than a warning when 8787 is taken
+                               scheduler_kwargs={"dashboard_address": ":0"},
+                               # a worker crash is the case's row, not a log on stderr
+                               silence_logs=logging.CRITICAL)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
+    try:
+        client = Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+    finally:
+        cluster.close()
+
+
+class _Progress:
+    """A tqdm bar over cases (with ETA and the count of failed cases), on a terminal
+    only (as the run command's bar)."""
+
+    def __init__(self, total: int, enabled: bool | None, stream: Any = None) -> None:
+        self.bar = None
+        self.failed = 0
+        stream = stream or sys.stderr
+        if enabled is None:
+            enabled = stream.isatty()
+        if enabled and total:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, file=stream, unit="case", desc="cases",
+                            mininterval=0.25, dynamic_ncols=True)
+
+    def update(self, failed: bool) -> None:
+        if self.bar is not None:
+            if failed:
+                self.failed += 1
+                self.bar.set_postfix_str(f"{self.failed} failed", refresh=False)
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def sweep(path: Path | str, cases: Any = None, *,
+          grid: Mapping[str, Any] | Sequence[str] | None = None,
+          sample: int | None = None,
+          distributions: Mapping[str, str] | Sequence[str] | None = None,
+          lhs: bool = False, seed: int | None = None,
+          metrics: Sequence[Any] = (), metric_files: Sequence[Path | str] = (),
+          parameters: Mapping[str, Any] | Sequence[tuple[str, Any]] | None = None,
+          parameter_sets: Sequence[Path | str] = (),
+          stop_time: float | None = None, step_size: float | None = None,
+          algorithm: str | None = None, event_times: Sequence[float] = (),
+          strict: bool = False, step_timeout: float | None = None,
+          workers: int | None = None, scheduler: str | None = None,
+          output_dir: Path | str | None = None, resume: bool = False,
+          keep_results: bool = False, variables: str | Sequence[str] | None = None,
+          progress: bool | None = None,
+          on_case: Any = None, reuse: bool = True) -> pandas.DataFrame:
+    """Run one SSP system over many cases on dask.distributed; one row per case.
+
+    Parameters
+    ----------
+    path : Path or str
+        ``.ssp`` archive, SSP folder or ``.ssd`` file (built first when
+        :func:`orchestrator.artifacts.ensure_built` knows how).
+    cases : path, list of dict or DataFrame, optional
+        A case file (CSV, header of ``INSTANCE.VARIABLE`` names, one case a row), or
+        the cases themselves (``[{"gain.k": 2}, ...]``).
+    grid : mapping or sequence of str, optional
+        ``{"gain.k": [1, 2, 3], "ramp.slope": "0:1:5"}`` (values, or ``start:stop:count``
+        for ``count`` evenly spaced values), or ``["gain.k=1,2,3"]``: the full factorial.
+    sample : int, optional
+        Draw this many cases from ``distributions``.
+    distributions : mapping or sequence of str
+        ``{"gain.k": "uniform(1, 2)"}``: ``uniform(a,b)``, ``normal(mu,sigma)``,
+        ``lognormal(mu,sigma)``, ``loguniform(a,b)``, ``triangular(a,mode,b)``,
+        ``choice(v1,...)``.
+    lhs : bool
+        Latin hypercube instead of independent draws.
+    seed : int, optional
+        Seed of the sample (default 0): the same seed gives the same cases.
+    metrics : sequence of str or Metric
+        ``"NAME=EXPR"`` (docs/metrics.md), computed on each case's result.
+    metric_files : sequence of path
+        Files of metrics, one ``NAME=EXPR`` a line.
+    parameters, parameter_sets, stop_time, step_size, algorithm, event_times, strict
+        As for :func:`orchestrator.simulate`, common to every case (a case's own values
+        are applied after ``parameters``).
+    step_timeout : float, optional
+        Fail a case (its row, not the sweep) when one FMI call takes longer [s].
+    workers : int, optional
+        Processes of the LocalCluster started for the sweep (default: the CPU count,
+        at most one per case).
+    scheduler : str, optional
+        Address (``tcp://host:8786``) or scheduler file of an existing dask cluster;
+        ``workers`` is then ignored.
+    output_dir : Path or str, optional
+        Write the table, run records (and results) there as cases finish.
+    resume : bool
+        Skip the cases whose id is already in ``output_dir``'s table.
+    keep_results : bool
+        Keep each case's time series (``variables``, default every output) in
+        ``output_dir/results/<case_id>.parquet``.
+    variables : str or sequence of str, optional
+        Result columns (names or patterns) to keep; the metrics' columns are always
+        recorded.
+    progress : bool, optional
+        Progress bar over cases (default: when stderr is a terminal).
+    on_case : callable, optional
+        Called with each finished row (a dict) on the client.
+    reuse : bool
+        Keep each worker's FMU instances from case to case (``fmi2Reset``, the default);
+        ``False`` instantiates them afresh for every case (for comparison).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per case, ordered by ``case``: ``case``, ``case_id``, the varied
+        parameters, the metrics, ``status`` (completed/failed), ``verdict``, ``error``,
+        ``warnings``, timings, ``worker`` and ``run_record`` (relative to
+        ``output_dir``). ``df.attrs["units"]`` maps parameters and metrics to units.
+
+    Raises
+    ------
+    InputError
+        A bad case, value, metric or option (before any case runs).
+    Interrupted
+        SIGINT/SIGTERM/SIGHUP: pending cases cancelled, finished ones kept.
+    """
+    from .api import _number, _variables
+    from .artifacts import ensure_built
+    from .master import DEFAULT_STEP_SIZE
+    from .metrics import check_metrics, result_units
+    from .provenance import sha256_file
+    from .run import RunSettings, _assemble, _columns, _experiment, summary_values
+    from .ssp import open_ssp
+    from .system import unit_name
+
+    path = Path(path)
+    stop_time = _number("stop_time", stop_time)
+    step_size = _number("step_size", step_size)
+    step_timeout = _number("step_timeout", step_timeout)
+    if step_timeout is not None and not step_timeout > 0:
+        raise UsageError(f"--step-timeout {step_timeout!r} must be a positive number of "
+                         "seconds")
+    if resume and output_dir is None:
+        raise UsageError("--resume needs -o DIR (the table of the sweep to continue)")
+    if keep_results and output_dir is None:
+        raise UsageError("--keep-results needs -o DIR (where the time series go)")
+    common = _as_overrides(parameters)
+    sets = tuple(Path(p) for p in parameter_sets)
+    for ssv in sets:
+        if not ssv.is_file():
+            raise UsageError(f"--parameter-set {ssv}: no such file")
+    chosen = _variables(variables)
+    metric_list = _metrics(metrics, metric_files)
+    if isinstance(distributions, Mapping):
+        dist_specs = [f"{n}={d}" for n, d in distributions.items()]
+    else:
+        dist_specs = list(distributions or ())
+    case_file, case_rows = _case_source(cases)
+    case_list = build_cases(grid=_grid_specs(grid), cases_file=case_file,
+                            case_rows=case_rows, sample_count=sample,
+                            distributions=dist_specs, seed=seed, lhs=lhs, common=common)
+    ensure_built(path)
+    settings = RunSettings(stop_time=stop_time, step_size=step_size, algorithm=algorithm,
+                           overrides=common, parameter_sets=sets, strict=bool(strict))
+    with open_ssp(path) as desc:
+        system = _assemble(desc, settings)  # the common values: refused here if bad
+        summary_values(system)
+        check_cases(case_list, system)
+        start, stop = _experiment(desc, settings)
+        step = step_size if step_size is not None else (desc.step_size or DEFAULT_STEP_SIZE)
+        chosen_algorithm = algorithm or desc.algorithm or "gauss-seidel"
+        outputs = {f"{c}.{v}": unit_name(system.components[c].variables[v])
+                   for c, v in system.columns()}
+        kept = [f"{c}.{v}" for c, v in _columns(system, chosen)] if chosen else None
+        check_metrics(metric_list, outputs, start_time=start, stop_time=stop)
+        metric_units = result_units(metric_list, outputs)
+        varied = [n for c in case_list for n, _ in c.overrides[len(common):]]
+        varied = list(dict.fromkeys(varied))
+        kinds = _parameter_kinds(system, varied)
+    needed = sorted({c for m in metric_list for c in m.columns()})
+    run_variables = None  # every output: what a case keeps without --variables
+    if kept is not None:
+        run_variables = tuple(dict.fromkeys([*kept, *needed]))
+    elif needed and not keep_results:  # only what the metrics read is recorded
+        run_variables = tuple(needed)
+    name, data = _packed(path)
+    digest = hashlib.sha256(data).hexdigest()
+    set_digests = [sha256_file(p) for p in sets]
+    inputs = {"system": digest, "parameter_sets": set_digests, "start_time": start,
+              "stop_time": stop, "step_size": step, "algorithm": chosen_algorithm,
+              "event_times": sorted(float(t) for t in event_times), "strict": bool(strict)}
+    input_record = {"input": {"path": str(path.resolve()),
+                              "kind": "archive" if path.is_file() and
+                              path.suffix.lower() != ".ssd" else "folder",
+                              "sha256": digest}}
+    spec = SweepSpec(name=name, digest=digest,
+                     parameter_sets=tuple((str(p.resolve()), p.read_bytes()) for p in sets),
+                     stop_time=stop_time, step_size=step_size, algorithm=algorithm,
+                     event_times=tuple(float(t) for t in event_times), strict=bool(strict),
+                     variables=run_variables, metrics=tuple(metric_list),
+                     keep=(tuple(kept) if kept else tuple(outputs)) if keep_results else None,
+                     step_timeout=step_timeout, input_record=input_record,
+                     reuse=bool(reuse),
+                     plugin=f"orchestrate-system-{digest[:16]}-{os.urandom(4).hex()}")
+    ids = [case_id(inputs, c.overrides) for c in case_list]
+    units = {n: kinds[n][1] for n in varied} | dict(metric_units)
+    folder = Path(output_dir) if output_dir is not None else None
+    table = _Table(folder, varied, kinds, [m.name for m in metric_list], units)
+    manifest = {"schema": 1, "input": input_record["input"], "inputs": inputs,
+                "common": [list(p) for p in common],
+                "parameter_sets": [str(p.resolve()) for p in sets],
+                "metrics": [{"name": m.name, "expression": m.expression}
+                            for m in metric_list],
+                "variables": list(kept) if kept else None, "cases": len(case_list),
+                "seed": seed, "lhs": bool(lhs)}
+    with contextlib.ExitStack() as stack:
+        done: set[str] = set()
+        if folder is not None:
+            from .outputs import input_files
+
+            done = _prepare_folder(folder, manifest, table, resume, stack,
+                                   input_files(path, sets))
+        todo = [(c, i) for c, i in zip(case_list, ids) if i not in done]
+        if todo:
+            _execute(todo, data, spec, table, workers, scheduler, progress, on_case, stack)
+        table.write(force=True)
+        return table.frame()
+
+
+def _prepare_folder(folder: Path, manifest: dict[str, Any], table: _Table, resume: bool,
+                    stack: contextlib.ExitStack, inputs: Sequence[Path]) -> set[str]:
+    """Create ``folder`` (locked for the sweep); with ``resume`` load its finished rows.
+    A table file that is one of the sweep's ``inputs`` is refused."""
+    from .outputs import OutputLock, check_outputs
+
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"-o {folder}: exists and is not a folder")
+    check_outputs([("-o", folder / name) for name in (TABLE, CSV_TABLE, UNITS_FILE, MANIFEST)],
+                  inputs)
+    folder.mkdir(parents=True, exist_ok=True)
+    stack.enter_context(OutputLock(folder / TABLE))
+    done: set[str] = set()
+    if (folder / TABLE).exists():
+        previous = read_table(folder)
+        if not resume and len(previous):  # an empty table (no case ever finished) is free
+            raise UsageError(f"-o {folder}: holds a sweep already ({TABLE}); give --resume "
+                             "to continue it or choose another folder")
+        old = _read_manifest(folder)
+        if old is not None and old.get("metrics") != manifest["metrics"]:
+            raise UsageError(f"--resume {folder}: the metrics differ from the sweep's in "
+                             f"{MANIFEST}; resume with the same metrics")
+        for row in previous.to_dict("records"):
+            table.rows.append(row)
+            done.add(str(row["case_id"]))
+        table.units = {**previous.attrs.get("units", {}), **table.units}
+    (folder / RUNS).mkdir(exist_ok=True)
+    _write_json(folder / MANIFEST, manifest)
+    return done
+
+
+def _read_manifest(folder: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads((folder / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _execute(todo: Sequence[tuple[Case, str]], data: bytes, spec: SweepSpec, table: _Table,
+             workers: int | None, scheduler: str | None, progress: bool | None,
+             on_case: Any, stack: contextlib.ExitStack) -> None:
+    """Submit the cases (a bounded number ahead), collect rows as they finish."""
+    from distributed import as_completed
+
+    folder = table.folder
+    bar = _Progress(len(todo), progress)
+    stack.callback(bar.close)
+    stack.callback(table.write, True)  # runs before the cluster closes: rows kept first
+    stop = stack.enter_context(_signals())
+    client = stack.enter_context(_client(workers, scheduler, len(todo)))
+    stack.callback(table.write, True)
+    plugin = SystemPlugin(spec.plugin, spec.digest, data)
+    client.register_plugin(plugin, name=plugin.name)
+    stack.callback(_unregister, client, plugin.name)
+    width = max(1, IN_FLIGHT_PER_WORKER * max(1, len(client.scheduler_info()["workers"])))
+    pending = iter(todo)
+    cases = {}
+    finished = as_completed()
+
+    def submit() -> bool:
+        try:
+            case, identifier = next(pending)
+        except StopIteration:
+            return False
+        future = client.submit(run_case, spec, identifier, case.overrides,
+                               key=f"orchestrate-case-{identifier}-{time.monotonic_ns()}",
+                               pure=False, retries=0)
+        cases[future.key] = (case, identifier)
+        finished.add(future)
+        return True
+
+    try:
+        for _ in range(width):
+            if not submit():
+                break
+        for future in finished:
+            case, identifier = cases.pop(future.key)
+            with stop.hold():
+                row = _collect(future, case, identifier, spec, table, folder)
+                table.add(row)
+                table.write()
+            bar.update(row["status"] != "completed")
+            if on_case is not None:
+                on_case(row)
+            submit()
+    finally:  # cancelled before the cluster closes: no case is left to run or recover
+        client.cancel(list(finished.futures), force=True)
+
+
+def _unregister(client: Any, name: str) -> None:
+    """Remove the system's plugin (its workers free the kept system) after the sweep."""
+    with contextlib.suppress(Exception):  # a cluster already gone has nothing to free
+        client.unregister_worker_plugin(name)
+
+
+def _collect(future: Any, case: Case, identifier: str, spec: SweepSpec, table: _Table,
+             folder: Path | None) -> dict[str, Any]:
+    """A finished future -> the case's row (its record and results written)."""
+    try:
+        outcome = future.result()
+    except Exception as err:  # the worker died (KilledWorker) or the task was lost
+        if type(err).__name__ == "KilledWorker":
+            why = ("its worker process died each time it ran the case (a crash in an "
+                   "FMU?); dask gave up (KilledWorker)")
+        else:
+            why = f"the case's worker failed: {type(err).__name__}: {err}"
+        outcome = {"row": {"case_id": identifier, "status": "failed", "verdict": "failed",
+                           "error": one_line(why),
+                           **{m.name: math.nan for m in spec.metrics}},
+                   "units": {}, "record": None, "results": None}
+    row = dict(outcome["row"])
+    row["case"] = case.index
+    values = case.values
+    for name in table.parameters:
+        if name in values:
+            row[name] = _typed(values[name], table.kinds.get(name, ("String", None))[0])
+    for name, unit in outcome["units"].items():
+        table.units.setdefault(name, unit)
+    row["run_record"] = ""
+    if folder is not None:
+        if outcome["record"] is not None:
+            relative = f"{RUNS}/{identifier}.run.json"
+            _write_json(folder / relative, outcome["record"])
+            row["run_record"] = relative
+        if outcome["results"] is not None:
+            (folder / RESULTS).mkdir(exist_ok=True)
+            _write_results(folder / RESULTS / f"{identifier}.parquet", outcome["results"],
+                           outcome["units"])
+    return row
+
+
+def read_results(folder: Path | str, identifier: str) -> pandas.DataFrame:
+    """A kept case's time series (``DIR/results/<case_id>.parquet``), indexed by time."""
+    import pyarrow.parquet as pq
+
+    path = Path(folder) / RESULTS / f"{identifier}.parquet"
+    try:
+        table = pq.read_table(path)
+    except FileNotFoundError:
+        raise UsageError(f"{path}: no such file (was the sweep run with --keep-results?)") \
+            from None
+    frame = table.to_pandas().set_index("time")
+    frame.attrs["units"] = json.loads((table.schema.metadata or {}).get(
+        b"orchestrator.units", b"{}"))
+    return frame
+
+
+__all__ = ["sweep", "read_table", "read_results"]

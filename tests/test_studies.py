@@ -1,0 +1,218 @@
+"""arm2's studies without the sweeps: the cases they generate, the metrics they ask for
+(checked against the real system) and their analysis of a table, on hand-made tables
+with answers worked out by hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from arm2.studies import common, motion_time, robustness
+
+PI = math.pi
+
+
+def test_the_plan_and_limits_are_read_from_the_parameter_sets() -> None:
+    plan = common.table1()
+    assert plan.times == (0.0, 5.0, 10.0, 15.0)
+    assert plan.via["rotation"] == (-PI / 2, PI / 2, PI / 2, PI / 2)
+    assert plan.via["lateral"] == (0.0085, 0.0085, 0.1865, 0.1865)
+    assert common.slope_deg() == 10.0 and common.supply_voltage() == 24.0
+
+
+def test_each_segment_moves_its_table1_joints_only() -> None:
+    found = motion_time.segments()
+    assert [s["moving"] for s in found] == [("rotation", "stretch"), ("lateral",),
+                                           ("vertical",)]
+    assert found[1]["label"] == "lateral (5-10 s)"
+    case = motion_time.segment_case(found[2], 3, 1.25)
+    assert case == {"planner.order": "3", "planner.via_times": "0 1.25",
+                    "planner.rotation.via": "1.5707963267948966 1.5707963267948966",
+                    "planner.stretch.via": "0.4655 0.4655",
+                    "planner.lateral.via": "0.1865 0.1865",
+                    "planner.vertical.via": "-0.1585 -0.001"}
+
+
+def _row(segment: int, order: int, duration: float, *, peak: float = 10.0, sat: float = 0.0,
+         rot_err: float = 1e-6, lin_err: float = 1e-7, tilt: tuple[float, float] = (8.0, 10.0),
+         status: str = "completed") -> dict:
+    segment_list = motion_time.segments()
+    row = {**motion_time.segment_case(segment_list[segment], order, duration),
+           "status": status, "tilt_min": tilt[0], "tilt_max": tilt[1]}
+    for joint in common.JOINTS:
+        row[f"peak_U_{joint}"] = peak if joint == "rotation" else 1.0
+        row[f"saturation_{joint}"] = sat if joint == "stretch" else 0.0
+        row[f"track_err_{joint}"] = rot_err if joint == "rotation" else lin_err
+    return row
+
+
+def _assessed(rows: list[dict]) -> pd.DataFrame:
+    table = motion_time.identify(pd.DataFrame(rows), motion_time.segments())
+    return motion_time.assess(table, slope=10.0, u_max=24.0, tilt_limit=3.0)
+
+
+def test_margins_and_feasibility_by_hand() -> None:
+    frame = _assessed([
+        _row(0, 5, 2.0, peak=18.0, rot_err=5e-4, tilt=(7.5, 10.2)),  # all inside
+        _row(0, 5, 1.0, peak=23.0, sat=0.004),                          # saturated
+        _row(0, 5, 1.5, lin_err=2e-4),                                  # tracks 2x the bound
+        _row(0, 5, 1.2, tilt=(6.9, 10.0)),                              # tilt 3.1 deg off
+        _row(0, 5, 0.9, status="failed"),
+    ])
+    first = frame.iloc[0]
+    assert (first["segment"], first["order"], first["duration"]) == (0, 5, 2.0)
+    assert first["voltage_margin"] == 6.0 and first["margin_voltage"] == 0.25
+    assert first["tracking_ratio"] == pytest.approx(0.5, rel=1e-12)
+    assert first["tilt_deviation"] == pytest.approx(2.5, rel=1e-12)  # 10 - 7.5
+    assert first["margin_tilt"] == pytest.approx(1 - 2.5 / 3, rel=1e-12)
+    assert first["binding"] == "tilt" and bool(first["feasible"])
+    assert list(frame["feasible"]) == [True, False, False, False, False]
+    assert list(frame["binding"]) == ["tilt", "saturation", "tracking", "tilt", "run failed"]
+    assert frame.iloc[2]["tracking_ratio"] == pytest.approx(2.0, rel=1e-12)
+
+
+def test_a_failed_run_without_metrics_is_infeasible() -> None:
+    failed = _row(0, 5, 1.0, status="failed")
+    failed.update({name: math.nan for name in failed
+                   if name.startswith(("peak_U_", "saturation_", "track_err_", "tilt_"))})
+    frame = _assessed([failed, _row(0, 5, 2.0)])
+    assert list(frame["feasible"]) == [False, True]
+    assert frame.iloc[0]["binding"] == "run failed"
+
+
+def test_brackets_refinement_and_the_shortest_duration() -> None:
+    rows = [_row(1, 3, t, sat=0.01 if t < 2.4 else 0.0) for t in (1.0, 2.0, 3.0, 4.0)]
+    rows += [_row(1, 5, t, sat=0.01 if t < 2.9 else 0.0) for t in (1.0, 2.0, 3.0, 4.0)]
+    frame = _assessed(rows)
+    found = motion_time.brackets(frame)
+    assert found[(1, 3)] == {"shortest": 3.0, "below": 2.0, "monotone": True}
+    new = motion_time.refine(frame, points=4)
+    assert new == {(1, 3): [2.2, 2.4, 2.6, 2.8], (1, 5): [2.2, 2.4, 2.6, 2.8]}
+    frame = _assessed(rows + [_row(1, 3, t, sat=0.01 if t < 2.4 else 0.0) for t in new[(1, 3)]]
+                      + [_row(1, 5, t, sat=0.01 if t < 2.9 else 0.0) for t in new[(1, 5)]])
+    found = motion_time.brackets(frame)
+    assert found[(1, 3)] == {"shortest": 2.4, "below": 2.2, "monotone": True}
+    assert found[(1, 5)] == {"shortest": 3.0, "below": 2.8, "monotone": True}
+    rows_ = motion_time.summary(frame, motion_time.segments())
+    lateral = [r for r in rows_ if r["segment"] == 1]
+    assert [r["fails_below_by"] for r in lateral] == ["saturation", "saturation"]
+    assert motion_time.conclusion(lateral) == [
+        "* lateral (5-10 s): the cubic plan allows the shorter motion, 2.4 s against 3 s "
+        "for the quintic (20 % shorter)."]
+    # a refinement step below the resolution stops the search
+    assert motion_time.refine(frame, points=4, resolution=0.25) == {}
+
+
+def test_a_feasible_duration_below_an_infeasible_one_is_flagged() -> None:
+    frame = _assessed([_row(2, 5, 1.0), _row(2, 5, 2.0, sat=0.1), _row(2, 5, 3.0)])
+    assert motion_time.brackets(frame)[(2, 5)] == {"shortest": 3.0, "below": 2.0,
+                                                  "monotone": False}
+
+
+def test_other_tilt_limits_from_the_same_table() -> None:
+    rows = [_row(0, 5, 1.0, tilt=(7.2, 10.0)), _row(0, 5, 2.0, tilt=(7.4, 10.0)),
+            _row(0, 5, 3.0, tilt=(7.6, 10.0))]
+    found = motion_time.shortest_for_limits(_assessed(rows), (2.5, 2.7, 3.0), slope=10.0,
+                                            u_max=24.0)
+    assert {x: v[(0, 5)] for x, v in found.items()} == {2.5: 3.0, 2.7: 2.0, 3.0: 1.0}
+
+
+def test_body_sample_is_seeded_in_range_and_stratified() -> None:
+    bodies = robustness.sample_bodies(50, seed=7)
+    assert bodies == robustness.sample_bodies(50, seed=7)
+    assert bodies != robustness.sample_bodies(50, seed=8)
+    for name in ("I_body", "K_body", "h_base", "z_base"):
+        _, low, high, _, _ = robustness.RANGES[name]
+        values = np.array([b[name] for b in bodies])
+        assert values.min() >= low and values.max() <= high
+        # Latin hypercube: exactly one value in each of the 50 strata of probability
+        u = (np.log(values / low) / math.log(high / low)
+             if robustness.RANGES[name][0] == "loguniform" else (values - low) / (high - low))
+        assert sorted(np.floor(u * 50).astype(int)) == list(range(50))
+    zeta = [b["c_body"] / (2 * math.sqrt(b["K_body"] * b["I_body"])) for b in bodies]
+    assert 0.03 <= min(zeta) and max(zeta) <= 0.30
+    assert all(type(v) is float for b in bodies for v in b.values())
+
+
+def test_nominal_body_and_paired_cases() -> None:
+    nominal = robustness.nominal_body()
+    assert nominal == {"I_body": 6.0, "K_body": 235.0, "c_body": 7.5, "h_base": 0.3,
+                       "z_base": 0.0}
+    # the shipped damping ratio lies inside the sampled range
+    assert 0.03 < 7.5 / (2 * math.sqrt(235.0 * 6.0)) < 0.30
+    cases = robustness.cases([nominal])
+    assert cases == [{"planner.order": "3", "body.I_body": "6.0", "body.K_body": "235.0",
+                      "body.c_body": "7.5", "body.h_base": "0.3", "body.z_base": "0.0"},
+                     {"planner.order": "5", "body.I_body": "6.0", "body.K_body": "235.0",
+                      "body.c_body": "7.5", "body.h_base": "0.3", "body.z_base": "0.0"}]
+
+
+def test_sequential_plan_moves_one_joint_per_segment() -> None:
+    parameters, stop = robustness.plan_parameters()
+    assert stop == 20.0 and parameters["planner.via_times"] == "0.0 5.0 10.0 15.0 20.0"
+    assert parameters["planner.stretch.via"] == "0.3155 0.3155 0.4655 0.4655 0.4655"
+    assert [(a["action"], a["window"]) for a in robustness.actions()] == [
+        ("rotation", (0.0, 5.0)), ("stretch", (5.0, 10.0)), ("lateral", (10.0, 15.0)),
+        ("vertical", (15.0, 20.0))]
+
+
+def test_paired_analysis_by_hand() -> None:
+    acts = robustness.actions()[:1]
+    rows = []
+    # four bodies: quintic smaller in 3 of them; one body's cubic run failed (dropped)
+    for k, (cubic, quintic) in enumerate([(1.0, 0.9), (2.0, 1.5), (1.0, 1.2), (3.0, 2.0)]):
+        body = {c: float(k) for c in robustness.BODY_COLUMNS}
+        rows.append({**body, "planner.order": 3, "status": "completed",
+                     "tilt_range_rotation": cubic})
+        rows.append({**body, "planner.order": 5, "status": "completed",
+                     "tilt_range_rotation": quintic})
+    rows.append({**{c: 9.0 for c in robustness.BODY_COLUMNS}, "planner.order": 3,
+                 "status": "failed", "tilt_range_rotation": math.nan})
+    rows.append({**{c: 9.0 for c in robustness.BODY_COLUMNS}, "planner.order": 5,
+                 "status": "completed", "tilt_range_rotation": 0.1})
+    pairs = robustness.paired(pd.DataFrame(rows), acts)
+    assert len(pairs) == 4
+    (result,) = robustness.analyse(pairs, acts)
+    assert (result["quintic_smaller"], result["bodies"], result["probability"]) == (3, 4, 0.75)
+    # differences cubic - quintic: 0.1, 0.5, -0.2, 1.0 -> median (0.1 + 0.5) / 2
+    assert result["median_difference"] == pytest.approx(0.3, rel=1e-12)
+    assert result["cubic"][0] == 1.0 and result["cubic"][-1] == 3.0
+    assert result["quintic"][3] == pytest.approx(1.35, rel=1e-12)  # median of 0.9 1.2 1.5 2
+
+
+def test_wilson_interval_known_values() -> None:
+    # Wilson 95 % intervals as tabulated (e.g. Newcombe 1998): 5/10 -> 0.2366-0.7634,
+    # 0/10 -> 0-0.2775, 10/10 -> 0.7225-1
+    assert common.wilson_interval(5, 10) == pytest.approx((0.2366, 0.7634), abs=5e-5)
+    assert common.wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=5e-5)
+    assert common.wilson_interval(10, 10) == pytest.approx((0.7225, 1.0), abs=5e-5)
+
+
+@pytest.mark.integration
+def test_the_studies_metrics_fit_the_system(arm2_ssp) -> None:
+    """Every metric of both studies parses and names real columns with the expected
+    units (the check a sweep makes before its first case)."""
+    from orchestrator.metrics import check_metrics, parse_metrics, result_units
+    from orchestrator.run import check
+    from orchestrator.system import unit_name
+
+    system = check(arm2_ssp)
+    outputs = {f"{c}.{v}": unit_name(system.components[c].variables[v])
+               for c, v in system.columns()}
+    for specs, stop in ((motion_time.metrics(), 8.0),
+                        (robustness.metrics(robustness.actions()), 20.0)):
+        metrics = parse_metrics(specs)
+        check_metrics(metrics, outputs, start_time=0.0, stop_time=stop)
+        units = result_units(metrics, outputs)
+        for name, unit in units.items():
+            if name.startswith("track_err_"):
+                assert unit == common.JOINT_UNIT[name.removeprefix("track_err_")], name
+            elif name.startswith("tilt_"):
+                assert unit == "deg", name
+            elif name.startswith("peak_U_"):
+                assert unit == "V", name
+            else:
+                assert unit == "s", name

@@ -1,0 +1,516 @@
+"""Sweeps on real dask clusters (orchestrator.sweep): a LocalCluster of processes, and a
+`dask scheduler` with two `dask worker` processes started here; results compared with
+the same cases run alone in fresh processes, failures, resume, the command line and
+Ctrl-C."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from fmpy.util import read_csv
+
+import orchestrator
+from orchestrator.errors import UsageError
+from orchestrator.sweeps import read_results, read_table
+from tests.ssp_helpers import component, connection, inline_parameters, write_ssd
+from tests.summary_system import build_fmus, system_folder
+
+pytestmark = pytest.mark.integration
+
+REPO = Path(__file__).resolve().parent.parent
+BIN = Path(sys.executable).parent
+ARM2_STOP = 0.15  # s: 150 steps of the arm2 system, about 0.15 s of wall time per case
+ARM2_METRICS = ("peak_U=max(abs(rotation.U_applied))", "q_end=final(rotation.q)",
+                "tilt_range=range(body.tilt)", "i_int=integral(rotation.i)")
+
+
+@pytest.fixture(scope="module")
+def cluster() -> Iterator[str]:
+    """A LocalCluster of two worker processes (one thread each), shared by the tests
+    that do not test the sweep's own LocalCluster."""
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as local:
+        yield local.scheduler_address
+
+
+@pytest.fixture(scope="module")
+def chain(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """ramp -> gain -> integrator (step 0.01 s, stop 0.2 s): x_n = k h^2 n (n + 1) / 2;
+    ``integrator.fail_at`` > 0 fails the run there, < 0 at initialization."""
+    tmp = tmp_path_factory.mktemp("sweep_chain")
+    folder = system_folder(tmp, build_fmus(tmp / "fmus"))
+    write_ssd(folder, [component("ramp", "CoRamp"),
+                       component("gain", "CoGain", bindings=inline_parameters({"k": 2.0})),
+                       component("integrator", "CoIntegrator")],
+              [connection("ramp.y", "gain.u"), connection("gain.y", "integrator.u")],
+              stop_time=0.2, step_size=0.01)
+    return folder
+
+
+def _alone(path: Path, overrides: dict[str, str], out: Path, stop: float) -> np.ndarray:
+    """The case run alone by `orchestrate` in a fresh process, every output (its CSV
+    round-trips every double exactly)."""
+    command = [str(BIN / "orchestrate"), str(path), "-o", str(out), "--stop-time", str(stop),
+               "-q"]
+    for name, text in overrides.items():
+        command += ["--set", f"{name}={text}"]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode in (0, 1), done.stderr
+    return read_csv(str(out))
+
+
+def test_local_cluster_cases_equal_the_same_cases_run_alone(arm2_ssp: Path, cluster: str,
+                                                            tmp_path: Path) -> None:
+    """The sweep's own LocalCluster of 2 processes, 3 cases (both plan orders, two drive
+    inertias): a worker runs a case on the instances it reset after another case, and
+    every column of every row, and every metric, is bit-identical to the case run alone
+    by `orchestrate` in a new process."""
+    out = tmp_path / "study"
+    cases = [{"planner.order": 3, "rotation.P": 8.0}, {"planner.order": 5, "rotation.P": 11.5},
+             {"planner.order": 3, "rotation.P": 11.5}]
+    table = orchestrator.sweep(arm2_ssp, cases, metrics=ARM2_METRICS, stop_time=ARM2_STOP,
+                               workers=2, output_dir=out, keep_results=True)
+    assert list(table["case"]) == [0, 1, 2]
+    assert (table["status"] == "completed").all()
+    per_worker = Counter(table["worker"])
+    assert max(per_worker.values()) >= 2  # a worker ran a case after another one
+    reset = []
+    assert table.attrs["units"] == {"planner.order": None, "rotation.P": "kg.m2",
+                                    "peak_U": "V", "q_end": "rad", "tilt_range": "deg",
+                                    "i_int": "A.s"}
+    for row in table.to_dict("records"):
+        overrides = {"planner.order": str(row["planner.order"]),
+                     "rotation.P": repr(row["rotation.P"])}
+        alone = _alone(arm2_ssp, overrides, tmp_path / f"{row['case_id']}.csv", ARM2_STOP)
+        kept = read_results(out, row["case_id"])
+        assert list(kept.columns) == list(alone.dtype.names[1:])  # every output
+        assert len(kept.columns) > 70 and len(kept) == 151
+        assert np.array_equal(kept.index.to_numpy(), alone["time"])
+        for name in kept.columns:  # all columns, all rows: bit-identical
+            assert np.array_equal(kept[name].to_numpy().astype(float),
+                                  alone[name].astype(float)), name
+        # The metrics against an independent numpy computation on the lone run.
+        assert row["peak_U"] == np.max(np.abs(alone["rotation.U_applied"]))
+        assert row["q_end"] == alone["rotation.q"][-1]
+        assert row["tilt_range"] == np.ptp(alone["body.tilt"])
+        # Trapezoid sums in another order: measured relative difference 0 to 2e-16.
+        assert row["i_int"] == pytest.approx(np.trapezoid(alone["rotation.i"],
+                                                          alone["time"]), rel=2e-15)
+        record = json.loads((out / row["run_record"]).read_text())
+        assert record["status"] == "completed"
+        assert record["sweep"]["case_id"] == row["case_id"]
+        reset.append(record["sweep"]["instances_reset"])
+        assert record["input"]["sha256"] == hashlib.sha256(arm2_ssp.read_bytes()).hexdigest()
+        settings = {(p["component"], p["variable"]): p for p in record["parameters"]}
+        assert settings[("rotation", "P")]["value"] == row["rotation.P"]
+    # Every case after a worker's first ran on its 6 instances reset (fmi2Reset).
+    assert sorted(reset) == [0] * len(per_worker) + [6] * (len(table) - len(per_worker))
+    # A metric-only sweep records only the metrics' columns: the same metrics.
+    lean = orchestrator.sweep(arm2_ssp, cases, metrics=ARM2_METRICS, stop_time=ARM2_STOP,
+                              scheduler=cluster)
+    names = [m.split("=")[0] for m in ARM2_METRICS]
+    assert lean[["case_id", *names]].equals(table[["case_id", *names]])
+    # The files: the same table in Parquet and CSV, units beside.
+    stored = read_table(out)
+    pd.testing.assert_frame_equal(stored, table, check_dtype=False)
+    assert stored.attrs["units"] == table.attrs["units"]
+    csv = pd.read_csv(out / "cases.csv")
+    assert list(csv["case_id"]) == list(table["case_id"])
+    assert list(csv["peak_U"]) == list(table["peak_U"])  # 17 digits: exact
+    assert json.loads((out / "cases.units.json").read_text()) == table.attrs["units"]
+
+
+def test_failing_cases_are_recorded_and_the_others_complete(chain: Path, cluster: str,
+                                                            tmp_path: Path) -> None:
+    out = tmp_path / "study"
+    # Failures first: a worker's later cases run after it freed the failed instances.
+    table = orchestrator.sweep(chain, grid={"integrator.fail_at": [0.05, -1.0, 0.0],
+                                            "gain.k": [1, 3]},
+                               metrics=["x_end=final(integrator.x)"], scheduler=cluster,
+                               output_dir=out)
+    assert len(table) == 6
+    by_case = {(r["integrator.fail_at"], r["gain.k"]): r for r in table.to_dict("records")}
+    h = 0.01
+    for k in (1.0, 3.0):
+        ok = by_case[(0.0, k)]
+        assert ok["status"] == "completed" and ok["error"] == ""
+        # x_n = k h^2 n (n + 1) / 2 at n = 20; measured relative error 1e-16 (rounding).
+        assert ok["x_end"] == pytest.approx(k * h**2 * 20 * 21 / 2, rel=1e-15)
+        failed = by_case[(0.05, k)]
+        assert failed["status"] == "failed" and failed["verdict"] == "failed"
+        assert failed["error"].startswith("component 'integrator' failed at t = 0.05 s: "
+                                          "fmi2DoStep")
+        assert "fail_at = 0.05" in failed["error"]
+        assert failed["end_time"] == pytest.approx(0.05, abs=1e-12)
+        refused = by_case[(-1.0, k)]
+        assert refused["status"] == "failed"
+        assert refused["error"].startswith("component 'integrator' failed to initialize")
+        assert "fail_at = -1.0 must be >= 0" in refused["error"]
+        assert np.isnan(refused["x_end"])
+        record = json.loads((out / failed["run_record"]).read_text())
+        assert record["status"] == "failed" and "fail_at = 0.05" in record["error"]
+    assert table.attrs["units"]["integrator.fail_at"] == "s"
+
+
+def test_resume_runs_only_the_missing_cases(chain: Path, cluster: str,
+                                            tmp_path: Path) -> None:
+    out = tmp_path / "study"
+    ran: list[str] = []
+    first = orchestrator.sweep(chain, grid={"gain.k": [1, 2]}, scheduler=cluster,
+                               output_dir=out, on_case=lambda row: ran.append(row["case_id"]))
+    assert len(ran) == 2
+    with pytest.raises(UsageError, match="holds a sweep already .*give --resume"):
+        orchestrator.sweep(chain, grid={"gain.k": [1, 2]}, scheduler=cluster,
+                           output_dir=out)
+    ran.clear()
+    second = orchestrator.sweep(chain, grid={"gain.k": [1, 2, 4, 8]}, scheduler=cluster,
+                                output_dir=out, resume=True,
+                                on_case=lambda row: ran.append(row["case_id"]))
+    assert len(ran) == 2 and set(ran).isdisjoint(first["case_id"])
+    assert len(second) == 4 and sorted(second["gain.k"]) == [1.0, 2.0, 4.0, 8.0]
+    kept = second[second["case_id"].isin(first["case_id"])]
+    # The finished rows were kept as they were (the same wall times: not run again).
+    assert sorted(kept["wall_seconds"]) == sorted(first["wall_seconds"])
+    ran.clear()
+    again = orchestrator.sweep(chain, grid={"gain.k": [1, 2, 4, 8]}, scheduler=cluster,
+                               output_dir=out, resume=True,
+                               on_case=lambda row: ran.append(row["case_id"]))
+    assert ran == [] and len(again) == 4
+    # A folder whose table has no row (a sweep that ended before its first case, e.g.
+    # on a scheduler it could not reach) is not "a sweep already".
+    from orchestrator.sweeps import _Table
+
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    _Table(empty, [], {}, [], {}).write(force=True)
+    assert len(read_table(empty)) == 0
+    assert len(orchestrator.sweep(chain, grid={"gain.k": [1]}, scheduler=cluster,
+                                  output_dir=empty)) == 1
+    # Another stop time is another case: nothing is skipped.
+    ran.clear()
+    orchestrator.sweep(chain, grid={"gain.k": [1, 2]}, scheduler=cluster, output_dir=out,
+                       resume=True, stop_time=0.1, on_case=lambda row: ran.append(row))
+    assert len(ran) == 2
+
+
+def test_bad_case_values_are_refused_before_anything_runs(chain: Path, arm2_ssp: Path,
+                                                          tmp_path: Path) -> None:
+    with pytest.raises(UsageError, match=r"^case 1 \(grid\): planner.order=7 -> "
+                                         r"planner.order: value 7 is above the maximum 5$"):
+        orchestrator.sweep(arm2_ssp, grid={"planner.order": [3, 7]}, stop_time=0.1,
+                           output_dir=tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+    with pytest.raises(UsageError, match=r"--metric: metric 'm': unknown column 'gain.z'"):
+        orchestrator.sweep(chain, grid={"gain.k": [1]}, metrics=["m=max(gain.z)"])
+    with pytest.raises(UsageError, match="--resume needs -o DIR"):
+        orchestrator.sweep(chain, resume=True)
+
+
+def _dask(*args: str, log: Path) -> subprocess.Popen:
+    return subprocess.Popen([str(BIN / "dask"), *args], stdout=log.open("w"),
+                            stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def _wait_workers(scheduler_file: Path, count: int, timeout: float = 120.0) -> str:
+    from distributed import Client
+
+    deadline = time.monotonic() + timeout
+    while not scheduler_file.exists():
+        assert time.monotonic() < deadline, "the dask scheduler did not start"
+        time.sleep(0.2)
+    with Client(scheduler_file=str(scheduler_file), timeout="60s") as client:
+        client.wait_for_workers(count, timeout=max(1.0, deadline - time.monotonic()))
+        return client.scheduler.address
+
+
+def test_external_scheduler_and_workers_give_the_same_table(chain: Path, cluster: str,
+                                                            tmp_path: Path) -> None:
+    """`dask scheduler` and two `dask worker` processes (the workers see no file of the
+    system: it is shipped): the same table as a LocalCluster's."""
+    scheduler_file = tmp_path / "scheduler.json"
+    workdir = tmp_path / "workers"
+    workdir.mkdir()
+    processes = [_dask("scheduler", "--scheduler-file", str(scheduler_file), "--port", "0",
+                       "--no-dashboard", log=tmp_path / "scheduler.log")]
+    try:
+        for k in range(2):
+            processes.append(_dask("worker", "--scheduler-file", str(scheduler_file),
+                                   "--nthreads", "1", "--no-dashboard",
+                                   "--local-directory", str(workdir / str(k)),
+                                   log=tmp_path / f"worker{k}.log"))
+        address = _wait_workers(scheduler_file, 2)
+        grid = {"gain.k": [0.5, 2.0, 3.0], "integrator.fail_at": [0.0, 0.1]}
+        metrics = ["x_end=final(integrator.x)", "x_mean=mean(integrator.x)"]
+        remote = orchestrator.sweep(chain, grid=grid, metrics=metrics, scheduler=address,
+                                    output_dir=tmp_path / "remote")
+        local = orchestrator.sweep(chain, grid=grid, metrics=metrics, scheduler=cluster,
+                                   output_dir=tmp_path / "local")
+        assert len(set(remote["worker"])) == 2
+        timing = ["worker", "started_at", "wall_seconds", "run_seconds"]
+        pd.testing.assert_frame_equal(remote.drop(columns=timing), local.drop(columns=timing))
+        assert (remote["status"] == ["completed", "failed"] * 3).all()
+        # By address or by scheduler file: both reach the cluster.
+        by_file = orchestrator.sweep(chain, grid={"gain.k": [0.5]}, metrics=metrics,
+                                     scheduler=str(scheduler_file))
+        assert by_file["x_end"].iloc[0] == remote["x_end"].iloc[0]
+    finally:
+        for process in reversed(processes):
+            with_group = os.getpgid(process.pid) if process.poll() is None else None
+            if with_group is not None:
+                os.killpg(with_group, signal.SIGTERM)
+        for process in processes:
+            try:
+                process.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait(timeout=30)
+
+
+def _orchestrate(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([str(BIN / "orchestrate"), *args], capture_output=True, text=True,
+                          timeout=timeout, cwd=REPO)
+
+
+def test_command_line_end_to_end(chain: Path, cluster: str, tmp_path: Path) -> None:
+    out = tmp_path / "study"
+    done = _orchestrate("sweep", str(chain), "-o", str(out), "--grid", "gain.k=1,2",
+                        "--metric", "x_end=final(integrator.x)", "--scheduler", cluster,
+                        "--keep-results", "--variables", "integrator.x")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[0] == ("sweep: 2 cases (2 run, 0 already in the "
+                                           "table): 2 completed (2 with warnings), 0 failed")
+    table = read_table(out)
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["cases.csv", "cases.parquet", "cases.units.json", "results", "runs",
+                     "sweep.json"]
+    assert sorted(p.name for p in (out / "runs").iterdir()) == sorted(
+        f"{i}.run.json" for i in table["case_id"])
+    assert sorted(p.name for p in (out / "results").iterdir()) == sorted(
+        f"{i}.parquet" for i in table["case_id"])
+    kept = read_results(out, table["case_id"].iloc[1])
+    assert list(kept.columns) == ["integrator.x"]
+    assert kept["integrator.x"].iloc[-1] == table["x_end"].iloc[1]
+    # A failing case: exit 1, named on stderr, the others complete (a LocalCluster of
+    # the command's own).
+    done = _orchestrate("sweep", str(chain), "-o", str(tmp_path / "f"), "--grid",
+                        "integrator.fail_at=0,0.05", "--workers", "1", "-q")
+    assert done.returncode == 1
+    assert done.stdout == ""
+    assert done.stderr.startswith("orchestrate: case 1 (")
+    assert "failed, verdict failed: component 'integrator' failed at t = 0.05 s" in done.stderr
+    # Bad input: one line, exit 2, nothing written.
+    done = _orchestrate("sweep", str(chain), "-o", str(tmp_path / "bad"), "--grid",
+                        "gain.k=1:2")
+    assert done.returncode == 2
+    assert done.stderr == ("orchestrate: error: case 0 (grid): gain.k=1:2 -> gain.k: value "
+                           "'1:2' does not fit type Real\n")
+    assert not (tmp_path / "bad").exists()
+
+
+def test_ctrl_c_keeps_the_finished_cases_and_exits_130(chain: Path, tmp_path: Path) -> None:
+    """SIGINT after the first case finished: pending cases cancelled, the finished rows
+    kept in the table, the cluster closed, exit 130."""
+    out = tmp_path / "study"
+    process = subprocess.Popen(
+        [str(BIN / "orchestrate"), "sweep", str(chain), "-o", str(out), "--grid",
+         "gain.k=0:1:40", "--stop-time", "1.0", "--step-size", "0.0005", "--workers", "1",
+         "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 180
+        rows = 0
+        while rows == 0:
+            assert process.poll() is None, process.communicate()
+            assert time.monotonic() < deadline, "no case finished in time"
+            time.sleep(0.1)
+            if (out / "cases.parquet").exists():
+                rows = len(read_table(out))
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert process.returncode == 130, stderr
+    assert stderr.strip().splitlines()[-1] == "orchestrate: interrupted by SIGINT"
+    table = read_table(out)
+    assert 1 <= len(table) < 40
+    assert (table["status"] == "completed").all()
+    assert all((out / path).is_file() for path in table["run_record"])
+
+
+def test_a_hung_fmi_call_fails_its_case_by_step_timeout(tmp_path: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """CoHazard sleeps 60 s in the step ending at 0.5 s (set through the environment the
+    sweep's worker inherits): the case fails by --step-timeout with the call named, its
+    rows up to there kept for the metric, and the sweep ends long before the sleep."""
+    from tests.hazard_runs import hazard_system
+
+    system = tmp_path / "hazard"
+    hazard_system(system)
+    monkeypatch.setenv("COHAZARD_SLEEP_STEP", "60")
+    monkeypatch.setenv("COHAZARD_AT", "0.5")
+    started = time.monotonic()
+    table = orchestrator.sweep(system, step_timeout=0.5, workers=1,
+                               metrics=["y_end=final(hazard.y)"])
+    assert time.monotonic() - started < 45
+    row = table.iloc[0]
+    assert row["status"] == "failed"
+    assert row["error"] == ("component 'hazard' failed at t = 0.49 s: fmi2DoStep did not "
+                            "return within --step-timeout 0.5 s")
+    assert row["end_time"] == pytest.approx(0.49, abs=1e-12)
+    assert row["y_end"] == pytest.approx(0.49, abs=1e-12)  # y = t up to the last row
+
+
+def test_pythonfmu_reset_keeps_what_reinstantiation_renews(arm2_ssp: Path,
+                                                           tmp_path: Path) -> None:
+    """Why each case gets a fresh instance rather than fmi2Reset (docs/sweeps.md): in
+    pythonfmu 0.7.0, fmi2Instantiate executes the slave script again (its class
+    statement runs: the FMU base pins one more module namespace, arm2_fmi._PINS), while
+    fmi2Reset only builds a new object of the class it already has, so state at module
+    level survives a reset. Re-instantiation is what a fresh process does."""
+    import zipfile
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    with zipfile.ZipFile(arm2_ssp) as archive:
+        fmu = tmp_path / "JointMotorRevolute.fmu"
+        fmu.write_bytes(archive.read("resources/JointMotorRevolute.fmu"))
+    folder = extract(str(fmu), str(tmp_path / "unzipped"))
+    model = read_model_description(folder)
+    slave = FMU2Slave(guid=model.guid, unzipDirectory=folder, instanceName="motor",
+                      modelIdentifier=model.coSimulation.modelIdentifier)
+    slave.instantiate()
+    try:
+        pins = sys.modules["arm2_fmi"]._PINS
+        before = len(pins)
+        slave.reset()
+        after_reset = len(pins)
+        slave.fmi2FreeInstance(slave.component)
+        slave.instantiate()
+        after_instantiate = len(pins)
+    finally:
+        slave.freeInstance()
+    assert after_reset - before == 0
+    assert after_instantiate - after_reset == 1
+
+
+def test_case_files_parameter_sets_and_typed_values(chain: Path, arm2_ssp: Path,
+                                                    cluster: str, tmp_path: Path) -> None:
+    """A case file and a --parameter-set travel to the workers (x_end = k h^2 20 21 / 2
+    with k from the set, the ramp's slope from each row); Integer and Boolean values
+    sampled by choice() are typed in the table and applied in the run."""
+    from tests.ssp_helpers import write_ssv
+
+    cases = tmp_path / "cases.csv"
+    cases.write_text("ramp.slope\n1\n4\n")
+    ssv = write_ssv(tmp_path / "gain.ssv", {"gain.k": 5.0})
+    out = tmp_path / "study"
+    table = orchestrator.sweep(chain, cases, parameter_sets=[ssv], scheduler=cluster,
+                               metrics=["x_end=final(integrator.x)"], output_dir=out)
+    assert list(table["ramp.slope"]) == [1.0, 4.0]
+    h = 0.01
+    for slope, x_end in zip(table["ramp.slope"], table["x_end"]):
+        # measured relative error 1e-16 (rounding); 10x
+        assert x_end == pytest.approx(slope * 5.0 * h**2 * 20 * 21 / 2, rel=1e-15)
+    record = json.loads((out / table["run_record"].iloc[1]).read_text())
+    origins = {(p["component"], p["variable"]): p["origin"] for p in record["parameters"]}
+    assert origins[("gain", "k")] == "gain.ssv:2 parameter 'gain.k'"
+    assert origins[("ramp", "slope")] == "--set ramp.slope=4"
+    files = {entry["role"]: entry["path"] for entry in record["files"]}
+    assert files["parameter-set"] == str(ssv.resolve())  # the client's file, not a copy
+    assert files["ssd"] == "SystemStructure.ssd"
+    typed = orchestrator.sweep(arm2_ssp, sample=4, lhs=True, seed=2, stop_time=0.05,
+                               distributions={"planner.order": "choice(3,5)",
+                                              "rotation.start_at_reference":
+                                                  "choice(true,false)"},
+                               scheduler=cluster, output_dir=tmp_path / "typed")
+    assert str(typed["planner.order"].dtype) == "Int64"
+    assert str(typed["rotation.start_at_reference"].dtype) == "boolean"
+    assert sorted(typed["planner.order"]) == [3, 3, 5, 5]  # a Latin hypercube: balanced
+    assert sorted(typed["rotation.start_at_reference"]) == [False, False, True, True]
+    for row in typed.to_dict("records"):
+        record = json.loads((tmp_path / "typed" / row["run_record"]).read_text())
+        values = {(p["component"], p["variable"]): p["value"] for p in record["parameters"]}
+        assert values[("planner", "order")] == row["planner.order"]
+        assert values[("rotation", "start_at_reference")] is row[
+            "rotation.start_at_reference"]
+
+
+def test_a_case_that_crashes_its_worker_is_a_failed_row(tmp_path: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """CoHazard reads address 0 at t = 0.5 s (a segmentation fault of the worker
+    process): dask restarts the worker and retries on the new ones; when each attempt
+    has killed its worker, the case is a failed row and the sweep ends normally."""
+    from tests.hazard_runs import hazard_system
+
+    system = tmp_path / "hazard"
+    hazard_system(system)
+    monkeypatch.setenv("COHAZARD_CRASH", "segv")
+    monkeypatch.setenv("COHAZARD_AT", "0.5")
+    table = orchestrator.sweep(system, workers=1, stop_time=1.0,
+                               metrics=["y_end=final(hazard.y)"],
+                               output_dir=tmp_path / "study")
+    row = table.iloc[0]
+    assert row["status"] == "failed" and row["verdict"] == "failed"
+    assert row["error"] == ("its worker process died each time it ran the case (a crash "
+                            "in an FMU?); dask gave up (KilledWorker)")
+    assert np.isnan(row["y_end"]) and row["run_record"] == ""
+    assert len(read_table(tmp_path / "study")) == 1
+
+
+def test_progress_bar_counts_cases_with_eta_and_failures() -> None:
+    import io
+
+    from orchestrator.sweeps import _Progress
+
+    stream = io.StringIO()
+    bar = _Progress(3, True, stream)
+    for failed in (False, True, False):
+        bar.update(failed)
+    bar.close()
+    last = stream.getvalue().split("\r")[-1]
+    assert last.startswith("cases: 100%|") and "| 3/3 [" in last and "1 failed]" in last
+    assert _Progress(3, None, io.StringIO()).bar is None  # not a terminal: no bar
+
+
+def test_a_folder_ships_as_its_ssd_and_referenced_files(chain: Path, tmp_path: Path) -> None:
+    """The packed folder (its bytes give the case ids) holds the SSD and what it
+    references, nothing else: a result file or a sweep's folder beside them changes
+    nothing, a changed SSD does."""
+    import io
+    import shutil
+    import zipfile
+
+    from orchestrator.sweeps import _packed
+
+    folder = tmp_path / "sys"
+    shutil.copytree(chain, folder)
+    name, data = _packed(folder)
+    assert name == "sys.ssp"
+    with zipfile.ZipFile(io.BytesIO(data)) as packed:
+        assert sorted(packed.namelist()) == [
+            "SystemStructure.ssd", "resources/CoGain.fmu", "resources/CoIntegrator.fmu",
+            "resources/CoRamp.fmu"]
+    (folder / "results.csv").write_text("time\n0\n")
+    (folder / "study").mkdir()
+    (folder / "study" / "cases.csv").write_text("x\n")
+    assert _packed(folder) == (name, data)
+    assert _packed(folder / "SystemStructure.ssd") == (name, data)
+    ssd = folder / "SystemStructure.ssd"
+    ssd.write_text(ssd.read_text().replace('stopTime="0.2"', 'stopTime="0.3"'))
+    assert _packed(folder)[1] != data
