@@ -113,8 +113,35 @@ def _export_binaries() -> list[tuple[str, Path]]:
     return found
 
 
+#: Environment variable naming a folder where model descriptions are kept between
+#: processes (set by the mutation-test runner, whose every mutant is a new test session
+#: that would otherwise describe each test FMU again). Unset: nothing is cached.
+DESCRIPTION_CACHE = "ARM2_DESCRIPTION_CACHE"
+
+
 def model_description_xml(source: FmuSource) -> str:
-    """The slave's model description (GUID not yet stamped), from a fresh process."""
+    """The slave's model description (GUID not yet stamped), from a fresh process.
+
+    With :data:`DESCRIPTION_CACHE` set, a description is reused when the identifier, the
+    interpreter and every embedded file are byte-identical to an earlier build's."""
+    cache = os.environ.get(DESCRIPTION_CACHE)
+    if not cache:
+        return _describe(source)
+    key = hashlib.sha256(f"{source.model_identifier}\0{sys.version}".encode())
+    for arcname, path in sorted(source.embedded_files().items()):
+        key.update(b"\0" + arcname.encode() + b"\0" + path.read_bytes())
+    kept = Path(cache) / f"{key.hexdigest()}.xml"
+    if kept.is_file():
+        return kept.read_text(encoding="utf-8")
+    text = _describe(source)
+    kept.parent.mkdir(parents=True, exist_ok=True)
+    partial = kept.with_name(f"{kept.name}.{os.getpid()}.part")
+    partial.write_text(text, encoding="utf-8")
+    os.replace(partial, kept)  # concurrent builders write the same text
+    return text
+
+
+def _describe(source: FmuSource) -> str:
     with tempfile.TemporaryDirectory(prefix="arm2fmu_") as tmp:
         for arcname, path in source.embedded_files().items():
             target = Path(tmp) / arcname

@@ -206,7 +206,6 @@ class ProgressBar:
                          desc="simulating", leave=False, mininterval=0.25, delay=0.5,
                          bar_format="{desc} {percentage:3.0f}%|{bar}| {n:.3g}/{total:.3g} s "
                                     "[{elapsed}<{remaining}]")
-        self._start = info.start_time
         self._last = info.start_time
 
     def record(self, time: float, values: Sequence[float]) -> None:

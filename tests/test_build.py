@@ -184,7 +184,7 @@ def test_fmu_runtime_imports_only_standard_library(name: str) -> None:
 
 
 def test_arm2_archive_is_reproducible_and_valid(arm2_ssp: Path, tmp_path: Path) -> None:
-    from orchestrator.artifacts import build_ssp
+    from arm2.build import build_ssp
     from orchestrator.run import check
 
     again = build_ssp(tmp_path / "arm2.ssp")
@@ -205,17 +205,48 @@ def test_arm2_archive_is_reproducible_and_valid(arm2_ssp: Path, tmp_path: Path) 
 
 def test_archive_is_built_when_missing(tmp_path: Path,
                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    import dataclasses
     import os
 
+    from arm2.build import PRODUCT, SSP_SOURCES
     from orchestrator import artifacts
     from orchestrator.errors import UsageError
 
     archive = tmp_path / "arm2.ssp"
-    monkeypatch.setattr(artifacts, "SSP_ARCHIVE", archive)
+    product = dataclasses.replace(PRODUCT, archive=archive)
+    monkeypatch.setattr(artifacts, "registered_products", lambda: {"arm2": product})
     assert artifacts.ensure_built(archive) == archive  # missing: built
     assert artifacts.ensure_built(archive) is None  # fresh: left alone
     os.utime(archive, (0, 0))  # file times do not matter, the sources' content does
     assert artifacts.ensure_built(archive) is None
     assert artifacts.ensure_built(tmp_path / "other.ssp") is None  # not ours: untouched
     with pytest.raises(UsageError, match="holds the sources"):
-        artifacts.ensure_built(artifacts.SSP_SOURCES)
+        artifacts.ensure_built(SSP_SOURCES)
+
+
+def test_a_kept_model_description_is_reused_only_for_identical_sources(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The description cache of the mutation runner (fmus.build.DESCRIPTION_CACHE)."""
+    from fmus import build as fmu_build
+    from fmus.build import DESCRIPTION_CACHE, FmuSource
+    from tests.ssp_helpers import TEST_FMUS
+
+    source_dir = tmp_path / "src"
+    shutil.copytree(TEST_FMUS, source_dir)
+    cache = tmp_path / "cache"
+    monkeypatch.setenv(DESCRIPTION_CACHE, str(cache))
+    calls: list[str] = []
+    describe = fmu_build._describe
+    monkeypatch.setattr(fmu_build, "_describe",
+                        lambda source: calls.append(source.model_identifier) or describe(source))
+    first = fmu_build.build_fmu(FmuSource("CoGain", source_dir, ()), tmp_path / "a")
+    again = fmu_build.build_fmu(FmuSource("CoGain", source_dir, ()), tmp_path / "b")
+    assert calls == ["CoGain"] and first.read_bytes() == again.read_bytes()
+    assert len(list(cache.glob("*.xml"))) == 1
+    script = source_dir / "CoGain.py"
+    script.write_text(script.read_text() + "\n# changed\n")
+    fmu_build.build_fmu(FmuSource("CoGain", source_dir, ()), tmp_path / "c")
+    assert calls == ["CoGain", "CoGain"] and len(list(cache.glob("*.xml"))) == 2
+    monkeypatch.delenv(DESCRIPTION_CACHE)
+    fmu_build.build_fmu(FmuSource("CoGain", source_dir, ()), tmp_path / "d")
+    assert calls == ["CoGain"] * 3  # unset: never cached

@@ -1,0 +1,85 @@
+"""What ``--plot`` draws, read back from the returned matplotlib figure: panels per
+component and unit, line labels, the shared time axis, the wrapping of many units and
+the String note — the gaps a sampled mutation run found in :mod:`orchestrator.plotting`.
+
+Style arguments (line widths, font sizes, colours, grid alpha) are not asserted: they
+change how a figure looks, not what it shows (docs/testing.md lists them as such).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from orchestrator.master import ColumnInfo, RunInfo
+from orchestrator.observers import Recorder
+from orchestrator.plotting import NO_UNIT, PANELS_PER_ROW, not_plotted, panels, plot_results
+
+
+def _recorder(columns: list[ColumnInfo], with_info: bool = True) -> Recorder:
+    recorder = Recorder()
+    info = RunInfo(0.0, 1.0, 0.5, "", "jacobi", columns=tuple(columns) if with_info else ())
+    recorder.start([c.name for c in columns], info)
+    for t in (0.0, 0.5, 1.0):
+        recorder.record(t, [t * (i + 1) for i in range(len(columns))])
+    if not with_info:
+        recorder.info = None
+    return recorder
+
+
+def _visible(figure) -> list:  # type: ignore[no-untyped-def]
+    return [axis for axis in figure.axes if axis.get_visible()]
+
+
+def test_columns_of_a_dotted_variable_name_keep_the_whole_variable_name(
+        tmp_path: Path) -> None:
+    columns = [ColumnInfo("arm.tip.force", "arm.tip", "force", "Real", "N"),
+               ColumnInfo("arm.shaft.speed", "arm", "shaft.speed", "Real", "rad/s")]
+    figure = plot_results(_recorder(columns), tmp_path / "p.png")
+    drawn = {axis.get_title(loc="left"): [line.get_label() for line in axis.get_lines()]
+             for axis in _visible(figure)}
+    assert drawn == {"arm.tip [N]": ["force"], "arm [rad/s]": ["shaft.speed"]}
+
+
+def test_without_column_information_names_come_from_the_column(tmp_path: Path) -> None:
+    recorder = _recorder([ColumnInfo("motor.shaft.speed", "motor", "shaft.speed", "Real")],
+                         with_info=False)
+    assert panels(recorder) == {("motor", NO_UNIT): ["motor.shaft.speed"]}
+    assert not_plotted(recorder) == []
+    figure = plot_results(recorder, tmp_path / "p.png")
+    (axis,) = _visible(figure)
+    assert axis.get_title(loc="left") == f"motor ({NO_UNIT})"
+    assert [line.get_label() for line in axis.get_lines()] == ["shaft.speed"]
+    assert list(axis.get_lines()[0].get_ydata()) == [0.0, 0.5, 1.0]
+
+
+def test_many_units_wrap_onto_rows_and_every_bottom_panel_shows_time(tmp_path: Path) -> None:
+    units = [f"u{i}" for i in range(PANELS_PER_ROW + 1)]
+    columns = [ColumnInfo(f"c.v{i}", "c", f"v{i}", "Real", u) for i, u in enumerate(units)]
+    figure = plot_results(_recorder(columns), tmp_path / "p.png")
+    assert len(figure.axes) == 2 * PANELS_PER_ROW      # two rows of PANELS_PER_ROW
+    assert len(_visible(figure)) == PANELS_PER_ROW + 1  # the rest hidden
+    bottom = figure.axes[PANELS_PER_ROW:]
+    assert [axis.get_xlabel() for axis in bottom] == ["time [s]"] * PANELS_PER_ROW
+    assert all(axis.get_xlabel() == "" for axis in figure.axes[:PANELS_PER_ROW])
+    assert [axis.get_ylabel() for axis in _visible(figure)] == units
+
+
+def test_one_panel_wide_when_each_component_has_one_unit(tmp_path: Path) -> None:
+    columns = [ColumnInfo("a.x", "a", "x", "Real", "m"), ColumnInfo("b.y", "b", "y", "Real", "m")]
+    figure = plot_results(_recorder(columns), tmp_path / "p.png")
+    assert len(figure.axes) == 2 and len(_visible(figure)) == 2
+    assert [a.get_title(loc="left") for a in figure.axes] == ["a [m]", "b [m]"]
+
+
+def test_a_recorder_without_columns_gives_one_empty_panel(tmp_path: Path) -> None:
+    figure = plot_results(_recorder([]), tmp_path / "p.png")
+    assert len(figure.axes) == 1
+    assert (tmp_path / "p.png").stat().st_size > 0
+
+
+def test_an_untyped_column_is_plotted_as_real(tmp_path: Path) -> None:
+    recorder = _recorder([ColumnInfo("a.x", "a", "x", "Real", "m")])
+    recorder.columns.append("a.extra")  # recorded, but without column information
+    recorder.rows = [(*row, 1.0) for row in recorder.rows]
+    assert not_plotted(recorder) == []
+    assert panels(recorder) == {("a", "m"): ["a.x"], ("a", NO_UNIT): ["a.extra"]}
