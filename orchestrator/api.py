@@ -243,7 +243,9 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
              parameter_sets: Sequence[Path | str] = (),
              variables: str | Sequence[str] | None = None,
              event_times: Sequence[float] = (),
-             output: Path | str | None = None, strict: bool = False) -> SimulationResult:
+             output: Path | str | None = None, strict: bool = False,
+             tolerance: float | None = None, min_step: float | None = None,
+             max_step: float | None = None) -> SimulationResult:
     """Run an SSP system and return its results.
 
     Parameters
@@ -273,6 +275,14 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
     strict : bool
         Any FMU warning fails the run: :class:`SimulationError` is raised after the
         run completed (its ``result`` holds every row).
+    tolerance : float, optional
+        Error-controlled variable step with rollback (``--tolerance``): TOL in (0, 1),
+        relative and, times each coupling input's nominal value, absolute;
+        ``step_size`` is then the first step tried. Every FMU must declare
+        ``canGetAndSetFMUstate``. See docs/orchestrator.md.
+    min_step, max_step : float, optional
+        Step limits [s] with ``tolerance`` (default: initial step / 1000 and
+        (stop - start) / 10); an estimate above TOL at ``min_step`` fails the run.
 
     Returns
     -------
@@ -299,7 +309,8 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
         algorithm=algorithm, overrides=_overrides(parameters),
         parameter_sets=tuple(Path(p) for p in parameter_sets), variables=_variables(variables),
         event_times=tuple(_number("event_times", t) for t in event_times),  # type: ignore[misc]
-        strict=bool(strict))
+        strict=bool(strict), tolerance=_number("tolerance", tolerance),
+        min_step=_number("min_step", min_step), max_step=_number("max_step", max_step))
     ensure_built(path)  # raises BuildFailedError (an InputError) if its sources do not build
     recorder = Recorder()
     output_path = Path(output) if output is not None else None

@@ -82,6 +82,15 @@ def _parser() -> argparse.ArgumentParser:
                      help="communication step [s] (default: SSD annotation, else 1e-3)")
     run.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"),
                      help="coupling algorithm (default: SSD annotation, else gauss-seidel)")
+    run.add_argument("--tolerance", type=_float, metavar="TOL",
+                     help="error-controlled variable step with rollback: TOL relative (and "
+                          "times each input's nominal, absolute); --step-size is then the "
+                          "first step (see docs/orchestrator.md)")
+    run.add_argument("--min-step", type=_float, metavar="S",
+                     help="with --tolerance: smallest step [s]; an estimate above TOL there "
+                          "fails the run (default: initial step / 1000)")
+    run.add_argument("--max-step", type=_float, metavar="S",
+                     help="with --tolerance: largest step [s] (default: (stop - start) / 10)")
     run.add_argument("--set", dest="overrides", type=_assignment, action="append",
                      default=[], metavar="INSTANCE.VAR=VALUE",
                      help="set a parameter or start value (repeatable, applied last)")
@@ -176,6 +185,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                            algorithm=args.algorithm, overrides=tuple(args.overrides),
                            parameter_sets=tuple(args.parameter_sets), variables=variables,
                            event_times=tuple(args.event_times), strict=args.strict,
+                           tolerance=args.tolerance, min_step=args.min_step,
+                           max_step=args.max_step,
                            allow_outside_sources=args.allow_outside_sources)
     record_path = RunRecordWriter.for_results(args.output).path
     outputs = [("-o", args.output), ("run record", record_path)]

@@ -16,7 +16,10 @@ A step never crosses one of them; after an off-grid event the grid resumes.
 Stepping policies (:class:`GaussSeidel`, :class:`Jacobi`) decide the order of
 ``set inputs → doStep → get outputs`` within one communication step; both finish
 with the same *settle* pass that re-reads direct-feedthrough outputs in dependency
-order, so every recorded row is consistent at its time stamp. Results go to
+order, so every recorded row is consistent at its time stamp. A policy may choose its
+own step instead of the grid (:class:`orchestrator.adaptive.ErrorControlled`,
+``--tolerance``): it then lands on the events and the stop time only, and the master
+records the steps it accepts. Results go to
 observers only (:mod:`orchestrator.observers`); nothing here knows about files.
 
 At every communication point the master also checks that every Real output it read is
@@ -147,6 +150,7 @@ class RunInfo:
     columns: tuple[ColumnInfo, ...] = ()
     strict: bool = False
     provenance: Mapping[str, Any] = field(default_factory=dict, compare=False)
+    tolerance: float | None = None  # error-controlled stepping; step_size is the first step
 
 
 @dataclass
@@ -171,6 +175,9 @@ class RunSummary:
     terminated_by: str | None = None  # the component that asked to end the run
     terminated_at: float | None = None  # its fmi2LastSuccessfulTime [s]
     interrupted_by: str | None = None  # the signal that ended the run (SIGINT, ...)
+    # Error-controlled stepping (None for a fixed step): the tolerance, step limits and
+    # accepted/rejected counts of :class:`orchestrator.adaptive.ErrorControlled`.
+    adaptive: dict[str, Any] | None = None
 
     @property
     def status(self) -> str:
@@ -239,7 +246,14 @@ class Exchange:
 # -- stepping policies ---------------------------------------------------------------
 
 class SteppingPolicy(Protocol):
-    """Advances every component over one communication step."""
+    """Advances every component over one communication step.
+
+    A policy may also choose its own step (:mod:`orchestrator.adaptive`): then it has
+    ``uses_grid = False`` (the master's limit is the next event or the stop time, not
+    the grid) and ``advance(master, now, limit) -> int``, which steps from tick ``now``
+    to a tick in ``(now, limit]`` of its choice and returns it; ``statistics()`` then
+    gives what :attr:`RunSummary.adaptive` records.
+    """
 
     name: str
 
@@ -340,6 +354,9 @@ class Master:
         self.system = system
         self.slaves = slaves
         self.policy = policy
+        # A policy choosing its own step lands only on events and the stop time.
+        self._uses_grid = getattr(policy, "uses_grid", True)
+        self._advance = getattr(policy, "advance", None)
         self.observers = list(observers)
         self.exchange = Exchange(system, slaves)
         self.start = to_ticks(start_time)
@@ -351,7 +368,7 @@ class Master:
         self.info = RunInfo(start_time, stop_time, to_seconds(self.h), step_size_origin,
                             policy.name, algorithm_origin,
                             tuple(column_info(system, c, v) for c, v in columns), strict,
-                            dict(provenance or {}))
+                            dict(provenance or {}), getattr(policy, "tolerance", None))
         self.summary = RunSummary(self.info)
         self._events: list[int] = []
         self._seen_events: set[int] = set()
@@ -426,10 +443,12 @@ class Master:
 
     def next_point(self, now: int) -> int:
         """The next communication point after ``now`` [ticks]."""
-        grid = self.start + ((now - self.start) // self.h + 1) * self.h
         while self._events and self._events[0] <= now:
             heapq.heappop(self._events)
-        candidate = min(grid, self.stop)
+        candidate = self.stop
+        if self._uses_grid:
+            candidate = min(self.start + ((now - self.start) // self.h + 1) * self.h,
+                            self.stop)
         if self._events and self._events[0] < candidate:
             candidate = self._events[0]
         return candidate
@@ -513,7 +532,10 @@ class Master:
                 if interrupts.STATE.signum:  # a signal arrived: act on it between calls
                     interrupts.raise_pending(to_seconds(now))
                 nxt = self.next_point(now)
-                self.policy.step(self, to_seconds(now), to_seconds(nxt - now))
+                if self._advance is None:
+                    self.policy.step(self, to_seconds(now), to_seconds(nxt - now))
+                else:  # the policy picks its step, at most up to nxt (only accepted ones)
+                    nxt = self._advance(self, now, nxt)
                 now = nxt
                 if now in self._seen_events:
                     self._hit_events.append(now)
@@ -550,6 +572,9 @@ class Master:
         summary.warnings = {name: list(log.entries) for name, log in logs.items() if log.count}
         summary.warnings_dropped = {name: log.dropped for name, log in logs.items()
                                     if log.dropped}
+        statistics = getattr(self.policy, "statistics", None)
+        if statistics is not None:
+            summary.adaptive = statistics()
         summary.verdict, summary.verdict_reasons = verdict(summary)
 
 

@@ -101,6 +101,7 @@ class RunRecordWriter:
             "start_time": info.start_time, "stop_time": info.stop_time,
             "step_size": info.step_size, "step_size_origin": info.step_size_origin,
             "algorithm": info.algorithm, "algorithm_origin": info.algorithm_origin,
+            "tolerance": info.tolerance,
             "columns": [c.as_dict() for c in info.columns] if info.columns
             else [{"name": c} for c in self.columns],
             **{k: v for k, v in provenance.items() if k != "input"},
@@ -118,6 +119,7 @@ class RunRecordWriter:
             "interrupted_by": summary.interrupted_by,
             "started_at": summary.started_at, "finished_at": summary.finished_at,
             "end_time": summary.end_time, "steps": summary.steps,
+            "adaptive": summary.adaptive,
             "wall_seconds": summary.wall_seconds,
             "real_time_factor": summary.real_time_factor,
             "event_times": summary.event_times,
@@ -235,6 +237,13 @@ def format_summary(summary: RunSummary) -> str:
         f"{summary.steps} steps in {summary.wall_seconds:.3f} s wall time, "
         f"real-time factor {summary.real_time_factor:.3g}",
     ]
+    if summary.adaptive is not None:
+        stats = summary.adaptive
+        used = (f", step {stats['min_step']:.3g} .. {stats['max_step']:.3g} s"
+                if stats["accepted"] else "")
+        lines.append(f"error control: tolerance {stats['tolerance']:g}, {stats['accepted']} "
+                     f"steps accepted, {stats['rejected']} rejected{used} (limits "
+                     f"{stats['min_step_limit']:g} .. {stats['max_step_limit']:g} s)")
     if summary.event_times:
         shown = ", ".join(f"{t:g}" for t in summary.event_times[:12])
         more = " ..." if len(summary.event_times) > 12 else ""

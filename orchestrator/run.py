@@ -22,7 +22,15 @@ from . import interrupts
 from .archive import extract_fmu, private_tempdir
 from .diagnostics import SummaryValue, summary_specs
 from .errors import InitializationError, InputError, OrchestratorError, SystemCheckError, UsageError
-from .master import DEFAULT_STEP_SIZE, POLICIES, Exchange, Master, Observer, RunSummary
+from .master import (
+    DEFAULT_STEP_SIZE,
+    POLICIES,
+    Exchange,
+    Master,
+    Observer,
+    RunSummary,
+    SteppingPolicy,
+)
 from .provenance import provenance
 from .slave import FmuSlave
 from .ssp import ParameterBindingDecl, SystemDescription, open_ssp, read_ssv
@@ -42,6 +50,10 @@ class RunSettings:
     event_times: tuple[float, ...] = ()
     strict: bool = False
     allow_outside_sources: bool = False
+    # Error-controlled stepping (orchestrator.adaptive): TOL, and the step limits [s].
+    tolerance: float | None = None
+    min_step: float | None = None
+    max_step: float | None = None
 
 
 def check(path: Path | str, settings: RunSettings = RunSettings(),
@@ -325,6 +337,26 @@ def _initial_inputs(system: System, slave: FmuSlave) -> None:
             batch.values[index] = value
 
 
+def _policy(system: System, base: SteppingPolicy, settings: RunSettings, step: float,
+            start: float, stop: float) -> SteppingPolicy:
+    """``base``, or with ``settings.tolerance`` the error-controlled policy around it
+    (every FMU must be able to save and restore its state)."""
+    if settings.tolerance is None:
+        for flag, value in (("--min-step", settings.min_step),
+                            ("--max-step", settings.max_step)):
+            if value is not None:
+                raise UsageError(f"{flag} applies only with --tolerance (error-controlled "
+                                 "stepping)")
+        return base
+    from .adaptive import ErrorControlled, check_tolerance, require_rollback, step_limits
+
+    tolerance = check_tolerance(settings.tolerance)
+    limits = step_limits(step, start, stop, settings.min_step, settings.max_step,
+                         initial_given=settings.step_size is not None)
+    require_rollback(system)
+    return ErrorControlled(base, tolerance, limits)
+
+
 def simulate(path: Path | str, settings: RunSettings = RunSettings(),
              observers: Sequence[Observer] = ()) -> RunSummary:
     """Run an SSP system; results go to ``observers``.
@@ -361,9 +393,15 @@ def simulate(path: Path | str, settings: RunSettings = RunSettings(),
                             "SSD annotation" if desc.algorithm else "default")
         if algorithm not in POLICIES:
             raise UsageError(f"algorithm '{algorithm}' is not one of {', '.join(POLICIES)}")
+        policy = _policy(system, POLICIES[algorithm](), settings, step, start, stop)
+        if settings.tolerance is not None:  # the first step tried, within the limits
+            step, origin = policy.limits.initial, f"{origin}, initial step"  # type: ignore[attr-defined]
         columns = _columns(system, settings.variables)
         values = summary_values(system)
-        read, write = io_sets(system, columns, [(v.component, v.variable) for v in values])
+        extra = [(v.component, v.variable) for v in values]
+        if settings.tolerance is not None:  # the estimate compares every output, whatever
+            extra += system.columns()       # --variables records
+        read, write = io_sets(system, columns, extra)
         record = provenance(path, desc, system, settings.parameter_sets)
         slaves: dict[str, FmuSlave] = {}
         with _extracted(system) as folders:
@@ -372,7 +410,7 @@ def simulate(path: Path | str, settings: RunSettings = RunSettings(),
                     comp = system.components[name]
                     slaves[name] = FmuSlave(comp, folders[name], read[name], write[name])
                     _initial_inputs(system, slaves[name])
-                master = Master(system, slaves, columns, POLICIES[algorithm](), start, stop,
+                master = Master(system, slaves, columns, policy, start, stop,
                                 step, origin, [*desc.event_times, *settings.event_times],
                                 observers, algorithm_origin, values, settings.strict, record)
 

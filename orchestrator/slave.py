@@ -311,6 +311,22 @@ class FmuSlave:
             self.seconds += time.perf_counter() - start
         self.time = current_time + step_size
 
+    # -- FMU state (rollback of a rejected step, orchestrator.adaptive) -----------------
+    def get_state(self) -> Any:
+        """A snapshot of the instance (``fmi2GetFMUstate``); free it with
+        :meth:`free_state`. Only for an FMU declaring ``canGetAndSetFMUstate``."""
+        with self._guard("fmi2GetFMUstate"):
+            return self.fmu.getFMUstate()
+
+    def set_state(self, state: Any) -> None:
+        """Restore a snapshot of :meth:`get_state` (it stays valid for another restore)."""
+        with self._guard("fmi2SetFMUstate"):
+            self.fmu.setFMUstate(state)
+
+    def free_state(self, state: Any) -> None:
+        with self._guard("fmi2FreeFMUstate"):
+            self.fmu.freeFMUstate(state)
+
     def close(self, abandon: bool = False) -> None:
         """Terminate (if initialized) and free; never raises.
 

@@ -585,3 +585,23 @@ def test_the_slave_snaps_the_reference_origin_too(slave_modules: None) -> None:
     floats, _ = float_host(3000)
     assert ticks != floats
     assert run_slave(ticks) == run_slave(floats)
+
+
+def test_a_saved_stepper_shares_its_matrices_but_not_its_cache_tables() -> None:
+    """FMU state is a deep copy of the model: the stepper's cached matrices must be
+    shared (copying them was ~95 % of the cost of fmi2GetFMUstate), its tables not (a
+    restored state must find exactly the entries it had when saved)."""
+    import copy
+
+    params = MotorParameters(P=0.2, Q=0.0, K_M=0.5, K_a=0.5, R=1.0, L=1e-3, k=1.0)
+    stepper = ExactStepper(params, SampleGrid(0.0, 1e-3))
+    x = stepper.step([0.0, 0.0, 0.0], (1.0, 0.0), 1e-3)     # a whole period
+    stepper.step(x, (1.0, 0.0), 4e-4)                        # a fragment
+    saved = copy.deepcopy(stepper)
+    assert saved._periods[0.001] is stepper._periods[0.001]
+    assert saved._fragments[4e-4] is stepper._fragments[4e-4]
+    stepper.step(x, (1.0, 0.0), 3e-4)                        # a new fragment, after saving
+    assert 3e-4 in stepper._fragments and 3e-4 not in saved._fragments
+    assert (saved.exponentials, saved.closed_forms) == (1, 1)
+    assert (stepper.exponentials, stepper.closed_forms) == (1, 2)
+    assert saved.step(x, (1.0, 0.0), 1e-3) == stepper.step(x, (1.0, 0.0), 1e-3)

@@ -286,6 +286,19 @@ class ExactStepper:
         self._periods: OrderedDict[float, Hold] = OrderedDict()
         self._fragments: OrderedDict[float, Hold] = OrderedDict()
 
+    def __deepcopy__(self, memo: dict) -> ExactStepper:
+        """A copy for a saved FMU state that shares what never changes: the parameters,
+        the grid and the cached matrices themselves (never written after they are
+        made). The caches' tables are copied, so a restored state finds exactly the
+        entries it had when it was saved, but saving costs no copy of up to 192
+        matrices (a deep copy of them was ~95 % of a state's cost)."""
+        twin = ExactStepper.__new__(ExactStepper)
+        twin.__dict__.update(self.__dict__)
+        twin._periods = OrderedDict(self._periods)
+        twin._fragments = OrderedDict(self._fragments)
+        memo[id(self)] = twin
+        return twin
+
     def _exponential(self, h: float) -> Hold:
         a = self.params.state_matrix()
         b = self.params.input_matrix()
