@@ -234,3 +234,14 @@ def test_output_locked_by_another_run_is_refused(chain: Path, tmp_path: Path) ->
         orchestrator.simulate(chain, step_size=H, output=out)
     assert not out.exists()
     assert orchestrator.simulate(chain, step_size=H, output=out).time[-1] == 1.0
+
+
+def test_a_parameter_set_is_an_input_the_output_may_not_overwrite(chain: Path) -> None:
+    from tests.ssp_helpers import write_ssv
+
+    values = write_ssv(chain / "gain.ssv", {"gain.k": 3.0})
+    before = values.read_bytes()
+    with pytest.raises(orchestrator.UsageError) as raised:
+        orchestrator.simulate(chain, parameter_sets=[values], output=values)
+    assert "is an input of the run" in str(raised.value) and str(values) in str(raised.value)
+    assert values.read_bytes() == before

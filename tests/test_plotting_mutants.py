@@ -83,3 +83,34 @@ def test_an_untyped_column_is_plotted_as_real(tmp_path: Path) -> None:
     recorder.rows = [(*row, 1.0) for row in recorder.rows]
     assert not_plotted(recorder) == []
     assert panels(recorder) == {("a", "m"): ["a.x"], ("a", NO_UNIT): ["a.extra"]}
+
+
+def test_more_than_eight_string_columns_are_counted_in_the_note(tmp_path: Path) -> None:
+    strings = [ColumnInfo(f"s.t{i}", "s", f"t{i}", "String", None) for i in range(10)]
+    recorder = _recorder([ColumnInfo("a.x", "a", "x", "Real", "m"), *strings])
+    figure = plot_results(recorder, tmp_path / "p.png")
+    (note,) = figure.texts
+    text = " ".join(note.get_text().split())
+    assert text == ("not plotted (String): s.t0, s.t1, s.t2, s.t3, s.t4, s.t5, s.t6, s.t7 "
+                    "and 2 more")
+
+
+def test_the_bottom_panels_show_their_time_tick_labels(tmp_path: Path) -> None:
+    columns = [ColumnInfo("a.x", "a", "x", "Real", "m"), ColumnInfo("b.y", "b", "y", "Real", "m")]
+    figure = plot_results(_recorder(columns), tmp_path / "p.png")
+    top, bottom = figure.axes
+    assert all(tick.label1.get_visible() for tick in bottom.xaxis.get_major_ticks())
+    assert not any(tick.label1.get_visible() for tick in top.xaxis.get_major_ticks())
+
+
+def test_a_folder_is_no_plot_file(tmp_path: Path) -> None:
+    import pytest
+
+    from orchestrator.errors import UsageError
+    from orchestrator.plotting import check_plot_path
+
+    folder = tmp_path / "figure.png"
+    folder.mkdir()
+    with pytest.raises(UsageError) as raised:
+        check_plot_path(folder)
+    assert str(raised.value) == f"--plot {folder}: is a folder, not a file"

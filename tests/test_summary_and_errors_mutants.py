@@ -178,3 +178,40 @@ def test_integer_and_enumeration_columns_are_integers_in_the_dataframe() -> None
 def test_a_table_of_the_result_is_named_by_its_output_file(tmp_path) -> None:  # noqa: ANN001
     assert _result(2).to_table().source == "simulation result"
     assert _result(2, output=tmp_path / "r.csv").to_table().source == str(tmp_path / "r.csv")
+
+
+# -- FmuSlave._raise: the message of a failed FMI call -----------------------------------
+
+def _failing_slave(initialized: bool, problem: str = ""):  # noqa: ANN202
+    from types import SimpleNamespace
+
+    return SimpleNamespace(name="gain", time=0.5, initialized=initialized, fatal=False,
+                           first_problem=lambda since: problem)
+
+
+@pytest.mark.parametrize(("status", "word"), [(3, "error"), (2, "discard"), (4, "fatal")])
+def test_a_failed_call_names_its_status_and_the_fmus_own_words(status: int, word: str) -> None:
+    from fmpy.fmi1 import FMICallException
+
+    from orchestrator.errors import SimulationError
+    from orchestrator.slave import FmuSlave
+
+    slave = _failing_slave(True)
+    with pytest.raises(SimulationError) as raised:
+        FmuSlave._raise(slave, FMICallException("fmi2DoStep", status), "fmi2DoStep", 0)
+    assert str(raised.value) == (f"component 'gain' failed at t = 0.5 s: "
+                                 f"fmi2DoStep returned {word}")
+    assert slave.fatal is (status == 4)
+    slave = _failing_slave(True, "the FMU says why")
+    with pytest.raises(SimulationError) as raised:
+        FmuSlave._raise(slave, FMICallException("fmi2DoStep", status), "fmi2DoStep", 0)
+    assert str(raised.value).endswith(f"fmi2DoStep returned {word}: the FMU says why")
+
+
+def test_a_failure_before_initialization_ends_is_an_initialization_error() -> None:
+    from orchestrator.slave import FmuSlave
+
+    with pytest.raises(InitializationError) as raised:
+        FmuSlave._raise(_failing_slave(False), OSError("no such library"), "fmi2Instantiate", 0)
+    assert str(raised.value) == ("component 'gain' failed to initialize: "
+                                 "fmi2Instantiate: no such library")
