@@ -27,6 +27,7 @@ same linear law until it has caught up with the external reference (see
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -287,16 +288,19 @@ class ExactStepper:
         self._fragments: OrderedDict[float, Hold] = OrderedDict()
 
     def __deepcopy__(self, memo: dict) -> ExactStepper:
-        """A copy for a saved FMU state that shares what never changes: the parameters,
-        the grid and the cached matrices themselves (never written after they are
-        made). The caches' tables are copied, so a restored state finds exactly the
-        entries it had when it was saved, but saving costs no copy of up to 192
-        matrices (a deep copy of them was ~95 % of a state's cost)."""
+        """A copy for a saved FMU state that shares the cached matrices (never written
+        after they are made) instead of copying them: the caches' tables are copied, so
+        a restored state finds exactly the entries it had when it was saved, but saving
+        costs no copy of up to 192 matrices (a deep copy of them was ~95 % of a state's
+        cost). Parameters and grid are copied with ``memo``, so the copy's grid is its
+        drive's grid as in the original."""
         twin = ExactStepper.__new__(ExactStepper)
+        memo[id(self)] = twin
         twin.__dict__.update(self.__dict__)
+        twin.params = copy.deepcopy(self.params, memo)
+        twin.grid = copy.deepcopy(self.grid, memo)
         twin._periods = OrderedDict(self._periods)
         twin._fragments = OrderedDict(self._fragments)
-        memo[id(self)] = twin
         return twin
 
     def _exponential(self, h: float) -> Hold:
