@@ -340,7 +340,13 @@ def plot_margins(assessed: Any, segment_list: Sequence[dict[str, Any]], path: Pa
                           color=colour, marker=".", label=f"{name} ({PLAN_NAME[order]})")
         axis.axhline(0.0, color="black", linewidth=0.8)
         if (assessed["segment"] == segment["segment"]).any():
+            from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
+
             axis.set_xscale("log")
+            # Plain numbers at round durations; the log axis's own minor labels overlap.
+            axis.xaxis.set_major_locator(FixedLocator([0.25, 0.5, 1, 2, 4, 8]))
+            axis.xaxis.set_major_formatter(ScalarFormatter())
+            axis.xaxis.set_minor_formatter(NullFormatter())
         axis.set_ylim(-1.05, 1.05)
         axis.set_title(segment["label"])
         axis.set_xlabel("segment duration T [s]")
