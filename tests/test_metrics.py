@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from orchestrator.errors import UsageError
@@ -836,6 +836,7 @@ def test_integral_is_the_exact_area_of_the_polyline(line):
 
 @settings(max_examples=60, deadline=None)
 @given(st.floats(0.1, 10), st.floats(-5, 5), st.integers(2, 30), st.floats(0, 1))
+@example(1.0, 1.0, 2, 0.9999999999999999)  # the threshold rounds onto the last value
 def test_a_linear_ramp_has_closed_form_answers(slope, offset, count, level):
     # x = slope * t + offset on [0, 2], sampled at `count` random-free uniform points.
     t = np.linspace(0.0, 2.0, count)
@@ -850,8 +851,11 @@ def test_a_linear_ramp_has_closed_form_answers(slope, offset, count, level):
     crossing = 2.0 * level
     assert got["above"][0] == pytest.approx(2.0 - crossing, abs=1e-9)  # measured 4e-16
     assert got["first"][0] == pytest.approx(crossing, abs=1e-9)
-    if level < 1:
+    if threshold < x[-1]:  # a level within rounding of 1 can round onto the last value,
+        # where `x > threshold` no longer holds at the end (settle_time is then NaN)
         assert got["settle"][0] == pytest.approx(crossing, abs=1e-9)
+    else:
+        assert math.isnan(got["settle"][0])
     # RMS of a + b t on [0, 2]: sqrt((a^2 2 + a b 4 + b^2 8/3) / 2).
     rms = math.sqrt((offset**2 * 2 + offset * slope * 4 + slope**2 * 8 / 3) / 2)
     assert got["rms"][0] == pytest.approx(rms, rel=1e-9)
