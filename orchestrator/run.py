@@ -337,6 +337,21 @@ def _initial_inputs(system: System, slave: FmuSlave) -> None:
             batch.values[index] = value
 
 
+def stepping(desc: SystemDescription, settings: RunSettings) -> tuple[float, str, str, str]:
+    """(step [s], its origin, algorithm, its origin): the command line first, then the
+    SSD, then the defaults (1 ms, Gauss-Seidel)."""
+    if settings.step_size is not None:
+        step, origin = settings.step_size, "--step-size"
+    elif desc.step_size is not None:
+        step, origin = desc.step_size, desc.step_size_origin or "SSD"
+    else:
+        step, origin = DEFAULT_STEP_SIZE, "default"
+    algorithm = settings.algorithm or desc.algorithm or "gauss-seidel"
+    algorithm_origin = ("--algorithm" if settings.algorithm else
+                        "SSD annotation" if desc.algorithm else "default")
+    return step, origin, algorithm, algorithm_origin
+
+
 def _policy(system: System, base: SteppingPolicy, settings: RunSettings, step: float,
             start: float, stop: float) -> SteppingPolicy:
     """``base``, or with ``settings.tolerance`` the error-controlled policy around it
@@ -382,15 +397,7 @@ def simulate(path: Path | str, settings: RunSettings = RunSettings(),
         interrupts.track_unpacked(path, desc.ssd_path)
         system = _assemble(desc, settings)
         start, stop = _experiment(desc, settings)
-        if settings.step_size is not None:
-            step, origin = settings.step_size, "--step-size"
-        elif desc.step_size is not None:
-            step, origin = desc.step_size, desc.step_size_origin or "SSD"
-        else:
-            step, origin = DEFAULT_STEP_SIZE, "default"
-        algorithm = settings.algorithm or desc.algorithm or "gauss-seidel"
-        algorithm_origin = ("--algorithm" if settings.algorithm else
-                            "SSD annotation" if desc.algorithm else "default")
+        step, origin, algorithm, algorithm_origin = stepping(desc, settings)
         if algorithm not in POLICIES:
             raise UsageError(f"algorithm '{algorithm}' is not one of {', '.join(POLICIES)}")
         policy = _policy(system, POLICIES[algorithm](), settings, step, start, stop)

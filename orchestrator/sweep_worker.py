@@ -248,7 +248,7 @@ def simulate_kept(kept: _KeptSystem, settings: Any, observers: list[Any],
                   reuse: bool = True) -> Any:
     """:func:`orchestrator.run.simulate` on the kept system: the same steps, with the
     kept instances (``reuse``) or fresh ones from the kept extracted FMUs."""
-    from .master import DEFAULT_STEP_SIZE, POLICIES, Master
+    from .master import POLICIES, Master
     from .provenance import provenance
     from .run import (
         _assemble,
@@ -258,21 +258,14 @@ def simulate_kept(kept: _KeptSystem, settings: Any, observers: list[Any],
         _initial_inputs,
         _start_values,
         io_sets,
+        stepping,
         summary_values,
     )
 
     desc = kept.desc
     system = _assemble(desc, settings)
     start, stop = _experiment(desc, settings)
-    if settings.step_size is not None:
-        step, origin = settings.step_size, "--step-size"
-    elif desc.step_size is not None:
-        step, origin = desc.step_size, desc.step_size_origin or "SSD"
-    else:
-        step, origin = DEFAULT_STEP_SIZE, "default"
-    algorithm = settings.algorithm or desc.algorithm or "gauss-seidel"
-    algorithm_origin = ("--algorithm" if settings.algorithm else
-                        "SSD annotation" if desc.algorithm else "default")
+    step, origin, algorithm, algorithm_origin = stepping(desc, settings)
     columns = _columns(system, settings.variables)
     values = summary_values(system)
     read, write = io_sets(system, columns, [(v.component, v.variable) for v in values])
