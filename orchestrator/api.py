@@ -186,7 +186,7 @@ def _overrides(parameters: Mapping[str, Any] | None) -> tuple[tuple[str, str], .
     return tuple(pairs)
 
 
-def _variables(variables: str | Iterable[str] | None) -> tuple[str, ...] | None:
+def variables_argument(variables: str | Iterable[str] | None) -> tuple[str, ...] | None:
     if variables is None:
         return None
     if isinstance(variables, str):
@@ -197,7 +197,7 @@ def _variables(variables: str | Iterable[str] | None) -> tuple[str, ...] | None:
     return chosen
 
 
-def _number(name: str, value: float | None) -> float | None:
+def number_argument(name: str, value: float | None) -> float | None:
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
@@ -208,7 +208,7 @@ def _number(name: str, value: float | None) -> float | None:
     return value
 
 
-def _result(recorder: Any, record: dict[str, Any], output: Path | None) -> SimulationResult:
+def result_from(recorder: Any, record: dict[str, Any], output: Path | None) -> SimulationResult:
     info = recorder.summary.info
     names = tuple(recorder.columns[1:])
     strings = [k for k, c in enumerate(info.columns) if c.type == "String"] \
@@ -230,7 +230,7 @@ def _result(recorder: Any, record: dict[str, Any], output: Path | None) -> Simul
                             tuple(info.columns), recorder.summary, record, output, text)
 
 
-def _read_record(path: Path) -> dict[str, Any]:
+def read_record(path: Path) -> dict[str, Any]:
     try:
         return json.loads(path.read_text())
     except (OSError, ValueError):
@@ -304,13 +304,15 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
     from .run import simulate as run_system
 
     path = Path(path)
+    seconds = number_argument
     settings = RunSettings(
-        stop_time=_number("stop_time", stop_time), step_size=_number("step_size", step_size),
+        stop_time=seconds("stop_time", stop_time), step_size=seconds("step_size", step_size),
         algorithm=algorithm, overrides=_overrides(parameters),
-        parameter_sets=tuple(Path(p) for p in parameter_sets), variables=_variables(variables),
-        event_times=tuple(_number("event_times", t) for t in event_times),  # type: ignore[misc]
-        strict=bool(strict), tolerance=_number("tolerance", tolerance),
-        min_step=_number("min_step", min_step), max_step=_number("max_step", max_step))
+        parameter_sets=tuple(Path(p) for p in parameter_sets),
+        variables=variables_argument(variables),
+        event_times=tuple(seconds("event_times", t) for t in event_times),  # type: ignore[misc]
+        strict=bool(strict), tolerance=seconds("tolerance", tolerance),
+        min_step=seconds("min_step", min_step), max_step=seconds("max_step", max_step))
     ensure_built(path)  # raises BuildFailedError (an InputError) if its sources do not build
     recorder = Recorder()
     output_path = Path(output) if output is not None else None
@@ -334,10 +336,10 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
         except OrchestratorError as err:
             partial = None
             if recorder.summary is not None and recorder.rows:
-                partial = _result(recorder, _read_record(writer.path), output_path)
+                partial = result_from(recorder, read_record(writer.path), output_path)
             err.result = partial  # type: ignore[attr-defined]
             raise
-        result = _result(recorder, _read_record(writer.path), output_path)
+        result = result_from(recorder, read_record(writer.path), output_path)
     if strict and result.verdict == "failed":
         first = min(((name, entry) for name, entries in result.summary.warnings.items()
                      for entry in entries), key=lambda item: item[1].time, default=None)

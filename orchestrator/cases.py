@@ -371,7 +371,7 @@ def check_cases(cases: Sequence[Case], system: Any) -> None:
     code that checks ``--set`` (:func:`orchestrator.system.assemble`'s binding step).
     """
     from .ssp import ParameterBindingDecl, ParameterValue
-    from .system import _bind_values
+    from .system import bind_values
 
     checked: dict[tuple[str, str], str | None] = {}
     for case in cases:
@@ -381,7 +381,7 @@ def check_cases(cases: Sequence[Case], system: Any) -> None:
                 problems: list[str] = []
                 origin = f"{name}={text}"
                 value = ParameterValue(name, "text", text, None, origin)
-                _bind_values(system.description, system.components,
+                bind_values(system.description, system.components,
                              [(None, ParameterBindingDecl(origin, [value]))], problems)
                 checked[key] = problems[0] if problems else None
             if checked[key] is not None:

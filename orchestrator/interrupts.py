@@ -118,7 +118,7 @@ def _on_signal(signum: int, frame: FrameType | None) -> None:
         raise_pending(None)
 
 
-def _slave_call(frame: FrameType | None) -> tuple[FrameType, Any, str] | None:
+def slave_call_on(frame: FrameType | None) -> tuple[FrameType, Any, str] | None:
     """The innermost FmuSlave method on a stack: (frame, slave, FMI call name)."""
     from .slave import FmuSlave
 
@@ -170,7 +170,7 @@ class _Watchdog(threading.Thread):
                     else:  # a second signal: end now
                         self._end(Interrupted(STATE.signum, _time_reached()))
             if deadline is not None and time.monotonic() >= deadline:
-                in_fmu = _slave_call(sys._current_frames().get(self.main.ident)) is not None
+                in_fmu = slave_call_on(sys._current_frames().get(self.main.ident)) is not None
                 if in_fmu or extended or STATE.master is None:
                     self._end(Interrupted(STATE.signum, _time_reached()))
                 extended, deadline = True, time.monotonic() + GRACE_SECONDS
@@ -178,7 +178,7 @@ class _Watchdog(threading.Thread):
                 self._check_call()
 
     def _check_call(self) -> None:
-        current = _slave_call(sys._current_frames().get(self.main.ident))
+        current = slave_call_on(sys._current_frames().get(self.main.ident))
         now = time.monotonic()
         if current is None or self._call is None or current[0] is not self._call[0]:
             self._call, self._call_since = current, now

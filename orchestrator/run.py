@@ -34,7 +34,7 @@ from .master import (
 from .provenance import provenance
 from .slave import FmuSlave
 from .ssp import ParameterBindingDecl, SystemDescription, open_ssp, read_ssv
-from .system import System, assemble, split_instance_name
+from .system import Component, System, assemble, split_instance_name
 
 
 @dataclass(frozen=True)
@@ -82,18 +82,18 @@ def check(path: Path | str, settings: RunSettings = RunSettings(),
     """
     with open_ssp(path, settings.allow_outside_sources) as desc:
         try:
-            system = _assemble(desc, settings)
+            system = assemble_checked(desc, settings)
         except SystemCheckError as err:
             if not initialize or not isinstance(err.system, System):
                 raise
             # Only values out of range: initialize the other components too, so that
             # validate lists their problems in the same report.
-            found = initialize_all(err.system, *_experiment(desc, settings)[:2],
+            found = initialize_all(err.system, *time_span(desc, settings)[:2],
                                    skip=err.rejected)
             raise SystemCheckError(err.problems + [message for _, message in found]) from None
         summary_values(system)
         if initialize:
-            problems = initialize_all(system, *_experiment(desc, settings)[:2])
+            problems = initialize_all(system, *time_span(desc, settings)[:2])
             if problems:
                 first = problems[0]
                 raise InitializationError(first[0], first[1],
@@ -101,7 +101,7 @@ def check(path: Path | str, settings: RunSettings = RunSettings(),
         return system
 
 
-def _assemble(desc: SystemDescription, settings: RunSettings) -> System:
+def assemble_checked(desc: SystemDescription, settings: RunSettings) -> System:
     """assemble(), then refuse non-finite parameter values (NaN and ±inf alike)."""
     system = assemble(desc, _parameter_sets(settings), settings.overrides)
     bad = [f"{a.origin} -> {a.component}.{a.variable}: value {a.value!r} is not finite"
@@ -112,7 +112,7 @@ def _assemble(desc: SystemDescription, settings: RunSettings) -> System:
     return system
 
 
-def _experiment(desc: SystemDescription, settings: RunSettings) -> tuple[float, float]:
+def time_span(desc: SystemDescription, settings: RunSettings) -> tuple[float, float]:
     """Start and stop time [s] of a run with ``settings``."""
     start = desc.start_time if desc.start_time is not None else 0.0
     stop = settings.stop_time if settings.stop_time is not None else desc.stop_time
@@ -158,7 +158,7 @@ def _parameter_sets(settings: RunSettings) -> list[ParameterBindingDecl]:
     return sets
 
 
-def _columns(system: System, variables: Sequence[str] | None) -> list[tuple[str, str]]:
+def result_columns(system: System, variables: Sequence[str] | None) -> list[tuple[str, str]]:
     """Result columns: every output, or the named INSTANCE.VARIABLEs; a name with
     ``*``, ``?`` or ``[`` is a shell-style pattern over every output (``integrator.*``)."""
     if variables is None:
@@ -234,7 +234,7 @@ def _extracted(system: System, per_component: bool = False) -> Iterator[dict[str
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _close_all(slaves: dict[str, FmuSlave]) -> None:
+def close_all(slaves: dict[str, FmuSlave]) -> None:
     """Terminate and free every instance; none sharing a library with a fatal one."""
     fatal = {s.unzip_dir for s in slaves.values() if s.fatal}
     for slave in slaves.values():
@@ -312,7 +312,7 @@ def initialize_all(system: System, start: float, stop: float,
                                              f"{value!r} after initialization"))
                             break
         finally:
-            _close_all(slaves)
+            close_all(slaves)
     order = {name: i for i, name in enumerate(system.order)}
     problems.sort(key=lambda p: order.get(p[0], len(order)))
     return problems
@@ -372,6 +372,41 @@ def _policy(system: System, base: SteppingPolicy, settings: RunSettings, step: f
     return ErrorControlled(base, tolerance, limits)
 
 
+class SlaveSource:
+    """Where the FMU instances of a run come from, and where they go after it.
+
+    The default, used by :func:`simulate`: every FMU file is extracted into a private
+    temporary folder for the run (instances of one FMU share it, and so one loaded
+    library), each component gets a new :class:`~orchestrator.slave.FmuSlave`, and every
+    instance is terminated and freed when the run ends, however it ends. A sweep worker
+    substitutes a source that keeps the extracted FMUs and the instances from case to
+    case (:mod:`orchestrator.sweep_worker`).
+    """
+
+    def __init__(self) -> None:
+        self._folders: dict[str, Path] = {}
+
+    @contextlib.contextmanager
+    def session(self, system: System) -> Iterator[None]:
+        """The FMUs of ``system`` are available inside this context."""
+        with _extracted(system) as folders:
+            self._folders = folders
+            try:
+                yield
+            finally:
+                self._folders = {}
+
+    def slave(self, component: Component, read: dict[str, list[str]],
+              write: dict[str, list[str]]) -> FmuSlave:
+        """The (not yet instantiated) slave of ``component`` reading ``read`` and
+        writing ``write`` (variable names by FMI type)."""
+        return FmuSlave(component, self._folders[component.name], read, write)
+
+    def release(self, slaves: dict[str, FmuSlave], failed: bool) -> None:
+        """After the run (``failed``: it raised or its summary has an error)."""
+        close_all(slaves)
+
+
 def simulate(path: Path | str, settings: RunSettings = RunSettings(),
              observers: Sequence[Observer] = ()) -> RunSummary:
     """Run an SSP system; results go to ``observers``.
@@ -395,42 +430,58 @@ def simulate(path: Path | str, settings: RunSettings = RunSettings(),
     """
     with open_ssp(path, settings.allow_outside_sources) as desc:
         interrupts.track_unpacked(path, desc.ssd_path)
-        system = _assemble(desc, settings)
-        start, stop = _experiment(desc, settings)
-        step, origin, algorithm, algorithm_origin = stepping(desc, settings)
-        if algorithm not in POLICIES:
-            raise UsageError(f"algorithm '{algorithm}' is not one of {', '.join(POLICIES)}")
-        policy = _policy(system, POLICIES[algorithm](), settings, step, start, stop)
-        if settings.tolerance is not None:  # the first step tried, within the limits
-            step, origin = policy.limits.initial, f"{origin}, initial step"  # type: ignore[attr-defined]
-        columns = _columns(system, settings.variables)
-        values = summary_values(system)
-        extra = [(v.component, v.variable) for v in values]
-        if settings.tolerance is not None:  # the estimate compares every output, whatever
-            extra += system.columns()       # --variables records
-        read, write = io_sets(system, columns, extra)
-        record = provenance(path, desc, system, settings.parameter_sets)
-        slaves: dict[str, FmuSlave] = {}
-        with _extracted(system) as folders:
-            try:
+        return run_system(desc, settings, observers, path, SlaveSource())
+
+
+def run_system(desc: SystemDescription, settings: RunSettings, observers: Sequence[Observer],
+               source: Path | str, slaves_from: SlaveSource) -> RunSummary:
+    """Run the parsed system ``desc`` with the instances of ``slaves_from``.
+
+    What :func:`simulate` does once the SSP is open, for callers that keep a parsed
+    description (a sweep worker): assemble and check the system with ``settings``,
+    choose the step, algorithm and policy, build the master and run it. ``source`` is
+    the path the run record names as the run's input. Returns and raises as
+    :func:`simulate`.
+    """
+    system = assemble_checked(desc, settings)
+    start, stop = time_span(desc, settings)
+    step, origin, algorithm, algorithm_origin = stepping(desc, settings)
+    if algorithm not in POLICIES:
+        raise UsageError(f"algorithm '{algorithm}' is not one of {', '.join(POLICIES)}")
+    policy = _policy(system, POLICIES[algorithm](), settings, step, start, stop)
+    if settings.tolerance is not None:  # the first step tried, within the limits
+        step, origin = policy.limits.initial, f"{origin}, initial step"  # type: ignore[attr-defined]
+    columns = result_columns(system, settings.variables)
+    values = summary_values(system)
+    extra = [(v.component, v.variable) for v in values]
+    if settings.tolerance is not None:  # the estimate compares every output, whatever
+        extra += system.columns()       # --variables records
+    read, write = io_sets(system, columns, extra)
+    record = provenance(source, desc, system, settings.parameter_sets)
+    slaves: dict[str, FmuSlave] = {}
+    failed = True
+    with slaves_from.session(system):
+        try:
+            for name in system.order:
+                slaves[name] = slaves_from.slave(system.components[name], read[name],
+                                                 write[name])
+                _initial_inputs(system, slaves[name])
+            master = Master(system, slaves, columns, policy, start, stop,
+                            step, origin, [*desc.event_times, *settings.event_times],
+                            observers, algorithm_origin, values, settings.strict, record)
+
+            def prepare() -> None:
                 for name in system.order:
-                    comp = system.components[name]
-                    slaves[name] = FmuSlave(comp, folders[name], read[name], write[name])
-                    _initial_inputs(system, slaves[name])
-                master = Master(system, slaves, columns, policy, start, stop,
-                                step, origin, [*desc.event_times, *settings.event_times],
-                                observers, algorithm_origin, values, settings.strict, record)
+                    slaves[name].instantiate(start, stop)
+                for name in system.order:
+                    values = _start_values(system, name)
+                    if values:
+                        slaves[name].set_start_values(values)
+                for name in system.order:
+                    slaves[name].enter_initialization()
 
-                def prepare() -> None:
-                    for name in system.order:
-                        slaves[name].instantiate(start, stop)
-                    for name in system.order:
-                        values = _start_values(system, name)
-                        if values:
-                            slaves[name].set_start_values(values)
-                    for name in system.order:
-                        slaves[name].enter_initialization()
-
-                return master.run(prepare)
-            finally:
-                _close_all(slaves)
+            summary = master.run(prepare)
+            failed = summary.error is not None
+            return summary
+        finally:
+            slaves_from.release(slaves, failed)

@@ -23,6 +23,7 @@ that reported fmi2Fatal).
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import math
@@ -32,6 +33,7 @@ import sys
 import threading
 import time
 import weakref
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,6 +42,7 @@ from distributed.diagnostics.plugin import WorkerPlugin
 
 from .diagnostics import WarningLog
 from .errors import OrchestratorError, StepTimeoutError, one_line
+from .run import close_all
 from .slave import FmuSlave
 
 KEPT_SYSTEMS = 4
@@ -244,66 +247,40 @@ def release_kept(digest: str) -> None:
                     kept.lock.release()
 
 
+class _KeptSlaves:
+    """The slave source of a case on a worker (see :class:`orchestrator.run.SlaveSource`):
+    the kept instances, reset from the previous case (``reuse``), or new instances of
+    the kept extracted FMUs, freed after the case."""
+
+    def __init__(self, kept: _KeptSystem, reuse: bool) -> None:
+        self.kept = kept
+        self.reuse = reuse
+
+    @contextlib.contextmanager
+    def session(self, system: Any) -> Iterator[None]:
+        self.kept.renewed = 0
+        yield  # the FMUs stay extracted for the worker's next case
+
+    def slave(self, component: Any, read: dict, write: dict) -> FmuSlave:
+        if self.reuse:
+            return self.kept.slave(component, read, write)
+        return FmuSlave(component, self.kept.folder_of(component.fmu), read, write)
+
+    def release(self, slaves: dict[str, FmuSlave], failed: bool) -> None:
+        if self.reuse:
+            self.kept.end_case(failed)
+        else:
+            close_all(slaves)
+
+
 def simulate_kept(kept: _KeptSystem, settings: Any, observers: list[Any],
                   reuse: bool = True) -> Any:
-    """:func:`orchestrator.run.simulate` on the kept system: the same steps, with the
-    kept instances (``reuse``) or fresh ones from the kept extracted FMUs."""
-    from .master import POLICIES, Master
-    from .provenance import provenance
-    from .run import (
-        _assemble,
-        _close_all,
-        _columns,
-        _experiment,
-        _initial_inputs,
-        _start_values,
-        io_sets,
-        stepping,
-        summary_values,
-    )
+    """:func:`orchestrator.run.simulate` on the kept system: the same run, with the kept
+    instances (``reuse``) or fresh ones from the kept extracted FMUs."""
+    from .run import run_system
 
-    desc = kept.desc
-    system = _assemble(desc, settings)
-    start, stop = _experiment(desc, settings)
-    step, origin, algorithm, algorithm_origin = stepping(desc, settings)
-    columns = _columns(system, settings.variables)
-    values = summary_values(system)
-    read, write = io_sets(system, columns, [(v.component, v.variable) for v in values])
-    record = provenance(kept.ssd.parent, desc, system, settings.parameter_sets)
-    slaves: dict[str, FmuSlave] = {}
-    failed = True
-    kept.renewed = 0
-    try:
-        for name in system.order:
-            comp = system.components[name]
-            if reuse:
-                slaves[name] = kept.slave(comp, read[name], write[name])
-            else:
-                slaves[name] = FmuSlave(comp, kept.folder_of(comp.fmu), read[name],
-                                        write[name])
-            _initial_inputs(system, slaves[name])
-        master = Master(system, slaves, columns, POLICIES[algorithm](), start, stop, step,
-                        origin, [*desc.event_times, *settings.event_times], observers,
-                        algorithm_origin, values, settings.strict, record)
-
-        def prepare() -> None:
-            for name in system.order:
-                slaves[name].instantiate(start, stop)
-            for name in system.order:
-                start_values = _start_values(system, name)
-                if start_values:
-                    slaves[name].set_start_values(start_values)
-            for name in system.order:
-                slaves[name].enter_initialization()
-
-        summary = master.run(prepare)
-        failed = summary.error is not None
-        return summary
-    finally:
-        if reuse:
-            kept.end_case(failed)
-        else:
-            _close_all(slaves)
+    return run_system(kept.desc, settings, observers, kept.ssd.parent,
+                      _KeptSlaves(kept, reuse))  # type: ignore[arg-type]
 
 
 class _StepTimeout(BaseException):  # noqa: N818 - raised into the case's thread
@@ -326,12 +303,12 @@ class _CallWatchdog(threading.Thread):
         self.fired: tuple[str, float, str] | None = None
 
     def run(self) -> None:
-        from .interrupts import _slave_call
+        from .interrupts import slave_call_on
 
         poll = max(min(self.limit / 4, 0.5), 0.01)
         current, since = None, time.monotonic()
         while not self.stopping.wait(poll):
-            call = _slave_call(sys._current_frames().get(self.target))
+            call = slave_call_on(sys._current_frames().get(self.target))
             now = time.monotonic()
             if call is None or current is None or call[0] is not current[0]:
                 current, since = call, now
@@ -371,7 +348,7 @@ def run_case(spec: SweepSpec, identifier: str, overrides: tuple[tuple[str, str],
         metrics and kept columns, ``record`` (the run record) and ``results`` (column ->
         array, with ``time``; only with ``spec.keep``).
     """
-    from .api import _read_record, _result
+    from .api import read_record, result_from
     from .master import utc_now
     from .metrics import evaluate
     from .observers import Recorder, RunRecordWriter
@@ -408,11 +385,11 @@ def run_case(spec: SweepSpec, identifier: str, overrides: tuple[tuple[str, str],
                 error = _timeout_message(watchdog.fired, spec.step_timeout)  # type: ignore[arg-type]
         except Exception as err:  # an unexpected failure still becomes this case's row
             error = one_line(f"{type(err).__name__}: {err}")
-    record = _read_record(record_file)
+    record = read_record(record_file)
     record_file.unlink(missing_ok=True)
     _client_paths(record, kept)
     outcome = _outcome(spec, identifier, overrides, recorder, record, error, started,
-                       started_at, _result, evaluate)
+                       started_at, result_from, evaluate)
     # How this case's instances were made: reset from the worker's previous case, or new.
     outcome["record"]["sweep"]["instances_reset"] = kept.renewed
     return outcome

@@ -516,19 +516,19 @@ def sweep(path: Path | str, cases: Any = None, *,
     Interrupted
         SIGINT/SIGTERM/SIGHUP: pending cases cancelled, finished ones kept.
     """
-    from .api import _number, _variables
+    from .api import number_argument, variables_argument
     from .artifacts import ensure_built
     from .master import DEFAULT_STEP_SIZE
     from .metrics import check_metrics, result_units
     from .provenance import sha256_file
-    from .run import RunSettings, _assemble, _columns, _experiment, summary_values
+    from .run import RunSettings, assemble_checked, result_columns, summary_values, time_span
     from .ssp import open_ssp
     from .system import unit_name
 
     path = Path(path)
-    stop_time = _number("stop_time", stop_time)
-    step_size = _number("step_size", step_size)
-    step_timeout = _number("step_timeout", step_timeout)
+    stop_time = number_argument("stop_time", stop_time)
+    step_size = number_argument("step_size", step_size)
+    step_timeout = number_argument("step_timeout", step_timeout)
     if step_timeout is not None and not step_timeout > 0:
         raise UsageError(f"--step-timeout {step_timeout!r} must be a positive number of "
                          "seconds")
@@ -541,7 +541,7 @@ def sweep(path: Path | str, cases: Any = None, *,
     for ssv in sets:
         if not ssv.is_file():
             raise UsageError(f"--parameter-set {ssv}: no such file")
-    chosen = _variables(variables)
+    chosen = variables_argument(variables)
     metric_list = _metrics(metrics, metric_files)
     if isinstance(distributions, Mapping):
         dist_specs = [f"{n}={d}" for n, d in distributions.items()]
@@ -555,15 +555,15 @@ def sweep(path: Path | str, cases: Any = None, *,
     settings = RunSettings(stop_time=stop_time, step_size=step_size, algorithm=algorithm,
                            overrides=common, parameter_sets=sets, strict=bool(strict))
     with open_ssp(path) as desc:
-        system = _assemble(desc, settings)  # the common values: refused here if bad
+        system = assemble_checked(desc, settings)  # the common values: refused here if bad
         summary_values(system)
         check_cases(case_list, system)
-        start, stop = _experiment(desc, settings)
+        start, stop = time_span(desc, settings)
         step = step_size if step_size is not None else (desc.step_size or DEFAULT_STEP_SIZE)
         chosen_algorithm = algorithm or desc.algorithm or "gauss-seidel"
         outputs = {f"{c}.{v}": unit_name(system.components[c].variables[v])
                    for c, v in system.columns()}
-        kept = [f"{c}.{v}" for c, v in _columns(system, chosen)] if chosen else None
+        kept = [f"{c}.{v}" for c, v in result_columns(system, chosen)] if chosen else None
         check_metrics(metric_list, outputs, start_time=start, stop_time=stop)
         metric_units = result_units(metric_list, outputs)
         varied = [n for c in case_list for n, _ in c.overrides[len(common):]]

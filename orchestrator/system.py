@@ -417,7 +417,7 @@ def load_component(name: str, fmu: Path, problems: list[str], origin: str) -> Co
     return component
 
 
-def _bind_values(system_desc: SystemDescription, components: dict[str, Component],
+def bind_values(system_desc: SystemDescription, components: dict[str, Component],
                  bindings: list[tuple[str | None, ParameterBindingDecl]],
                  problems: list[str], out_of_range: dict[str, int] | None = None
                  ) -> list[Assignment]:
@@ -489,7 +489,7 @@ def _assignment(comp: Component, var: ModelVariable, value: ParameterValue,
                 problems: list[str]) -> Assignment | None:
     """The value to set: coerced to the variable's type (finite, 32-bit integers) and
     converted from the value's unit to the variable's; None (and every problem appended)
-    otherwise. The declared range is checked by :func:`_bind_values`."""
+    otherwise. The declared range is checked by :func:`bind_values`."""
     where = f"{value.origin} -> {comp.name}.{var.name}"
     if value.type != "text" and value.type != var.type and (value.type, var.type) not in (
             ("Integer", "Real"), ("Integer", "Enumeration")):
@@ -744,7 +744,7 @@ def assemble(desc: SystemDescription,
     if cli_values:
         bindings.append((None, ParameterBindingDecl("--set", cli_values)))
     out_of_range: dict[str, int] = {}
-    assignments = _bind_values(desc, components, bindings, problems, out_of_range)
+    assignments = bind_values(desc, components, bindings, problems, out_of_range)
 
     names = [n for n in desc.components if n in components]
     edges: dict[str, set[str]] = {n: set() for n in names}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import sys
 from pathlib import Path
 
@@ -10,6 +11,18 @@ import pytest
 from fmus.build import FMU_SOURCES, build_all
 
 REPO = Path(__file__).resolve().parents[1]
+
+# Inside a built FMU the shared base and the models are top-level modules (``arm2_fmi``,
+# ``joint_motor_model``, ...), beside the slave class. In this process they are one
+# module object under both names: a slave class imported in-process, or an FMU loaded
+# by fmpy in-process, then runs the very code that the package name refers to, which is
+# the code mutation testing instruments (mutmut maps tests to ``fmus.common.arm2_fmi``).
+SHARED_MODULES = {"arm2_fmi": "fmus.common.arm2_fmi",
+                  "joint_motor_model": "fmus.joint_motor.joint_motor_model",
+                  "body_tilt_model": "fmus.body_tilt.body_tilt_model",
+                  "quintic_planner_model": "fmus.quintic_planner.quintic_planner_model"}
+for _top_level, _package_name in SHARED_MODULES.items():
+    sys.modules.setdefault(_top_level, importlib.import_module(_package_name))
 
 
 @pytest.fixture(scope="session")

@@ -24,6 +24,7 @@ share of mutants that a test kills among those that some test covers.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import math
 import os
@@ -106,9 +107,15 @@ def run(sources: list[str], tests: list[str], keep: bool = False,
 
     With ``sample``, only that many mutants of each file, drawn uniformly with ``seed``,
     are run; with ``mutants`` (names or fnmatch patterns), only those."""
-    mutmut = shutil.which("mutmut", path=str(Path(sys.executable).parent))
-    if mutmut is None:
+    if importlib.util.find_spec("mutmut") is None:
         raise SystemExit("mutmut is not installed: pip install -e \".[mutation]\"")
+    # ``python -c``, not the ``mutmut`` script: the interpreter then puts the current
+    # folder first on sys.path, and mutmut runs pytest from inside ``mutants/``, so the
+    # copied ``tests`` package (which the conftest belongs to) is importable there. The
+    # script's own folder comes first instead and pytest stops with "No module named
+    # 'tests'" (exit 4) before any mutant runs.
+    mutmut = [sys.executable, "-c", "import sys; from mutmut.__main__ import cli; "
+              "sys.exit(cli())"]
     scratch = Path(tempfile.mkdtemp(prefix="arm2_mutation_"))
     try:
         _copy_tree(scratch)
@@ -121,12 +128,15 @@ def run(sources: list[str], tests: list[str], keep: bool = False,
         env = dict(os.environ, PYTHONPATH=str(scratch / "mutants"),
                    ARM2_DESCRIPTION_CACHE=str(scratch / "description-cache"))
         chosen: list[str] = list(mutants or ())
+        # A filter that matches nothing makes mutmut generate the mutants (and try the
+        # test statistics), then stop; a sample is drawn from what it generated. In a
+        # fresh copy mutmut's first statistics run cannot import the copied ``tests``
+        # package (pytest exits 4 with "No module named 'tests'"); from the second
+        # invocation on, with ``mutants/`` in place, it can.
+        subprocess.run([*mutmut, "run", "--max-children", str(max_children),
+                        "no-such-mutant"], cwd=scratch, check=False, env=env,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         if sample is not None and not chosen:
-            # A filter that matches nothing makes mutmut generate the mutants and the
-            # test statistics, then stop; the sample is drawn from what it generated.
-            subprocess.run([mutmut, "run", "--max-children", str(max_children),
-                            "no-such-mutant"], cwd=scratch, check=False, env=env,
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             every = _mutant_names(scratch)
             draw = random.Random(seed)
             for module, names in sorted(_by_module(every).items()):
@@ -134,9 +144,9 @@ def run(sources: list[str], tests: list[str], keep: bool = False,
                 chosen.extend(picked)
                 print(f"sample of {module}: {len(picked)} of {len(names)} mutants")
             print(f"sample: {len(chosen)} of {len(every)} mutants (seed {seed})")
-        subprocess.run([mutmut, "run", "--max-children", str(max_children), *chosen],
+        subprocess.run([*mutmut, "run", "--max-children", str(max_children), *chosen],
                        cwd=scratch, check=False, stdout=subprocess.DEVNULL, env=env)
-        listing = subprocess.run([mutmut, "results", "--all", "true"], cwd=scratch,
+        listing = subprocess.run([*mutmut, "results", "--all", "true"], cwd=scratch,
                                  capture_output=True, text=True, check=False).stdout
         status = dict(re.findall(r"^\s*(\S+): (.+)$", listing, flags=re.M))
         killed = sum(1 for s in status.values() if s == "killed")
@@ -158,7 +168,7 @@ def run(sources: list[str], tests: list[str], keep: bool = False,
             low, high = wilson_interval(killed, covered)
             print(f"95 % interval of the score: {100 * low:.1f}-{100 * high:.1f} %")
         for name in survived:
-            diff = subprocess.run([mutmut, "show", name], cwd=scratch, capture_output=True,
+            diff = subprocess.run([*mutmut, "show", name], cwd=scratch, capture_output=True,
                                   text=True, check=False).stdout
             print(f"\n-- survived: {name}\n{diff.strip()}")
         return len(survived)
