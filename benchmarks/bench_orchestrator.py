@@ -1,17 +1,22 @@
-"""Wall time per communication step of the orchestrator against two baselines.
+"""Wall time per communication step of the orchestrator against the bare FMU calls and
+two third-party masters (fmpy.ssp, libcosim).
 
 Systems: ``arm2`` (the project's SSP archive, built from ssp/arm2 into a temporary
 folder) and ``chain`` (ramp -> gain -> integrator from the test FMUs in tests/fmus,
 no parameters, so every tool runs it with the same values).
 
-Per system, interleaved round-robin, ``--repeats`` times (default 5), at h = 1 ms up to
-``--stop-time`` (default 15 s):
+Per system, interleaved round-robin ``--repeats`` times (default 5), at h =
+``--step-size`` (default 1 ms) up to each of ``--stop-times`` (default: ``--stop-time``,
+15 s), the runs of the selected ``--tools`` (default all four; a tool that is not
+installed is skipped with a line saying so):
 
-orchestrator
-    ``orchestrator.run.simulate`` with a clock observer only (and once more with the
-    in-memory :class:`~orchestrator.observers.Recorder`); the figure is the stepping
-    loop (first to last ``record``) divided by the number of steps; the run's total
-    wall time (extraction, instantiation, initialization included) is reported too.
+orchestrate
+    ``orchestrator.run.simulate`` with a clock observer only (and, unless
+    ``--main-only``, once more with the in-memory :class:`~orchestrator.observers.Recorder`);
+    the figure is the stepping loop (first to last ``record``) divided by the number of
+    steps; the run's total wall time (extraction, instantiation, initialization
+    included) is reported too. ``master logic only`` drives
+    :class:`orchestrator.master.Master` with no-op slaves.
 bare
     A hand-written loop over the same FMU instances (fmpy ``FMU2Slave``, instantiated
     the same way, the orchestrator's parameter assignments set the same way) doing
@@ -22,21 +27,41 @@ bare
     connection copies; no master logic. Its final values are checked to be identical
     to the orchestrator's. ``bare (pointers)`` calls the ctypes function pointers fmpy
     loaded directly, skipping fmpy's status-check wrapper.
-fmpy.ssp
+fmpy-ssp
     ``fmpy.ssp.simulation.simulate_ssp`` (fmpy 0.3.32) on the same archive and step;
     its loop is timed between its last ``instantiate_fmu`` and first ``free_fmu``.
-    It ignores SSV parameter bindings (so on arm2 every FMU runs with its defaults:
-    all four drives with the rotation joint's data) and makes one getReal/setReal
-    call per connector.
+    ``fmpy.ssp.ssd.read_ssd`` reads every SSV parameter binding, but ``simulate_ssp``
+    never applies them: it applies only its ``parameter_set`` argument. ``+ parameter_set``
+    therefore hands it the SSD's own bindings as read by fmpy (names prefixed with the
+    component; Strings, which fmpy's ``set_value`` cannot set, left out and checked to
+    equal the FMU defaults; Booleans passed as 0/1, which fmpy compares with 0.0), checked
+    against the orchestrator's resolved assignments. Without it (not with
+    ``--main-only``) every FMU runs with its defaults.
+libcosim
+    ``libcosimpy`` (optional extra ``bench``: ``pip install -e ".[bench]"``):
+    ``CosimExecution.from_ssp_file(archive, step_size=h in ns)``, which applies the
+    SSD's parameter bindings itself, with a buffered time-series observer on every Real
+    and Integer output (what the orchestrator reads each step for its result columns);
+    the loop is ``simulate_until(stop)`` after a first ``step()`` (initialization).
+
+For every run the process CPU time (all threads) over the loop's wall time and the
+context switches per step are kept (``getrusage``), and the value of the system's
+check outputs (``body.tilt``, ``rotation.q``; chain: ``integrator.x``) at the stop time
+is compared between the tools. The values (get) and FMI calls per step that each tool
+makes are counted once on short runs, by wrapping pythonfmu's ``Fmi2Slave`` getters and
+setters, which every pythonfmu FMU loaded in this process calls.
 
 Then the orchestrator's overhead (orchestrator − bare) is broken down: the master
 logic alone (:class:`orchestrator.master.Master` driving no-op slaves with the same
 buffers), the adapter cost per call (``FmuSlave.get_values`` / ``set_values`` /
-``do_step`` against the same bare call on one instance), and one cProfile run.
+``do_step`` against the same bare call on one instance), and cProfile runs of the
+orchestrator's and of fmpy.ssp's stepping loops.
 
 Run from the repository root::
 
     python -m benchmarks.bench_orchestrator [--json out.json] [--profile-out arm2.prof]
+    python -m benchmarks.bench_orchestrator --systems arm2 --stop-times 5,15,45 \
+        --tools orchestrate,bare,fmpy-ssp,libcosim --main-only --no-profile
 """
 
 from __future__ import annotations
@@ -47,6 +72,7 @@ import cProfile
 import ctypes
 import io
 import pstats
+import resource
 import sys
 import tempfile
 import time
@@ -69,8 +95,28 @@ from benchmarks.common import (
     write_json,
 )
 
-H = 1e-3
-TICKS = 1_000_000_000  # the orchestrator's time resolution (orchestrator.master)
+H = 1e-3  # communication step [s]; --step-size sets it
+TICKS = 1_000_000_000  # the orchestrator's time resolution (orchestrator.master), = libcosim's
+TOOLS = ("orchestrate", "bare", "fmpy-ssp", "libcosim")
+CHECKED = ("body.tilt", "rotation.q", "integrator.x")  # compared between the tools
+
+
+class Usage:
+    """Process CPU time (every thread) and context switches over a stretch of wall time."""
+
+    def __init__(self) -> None:
+        self.wall = time.perf_counter()
+        self.rusage = resource.getrusage(resource.RUSAGE_SELF)
+
+    def since(self, start: Usage, steps: int) -> tuple[float, float, float]:
+        """(CPU seconds / wall seconds, kernel CPU µs per step, context switches per
+        step) from ``start`` to this."""
+        kernel = self.rusage.ru_stime - start.rusage.ru_stime
+        cpu = self.rusage.ru_utime - start.rusage.ru_utime + kernel
+        switches = (self.rusage.ru_nvcsw + self.rusage.ru_nivcsw
+                    - start.rusage.ru_nvcsw - start.rusage.ru_nivcsw)
+        steps = max(steps, 1)
+        return cpu / max(self.wall - start.wall, 1e-9), 1e6 * kernel / steps, switches / steps
 
 
 # -- systems ----------------------------------------------------------------------------
@@ -117,6 +163,8 @@ class Clock:
     def __init__(self) -> None:
         self.first = self.last = 0.0
         self.rows = 0
+        self.loop_start: Usage | None = None
+        self.loop_end: Usage | None = None
 
     def start(self, columns: Sequence[str], info: Any) -> None:
         self.rows = 0
@@ -125,19 +173,23 @@ class Clock:
         now = time.perf_counter()
         if not self.rows:
             self.first = now
+            self.loop_start = Usage()
         self.last = now
         self.rows += 1
 
     def finish(self, summary: Any) -> None:
-        pass
+        self.loop_end = Usage()
 
     def fail(self, error: Exception, summary: Any) -> None:
         pass
 
 
-def run_orchestrator(path: Path, stop: float, recorder: bool = False
+def run_orchestrator(path: Path, stop: float, recorder: bool = False,
+                     usage: list[tuple[float, float, float]] | None = None
                      ) -> tuple[float, float, Any, Any]:
-    """(µs per step of the loop, µs per step of the whole call, summary, recorder)."""
+    """(µs per step of the loop, µs per step of the whole call, summary, recorder);
+    :meth:`Usage.since` of the loop (CPU/wall, kernel CPU, context switches) appended
+    to ``usage``."""
     from orchestrator.observers import Recorder
     from orchestrator.run import RunSettings, simulate
 
@@ -151,6 +203,8 @@ def run_orchestrator(path: Path, stop: float, recorder: bool = False
     summary = simulate(path, RunSettings(stop_time=stop, step_size=H), observers)
     total = time.perf_counter() - t0
     steps = summary.steps
+    if usage is not None and clock.loop_start and clock.loop_end:
+        usage.append(clock.loop_end.since(clock.loop_start, steps))
     return 1e6 * (clock.last - clock.first) / steps, 1e6 * total / steps, summary, rec
 
 
@@ -329,7 +383,8 @@ class BareSystem:
             self._propagate(name)
 
     def run(self, times: Sequence[float], h: float, algorithm: str,
-            settle_pass: bool = True) -> float:
+            settle_pass: bool = True, usage: list[tuple[float, float, float]] | None = None
+            ) -> float:
         """Step over ``times`` with the orchestrator's policy (``gauss-seidel`` or
         ``jacobi``), then its settle pass; returns the loop's wall time [s]."""
         if not self.identity:
@@ -346,6 +401,7 @@ class BareSystem:
         j_steps = [self.steps[n] for n in order]
         j_gets = [call for n in order for call in self.gets[n]]
         j_copies = [copy for n in order for copy in plain(n)]
+        start = Usage()
         t0 = time.perf_counter()
         if algorithm == "jacobi":
             for t in times:
@@ -393,7 +449,10 @@ class BareSystem:
                         t_vals[ti] = s_vals[si]
         else:
             raise NotImplementedError(f"algorithm {algorithm!r}")
-        return time.perf_counter() - t0
+        seconds = time.perf_counter() - t0
+        if usage is not None:
+            usage.append(Usage().since(start, len(times)))
+        return seconds
 
     def values(self) -> dict[str, float]:
         out = {}
@@ -425,7 +484,8 @@ def grid(desc: Any, stop: float) -> tuple[list[float], float]:
     return [(start + k * h) / TICKS for k in range(n)], h / TICKS
 
 
-def run_bare(path: Path, stop: float, pointers: bool = False, settle_pass: bool = True
+def run_bare(path: Path, stop: float, pointers: bool = False, settle_pass: bool = True,
+             usage: list[tuple[float, float, float]] | None = None
              ) -> tuple[float, int, dict[str, float]]:
     """(µs per step of the loop, steps, final values)."""
     with opened(path) as (desc, system, folders):
@@ -433,7 +493,8 @@ def run_bare(path: Path, stop: float, pointers: bool = False, settle_pass: bool 
         try:
             bare.prepare(desc.start_time or 0.0, stop)
             times, h = grid(desc, stop)
-            seconds = bare.run(times, h, desc.algorithm or "gauss-seidel", settle_pass)
+            seconds = bare.run(times, h, desc.algorithm or "gauss-seidel", settle_pass,
+                               usage)
             return 1e6 * seconds / len(times), len(times), bare.values()
         finally:
             bare.close()
@@ -441,61 +502,304 @@ def run_bare(path: Path, stop: float, pointers: bool = False, settle_pass: bool 
 
 # -- (c) fmpy.ssp ---------------------------------------------------------------------------
 
-def assignments_as_parameter_set(path: Path) -> tuple[Any, list[str]]:
-    """The orchestrator's parameter assignments (every SSV binding, resolved) as one
-    fmpy ``ParameterSet``, which ``simulate_ssp(parameter_set=...)`` does apply.
-    fmpy's ``set_value`` cannot set Strings: those are left out and listed."""
-    from fmpy.ssp.ssd import Parameter, ParameterSet
+def ssd_parameter_set(path: Path) -> tuple[Any, list[str], list[str]]:
+    """The SSD's parameter bindings, as fmpy itself reads them, in the one form that
+    ``simulate_ssp`` applies: its ``parameter_set`` argument, names
+    ``<component>.<variable>``.
+
+    ``fmpy.ssp.ssd.read_ssd`` stores every binding (``Component.parameterBindings``,
+    ``.parameterValues``: the referenced .ssv or the inline set) but ``simulate_ssp``
+    never looks at them. Its ``set_value`` cannot set a String (it raises) and sets a
+    Boolean to ``value != 0.0``, which is True for the SSV text "false": Strings are
+    left out (and checked against the FMU's start value), Booleans passed as 0.0/1.0.
+
+    Returns
+    -------
+    (ParameterSet, skipped Strings with "= FMU default" or "DIFFERS", differences from
+    the orchestrator's resolved assignments: none when both read the same values)
+    """
+    from fmpy import read_model_description
+    from fmpy.ssp.ssd import Parameter, ParameterSet, find_components, read_ssd
 
     from orchestrator.run import check
 
-    system = check(path)
+    ssd = read_ssd(str(path))
+    bound: dict[str, Any] = {}  # name -> fmpy Parameter
+    for binding in ssd.system.parameterBindings:  # system level: names are instance.var
+        for values in binding.parameterValues:
+            for parameter in values.parameters:
+                bound[parameter.name] = parameter
+    for comp in find_components(ssd.system):
+        for binding in comp.parameterBindings:
+            if binding.prefix or binding.parameterMapping:
+                raise NotImplementedError(f"{comp.name}: binding prefix or parameter mapping")
+            for values in binding.parameterValues:
+                for parameter in values.parameters:
+                    bound[f"{comp.name}.{parameter.name}"] = parameter
+    components = {comp.name: comp for comp in find_components(ssd.system)}
+    starts: dict[str, dict[str, Any]] = {}
     parameters, skipped = [], []
-    for a in system.assignments:
-        name = f"{a.component}.{a.variable}"
-        if a.type == "String":
-            start = system.components[a.component].variables[a.variable].start
-            skipped.append(f"{name} ({'= FMU default' if start == a.value else 'DIFFERS'})")
-            continue
-        parameters.append(Parameter(name=name, type=a.type, value=a.value))
-    return ParameterSet(name="orchestrator assignments", parameters=parameters), skipped
+    with tempfile.TemporaryDirectory(prefix="bench_fmpy_md_") as tmp, \
+            zipfile.ZipFile(path) as archive:
+        for name, parameter in sorted(bound.items()):
+            instance, variable = name.split(".", 1)
+            if parameter.type == "String":
+                source = components[instance].source
+                if source not in starts:
+                    fmu = archive.extract(source, tmp)
+                    starts[source] = {v.name: v.start for v in
+                                      read_model_description(fmu).modelVariables}
+                same = starts[source].get(variable) == parameter.value
+                skipped.append(f"{name} ({'= FMU default' if same else 'DIFFERS'})")
+                continue
+            value = parameter.value
+            if parameter.type == "Boolean":
+                value = 1.0 if str(value).strip().lower() in ("true", "1") else 0.0
+            parameters.append(Parameter(name=name, type=parameter.type, value=value))
+    # the orchestrator resolves the same bindings: the two must agree value for value
+    resolved = {f"{a.component}.{a.variable}": a.value for a in check(path).assignments}
+    differences = [f"{n}: fmpy reads {p.value!r}, orchestrator {resolved.get(n)!r}"
+                   for n, p in sorted(bound.items())
+                   if n not in resolved or not _same_value(p.value, resolved[n])]
+    differences += [f"{n}: only the orchestrator assigns it" for n in sorted(resolved)
+                    if n not in bound]
+    return ParameterSet(name="SSD bindings", parameters=parameters), skipped, differences
 
 
-def run_fmpy_ssp(path: Path, stop: float, parameter_set: Any = None
+def _same_value(text: Any, value: Any) -> bool:
+    if isinstance(value, bool):
+        return str(text).strip().lower() in (("true", "1") if value else ("false", "0"))
+    if isinstance(value, int | float):
+        return float(text) == float(value)
+    return str(text) == str(value)
+
+
+def run_fmpy_ssp(path: Path, stop: float, parameter_set: Any = None,
+                 usage: list[tuple[float, float, float]] | None = None,
+                 initial_exchange: bool = False, profiler: cProfile.Profile | None = None
                  ) -> tuple[float, int, Any]:
-    """(µs per step of simulate_ssp's loop, steps, result array)."""
+    """(µs per step of simulate_ssp's loop, steps, result array); ``profiler``, if
+    given, runs over the loop only.
+
+    ``simulate_ssp`` initializes every FMU with its inputs at their start values and
+    steps the first step with every input at 0.0 (its connectors start at 0.0 and it
+    exchanges nothing before the loop): arm2's drives then start at q = 0, not at the
+    plan's first pose. ``initial_exchange`` does the exchange a master does at
+    initialization through fmpy's own hooks, before the loop (the loop is untouched):
+    the outputs of each FMU, once initialized, become start values (``parameter_set``
+    entries) of the connected inputs of the FMUs initialized after it, and after the
+    last one every connector takes its source's initialized output.
+    """
     import fmpy.ssp.simulation as fs
+    from fmpy.ssp.ssd import Parameter, ParameterSet
 
-    marks: dict[str, float] = {}
-    inst, free = fs.instantiate_fmu, fs.free_fmu
+    marks: dict[str, Any] = {}
+    inst, free, read = fs.instantiate_fmu, fs.free_fmu, fs.read_ssd
+    seen: dict[str, Any] = {}
+    if initial_exchange:  # a copy: the hook adds the inputs' start values to it
+        parameter_set = ParameterSet(name="SSD bindings and initial inputs", parameters=list(
+            parameter_set.parameters if parameter_set is not None else []))
 
-    def timed_instantiate(*args: Any, **kwargs: Any) -> Any:
-        result = inst(*args, **kwargs)
-        marks["start"] = time.perf_counter()
+    def reading(*args: Any, **kwargs: Any) -> Any:
+        seen["ssd"] = ssd = read(*args, **kwargs)
+        seen["connections"] = fs.get_connections(ssd.system)
+        seen["initialized"] = set()
+        return ssd
+
+    def timed_instantiate(component: Any, *args: Any, **kwargs: Any) -> Any:
+        if profiler is not None:
+            profiler.disable()
+        result = inst(component, *args, **kwargs)
+        if initial_exchange:
+            seen["initialized"].add(component.name)
+            for source, target in seen["connections"]:
+                if source.parent is component:
+                    value = fs.get_value(component, source.name)
+                    target.value = value  # the input of the first step
+                    if target.parent.name not in seen["initialized"]:
+                        parameter_set.parameters.append(Parameter(
+                            name=f"{target.parent.name}.{target.name}", type="Real",
+                            value=value))
+        marks["start"] = Usage()
+        if profiler is not None:
+            profiler.enable()
         return result
 
     def timed_free(component: Any) -> Any:
-        marks.setdefault("end", time.perf_counter())
+        if profiler is not None:
+            profiler.disable()
+        marks.setdefault("end", Usage())
         return free(component)
 
-    fs.instantiate_fmu, fs.free_fmu = timed_instantiate, timed_free
+    fs.instantiate_fmu, fs.free_fmu, fs.read_ssd = timed_instantiate, timed_free, reading
     try:
         result = fs.simulate_ssp(str(path), stop_time=stop, step_size=H,
                                  parameter_set=parameter_set)
     finally:
-        fs.instantiate_fmu, fs.free_fmu = inst, free
+        fs.instantiate_fmu, fs.free_fmu, fs.read_ssd = inst, free, read
     steps = len(result)
-    return 1e6 * (marks["end"] - marks["start"]) / steps, steps, result
+    if usage is not None:
+        usage.append(marks["end"].since(marks["start"], steps))
+    return 1e6 * (marks["end"].wall - marks["start"].wall) / steps, steps, result
 
 
-def compare_finals(orchestrator: dict[str, float], plain: Any, bound: Any
-                   ) -> dict[str, tuple[float, float, float]]:
-    """A few final values of the three runs (fmpy.ssp names connectors without the
-    instance of a dotted variable, so match on the last row by name)."""
-    out = {}
-    for key in ("body.tilt", "body.end.x", "body.end.z", "stretch.q", "integrator.x"):
-        if key in orchestrator and key in plain.dtype.names:
-            out[key] = (orchestrator[key], float(plain[key][-1]), float(bound[key][-1]))
+def fmpy_finals(result: Any, stop: float) -> tuple[dict[str, float], float]:
+    """(values, time) after the fmpy.ssp step that ends nearest ``stop``: its rows are
+    stamped with the step's start, and its float time may take one step more (15 s at
+    1 ms: 15 001 steps, the last one ending at 15.001 s)."""
+    ends = [float(t) + H for t in result["time"]]
+    row = min(range(len(ends)), key=lambda i: abs(ends[i] - stop))
+    return {k: float(result[k][row]) for k in CHECKED if k in result.dtype.names}, ends[row]
+
+
+# -- (d) libcosim ---------------------------------------------------------------------------
+
+def libcosim_version() -> str | None:
+    """libcosimpy's version, None when it is not installed."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("libcosimpy")
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def run_libcosim(path: Path, stop: float, usage: list[tuple[float, float, float]] | None = None,
+                 observe: bool = True, parameters: Sequence[str] = ()
+                 ) -> tuple[float, int, dict[str, float]]:
+    """(µs per step of libcosim's loop, steps, the check outputs at the stop time).
+
+    ``from_ssp_file`` with the step given (libcosim would take the SSD's
+    ``com.opensimulationplatform`` base step otherwise), the bindings applied by
+    libcosim itself; a buffered time-series observer on every Real and Integer output
+    (``observe``; without it libcosim reads only the connected outputs and nothing is
+    returned). ``parameters`` (``instance.variable``, Real or Integer) are observed too
+    and returned, to check that libcosim applied the bindings.
+    """
+    from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.WARNING)  # its default (debug) prints FMI Library chatter
+    execution = CosimExecution.from_ssp_file(str(path), step_size=round(H * TICKS))
+    observer = CosimObserver.create_time_series(buffer_size=4)
+    checked: dict[str, tuple[int, int, int]] = {}
+    if observe:
+        execution.add_observer(observer)
+    for info in execution.slave_infos() if observe else ():
+        for var in execution.slave_variables(info.index):
+            name = f"{info.name.decode()}.{var.name.decode()}"
+            if var.type not in (CosimVariableType.REAL.value, CosimVariableType.INTEGER.value
+                                ) or (var.causality != CosimVariableCausality.OUTPUT.value
+                                      and name not in parameters):
+                continue
+            if not observer.start_time_series(info.index, var.reference,
+                                              CosimVariableType(var.type)):
+                raise RuntimeError(f"libcosim: cannot observe {name}")
+            if name in CHECKED or name in parameters:
+                checked[name] = (info.index, var.reference, var.type)
+    steps = round(stop * TICKS) // round(H * TICKS)
+    if not execution.step(1):  # initialization and the first step
+        raise RuntimeError(f"libcosim: first step failed: {_libcosim_error()}")
+    start = Usage()
+    if not execution.simulate_until(round(stop * TICKS)):
+        raise RuntimeError(f"libcosim: simulate_until failed: {_libcosim_error()}")
+    end = Usage()
+    reached = execution.status().current_time
+    if reached != round(stop * TICKS):
+        raise RuntimeError(f"libcosim stopped at {reached} ns, not {round(stop * TICKS)}")
+    if usage is not None:
+        usage.append(end.since(start, steps - 1))
+    finals = {}
+    for name, (index, reference, var_type) in checked.items():
+        samples = (observer.time_series_real_samples if var_type == CosimVariableType.REAL.value
+                   else observer.time_series_integer_samples)
+        times, _steps, values = samples(index, reference, from_step=max(steps - 2, 0),
+                                        sample_count=4)
+        at_stop = [v for t, v in zip(times, values) if t == reached]
+        if not at_stop:
+            raise RuntimeError(f"libcosim: no sample of {name} at the stop time")
+        finals[name] = at_stop[-1]
+    return 1e6 * (end.wall - start.wall) / (steps - 1), steps, finals
+
+
+def _libcosim_error() -> str:
+    from libcosimpy._internal import get_last_error_message
+
+    return get_last_error_message()
+
+
+# -- values and FMI calls per step ---------------------------------------------------------
+
+_COUNTED = ("get_real", "get_integer", "get_boolean", "get_string",
+            "set_real", "set_integer", "set_boolean", "set_string")
+
+
+@contextlib.contextmanager
+def counted_fmu_calls() -> Iterator[dict[str, list[int]]]:
+    """Count pythonfmu's getter/setter calls (and values) of every FMU in this process.
+
+    A pythonfmu FMU loaded into a Python host runs the host's ``pythonfmu`` package, so
+    wrapping ``Fmi2Slave``'s methods sees the calls of every tool alike (libcosim's
+    worker thread included). Yields ``{method: [calls, values]}``.
+    """
+    from pythonfmu.fmi2slave import Fmi2Slave
+
+    counts = {name: [0, 0] for name in _COUNTED}
+    originals = {name: getattr(Fmi2Slave, name) for name in _COUNTED}
+
+    def wrap(name: str, method: Callable[..., Any]) -> Callable[..., Any]:
+        def counting(self: Any, vrs: Any, *args: Any) -> Any:
+            entry = counts[name]
+            entry[0] += 1
+            entry[1] += len(vrs)
+            return method(self, vrs, *args)
+        return counting
+
+    for name, method in originals.items():
+        setattr(Fmi2Slave, name, wrap(name, method))
+    try:
+        yield counts
+    finally:
+        for name, method in originals.items():
+            setattr(Fmi2Slave, name, method)
+
+
+def calls_per_step(path: Path, tools: Sequence[str], pset: Any = None,
+                   short: float = 0.1, long: float = 0.3) -> dict[str, dict[str, float]]:
+    """Getter/setter calls and values per step of each tool: the difference of a short
+    and a long run over the difference of their steps (initialization cancels)."""
+    def orchestrate(stop: float) -> int:
+        return run_orchestrator(path, stop)[2].steps
+
+    def bare(stop: float) -> int:
+        return run_bare(path, stop)[1]
+
+    def fmpy_ssp(stop: float) -> int:
+        return run_fmpy_ssp(path, stop, pset, initial_exchange=True)[1]
+
+    def libcosim(stop: float) -> int:
+        return run_libcosim(path, stop)[1]
+
+    runners = {"orchestrate": orchestrate, "bare": bare, "fmpy-ssp": fmpy_ssp,
+               "libcosim": libcosim}
+    out: dict[str, dict[str, float]] = {}
+    for tool in tools:
+        totals = []
+        for stop in (short, long):
+            with counted_fmu_calls() as counts:
+                steps = runners[tool](stop)
+            totals.append((steps, {k: list(v) for k, v in counts.items()}))
+        (s0, c0), (s1, c1) = totals
+        per_step = {}
+        for kind in _COUNTED:
+            calls = (c1[kind][0] - c0[kind][0]) / (s1 - s0)
+            values = (c1[kind][1] - c0[kind][1]) / (s1 - s0)
+            if calls or values:
+                per_step[f"{kind} calls"] = calls
+                per_step[f"{kind} values"] = values
+        out[tool] = per_step
     return out
 
 
@@ -736,6 +1040,19 @@ def _area(filename: str) -> str:
     return "other"
 
 
+def _shares(stats: pstats.Stats, area: Callable[[str], str]) -> dict[str, float]:
+    """Share of own time per area, builtins charged to their callers."""
+    areas: dict[str, float] = {}
+    for (filename, _line, _func), (_cc, _nc, tt, _ct, callers) in stats.stats.items():
+        if filename == "~" and callers:  # a builtin: charge it to its callers
+            for (c_file, _l, _f), caller_stats in callers.items():
+                areas[area(c_file)] = areas.get(area(c_file), 0.0) + caller_stats[2]
+        else:
+            areas[area(filename)] = areas.get(area(filename), 0.0) + tt
+    total = sum(areas.values()) or 1.0
+    return {k: v / total for k, v in sorted(areas.items(), key=lambda kv: -kv[1])}
+
+
 def profile(path: Path, stop: float, out: str | None
             ) -> tuple[str, dict[str, float], float]:
     """cProfile of the orchestrator's stepping loop; (top functions, share of own time
@@ -747,41 +1064,322 @@ def profile(path: Path, stop: float, out: str | None
     if out:
         clock.profiler.dump_stats(out)
     stats = pstats.Stats(clock.profiler)
-    areas: dict[str, float] = {}
-    for (filename, _line, _func), (_cc, _nc, tt, _ct, callers) in stats.stats.items():
-        if filename == "~" and callers:  # a builtin: charge it to its callers
-            for (c_file, _l, _f), caller_stats in callers.items():
-                areas[_area(c_file)] = areas.get(_area(c_file), 0.0) + caller_stats[2]
-        else:
-            areas[_area(filename)] = areas.get(_area(filename), 0.0) + tt
-    total = sum(areas.values()) or 1.0
-    shares = {k: v / total for k, v in sorted(areas.items(), key=lambda kv: -kv[1])}
+    shares = _shares(stats, _area)
     text = io.StringIO()
     stats.stream = text
     stats.sort_stats("tottime").print_stats(30)
     return text.getvalue(), shares, 1e6 * (clock.last - clock.first) / summary.steps
 
 
+def _fmpy_area(filename: str) -> str:
+    if filename.endswith("/fmpy/ssp/simulation.py"):
+        return "fmpy.ssp loop (simulation.py: do_step, get_value, set_value)"
+    if filename.endswith("/fmpy/fmi2.py"):
+        return "fmpy FMU2Slave.getReal/setReal/doStep (lists -> new ctypes arrays per call)"
+    if "/fmpy/" in filename:
+        return "fmpy _call (incl. ctypes + pythonfmu C++ glue)"
+    if "/resources/" in filename or "pythonfmu" in filename:
+        return "FMU Python code (models + pythonfmu Fmi2Slave)"
+    if filename.endswith("contextlib.py") or "/benchmarks/" in filename:
+        return "other"
+    return "other"
+
+
+def profile_fmpy_ssp(path: Path, stop: float, parameter_set: Any
+                     ) -> tuple[dict[str, float], dict[str, float], float]:
+    """cProfile of simulate_ssp's stepping loop (as timed: bindings, initial exchange):
+    (share of own time per area, calls per step of fmpy's FMU2Slave methods, profiled
+    µs per step)."""
+    profiler = cProfile.Profile()
+    profiled, steps, _ = run_fmpy_ssp(path, stop, parameter_set, initial_exchange=True,
+                                      profiler=profiler)
+    stats = pstats.Stats(profiler)
+    calls = {f"FMU2Slave.{func}": nc / steps
+             for (filename, _line, func), (_cc, nc, _tt, _ct, _callers) in stats.stats.items()
+             if filename.endswith("/fmpy/fmi2.py") and func in ("getReal", "setReal",
+                                                                 "getBoolean", "setBoolean",
+                                                                 "getInteger", "doStep")}
+    return _shares(stats, _fmpy_area), calls, profiled
+
+
 # -- report -----------------------------------------------------------------------------------
 
+ORCH = "orchestrator"
+RECORDER = "orchestrator + Recorder"
+BARE = "bare (fmpy fmi2* wrappers)"
+POINTERS = "bare (ctypes pointers)"
+NO_SETTLE = "bare without the settle pass"
+FMPY = "fmpy.ssp + parameter_set (SSD bindings, initial exchange)"
+FMPY_NO_EXCHANGE = "fmpy.ssp + parameter_set (SSD bindings only)"
+FMPY_PLAIN = "fmpy.ssp, FMU defaults (bindings ignored)"
+LIBCOSIM = "libcosim"
+LIBCOSIM_BLIND = "libcosim without observer (connected outputs only)"
+MASTER = "master logic only (no-op slaves)"
+
+
+def _tools(args: argparse.Namespace) -> list[str]:
+    tools = [t.strip() for t in args.tools.split(",") if t.strip()]
+    unknown = [t for t in tools if t not in TOOLS]
+    if unknown:
+        raise SystemExit(f"unknown tool(s) {', '.join(unknown)} (known: {', '.join(TOOLS)})")
+    if "orchestrate" not in tools:  # the reference of every ratio and value check
+        tools.insert(0, "orchestrate")
+    if args.no_fmpy_ssp and "fmpy-ssp" in tools:
+        tools.remove("fmpy-ssp")
+    if "libcosim" in tools and libcosim_version() is None:
+        print('libcosim: not installed (pip install -e ".[bench]")\n')
+        tools.remove("libcosim")
+    return tools
+
+
+def _checks(stop: float, finals: dict[str, dict[str, float]],
+            steps: dict[str, tuple[int, float]]) -> list[list[str]]:
+    """Rows: the check outputs at the stop time per tool, and their difference from
+    the orchestrator's."""
+    rows = []
+    reference = finals[ORCH]
+    for tool, values in finals.items():
+        n, end = steps[tool]
+        cells = [f"{stop:g}", tool, str(n), f"{end:.15g}"]
+        for key in CHECKED:
+            if key in reference:
+                value = values.get(key)
+                cells.append("—" if value is None else f"{value:.10g}")
+                cells.append("—" if value is None else f"{value - reference[key]:.2e}")
+        rows.append(cells)
+    return rows
+
+
+def bench_system(name: str, path: Path, stops: Sequence[float], tools: Sequence[str],
+                 args: argparse.Namespace) -> dict[str, Any]:
+    """Every run of one system at every stop time, interleaved; prints its tables and
+    returns its figures."""
+    variants = not args.main_only
+    result: dict[str, Any] = {"stops": {}}
+    system_tools = list(tools)
+    notes: list[str] = []
+    pset = None
+    if "fmpy-ssp" in system_tools:
+        pset, skipped, differences = ssd_parameter_set(path)
+        result["fmpy_parameters"] = len(pset.parameters)
+        result["fmpy_skipped_parameters"] = skipped
+        result["fmpy_parameter_differences"] = differences
+        notes.append(f"fmpy.ssp + parameter_set: the SSD's {len(pset.parameters)} "
+                     f"bound non-String values as read by fmpy.ssp.ssd.read_ssd "
+                     f"(Strings skipped: {', '.join(skipped) or 'none'}); "
+                     f"against the orchestrator's resolved assignments: "
+                     f"{'; '.join(differences) or 'identical'}.")
+    runners: dict[str, Callable[[], float]] = {}
+    usage: dict[str, list[tuple[float, float, float]]] = {}
+    totals: dict[float, list[float]] = {}
+    checks: dict[float, tuple[dict[str, dict[str, float]],
+                              dict[str, tuple[int, float]]]] = {}
+
+    assigned: dict[str, float] = {}
+    if "libcosim" in system_tools:  # what libcosim must have applied
+        from orchestrator.run import check
+
+        assigned = {f"{a.component}.{a.variable}": a.value for a in check(path).assignments
+                    if a.type in ("Real", "Integer")}
+
+    def add(stop: float, run: str, fn: Callable[[list[tuple[float, float, float]]], float]
+            ) -> None:
+        key = f"{stop:g}|{run}"
+        usage[key] = []
+        runners[key] = lambda fn=fn, u=usage[key]: fn(u)
+
+    for stop in stops:
+        finals: dict[str, dict[str, float]] = {}
+        steps: dict[str, tuple[int, float]] = {}
+        # warm-up and check: the bare loop must reproduce the orchestrator exactly
+        _, _, summary, rec = run_orchestrator(path, stop, recorder=True)
+        last = dict(zip(rec.columns, rec.rows[-1], strict=True))
+        finals[ORCH] = {k: last[k] for k in CHECKED if k in last}
+        steps[ORCH] = (summary.steps, summary.end_time)
+        stop_result = result["stops"][f"{stop:g}"] = {"steps": summary.steps}
+        totals[stop] = []
+        add(stop, ORCH, lambda u, s=stop, t=totals[stop]: _orch(path, s, t, u))
+        if variants:
+            add(stop, RECORDER, lambda u, s=stop: run_orchestrator(path, s, True, u)[0])
+        if "bare" in system_tools:
+            _, bare_steps, final = run_bare(path, stop)
+            diffs = [abs(last[k] - v) for k, v in final.items() if k in last]
+            stop_result["bare_check_max_abs_diff"] = max(diffs) if diffs else None
+            stop_result["bare_check_values"] = len(diffs)
+            finals["bare"] = {k: final[k] for k in CHECKED if k in final}
+            steps["bare"] = (bare_steps, stop)
+            add(stop, BARE, lambda u, s=stop: run_bare(path, s, usage=u)[0])
+            if variants:
+                add(stop, POINTERS, lambda u, s=stop: run_bare(path, s, True, usage=u)[0])
+                add(stop, NO_SETTLE,
+                    lambda u, s=stop: run_bare(path, s, False, False, u)[0])
+        if "fmpy-ssp" in system_tools:
+            _, fmpy_steps, bound = run_fmpy_ssp(path, stop, pset, initial_exchange=True)
+            finals[FMPY], end = fmpy_finals(bound, stop)
+            steps[FMPY] = (fmpy_steps, end)
+            add(stop, FMPY, lambda u, s=stop: run_fmpy_ssp(path, s, pset, u, True)[0])
+            _, fmpy_steps, as_is = run_fmpy_ssp(path, stop, pset)  # checked, not timed
+            finals[FMPY_NO_EXCHANGE], end = fmpy_finals(as_is, stop)
+            steps[FMPY_NO_EXCHANGE] = (fmpy_steps, end)
+            if variants:
+                _, plain_steps, plain = run_fmpy_ssp(path, stop)
+                finals[FMPY_PLAIN], end = fmpy_finals(plain, stop)
+                steps[FMPY_PLAIN] = (plain_steps, end)
+                add(stop, FMPY_PLAIN, lambda u, s=stop: run_fmpy_ssp(path, s, None, u)[0])
+        if "libcosim" in system_tools:
+            try:
+                _, cosim_steps, cosim_final = run_libcosim(path, stop,
+                                                           parameters=list(assigned))
+            except Exception as err:  # report why, keep going without it
+                notes.append(f"libcosim failed on {name}: {type(err).__name__}: {err}")
+                system_tools.remove("libcosim")
+            else:
+                if stop == stops[0]:
+                    wrong = [f"{k} = {cosim_final.get(k)!r} (SSD: {v!r})"
+                             for k, v in assigned.items() if cosim_final.get(k) != v]
+                    notes.append(f"libcosim applied the SSD's bindings: {len(assigned)} Real "
+                                 f"and Integer parameter values read back from it, "
+                                 f"{len(assigned) - len(wrong)} equal to the orchestrator's "
+                                 f"assignments" + (f"; differ: {'; '.join(wrong)}" if wrong
+                                                   else "") + ".")
+                finals[LIBCOSIM] = {k: v for k, v in cosim_final.items() if k in CHECKED}
+                steps[LIBCOSIM] = (cosim_steps, stop)
+                add(stop, LIBCOSIM, lambda u, s=stop: run_libcosim(path, s, u)[0])
+                if variants:
+                    add(stop, LIBCOSIM_BLIND,
+                        lambda u, s=stop: run_libcosim(path, s, u, observe=False)[0])
+        if variants:
+            add(stop, MASTER, lambda u, s=stop: run_master_only(path, s))
+        checks[stop] = (finals, steps)
+    samples = interleaved(args.repeats, runners)
+    result["samples_us_per_step"] = samples
+    result["usage"] = usage
+    result["orchestrator_total_us_per_step"] = {f"{s:g}": v for s, v in totals.items()}
+    result["notes"] = notes
+    b = {k: best(v) for k, v in samples.items()}
+    m = {k: median(v) for k, v in samples.items()}
+    result["best"], result["median"] = b, m
+    counts = call_counts(path)
+    result["call_counts"] = counts
+    print(f"## {name}\n\nPer step (orchestrator): {counts['fmi_calls']} FMI calls "
+          f"({counts['settle_fmi_calls']} of them in the settle pass over "
+          f"{counts['settle_components']} components), {counts['guards']} "
+          f"FmuSlave._guard entries, {counts['links']} connections.\n")
+    for stop in stops:
+        keys = [k for k in samples if k.startswith(f"{stop:g}|")]
+        orch, bare = f"{stop:g}|{ORCH}", f"{stop:g}|{BARE}"
+        rows = []
+        for key in keys:
+            cpu = [c for c, _, _ in usage[key]]
+            kernel = [k for _, k, _ in usage[key]]
+            switches = [s for _, _, s in usage[key]]
+            rows.append([key.split("|", 1)[1], fmt(b[key], 1), fmt(m[key], 1),
+                         ratio(b[key], b[orch]),
+                         ratio(b[key], b.get(bare)) if bare in b else "—",
+                         fmt(median(cpu), 2) if cpu else "—",
+                         fmt(median(kernel), 1) if kernel else "—",
+                         fmt(median(switches), 2) if switches else "—"])
+        rows.append(["orchestrator, whole call (setup incl.)", fmt(best(totals[stop]), 1),
+                     fmt(median(totals[stop]), 1), "—",
+                     ratio(best(totals[stop]), b.get(bare)) if bare in b else "—",
+                     "—", "—", "—"])
+        stop_result = result["stops"][f"{stop:g}"]
+        check = ""
+        if "bare_check_max_abs_diff" in stop_result:
+            check = (f"; bare loop final values vs orchestrator: max |Δ| = "
+                     f"{stop_result['bare_check_max_abs_diff']!r} over "
+                     f"{stop_result['bare_check_values']} values")
+        print(f"### {name}, stop {stop:g} s ({stop_result['steps']} steps{check})\n")
+        print(table(["run", "best µs/step", "median µs/step", "this / orchestrator (best)",
+                     "this / bare (best)", "CPU / wall", "kernel CPU µs/step",
+                     "context switches / step"],
+                    rows))
+        if bare in b:
+            over = b[orch] - b[bare]
+            master = b.get(f"{stop:g}|{MASTER}")
+            print(f"\norchestrator − bare = {over:.1f} µs/step "
+                  f"({100 * over / b[orch]:.0f}% of the orchestrator's step)"
+                  + (f"; master logic alone = {master:.1f} µs/step." if master
+                     else "."))
+        print()
+    if len(stops) > 1:
+        runs = list(dict.fromkeys(k.split("|", 1)[1] for k in samples))
+        header = ["run"] + [f"{s:g} s: best µs/step (× orchestrator)" for s in stops]
+        rows = [[run] + [f"{fmt(b[f'{s:g}|{run}'], 1)} "
+                         f"({ratio(b[f'{s:g}|{run}'], b[f'{s:g}|{ORCH}'])})"
+                         if f"{s:g}|{run}" in b else "—" for s in stops]
+                for run in runs]
+        print(f"### {name}, all stop times (best of {args.repeats})\n")
+        print(table(header, rows) + "\n")
+    header = ["stop [s]", "tool", "steps run", "values at [s]"]
+    for key in CHECKED:
+        if key in checks[stops[0]][0][ORCH]:
+            header += [key, "− orchestrator"]
+    rows = [row for stop in stops for row in _checks(stop, *checks[stop])]
+    result["checks"] = {f"{s:g}": {"finals": c[0], "steps": c[1]}
+                        for s, c in checks.items()}
+    print(f"### {name}: the same model? Check outputs at the stop time\n")
+    print(table(header, rows) + "\n")
+    for note in notes:
+        print(note + "\n")
+    if not args.no_counts:
+        per_step = calls_per_step(path, system_tools, pset)
+        result["values_and_calls_per_step"] = per_step
+        kinds = list(dict.fromkeys(k for v in per_step.values() for k in v))
+        print(f"### {name}: pythonfmu getter/setter calls and values per step "
+              "(doStep: one per component and step in every tool)\n")
+        print(table(["tool"] + kinds,
+                    [[tool] + [fmt(v.get(k, 0.0), 1) for k in kinds]
+                     for tool, v in per_step.items()]) + "\n")
+    if not args.no_profile and "fmpy-ssp" in system_tools:
+        shares, calls, profiled = profile_fmpy_ssp(path, args.profile_stop_time, pset)
+        result["fmpy_profile_shares"] = shares
+        result["fmpy_profile_calls_per_step"] = calls
+        print(f"### {name}: cProfile of fmpy.ssp's stepping loop "
+              f"({args.profile_stop_time:g} s; {profiled:.0f} µs/step under the "
+              "profiler): own time by area, builtins charged to their callers\n")
+        print(table(["area", "share of own time"],
+                    [[k, f"{100 * v:.1f}%"] for k, v in shares.items()]))
+        print("\nfmpy calls per step: " + ", ".join(f"{k} {v:.1f}"
+                                                  for k, v in calls.items()) + "\n")
+    return result
+
+
 def main(argv: list[str] | None = None) -> None:
+    global H
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--stop-time", type=float, default=15.0)
+    parser.add_argument("--stop-times", default=None, metavar="T1,T2,...",
+                        help="several stop times [s], all interleaved in one run "
+                             "(overrides --stop-time)")
+    parser.add_argument("--step-size", type=float, default=H, help="communication step [s]")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--systems", default="arm2,chain")
+    parser.add_argument("--tools", default=",".join(TOOLS),
+                        help=f"comma-separated, of {', '.join(TOOLS)} (orchestrate always runs)")
+    parser.add_argument("--main-only", action="store_true",
+                        help="one run per tool (no Recorder, ctypes-pointer, no-settle, "
+                             "fmpy-defaults or master-only variants), no adapter breakdown")
     parser.add_argument("--ssp", type=Path, default=None,
                         help="an arm2 archive to use instead of building one")
     parser.add_argument("--no-fmpy-ssp", action="store_true")
+    parser.add_argument("--no-counts", action="store_true",
+                        help="do not count the values and calls per step of each tool")
     parser.add_argument("--no-profile", action="store_true")
     parser.add_argument("--profile-stop-time", type=float, default=3.0)
     parser.add_argument("--profile-out", default=None, help="write the cProfile stats here")
     parser.add_argument("--json", default=None)
     args = parser.parse_args(argv)
-    stop = args.stop_time
+    H = args.step_size
+    stops = ([float(t) for t in args.stop_times.split(",")] if args.stop_times
+             else [args.stop_time])
+    tools = _tools(args)
+    variants = not args.main_only
 
     payload: dict[str, Any] = {"machine": machine_facts(), "settings": vars(args),
-                               "systems": {}}
-    print(f"# Orchestrator per-step cost (h = {H * 1e3:g} ms, stop {stop:g} s, "
+                               "tools": tools, "systems": {}}
+    payload["machine"]["libcosimpy"] = libcosim_version()
+    print(f"# Per-step cost (h = {H * 1e3:g} ms, stop {', '.join(f'{s:g}' for s in stops)} s, "
           f"{args.repeats} interleaved repeats: best and median)\n")
     print("machine: " + ", ".join(f"{k} {v}" for k, v in payload["machine"].items()) + "\n")
 
@@ -797,96 +1395,9 @@ def main(argv: list[str] | None = None) -> None:
                 raise SystemExit(f"unknown system {name!r}")
 
         for name, path in paths.items():
-            payload["systems"][name] = result = {}
-            # warm-up and check: the bare loop must reproduce the orchestrator exactly
-            _, _, summary, rec = run_orchestrator(path, stop, recorder=True)
-            _, bare_steps, final = run_bare(path, stop)
-            last = dict(zip(rec.columns, rec.rows[-1], strict=True))
-            diffs = [abs(last[k] - v) for k, v in final.items() if k in last]
-            result["steps"] = summary.steps
-            result["bare_steps"] = bare_steps
-            result["check_max_abs_diff"] = max(diffs) if diffs else None
-            result["check_values"] = len(diffs)
-            fmpy_note = ""
-            totals: list[float] = []
+            payload["systems"][name] = bench_system(name, path, stops, tools, args)
 
-            def orch(p: Path = path, totals: list[float] = totals) -> float:
-                loop, total, _, _ = run_orchestrator(p, stop)
-                totals.append(total)
-                return loop
-
-            runners: dict[str, Callable[[], float]] = {
-                "orchestrator": orch,
-                "orchestrator + Recorder": lambda p=path: run_orchestrator(p, stop, True)[0],
-                "bare (fmpy fmi2* wrappers)": lambda p=path: run_bare(p, stop)[0],
-                "bare (ctypes pointers)": lambda p=path: run_bare(p, stop, True)[0],
-                "bare without the settle pass": lambda p=path: run_bare(p, stop, False,
-                                                                        False)[0],
-            }
-            if not args.no_fmpy_ssp:
-                try:
-                    _, fmpy_steps, fmpy_plain = run_fmpy_ssp(path, stop)
-                    runners["fmpy.ssp.simulate_ssp"] = lambda p=path: run_fmpy_ssp(p, stop)[0]
-                    pset, skipped = assignments_as_parameter_set(path)
-                    result["fmpy_steps"] = fmpy_steps
-                    result["fmpy_skipped_parameters"] = skipped
-                    if pset.parameters:
-                        _, _, fmpy_bound = run_fmpy_ssp(path, stop, pset)
-                        runners["fmpy.ssp + parameter_set"] = \
-                            lambda p=path, ps=pset: run_fmpy_ssp(p, stop, ps)[0]
-                    else:
-                        fmpy_bound = fmpy_plain
-                    result["final_values"] = compare_finals(last, fmpy_plain, fmpy_bound)
-                    fmpy_note = (f"fmpy.ssp ran {fmpy_steps} steps (its float time "
-                                 f"accumulation; the orchestrator {summary.steps}).")
-                    if pset.parameters:
-                        fmpy_note += (f" Plain simulate_ssp ignores the SSV bindings (FMU "
-                                      f"defaults); '+ parameter_set' passes the "
-                                      f"orchestrator's {len(pset.parameters)} resolved "
-                                      f"assignments (Strings skipped: "
-                                      f"{', '.join(skipped) or 'none'}).")
-                except Exception as err:  # report why, keep going
-                    fmpy_note = f"fmpy.ssp failed on {name}: {type(err).__name__}: {err}"
-            runners["master logic only (no-op slaves)"] = \
-                lambda p=path: run_master_only(p, stop)
-            samples = interleaved(args.repeats, runners)
-            result["samples_us_per_step"] = samples
-            result["orchestrator_total_us_per_step"] = totals
-            result["fmpy_note"] = fmpy_note
-            b = {k: best(v) for k, v in samples.items()}
-            m = {k: median(v) for k, v in samples.items()}
-            base = "bare (fmpy fmi2* wrappers)"
-            rows = []
-            for key in samples:
-                rows.append([key, fmt(b[key], 1), fmt(m[key], 1),
-                             ratio(b["orchestrator"], b[key]) if key != "orchestrator" else "1",
-                             ratio(b[key], b[base])])
-            rows.append(["orchestrator, whole call (setup incl.)", fmt(best(totals), 1),
-                         fmt(median(totals), 1), "—", ratio(best(totals), b[base])])
-            print(f"## {name} ({summary.steps} steps; bare loop final values vs "
-                  f"orchestrator: max |Δ| = {result['check_max_abs_diff']!r} over "
-                  f"{result['check_values']} values)\n")
-            print(table(["run", "best µs/step", "median µs/step", "orchestrator / this (best)",
-                         "this / bare (best)"], rows))
-            if fmpy_note:
-                print(f"\n{fmpy_note}")
-            if result.get("final_values"):
-                print("\nFinal values (orchestrator | fmpy.ssp | fmpy.ssp + parameter_set): "
-                      + "; ".join(f"{k} {a:.6g} | {b:.6g} | {c:.6g}"
-                                  for k, (a, b, c) in result["final_values"].items()))
-            counts = call_counts(path)
-            result["call_counts"] = counts
-            print(f"\nPer step: {counts['fmi_calls']} FMI calls ({counts['settle_fmi_calls']} "
-                  f"of them in the settle pass over {counts['settle_components']} "
-                  f"components), {counts['guards']} FmuSlave._guard entries, "
-                  f"{counts['links']} connections.")
-            over = b["orchestrator"] - b[base]
-            print(f"\norchestrator − bare = {over:.1f} µs/step "
-                  f"({100 * over / b['orchestrator']:.0f}% of the orchestrator's step); "
-                  f"master logic alone = {b['master logic only (no-op slaves)']:.1f} µs/step.")
-            result["best"], result["median"] = b, m
-
-        if "arm2" in paths:
+        if "arm2" in paths and variants:
             path = paths["arm2"]
             costs = adapter_costs(path, "rotation")
             guard = guard_cost()
@@ -894,7 +1405,7 @@ def main(argv: list[str] | None = None) -> None:
             payload["guard_us"] = guard
             rows = [[what, fmt(v["orch"], 2), fmt(v["bare"], 2), fmt(v["orch"] - v["bare"], 2)]
                     for what, v in costs.items()]
-            print("\n## FmuSlave adapter cost per call (arm2 'rotation' instance)\n")
+            print("## FmuSlave adapter cost per call (arm2 'rotation' instance)\n")
             print(table(["FmuSlave method", "µs (FmuSlave)", "µs (same bare call)",
                          "adapter overhead µs"], rows))
             print(f"\n`with FmuSlave._guard(...)` around nothing: {guard:.2f} µs")
@@ -902,20 +1413,27 @@ def main(argv: list[str] | None = None) -> None:
             payload["master_breakdown_us_per_step"] = pieces
             print("\n## Master logic on no-op slaves (arm2), µs per step\n")
             print(table(["piece", "µs/step"], [[k, fmt(v, 2)] for k, v in pieces.items()]))
-            if not args.no_profile:
-                text, shares, profiled = profile(path, args.profile_stop_time,
-                                                 args.profile_out)
-                payload["profile_shares"] = shares
-                payload["profiled_us_per_step"] = profiled
-                print(f"\n## cProfile of the arm2 stepping loop ({args.profile_stop_time:g} s; "
-                      f"{profiled:.0f} µs/step under the profiler, which inflates "
-                      "Python-call-heavy code): own time by area, builtins charged to "
-                      "their callers\n")
-                print(table(["area", "share of own time"],
-                            [[k, f"{100 * v:.1f}%"] for k, v in shares.items()]))
-                lines = [ln.replace(str(Path.cwd()) + "/", "") for ln in text.strip().splitlines()]
-                print("\n```\n" + "\n".join(lines[:45]) + "\n```")
+        if "arm2" in paths and not args.no_profile:
+            path = paths["arm2"]
+            text, shares, profiled = profile(path, args.profile_stop_time, args.profile_out)
+            payload["profile_shares"] = shares
+            payload["profiled_us_per_step"] = profiled
+            print(f"\n## cProfile of the arm2 stepping loop ({args.profile_stop_time:g} s; "
+                  f"{profiled:.0f} µs/step under the profiler, which inflates "
+                  "Python-call-heavy code): own time by area, builtins charged to "
+                  "their callers\n")
+            print(table(["area", "share of own time"],
+                        [[k, f"{100 * v:.1f}%"] for k, v in shares.items()]))
+            lines = [ln.replace(str(Path.cwd()) + "/", "") for ln in text.strip().splitlines()]
+            print("\n```\n" + "\n".join(lines[:45]) + "\n```")
     write_json(args.json, payload)
+
+
+def _orch(path: Path, stop: float, totals: list[float], usage: list[tuple[float, float, float]]
+          ) -> float:
+    loop, total, _, _ = run_orchestrator(path, stop, usage=usage)
+    totals.append(total)
+    return loop
 
 
 if __name__ == "__main__":

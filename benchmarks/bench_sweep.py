@@ -19,10 +19,14 @@ size of the largest worker process after each finished case of a sweep of
 default) and with new instances per case; and, in a fresh process, the RSS over
 ``--cycles`` renewals of three arm2 instances by fmi2Reset and by re-instantiation.
 
-Run from the repository root (the full size takes about an hour on 2 cores)::
+The same sweep pattern with FMU-free tasks of a case's result size (``dask only``) is
+the control: the growth a dask worker shows by itself.
+
+Run from the repository root (the full size takes about 10 minutes on 2 cores)::
 
     python -m benchmarks.bench_sweep [--cases 40] [--stop-time 15] [--memory-cases 200]
-                                     [--memory-stop-time 1] [--json out.json]
+                                     [--memory-stop-time 1] [--only timing|memory]
+                                     [--json out.json]
 """
 
 from __future__ import annotations
@@ -167,56 +171,48 @@ def worker_rss() -> list[int]:
     return found
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cases", type=int, default=40)
-    parser.add_argument("--stop-time", type=float, default=15.0)
-    parser.add_argument("--memory-cases", type=int, default=200)
-    parser.add_argument("--memory-stop-time", type=float, default=1.0)
-    parser.add_argument("--cycles", type=int, default=600,
-                        help="instance renewals (reset / re-instantiation) of the "
-                             "memory micro-measurement")
-    parser.add_argument("--json")
-    args = parser.parse_args()
-    with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
-        tmp_path = Path(tmp)
-        archive = build_ssp(tmp_path / "arm2.ssp")
-        values = inertias(args.cases)
-        metrics = ({"metric_files": [DEFAULT_METRICS]} if args.stop_time >= 15.0
-                   else {"metrics": PLAIN_METRICS})
-        separate = separate_runs(archive, values, args.stop_time, tmp_path)
-        one, frame1 = swept(archive, values, args.stop_time, 1, tmp_path / "w1", metrics)
-        two, frame2 = swept(archive, values, args.stop_time, 2, tmp_path / "w2", metrics)
-        renewals = {mode: cycles_rss(archive, mode, args.cycles)
-                    for mode in ("reset", "instantiate")}
-        memory_values = inertias(args.memory_cases)
-        memory: dict[str, list[float]] = {}
-        for reuse in (True, False):  # reset instances (the default) / new ones per case
-            samples: list[list[int]] = []
-            swept(archive, memory_values, args.memory_stop_time, 2,
-                  tmp_path / f"mem{reuse}", {"metrics": PLAIN_METRICS, "reuse": reuse},
-                  on_case=lambda row, samples=samples: samples.append(worker_rss()))
-            memory["reset" if reuse else "new instances"] = [max(s) / 2**20
-                                                             for s in samples if s]
+def _control_task(index: int) -> dict[str, Any]:
+    """A dask task without FMUs returning what a case returns in size (a row, units and a
+    run record of about 30 kB): the worker's own memory growth per task."""
+    time.sleep(0.05)
+    record = {"schema": 1, "case": index, "columns": [f"c{k}" for k in range(400)],
+              "notes": ["x" * 60] * 300}
+    return {"row": {f"m{k}": float(k) for k in range(30)}, "units": {}, "record": record}
+
+
+def control_rss(count: int) -> list[float]:
+    """Largest worker RSS [MiB] after each of ``count`` FMU-free tasks on a fresh
+    LocalCluster of 2 worker processes (the sweeps' cluster settings)."""
+    from distributed import Client, LocalCluster, as_completed
+
+    samples = []
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        for _ in as_completed(client.map(_control_task, range(count), pure=False)):
+            found = worker_rss()
+            if found:
+                samples.append(max(found) / 2**20)
+    return samples
+
+
+def growth_per_100(rss: list[float]) -> float:
+    """RSS growth [MiB per 100 cases] over the second half of a series (after start-up)."""
+    half = rss[len(rss) // 2:]
+    return (half[-1] - half[0]) / max(len(half) - 1, 1) * 100
+
+
+def timing(archive: Path, args: argparse.Namespace, tmp_path: Path) -> dict[str, Any]:
+    """Separate runs, 1 worker, 2 workers: wall times, speed-ups, overheads (printed)."""
+    values = inertias(args.cases)
+    metrics = ({"metric_files": [DEFAULT_METRICS]} if args.stop_time >= 15.0
+               else {"metrics": PLAIN_METRICS})
+    separate = separate_runs(archive, values, args.stop_time, tmp_path)
+    one, frame1 = swept(archive, values, args.stop_time, 1, tmp_path / "w1", metrics)
+    two, frame2 = swept(archive, values, args.stop_time, 2, tmp_path / "w2", metrics)
     for frame in (frame1, frame2):
         assert (frame["status"] == "completed").all(), frame[["status", "error"]]
-    same = frame1.drop(columns=TIMING).equals(
-        frame2.drop(columns=TIMING))
+    same = frame1.drop(columns=TIMING).equals(frame2.drop(columns=TIMING))
     over1, over2 = overhead(frame1), overhead(frame2)
-    result = {
-        "machine": machine_facts(), "cases": args.cases, "stop_time": args.stop_time,
-        "separate_s": separate, "one_worker_s": one, "two_workers_s": two,
-        "speedup_two_vs_one": one / two, "speedup_two_vs_separate": separate / two,
-        "speedup_one_vs_separate": separate / one, "tables_identical": same,
-        "overhead_one_worker": over1, "overhead_two_workers": over2,
-        "memory_cases": args.memory_cases, "memory_stop_time": args.memory_stop_time,
-        "cycles": args.cycles,
-        "renewal_rss_mib": {mode: {"start": v[0], "after_a_third": v[len(v) // 3],
-                                   "end": v[-1]} for mode, v in renewals.items()},
-        "worker_rss_mib": {mode: {"first": rss[0], "median": statistics.median(rss),
-                                  "last": rss[-1], "max": max(rss)}
-                           for mode, rss in memory.items() if rss},
-    }
     print(f"{args.cases} arm2 cases of {args.stop_time:g} s "
           f"(cases 1 and 2 workers give the same table: {same})")
     print(table(["mode", "wall [s]", "per case [s]", "speed-up"], [
@@ -234,13 +230,71 @@ def main() -> None:
          fmt(over2["gap_pct"])],
         ["run (stepping) time, median [s]", fmt(over1["run_seconds_median"]),
          fmt(over2["run_seconds_median"])]]))
+    return {"cases": args.cases, "stop_time": args.stop_time,
+            "separate_s": separate, "one_worker_s": one, "two_workers_s": two,
+            "speedup_two_vs_one": one / two, "speedup_two_vs_separate": separate / two,
+            "speedup_one_vs_separate": separate / one, "tables_identical": same,
+            "overhead_one_worker": over1, "overhead_two_workers": over2}
+
+
+def memory(archive: Path, args: argparse.Namespace, tmp_path: Path) -> dict[str, Any]:
+    """Instance renewals in one process, worker RSS over a sweep, the dask control."""
+    renewals = {mode: cycles_rss(archive, mode, args.cycles)
+                for mode in ("reset", "instantiate")}
+    memory_values = inertias(args.memory_cases)
+    series: dict[str, list[float]] = {}
+    for reuse in (True, False):  # reset instances (the default) / new ones per case
+        samples: list[list[int]] = []
+        swept(archive, memory_values, args.memory_stop_time, 2,
+              tmp_path / f"mem{reuse}", {"metrics": PLAIN_METRICS, "reuse": reuse},
+              on_case=lambda row, samples=samples: samples.append(worker_rss()))
+        series["reset" if reuse else "new instances"] = [max(s) / 2**20
+                                                         for s in samples if s]
+    series["dask only (no FMUs)"] = control_rss(args.memory_cases)
+    result = {
+        "memory_cases": args.memory_cases, "memory_stop_time": args.memory_stop_time,
+        "cycles": args.cycles,
+        "renewal_rss_mib": {mode: {"start": v[0], "after_a_third": v[len(v) // 3],
+                                   "end": v[-1]} for mode, v in renewals.items()},
+        "worker_rss_mib": {mode: {"first": rss[0], "median": statistics.median(rss),
+                                  "last": rss[-1], "max": max(rss),
+                                  "growth_per_100_second_half": growth_per_100(rss),
+                                  "every_100": rss[::100] + [rss[-1]], "series": rss}
+                           for mode, rss in series.items() if rss},
+    }
     for mode, rss in result["renewal_rss_mib"].items():
         print(f"{args.cycles} renewals of 3 arm2 instances by {mode}: RSS {rss['start']:.1f} "
               f"-> {rss['after_a_third']:.1f} (a third) -> {rss['end']:.1f} MiB")
     for mode, rss in result["worker_rss_mib"].items():
         print(f"worker RSS over {args.memory_cases} cases of {args.memory_stop_time:g} s, "
               f"{mode} (largest worker) [MiB]: after the first case {rss['first']:.1f}, "
-              f"median {rss['median']:.1f}, last {rss['last']:.1f}")
+              f"median {rss['median']:.1f}, last {rss['last']:.1f}; second half "
+              f"{rss['growth_per_100_second_half']:+.2f} MiB per 100 cases; every 100 "
+              f"cases: {', '.join(f'{v:.1f}' for v in rss['every_100'])}")
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", type=int, default=40)
+    parser.add_argument("--stop-time", type=float, default=15.0)
+    parser.add_argument("--memory-cases", type=int, default=200)
+    parser.add_argument("--memory-stop-time", type=float, default=1.0)
+    parser.add_argument("--cycles", type=int, default=600,
+                        help="instance renewals (reset / re-instantiation) of the "
+                             "memory micro-measurement")
+    parser.add_argument("--only", choices=("timing", "memory"),
+                        help="run one part of the benchmark")
+    parser.add_argument("--json")
+    args = parser.parse_args()
+    result: dict[str, Any] = {"machine": machine_facts()}
+    with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
+        tmp_path = Path(tmp)
+        archive = build_ssp(tmp_path / "arm2.ssp")
+        if args.only in (None, "timing"):
+            result.update(timing(archive, args, tmp_path))
+        if args.only in (None, "memory"):
+            result.update(memory(archive, args, tmp_path))
     write_json(args.json, result)
 
 

@@ -15,7 +15,8 @@ archive rebuilds it first when it is stale (:mod:`orchestrator.artifacts`). A
 *command* is an extra subcommand (``orchestrate myreport ...``), listed by
 ``orchestrate --help``. Entry points are read from the installed distributions
 (:func:`importlib.metadata.entry_points`; an editable install counts, and a change
-of the entry points takes effect when the package is installed again).
+of the entry points takes effect when the package is installed again), once per
+process and group.
 
 A plugin that cannot be loaded (its module does not import, the object is of the
 wrong kind) is a :class:`PluginError` naming the entry point, raised when it is used:
@@ -64,12 +65,23 @@ class Command:
     description: str | None = field(default=None)
 
 
+# One scan of the installed distributions per group and process: a command line run
+# asks for the same groups up to six times (dispatch, parser, products), and every
+# scan reads the metadata of every installed distribution (2-4 ms each). Keyed by the
+# lookup function too, so that a replaced one (a test's) is asked afresh.
+_SCANNED: dict[tuple[Callable[..., object], str], list[EntryPoint]] = {}
+
+
 def _entry_points(group: str) -> list[EntryPoint]:
-    """The group's entry points by name; the first of a name wins (sys.path order)."""
-    found: dict[str, EntryPoint] = {}
-    for point in entry_points(group=group):
-        found.setdefault(point.name, point)
-    return [found[name] for name in sorted(found)]
+    """The group's entry points by name; the first of a name wins (sys.path order).
+    Read once per process (a plugin installed meanwhile is seen by the next process)."""
+    key = (entry_points, group)
+    if key not in _SCANNED:
+        found: dict[str, EntryPoint] = {}
+        for point in entry_points(group=group):
+            found.setdefault(point.name, point)
+        _SCANNED[key] = [found[name] for name in sorted(found)]
+    return list(_SCANNED[key])
 
 
 def entry_point_names(group: str) -> list[str]:

@@ -352,10 +352,29 @@ def _signals() -> Iterator[_Stop]:
             signal.signal(s, old)
 
 
+LOG_LENGTH_KEY = "distributed.admin.low-level-log-length"
+DASK_LOG_LENGTH = 1000
+"""dask's default of :data:`LOG_LENGTH_KEY`."""
+SWEEP_LOG_LENGTH = 10
+"""The length the embedded LocalCluster's workers keep, unless the user set one: with it
+a worker's RSS is flat over 800 cases (91.2 MiB after 300, 91.7 after 800)."""
+
+
+def worker_log_length() -> int:
+    """The developer-log length for a sweep's LocalCluster: the user's, if set (dask
+    configuration file or ``DASK_DISTRIBUTED__ADMIN__LOW_LEVEL_LOG_LENGTH``), else
+    :data:`SWEEP_LOG_LENGTH`."""
+    import dask
+
+    configured = dask.config.get(LOG_LENGTH_KEY, DASK_LOG_LENGTH)
+    return SWEEP_LOG_LENGTH if configured == DASK_LOG_LENGTH else int(configured)
+
+
 @contextlib.contextmanager
 def _client(workers: int | None, scheduler: str | None, cases: int) -> Iterator[Any]:
     """A dask Client: on the cluster at ``scheduler`` (an address or a scheduler file),
     else on a LocalCluster of ``workers`` processes with one thread each."""
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -381,13 +400,18 @@ def _client(workers: int | None, scheduler: str | None, cases: int) -> Iterator[
     main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
-        cluster = LocalCluster(n_workers=max(1, min(count, cases)), threads_per_worker=1,
-                               processes=True, dashboard_address=None,
-                               # no dashboard; its HTTP server (health, metrics) on a free
-                               # port rather than a warning when 8787 is taken
-                               scheduler_kwargs={"dashboard_address": ":0"},
-                               # a worker crash is the case's row, not a log on stderr
-                               silence_logs=logging.CRITICAL)
+        # dask's developer logs (a worker's stimulus and transition logs) keep
+        # ``low-level-log-length`` entries each; at dask's default of 1000 they grow a
+        # worker by ~2 MiB per 100 cases for many hundreds of cases (docs/benchmarks.md).
+        # A user's own setting of it is kept.
+        with dask.config.set({LOG_LENGTH_KEY: worker_log_length()}):
+            cluster = LocalCluster(n_workers=max(1, min(count, cases)), threads_per_worker=1,
+                                   processes=True, dashboard_address=None,
+                                   # no dashboard; its HTTP server (health, metrics) on a
+                                   # free port rather than a warning when 8787 is taken
+                                   scheduler_kwargs={"dashboard_address": ":0"},
+                                   # a worker crash is the case's row, not a log on stderr
+                                   silence_logs=logging.CRITICAL)
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)

@@ -514,3 +514,26 @@ def test_a_folder_ships_as_its_ssd_and_referenced_files(chain: Path, tmp_path: P
     ssd = folder / "SystemStructure.ssd"
     ssd.write_text(ssd.read_text().replace('stopTime="0.2"', 'stopTime="0.3"'))
     assert _packed(folder)[1] != data
+
+
+def _worker_log_length() -> int:
+    import dask
+
+    return int(dask.config.get("distributed.admin.low-level-log-length"))
+
+
+@pytest.mark.parametrize(("configured", "expected"), [(None, 10), (250, 250)])
+def test_embedded_cluster_workers_keep_short_developer_logs(configured: int | None,
+                                                            expected: int) -> None:
+    """dask's developer logs at their default length (1000 entries) grow a worker by
+    about 2 MiB per 100 cases; the embedded LocalCluster's workers keep 10 entries
+    (flat RSS over 800 cases, docs/benchmarks.md), unless the user configured a length."""
+    import dask
+
+    from orchestrator.sweeps import _client
+
+    settings = {} if configured is None else {
+        "distributed.admin.low-level-log-length": configured}
+    with dask.config.set(settings), _client(1, None, 1) as client:
+        lengths = set(client.run(_worker_log_length).values())
+    assert lengths == {expected}
