@@ -206,7 +206,7 @@ def test_example_script(tmp_path: Path) -> None:
                           capture_output=True, text=True, cwd=tmp_path)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     data = read_csv(str(out))
-    assert data["time"][-1] == 2.0 and len(data) == 2001
+    assert data["time"][-1] == 2.0 and len(data) == 201  # the SSD's 10-ms step
     lines = dict(line.split(": ", 1) for line in proc.stdout.strip().splitlines()
                  if ": " in line)
     assert lines["status"] == "completed"

@@ -1,10 +1,10 @@
 """The arm2 system (ssp/arm2) against the monolithic reference and the
 tracking requirements.
 
-The co-simulation runs once per module at the SSD's default settings (Jacobi,
-communication step 1 ms = the drives' control period) and once with the cubic plan
-(``planner.order=3``). Every tolerance is at most 10x the error measured, which is
-in the comment next to it.
+The co-simulation runs once per module at the SSD's default settings (Jacobi with the
+second-order coupling, communication step 10 ms; the drives sample every 1 ms inside
+it) and once with the cubic plan (``planner.order=3``). Every tolerance is at most
+10x the error measured, which is in the comment next to it.
 """
 
 from __future__ import annotations
@@ -43,99 +43,100 @@ PLANS = ("quintic", "cubic")
 # The requirement (tracking within 1e-3 rad / 1e-4 m) is far looser: these catch drift.
 # Tracking max |q - planned q| over 0-15 s, rotation [rad] and prismatic joints [m].
 TRACKING = {
-    "quintic": {"rotation": 1.9e-5,   # measured 1.99e-6
-                "stretch": 1.0e-6,    # measured 1.08e-7
-                "lateral": 5.7e-7,    # measured 5.72e-8
+    "quintic": {"rotation": 2.2e-5,   # measured 2.21e-6
+                "stretch": 1.1e-6,    # measured 1.17e-7
+                "lateral": 5.7e-7,    # measured 5.71e-8
                 "vertical": 5.2e-7},  # measured 5.25e-8
-    "cubic": {"rotation": 3.7e-4,     # measured 3.75e-5
-              "stretch": 1.8e-5,      # measured 1.84e-6
-              "lateral": 2.1e-5,      # measured 2.18e-6
-              "vertical": 1.9e-5},    # measured 1.94e-6
+    "cubic": {"rotation": 3.5e-4,     # measured 3.59e-5
+              "stretch": 1.7e-5,      # measured 1.79e-6
+              "lateral": 2.1e-5,      # measured 2.13e-6
+              "vertical": 1.8e-5},    # measured 1.89e-6
 }
 # The planner's output against the closed form of Table 1's quintic: round-off.
-PLANNER_ROUNDOFF = {"rotation": 7.5e-14,   # measured 7.55e-15
-                    "stretch": 3.8e-15,    # measured 3.89e-16
-                    "lateral": 3.0e-15,    # measured 3.05e-16
-                    "vertical": 2.7e-15}   # measured 2.78e-16
+PLANNER_ROUNDOFF = {"rotation": 5.3e-14,   # measured 5.33e-15
+                    "stretch": 2.7e-15,    # measured 2.78e-16
+                    "lateral": 2.5e-15,    # measured 2.50e-16
+                    "vertical": 2.5e-15}   # measured 2.50e-16
 # At rest at 5, 10, 15 s: max |q - Table 1| and max |qd| (rad, rad/s or m, m/s).
 REST_POSITION = {
-    "quintic": {"rotation": 2.0e-6,   # measured 2.03e-7
+    "quintic": {"rotation": 2.2e-6,   # measured 2.24e-7
                 "stretch": 4.7e-7,    # measured 4.77e-8
                 "lateral": 5.6e-7,    # measured 5.66e-8
                 "vertical": 5.2e-7},  # measured 5.25e-8
-    "cubic": {"rotation": 1.2e-5,     # measured 1.30e-6
-              "stretch": 1.1e-7,      # measured 1.10e-8
+    "cubic": {"rotation": 1.4e-5,     # measured 1.44e-6
+              "stretch": 1.1e-7,      # measured 1.11e-8
               "lateral": 1.2e-7,      # measured 1.25e-8
               "vertical": 1.1e-7},    # measured 1.16e-8
 }
 REST_SPEED = {
-    "quintic": {"rotation": 2.4e-5,   # measured 2.44e-6
+    "quintic": {"rotation": 2.7e-5,   # measured 2.70e-6
                 "stretch": 6.1e-7,    # measured 6.13e-8
                 "lateral": 7.2e-7,    # measured 7.24e-8
                 "vertical": 6.7e-7},  # measured 6.72e-8
-    "cubic": {"rotation": 6.1e-6,     # measured 6.18e-7
-              "stretch": 1.0e-7,      # measured 1.06e-8
+    "cubic": {"rotation": 6.8e-6,     # measured 6.84e-7
+              "stretch": 1.1e-7,      # measured 1.17e-8
               "lateral": 6.4e-11,     # measured 6.48e-12
               "vertical": 6.0e-11},   # measured 6.02e-12
 }
 
 # Co-simulation (defaults) vs monolithic reference: column -> (measured max |error|
-# over the 1501 instants of the 0.01-s grid, tolerance). Tolerance = 3.5-10x the
-# measured error; for the lateral and vertical joints, which carry no load and are
-# therefore coupled one way only (planner -> drive, exact at h = Tc under Jacobi), the
-# error is round-off of two different integrators.
+# over the 1501 instants of the 0.01-s grid, tolerance). Tolerance = 4.5-10x the
+# measured error; the lateral and vertical joints carry no load and are coupled one way
+# only (planner -> drive, exact for the quintic with the planner's snap and crackle):
+# their error is round-off of two different integrators (10x).
 SYSTEM_TOLERANCE = {
-    "rotation.q": (2.17e-7, 1e-6),
-    "rotation.qd": (3.99e-7, 2e-6),
-    "rotation.i": (4.02e-3, 1.5e-2),
-    "rotation.U_applied": (4.09e-3, 1.5e-2),
-    "stretch.q": (9.63e-9, 4e-8),
-    "stretch.qd": (3.79e-8, 1.5e-7),
-    "stretch.i": (7.22e-5, 3e-4),
-    "stretch.U_applied": (7.70e-5, 3e-4),
-    "lateral.q": (8.3e-16, 8e-15),
-    "lateral.qd": (4.4e-14, 4.4e-13),
-    "lateral.i": (1.65e-13, 1.6e-12),
-    "lateral.U_applied": (8.9e-12, 8.8e-11),
-    "vertical.q": (2.2e-16, 2.2e-15),
-    "vertical.qd": (3.56e-14, 3.5e-13),
-    "vertical.i": (8.4e-14, 8.4e-13),
-    "vertical.U_applied": (7.4e-12, 7.4e-11),
-    "body.tilt": (3.39e-4, 1.5e-3),
-    "body.phi": (5.97e-6, 2.5e-5),
-    "body.end.x": (8.49e-8, 4e-7),
-    "body.end.y": (2.2e-16, 2.2e-15),
-    "body.end.z": (5.48e-8, 2.5e-7),
-    "body.load.rotation": (1.60e-6, 8e-6),
-    "body.load.stretch": (1.02e-5, 5e-5),
+    "rotation.q": (6.45e-11, 3e-10),
+    "rotation.qd": (3.09e-9, 1.5e-8),
+    "rotation.i": (1.64e-6, 8e-6),
+    "rotation.U_applied": (4.42e-5, 2e-4),
+    "stretch.q": (6.79e-13, 3e-12),
+    "stretch.qd": (1.82e-10, 9e-10),
+    "stretch.i": (1.91e-8, 9e-8),
+    "stretch.U_applied": (4.95e-7, 2.4e-6),
+    "lateral.q": (3.9e-16, 3.8e-15),
+    "lateral.qd": (3.49e-14, 3.4e-13),
+    "lateral.i": (1.49e-13, 1.4e-12),
+    "lateral.U_applied": (6.98e-12, 6.9e-11),
+    "vertical.q": (2.36e-16, 2.3e-15),
+    "vertical.qd": (7.45e-15, 7.4e-14),
+    "vertical.i": (1.23e-13, 1.2e-12),
+    "vertical.U_applied": (3.21e-12, 3.2e-11),
+    "body.tilt": (2.50e-5, 1.2e-4),
+    "body.phi": (5.11e-7, 2.5e-6),
+    "body.end.x": (5.82e-12, 2.9e-11),
+    "body.end.y": (2.36e-16, 2.3e-15),
+    "body.end.z": (3.0e-11, 1.5e-10),
+    "body.load.rotation": (8.78e-10, 4.3e-9),
+    "body.load.stretch": (6.94e-10, 3.4e-9),
 }
 
-# The reference model with sampled coupling vs the co-simulation, max |error| over the
-# 15 001 communication points: round-off of the same equations (10x measured).
+# The reference model with the sampled coupling of the SSD (second order, h = 10 ms) vs
+# the co-simulation, max |error| over the 1501 rows of the 0.01-s grid: round-off of
+# the same equations (10x measured).
 SAMPLED_TOLERANCE = {
-    "rotation.q": 2.8e-14,            # measured 2.89e-15
-    "rotation.qd": 2.0e-12,           # measured 2.00e-13
-    "rotation.i": 9.5e-11,            # measured 9.55e-12
-    "rotation.U_applied": 5.3e-9,     # measured 5.33e-10
-    "stretch.q": 1.8e-14,             # measured 1.83e-15
-    "stretch.qd": 6.9e-13,            # measured 6.97e-14
-    "stretch.i": 3.7e-12,             # measured 3.79e-13
-    "stretch.U_applied": 1.3e-10,     # measured 1.40e-11
-    "lateral.q": 8.6e-15,             # measured 8.60e-16
-    "lateral.qd": 4.4e-13,            # measured 4.50e-14
-    "lateral.i": 1.6e-12,             # measured 1.68e-13
-    "lateral.U_applied": 9.0e-11,     # measured 9.06e-12
-    "vertical.q": 2.2e-15,            # measured 2.22e-16
-    "vertical.qd": 3.5e-13,           # measured 3.56e-14
-    "vertical.i": 8.4e-13,            # measured 8.44e-14
-    "vertical.U_applied": 7.4e-11,    # measured 7.44e-12
-    "body.tilt": 1.0e-11,             # measured 1.03e-12
-    "body.phi": 3.6e-13,              # measured 3.61e-14
-    "body.end.x": 1.8e-14,            # measured 1.83e-15
-    "body.end.y": 2.2e-15,            # measured 2.22e-16
-    "body.end.z": 1.3e-14,            # measured 1.35e-15
-    "body.load.rotation": 3.9e-13,    # measured 3.93e-14
-    "body.load.stretch": 5.6e-13,     # measured 5.68e-14
+    "rotation.q": 6.0e-14,            # measured 6.00e-15
+    "rotation.qd": 2.1e-12,           # measured 2.17e-13
+    "rotation.i": 1.4e-10,            # measured 1.46e-11
+    "rotation.U_applied": 4.4e-9,     # measured 4.42e-10
+    "stretch.q": 1.7e-14,             # measured 1.78e-15
+    "stretch.qd": 6.7e-13,            # measured 6.72e-14
+    "stretch.i": 4.4e-12,             # measured 4.48e-13
+    "stretch.U_applied": 1.3e-10,     # measured 1.34e-11
+    "lateral.q": 3.8e-15,             # measured 3.89e-16
+    "lateral.qd": 3.4e-13,            # measured 3.48e-14
+    "lateral.i": 1.4e-12,             # measured 1.49e-13
+    "lateral.U_applied": 6.9e-11,     # measured 6.95e-12
+    "vertical.q": 2.3e-15,            # measured 2.36e-16
+    "vertical.qd": 7.4e-14,           # measured 7.45e-15
+    "vertical.i": 1.2e-12,            # measured 1.23e-13
+    "vertical.U_applied": 3.2e-11,    # measured 3.21e-12
+    "body.tilt": 1.0e-11,             # measured 1.02e-12
+    "body.phi": 3.5e-13,              # measured 3.53e-14
+    "body.end.x": 1.7e-14,            # measured 1.78e-15
+    "body.end.y": 2.3e-15,            # measured 2.36e-16
+    "body.end.z": 2.7e-14,            # measured 2.77e-15
+    "body.load.rotation": 8.0e-13,    # measured 8.04e-14
+    "body.load.stretch": 9.2e-13,     # measured 9.24e-14
 }
 
 
@@ -237,12 +238,13 @@ def test_cosimulation_matches_monolithic_reference(quintic: np.ndarray,
 
 def test_sampled_coupling_reproduces_the_cosimulation(quintic: np.ndarray,
                                                       reference_model) -> None:
-    """The reference model with the coupling of a Jacobi co-simulation at h = Tc
-    (loads held over each control period, body inputs extrapolated from the sample)
-    equals the FMU co-simulation to round-off: same equations, drive law and gains."""
+    """The reference model with the coupling of the SSD's Jacobi co-simulation at its
+    10-ms step (loads extrapolated with their first and second derivatives, body inputs
+    with the drives' jerks, drives on the exact plan) equals the FMU co-simulation to
+    round-off: same equations, drive law, gains and coupling."""
     m = reference_model
     system = m.System(*m.build_model(m.load_parameters()))
-    sampled = m.simulate(system, sampled_coupling=True)
+    sampled = m.simulate(system, sampled_coupling=True, coupling_step=0.01, second_order=True)
     rows = at_times(quintic, sampled[:, 0])
     assert set(SAMPLED_TOLERANCE) == set(m.COLUMNS[1:])
     for index, name in enumerate(m.COLUMNS[1:], start=1):

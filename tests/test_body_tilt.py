@@ -473,16 +473,25 @@ def test_fmu_interface_and_dependencies(body_fmu):
     variables = {v.name: v for v in md.modelVariables}
     inputs = {n for n, v in variables.items() if v.causality == "input"}
     assert inputs == {f"{j}.{s}" for j in ("rotation", "stretch", "lateral", "vertical")
-                      for s in ("q", "qd", "qdd")}
+                      for s in ("q", "qd", "qdd")} | {
+        f"{j}.qddd" for j in ("rotation", "stretch", "lateral")}  # the vertical: no roll
     deps = {o.variable.name: {d.name for d in o.dependencies} for o in md.outputs}
     pose = {"rotation.q", "stretch.q"}
+    velocities = {"rotation.qd", "stretch.qd"}
+    accelerations = {"rotation.qdd", "stretch.qdd"}
     assert deps == {
         "tilt": set(), "phi": set(), "phi_dot": set(),
         "end.x": pose, "end.y": {"vertical.q"}, "end.z": pose | {"lateral.q"},
         "load.rotation": pose, "load.stretch": {"rotation.q"},
         "tau_load.rotation": pose, "tau_load.stretch": {"rotation.q"},
+        "tau_load_rate.rotation": pose | velocities,
+        "tau_load_rate.stretch": {"rotation.q", "rotation.qd"},
+        "tau_load_acc.rotation": pose | velocities | accelerations,
+        "tau_load_acc.stretch": {"rotation.q", "rotation.qd", "rotation.qdd"},
     }
     units = {n: v.unit for n, v in variables.items()}
+    assert units["tau_load_rate.rotation"] == "N.m/s"
+    assert units["tau_load_acc.stretch"] == "N.m/s2" and units["lateral.qddd"] == "m/s3"
     assert units["tilt"] == "deg" and units["tau_load.stretch"] == "N.m"
     assert units["k_stretch"] == "m/rad" and units["k_rotation"] is None
     assert units["z_base"] == "m" and variables["z_base"].causality == "parameter"

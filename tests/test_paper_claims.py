@@ -26,31 +26,31 @@ STOP = 20.0
 #: |tilt - static tilt of the drives' pose| at rest [deg], at 15 s and 20 s.
 REST_TILT = {("quintic", 15.0): 1.0e-3,   # measured 1.04e-4
              ("quintic", 20.0): 4.6e-5,   # measured 4.63e-6
-             ("cubic", 15.0): 1.4e-3,     # measured 1.42e-4
-             ("cubic", 20.0): 1.8e-5}     # measured 1.82e-6
+             ("cubic", 15.0): 1.4e-3,     # measured 1.43e-4
+             ("cubic", 20.0): 1.8e-5}     # measured 1.89e-6
 #: |body.load.rotation| at 5 s, arm vertical again [N·m]: the servo error left.
-LOAD_AT_REST = {"quintic": 2.7e-5,   # measured 2.76e-6
-                "cubic": 1.7e-4}     # measured 1.77e-5
+LOAD_AT_REST = {"quintic": 3.0e-5,   # measured 3.04e-6
+                "cubic": 1.9e-4}     # measured 1.96e-5
 #: Largest step back of end.z during the lateral motion [m] (monotone up to this).
-LATERAL_BACKSTEP = {"quintic": 3.9e-8,   # measured 3.98e-9
-                    "cubic": 0.0}        # measured 0 (monotone)
+LATERAL_BACKSTEP = {"quintic": 0.0,   # measured 0 (monotone at the 10-ms points)
+                    "cubic": 0.0}     # measured 0 (monotone)
 #: |end.z rise over 5-10 s - lateral travel| [m].
-LATERAL_RISE = {"quintic": 1.5e-6,   # measured 1.51e-7
-                "cubic": 5.9e-6}     # measured 5.92e-7
+LATERAL_RISE = {"quintic": 1.6e-6,   # measured 1.61e-7
+                "cubic": 6.5e-6}     # measured 6.58e-7
 #: |end.y step over 10-15 s - vertical travel| [m] and its range over 15-20 s.
 VERTICAL_STEP = {"quintic": 5.2e-7,   # measured 5.25e-8
                  "cubic": 1.1e-7}     # measured 1.16e-8
 END_Y_SETTLE = {"quintic": 5.3e-7,    # measured 5.31e-8
-                "cubic": 2.5e-5}      # measured 2.50e-6
+                "cubic": 2.4e-5}      # measured 2.46e-6
 #: |end.x at 5 s - d3 sin(theta2)| and the range of end.x over 5-20 s [m].
 END_X_AT_5 = {"quintic": 4.7e-7,      # measured 4.77e-8
-              "cubic": 1.1e-7}        # measured 1.10e-8
-END_X_SETTLE = {"quintic": 4.8e-7,    # measured 4.82e-8
-                "cubic": 2.3e-5}      # measured 2.39e-6
+              "cubic": 1.1e-7}        # measured 1.11e-8
+END_X_SETTLE = {"quintic": 4.8e-7,    # measured 4.81e-8
+                "cubic": 2.3e-5}      # measured 2.34e-6
 #: min over 0-5 s of the static tilt of the drives' pose vs that of the planned pose
 #: (closed form of Table 1) [deg].
-STATIC_OF_DRIVES = {"quintic": 5.3e-6,   # measured 5.31e-7
-                    "cubic": 4.0e-6}     # measured 4.08e-7
+STATIC_OF_DRIVES = {"quintic": 6.3e-6,   # measured 6.30e-7
+                    "cubic": 4.5e-6}     # measured 4.52e-7
 
 
 @pytest.fixture(scope="module")
@@ -165,8 +165,8 @@ def test_tilt_follows_the_static_lever_of_the_arm_during_the_rotation(runs, para
     assert float(np.min(static)) == pytest.approx(float(np.min(plan)),
                                                   abs=STATIC_OF_DRIVES[order])
     assert float(np.min(plan)) == pytest.approx(7.52, abs=0.005)  # readme; measured 3.4e-3
-    # The dynamic part: measured 0.0133 deg (quintic), 0.0083 deg (cubic); the claim is
-    # "within 0.05 deg" (3.8x, 6x).
+    # The dynamic part: measured 0.0132 deg (quintic), 0.0080 deg (cubic); the claim is
+    # "within 0.05 deg" (3.8x, 6.3x).
     assert float(np.min(data["body.tilt"][first])) == pytest.approx(float(np.min(static)),
                                                                    abs=0.05)
 
@@ -201,8 +201,8 @@ def test_quintic_tilt_range_smaller_than_cubic_for_every_action(runs, window):
 
 
 @pytest.mark.parametrize("window, quintic, quintic_tol, cubic, cubic_tol", [
-    ((0.0, 5.0), 2.4872, 1.2e-5, 2.5045, 6.7e-4),    # measured 1.25e-6, 6.76e-5
-    ((5.0, 10.0), 2.1443, 4.6e-4, 2.1840, 4.1e-4)])  # measured 4.67e-5, 4.15e-5
+    ((0.0, 5.0), 2.4872, 4.9e-4, 2.5045, 2.1e-3),    # measured 4.90e-5, 2.14e-4
+    ((5.0, 10.0), 2.1443, 4.3e-4, 2.1840, 8.7e-4)])  # measured 4.36e-5, 8.77e-5
 def test_tilt_ranges_match_the_body_readme(runs, window, quintic, quintic_tol, cubic,
                                            cubic_tol):
     """The BodyTilt readme's ranges (FMU alone driven by the exact plan, 0.01-s grid)
@@ -226,7 +226,7 @@ def test_rotation_gravity_torque_zero_when_vertical_largest_when_horizontal(runs
     assert abs(_at(data, "body.load.rotation", 5.0)) <= LOAD_AT_REST[order]
     theta = data["rotation.q"]
     k = int(np.argmax(np.abs(load)))
-    assert abs(theta[k]) < 0.3  # rad: the peak is close to horizontal (measured 0.221)
+    assert abs(theta[k]) < 0.3  # rad: the peak is close to horizontal (measured 0.223)
     first = _window(data, 0.0, 5.0)
     k0 = int(np.argmin(np.abs(np.where(first, theta, np.inf))))  # θ2 crosses 0
     assert abs(load[k0]) > 0.95 * peak  # measured 0.974

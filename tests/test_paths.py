@@ -49,7 +49,8 @@ def test_run_under_an_odd_tmpdir_from_an_odd_path(tmp_path: Path, arm2_ssp: Path
     inputs.mkdir()
     archive = shutil.copy(arm2_ssp, inputs / f"arm2 {name}.ssp")
     out = inputs / f"out {name}.csv"
-    proc = _orchestrate([archive, "--stop-time", "0.01", "-o", out], tmpdir, inputs)
+    proc = _orchestrate([archive, "--stop-time", "0.01", "--step-size", "0.001", "-o", out],
+                        tmpdir, inputs)
     assert proc.returncode == 0, proc.stderr.decode(errors="replace")
     assert b"Traceback" not in proc.stderr
     rows = _rows(out)

@@ -508,10 +508,12 @@ def test_fmu_model_description(planner_fmu: Path) -> None:
         base = "rad" if axis == "rotation" else "m"
         for suffix, unit in zip(SUFFIXES, ("", "/s", "/s2", "/s3"), strict=True):
             assert variables[f"{axis}.{suffix}"].unit == base + unit
+        for suffix, unit in (("qdddd", "/s4"), ("qddddd", "/s5")):  # snap, crackle
+            assert variables[f"{axis}.{suffix}"].unit == base + unit
     assert variables["next_event_time"].variability == "discrete"
     assert variables["next_event_time"].unit == "s"
     assert all(not u.dependencies for u in md.outputs)
-    assert len(md.outputs) == 17
+    assert len(md.outputs) == 25
     assert [v.name for v in md.modelVariables if v.causality == "input"] == []
 
 

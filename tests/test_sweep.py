@@ -31,7 +31,7 @@ pytestmark = pytest.mark.integration
 
 REPO = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
-ARM2_STOP = 0.15  # s: 150 steps of the arm2 system, about 0.15 s of wall time per case
+ARM2_STOP = 0.15  # s: 15 steps of the arm2 system (its 10-ms step)
 ARM2_METRICS = ("peak_U=max(abs(rotation.U_applied))", "q_end=final(rotation.q)",
                 "tilt_range=range(body.tilt)", "i_int=integral(rotation.i)")
 
@@ -98,7 +98,7 @@ def test_local_cluster_cases_equal_the_same_cases_run_alone(arm2_ssp: Path, clus
         alone = _alone(arm2_ssp, overrides, tmp_path / f"{row['case_id']}.csv", ARM2_STOP)
         kept = read_results(out, row["case_id"])
         assert list(kept.columns) == list(alone.dtype.names[1:])  # every output
-        assert len(kept.columns) > 70 and len(kept) == 151
+        assert len(kept.columns) > 70 and len(kept) == 16  # 0.15 s at the SSD's 10 ms
         assert np.array_equal(kept.index.to_numpy(), alone["time"])
         for name in kept.columns:  # all columns, all rows: bit-identical
             assert np.array_equal(kept[name].to_numpy().astype(float),

@@ -15,6 +15,7 @@ from body_tilt_model import (
     BodyTiltModel,
     JointSample,
     end_effector,
+    gravity_load_derivatives,
     gravity_loads,
 )
 from pythonfmu import DefaultExperiment
@@ -28,6 +29,11 @@ JOINT_UNITS = {
 }
 # Attributes of BodyTiltModel behind the outputs phi, phi_dot, tilt.
 STATE_NAMES = ("phi", "phi_dot", "tilt")
+# Attribute names of each joint's (q, qd, qdd) inputs, in JOINTS order.
+MOTION_NAMES = tuple((f"{j}_q", f"{j}_qd", f"{j}_qdd") for j in JOINTS)
+# Joints whose jerk input enters the roll (the vertical joint moves along the roll axis).
+JERK_JOINTS = ("rotation", "stretch", "lateral")
+JERK_UNITS = {"rotation": "rad/s3", "stretch": "m/s3", "lateral": "m/s3"}
 JOINT_SYMBOLS = {"rotation": "theta2", "stretch": "d3", "lateral": "d1", "vertical": "d4"}
 # Table 1 at t = 0 (errata E1: millimetres, here in metres).
 INITIAL_POSE = {"rotation": -math.pi / 2.0, "stretch": 0.3155, "lateral": 0.0085,
@@ -72,10 +78,19 @@ class BodyTilt(Arm2Slave):
             setattr(self, f"{joint}_q", INITIAL_POSE[joint])
             setattr(self, f"{joint}_qd", 0.0)
             setattr(self, f"{joint}_qdd", 0.0)
+        for joint in JERK_JOINTS:
+            setattr(self, f"{joint}_qddd", 0.0)
         self.model: BodyTiltModel | None = None
         # The direct outputs (end, loads, shaft torques) of the present pose, computed
         # once after the pose inputs change; None: not yet computed.
         self._pose_outputs: tuple[float, ...] | None = None
+        # The load rates and accelerations of the present joint motion, kept the same way.
+        self._rate_outputs: tuple[float, float, float, float] | None = None
+        # After a step with jerk inputs: the joint motion continued to the step's end
+        # (input attribute name -> value), which the direct outputs use until the host
+        # sets a position (or a rotation or stretch velocity or acceleration) input
+        # again; None: the outputs use the inputs.
+        self._prediction: dict[str, float] | None = None
 
         for name, (unit, low, high, text) in PARAMETERS.items():
             self.declare(name, "parameter", unit=unit, min=low, max=high, description=text)
@@ -85,10 +100,19 @@ class BodyTilt(Arm2Slave):
             symbol = JOINT_SYMBOLS[joint]
             for suffix, unit, what in zip(("q", "qd", "qdd"), units,
                                           ("position", "velocity", "acceleration"), strict=True):
-                setter = (lambda value, attr=f"{joint}_q": self._set_pose(attr, value)) \
-                    if suffix == "q" else None
+                setter = None
+                if suffix == "q":
+                    setter = (lambda value, attr=f"{joint}_q": self._set_pose(attr, value))
+                elif joint in ("rotation", "stretch"):
+                    setter = (lambda value, attr=f"{joint}_{suffix}":
+                              self._set_rate(attr, value))
                 self.declare(f"{joint}.{suffix}", "input", unit=unit, setter=setter,
                              description=f"{joint.capitalize()} joint {symbol} {what}")
+        for joint in JERK_JOINTS:
+            self.declare(f"{joint}.qddd", "input", unit=JERK_UNITS[joint],
+                         description=f"{joint.capitalize()} joint {JOINT_SYMBOLS[joint]} "
+                                     "jerk; the joint is extrapolated over the step with it "
+                                     "(0: constant acceleration)")
 
         out = "output"
         state = ()
@@ -124,6 +148,23 @@ class BodyTilt(Arm2Slave):
         self.declare("tau_load.stretch", out, unit="N.m", depends_on=("rotation.q",),
                      getter=lambda: self._pose(6),
                      description="Gravity load torque at the stretch motor shaft")
+        rates = ("rotation.q", "rotation.qd", "stretch.q", "stretch.qd")
+        self.declare("tau_load_rate.rotation", out, unit="N.m/s", depends_on=rates,
+                     getter=lambda: self._rates(0),
+                     description="Time derivative of tau_load.rotation for the joint motion")
+        self.declare("tau_load_rate.stretch", out, unit="N.m/s",
+                     depends_on=("rotation.q", "rotation.qd"), getter=lambda: self._rates(1),
+                     description="Time derivative of tau_load.stretch for the joint motion")
+        accelerations = (*rates, "rotation.qdd", "stretch.qdd")
+        self.declare("tau_load_acc.rotation", out, unit="N.m/s2", depends_on=accelerations,
+                     getter=lambda: self._rates(2),
+                     description="Second time derivative of tau_load.rotation for the joint "
+                                 "motion")
+        self.declare("tau_load_acc.stretch", out, unit="N.m/s2",
+                     depends_on=("rotation.q", "rotation.qd", "rotation.qdd"),
+                     getter=lambda: self._rates(3),
+                     description="Second time derivative of tau_load.stretch for the joint "
+                                 "motion")
 
     # -- values ------------------------------------------------------------------
     def _params(self) -> BodyParameters:
@@ -144,6 +185,43 @@ class BodyTilt(Arm2Slave):
     def _set_pose(self, attr: str, value: float) -> None:
         setattr(self, attr, value)
         self._pose_outputs = None
+        self._rate_outputs = None
+        if self._prediction is not None:
+            self._end_prediction()
+
+    def _set_rate(self, attr: str, value: float) -> None:
+        setattr(self, attr, value)
+        self._rate_outputs = None
+        if self._prediction is not None:
+            self._end_prediction()
+
+    def _end_prediction(self) -> None:
+        """The host sets joint inputs again: the direct outputs follow the inputs."""
+        self._prediction = None
+        self._pose_outputs = None
+        self._rate_outputs = None
+
+    def _motion(self) -> dict[str, Any]:
+        """Where the direct outputs read the joint motion: the prediction, or the inputs
+        (the instance's attributes)."""
+        return vars(self) if self._prediction is None else self._prediction
+
+    def _rates(self, index: int) -> float:
+        """Output ``index`` of (tau_load_rate.rotation, tau_load_rate.stretch [N·m/s],
+        tau_load_acc.rotation, tau_load_acc.stretch [N·m/s²]), computed once per joint
+        motion (before initialization ends: every read)."""
+        values = self._rate_outputs
+        if values is None:
+            params = self._params()
+            m = self._motion()
+            rate, rate_s, acc, acc_s = gravity_load_derivatives(
+                params, m["rotation_q"], m["rotation_qd"], m["rotation_qdd"], m["stretch_q"],
+                m["stretch_qd"], m["stretch_qdd"])
+            k_rotation, k_stretch = params.k_rotation, params.k_stretch
+            values = (k_rotation * rate, k_stretch * rate_s, k_rotation * acc, k_stretch * acc_s)
+            if self.model is not None:
+                self._rate_outputs = values
+        return values[index]
 
     def _pose(self, index: int) -> float:
         """Direct output ``index`` of (end.x, end.y, end.z, load.rotation, load.stretch,
@@ -154,10 +232,12 @@ class BodyTilt(Arm2Slave):
         values = self._pose_outputs
         if values is None:
             params = self._params()
-            theta2, d3 = self.rotation_q, self.stretch_q
+            source = self._motion()
+            theta2, d3 = source["rotation_q"], source["stretch_q"]
             loads = gravity_loads(params, theta2, d3)
             # shaft_torques(params, theta2, d3), without computing the loads again.
-            values = (*end_effector(theta2, d3, self.lateral_q, self.vertical_q), *loads,
+            values = (*end_effector(theta2, d3, source["lateral_q"], source["vertical_q"]),
+                      *loads,
                       params.k_rotation * loads[0], params.k_stretch * loads[1])
             if self.model is not None:
                 self._pose_outputs = values
@@ -187,6 +267,8 @@ class BodyTilt(Arm2Slave):
         arm = self._inputs()
         self.model = BodyTiltModel.trimmed(params, arm, float(self.max_internal_step))
         self._pose_outputs = None
+        self._rate_outputs = None
+        self._prediction = None
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self.model is None or self.failed:
@@ -194,16 +276,35 @@ class BodyTilt(Arm2Slave):
         rotation = (self.rotation_q, self.rotation_qd, self.rotation_qdd)
         stretch = (self.stretch_q, self.stretch_qd, self.stretch_qdd)
         lateral = (self.lateral_q, self.lateral_qd, self.lateral_qdd)
-        if not all(map(math.isfinite, (*rotation, *stretch, *lateral, self.vertical_q,
+        jerks = (self.rotation_qddd, self.stretch_qddd, self.lateral_qddd)
+        if not all(map(math.isfinite, (*rotation, *stretch, *lateral, *jerks, self.vertical_q,
                                        self.vertical_qd, self.vertical_qdd))):
             self.log(f"joint inputs are not finite at t = {current_time!r} s: "
-                     f"{self._inputs()}")
+                     f"{self._inputs()}, jerks (rotation, stretch, lateral) {jerks}")
             return False
         before = self.model.state
-        self.model.integrate(step_size, rotation, stretch, lateral)
+        self.model.integrate(step_size, rotation, stretch, lateral, jerks)
         if not all(math.isfinite(v) for v in self.model.state):
             # Keep the last finite state so that no output ever reads NaN.
             self.model.phi, self.model.phi_dot, self.model.tilt = before
             self.log(f"body state diverged in the step from t = {current_time!r} s")
             return False
+        if jerks[0] or jerks[1] or jerks[2]:
+            self._predict(step_size, jerks)
         return True
+
+    def _predict(self, h: float, jerks: tuple[float, float, float]) -> None:
+        """Continue the joint motion to the end of the step, as the step did (constant
+        jerk; the vertical joint, which has no jerk input, with constant acceleration),
+        for the direct outputs read before the host sets the inputs of the new time (a
+        host that reads every output right after ``doStep``)."""
+        inputs = vars(self)
+        prediction = {}
+        for (name_q, name_qd, name_qdd), jerk in zip(MOTION_NAMES, (*jerks, 0.0)):
+            q, qd, qdd = inputs[name_q], inputs[name_qd], inputs[name_qdd]
+            prediction[name_q] = q + h * (qd + h * (0.5 * qdd + h * jerk / 6.0))
+            prediction[name_qd] = qd + h * (qdd + 0.5 * h * jerk)
+            prediction[name_qdd] = qdd + h * jerk
+        self._prediction = prediction
+        self._pose_outputs = None
+        self._rate_outputs = None

@@ -23,9 +23,13 @@ d4 = vertical (the hand's travel along Y) [m].
   enter. M_trim is ΣM in the initial pose at rest.
 * Inclinometer, first-order lag: T_sensor tilt' = slope_deg + φ·180/π − tilt.
 
+* Load rates and accelerations (published so that a drive can extrapolate its load
+  over a step): the first and second time derivatives of the gravity loads from the
+  joint positions, velocities and accelerations.
+
 Inside a communication step the joint inputs are extrapolated from their values at
-the communication point with constant acceleration; the states [φ, φ', tilt] are
-integrated with classical RK4 on equal substeps.
+the communication point with constant jerk (constant acceleration when the jerks are
+0); the states [φ, φ', tilt] are integrated with classical RK4 on equal substeps.
 
 Only the standard library is used: the FMU must load without numpy/scipy.
 """
@@ -198,6 +202,53 @@ def gravity_loads(params: BodyParameters, theta2: float, d3: float) -> tuple[flo
     return rotation, stretch
 
 
+def gravity_load_derivatives(params: BodyParameters, theta2: float, theta2_d: float,
+                             theta2_dd: float, d3: float, d3_d: float,
+                             d3_dd: float) -> tuple[float, float, float, float]:
+    """First and second time derivatives of :func:`gravity_loads` for the joint motion.
+
+    With M = m_arm r_a + m_hand d3 (r_a' = d3', so M' = (m_arm + m_hand) d3',
+    M'' = (m_arm + m_hand) d3''):
+
+    * d/dt [g cos θ2 M] = g (cos θ2 M' − sin θ2 θ2' M),
+    * d/dt [(m_arm + m_hand) g sin θ2] = (m_arm + m_hand) g cos θ2 θ2',
+    * d²/dt² [g cos θ2 M] = g [cos θ2 (M'' − θ2'² M) − sin θ2 (2 θ2' M' + θ2'' M)],
+    * d²/dt² [(m_arm + m_hand) g sin θ2] = (m_arm + m_hand) g (cos θ2 θ2'' − sin θ2 θ2'²).
+
+    Parameters
+    ----------
+    theta2, theta2_d, theta2_dd : float
+        Rotation joint [rad], its rate [rad/s] and acceleration [rad/s²].
+    d3, d3_d, d3_dd : float
+        Stretch joint [m], its rate [m/s] and acceleration [m/s²].
+
+    Returns
+    -------
+    tuple of float
+        Rotation load rate [N·m/s], stretch load rate [N/s], rotation load
+        acceleration [N·m/s²], stretch load acceleration [N/s²].
+    """
+    s, c = math.sin(theta2), math.cos(theta2)
+    mass = params.m_arm + params.m_hand
+    lever = params.m_arm * arm_com_radius(params, d3) + params.m_hand * d3
+    g = params.g
+    lever_d = mass * d3_d
+    return (g * (c * lever_d - s * theta2_d * lever),
+            mass * g * c * theta2_d,
+            g * (c * (mass * d3_dd - theta2_d * theta2_d * lever)
+                 - s * (2.0 * theta2_d * lever_d + theta2_dd * lever)),
+            mass * g * (c * theta2_dd - s * theta2_d * theta2_d))
+
+
+def gravity_load_rates(params: BodyParameters, theta2: float, theta2_d: float, d3: float,
+                       d3_d: float) -> tuple[float, float]:
+    """Time derivatives of :func:`gravity_loads` [N·m/s, N/s] for the joint motion
+    (:func:`gravity_load_derivatives`, which see)."""
+    rotation, stretch, _, _ = gravity_load_derivatives(params, theta2, theta2_d, 0.0, d3,
+                                                       d3_d, 0.0)
+    return rotation, stretch
+
+
 def shaft_torques(params: BodyParameters, theta2: float, d3: float) -> tuple[float, float]:
     """Gravity load torques at the rotation and stretch motor shafts [N·m]."""
     rotation, stretch = gravity_loads(params, theta2, d3)
@@ -340,10 +391,15 @@ class BodyTiltModel:
 
     def integrate(self, h: float, rotation: tuple[float, float, float],
                   stretch: tuple[float, float, float],
-                  lateral: tuple[float, float, float]) -> None:
+                  lateral: tuple[float, float, float],
+                  jerks: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         """:meth:`advance` with the joints as (q, qd, qdd) tuples (no objects built).
 
         The vertical joint does not enter the roll, so it is not an argument.
+        ``jerks`` (rotation, stretch, lateral) [/s³] extrapolate the joints with
+        constant jerk instead: q(τ) = q + qd τ + qdd τ²/2 + qddd τ³/6,
+        qd(τ) = qd + qdd τ + qddd τ²/2, qdd(τ) = qdd + qddd τ. All zero (the default):
+        constant acceleration, computed exactly as without them.
         """
         if h <= 0.0:
             return
@@ -353,13 +409,25 @@ class BodyTiltModel:
         th_q, th_qd, th_qdd = rotation
         st_q, st_qd, st_qdd = stretch
         la_q, la_qd, la_qdd = lateral
+        th_j, st_j, la_j = jerks
 
-        def net_moment(tau: float) -> float:
-            # Joint motion extrapolated to τ with constant acceleration (JointSample.at).
-            return joint_moment(
-                p, th_q + tau * (th_qd + 0.5 * tau * th_qdd), th_qd + tau * th_qdd, th_qdd,
-                st_q + tau * (st_qd + 0.5 * tau * st_qdd), st_qd + tau * st_qdd, st_qdd,
-                la_q + tau * (la_qd + 0.5 * tau * la_qdd), la_qdd) - self.m_trim
+        if th_j or st_j or la_j:
+            def net_moment(tau: float) -> float:
+                # Joint motion extrapolated to τ with constant jerk.
+                return joint_moment(
+                    p, th_q + tau * (th_qd + tau * (0.5 * th_qdd + tau * th_j / 6.0)),
+                    th_qd + tau * (th_qdd + 0.5 * tau * th_j), th_qdd + tau * th_j,
+                    st_q + tau * (st_qd + tau * (0.5 * st_qdd + tau * st_j / 6.0)),
+                    st_qd + tau * (st_qdd + 0.5 * tau * st_j), st_qdd + tau * st_j,
+                    la_q + tau * (la_qd + tau * (0.5 * la_qdd + tau * la_j / 6.0)),
+                    la_qdd + tau * la_j) - self.m_trim
+        else:
+            def net_moment(tau: float) -> float:
+                # Joint motion extrapolated to τ with constant acceleration (JointSample.at).
+                return joint_moment(
+                    p, th_q + tau * (th_qd + 0.5 * tau * th_qdd), th_qd + tau * th_qdd,
+                    th_qdd, st_q + tau * (st_qd + 0.5 * tau * st_qdd), st_qd + tau * st_qdd,
+                    st_qdd, la_q + tau * (la_qd + 0.5 * tau * la_qdd), la_qdd) - self.m_trim
 
         moment_start = net_moment(0.0)
         for k in range(count):

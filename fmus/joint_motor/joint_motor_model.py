@@ -10,7 +10,10 @@ State x = [theta, omega, i]; input u = [U, Q + tau_load]. Between two instants a
 which ``U`` and ``tau_load`` change, the system is linear time-invariant with a
 constant input, so it is stepped exactly with the matrix exponential of the
 augmented matrix [[A, B], [0, 0]] (zero-order hold): cached for holds of whole
-control periods, in closed form for any other hold (:class:`ExactStepper`). Host
+control periods, in closed form for any other hold (:class:`ExactStepper`). A load
+given with its rate (``tau_load_rate``) rises linearly over the communication step;
+given also with its second derivative (``tau_load_acc``) follows a parabola; its
+ramp and parabola add two closed-form columns per hold (:func:`load_columns`). Host
 instants within a tolerance of the drive's sample grid are snapped to it
 (:class:`SampleGrid`), so the cost and the result do not depend on how the host
 represents time. Only the standard library is used: the FMU must load without
@@ -260,6 +263,78 @@ def hold_matrices(params: MotorParameters, h: float) -> Hold:
     return phi, gamma
 
 
+def load_columns(params: MotorParameters, h: float) -> tuple[list[float], list[float]]:
+    """Responses [θ, ω, i] to a load ramp and a load parabola over a hold of ``h`` s.
+
+    The state's change at the end of a hold, from x = 0 with U = 0, when the load
+    ``Q + τ_load`` is ``s`` (1 N·m/s from 0 at the start of the hold), resp. ``s²/2``
+    (1 N·m/s²): the columns Γ₁ = ∫₀ʰ e^{Aσ} B_τ (h − σ) dσ and
+    Γ₂ = ∫₀ʰ e^{Aσ} B_τ (h − σ)²/2 dσ of a first- and second-order hold,
+    B_τ = [0, −1/P, 0]. A load ``l0 + l1 s + l2 s²/2`` over the hold then gives
+    x⁺ = Φ x + Γ [U, l0] + Γ₁ l1 + Γ₂ l2. With W, F, G of :func:`hold_matrices`,
+    H = ∫₀ʰ G and I = ∫₀ʰ H (each power of (h − σ) integrates once more),
+    Γ₁ = [−H₀/P, −G₀/P, G₁ b/P] and Γ₂ = [−I₀/P, −H₀/P, H₁ b/P] in the basis (I, N).
+    Summed the same way from φ4(Z) = Σ Z^k/(k+4)!, doubled back with
+    H(2τ) = H + τ G + τ²/2 F + W H and I(2τ) = I + τ H + τ²/2 G + τ³/6 F + W I.
+    Measured (tests/test_coupling_order.py): every entry within 1.0e-15 of a 60-digit
+    Taylor series of the exponential of the augmented matrix (holds of 1 ns to 50 ms).
+
+    Parameters
+    ----------
+    params : MotorParameters
+    h : float
+        Hold duration [s], >= 0.
+
+    Returns
+    -------
+    tuple of two lists of float
+        Γ₁ [rad, rad/s, A per N·m/s] and Γ₂ [rad, rad/s, A per N·m/s²].
+    """
+    a, b, c = params.K_M / params.P, params.K_a / params.L, params.R / params.L
+    det = a * b
+    rate = c + math.sqrt(det)
+    squarings = 0
+    if rate * h > SERIES_BOUND:
+        squarings = math.ceil(math.log2(rate * h / SERIES_BOUND))
+    tau = h * 0.5**squarings
+    trace_z, det_z = -c * tau, det * tau * tau
+    # φ4(Z) = Σ Z^k/(k+4)! = v0 I + v1 Z, then φ3 = Z φ4 + I/6, φ2 = Z φ3 + I/2,
+    # φ1 = Z φ2 + I, e^Z = Z φ1 + I (Z² = trace_z Z − det_z I).
+    p, q = 1.0 / 24.0, 0.0
+    v0, v1 = p, 0.0
+    k = 0
+    while abs(p) + abs(q) >= SERIES_CUTOFF:
+        k += 1
+        p, q = -det_z * q / (k + 4), (p + trace_z * q) / (k + 4)
+        v0 += p
+        v1 += q
+    t0, t1 = 1.0 / 6.0 - det_z * v1, v0 + trace_z * v1
+    s0, s1 = 0.5 - det_z * t1, t0 + trace_z * t1
+    f0, f1 = 1.0 - det_z * s1, s0 + trace_z * s1
+    e0, e1 = 1.0 - det_z * f1, f0 + trace_z * f1
+    w0, w1 = e0, e1 * tau
+    F0, F1 = f0 * tau, f1 * tau * tau
+    G0, G1 = s0 * tau * tau, s1 * tau**3
+    H0, H1 = t0 * tau**3, t1 * tau**4
+    I0, I1 = v0 * tau**4, v1 * tau**5
+    for _ in range(squarings):
+        wi0, wi1 = w0 * I0 - det * w1 * I1, w0 * I1 + w1 * I0 - c * w1 * I1
+        wh0, wh1 = w0 * H0 - det * w1 * H1, w0 * H1 + w1 * H0 - c * w1 * H1
+        wg0, wg1 = w0 * G0 - det * w1 * G1, w0 * G1 + w1 * G0 - c * w1 * G1
+        wf0, wf1 = w0 * F0 - det * w1 * F1, w0 * F1 + w1 * F0 - c * w1 * F1
+        half, sixth = 0.5 * tau * tau, tau**3 / 6.0
+        I0, I1 = (I0 + tau * H0 + half * G0 + sixth * F0 + wi0,
+                  I1 + tau * H1 + half * G1 + sixth * F1 + wi1)
+        H0, H1 = H0 + tau * G0 + half * F0 + wh0, H1 + tau * G1 + half * F1 + wh1
+        G0, G1 = G0 + tau * F0 + wg0, G1 + tau * F1 + wg1
+        F0, F1 = F0 + wf0, F1 + wf1
+        w0, w1 = w0 * w0 - det * w1 * w1, 2.0 * w0 * w1 - c * w1 * w1
+        tau *= 2.0
+    inv_p = 1.0 / params.P
+    return ([-H0 * inv_p, -G0 * inv_p, G1 * b * inv_p],
+            [-I0 * inv_p, -H0 * inv_p, H1 * b * inv_p])
+
+
 class ExactStepper:
     """Zero-order-hold discretisation x+ = Φ(h) x + Γ(h) u of the motor.
 
@@ -284,8 +359,12 @@ class ExactStepper:
         self.grid = grid
         self.exponentials = 0
         self.closed_forms = 0
+        self.ramps = 0
         self._periods: OrderedDict[float, Hold] = OrderedDict()
         self._fragments: OrderedDict[float, Hold] = OrderedDict()
+        self._ramp_periods: OrderedDict[float, tuple[list[float], list[float]]] = OrderedDict()
+        self._ramp_fragments: OrderedDict[float, tuple[list[float], list[float]]] = \
+            OrderedDict()
 
     def __deepcopy__(self, memo: dict) -> ExactStepper:
         """A copy for a saved FMU state that shares the cached matrices (never written
@@ -301,6 +380,8 @@ class ExactStepper:
         twin.grid = copy.deepcopy(self.grid, memo)
         twin._periods = OrderedDict(self._periods)
         twin._fragments = OrderedDict(self._fragments)
+        twin._ramp_periods = OrderedDict(self._ramp_periods)
+        twin._ramp_fragments = OrderedDict(self._ramp_fragments)
         return twin
 
     def _exponential(self, h: float) -> Hold:
@@ -339,6 +420,49 @@ class ExactStepper:
         else:
             cache.move_to_end(key)
         return found
+
+    def ramp(self, h: float) -> tuple[list[float], list[float]]:
+        """Load-ramp and load-parabola columns Γ₁, Γ₂ (:func:`load_columns`) for a hold
+        of ``h`` seconds.
+
+        Only a drive fed a load rate needs them. Kept like the holds of :meth:`matrices`
+        (whole periods per duration rounded to 1e-15 s, fragments per exact duration,
+        the same cache sizes), always in closed form, counted by ``ramps``.
+        """
+        key = round(h, 15)
+        found = self._ramp_periods.get(key)
+        if found is not None:
+            self._ramp_periods.move_to_end(key)
+            return found
+        whole = self.grid.periods(h) > 0
+        cache, size = ((self._ramp_periods, PERIOD_CACHE_SIZE) if whole
+                       else (self._ramp_fragments, FRAGMENT_CACHE_SIZE))
+        if not whole:
+            key = h
+        found = cache.get(key)
+        if found is None:
+            found = load_columns(self.params, h)
+            self.ramps += 1
+            if len(cache) >= size:
+                cache.popitem(last=False)
+            cache[key] = found
+        else:
+            cache.move_to_end(key)
+        return found
+
+    def step_varying(self, x: list[float], voltage: float, load: float, rate: float,
+                     acc: float, h: float) -> list[float]:
+        """State after a hold of ``h`` s (> 0) with voltage ``voltage`` [V] held and the
+        load ``Q + τ_load`` = ``load + rate·s + acc·s²/2`` [N·m, N·m/s, N·m/s²]:
+        x⁺ = Φ x + Γ [U, load] + Γ₁ rate + Γ₂ acc (:meth:`matrices`, :meth:`ramp`)."""
+        phi, gamma = self.matrices(h)
+        ramp, parabola = self.ramp(h)
+        x0, x1, x2 = x
+        return [
+            phi[r][0] * x0 + phi[r][1] * x1 + phi[r][2] * x2 + gamma[r][0] * voltage
+            + gamma[r][1] * load + ramp[r] * rate + parabola[r] * acc
+            for r in range(3)
+        ]
 
     def step(self, x: list[float], u: tuple[float, float], h: float) -> list[float]:
         """State after holding input ``u`` = (U [V], Q + τ_load [N·m]) for ``h`` s."""
@@ -393,7 +517,9 @@ class DriveGains:
 class Reference:
     """Joint reference at a communication point, extrapolated by its derivatives.
 
-    Attributes: q [joint unit], qd [/s], qdd [/s²], qddd [/s³], t0 [s].
+    Attributes: q [joint unit], qd [/s], qdd [/s²], qddd [/s³], t0 [s], snap [/s⁴],
+    crackle [/s⁵]. With snap and crackle 0 the jerk is held (a cubic in time); with
+    them the Taylor series to the fifth derivative, exact for a quintic segment.
     """
 
     q: float = 0.0
@@ -401,10 +527,22 @@ class Reference:
     qdd: float = 0.0
     qddd: float = 0.0
     t0: float = 0.0
+    snap: float = 0.0
+    crackle: float = 0.0
 
     def at(self, t: float) -> tuple[float, float, float, float]:
         """Position, velocity, acceleration and jerk at time ``t`` [s]."""
         tau = t - self.t0
+        if self.snap or self.crackle:
+            s4, s5 = self.snap, self.crackle
+            return (
+                self.q + tau * (self.qd + tau * (self.qdd / 2.0 + tau * (
+                    self.qddd / 6.0 + tau * (s4 / 24.0 + tau * s5 / 120.0)))),
+                self.qd + tau * (self.qdd + tau * (self.qddd / 2.0 + tau * (
+                    s4 / 6.0 + tau * s5 / 24.0))),
+                self.qdd + tau * (self.qddd + tau * (s4 / 2.0 + tau * s5 / 6.0)),
+                self.qddd + tau * (s4 + tau * s5 / 2.0),
+            )
         return (
             self.q + tau * (self.qd + tau * (self.qdd / 2.0 + tau * self.qddd / 6.0)),
             self.qd + tau * (self.qdd + tau * self.qddd / 2.0),
@@ -668,6 +806,9 @@ class JointDrive:
     integral: float = 0.0
     samples_done: int = 0
     now: float = 0.0
+    # Instant [s] and armature current [A] of the last sample (for jerk()).
+    sample_time: float = 0.0
+    sample_current: float = 0.0
 
     # The governor hands back to the external reference when doing so changes the
     # voltage by at most this fraction of U_max (a bumpless transfer).
@@ -682,6 +823,7 @@ class JointDrive:
         self.monitor = SaturationMonitor()
         self.x = [self.theta0, 0.0, 0.0]
         self.now = self.t_start
+        self.sample_time = self.t_start
 
     def hold_at_rest(self, tau_load: float) -> None:
         """Start in static equilibrium: the current that balances Q + τ_load [N·m].
@@ -699,6 +841,29 @@ class JointDrive:
         """Motor acceleration dω/dt [rad/s²] for the current state."""
         p = self.params
         return (p.K_M * self.x[2] - p.Q - tau_load) / p.P
+
+    def jerk(self, tau_rate: float) -> float:
+        """Motor jerk dα/dt [rad/s³] at the present state, for a model that extrapolates
+        the motion over the next communication step.
+
+        α = (K_M i − Q − τ_load)/P, so dα/dt = (K_M di/dt − dτ_load/dt)/P. In voltage
+        mode di/dt = (U − R i − K_a ω)/L with the voltage applied over the last step (a
+        state: the jerk depends on no input but ``tau_rate``). In servo mode the voltage
+        jumps at every sample, so di/dt is a sawtooth at the control rate and its value
+        on either side of a sample is off the mean slope by half a tooth; the drive
+        gives instead the mean of di/dt since its last sample,
+        (i − i_sample)/(t − t_sample): over the control period that ends at a
+        communication point on the grid, the slope of the acceleration without its
+        ripple (lagging by Tc/2). Before the first sample: the instantaneous value with
+        the holding voltage.
+        """
+        p = self.params
+        elapsed = self.now - self.sample_time
+        if self.mode == 1 and elapsed > 1e-9 * self.control_period:
+            di_dt = (self.x[2] - self.sample_current) / elapsed
+        else:
+            di_dt = (self.u_applied - p.R * self.x[2] - p.K_a * self.x[1]) / p.L
+        return (p.K_M * di_dt - tau_rate) / p.P
 
     def saturation_time(self) -> float:
         """Time [s] spent saturated so far."""
@@ -766,7 +931,7 @@ class JointDrive:
 
     # -- stepping ---------------------------------------------------------------
     def advance(self, t: float, h: float, u_in: float, ref: Reference,
-                tau_load: float) -> None:
+                tau_load: float, tau_rate: float = 0.0, tau_acc: float = 0.0) -> None:
         """Advance the state from ``t`` to ``t + h`` [s] with inputs held.
 
         Servo mode: the host's instants are first snapped to the sample grid
@@ -775,6 +940,11 @@ class JointDrive:
         the communication point (``ref.t0 == t``) is moved with it. Voltage mode has no
         samples: the hold is the host's ``h`` (whole periods within the grid's tolerance:
         exactly those), and its saturation bookkeeping runs on the host's clock.
+
+        ``tau_rate`` [N·m/s] and ``tau_acc`` [N·m/s²] extrapolate the load from the
+        (snapped) step start: τ(t + s) = τ_load + τ_rate·s + τ_acc·s²/2, in the motor's
+        dynamics (first- and second-order hold, :meth:`ExactStepper.ramp`) and at every
+        sample inside the step. Both 0: the load is held, exactly as without them.
         """
         load = self.params.Q + tau_load
         if self.mode == 0:
@@ -782,7 +952,11 @@ class JointDrive:
             hold = self.grid.duration(periods) if periods else h
             self.u_applied = min(max(u_in, -self.u_max), self.u_max)
             self.monitor.update(t, self.u_applied != u_in, 0.0, u_in)
-            self.x = self.stepper.step(self.x, (self.u_applied, load), hold)
+            if (tau_rate or tau_acc) and hold > 0.0:
+                self.x = self.stepper.step_varying(self.x, self.u_applied, load, tau_rate,
+                                                   tau_acc, hold)
+            else:
+                self.x = self.stepper.step(self.x, (self.u_applied, load), hold)
             self.now = t + h
             return
         start, t_end = self.grid.span(t, h)
@@ -792,17 +966,35 @@ class JointDrive:
         # Tolerance for float time: instants closer than this are the same instant.
         eps = 1e-9 * self.control_period
         now = t
+        varying = bool(tau_rate or tau_acc)
+        tau_now, load_now, rate_now = tau_load, load, tau_rate
         while now < t_end - eps:
+            if varying:
+                offset = now - start
+                tau_now = tau_load + offset * (tau_rate + 0.5 * offset * tau_acc)
+                load_now = self.params.Q + tau_now
+                rate_now = tau_rate + offset * tau_acc
             next_sample = self.t_start + self.samples_done * self.control_period
             if next_sample <= now + eps:
-                self.u_applied = self.control(now, ref, tau_load)
+                self.u_applied = self.control(now, ref, tau_now)
                 self.samples_done += 1
+                self.sample_time, self.sample_current = now, self.x[2]
                 next_sample = self.t_start + self.samples_done * self.control_period
             until = min(next_sample, t_end)
             if until - now > eps:
-                self.x = self.stepper.step(self.x, (self.u_applied, load), until - now)
+                if varying:
+                    self.x = self.stepper.step_varying(self.x, self.u_applied, load_now,
+                                                       rate_now, tau_acc, until - now)
+                else:
+                    self.x = self.stepper.step(self.x, (self.u_applied, load_now),
+                                               until - now)
                 if self.governor.active:
-                    self.governor.x = self.stepper.step(
-                        self.governor.x, (self.governor.voltage, load), until - now)
+                    if varying:
+                        self.governor.x = self.stepper.step_varying(
+                            self.governor.x, self.governor.voltage, load_now, rate_now,
+                            tau_acc, until - now)
+                    else:
+                        self.governor.x = self.stepper.step(
+                            self.governor.x, (self.governor.voltage, load_now), until - now)
             now = until
         self.now = t_end

@@ -20,9 +20,9 @@ from pythonfmu import DefaultExperiment
 # transmission k (joint unit per motor rad), joint-side force.
 JOINT_UNITS: dict[str, dict[str, str | None]] = {
     "revolute": {"q": "rad", "qd": "rad/s", "qdd": "rad/s2", "qddd": "rad/s3",
-                 "k": None, "force": "N.m"},
+                 "qdddd": "rad/s4", "qddddd": "rad/s5", "k": None, "force": "N.m"},
     "prismatic": {"q": "m", "qd": "m/s", "qdd": "m/s2", "qddd": "m/s3",
-                  "k": "m/rad", "force": "N"},
+                  "qdddd": "m/s4", "qddddd": "m/s5", "k": "m/rad", "force": "N"},
 }
 # An explicit q0 further than this from q_ref [joint unit] is a start-pose mismatch.
 START_POSE_TOLERANCE = 1e-9
@@ -63,7 +63,16 @@ class JointMotorSlave(Arm2Slave):
         self.qd_ref = 0.0
         self.qdd_ref = 0.0
         self.qddd_ref = 0.0
+        self.qdddd_ref = 0.0
+        self.qddddd_ref = 0.0
         self.tau_load = 0.0
+        self.tau_load_rate = 0.0
+        self.tau_load_acc = 0.0
+        # After a step with load derivatives: the load and its rate continued to the
+        # step's end, which qdd and qddd use until the host sets tau_load (resp.
+        # tau_load_rate) again; None: they use the inputs.
+        self._load_end: float | None = None
+        self._rate_end: float | None = None
         self.drive: JointDrive | None = None
         self.report = SaturationReport(unit=joint)
         self.t_start = 0.0
@@ -98,8 +107,20 @@ class JointMotorSlave(Arm2Slave):
         self.declare("qdd_ref", "input", unit=units["qdd"],
                      description="Reference acceleration")
         self.declare("qddd_ref", "input", unit=units["qddd"], description="Reference jerk")
-        self.declare("tau_load", "input", unit="N.m",
+        self.declare("qdddd_ref", "input", unit=units["qdddd"],
+                     description="Reference snap (4th derivative); 0: the jerk is held "
+                                 "over a step")
+        self.declare("qddddd_ref", "input", unit=units["qddddd"],
+                     description="Reference crackle (5th derivative); with the snap the "
+                                 "reference is extrapolated exactly for a quintic")
+        self.declare("tau_load", "input", unit="N.m", setter=self._set_tau_load,
                      description="External load torque at the motor shaft (opposes motion)")
+        self.declare("tau_load_rate", "input", unit="N.m/s", setter=self._set_tau_load_rate,
+                     description="Time derivative of tau_load at the communication point; "
+                                 "the load is extrapolated over the step with it (0: held)")
+        self.declare("tau_load_acc", "input", unit="N.m/s2",
+                     description="Second time derivative of tau_load at the communication "
+                                 "point (0: the load is extrapolated linearly)")
 
         out = "output"
         state = ()
@@ -115,6 +136,11 @@ class JointMotorSlave(Arm2Slave):
                      description="Joint velocity")
         self.declare("qdd", out, unit=units["qdd"], depends_on=("tau_load",),
                      getter=self._qdd, description="Joint acceleration")
+        self.declare("qddd", out, unit=units["qddd"], depends_on=("tau_load_rate",),
+                     getter=self._qddd,
+                     description="Joint jerk d(qdd)/dt from the motor equations and "
+                                 "tau_load_rate (servo: the current's mean slope since the "
+                                 "last sample; voltage mode: with the last step's voltage)")
         self.declare("tau", out, unit="N.m", depends_on=state, getter=self._tau,
                      description="Motor torque K_M*i")
         self.declare("force", out, unit=units["force"], depends_on=state,
@@ -137,7 +163,15 @@ class JointMotorSlave(Arm2Slave):
                      description="Largest |q_ref - q| so far at the drive's sample "
                                  "instants (servo mode; 0 in voltage mode)")
 
-    # -- parameters with side effects ---------------------------------------------------
+    # -- inputs and parameters with side effects -----------------------------------------
+    def _set_tau_load(self, value: float) -> None:
+        self.tau_load = value
+        self._load_end = None
+
+    def _set_tau_load_rate(self, value: float) -> None:
+        self.tau_load_rate = value
+        self._rate_end = None
+
     def _set_q0(self, value: float) -> None:
         # A host that writes every start value writes q0 = 0.0: only another value
         # counts as asking for an explicit start position.
@@ -176,7 +210,14 @@ class JointMotorSlave(Arm2Slave):
     def _qdd(self) -> float:
         if self.drive is None:
             return 0.0
-        return self.k * self.drive.acceleration(self.tau_load)
+        load = self.tau_load if self._load_end is None else self._load_end
+        return self.k * self.drive.acceleration(load)
+
+    def _qddd(self) -> float:
+        if self.drive is None:
+            return 0.0
+        rate = self.tau_load_rate if self._rate_end is None else self._rate_end
+        return self.k * self.drive.jerk(rate)
 
     def _tau(self) -> float:
         return self.K_M * self._x(2)
@@ -249,14 +290,22 @@ class JointMotorSlave(Arm2Slave):
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self.drive is None or self.failed:
             return False
-        for name in ("U", "q_ref", "qd_ref", "qdd_ref", "qddd_ref", "tau_load"):
+        for name in ("U", "q_ref", "qd_ref", "qdd_ref", "qddd_ref", "qdddd_ref",
+                     "qddddd_ref", "tau_load", "tau_load_rate", "tau_load_acc"):
             if not math.isfinite(getattr(self, name)):
                 self.log(f"input {name} = {getattr(self, name)!r} is not finite at "
                          f"t = {current_time!r} s")
                 return False
         # Given at the communication point: the drive moves it onto its grid with the step.
-        ref = Reference(self.q_ref, self.qd_ref, self.qdd_ref, self.qddd_ref, current_time)
-        self.drive.advance(current_time, step_size, self.U, ref, self.tau_load)
+        ref = Reference(self.q_ref, self.qd_ref, self.qdd_ref, self.qddd_ref, current_time,
+                        self.qdddd_ref, self.qddddd_ref)
+        rate, acc = self.tau_load_rate, self.tau_load_acc
+        self.drive.advance(current_time, step_size, self.U, ref, self.tau_load, rate, acc)
+        if rate or acc:
+            # For a host that reads qdd, qddd right after doStep, before it sets the
+            # inputs of the new time: the load as this step continued it.
+            self._load_end = self.tau_load + step_size * (rate + 0.5 * step_size * acc)
+            self._rate_end = rate + step_size * acc
         events = self.drive.monitor.events
         if events or self.report.pending_leave is not None:
             messages = self.report.feed(events, self.drive.now, self.U_max)

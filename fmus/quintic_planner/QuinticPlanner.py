@@ -27,6 +27,11 @@ DERIVATIVES: dict[str, tuple[int, str]] = {
     "qddd": (3, "jerk"),
 }
 _UNIT_SUFFIX = ("", "/s", "/s2", "/s3")
+#: Higher derivatives, 2 per axis after the 4 of DERIVATIVES: suffix -> (order, quantity).
+HIGHER: dict[str, tuple[int, str]] = {
+    "qdddd": (4, "snap (4th derivative)"),
+    "qddddd": (5, "crackle (5th derivative)"),
+}
 
 
 def _outputs(plan: ViaPlan, t: float) -> tuple[list[float], float]:
@@ -54,6 +59,8 @@ class QuinticPlanner(Arm2Slave):
         self.plan: ViaPlan | None = None
         # Outputs at the current communication time: 4 values per axis, in AXES order.
         self._values: list[float] = [0.0] * (4 * len(AXES))
+        # The higher derivatives at the current communication time: 2 per axis.
+        self._higher: list[float] = [0.0] * (2 * len(AXES))
         self._next_event = 0.0
 
         par = "parameter"
@@ -75,6 +82,13 @@ class QuinticPlanner(Arm2Slave):
                 self.declare(f"{axis}.{suffix}", out, unit=unit + _UNIT_SUFFIX[n],
                              depends_on=(), getter=lambda i=index: self._output(i),
                              description=f"Planned {quantity} of the {text}")
+        for a, (axis, (unit, _, text)) in enumerate(AXES.items()):
+            for m, (suffix, (n, quantity)) in enumerate(HIGHER.items()):
+                self.declare(f"{axis}.{suffix}", out, unit=f"{unit}/s{n}", depends_on=(),
+                             getter=lambda i=2 * a + m: self._higher_output(i),
+                             description=f"Planned {quantity} of the {text}; with it a "
+                                         "model extrapolates the plan exactly within a "
+                                         "segment")
         self.declare("next_event_time", out, unit="s", variability="discrete",
                      depends_on=(), getter=lambda: self._output(-1),
                      description="Next segment boundary strictly after the current "
@@ -97,6 +111,17 @@ class QuinticPlanner(Arm2Slave):
             values, next_event = _outputs(plan, self.t_start)
             return next_event if index < 0 else values[index]
         return self._next_event if index < 0 else self._values[index]
+
+    def _higher_output(self, index: int) -> float:
+        """Higher derivative ``index`` (see :data:`HIGHER`) at the current time; before
+        initialization ends previewed at the start time like :meth:`_output`."""
+        if self.plan is None:
+            try:
+                plan = self._build_plan()
+            except ParameterError:
+                return 0.0
+            return plan.flat_higher(self.t_start)[index]
+        return self._higher[index]
 
     # -- life cycle -----------------------------------------------------------------
     def setup_experiment(self, start_time: float, stop_time: Any, tolerance: Any) -> None:
@@ -146,6 +171,7 @@ class QuinticPlanner(Arm2Slave):
         """Evaluate every output at time ``t`` [s]."""
         assert self.plan is not None
         self._values, self._next_event = _outputs(self.plan, t)
+        self._higher = self.plan.flat_higher(t)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self.plan is None or self.failed:

@@ -112,6 +112,16 @@ def shape(order: int, s: float) -> tuple[float, float, float, float]:
     raise ValueError(f"order = {order!r} must be 3 or 5")
 
 
+def shape_higher(order: int, s: float) -> tuple[float, float]:
+    """``(d⁴h/ds⁴, d⁵h/ds⁵)`` of :func:`shape`: zero for the cubic, so that a Taylor
+    series of the plan to the fifth derivative is exact inside any segment."""
+    if order == 5:
+        return -360.0 + 720.0 * s, 720.0
+    if order == 3:
+        return 0.0, 0.0
+    raise ValueError(f"order = {order!r} must be 3 or 5")
+
+
 @dataclass(frozen=True)
 class JointState:
     """Planned motion of one axis at one instant.
@@ -282,6 +292,25 @@ class ViaPlan:
             q0 = values[k]
             delta = values[k + 1] - q0
             out += (q0 + delta * h, delta * h1, delta * h2, delta * h3)
+        return out
+
+    def flat_higher(self, t: float) -> list[float]:
+        """``[snap, crackle]`` (4th and 5th derivatives) of every axis at ``t`` [s],
+        concatenated; zero outside the plan. Units per axis [rad or m] / s^4, / s^5."""
+        k = self.segment(t)
+        if k is None:
+            return [0.0] * (2 * len(self.positions))
+        t0 = self.times[k]
+        duration = self.times[k + 1] - t0
+        s = (t - t0) / duration
+        s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+        h4, h5 = shape_higher(self.order, s)
+        h4 /= duration**4
+        h5 /= duration**5
+        out = []
+        for values in self.positions:
+            delta = values[k + 1] - values[k]
+            out += (delta * h4, delta * h5)
         return out
 
     def next_event(self, t: float) -> float | None:

@@ -94,11 +94,14 @@ integration error is thus ~1e-14 of the positions, negligible against every
 tolerance of the system tests.
 
 Cross-check of the model (``sampled_coupling=True`` of :func:`simulate`, used by
-tests/test_arm2_system.py): holding the gravity loads over each control period and
-feeding the body the sampled joint motion extrapolated with constant acceleration
-(what a Jacobi co-simulation with h = Tc does) reproduces the FMU co-simulation to
-round-off (3e-15 rad, 1e-12 deg, 5e-10 V), so the two implementations agree and
-the reference's difference to the co-simulation is the coupling error alone.
+tests/test_arm2_system.py and tests/test_coupling_order.py): coupling drives and body
+as a Jacobi co-simulation with step h does — first order (loads held, the plan
+extrapolated with its jerk held, the body fed the motion of the communication point
+with constant acceleration) or second order (loads continued with their first and
+second derivatives, the exact plan, the body fed the motion with the drives' jerks) —
+reproduces the FMU co-simulation to round-off (second order at 10 ms: 6e-15 rad,
+1e-12 deg, 4e-10 V), so the two implementations agree and the reference's difference
+to the co-simulation is the coupling error alone.
 
 Output (deterministic; shortest round-trip float format), next to this script:
 ``arm2_ref.csv`` (FMI cross-check style, quoted header, ``time`` first, 0.01-s grid
@@ -318,6 +321,39 @@ def shaft_loads(body: Body, theta2: float, d3: float) -> tuple[float, float]:
     return body.k_rotation * joint_rotation, body.k_stretch * joint_stretch
 
 
+def shaft_load_rates(body: Body, theta2: float, theta2_d: float, d3: float,
+                     d3_d: float) -> tuple[float, float]:
+    """d/dt of :func:`shaft_loads` along the motion (θ2, θ2', d3, d3') [N·m/s].
+
+    With M(d3) = m_arm (d3 − l_arm/2) + m_hand d3 (so M' = (m_arm + m_hand) d3'),
+    τ_rot = k_rot g cos θ2 M gives τ_rot' = k_rot g (cos θ2 M' − sin θ2 θ2' M), and
+    τ_str = k_str (m_arm + m_hand) g sin θ2 gives τ_str' = k_str (m_arm + m_hand) g
+    cos θ2 θ2'. Used only by the sampled coupling (what the body FMU publishes)."""
+    total = body.m_arm + body.m_hand
+    moment_of_mass = body.m_arm * (d3 - 0.5 * body.l_arm) + body.m_hand * d3
+    rot = body.k_rotation * body.g * (math.cos(theta2) * total * d3_d
+                                      - math.sin(theta2) * theta2_d * moment_of_mass)
+    stretch = body.k_stretch * total * body.g * math.cos(theta2) * theta2_d
+    return rot, stretch
+
+
+def shaft_load_accelerations(body: Body, theta2: float, theta2_d: float, theta2_dd: float,
+                             d3: float, d3_d: float, d3_dd: float) -> tuple[float, float]:
+    """d²/dt² of :func:`shaft_loads` along the motion [N·m/s²] (sampled coupling only).
+
+    Differentiating :func:`shaft_load_rates` once more (M'' = (m_arm + m_hand) d3''):
+    τ_rot'' = k_rot g (cos θ2 M'' − 2 sin θ2 θ2' M' − cos θ2 θ2'² M − sin θ2 θ2'' M),
+    τ_str'' = k_str (m_arm + m_hand) g (cos θ2 θ2'' − sin θ2 θ2'²)."""
+    total = body.m_arm + body.m_hand
+    moment_of_mass = body.m_arm * (d3 - 0.5 * body.l_arm) + body.m_hand * d3
+    c, s = math.cos(theta2), math.sin(theta2)
+    rot = body.k_rotation * body.g * (c * total * d3_dd - 2.0 * s * theta2_d * total * d3_d
+                                      - c * theta2_d**2 * moment_of_mass
+                                      - s * theta2_dd * moment_of_mass)
+    stretch = body.k_stretch * total * body.g * (c * theta2_dd - s * theta2_d**2)
+    return rot, stretch
+
+
 def joint_loads(body: Body, theta2: float, d3: float) -> tuple[float, float]:
     """Gravity loads on the rotation [N·m] and stretch [N] joints (oppose + motion)."""
     moment_of_mass = body.m_arm * (d3 - 0.5 * body.l_arm) + body.m_hand * d3
@@ -377,14 +413,16 @@ class System:
             held: tuple | None = None) -> list[float]:
         """dy/dt with the drive voltages held at ``voltages``.
 
-        ``held`` (verification only, see :func:`simulate`): ``(t_n, loads, motion)``
-        replaces the continuous gravity loads by ``loads`` (held from t_n) and drives
-        the body with ``motion`` = (q, q', q'') of rotation, stretch and lateral at
-        t_n, extrapolated with constant acceleration.
+        ``held`` (verification only, see :func:`simulate`): ``(t_c, loads, rates, motion,
+        load accelerations)`` of a communication point t_c replaces the continuous
+        gravity loads by their extrapolation (:meth:`held_loads`) and drives the body
+        with ``motion`` = (q, q', q'', jerk) of rotation, stretch and lateral at t_c,
+        extrapolated with constant jerk (the derivatives beyond the motion's
+        acceleration are zero for the first-order coupling).
         """
         d, b = self.drives, self.body
         yl = y.tolist()
-        taus = self.loads(y) if held is None else held[1]
+        taus = self.loads(y) if held is None else self.held_loads(held, t)
         dy = [0.0] * 15
         qd = [0.0] * 4
         qdd = [0.0] * 4
@@ -401,11 +439,11 @@ class System:
             moment = reaction_moment(b, d[ROT].k * yl[0], qd[ROT], qdd[ROT], d[STR].k * yl[3],
                                      qd[STR], qdd[STR], d[LAT].k * yl[6], qdd[LAT])
         else:
-            tau = t - held[0]
-            (r, rd, rdd), (e, ed, edd), (w, wd, wdd) = held[2]
-            moment = reaction_moment(b, r + tau * rd + 0.5 * tau * tau * rdd, rd + tau * rdd,
-                                     rdd, e + tau * ed + 0.5 * tau * tau * edd, ed + tau * edd,
-                                     edd, w + tau * wd + 0.5 * tau * tau * wdd, wdd)
+            s = t - held[0]
+            (r, rd, rdd), (e, ed, edd), (w, wd, wdd) = (
+                (q + s * v + s * s / 2.0 * a + s**3 / 6.0 * jk, v + s * a + s * s / 2.0 * jk,
+                 a + s * jk) for q, v, a, jk in held[3])
+            moment = reaction_moment(b, r, rd, rdd, e, ed, edd, w, wdd)
         moment -= self.m_trim
         phi, phi_d, tilt = yl[12:15]
         dy[12] = phi_d
@@ -413,20 +451,73 @@ class System:
         dy[14] = (b.slope_deg + math.degrees(phi) - tilt) / b.T_sensor
         return dy
 
-    def held(self, t: float, y: np.ndarray) -> tuple:
-        """(t, loads, motion) of a sampled coupling at ``t``, see :meth:`rhs`."""
+    @staticmethod
+    def held_loads(held: tuple, t: float) -> tuple[float, ...]:
+        """The loads of a sampled coupling at ``t``: extrapolated from t_c with their
+        first and second derivatives (a parabola; held for the first-order coupling)."""
+        s = t - held[0]
+        return tuple(tau + s * (rate + 0.5 * s * acc)
+                     for tau, rate, acc in zip(held[1], held[2], held[4]))
+
+    def held(self, t: float, y: np.ndarray, voltages: list[float],
+             second_order: bool = False, previous: np.ndarray | None = None) -> tuple:
+        """(t, loads, rates, motion, load accelerations) of a sampled coupling at ``t``,
+        see :meth:`rhs` and :meth:`held_loads`.
+
+        The first-order coupling holds the loads and the joints' accelerations (rates,
+        load accelerations and jerks 0). The second-order one adds the loads' first and
+        second derivatives for the joints' motion at ``t`` (accelerations from the motor
+        equations) and each joint's jerk as the drive gives it: jerk = k (K_M i' − τ')/P with
+        i' the mean slope of the current over the control period that ends at ``t``,
+        (i(t) − i(t − Tc))/Tc from ``previous`` (the state at t − Tc); without it (the
+        first instant) i' = (U − R i − K_a ω)/L with ``voltages``.
+        """
+        d = self.drives
         taus = self.loads(y)
+        rates = [0.0] * 4
+        accelerations = [0.0] * 4
+        if second_order:
+            rates[ROT], rates[STR] = shaft_load_rates(
+                self.body, d[ROT].k * y[0], d[ROT].k * y[1], d[STR].k * y[3], d[STR].k * y[4])
+            joint_acc = [d[j].k * (d[j].K_M * y[3 * j + 2] - d[j].Q - taus[j]) / d[j].P
+                         for j in (ROT, STR)]
+            accelerations[ROT], accelerations[STR] = shaft_load_accelerations(
+                self.body, d[ROT].k * y[0], d[ROT].k * y[1], joint_acc[0], d[STR].k * y[3],
+                d[STR].k * y[4], joint_acc[1])
         motion = []
         for j in (ROT, STR, LAT):
-            m = self.drives[j]
-            alpha = (m.K_M * y[3 * j + 2] - m.Q - taus[j]) / m.P
-            motion.append((m.k * y[3 * j], m.k * y[3 * j + 1], m.k * alpha))
-        return t, taus, tuple(motion)
+            m = d[j]
+            theta, omega, current = (float(v) for v in y[3 * j: 3 * j + 3])
+            alpha = (m.K_M * current - m.Q - taus[j]) / m.P
+            jerk = 0.0
+            if second_order:
+                if previous is None:
+                    di_dt = (voltages[j] - m.R * current - m.K_a * omega) / m.L
+                else:
+                    di_dt = (current - float(previous[3 * j + 2])) / self.Tc
+                jerk = (m.K_M * di_dt - rates[j]) / m.P
+            motion.append((m.k * theta, m.k * omega, m.k * alpha, m.k * jerk))
+        return t, taus, tuple(rates), tuple(motion), tuple(accelerations)
 
-    def control(self, t: float, y: np.ndarray, integral: list[float]) -> list[float]:
-        """Drive voltages at sample time ``t``; updates the integrators in place."""
-        reference = self.plan.at(t)
-        taus = self.loads(y)
+    def control(self, t: float, y: np.ndarray, integral: list[float],
+                taus: tuple[float, ...] | None = None,
+                origin: float | None = None) -> list[float]:
+        """Drive voltages at sample time ``t``; updates the integrators in place.
+
+        ``taus``: the loads the drives use (default: the continuous ones at ``t``).
+        ``origin``: the drives extrapolate the plan from this instant with its jerk
+        held, as a drive given (q, q', q'', jerk) at a communication point does
+        (default: the exact plan at ``t``).
+        """
+        if origin is None:
+            reference = self.plan.at(t)
+        else:
+            s = t - origin
+            reference = [(q + s * (v + s * (a / 2.0 + s * jk / 6.0)),
+                          v + s * (a + s * jk / 2.0), a + s * jk, jk)
+                         for q, v, a, jk in self.plan.at(origin)]
+        if taus is None:
+            taus = self.loads(y)
         voltages = []
         for j, (m, (k_th, k_om, k_i, k_int)) in enumerate(zip(self.drives, self.gains)):
             q_r, qd_r, qdd_r, qddd_r = (v / m.k for v in reference[j])
@@ -467,31 +558,48 @@ COLUMNS = (["time"] + [f"{j}.{v}" for j in JOINTS for v in ("q", "qd", "i", "U_a
 def simulate(system: System, rtol: float = RTOL, atol: np.ndarray = ATOL,
              stop: float = STOP, output_step: float = OUTPUT_STEP,
              method: str = "DOP853", max_step: float = math.inf,
-             sampled_coupling: bool = False) -> np.ndarray:
+             sampled_coupling: bool = False, coupling_step: float | None = None,
+             second_order: bool = False) -> np.ndarray:
     """Run the monolithic model; rows every ``output_step`` (a multiple of Tc).
 
     ``sampled_coupling`` (verification only) couples drives and body as a Jacobi
-    co-simulation with communication step Tc does: the gravity loads of each sample
-    instant are held over its control period, and the body sees the joint motion of
-    the sample instant extrapolated with constant acceleration. The reference proper
-    (``False``) evaluates both continuously.
+    co-simulation with communication step ``coupling_step`` (a multiple of Tc, default
+    Tc) does. First order (``second_order`` false): the gravity loads of each
+    communication point are held over its step, the drives' samples inside it use
+    them, and the body sees the joint motion of the communication point extrapolated
+    with constant acceleration, and the drives extrapolate the plan from the
+    communication point with its jerk held. Second order: the loads are extrapolated
+    with their first and second derivatives (in the motors and at the samples), the
+    joint motion with constant jerk (:meth:`System.held`), and the drives follow the
+    plan exactly (their extrapolation with snap and crackle is exact for the
+    polynomial segments). The reference proper (``False``) evaluates both
+    continuously.
     """
     tc = system.Tc
     n_samples = round((stop - START) / tc)
     every = round(output_step / tc)
+    step = tc if coupling_step is None else coupling_step
+    per_step = round(step / tc)
     if abs(n_samples * tc - (stop - START)) > 1e-9 or abs(every * tc - output_step) > 1e-12:
         raise ValueError("stop time and output step must be multiples of control_period")
+    if per_step < 1 or abs(per_step * tc - step) > 1e-12:
+        raise ValueError("the coupling step must be a multiple of control_period")
     y = system.y0.copy()
     integral = [0.0] * 4
     voltages = list(system.hold_voltage)
     rows = [system.row(START, y, voltages)]
+    held = previous = None
     for n in range(n_samples):
         t0 = START + n * tc
         t1 = START + (n + 1) * tc
-        voltages = system.control(t0, y, integral)
+        if sampled_coupling and n % per_step == 0:
+            held = system.held(t0, y, voltages, second_order, previous)
+        previous = y
+        voltages = system.control(
+            t0, y, integral, None if held is None else system.held_loads(held, t0),
+            held[0] if held is not None and not second_order and per_step > 1 else None)
         sol = solve_ivp(system.rhs, (t0, t1), y, method=method, rtol=rtol, atol=atol,
-                        max_step=max_step,
-                        args=(tuple(voltages), system.held(t0, y) if sampled_coupling else None))
+                        max_step=max_step, args=(tuple(voltages), held))
         if not sol.success:
             raise RuntimeError(f"integration failed on [{t0}, {t1}]: {sol.message}")
         y = sol.y[:, -1]
@@ -507,19 +615,19 @@ def write_csv(path: Path, data: np.ndarray) -> None:
 
 
 # Max |co-simulation - reference| per column of a default `orchestrate ssp/arm2.ssp`
-# run (Jacobi, h = 1 ms), measured with `orchestrate compare RESULT arm2_ref.csv
-# --rtol 0 --atol 0` (its max |deviation| per column); arm2_ref.opt's tolerances for
-# `orchestrate compare` are 5-10x these (see tolerance_for), checked by
-# tests/test_reference_sidecars.py.
+# run (Jacobi, second-order coupling, h = 10 ms), measured with `orchestrate compare
+# RESULT arm2_ref.csv --rtol 0 --atol 0` (its max |deviation| per column);
+# arm2_ref.opt's tolerances for `orchestrate compare` are 5-10x these (see
+# tolerance_for), checked by tests/test_reference_sidecars.py.
 COSIMULATION_MEASURED = {
-    "rotation.q": 2.17e-07, "rotation.qd": 3.99e-07, "rotation.i": 0.00402,
-    "rotation.U_applied": 0.00408, "stretch.q": 9.63e-09, "stretch.qd": 3.79e-08,
-    "stretch.i": 7.22e-05, "stretch.U_applied": 7.7e-05, "lateral.q": 8.33e-16,
-    "lateral.qd": 4.43e-14, "lateral.i": 1.65e-13, "lateral.U_applied": 8.89e-12,
-    "vertical.q": 2.22e-16, "vertical.qd": 3.56e-14, "vertical.i": 8.44e-14,
-    "vertical.U_applied": 7.44e-12, "body.tilt": 0.000339, "body.phi": 5.97e-06,
-    "body.end.x": 8.49e-08, "body.end.y": 2.22e-16, "body.end.z": 5.48e-08,
-    "body.load.rotation": 1.6e-06, "body.load.stretch": 1.02e-05,
+    "rotation.q": 6.45e-11, "rotation.qd": 3.09e-09, "rotation.i": 1.64e-06,
+    "rotation.U_applied": 4.42e-05, "stretch.q": 6.79e-13, "stretch.qd": 1.82e-10,
+    "stretch.i": 1.91e-08, "stretch.U_applied": 4.96e-07, "lateral.q": 3.89e-16,
+    "lateral.qd": 3.5e-14, "lateral.i": 1.49e-13, "lateral.U_applied": 6.98e-12,
+    "vertical.q": 2.36e-16, "vertical.qd": 7.45e-15, "vertical.i": 1.23e-13,
+    "vertical.U_applied": 3.21e-12, "body.tilt": 2.5e-05, "body.phi": 5.11e-07,
+    "body.end.x": 5.82e-12, "body.end.y": 2.36e-16, "body.end.z": 3.0e-11,
+    "body.load.rotation": 8.78e-10, "body.load.stretch": 6.94e-10,
 }
 
 
