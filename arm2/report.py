@@ -994,9 +994,10 @@ def _section_tilt(quintic: Run, cubic: Run, seq: tuple[Run, Run] | None, times: 
     lines.append(
         "Finishing time of each action, ours: the first time from which every moving "
         f"joint (drive output) stays within {FINISH_POS_TOL:g} of its travel from the "
-        f"target and below {FINISH_VEL_TOL:g} of the action's peak planned speed. The "
-        "paper states only that the quintic plan takes less time; the nominal segment "
-        "ends are the same (Table 1) for both:")
+        f"target and below {FINISH_VEL_TOL:g} of the action's peak planned speed, read at "
+        f"the communication points (every {quintic.step_size:g} s, the resolution of these "
+        "times). The paper states only that the quintic plan takes less time; the nominal "
+        "segment ends are the same (Table 1) for both:")
     lines.append("")
     lines += _table(["segment", "action", "quintic [s]", "cubic [s]", "cubic − quintic [s]"],
                     rows)

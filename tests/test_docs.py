@@ -204,3 +204,14 @@ def test_ci_compares_the_main_job_with_the_reference() -> None:
     run = lines.index(".venv/bin/orchestrate ssp/arm2.ssp -q -o .ci-results.csv")
     assert lines[run + 1] == (".venv/bin/orchestrate compare .ci-results.csv "
                               "ssp/reference/arm2_ref.csv")
+
+
+def test_docs_state_the_ssds_default_step() -> None:
+    """The communication step the SSD declares (the OSP annotation both libcosim and
+    orchestrate read) is the one the third-party guide and the README's summary state."""
+    ssd = (REPO / "ssp" / "arm2" / "SystemStructure.ssd").read_text(encoding="utf-8")
+    steps = re.findall(r'baseStepSize="([^"]+)"', ssd)
+    assert len(steps) == 1
+    step = steps[0]
+    assert f'baseStepSize="{step}"' in _flat(REPO / "docs" / "third-party-tools.md")
+    assert f"step {float(step):g} s (SSD annotation" in _flat(REPO / "README.md")
