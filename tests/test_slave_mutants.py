@@ -1,0 +1,249 @@
+"""In-process checks of the FMI adapter (:class:`orchestrator.slave.FmuSlave`) and of the
+FMUs' shared base (:mod:`fmus.common.arm2_fmi`) — the gaps a sampled mutation run found
+(the FMU-level tests load FMUs through fmpy, which mutation testing cannot map).
+
+An :class:`FmuSlave` is made here without loading a binary (``FmuSlave.__new__`` plus
+the attributes its ``__init__`` sets) and given a fake ``fmu`` whose calls fail the way
+fmpy's do (raising ``FMICallException``).
+"""
+
+from __future__ import annotations
+
+import time
+from types import SimpleNamespace
+from typing import Any
+
+import pytest
+from fmpy.fmi1 import FMICallException
+from pythonfmu.enums import Fmi2Status
+
+from fmus.common import arm2_fmi
+from fmus.common.arm2_fmi import Arm2Slave, FmuState, FmuStateError
+from orchestrator.diagnostics import LogEntry, WarningLog
+from orchestrator.errors import InitializationError, SimulationError
+from orchestrator.slave import FmuSlave, fmu_message
+
+ERROR = 3  # fmi2Error
+
+
+def _slave(**attrs: Any) -> FmuSlave:
+    """An FmuSlave named ``gain`` at t = 0.5 s with no FMU loaded."""
+    slave = FmuSlave.__new__(FmuSlave)
+    slave.name = "gain"
+    slave.time = 0.5
+    slave.seconds = 0.0
+    slave.messages = []
+    slave.log = WarningLog()
+    slave.instantiated = slave.initialized = slave.fatal = False
+    slave.__dict__.update(attrs)
+    return slave
+
+
+def _fail(call: str, status: int = ERROR):  # noqa: ANN202
+    def raising(*args: Any, **kwargs: Any) -> None:
+        raise FMICallException(call, status)
+    return raising
+
+
+# -- FmuSlave: the FMI call named in the message -------------------------------------------
+
+def test_a_failed_instantiation_names_fmi2instantiate() -> None:
+    slave = _slave(fmu=SimpleNamespace(instantiate=_fail("fmi2Instantiate")), _callbacks=None)
+    with pytest.raises(InitializationError) as raised:
+        slave.instantiate(0.25, 1.0)
+    assert str(raised.value) == ("component 'gain' failed to initialize: "
+                                 "fmi2Instantiate returned error")
+    assert slave.time == 0.25 and slave.instantiated is False
+
+
+def test_a_failed_enter_initialization_names_its_call() -> None:
+    slave = _slave(fmu=SimpleNamespace(enterInitializationMode=_fail("x")))
+    with pytest.raises(InitializationError) as raised:
+        slave.enter_initialization()
+    assert str(raised.value) == ("component 'gain' failed to initialize: "
+                                 "fmi2EnterInitializationMode returned error")
+
+
+def test_a_failed_get_state_names_fmi2getfmustate() -> None:
+    slave = _slave(initialized=True, fmu=SimpleNamespace(getFMUstate=_fail("x")))
+    with pytest.raises(SimulationError) as raised:
+        slave.get_state()
+    assert str(raised.value) == ("component 'gain' failed at t = 0.5 s: "
+                                 "fmi2GetFMUstate returned error")
+
+
+def test_an_illegal_status_is_given_as_its_number() -> None:
+    slave = _slave(initialized=True)
+    with pytest.raises(SimulationError) as raised:
+        FmuSlave._raise(slave, FMICallException("fmi2DoStep", 7), "fmi2DoStep", 0)
+    assert str(raised.value) == "component 'gain' failed at t = 0.5 s: fmi2DoStep returned 7"
+
+
+# -- FmuSlave.get_values / set_values --------------------------------------------------------
+
+def test_a_failed_get_names_fmi2get_and_what_the_fmu_logged_during_it() -> None:
+    slave = _slave(initialized=True, messages=["[warning] earlier, not this call"])
+
+    def get_real(*args: Any) -> int:
+        slave.messages.append("[error] sensor offline")
+        raise FMICallException("fmi2GetReal", ERROR)
+
+    slave._gets = [(get_real, None, None, 1, None)]
+    slave._get_strings = []
+    with pytest.raises(SimulationError) as raised:
+        slave.get_values()
+    assert str(raised.value) == ("component 'gain' failed at t = 0.5 s: fmi2Get returned "
+                                 "error: [error] sensor offline")
+
+
+def test_get_values_adds_its_wall_time_to_the_components_total() -> None:
+    slave = _slave(seconds=2.0)
+
+    def get_real(*args: Any) -> int:
+        time.sleep(0.001)
+        return 0
+
+    slave._gets = [(get_real, None, None, 1, None)]
+    slave._get_strings = []
+    slave.get_values()
+    # 2 s before, plus the call (>= 1 ms of sleep, far below 0.5 s).
+    assert 2.001 <= slave.seconds < 2.5
+
+
+def test_a_set_returning_warning_without_a_message_is_counted_as_fmi2set() -> None:
+    slave = _slave(write={"Real": object()})
+    slave._sets = [(lambda *args: 1, None, None, 1, None)]
+    slave._set_strings = []
+    slave.set_values()
+    assert slave.log.entries == [LogEntry(0.5, "warning", "status",
+                                          "fmi2Set returned fmi2Warning")]
+
+
+# -- FmuSlave's logger callback and first_problem -------------------------------------------
+
+def test_the_logger_keeps_a_null_message_as_empty_text() -> None:
+    slave = _slave()
+    callbacks = slave._make_callbacks()
+    callbacks.logger(None, b"gain", 1, b"logStatusWarning", None)
+    assert slave.messages == ["[warning] "]
+    assert slave.log.entries == [LogEntry(0.5, "warning", "logStatusWarning", "")]
+
+
+def test_the_logger_names_an_unknown_status_by_its_number() -> None:
+    slave = _slave()
+    callbacks = slave._make_callbacks()
+    callbacks.logger(None, b"gain", 7, b"logAll", b"odd")
+    assert slave.messages == ["[7] odd"]
+    assert slave.log.entries == []  # only warning..fatal are problems
+
+
+def test_the_logger_replaces_undecodable_bytes_of_the_category() -> None:
+    slave = _slave()
+    callbacks = slave._make_callbacks()
+    callbacks.logger(None, b"gain", 3, b"log\xffError", b"bad  input")
+    assert slave.messages == ["[error] bad  input"]
+    assert slave.log.entries == [LogEntry(0.5, "error", "log\ufffdError", "bad input")]
+
+
+def test_first_problem_looks_at_every_message_by_default() -> None:
+    slave = _slave(messages=["[warning] the first one", "[OK] later"])
+    assert slave.first_problem() == "[warning] the first one"
+    assert slave.first_problem(1) == "[OK] later"
+
+
+def test_a_python_exception_repr_that_is_no_literal_is_kept_as_it_is() -> None:
+    # pythonfmu's repr of the exception is not a valid literal (an unescaped quote):
+    # literal_eval raises SyntaxError and the text stays verbatim.
+    assert fmu_message("Exception in do_step\nValueError('it's')") == (
+        "Exception in do_step ValueError('it's')")
+    assert fmu_message("Exception in do_step\nValueError('a\\nb')") == (
+        "Exception in do_step ValueError: a b")
+
+
+# -- arm2_fmi: pins before fmi2Fatal, guarded and checked methods -----------------------------
+
+def _pinned_since(count: int) -> list[int]:
+    return [id(obj) for obj in arm2_fmi._PINS[count:]]
+
+
+def test_a_fatal_pins_the_slave_its_class_and_its_log_queue_twice() -> None:
+    class Holder:
+        pass
+
+    holder = Holder()
+    holder.log_queue = []
+    before = len(arm2_fmi._PINS)
+    arm2_fmi._pin_before_fatal(holder)
+    assert _pinned_since(before) == [id(holder)] * 2 + [id(Holder)] * 2 + [
+        id(holder.log_queue)] * 2
+
+
+def test_a_guarded_method_reused_by_a_subclass_pins_once() -> None:
+    # The classes are made inside the test: their statements run the base class's
+    # __init_subclass__, which wraps the life-cycle methods.
+    class Failing(Arm2Slave):
+        def setup_experiment(self, start_time: float, stop_time: float = None,
+                             tolerance: float = None) -> None:
+            raise RuntimeError("cannot start")
+
+        def do_step(self, current_time: float, step_size: float) -> bool:
+            return True
+
+    class Inheriting(Failing):
+        # The parent's (already guarded) method, listed again: not to be wrapped twice.
+        setup_experiment = Failing.__dict__["setup_experiment"]
+
+    assert Inheriting.__dict__["setup_experiment"] is Failing.__dict__["setup_experiment"]
+    slave = Inheriting(instance_name="inheriting")
+    before = len(arm2_fmi._PINS)
+    with pytest.raises(RuntimeError, match="cannot start"):
+        slave.setup_experiment(0.0)
+    assert _pinned_since(before) == [id(slave)] * 2 + [id(Inheriting)] * 2 + [
+        id(slave.log_queue)] * 2
+
+
+def test_a_subclass_do_step_refuses_a_step_size_that_is_not_positive() -> None:
+    class Stepper(Arm2Slave):
+        def __init__(self, **kwargs: Any) -> None:
+            super().__init__(**kwargs)
+            self.steps: list[tuple[float, float]] = []
+
+        def do_step(self, current_time: float, step_size: float) -> bool:
+            self.steps.append((current_time, step_size))
+            return True
+
+    slave = Stepper(instance_name="stepper")
+    assert slave.do_step(0.0, 0.1) is True
+    assert slave.do_step(0.1, 0.0) is False
+    assert slave.steps == [(0.0, 0.1)]  # the refused step never reached the model
+    (entry,) = slave.log_queue
+    assert entry.status == Fmi2Status.error
+    assert entry.msg == ("fmi2DoStep(currentCommunicationPoint = 0.1, communicationStepSize "
+                         "= 0.0): the step size must be > 0 and both finite; the step is "
+                         "refused")
+
+
+# -- arm2_fmi: serialized states --------------------------------------------------------------
+
+def test_foreign_bytes_are_rejected_as_not_a_state() -> None:
+    with pytest.raises(FmuStateError) as raised:
+        arm2_fmi.state_from_bytes(b"abc")
+    assert str(raised.value) == ("serialized FMU state rejected: 3 bytes that are not an "
+                                 "arm2-cosim FMU state (foreign data)")
+
+
+class _Writer(Arm2Slave):
+    pass
+
+
+class _Reader(Arm2Slave):
+    pass
+
+
+def test_a_class_reads_only_the_serialized_states_of_its_own_model() -> None:
+    blob = arm2_fmi.state_to_bytes(FmuState(("_Writer", "", "digest"), {"x": 1.5}))
+    assert _Writer._fmu_state_from_bytes(blob).attributes == {"x": 1.5}
+    with pytest.raises(FmuStateError) as raised:
+        _Reader._fmu_state_from_bytes(blob)
+    assert str(raised.value) == ("serialized FMU state rejected: it is a state of _Writer, "
+                                 "not of _Reader")
