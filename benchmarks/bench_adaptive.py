@@ -1,9 +1,9 @@
 """Error against wall time on arm2: fixed communication steps versus ``--tolerance``.
 
 Runs ``ssp/arm2.ssp`` (built from the sources if needed) up to ``--stop-time`` with
-fixed steps of 1, 2, 5 and 10 ms and with error-controlled stepping at tolerances
-1e-3 ... 1e-6 (initial step 1 ms, default limits), all with the SSD's coupling
-algorithm, and compares each run with the monolithic reference
+fixed steps of 1, 2, 5, 10 and 20 ms and with error-controlled stepping at tolerances
+1e-3 ... 1e-6 (initial step: the SSD's default step; default limits), all with the
+SSD's coupling algorithm, and compares each run with the monolithic reference
 ``ssp/reference/arm2_ref.csv``.
 
 Error norm: the largest absolute difference of ``body.tilt`` [deg], ``rotation.q``
@@ -41,7 +41,7 @@ if str(REPO) not in sys.path:
 from orchestrator.observers import Recorder  # noqa: E402
 from orchestrator.run import RunSettings, simulate  # noqa: E402
 
-FIXED_MS = (1.0, 2.0, 5.0, 10.0)
+FIXED_MS = (1.0, 2.0, 5.0, 10.0, 20.0)
 TOLERANCES = (1e-3, 1e-4, 1e-5, 1e-6)
 QUANTITIES = (("body.tilt", "deg"), ("rotation.q", "rad"), ("stretch.q", "m"))
 REFERENCE = REPO / "ssp" / "reference" / "arm2_ref.csv"
@@ -66,7 +66,7 @@ def errors(table: np.ndarray, reference: dict[str, np.ndarray]) -> list[float]:
     return found
 
 
-def run(ssp: Path, stop: float, step: float, tolerance: float | None
+def run(ssp: Path, stop: float, step: float | None, tolerance: float | None
         ) -> tuple[np.ndarray, float, dict | None]:
     recorder = Recorder()
     settings = RunSettings(stop_time=stop, step_size=step, tolerance=tolerance,
@@ -105,9 +105,10 @@ def main(argv: list[str] | None = None) -> int:
 
     ensure_built(args.ssp)
     reference = read_reference()
-    cases: list[tuple[str, float, float | None]] = [
+    cases: list[tuple[str, float | None, float | None]] = [
         (f"fixed {ms:g} ms", ms / 1000, None) for ms in FIXED_MS]
-    cases += [(f"--tolerance {tol:g}", 1e-3, tol)
+    # The tolerance runs start from the SSD's own step (no --step-size), as a user's would.
+    cases += [(f"--tolerance {tol:g}", None, tol)
               for tol in TOLERANCES if not (args.quick and tol == 1e-6)]
     tolerance_cases = [c for c in cases if c[2] is not None]
     if args.what_if_shared_caches:
@@ -126,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         steps = (f"{stats['accepted']} / {stats['rejected']}" if stats
                  else f"{len(table) - 1} / 0")
         sizes = (f"{stats['min_step'] * 1e3:.3g} .. {stats['max_step'] * 1e3:.3g}" if stats
-                 else f"{step * 1e3:g}")
+                 else f"{step * 1e3:g}")  # fixed runs always give their step
         rows.append(f"| {label} | {tilt:.2e} | {rotation:.2e} | {stretch:.2e} | {steps} | "
                     f"{sizes} | {wall:.2f} | {wall / base_wall:.2f} |")
         print(rows[-1], flush=True)

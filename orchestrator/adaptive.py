@@ -18,12 +18,15 @@ or :class:`~orchestrator.master.Jacobi`) and chooses each communication step H i
    without growth right after a rejection, clamped to [min step, max step]. An
    estimate above 1 at the minimum step fails the run.
 
-Why every output and not only the connected ones: the zero-order hold error of a
-component whose outputs feed nothing (the end of a chain) never reaches a connected
-signal, so an estimate on the coupling signals alone would be zero there. Outputs
-only, because a connected input is an affine image of an output (counting it twice
-would weigh it twice); discrete-variability outputs and event announcements are left
-out (they jump, the estimate would not shrink with H).
+Why every output and not only the connected ones: the coupling error of a
+component's state need not reach any connected signal. At the end of a chain nothing
+is connected; and a component whose connected outputs depend on its inputs only (a
+body whose loads follow the joint pose it is given, with its roll and tilt unconnected)
+has exact coupling signals in both runs while its state drifts: an estimate on the
+connected outputs alone is zero there, however large H. Outputs only, because a
+connected input is an affine image of an output (counting it twice would weigh it
+twice); discrete-variability outputs and event announcements are left out (they jump,
+the estimate would not shrink with H).
 
 Weights (relative + absolute, as ODE solvers do): ``sc_i = TOL·(nominal_i +
 max(|small_i|, |big_i|))``, ``err = sqrt(mean(((small_i - big_i) / sc_i)²))``. One
@@ -313,24 +316,20 @@ class ErrorControlled:
                 for a, b, nominal in zip(small, big, self._nominal_list, strict=True)]
 
     def _bind(self, master: Master) -> list[tuple[Any, list[int]]]:
-        """The compared signals: every continuous Real output read, but event
-        announcements, as (read buffer, indices) per component."""
+        """The compared signals: every continuous Real output read (connected or not:
+        see the module docstring), but event announcements, as (read buffer, indices)
+        per component."""
         signals = []
-        connected = {(c.source, c.source_var) for c in master.system.connections}
         for name, slave in master.slaves.items():
             if not callable(getattr(slave, "get_state", None)):
                 raise UsageError(f"--tolerance: component '{name}' cannot save and restore "
                                  "its state")
             variables = master.system.components[name].variables
             indices = []
-            outputs = slave.read_names.get("Real", [])
-            sink = not any((name, output) in connected for output in outputs)
-            for index, output in enumerate(outputs):
+            for index, output in enumerate(slave.read_names.get("Real", [])):
                 var = variables.get(output)
                 if is_event_output(output) or (
                         var is not None and var.variability not in (None, "continuous")):
-                    continue
-                if not sink and (name, output) not in connected:
                     continue
                 indices.append(index)
                 self._names.append((name, output))
