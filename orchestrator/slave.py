@@ -22,6 +22,7 @@ from __future__ import annotations
 import ast
 import contextlib
 import ctypes
+import os
 import re
 import time
 from collections.abc import Iterator, Sequence
@@ -128,11 +129,15 @@ class FmuSlave:
         self.log = WarningLog()
         self.unzip_dir = Path(unzip_dir)
         md = component.model
+        cwd = os.getcwd()
         try:
             self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip_dir),
                                  modelIdentifier=md.coSimulation.modelIdentifier,
                                  instanceName=component.name)
         except Exception as err:  # missing platform binary, unloadable library, ...
+            # fmpy changes into the library's folder to load it and stays there when
+            # loading fails; that folder is removed with the run's temporary files.
+            os.chdir(cwd)
             first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
             raise InputError(f"{component.fmu.name}: component '{component.name}': cannot "
                              f"load the FMU's binary: {first}") from None
