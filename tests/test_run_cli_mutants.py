@@ -288,7 +288,8 @@ def test_a_value_with_a_unit_for_a_variable_without_one_is_refused(tmp_path: Pat
 # -- comparison: a DataFrame's units, the legend ------------------------------------------
 
 def test_a_dataframe_brings_its_units(tmp_path: Path) -> None:
-    pandas = pytest.importorskip("pandas")
+    import pandas
+
     from orchestrator.comparison import compare
 
     frame = pandas.DataFrame({"time": [0.0, 1.0], "a": [1.0, 2.0], "b": [3.0, 4.0]})
@@ -302,10 +303,9 @@ def test_a_dataframe_brings_its_units(tmp_path: Path) -> None:
 
 def test_the_comparison_plot_labels_every_line(tmp_path: Path, monkeypatch) -> None:
     import matplotlib.figure
+    import pandas
 
     from orchestrator.comparison import Comparison, compare, plot_comparison
-
-    pandas = pytest.importorskip("pandas")
     reference = pandas.DataFrame({"time": [0.0, 1.0], "a": [1.0, 2.0]})
     result = pandas.DataFrame({"time": [0.0, 1.0], "a": [1.0, 3.0]})  # off by 1 at 1 s
     comparison = compare(result, reference)
