@@ -47,12 +47,9 @@ from orchestrator.run import RunSettings, simulate
 REPO = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data" / "first_order_arm2.json"
 
-ROTATION = MotorParameters(P=1.105, Q=0.0, K_M=1.0, K_a=0.5, R=1.0, L=0.1, k=1.0)
-STRETCH = MotorParameters(P=5.3125e-4, Q=0.0, K_M=1.0, K_a=0.5, R=1.0, L=0.1, k=2.5e-3)
-STIFF = MotorParameters(P=2e-3, Q=0.0, K_M=1.0, K_a=2.0, R=0.5, L=1e-3, k=1.0)
-NO_EMF = MotorParameters(P=1.0, Q=0.0, K_M=1.0, K_a=0.0, R=1.0, L=0.1, k=1.0)
-MOTORS = {"rotation": ROTATION, "stretch": STRETCH, "stiff": STIFF, "no_emf": NO_EMF}
-TC = 1e-3
+# The motors of the host-time tests: arm2's rotation and stretch drives, a stiff one and
+# one without back-EMF.
+from tests.test_host_time import MOTORS, NO_EMF, ROTATION, STIFF, STRETCH, TC  # noqa: E402,F401
 
 
 def load_script(name: str, path: Path):

@@ -33,8 +33,10 @@ from __future__ import annotations
 import copy
 import math
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from fractions import Fraction
+from typing import Any
 
 Matrix = list[list[float]]
 
@@ -395,31 +397,7 @@ class ExactStepper:
 
     def matrices(self, h: float) -> Hold:
         """Φ (3×3) and Γ (3×2) for a hold of ``h`` seconds."""
-        # A duration whose 1e-15 key is a whole period's is itself within the grid's
-        # tolerance of that period: look there first (the servo's every sample).
-        key = round(h, 15)
-        found = self._periods.get(key)
-        if found is not None:
-            self._periods.move_to_end(key)
-            return found
-        whole = self.grid.periods(h) > 0
-        cache, size = ((self._periods, PERIOD_CACHE_SIZE) if whole
-                       else (self._fragments, FRAGMENT_CACHE_SIZE))
-        if not whole:
-            key = h
-        found = cache.get(key)
-        if found is None:
-            if whole:
-                found = self._exponential(h)
-            else:
-                found = hold_matrices(self.params, h)
-                self.closed_forms += 1
-            if len(cache) >= size:
-                cache.popitem(last=False)
-            cache[key] = found
-        else:
-            cache.move_to_end(key)
-        return found
+        return self._kept(h, self._periods, self._fragments, self._hold)
 
     def ramp(self, h: float) -> tuple[list[float], list[float]]:
         """Load-ramp and load-parabola columns Γ₁, Γ₂ (:func:`load_columns`) for a hold
@@ -429,20 +407,38 @@ class ExactStepper:
         (whole periods per duration rounded to 1e-15 s, fragments per exact duration,
         the same cache sizes), always in closed form, counted by ``ramps``.
         """
+        return self._kept(h, self._ramp_periods, self._ramp_fragments, self._ramp_columns)
+
+    def _hold(self, h: float, whole: bool) -> Hold:
+        if whole:
+            return self._exponential(h)
+        self.closed_forms += 1
+        return hold_matrices(self.params, h)
+
+    def _ramp_columns(self, h: float, whole: bool) -> tuple[list[float], list[float]]:
+        self.ramps += 1
+        return load_columns(self.params, h)
+
+    def _kept(self, h: float, periods: OrderedDict, fragments: OrderedDict,
+              compute: Callable[[float, bool], Any]) -> Any:
+        """``compute(h, whole)`` through two LRU caches: ``periods`` for durations of
+        whole control periods (keyed by ``h`` rounded to 1e-15 s), ``fragments`` for the
+        rest (keyed by the exact ``h``)."""
+        # A duration whose 1e-15 key is a whole period's is itself within the grid's
+        # tolerance of that period: look there first (the servo's every sample).
         key = round(h, 15)
-        found = self._ramp_periods.get(key)
+        found = periods.get(key)
         if found is not None:
-            self._ramp_periods.move_to_end(key)
+            periods.move_to_end(key)
             return found
         whole = self.grid.periods(h) > 0
-        cache, size = ((self._ramp_periods, PERIOD_CACHE_SIZE) if whole
-                       else (self._ramp_fragments, FRAGMENT_CACHE_SIZE))
+        cache, size = ((periods, PERIOD_CACHE_SIZE) if whole
+                       else (fragments, FRAGMENT_CACHE_SIZE))
         if not whole:
             key = h
         found = cache.get(key)
         if found is None:
-            found = load_columns(self.params, h)
-            self.ramps += 1
+            found = compute(h, whole)
             if len(cache) >= size:
                 cache.popitem(last=False)
             cache[key] = found
