@@ -21,7 +21,7 @@ from decimal import Decimal, localcontext
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.linalg import expm as scipy_expm
 
@@ -82,12 +82,20 @@ def test_closed_form_matches_scipy_for_long_holds(motor: str) -> None:
 @settings(max_examples=60, deadline=None)
 @given(st.floats(1e-4, 1e-2), st.floats(1e-4, 10.0), st.floats(0.0, 10.0),
        st.floats(0.0, 5.0), st.floats(1e-4, 1.0), st.floats(1e-9, 1.0))
+# Found by hypothesis: no resistance, the fastest oscillator, a whole period (57 rad).
+@example(p=1e-4, k_m=4.0, k_a=8.0, r=0.0, inductance=1e-4, fraction=1.0)
 def test_closed_form_matches_scipy_for_any_motor(p: float, k_m: float, k_a: float, r: float,
                                                  inductance: float, fraction: float) -> None:
-    """Random motors (eigenvalues up to ~1e5/s: up to 8 halvings), holds up to 1 ms."""
+    """Random motors (eigenvalues up to ~1e5/s: up to 8 halvings), holds up to 1 ms.
+
+    Rounding grows with the angle the undamped (omega, i) oscillator turns through in
+    the hold, sqrt(K_M K_a / (P L)) h: up to 100 rad here."""
     params = MotorParameters(P=p, Q=0.0, K_M=k_m, K_a=k_a, R=r, L=inductance, k=1.0)
-    # Measured over 3000 random examples: at most 1.6e-14.
-    assert row_error(params, fraction * TC) <= 1.6e-13
+    angle = math.sqrt(k_m * k_a / (p * inductance)) * fraction * TC
+    # Measured over a grid of 2592 corner motors (each range's ends and inner points):
+    # at most 1.26e-14 per radian of that angle (6.9e-13 at 100 rad), 4.9e-15 over 4000
+    # random motors; 10x.
+    assert row_error(params, fraction * TC) <= 1.3e-13 * max(1.0, angle)
 
 
 def decimal_hold(params: MotorParameters, h: float) -> list[list[Decimal]]:
