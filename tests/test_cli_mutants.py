@@ -55,3 +55,29 @@ def test_validate_allow_outside_sources_is_a_flag() -> None:
     args = cli._parser().parse_args(["validate", "x.ssp", "--allow-outside-sources"])
     assert args.allow_outside_sources is True
     assert cli._parser().parse_args(["validate", "x.ssp"]).allow_outside_sources is False
+
+
+# -- orchestrate sweep's parser -----------------------------------------------------------
+
+def _sweep_args(*extra: str) -> object:
+    return cli._parser().parse_args(["sweep", "x.ssp", *extra])
+
+
+def test_sweep_options_parse_under_their_names() -> None:
+    args = _sweep_args("-o", "study", "--grid", "rotation.P=9,10", "--grid", "planner.order=3,5",
+                       "--dist", "body.k=uniform(1,2)", "--algorithm", "jacobi")
+    assert str(args.output) == "study"
+    assert args.grid == ["rotation.P=9,10", "planner.order=3,5"]
+    assert args.dist == ["body.k=uniform(1,2)"]
+    assert args.algorithm == "jacobi"
+
+
+@pytest.mark.parametrize("argv", [["--grid", "a.b=1,2"],  # no -o DIR: a sweep needs one
+                                  ["-o", "study", "--algorithm", "euler"]])
+def test_sweep_refuses_a_missing_output_or_an_unknown_algorithm(
+        argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as done:
+        _sweep_args(*argv)
+    assert done.value.code == 2
+    message = capsys.readouterr().err
+    assert ("-o/--output" in message) if "-o" not in argv else ("euler" in message)
