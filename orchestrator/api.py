@@ -161,14 +161,10 @@ class SimulationResult:
 
 def _parameter_text(name: str, value: Any) -> str:
     """A ``parameters`` value as the text ``--set`` would take."""
-    if isinstance(value, (bool, np.bool_)):
-        return "true" if value else "false"
-    if isinstance(value, (int, np.integer)):
-        return str(int(value))
-    if isinstance(value, (float, np.floating)):
-        return repr(float(value))
-    if isinstance(value, str):
-        return value
+    from .cases import value_text
+
+    if isinstance(value, (bool, np.bool_, int, np.integer, float, np.floating, str)):
+        return value_text(value)  # the same text a sweep's case gives the value
     if isinstance(value, (Sequence, np.ndarray)) and not isinstance(value, (bytes, bytearray)):
         return " ".join(_parameter_text(name, item) for item in value)
     raise UsageError(f"parameters['{name}']: {type(value).__name__} {value!r} is not a "
