@@ -297,11 +297,37 @@ class Jacobi:
             master.slaves[name].set_values()
         for name in order:
             master.slaves[name].do_step(t, h)
-        for name in order:
+        # Outputs that settle reads again before any component uses them are read there
+        # only (Master.step_reads): the same values, one FMI call fewer each.
+        reads = master.step_reads
+        for name in reads:
             master.slaves[name].get_values()
-        for name in order:
+        for name in reads:
             master.exchange.propagate(name)
         master.settle()
+
+
+def reread_by_settle(system: System) -> frozenset[str]:
+    """Components whose outputs, read right after a Jacobi step, nobody uses before
+    :meth:`Master.settle` reads them again.
+
+    Settle sets each feedthrough component's inputs and reads its outputs, in
+    ``system.settle_order``. A component's post-step values are used by the components
+    that set their inputs before its first settle read: those earlier in the settle
+    order, and itself. If none of them consumes it, reading it after the step is
+    wasted (its outputs then depend on inputs not yet updated anyway).
+    """
+    consumers: dict[str, set[str]] = {}
+    for conn in system.connections:
+        consumers.setdefault(conn.source, set()).add(conn.target)
+    reread: set[str] = set()
+    settle = system.settle_order
+    for index, name in enumerate(settle):
+        if name in settle[:index]:
+            continue  # only the first settle read counts
+        if not consumers.get(name, set()) & set(settle[:index + 1]):
+            reread.add(name)
+    return frozenset(reread)
 
 
 POLICIES: dict[str, type[GaussSeidel] | type[Jacobi]] = {
@@ -359,6 +385,9 @@ class Master:
         self._advance = getattr(policy, "advance", None)
         self.observers = list(observers)
         self.exchange = Exchange(system, slaves)
+        #: Components whose outputs a Jacobi step reads (the rest settle re-reads first).
+        reread = reread_by_settle(system)
+        self.step_reads = [name for name in system.order if name not in reread]
         self.start = to_ticks(start_time)
         self.stop = to_ticks(stop_time)
         self.h = to_ticks(step_size)

@@ -333,6 +333,15 @@ class ScipyStepper:
         m = scipy_hold(self.params, h)
         return list(m[:, :3] @ np.array(x) + m[:, 3:] @ np.array(u))
 
+    def matrices(self, h: float) -> tuple[list[list[float]], list[list[float]]]:
+        """Φ and Γ as ExactStepper.matrices gives them (the drive's servo loop)."""
+        m = scipy_hold(self.params, h)
+        return m[:, :3].tolist(), m[:, 3:].tolist()
+
+    def period_key(self, h: float, kept: object) -> None:
+        """Nothing is kept: the drive asks again for every hold."""
+        return None
+
 
 def new_drive(params: MotorParameters = ROTATION, mode: int = 1) -> JointDrive:
     drive = JointDrive(params, mode=mode, u_max=24.0, bandwidth=50.0, control_period=TC)
@@ -455,8 +464,9 @@ def test_float_time_with_inputs_of_the_float_instants_stays_within_their_effect(
 def test_beyond_the_tolerance_the_host_instants_are_taken_as_they_are() -> None:
     """A host 5 ns late on every instant (5x the tolerance): every step is two exact
     fragments in closed form (17 distinct durations), no exponential, and the motion is
-    the reference drive's
-    (measured 4.9e-15 of the range)."""
+    the reference drive's (measured 5.9e-14 of the range; the reference applies scipy's
+    holds with the drive's own sums, ScipyStepper.matrices: with numpy's matmul it was
+    4.9e-15)."""
     ticks, steps = tick_host(500)
     late = [t + 5e-9 for t in ticks]
     drive, exact = new_drive(), new_drive()
@@ -464,7 +474,7 @@ def test_beyond_the_tolerance_the_host_instants_are_taken_as_they_are() -> None:
     a = run(drive, late, steps)
     b = run(exact, late, steps)
     assert drive.stepper.exponentials == 0 and drive.stepper.closed_forms == 17
-    assert max_relative(a, b) <= 4.9e-14
+    assert max_relative(a, b) <= 5.9e-13
 
 
 def max_relative(a: list[tuple[float, ...]], b: list[tuple[float, ...]]) -> float:
@@ -490,7 +500,7 @@ def test_steps_that_are_not_whole_periods(h: float, exponentials: int,
     exact.stepper = ScipyStepper(ROTATION)
     a = run(drive, instants, steps)
     b = run(exact, instants, steps)
-    # Measured 1.2e-13 (0.7 ms, 1428 steps), 8.2e-15 (1.5 ms), 2.8e-14 (2.5 ms).
+    # Measured 1.3e-13 (0.7 ms, 1428 steps), 6.3e-14 (1.5 ms), 9.4e-14 (2.5 ms).
     assert max_relative(a, b) <= 1.2e-12
     assert any(row[-1] for row in a)  # the governor ran
     assert drive.stepper.exponentials == exponentials

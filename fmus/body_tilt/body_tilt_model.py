@@ -37,6 +37,7 @@ Only the standard library is used: the FMU must load without numpy/scipy.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 State = tuple[float, float, float]
@@ -256,27 +257,6 @@ def shaft_torques(params: BodyParameters, theta2: float, d3: float) -> tuple[flo
 
 
 # -- body roll ----------------------------------------------------------------------
-def point_mass_moment(mass: float, g: float, x: float, z: float,
-                      xdd: float, zdd: float) -> float:
-    """Roll moment [N·m] of a point mass on the body about the suspension axis (+Y).
-
-    The mass needs the force m (p'' − g⃗), g⃗ = (−g, 0), from the body; the body feels
-    the opposite force, whose moment about +Y is m [x z'' − z (x'' + g)].
-
-    Parameters
-    ----------
-    mass : float
-        [kg].
-    g : float
-        [m/s²].
-    x, z : float
-        Position relative to the suspension point (X up, Z lateral) [m].
-    xdd, zdd : float
-        Acceleration [m/s²].
-    """
-    return mass * (x * zdd - z * (xdd + g))
-
-
 def body_moment(params: BodyParameters, arm: ArmInputs) -> float:
     """Total moment ΣM [N·m] of arm and hand on the body for the joint motion ``arm``."""
     theta, stretch, lateral = arm.rotation, arm.stretch, arm.lateral
@@ -290,21 +270,42 @@ def joint_moment(params: BodyParameters, theta2: float, theta2_d: float, theta2_
 
     The vertical joint d4 moves the hand along the roll axis and does not enter.
     """
-    s, c = math.sin(theta2), math.cos(theta2)
-    # x'' = r'' s + 2 r' θ' c + r (θ'' c − θ'^2 s)
-    # z'' = d1'' + r'' c − 2 r' θ' s − r (θ'' s + θ'^2 c), r' = d3', r'' = d3'' for both.
-    x_common = d3_dd * s + 2.0 * d3_d * theta2_d * c
-    x_angular = theta2_dd * c - theta2_d * theta2_d * s
-    z_common = d1_dd + d3_dd * c - 2.0 * d3_d * theta2_d * s
-    z_angular = -(theta2_dd * s + theta2_d * theta2_d * c)
-    x_base, z_slide = -params.h_base, params.z_base + d1  # base carried by d1
-    r_arm = arm_com_radius(params, d3)
-    moment_arm = point_mass_moment(params.m_arm, params.g, x_base + r_arm * s,
-                                   z_slide + r_arm * c, x_common + r_arm * x_angular,
-                                   z_common + r_arm * z_angular)
-    moment_hand = point_mass_moment(params.m_hand, params.g, x_base + d3 * s, z_slide + d3 * c,
-                                    x_common + d3 * x_angular, z_common + d3 * z_angular)
-    return moment_arm + moment_hand
+    return moment_function(params)(theta2, theta2_d, theta2_dd, d3, d3_d, d3_dd, d1, d1_dd)
+
+
+def moment_function(params: BodyParameters) -> Callable[..., float]:
+    """:func:`joint_moment` for fixed ``params``: ``f(θ2, θ2', θ2'', d3, d3', d3'', d1,
+    d1'')`` [N·m], with the parameters bound once (the integrator evaluates it 21 times
+    per 10-ms step).
+
+    Arm and hand are point masses on the body; a mass m at (x, z) relative to the
+    suspension point (X up, Z lateral) needs the force m (p'' − g⃗), g⃗ = (−g, 0), from
+    the body, which feels the opposite force, of moment m [x z'' − z (x'' + g)] about
+    the roll axis (+Y).
+    """
+    m_arm, m_hand, g = params.m_arm, params.m_hand, params.g
+    x_base, z_base, half_arm = -params.h_base, params.z_base, 0.5 * params.l_arm
+    sin, cos = math.sin, math.cos
+
+    def moment(theta2: float, theta2_d: float, theta2_dd: float, d3: float, d3_d: float,
+               d3_dd: float, d1: float, d1_dd: float) -> float:
+        s, c = sin(theta2), cos(theta2)
+        # x'' = r'' s + 2 r' θ' c + r (θ'' c − θ'^2 s)
+        # z'' = d1'' + r'' c − 2 r' θ' s − r (θ'' s + θ'^2 c), r' = d3', r'' = d3'' for both.
+        x_common = d3_dd * s + 2.0 * d3_d * theta2_d * c
+        x_angular = theta2_dd * c - theta2_d * theta2_d * s
+        z_common = d1_dd + d3_dd * c - 2.0 * d3_d * theta2_d * s
+        z_angular = -(theta2_dd * s + theta2_d * theta2_d * c)
+        z_slide = z_base + d1  # base carried by d1
+        r_arm = d3 - half_arm  # arm_com_radius
+        x, z = x_base + r_arm * s, z_slide + r_arm * c
+        xdd, zdd = x_common + r_arm * x_angular, z_common + r_arm * z_angular
+        moment_arm = m_arm * (x * zdd - z * (xdd + g))
+        x, z = x_base + d3 * s, z_slide + d3 * c
+        xdd, zdd = x_common + d3 * x_angular, z_common + d3 * z_angular
+        return moment_arm + m_hand * (x * zdd - z * (xdd + g))
+
+    return moment
 
 
 def trim_moment(params: BodyParameters, arm: ArmInputs) -> float:
@@ -411,39 +412,51 @@ class BodyTiltModel:
         la_q, la_qd, la_qdd = lateral
         th_j, st_j, la_j = jerks
 
+        moment = moment_function(p)
+        m_trim = self.m_trim
         if th_j or st_j or la_j:
             def net_moment(tau: float) -> float:
                 # Joint motion extrapolated to τ with constant jerk.
-                return joint_moment(
-                    p, th_q + tau * (th_qd + tau * (0.5 * th_qdd + tau * th_j / 6.0)),
+                return moment(
+                    th_q + tau * (th_qd + tau * (0.5 * th_qdd + tau * th_j / 6.0)),
                     th_qd + tau * (th_qdd + 0.5 * tau * th_j), th_qdd + tau * th_j,
                     st_q + tau * (st_qd + tau * (0.5 * st_qdd + tau * st_j / 6.0)),
                     st_qd + tau * (st_qdd + 0.5 * tau * st_j), st_qdd + tau * st_j,
                     la_q + tau * (la_qd + tau * (0.5 * la_qdd + tau * la_j / 6.0)),
-                    la_qdd + tau * la_j) - self.m_trim
+                    la_qdd + tau * la_j) - m_trim
         else:
             def net_moment(tau: float) -> float:
                 # Joint motion extrapolated to τ with constant acceleration (JointSample.at).
-                return joint_moment(
-                    p, th_q + tau * (th_qd + 0.5 * tau * th_qdd), th_qd + tau * th_qdd,
+                return moment(
+                    th_q + tau * (th_qd + 0.5 * tau * th_qdd), th_qd + tau * th_qdd,
                     th_qdd, st_q + tau * (st_qd + 0.5 * tau * st_qdd), st_qd + tau * st_qdd,
-                    st_qdd, la_q + tau * (la_qd + 0.5 * tau * la_qdd), la_qdd) - self.m_trim
+                    st_qdd, la_q + tau * (la_qd + 0.5 * tau * la_qdd), la_qdd) - m_trim
 
+        # derivatives() inlined (4 evaluations per substep), the same operations in the
+        # same order: φ'' = (M − c φ' − K φ)/I, tilt' = (slope + deg(φ) − tilt)/T.
+        c_body, k_body, i_body = p.c_body, p.K_body, p.I_body
+        slope, t_sensor, degrees = p.slope_deg, p.T_sensor, math.degrees
+        phi, phi_dot, tilt = y
+        half, w = 0.5 * dt, dt / 6.0
         moment_start = net_moment(0.0)
         for k in range(count):
             tau = k * dt
-            moment_mid = net_moment(tau + 0.5 * dt)
+            moment_mid = net_moment(tau + half)
             moment_end = net_moment(tau + dt)
-            k1 = derivatives(p, y, moment_start)
-            y2 = (y[0] + 0.5 * dt * k1[0], y[1] + 0.5 * dt * k1[1], y[2] + 0.5 * dt * k1[2])
-            k2 = derivatives(p, y2, moment_mid)
-            y3 = (y[0] + 0.5 * dt * k2[0], y[1] + 0.5 * dt * k2[1], y[2] + 0.5 * dt * k2[2])
-            k3 = derivatives(p, y3, moment_mid)
-            y4 = (y[0] + dt * k3[0], y[1] + dt * k3[1], y[2] + dt * k3[2])
-            k4 = derivatives(p, y4, moment_end)
-            w = dt / 6.0
-            y = (y[0] + w * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
-                 y[1] + w * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
-                 y[2] + w * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]))
+            a1 = (moment_start - c_body * phi_dot - k_body * phi) / i_body
+            b1 = (slope + degrees(phi) - tilt) / t_sensor
+            phi2, rate2, tilt2 = phi + half * phi_dot, phi_dot + half * a1, tilt + half * b1
+            a2 = (moment_mid - c_body * rate2 - k_body * phi2) / i_body
+            b2 = (slope + degrees(phi2) - tilt2) / t_sensor
+            phi3, rate3, tilt3 = phi + half * rate2, phi_dot + half * a2, tilt + half * b2
+            a3 = (moment_mid - c_body * rate3 - k_body * phi3) / i_body
+            b3 = (slope + degrees(phi3) - tilt3) / t_sensor
+            phi4, rate4, tilt4 = phi + dt * rate3, phi_dot + dt * a3, tilt + dt * b3
+            a4 = (moment_end - c_body * rate4 - k_body * phi4) / i_body
+            b4 = (slope + degrees(phi4) - tilt4) / t_sensor
+            phi, phi_dot, tilt = (phi + w * (phi_dot + 2.0 * (rate2 + rate3) + rate4),
+                                  phi_dot + w * (a1 + 2.0 * (a2 + a3) + a4),
+                                  tilt + w * (b1 + 2.0 * (b2 + b3) + b4))
             moment_start = moment_end
+        y = phi, phi_dot, tilt
         self.phi, self.phi_dot, self.tilt = y

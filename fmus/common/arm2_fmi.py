@@ -112,7 +112,7 @@ STATE_PICKLE_PROTOCOL = 4
 NOT_STATE = frozenset({
     "vars", "log_queue", "instance_name", "resources", "visible", "guid", "author",
     "license", "version", "copyright", "modelName", "description", "default_experiment",
-    "_meta", "_summary", "_state_identity",
+    "_meta", "_summary", "_state_identity", "_real_getters", "_real_setters",
 })
 
 _CAUSALITY = {
@@ -377,6 +377,9 @@ class Arm2Slave(Fmi2Slave):
                                     tuple[str, ...] | None]] = {}
         # name -> (reduction, label) of outputs listed for the master's run summary
         self._summary: dict[str, tuple[str, str]] = {}
+        # value reference -> getter / setter of each Real variable (get_real, set_real)
+        self._real_getters: dict[int, Callable[[], Any]] = {}
+        self._real_setters: dict[int, Callable[[Any], None]] = {}
         self.failed = False
 
     # -- declaration -----------------------------------------------------------------
@@ -449,6 +452,10 @@ class Arm2Slave(Fmi2Slave):
             setter=setter,
         )
         self.register_variable(var, nested=False)
+        if kind == "Real":
+            self._real_getters[var.value_reference] = getter
+            if setter is not None:
+                self._real_setters[var.value_reference] = setter
         deps = tuple(depends_on) if depends_on is not None else None
         self._meta[name] = (unit, min, max, deps)
         if summary is not None:
@@ -456,6 +463,29 @@ class Arm2Slave(Fmi2Slave):
                 raise ValueError(f"summary={summary!r} for {name}: outputs only, one of "
                                  f"{SUMMARY_REDUCTIONS}")
             self._summary[name] = (summary, summary_label or name)
+
+    # -- Real values (pythonfmu's C wrapper calls these once per fmi2Get/SetReal) -------
+    def get_real(self, vrs: list[int]) -> list[float]:
+        """Values of the Real variables ``vrs``: pythonfmu's lookup without its per-value
+        type test (a 10-ms arm2 step makes 60 such calls); a reference that is not a
+        Real variable's gets pythonfmu's own error."""
+        getters = self._real_getters
+        try:
+            return [float(getters[vr]()) for vr in vrs]
+        except KeyError:
+            if all(vr in getters for vr in vrs):
+                raise  # from a getter, not from the lookup
+            return super().get_real(vrs)
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        """Set the Real variables ``vrs`` (as :meth:`get_real`; a parameter or input
+        only: pythonfmu declares no setter for the others, and refuses them)."""
+        setters = self._real_setters
+        if all(vr in setters for vr in vrs):
+            for vr, value in zip(vrs, values):
+                setters[vr](value)
+        else:
+            super().set_real(vrs, values)
 
     # -- FMI life cycle -----------------------------------------------------------------
     def check_parameters(self) -> None:

@@ -409,6 +409,15 @@ class ExactStepper:
         """
         return self._kept(h, self._ramp_periods, self._ramp_fragments, self._ramp_columns)
 
+    def period_key(self, h: float, kept: Any) -> float | None:
+        """The key under which :meth:`matrices` (or :meth:`ramp`) returns ``kept`` for every
+        duration that rounds like ``h`` to 1e-15 s, if ``kept`` is the whole-period entry
+        it returned for ``h``; None for a fragment (kept per exact duration)."""
+        key = round(h, 15)
+        if self._periods.get(key) is kept or self._ramp_periods.get(key) is kept:
+            return key
+        return None
+
     def _hold(self, h: float, whole: bool) -> Hold:
         if whole:
             return self._exponential(h)
@@ -964,33 +973,100 @@ class JointDrive:
         now = t
         varying = bool(tau_rate or tau_acc)
         tau_now, load_now, rate_now = tau_load, load, tau_rate
-        while now < t_end - eps:
+        # The loop runs ten times per 10-ms step: attributes are read into locals, the
+        # hold's coefficients are unpacked once per distinct hold, and the products are
+        # written out in the order of ExactStepper.step/step_varying (the same numbers).
+        stepper, governor, monitor, q_load = self.stepper, self.governor, self.monitor, \
+            self.params.Q
+        t_start, period = self.t_start, self.control_period
+        samples, u_applied, integral = self.samples_done, self.u_applied, self.integral
+        x0, x1, x2 = self.x
+        # control()'s linear law, inlined for the samples at which it is applied as is
+        # (governor idle, voltage within U_max): the same operations in the same order.
+        p, g, u_max, ref_at = self.params, self.gains, self.u_max, ref.at
+        k, mass, k_m, q_static, r, k_a = p.k, p.P, p.K_M, p.Q, p.R, p.K_a
+        l_p = p.L * p.P
+        k_theta, k_omega, k_current, k_integral = \
+            g.k_theta, g.k_omega, g.k_current, g.k_integral
+        held = None  # the (Φ, Γ) in the locals below
+        ramp_held = None  # the (Γ₁, Γ₂) in the locals below
+        held_key = ramp_key = None  # their period_key
+        limit = t_end - eps
+        while now < limit:
             if varying:
                 offset = now - start
                 tau_now = tau_load + offset * (tau_rate + 0.5 * offset * tau_acc)
-                load_now = self.params.Q + tau_now
+                load_now = q_load + tau_now
                 rate_now = tau_rate + offset * tau_acc
-            next_sample = self.t_start + self.samples_done * self.control_period
+            next_sample = t_start + samples * period
             if next_sample <= now + eps:
-                self.u_applied = self.control(now, ref, tau_now)
-                self.samples_done += 1
-                self.sample_time, self.sample_current = now, self.x[2]
-                next_sample = self.t_start + self.samples_done * self.control_period
-            until = min(next_sample, t_end)
-            if until - now > eps:
-                if varying:
-                    self.x = self.stepper.step_varying(self.x, self.u_applied, load_now,
-                                                       rate_now, tau_acc, until - now)
-                else:
-                    self.x = self.stepper.step(self.x, (self.u_applied, load_now),
-                                               until - now)
-                if self.governor.active:
-                    if varying:
-                        self.governor.x = self.stepper.step_varying(
-                            self.governor.x, self.governor.voltage, load_now, rate_now,
-                            tau_acc, until - now)
+                u = None
+                if not governor.active:
+                    q_r, qd_r, qdd_r, qddd_r = ref_at(now)
+                    theta_r, omega_r = q_r / k, qd_r / k
+                    i_ff = (mass * (qdd_r / k) + q_static + tau_now) / k_m
+                    u_ff = r * i_ff + l_p * (qddd_r / k) / k_m + k_a * omega_r
+                    e_theta = theta_r - x0
+                    u = (u_ff + k_theta * e_theta + k_omega * (omega_r - x1)
+                         + k_current * (i_ff - x2) + k_integral * integral)
+                    error = abs(q_r - k * x0)
+                    if error > monitor.peak_error:
+                        monitor.peak_error = error
+                    if -u_max <= u <= u_max:
+                        integral += e_theta * period
+                        if monitor.saturated:  # only a transition needs recording
+                            monitor.update(now, False, error, u)
                     else:
-                        self.governor.x = self.stepper.step(
-                            self.governor.x, (self.governor.voltage, load_now), until - now)
+                        u = None
+                if u is None:  # the governor's samples: control() in full
+                    self.x, self.integral = [x0, x1, x2], integral
+                    u = self.control(now, ref, tau_now)
+                    integral = self.integral
+                u_applied = u
+                samples += 1
+                self.sample_time, self.sample_current = now, x2
+                next_sample = t_start + samples * period
+            until = min(next_sample, t_end)
+            span = until - now
+            if span > eps:
+                # Whole periods repeat: while the rounded duration stays that of the
+                # hold in the locals, ExactStepper would return that very hold (and it is
+                # already its cache's most recent entry), so it is not asked again.
+                key = round(span, 15)
+                if key != held_key:
+                    hold = stepper.matrices(span)
+                    held_key = stepper.period_key(span, hold)
+                    if hold is not held:
+                        held = hold
+                        (p00, p01, p02), (p10, p11, p12), (p20, p21, p22) = hold[0]
+                        (g00, g01), (g10, g11), (g20, g21) = hold[1]
+                if varying:
+                    if key != ramp_key:
+                        columns = stepper.ramp(span)
+                        ramp_key = stepper.period_key(span, columns)
+                        if columns is not ramp_held:
+                            ramp_held = columns
+                            (r0, r1, r2), (s0, s1, s2) = columns
+                    x0, x1, x2 = (
+                        p00 * x0 + p01 * x1 + p02 * x2 + g00 * u_applied + g01 * load_now
+                        + r0 * rate_now + s0 * tau_acc,
+                        p10 * x0 + p11 * x1 + p12 * x2 + g10 * u_applied + g11 * load_now
+                        + r1 * rate_now + s1 * tau_acc,
+                        p20 * x0 + p21 * x1 + p22 * x2 + g20 * u_applied + g21 * load_now
+                        + r2 * rate_now + s2 * tau_acc)
+                else:
+                    x0, x1, x2 = (
+                        p00 * x0 + p01 * x1 + p02 * x2 + g00 * u_applied + g01 * load_now,
+                        p10 * x0 + p11 * x1 + p12 * x2 + g10 * u_applied + g11 * load_now,
+                        p20 * x0 + p21 * x1 + p22 * x2 + g20 * u_applied + g21 * load_now)
+                if governor.active:
+                    if varying:
+                        governor.x = stepper.step_varying(
+                            governor.x, governor.voltage, load_now, rate_now, tau_acc, span)
+                    else:
+                        governor.x = stepper.step(governor.x, (governor.voltage, load_now),
+                                                  span)
             now = until
+        self.x = [x0, x1, x2]
+        self.samples_done, self.u_applied, self.integral = samples, u_applied, integral
         self.now = t_end
