@@ -220,8 +220,13 @@ def test_reference_is_up_to_date(reference: np.ndarray, reference_model) -> None
     m = reference_model
     system = m.System(*m.build_model(m.load_parameters()))
     fresh = m.simulate(system, stop=1.0)
-    for index, name in enumerate(m.COLUMNS):  # measured: bit-identical
-        np.testing.assert_array_equal(fresh[:, index], reference[name][:101], err_msg=name)
+    # Bit-identical with the numpy/scipy the file was made with; other versions round
+    # differently in the last digits: measured at most 3.8e-15 of a column's range
+    # (rotation.U_applied, numpy 2.4.6 / scipy 1.17.1 against the file). 10x that.
+    for index, name in enumerate(m.COLUMNS):
+        span = float(np.ptp(reference[name])) or 1.0
+        np.testing.assert_allclose(fresh[:, index], reference[name][:101], rtol=0.0,
+                                   atol=3.8e-14 * span, err_msg=name)
 
 
 # -- co-simulation vs monolithic reference ------------------------------------------

@@ -6,6 +6,7 @@ from __future__ import annotations
 import errno
 import os
 import stat
+import time
 from pathlib import Path
 
 import pytest
@@ -258,10 +259,13 @@ def test_a_lock_with_wait_blocks_until_the_owner_releases_it(tmp_path: Path) -> 
     owner = outputs.OutputLock(out)
     owner.acquire()
     releaser = threading.Timer(0.2, owner.release)  # [s]
+    started = time.monotonic()
     releaser.start()
     try:
         with outputs.OutputLock(out, wait=True) as waiter:  # refused at once without wait
-            assert not releaser.is_alive() and waiter.lock_path.exists()
+            # Not before the owner's release (the timer fires after 0.2 s at the earliest;
+            # whether its thread has finished returning by now is a race, not checked).
+            assert time.monotonic() - started >= 0.2 and waiter.lock_path.exists()
     finally:
         releaser.join()
     assert not owner.lock_path.exists()
