@@ -342,6 +342,9 @@ class ScipyStepper:
         """Nothing is kept: the drive asks again for every hold."""
         return None
 
+    def period_caches(self) -> tuple[dict, dict]:
+        return {}, {}
+
 
 def new_drive(params: MotorParameters = ROTATION, mode: int = 1) -> JointDrive:
     drive = JointDrive(params, mode=mode, u_max=24.0, bandwidth=50.0, control_period=TC)

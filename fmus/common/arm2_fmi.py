@@ -481,11 +481,13 @@ class Arm2Slave(Fmi2Slave):
         """Set the Real variables ``vrs`` (as :meth:`get_real`; a parameter or input
         only: pythonfmu declares no setter for the others, and refuses them)."""
         setters = self._real_setters
-        if all(vr in setters for vr in vrs):
+        try:
             for vr, value in zip(vrs, values):
                 setters[vr](value)
-        else:
-            super().set_real(vrs, values)
+        except KeyError:
+            if all(vr in setters for vr in vrs):
+                raise  # from a setter, not from the lookup
+            super().set_real(vrs, values)  # sets up to the refused one, then raises
 
     # -- FMI life cycle -----------------------------------------------------------------
     def check_parameters(self) -> None:

@@ -409,6 +409,13 @@ class ExactStepper:
         """
         return self._kept(h, self._ramp_periods, self._ramp_fragments, self._ramp_columns)
 
+    def period_caches(self) -> tuple[OrderedDict[float, Hold],
+                                     OrderedDict[float, tuple[list[float], list[float]]]]:
+        """The whole-period caches of :meth:`matrices` and :meth:`ramp` (duration rounded
+        to 1e-15 s -> entry, least recently used first), for a caller that looks the
+        recurring holds up itself; it must move a hit to the end, as they do."""
+        return self._periods, self._ramp_periods
+
     def period_key(self, h: float, kept: Any) -> float | None:
         """The key under which :meth:`matrices` (or :meth:`ramp`) returns ``kept`` for every
         duration that rounds like ``h`` to 1e-15 s, if ``kept`` is the whole-period entry
@@ -991,6 +998,7 @@ class JointDrive:
         held = None  # the (Φ, Γ) in the locals below
         ramp_held = None  # the (Γ₁, Γ₂) in the locals below
         held_key = ramp_key = None  # their period_key
+        kept_holds, kept_ramps = stepper.period_caches()
         limit = t_end - eps
         while now < limit:
             if varying:
@@ -1032,18 +1040,29 @@ class JointDrive:
                 # Whole periods repeat: while the rounded duration stays that of the
                 # hold in the locals, ExactStepper would return that very hold (and it is
                 # already its cache's most recent entry), so it is not asked again.
+                # A new rounded duration of a kept whole period: _kept's hit, inlined.
                 key = round(span, 15)
                 if key != held_key:
-                    hold = stepper.matrices(span)
-                    held_key = stepper.period_key(span, hold)
+                    hold = kept_holds.get(key)
+                    if hold is None:
+                        hold = stepper.matrices(span)
+                        held_key = stepper.period_key(span, hold)
+                    else:
+                        kept_holds.move_to_end(key)
+                        held_key = key
                     if hold is not held:
                         held = hold
                         (p00, p01, p02), (p10, p11, p12), (p20, p21, p22) = hold[0]
                         (g00, g01), (g10, g11), (g20, g21) = hold[1]
                 if varying:
                     if key != ramp_key:
-                        columns = stepper.ramp(span)
-                        ramp_key = stepper.period_key(span, columns)
+                        columns = kept_ramps.get(key)
+                        if columns is None:
+                            columns = stepper.ramp(span)
+                            ramp_key = stepper.period_key(span, columns)
+                        else:
+                            kept_ramps.move_to_end(key)
+                            ramp_key = key
                         if columns is not ramp_held:
                             ramp_held = columns
                             (r0, r1, r2), (s0, s1, s2) = columns

@@ -28,6 +28,11 @@ JOINT_UNITS: dict[str, dict[str, str | None]] = {
 START_POSE_TOLERANCE = 1e-9
 
 
+#: The inputs a step uses, in the order do_step checks them (a non-finite one fails it).
+STEP_INPUTS = ("U", "q_ref", "qd_ref", "qdd_ref", "qddd_ref", "qdddd_ref", "qddddd_ref",
+               "tau_load", "tau_load_rate", "tau_load_acc")
+
+
 class JointMotorSlave(Arm2Slave):
     """DC joint motor of eq. (10)-(12) with a voltage input or a digital servo drive."""
 
@@ -290,12 +295,15 @@ class JointMotorSlave(Arm2Slave):
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self.drive is None or self.failed:
             return False
-        for name in ("U", "q_ref", "qd_ref", "qdd_ref", "qddd_ref", "qdddd_ref",
-                     "qddddd_ref", "tau_load", "tau_load_rate", "tau_load_acc"):
-            if not math.isfinite(getattr(self, name)):
-                self.log(f"input {name} = {getattr(self, name)!r} is not finite at "
-                         f"t = {current_time!r} s")
-                return False
+        inputs = (self.U, self.q_ref, self.qd_ref, self.qdd_ref, self.qddd_ref,
+                  self.qdddd_ref, self.qddddd_ref, self.tau_load, self.tau_load_rate,
+                  self.tau_load_acc)
+        if not all(map(math.isfinite, inputs)):
+            for name, value in zip(STEP_INPUTS, inputs):
+                if not math.isfinite(value):
+                    self.log(f"input {name} = {value!r} is not finite at "
+                             f"t = {current_time!r} s")
+                    return False
         # Given at the communication point: the drive moves it onto its grid with the step.
         ref = Reference(self.q_ref, self.qd_ref, self.qdd_ref, self.qddd_ref, current_time,
                         self.qdddd_ref, self.qddddd_ref)
