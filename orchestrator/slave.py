@@ -42,7 +42,7 @@ from fmpy.fmi2 import (
     fmi2ValueReference,
 )
 
-from . import fmistatus
+from . import fmistatus, teardown
 from .diagnostics import LogEntry, WarningLog
 from .errors import InitializationError, InputError, SimulationError
 from .system import Component
@@ -130,6 +130,10 @@ class FmuSlave:
         self.unzip_dir = Path(unzip_dir)
         md = component.model
         cwd = os.getcwd()
+        # A PythonFMU library left loaded at exit frees its state twice (a glibc abort
+        # after the run, docs/testing.md): release it before that, in every process
+        # that loads an FMU (console, API, sweep worker, isolated child).
+        teardown.install()
         try:
             self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip_dir),
                                  modelIdentifier=md.coSimulation.modelIdentifier,

@@ -31,18 +31,28 @@ neutralized (the FMUs rebuilt from it), each child of the slow test
   allocator: the damage of the once-in-88-sessions abort at interpreter exit;
 * the workarounds in place: 0 crashes in 20 children of 15 cycles (10 with each
   allocator; 2400 instances, 600 failed initializations, 600 refused states).
+
+A third defect of pythonfmu 0.7.0 is in its C++ library, not in a reference count: the
+first PythonFMU library a process loads stays loaded until exit, and there it releases
+its state object twice (``orchestrator/teardown.py``), which aborts about every second
+``orchestrate`` process under a warm bytecode cache. The tests at the end run whole
+console processes (``tests/exit_stress.py``) and check that ``orchestrate`` releases
+that state before it exits.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from orchestrator.teardown import mapped_libraries
+from tests.exit_stress import VALGRIND, run_once, stress
 from tests.fmu_harness import BUILT
 
 pytestmark = pytest.mark.integration
@@ -146,3 +156,152 @@ def test_instantiate_free_cycles_then_exit_many_processes(fmu_dir: Path) -> None
     _assert_clean(run_children(fmu_dir, processes=3, cycles=15), cycles=15)
     _assert_clean(run_children(fmu_dir, processes=3, cycles=15, debug_allocator=True),
                   cycles=15)
+
+
+# -- the console's exit: PythonFMU's library state (orchestrator/teardown.py) --------
+
+_RELEASE_CHILD = r"""
+import sys
+sys.path.insert(0, sys.argv[1])
+from pathlib import Path
+from orchestrator.teardown import release_pythonfmu_states
+from tests.fmu_harness import open_slaves
+counts = [release_pythonfmu_states()]
+with open_slaves(Path(sys.argv[2])) as (slave,):
+    slave.start()
+    slave.run(0, 2)
+counts += [release_pythonfmu_states(), release_pythonfmu_states()]
+print(counts, flush=True)
+"""
+
+
+def test_mapped_libraries_keep_the_path_of_a_removed_file(tmp_path: Path) -> None:
+    maps = tmp_path / "maps"
+    maps.write_text(
+        "7f30-7f31 r--p 00000000 00:2a 113 /tmp/x/binaries/linux64/Model.so (deleted)\n"
+        "7f31-7f32 r-xp 00013000 00:2a 113 /tmp/x/binaries/linux64/Model.so (deleted)\n"
+        "7f40-7f41 r--p 00000000 08:01 7 /usr/lib/x86_64-linux-gnu/libc.so.6\n"
+        "7f50-7f51 rw-p 00000000 00:00 0 \n"
+        "7ffd-7ffe rw-p 00000000 00:00 0 [stack]\n"
+        "5600-5601 r--p 00000000 08:01 9 /usr/bin/python3.11\n")
+    assert mapped_libraries(str(maps)) == ["/tmp/x/binaries/linux64/Model.so",
+                                           "/usr/lib/x86_64-linux-gnu/libc.so.6"]
+
+
+def test_the_pythonfmu_state_is_released_only_where_a_library_is_loaded(fmu_dir: Path) -> None:
+    """None before an FMU is loaded; after it is freed its library is still mapped (the
+    first PythonFMU library of a process stays, the one that aborts at exit) and its
+    state is released; a second release finds it empty and is harmless."""
+    done = subprocess.run([sys.executable, "-c", _RELEASE_CHILD, str(REPO),
+                           str(fmu_dir / "QuinticPlanner.fmu")],
+                          capture_output=True, text=True, timeout=300, cwd=REPO)
+    assert (done.returncode, done.stdout.strip()) == (0, "[0, 1, 1]"), done.stderr[-2000:]
+
+
+#: The console process, with a last Python exit handler (registered first, so it runs
+#: after orchestrate's) that prints the 16 bytes of ``pyState`` (the shared pointer that
+#: the library frees twice at exit when it is still set) of each loaded PythonFMU library.
+_STATE_AT_EXIT = r"""
+import atexit, ctypes, os, sys
+from orchestrator.teardown import mapped_libraries
+
+def report():
+    offset = int(os.environ["PYSTATE_OFFSET"], 16)
+    bases = {}
+    with open("/proc/self/maps") as maps:
+        for line in maps:
+            fields = line.split(None, 5)
+            if len(fields) == 6 and int(fields[2], 16) == 0:
+                bases.setdefault(fields[5].rstrip("\n").removesuffix(" (deleted)"),
+                                 int(fields[0].split("-")[0], 16))
+    for path in mapped_libraries():
+        try:
+            library = ctypes.CDLL(path, mode=os.RTLD_NOLOAD)
+        except OSError:
+            continue
+        if hasattr(library, "finalizePythonInterpreter") and hasattr(library, "fmi2Instantiate"):
+            words = ctypes.string_at(bases[path] + offset, 16).hex()
+            print("pyState", os.path.basename(path), words, flush=True)
+
+atexit.register(report)
+sys.argv[0] = "orchestrate"
+from orchestrator.cli import main
+if os.environ.get("STATE_AT_EXIT_VIA") == "argv":  # as a program calling main(argv) would
+    sys.exit(main(sys.argv[1:]))
+sys.exit(main())
+"""
+
+
+def _pystate_offset() -> str:
+    """Address of ``pyState`` in PythonFMU's export library (each FMU's binary is a copy)."""
+    import pythonfmu
+
+    library = (Path(pythonfmu.__file__).parent / "resources" / "binaries" / "linux64"
+               / "libpythonfmu-export.so")
+    symbols = subprocess.run(["nm", str(library)], capture_output=True, text=True,
+                             check=True).stdout
+    (address,) = [line.split()[0] for line in symbols.splitlines()
+                  if line.endswith(" _ZN12_GLOBAL__N_17pyStateE")]
+    return address
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux") or shutil.which("nm") is None,
+                    reason="needs Linux and nm")
+@pytest.mark.parametrize("via", ["console", "argv"])
+def test_console_leaves_no_pythonfmu_state_to_the_exit_handlers(arm2_ssp: Path,
+                                                                tmp_path: Path, via: str) -> None:
+    """Deterministic (~2 s): once the exit handler that loading an FMU registers has
+    run, the library that stays loaded holds no state, so neither of its two exit-time
+    destructors frees anything; for the console and for a program that calls
+    ``main(argv)`` (the handler comes with the first FmuSlave, not with the console).
+    Without the release the pointer is set (measured: 1 library, words non-zero) and
+    freed twice at exit."""
+    done = subprocess.run(
+        [sys.executable, "-c", _STATE_AT_EXIT, str(arm2_ssp), "-q", "-o",
+         str(tmp_path / "out.csv"), "--stop-time", "0.05"],
+        cwd=REPO, capture_output=True, text=True, timeout=300,
+        env={**os.environ, "PYSTATE_OFFSET": _pystate_offset(), "STATE_AT_EXIT_VIA": via})
+    assert done.returncode == 0, done.stderr[-2000:]
+    states = [line.split() for line in done.stdout.splitlines() if line.startswith("pyState")]
+    assert len(states) == 1, done.stdout  # the first PythonFMU library loaded stays
+    assert states[0][2] == "00" * 16, states
+
+
+def test_console_runs_do_not_abort_at_exit_under_a_warm_bytecode_cache() -> None:
+    """The reproducer of the abort: ``orchestrate ssp/arm2.ssp -q --stop-time 0.5`` (the
+    product archive: rebuilt first if stale, like any run of it) through the console
+    entry point, with a bytecode cache kept across runs; 1 + 10 runs, ~1.2 s each.
+    Measured without the release (orchestrator/cli.py at eb77d44): rc -6 ``corrupted
+    double-linked list`` in 13 of 30, 9 of 20 and 7 of 10 warm runs, 0 of 30 cold, and
+    this test failed with 7 of its 11 runs aborted (0 with the release). The same runs
+    on an archive elsewhere (the ``arm2_ssp`` fixture), with pytest's variables in the
+    child's environment or with the cache under pytest's longer temporary path aborted
+    0 times: the abort needs one heap layout, which is why the test above checks the
+    cause itself."""
+    tally = stress(["pycache-warm"], 11)  # the first run fills the cache
+    assert (dict(tally.codes["pycache-warm"]), tally.failures) == ({0: 11}, []), [
+        (o.code, o.damage, o.leftovers, o.stderr[-500:]) for o in tally.failures]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="needs valgrind")
+def test_console_exit_touches_no_freed_memory_of_a_pythonfmu_library(
+        arm2_ssp: Path, tmp_path: Path) -> None:
+    """Deterministic: memcheck reports the double release (an invalid access in
+    ``finalizePythonInterpreter`` to a block freed by an exit handler) at every exit
+    that does not release the state first. The same run with the release switched off
+    (``orchestrator.teardown.install`` replaced) is the control that shows the check
+    can fail; the console must be clean. ~70 s (2 runs of 0.05 s under memcheck)."""
+    console = run_once("malloc", archive=arm2_ssp, stop_time=0.05, wrap=VALGRIND,
+                       timeout=1200)
+    assert console.code == 0 and "finalizePythonInterpreter" not in console.stderr, (
+        console.stderr[-3000:])
+    api = subprocess.run(
+        [*VALGRIND, sys.executable, "-c",
+         "import sys; import orchestrator.teardown as t; t.install = lambda: None; "
+         "from orchestrator.cli import main; sys.exit(main(sys.argv[1:]))",
+         str(arm2_ssp), "-q", "-o", str(tmp_path / "api.csv"), "--stop-time", "0.05"],
+        cwd=REPO, capture_output=True, text=True, timeout=1200,
+        env={**os.environ, "PYTHONMALLOC": "malloc"})
+    assert api.returncode == 0, api.stderr[-3000:]
+    assert "finalizePythonInterpreter" in api.stderr, api.stderr[-3000:]
