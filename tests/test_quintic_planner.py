@@ -25,6 +25,8 @@ from fmus.quintic_planner.quintic_planner_model import (
     time_tolerance,
 )
 
+from . import reference_files
+
 FOLDER = Path(__file__).resolve().parents[1] / "fmus" / "quintic_planner"
 AXES = ("rotation", "stretch", "lateral", "vertical")
 SUFFIXES = ("q", "qd", "qdd", "qddd")
@@ -394,8 +396,9 @@ def test_reference_generator_is_deterministic_and_files_are_current(tmp_path: Pa
     second = make_reference.main(tmp_path / "b")
     for one, two in zip(first, second, strict=True):
         assert one.read_bytes() == two.read_bytes()
-        assert one.read_bytes() == (FOLDER / one.name).read_bytes(), (
-            f"{one.name} is stale: run python fmus/quintic_planner/make_reference.py")
+        # by number: other numpy versions round the last digit differently (figures and
+        # bounds in tests/reference_files.py); beyond that, the file is stale
+        reference_files.assert_same_file(one, FOLDER / one.name)
     assert (FOLDER / "QuinticPlanner_ref.opt").read_text().splitlines()[:3] == [
         "StartTime, 0.0", "StopTime, 15.0", "StepSize, 0.01"]
 

@@ -6,6 +6,7 @@ most 10 times its measured error."""
 from __future__ import annotations
 
 import importlib.util
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -19,7 +20,7 @@ from fmus.quintic_planner import make_reference as planner_ref
 from fmus.sidecar import EPS, format_value, read_sidecar, tolerance_for, write_sidecar
 from orchestrator.comparison import compare, read_table
 
-from . import reference_runs
+from . import reference_files, reference_runs
 
 pytestmark = pytest.mark.integration
 
@@ -95,7 +96,11 @@ def test_open_loop_sidecar_holds_the_values_the_reference_used(joint: str) -> No
     assert motor == motor_ref.MOTOR and float(values["U_max"]) >= float(values["U"])
     again = motor_ref.open_loop(float(values["P"]), float(values["Q"]), reference.time,
                                 u=float(values["U"]))
-    np.testing.assert_array_equal(again, reference.values)
+    # by number: the file's numpy/scipy rounded the last digit differently (figures
+    # and bounds in tests/reference_files.py)
+    name = f"JointMotor_{joint}_ref.csv"
+    reference_files.assert_values_match(again, reference.values, reference.names,
+                                        reference_files.bound(name), name)
 
 
 @pytest.mark.parametrize("name", ["servo", "governed"])
@@ -121,15 +126,60 @@ def test_planner_sidecar_holds_the_table_the_reference_used(name: str, order: in
         assert [float(x) for x in values[f"{axis}.via"].split()] == via
 
 
-def test_reference_scripts_write_the_committed_files(tmp_path: Path,
-                                                     monkeypatch: pytest.MonkeyPatch) -> None:
-    for path in planner_ref.main(tmp_path / "planner"):
-        assert path.read_bytes() == (planner_ref.HERE / path.name).read_bytes(), path.name
-    monkeypatch.setattr(motor_ref, "HERE", tmp_path)
-    motor_ref.main()
-    for path in sorted(tmp_path.glob("JointMotor_*")):
-        committed = REPO / "fmus" / "joint_motor" / path.name
-        assert path.read_bytes() == committed.read_bytes(), path.name
+def test_reference_scripts_write_the_committed_files(tmp_path: Path) -> None:
+    first = reference_files.regenerate(tmp_path / "a")
+    second = reference_files.regenerate(tmp_path / "b")
+    assert {committed.name for _, committed in first} == {
+        *reference_files.MEASURED, *reference_files.SIDECAR_OF}
+    for (one, committed), (two, _) in zip(first, second, strict=True):
+        assert one.read_bytes() == two.read_bytes(), one.name  # deterministic
+        # by number: other numpy/scipy versions round the last digit differently
+        reference_files.assert_same_file(one, committed)
+    assert motor_ref.HERE == REPO / "fmus" / "joint_motor"  # put back
+
+
+def test_the_comparison_with_the_committed_files_catches_a_stale_one(tmp_path: Path) -> None:
+    """Rounding passes; a value beyond the bound, a moved instant, a renamed column or
+    a changed sidecar entry fail."""
+    committed = planner_ref.HERE / "QuinticPlanner_ref.csv"
+    header, *rows = committed.read_text().splitlines()
+    column = header.split(",").index('"lateral.qd"')
+    values = np.array([float(row.split(",")[column]) for row in rows])
+    step = reference_files.bound(committed.name) * float(np.ptp(values))
+
+    def edited(row: int, cell: int, change, first_line: str = header) -> Path:
+        cells = rows[row].split(",")
+        cells[cell] = repr(float(change(float(cells[cell]))))
+        folder = tmp_path / f"edit{len(list(tmp_path.iterdir()))}"  # the file keeps its name
+        folder.mkdir()
+        path = folder / committed.name
+        path.write_text("\n".join([first_line, *rows[:row], ",".join(cells),
+                                   *rows[row + 1:]]) + "\n")
+        return path
+
+    reference_files.assert_same_file(edited(700, column, lambda v: v + 0.5 * step), committed)
+    for stale, message in (
+            (edited(700, column, lambda v: v + 1.5 * step), "lateral.qd"),
+            (edited(700, 0, lambda t: math.nextafter(t, 99.0)), "time column"),
+            (edited(0, 1, lambda v: v, header.replace("lateral.qd", "lateral.qdot")), "header")):
+        with pytest.raises(AssertionError, match=message):
+            reference_files.assert_same_file(stale, committed)
+    opt = planner_ref.HERE / "QuinticPlanner_ref.opt"
+    text = opt.read_text()
+    key = "MeasuredError.rotation.q, "
+    value = float(read_sidecar(opt)[key.removesuffix(", ")])
+    for scale, passes in ((1 + 1e-15, True), (1.01, False)):
+        path = tmp_path / opt.name
+        path.write_text(text.replace(f"{key}{value!r}", f"{key}{value * scale!r}"))
+        assert path.read_text() != text
+        if passes:
+            reference_files.assert_same_file(path, opt)
+        else:
+            with pytest.raises(AssertionError, match="MeasuredError.rotation.q"):
+                reference_files.assert_same_file(path, opt)
+    (tmp_path / opt.name).write_text(text.replace("StepSize", "Step"))
+    with pytest.raises(AssertionError, match="keys differ"):
+        reference_files.assert_same_file(tmp_path / opt.name, opt)
 
 
 def test_body_sidecar_holds_the_values_the_reference_used(tmp_path: Path) -> None:
