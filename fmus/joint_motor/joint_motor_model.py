@@ -990,7 +990,12 @@ class JointDrive:
         x0, x1, x2 = self.x
         # control()'s linear law, inlined for the samples at which it is applied as is
         # (governor idle, voltage within U_max): the same operations in the same order.
-        p, g, u_max, ref_at = self.params, self.gains, self.u_max, ref.at
+        p, g, u_max = self.params, self.gains, self.u_max
+        ref_q, ref_qd, ref_qdd, ref_qddd, ref_t0 = ref.q, ref.qd, ref.qdd, ref.qddd, ref.t0
+        snap, crackle = ref.snap, ref.crackle
+        higher = bool(snap or crackle)
+        half_qdd, sixth_qddd, half_qddd = ref_qdd / 2.0, ref_qddd / 6.0, ref_qddd / 2.0
+        snap_24, snap_6, snap_2 = snap / 24.0, snap / 6.0, snap / 2.0
         k, mass, k_m, q_static, r, k_a = p.k, p.P, p.K_M, p.Q, p.R, p.K_a
         l_p = p.L * p.P
         k_theta, k_omega, k_current, k_integral = \
@@ -1010,7 +1015,20 @@ class JointDrive:
             if next_sample <= now + eps:
                 u = None
                 if not governor.active:
-                    q_r, qd_r, qdd_r, qddd_r = ref_at(now)
+                    # Reference.at(now), inlined (its operations, its order).
+                    tau = now - ref_t0
+                    if higher:
+                        q_r = ref_q + tau * (ref_qd + tau * (half_qdd + tau * (
+                            sixth_qddd + tau * (snap_24 + tau * crackle / 120.0))))
+                        qd_r = ref_qd + tau * (ref_qdd + tau * (half_qddd + tau * (
+                            snap_6 + tau * crackle / 24.0)))
+                        qdd_r = ref_qdd + tau * (ref_qddd + tau * (snap_2 + tau * crackle / 6.0))
+                        qddd_r = ref_qddd + tau * (snap + tau * crackle / 2.0)
+                    else:
+                        q_r = ref_q + tau * (ref_qd + tau * (half_qdd + tau * ref_qddd / 6.0))
+                        qd_r = ref_qd + tau * (ref_qdd + tau * ref_qddd / 2.0)
+                        qdd_r = ref_qdd + tau * ref_qddd
+                        qddd_r = ref_qddd
                     theta_r, omega_r = q_r / k, qd_r / k
                     i_ff = (mass * (qdd_r / k) + q_static + tau_now) / k_m
                     u_ff = r * i_ff + l_p * (qddd_r / k) / k_m + k_a * omega_r
