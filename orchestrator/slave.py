@@ -240,17 +240,26 @@ class FmuSlave:
     def _compile(self) -> None:
         """Bind the batched calls once the instance exists."""
         fmu, comp = self.fmu, self.fmu.component
-        getters = {"Real": fmu.fmi2GetReal, "Integer": fmu.fmi2GetInteger,
-                   "Enumeration": fmu.fmi2GetInteger, "Boolean": fmu.fmi2GetBoolean}
-        setters = {"Real": fmu.fmi2SetReal, "Integer": fmu.fmi2SetInteger,
-                   "Enumeration": fmu.fmi2SetInteger, "Boolean": fmu.fmi2SetBoolean}
+        # The ctypes functions themselves (fmpy 0.3.32, pinned, keeps them in _functions;
+        # its fmi2* methods add two Python calls and the status check per call, which
+        # the loops below do): about 30 calls per arm2 step.
+        raw = getattr(fmu, "_functions", None) or {}
+        function = {name: raw.get(name) or getattr(fmu, name) for name in (
+            "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2SetReal",
+            "fmi2SetInteger", "fmi2SetBoolean", "fmi2DoStep")}
+        getters = {"Real": function["fmi2GetReal"], "Integer": function["fmi2GetInteger"],
+                   "Enumeration": function["fmi2GetInteger"],
+                   "Boolean": function["fmi2GetBoolean"]}
+        setters = {"Real": function["fmi2SetReal"], "Integer": function["fmi2SetInteger"],
+                   "Enumeration": function["fmi2SetInteger"],
+                   "Boolean": function["fmi2SetBoolean"]}
         self._gets = [(getters[t], comp, b.vrs, b.size, b.values)
                       for t, b in self.read.items() if t != "String"]
         self._sets = [(setters[t], comp, b.vrs, b.size, b.values)
                       for t, b in self.write.items() if t != "String"]
         self._get_strings = [b for t, b in self.read.items() if t == "String"]
         self._set_strings = [b for t, b in self.write.items() if t == "String"]
-        self._step = fmu.fmi2DoStep
+        self._step = function["fmi2DoStep"]
         self._true = fmi2Boolean(1)
 
     def _raise(self, err: Exception, what: str, logged: int) -> None:
@@ -271,7 +280,10 @@ class FmuSlave:
         start, logged, warned = time.perf_counter(), len(self.messages), self.log.count
         try:
             for function, comp, vrs, size, values in self._gets:
-                if function(comp, vrs, size, values) == 1:
+                status = function(comp, vrs, size, values)
+                if status:
+                    if status != fmistatus.WARNING:
+                        raise FMICallException(function="fmi2Get", status=status)
                     fmistatus.note_warning(self, "fmi2Get", warned)
             for batch in self._get_strings:  # fmpy returns bytes (NULL: None)
                 batch.values[:] = [_text(v) for v in self.fmu.getString(list(batch.vrs))]
@@ -287,7 +299,10 @@ class FmuSlave:
         start, logged, warned = time.perf_counter(), len(self.messages), self.log.count
         try:
             for function, comp, vrs, size, values in self._sets:
-                if function(comp, vrs, size, values) == 1:
+                status = function(comp, vrs, size, values)
+                if status:
+                    if status != fmistatus.WARNING:
+                        raise FMICallException(function="fmi2Set", status=status)
                     fmistatus.note_warning(self, "fmi2Set", warned)
             for batch in self._set_strings:
                 self.fmu.setString(list(batch.vrs), list(batch.values))
@@ -302,7 +317,10 @@ class FmuSlave:
             del self.messages[:-100]
         start, logged, warned = time.perf_counter(), len(self.messages), self.log.count
         try:
-            if self._step(self.fmu.component, current_time, step_size, self._true) == 1:
+            status = self._step(self.fmu.component, current_time, step_size, self._true)
+            if status:
+                if status != fmistatus.WARNING:
+                    raise FMICallException(function="fmi2DoStep", status=status)
                 fmistatus.note_warning(self, "fmi2DoStep", warned)
         except FMICallException as err:
             what = f"fmi2DoStep(h = {step_size:.9g} s)"
