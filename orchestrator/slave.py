@@ -242,7 +242,7 @@ class FmuSlave:
         fmu, comp = self.fmu, self.fmu.component
         # The ctypes functions themselves (fmpy 0.3.32, pinned, keeps them in _functions;
         # its fmi2* methods add two Python calls and the status check per call, which
-        # the loops below do): about 30 calls per arm2 step.
+        # the loops below do): dozens of calls per communication step.
         raw = getattr(fmu, "_functions", None) or {}
         function = {name: raw.get(name) or getattr(fmu, name) for name in (
             "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2SetReal",
