@@ -29,7 +29,7 @@ import shutil
 import tempfile
 import zipfile
 import zlib
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path, PurePosixPath
 
 from .errors import SspFormatError
@@ -59,14 +59,35 @@ def private_tempdir(prefix: str) -> Path:
     ``/dev/shm`` and the current folder that is plain and writable is used; if none
     is, the usual temporary folder.
     """
-    candidates = [tempfile.gettempdir(), "/tmp", "/var/tmp", "/dev/shm", os.getcwd()]
-    for base in candidates:
-        if is_plain_path(base) and os.path.isdir(base) and os.access(base, os.W_OK | os.X_OK):
-            try:
-                return Path(tempfile.mkdtemp(prefix=prefix, dir=base))
-            except OSError:
-                continue
+    for base in _plain_bases():
+        try:
+            return Path(tempfile.mkdtemp(prefix=prefix, dir=base))
+        except OSError:
+            continue
     return Path(tempfile.mkdtemp(prefix=prefix))
+
+
+def private_tempfile(prefix: str, suffix: str) -> Path:
+    """A new private, empty temporary file whose path is plain ASCII (where
+    :func:`private_tempdir` would put a folder). The caller removes it."""
+    for base in _plain_bases():
+        try:
+            handle, name = tempfile.mkstemp(suffix=suffix, prefix=prefix, dir=base)
+        except OSError:
+            continue
+        os.close(handle)
+        return Path(name)
+    handle, name = tempfile.mkstemp(suffix=suffix, prefix=prefix)
+    os.close(handle)
+    return Path(name)
+
+
+def _plain_bases() -> Iterator[str]:
+    """The first of ``$TMPDIR``, ``/tmp``, ``/var/tmp``, ``/dev/shm`` and the current
+    folder that are plain and writable, in that order."""
+    for base in (tempfile.gettempdir(), "/tmp", "/var/tmp", "/dev/shm", os.getcwd()):
+        if is_plain_path(base) and os.path.isdir(base) and os.access(base, os.W_OK | os.X_OK):
+            yield base
 
 
 def member_problem(info: zipfile.ZipInfo) -> str | None:
@@ -273,11 +294,13 @@ def referenced_sources(ssd: Path) -> list[str]:
 def read_fmu_description(fmu: Path, shown: str | None = None):  # noqa: ANN201 - fmpy type
     """fmpy's ``read_model_description(validate=True)`` of FMU ``fmu``, made safe.
 
-    The ``modelDescription.xml`` member is checked and unpacked
-    (:func:`check_fmu`) into a private folder with a plain path and parsed from there:
-    fmpy parsing it straight from the zip makes lxml encode the current folder's name,
-    which fails when that name is not UTF-8. A schema violation names its first
-    problem (fmpy's own message ends with a line break instead).
+    The ``modelDescription.xml`` member is checked (:func:`check_fmu`) and unpacked
+    into a private file with a plain path and parsed from there: fmpy parsing it
+    straight from the zip makes lxml encode the current folder's name, which fails when
+    that name is not UTF-8. (A file, not a folder: removing a folder costs up to 3 ms
+    on some file systems, and a run reads one description per component.) A schema
+    violation names its first problem (fmpy's own message ends with a line break
+    instead).
 
     Raises
     ------
@@ -289,19 +312,19 @@ def read_fmu_description(fmu: Path, shown: str | None = None):  # noqa: ANN201 -
 
     name = shown or str(fmu)
     check_fmu(Path(fmu), name)
-    tmp = private_tempdir("orchestrate_md_")
+    xml = private_tempfile("orchestrate_md_", ".xml")
     try:
         with open_archive(Path(fmu), "FMU", name) as archive:
             info = _member(archive, "modelDescription.xml")
             if info is None:
                 raise SspFormatError(f"{name}: has no modelDescription.xml")
-            (tmp / "modelDescription.xml").write_bytes(read_member(name, archive, info))
+            xml.write_bytes(read_member(name, archive, info))
         try:
-            return read_model_description(str(tmp), validate=True)
+            return read_model_description(str(xml), validate=True)
         except ValidationError as err:
             problems = list(err.problems) or ["no detail given"]
             more = f" (+{len(problems) - 1} more)" if len(problems) > 1 else ""
             raise SspFormatError(f"modelDescription.xml is invalid: {problems[0]}{more}"
                                  ) from None
     finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        xml.unlink(missing_ok=True)

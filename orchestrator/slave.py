@@ -24,6 +24,7 @@ import contextlib
 import ctypes
 import os
 import re
+import sys
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -197,6 +198,11 @@ class FmuSlave:
     # -- life cycle ------------------------------------------------------------
     def instantiate(self, start_time: float, stop_time: float) -> None:
         self.time = start_time
+        # An FMU written in Python imports its sources from its unpacked folder here:
+        # their bytecode would go into that temporary folder (or, under
+        # PYTHONPYCACHEPREFIX, into a copy of its path that nothing reads again).
+        writes_bytecode = sys.dont_write_bytecode
+        sys.dont_write_bytecode = True
         with self._guard("fmi2Instantiate"):
             try:
                 self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
@@ -204,6 +210,8 @@ class FmuSlave:
                 raise
             except Exception as err:  # fmpy raises a bare Exception for a NULL instance
                 raise OSError(self.first_problem() or str(err)) from None
+            finally:
+                sys.dont_write_bytecode = writes_bytecode
             self.instantiated = True
         self._compile()
         with self._guard("fmi2SetupExperiment"):

@@ -1,0 +1,76 @@
+"""What a run leaves in temporary folders while it loads FMUs: no bytecode of an FMU's
+Python sources (they are unpacked into a folder deleted after the run), and no
+temporary folder for reading a model description (a file does)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+from orchestrator.archive import read_fmu_description
+from tests.ssp_helpers import build_test_fmus, component, connection, write_ssd
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    return build_test_fmus(tmp_path_factory.mktemp("fmus"))
+
+
+def test_a_run_writes_no_bytecode_of_the_fmus_sources(tmp_path: Path, fmus) -> None:
+    """With bytecode caching on (PYTHONPYCACHEPREFIX, as a developer machine may have
+    it), the orchestrator's own modules are cached, but nothing of the FMUs' unpacked
+    sources: without the guard, CoRamp.py and CoGain.py land in the cache under their
+    temporary folder's path, where no later run looks."""
+    folder = tmp_path / "sys"
+    (folder / "resources").mkdir(parents=True)
+    for name in ("CoRamp", "CoGain"):
+        shutil.copy(fmus[name], folder / "resources" / f"{name}.fmu")
+    write_ssd(folder, [component("ramp", "CoRamp"), component("gain", "CoGain")],
+              [connection("ramp.y", "gain.u")], step_size=0.5)
+    prefix = tmp_path / "pycache"
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPYCACHEPREFIX"] = str(prefix)
+    done = subprocess.run([sys.executable, "-m", "orchestrator.cli", str(folder), "-q",
+                           "-o", str(tmp_path / "out.csv")], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    cached = [p.name for p in prefix.rglob("*.pyc")]
+    assert any(name.startswith("master.") for name in cached)  # caching was on
+    assert not [name for name in cached if name.startswith(("CoRamp.", "CoGain."))], cached
+    assert sys.dont_write_bytecode == ("PYTHONDONTWRITEBYTECODE" in os.environ)
+
+
+def test_the_bytecode_setting_is_restored_after_loading(tmp_path: Path, fmus,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    import orchestrator
+
+    folder = tmp_path / "sys"
+    (folder / "resources").mkdir(parents=True)
+    shutil.copy(fmus["CoRamp"], folder / "resources" / "CoRamp.fmu")
+    write_ssd(folder, [component("ramp", "CoRamp")], [], step_size=0.5)
+    monkeypatch.setattr(sys, "dont_write_bytecode", False)
+    orchestrator.simulate(folder, stop_time=0.5)
+    assert sys.dont_write_bytecode is False
+
+
+def test_a_model_description_is_read_without_a_temporary_folder(
+        fmus, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    base = tmp_path / "tmp"
+    base.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(base))
+
+    def no_folder(*args: object, **kwargs: object) -> str:
+        raise AssertionError("a temporary folder was made")
+
+    monkeypatch.setattr(tempfile, "mkdtemp", no_folder)
+    description = read_fmu_description(fmus["CoGain"])
+    assert description.coSimulation.modelIdentifier == "CoGain"
+    assert list(base.iterdir()) == []  # the file is gone too
