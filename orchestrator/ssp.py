@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import functools
 import io
 import math
 import os
@@ -203,10 +204,21 @@ def _label(path: Path) -> str:
     archive (never the temporary folder), else the path itself."""
     package = _PACKAGE.get()
     if package.archive is not None and package.root is not None:
-        with contextlib.suppress(ValueError):
-            member = Path(path).resolve().relative_to(package.root.resolve()).as_posix()
+        member = _member_name(Path(path), package.root)
+        if member is not None:
             return f"{package.archive.name}:{member}"
     return str(path)
+
+
+@functools.lru_cache(maxsize=256)
+def _member_name(path: Path, root: Path) -> str | None:
+    """``path`` relative to ``root`` (both resolved), or None outside it. Cached: every
+    parameter's origin names its file (an arm2 run asks ~140 times for a few paths, and
+    each resolution is a system call per path component)."""
+    try:
+        return path.resolve().relative_to(root.resolve()).as_posix()
+    except ValueError:
+        return None
 
 
 def _where(path: Path, element: etree._Element) -> str:
