@@ -213,8 +213,8 @@ def _label(path: Path) -> str:
 @functools.lru_cache(maxsize=256)
 def _member_name(path: Path, root: Path) -> str | None:
     """``path`` relative to ``root`` (both resolved), or None outside it. Cached: every
-    parameter's origin names its file (an arm2 run asks ~140 times for a few paths, and
-    each resolution is a system call per path component)."""
+    parameter's origin names its file (a system of a hundred parameters asks that many
+    times for a few paths), and each resolution is a system call per path component."""
     try:
         return path.resolve().relative_to(root.resolve()).as_posix()
     except ValueError:
