@@ -119,6 +119,81 @@ def test_a_set_returning_warning_without_a_message_is_counted_as_fmi2set() -> No
                                           "fmi2Set returned fmi2Warning")]
 
 
+# -- FmuSlave's calls of fmpy's ctypes functions: the status codes ---------------------------
+
+def _stepping_slave(status: int, **attrs: Any) -> FmuSlave:
+    """A slave whose fmi2DoStep (the raw ctypes function) returns ``status``."""
+    slave = _slave(initialized=True, fmu=SimpleNamespace(component=None), _true=1, **attrs)
+    slave._step = lambda *args: status
+    return slave
+
+
+def test_a_step_returning_warning_is_logged_and_the_clock_moves_on() -> None:
+    slave = _stepping_slave(1, seconds=2.0)
+    slave.do_step(0.5, 0.25)
+    assert slave.log.entries == [LogEntry(0.5, "warning", "status",
+                                          "fmi2DoStep returned fmi2Warning")]
+    assert slave.time == 0.75 and 2.0 <= slave.seconds < 2.5
+
+
+@pytest.mark.parametrize(("status", "text", "fatal"), [(3, "error", False),
+                                                       (4, "fatal", True)])
+def test_a_step_returning_error_or_fatal_fails_naming_the_call(status: int, text: str,
+                                                               fatal: bool) -> None:
+    slave = _stepping_slave(status, messages=["[error] earlier"])
+    with pytest.raises(SimulationError) as raised:
+        slave.do_step(0.5, 0.25)
+    assert str(raised.value) == (f"component 'gain' failed at t = 0.5 s: "
+                                 f"fmi2DoStep(h = 0.25 s) returned {text}")
+    assert slave.fatal is fatal and slave.time == 0.5
+
+
+@pytest.mark.parametrize(("kept", "after"), [(500, 500), (501, 100)])
+def test_a_chatty_fmus_messages_are_trimmed_before_a_step(kept: int, after: int) -> None:
+    slave = _stepping_slave(0, messages=[f"m{k}" for k in range(kept)])
+    slave.do_step(0.5, 0.25)
+    assert len(slave.messages) == after and slave.messages[-1] == f"m{kept - 1}"
+
+
+@pytest.mark.parametrize("status", [2, 3, 5])
+def test_a_get_or_set_worse_than_warning_fails(status: int) -> None:
+    for call, attribute in (("fmi2Get", "_gets"), ("fmi2Set", "_sets")):
+        slave = _slave(initialized=True, write={"Real": object()})
+        setattr(slave, attribute, [(lambda *args: status, None, None, 1, None)])
+        slave._get_strings = slave._set_strings = []
+        with pytest.raises(SimulationError) as raised:
+            slave.get_values() if call == "fmi2Get" else slave.set_values()
+        name = {2: "discard", 3: "error", 5: "pending"}[status]
+        assert str(raised.value) == (f"component 'gain' failed at t = 0.5 s: {call} "
+                                     f"returned {name}")
+
+
+def test_the_calls_are_fmpys_ctypes_functions(tmp_path, monkeypatch) -> None:
+    """fmpy's fmi2* methods wrap each ctypes function in two Python calls; the slave
+    binds the functions themselves (fmpy 0.3.32 keeps them in ``_functions``)."""
+    from tests.ssp_helpers import build_test_fmus, component, write_ssd
+
+    fmus = build_test_fmus(tmp_path / "fmus")
+    folder = tmp_path / "sys"
+    (folder / "resources").mkdir(parents=True)
+    (folder / "resources" / "CoGain.fmu").write_bytes(fmus["CoGain"].read_bytes())
+    write_ssd(folder, [component("gain", "CoGain")], [], step_size=0.5)
+    seen = []
+    original = FmuSlave._compile
+
+    def compile_and_look(self: FmuSlave) -> None:
+        original(self)
+        raw = self.fmu._functions
+        seen.append((self._step is raw["fmi2DoStep"],
+                     [g[0] is raw["fmi2GetReal"] for g in self._gets if g[3]]))
+
+    monkeypatch.setattr(FmuSlave, "_compile", compile_and_look)
+    import orchestrator
+
+    orchestrator.simulate(folder, stop_time=0.5)
+    assert seen and seen[0][0] and True in seen[0][1]
+
+
 # -- FmuSlave's logger callback and first_problem -------------------------------------------
 
 def test_the_logger_keeps_a_null_message_as_empty_text() -> None:
