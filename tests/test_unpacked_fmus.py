@@ -57,7 +57,18 @@ def test_the_bytecode_setting_is_restored_after_loading(tmp_path: Path, fmus,
     shutil.copy(fmus["CoRamp"], folder / "resources" / "CoRamp.fmu")
     write_ssd(folder, [component("ramp", "CoRamp")], [], step_size=0.5)
     monkeypatch.setattr(sys, "dont_write_bytecode", False)
+    from fmpy.fmi2 import FMU2Slave
+
+    during = []
+    original = FMU2Slave.instantiate
+
+    def instantiate(self, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+        during.append(sys.dont_write_bytecode)  # while the FMU imports its sources
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(FMU2Slave, "instantiate", instantiate)
     orchestrator.simulate(folder, stop_time=0.5)
+    assert during == [True]
     assert sys.dont_write_bytecode is False
 
 
