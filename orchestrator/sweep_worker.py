@@ -223,7 +223,10 @@ _KEPT_LOCK = threading.Lock()
 def kept_system(data: bytes, spec: SweepSpec) -> _KeptSystem:
     """The worker's copy of the system (unpacked on its first case, then kept)."""
     key = hashlib.sha256(spec.digest.encode())  # the system and its parameter sets
-    for _, payload in spec.parameter_sets:
+    for original, payload in spec.parameter_sets:
+        # The client's path too: the kept copy is named after it and the run records
+        # name it (equal bytes at another path are another sweep's file).
+        key.update(hashlib.sha256(original.encode()).digest())
         key.update(hashlib.sha256(payload).digest())
     with _KEPT_LOCK:
         found = _KEPT.get(key.hexdigest())
