@@ -7,7 +7,14 @@ import shutil
 from pathlib import Path
 
 from fmus.build import FmuSource, build_fmu
-from tests.ssp_helpers import TEST_FMUS, build_test_fmus, component, write_ssd
+from tests.ssp_helpers import (
+    TEST_FMUS,
+    build_test_fmus,
+    component,
+    connection,
+    inline_parameters,
+    write_ssd,
+)
 
 SUMMARY_FMU = "CoSummary"
 
@@ -25,6 +32,20 @@ def system_folder(tmp_path: Path, fmus: dict[str, Path]) -> Path:
     (folder / "resources").mkdir(parents=True)
     for path in fmus.values():
         shutil.copy(path, folder / "resources" / path.name)
+    return folder
+
+
+def gain_chain(tmp_path: Path, step_size: float, k: float = 2.0,
+               stop_time: float = 0.2) -> Path:
+    """``ramp -> gain (k) -> integrator`` (CoRamp, CoGain, CoIntegrator) in a folder under
+    ``tmp_path``; the sweep tests' system, whose integrator holds
+    ``x_n = k h^2 n (n + 1) / 2`` after n steps of h."""
+    folder = system_folder(tmp_path, build_test_fmus(tmp_path / "fmus"))
+    write_ssd(folder, [component("ramp", "CoRamp"),
+                       component("gain", "CoGain", bindings=inline_parameters({"k": k})),
+                       component("integrator", "CoIntegrator")],
+              [connection("ramp.y", "gain.u"), connection("gain.y", "integrator.u")],
+              stop_time=stop_time, step_size=step_size)
     return folder
 
 

@@ -21,28 +21,16 @@ from orchestrator import sweep_worker, sweeps
 from orchestrator.cases import Case
 from orchestrator.errors import UsageError
 from tests.ssp_helpers import (
-    build_test_fmus,
-    component,
-    connection,
-    inline_parameters,
-    write_ssd,
     write_ssv,
 )
-from tests.summary_system import system_folder
+from tests.summary_system import gain_chain
 
 H = 0.01
 
 
 @pytest.fixture(scope="module")
 def chain(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    tmp = tmp_path_factory.mktemp("sweep_chain")
-    folder = system_folder(tmp, build_test_fmus(tmp / "fmus"))
-    write_ssd(folder, [component("ramp", "CoRamp"),
-                       component("gain", "CoGain", bindings=inline_parameters({"k": 2.0})),
-                       component("integrator", "CoIntegrator")],
-              [connection("ramp.y", "gain.u"), connection("gain.y", "integrator.u")],
-              stop_time=0.2, step_size=H)
-    return folder
+    return gain_chain(tmp_path_factory.mktemp("sweep_chain"), H)
 
 
 class _Done:

@@ -37,14 +37,9 @@ from orchestrator.sweep_worker import (
 )
 from orchestrator.sweeps import _packed
 from tests.ssp_helpers import (
-    build_test_fmus,
-    component,
-    connection,
-    inline_parameters,
-    write_ssd,
     write_ssv,
 )
-from tests.summary_system import system_folder
+from tests.summary_system import gain_chain
 
 H = 0.01  # s: the chain's communication step
 UNIT_WARNING = ("SystemStructure.ssd:6 connection gain.y -> integrator.u: 'gain.y' has "
@@ -59,14 +54,7 @@ def x_after(n: int, k: float) -> float:
 
 @pytest.fixture(scope="module")
 def chain(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    tmp = tmp_path_factory.mktemp("worker_chain")
-    folder = system_folder(tmp, build_test_fmus(tmp / "fmus"))
-    write_ssd(folder, [component("ramp", "CoRamp"),
-                       component("gain", "CoGain", bindings=inline_parameters({"k": 2.0})),
-                       component("integrator", "CoIntegrator")],
-              [connection("ramp.y", "gain.u"), connection("gain.y", "integrator.u")],
-              stop_time=0.2, step_size=H)
-    return folder
+    return gain_chain(tmp_path_factory.mktemp("worker_chain"), H)
 
 
 @pytest.fixture(scope="module")
