@@ -13,7 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.archive import read_fmu_description
+from orchestrator import archive
+from orchestrator.archive import is_plain_path, private_tempfile, read_fmu_description
 from tests.ssp_helpers import build_test_fmus, component, connection, write_ssd
 
 REPO = Path(__file__).resolve().parents[1]
@@ -85,3 +86,41 @@ def test_a_model_description_is_read_without_a_temporary_folder(
     description = read_fmu_description(fmus["CoGain"])
     assert description.coSimulation.modelIdentifier == "CoGain"
     assert list(base.iterdir()) == []  # the file is gone too
+
+
+def test_a_private_file_is_made_in_the_first_plain_writable_folder(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    odd = tmp_path / "tmp ü"  # not plain: skipped
+    locked, good = tmp_path / "locked", tmp_path / "good"
+    for folder in (odd, locked, good):
+        folder.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(odd))
+    path = private_tempfile("orchestrate_md_", ".xml")
+    try:
+        assert is_plain_path(str(path)) and path.parent != odd
+        assert path.name.startswith("orchestrate_md_") and path.suffix == ".xml"
+        assert path.read_bytes() == b""
+    finally:
+        path.unlink()
+    real_mkstemp = tempfile.mkstemp
+
+    def mkstemp(*args, dir: str, **kwargs):  # noqa: ANN002, ANN003, ANN202, A002
+        if dir == str(locked):
+            raise PermissionError(dir)
+        return real_mkstemp(*args, dir=dir, **kwargs)
+
+    monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+    monkeypatch.setattr(archive, "_plain_bases", lambda: iter([str(locked), str(good)]))
+    path = private_tempfile("p_", ".s")
+    assert path.parent == good and path.name.startswith("p_") and path.suffix == ".s"
+    path.unlink()
+
+
+def test_without_a_plain_folder_the_usual_temporary_folder_is_used(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(archive, "_plain_bases", lambda: iter(()))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    path = private_tempfile("orchestrate_md_", ".xml")
+    assert path.parent == tmp_path and path.name.startswith("orchestrate_md_")
+    assert path.suffix == ".xml" and path.read_bytes() == b""
+    path.unlink()
