@@ -124,3 +124,19 @@ def test_without_a_plain_folder_the_usual_temporary_folder_is_used(
     assert path.parent == tmp_path and path.name.startswith("orchestrate_md_")
     assert path.suffix == ".xml" and path.read_bytes() == b""
     path.unlink()
+
+
+def test_the_plain_folders_are_tried_in_order(tmp_path: Path,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    """$TMPDIR, /tmp, /var/tmp, /dev/shm, the current folder: each if plain and there."""
+    odd = tmp_path / "tmp ü"
+    odd.mkdir()
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(odd))
+    monkeypatch.chdir(work)
+    expected = [base for base in ("/tmp", "/var/tmp", "/dev/shm")
+                if os.path.isdir(base) and os.access(base, os.W_OK | os.X_OK)]
+    assert list(archive._plain_bases()) == [*expected, str(work)]
+    monkeypatch.setattr(tempfile, "tempdir", str(work))
+    assert list(archive._plain_bases()) == [str(work), *expected, str(work)]
