@@ -15,7 +15,10 @@ chooses it, so a sample can be re-run): a large module has more than a thousand
 mutants, each of which runs every test that covers the mutated function, and a sample
 of a few hundred estimates the score within a few points (the binomial 95 % interval
 is printed) in a fraction of the time. ``--mutants NAME...`` re-runs chosen mutants,
-e.g. the survivors of a sample after tests were written for them.
+e.g. the survivors of a sample after tests were written for them. ``--functions
+KEY...`` runs every mutant of the named functions only (``joint_moment``,
+``JointDrive.advance``, or a module prefix such as ``orchestrator.teardown.`` for a whole
+file; see :func:`function_key`), chosen from the mutants mutmut generated.
 
 mutmut is an optional dependency: ``pip install -e ".[mutation]"``. Its score is the
 share of mutants that a test kills among those that some test covers.
@@ -88,6 +91,29 @@ def _by_module(names: list[str]) -> dict[str, list[str]]:
     return groups
 
 
+def function_key(key: str) -> str:
+    """The part of a mutmut 3 mutant name that marks the mutants of function ``key``.
+
+    mutmut names a mutant of function ``f`` ``module.x_f__mutmut_N`` and one of method
+    ``C.m`` ``module.xǁCǁm__mutmut_N``: ``"f"`` becomes ``"x_f__mutmut_"`` and ``"C.m"``
+    ``"xǁCǁm__mutmut_"``. A key that already is such a fragment (it starts with ``x_``
+    or holds ``ǁ``) or that ends with a dot (a module prefix, ``orchestrator.teardown.``)
+    is used as it is.
+    """
+    if key.startswith("x_") or "\u01c1" in key or key.endswith("."):
+        return key
+    if "." in key:
+        owner, method = key.rsplit(".", 1)
+        return f"x\u01c1{owner}\u01c1{method}__mutmut_"
+    return f"x_{key}__mutmut_"
+
+
+def of_functions(names: list[str], keys: list[str]) -> list[str]:
+    """The mutants among ``names`` whose name contains one of ``keys``' fragments."""
+    fragments = [function_key(key) for key in keys]
+    return [name for name in names if any(fragment in name for fragment in fragments)]
+
+
 def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
     """Wilson score interval of a binomial proportion (95 % for ``z = 1.96``)."""
     if trials == 0:
@@ -101,12 +127,15 @@ def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float
 
 def run(sources: list[str], tests: list[str], keep: bool = False,
         max_children: int = 2, sample: int | None = None, seed: int = 0,
-        mutants: list[str] | None = None, deselect: list[str] | None = None) -> int:
+        mutants: list[str] | None = None, deselect: list[str] | None = None,
+        functions: list[str] | None = None) -> int:
     """Mutate ``sources`` (paths relative to the repository), run ``tests``; print the
     score and the surviving mutants. Returns the number of survivors.
 
     With ``sample``, only that many mutants of each file, drawn uniformly with ``seed``,
-    are run; with ``mutants`` (names or fnmatch patterns), only those."""
+    are run; with ``mutants`` (names or fnmatch patterns), only those; with
+    ``functions`` (keys of :func:`function_key`), every mutant of those functions (and
+    ``mutants``, if given too)."""
     if importlib.util.find_spec("mutmut") is None:
         raise SystemExit("mutmut is not installed: pip install -e \".[mutation]\"")
     # ``python -c``, not the ``mutmut`` script: the interpreter then puts the current
@@ -136,6 +165,15 @@ def run(sources: list[str], tests: list[str], keep: bool = False,
         subprocess.run([*mutmut, "run", "--max-children", str(max_children),
                         "no-such-mutant"], cwd=scratch, check=False, env=env,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        if functions:
+            every = _mutant_names(scratch)
+            picked = of_functions(every, functions)
+            if not picked:
+                raise SystemExit(f"no mutant of {' '.join(functions)} among the "
+                                 f"{len(every)} generated")
+            for key in functions:
+                print(f"{key}: {len(of_functions(every, [key]))} mutants")
+            chosen.extend(name for name in picked if name not in chosen)
         if sample is not None and not chosen:
             every = _mutant_names(scratch)
             draw = random.Random(seed)
@@ -190,11 +228,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="seed of the sample")
     parser.add_argument("--mutants", nargs="+", help="run only these mutants (names or "
                         "patterns, e.g. the survivors of an earlier run)")
+    parser.add_argument("--functions", nargs="+", help="run every mutant of these "
+                        "functions only (f, Class.method, or a module prefix ending "
+                        "with a dot)")
     parser.add_argument("--deselect", nargs="+", default=[], help="test node ids to leave "
                         "out (tests whose limits the instrumented copy exceeds)")
     args = parser.parse_args(argv)
     run(args.sources, args.tests, args.keep, args.max_children, args.sample, args.seed,
-        args.mutants, args.deselect)
+        args.mutants, args.deselect, args.functions)
     return 0
 
 
