@@ -123,7 +123,8 @@ def test_a_set_returning_warning_without_a_message_is_counted_as_fmi2set() -> No
 
 def _stepping_slave(status: int, **attrs: Any) -> FmuSlave:
     """A slave whose fmi2DoStep (the raw ctypes function) returns ``status``."""
-    slave = _slave(initialized=True, fmu=SimpleNamespace(component=None), _true=1, **attrs)
+    attrs.setdefault("fmu", SimpleNamespace(component=None))
+    slave = _slave(initialized=True, _true=1, **attrs)
     slave._step = lambda *args: status
     return slave
 
@@ -192,6 +193,72 @@ def test_the_calls_are_fmpys_ctypes_functions(tmp_path, monkeypatch) -> None:
 
     orchestrator.simulate(folder, stop_time=0.5)
     assert seen and seen[0][0] and True in seen[0][1]
+
+
+class _StatusFMU:
+    """fmi2GetRealStatus / fmi2GetBooleanStatus as a discarding FMU answers them."""
+
+    component = None
+
+    def __init__(self, last_time: float | None, terminated: bool) -> None:
+        self.last_time, self.terminated = last_time, terminated
+
+    def getRealStatus(self, kind: int) -> float:  # noqa: N802
+        if self.last_time is None:
+            raise FMICallException("fmi2GetRealStatus", ERROR)
+        return self.last_time
+
+    def getBooleanStatus(self, kind: int) -> bool:  # noqa: N802
+        return self.terminated
+
+
+def _discarding_slave(tool: str, last_time: float | None, terminated: bool) -> FmuSlave:
+    slave = _stepping_slave(2, fmu=_StatusFMU(last_time, terminated),
+                            component=SimpleNamespace(model=SimpleNamespace(
+                                generationTool=tool)))
+    return slave
+
+
+def test_a_discard_with_termination_asks_to_end_at_the_last_successful_time() -> None:
+    from orchestrator.errors import TerminationRequest
+
+    slave = _discarding_slave("Reference-FMUs", 0.6, True)
+    with pytest.raises(TerminationRequest) as raised:
+        slave.do_step(0.5, 0.25)
+    assert (raised.value.component, raised.value.time) == ("gain", 0.6)
+
+
+def test_a_discard_without_termination_fails_at_the_step_start_if_no_time_is_known() -> None:
+    slave = _discarding_slave("Reference-FMUs", None, False)
+    with pytest.raises(SimulationError) as raised:
+        slave.do_step(0.5, 0.25)
+    assert str(raised.value) == (
+        "component 'gain' failed at t = 0.5 s: fmi2DoStep(h = 0.25 s): returned discard "
+        "without fmi2Terminated: the step was not completed (last successful time 0.5 s) "
+        "and this fixed-step master cannot retry a shorter one")
+
+
+def test_a_pythonfmu_refusal_is_reported_with_what_the_fmu_logged() -> None:
+    slave = _discarding_slave("PythonFMU 0.7.0", 0.5, True)
+    slave.messages = ["[error] earlier"]
+    slave._step = lambda *args: (slave.messages.append("[error] joint limit"), 2)[1]
+    with pytest.raises(SimulationError) as raised:
+        slave.do_step(0.5, 0.25)
+    assert str(raised.value) == ("component 'gain' failed at t = 0.5 s: fmi2DoStep(h = "
+                                 "0.25 s) returned discard: [error] joint limit")
+
+
+def test_an_os_error_of_the_step_call_names_the_step() -> None:
+    slave = _stepping_slave(0)
+
+    def broken(*args: Any) -> int:
+        raise OSError("exception: access violation")
+
+    slave._step = broken
+    with pytest.raises(SimulationError) as raised:
+        slave.do_step(0.5, 0.25)
+    assert str(raised.value) == ("component 'gain' failed at t = 0.5 s: fmi2DoStep(h = "
+                                 "0.25 s): exception: access violation")
 
 
 # -- FmuSlave's logger callback and first_problem -------------------------------------------
