@@ -261,6 +261,55 @@ def test_an_os_error_of_the_step_call_names_the_step() -> None:
                                  "0.25 s): exception: access violation")
 
 
+class _InstantiatingFMU:
+    """fmpy's FMU2Slave as instantiate() sees it: a NULL instance raises a bare
+    Exception (``problem``), else the instance exists and setupExperiment is recorded."""
+
+    component = None
+
+    def __init__(self, problem: str | None = None, logged: list[str] | None = None) -> None:
+        self.problem, self.logged, self.calls = problem, logged, []
+        self._functions = {name: (lambda *args: 0) for name in (
+            "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2SetReal",
+            "fmi2SetInteger", "fmi2SetBoolean", "fmi2DoStep")}
+
+    def instantiate(self, **kwargs: Any) -> None:
+        if self.problem is not None:
+            if self.logged is not None:
+                self.logged.append("[error] cannot open resources/table.csv")
+            raise Exception(self.problem)  # noqa: TRY002 - fmpy's own kind
+
+    def setupExperiment(self, **kwargs: Any) -> None:  # noqa: N802
+        self.calls.append(kwargs)
+
+
+def test_an_instance_that_cannot_be_made_names_what_the_fmu_logged() -> None:
+    slave = _slave(_callbacks=None, read={}, write={})
+    slave.fmu = _InstantiatingFMU("Failed to instantiate model", slave.messages)
+    with pytest.raises(InitializationError) as raised:
+        slave.instantiate(0.0, 1.0)
+    assert str(raised.value) == ("component 'gain' failed to initialize: fmi2Instantiate: "
+                                 "[error] cannot open resources/table.csv")
+    assert slave.instantiated is False
+
+
+def test_an_instance_that_cannot_be_made_without_a_message_gives_fmpys() -> None:
+    slave = _slave(_callbacks=None, read={}, write={})
+    slave.fmu = _InstantiatingFMU("Failed to instantiate model")
+    with pytest.raises(InitializationError) as raised:
+        slave.instantiate(0.0, 1.0)
+    assert str(raised.value) == ("component 'gain' failed to initialize: fmi2Instantiate: "
+                                 "Failed to instantiate model")
+
+
+def test_a_made_instance_is_marked_and_set_up_for_the_experiment() -> None:
+    slave = _slave(_callbacks=None, read={}, write={})
+    slave.fmu = _InstantiatingFMU()
+    slave.instantiate(0.5, 2.0)
+    assert slave.instantiated is True and slave.time == 0.5
+    assert slave.fmu.calls == [{"startTime": 0.5, "stopTime": 2.0}]
+
+
 # -- FmuSlave's logger callback and first_problem -------------------------------------------
 
 def test_the_logger_keeps_a_null_message_as_empty_text() -> None:
