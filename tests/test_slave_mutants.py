@@ -310,6 +310,24 @@ def test_a_made_instance_is_marked_and_set_up_for_the_experiment() -> None:
     assert slave.fmu.calls == [{"startTime": 0.5, "stopTime": 2.0}]
 
 
+def test_a_failed_set_names_what_the_fmu_logged_during_it_and_counts_its_time() -> None:
+    slave = _slave(initialized=True, seconds=2.0, write={"Real": object()},
+                   messages=["[warning] earlier, not this call"])
+
+    def set_real(*args: Any) -> int:
+        time.sleep(0.001)
+        slave.messages.append("[error] value out of range")
+        return ERROR
+
+    slave._sets = [(set_real, None, None, 1, None)]
+    slave._set_strings = []
+    with pytest.raises(SimulationError) as raised:
+        slave.set_values()
+    assert str(raised.value) == ("component 'gain' failed at t = 0.5 s: fmi2Set returned "
+                                 "error: [error] value out of range")
+    assert 2.001 <= slave.seconds < 2.5  # 2 s before, plus the call (>= 1 ms)
+
+
 # -- FmuSlave's logger callback and first_problem -------------------------------------------
 
 def test_the_logger_keeps_a_null_message_as_empty_text() -> None:
