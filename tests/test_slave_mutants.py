@@ -328,6 +328,25 @@ def test_a_failed_set_names_what_the_fmu_logged_during_it_and_counts_its_time() 
     assert 2.001 <= slave.seconds < 2.5  # 2 s before, plus the call (>= 1 ms)
 
 
+def test_a_get_returning_warning_is_counted_as_fmi2get() -> None:
+    slave = _slave(read={"Real": object()})
+    slave._gets = [(lambda *args: 1, None, None, 1, None)]
+    slave._get_strings = []
+    slave.get_values()
+    assert slave.log.entries == [LogEntry(0.5, "warning", "status",
+                                          "fmi2Get returned fmi2Warning")]
+
+
+def test_a_refused_experiment_setup_is_named() -> None:
+    slave = _slave(_callbacks=None, read={}, write={})
+    slave.fmu = _InstantiatingFMU()
+    slave.fmu.setupExperiment = _fail("fmi2SetupExperiment")
+    with pytest.raises(InitializationError) as raised:
+        slave.instantiate(0.0, 1.0)
+    assert str(raised.value) == ("component 'gain' failed to initialize: "
+                                 "fmi2SetupExperiment returned error")
+
+
 # -- FmuSlave's logger callback and first_problem -------------------------------------------
 
 def test_the_logger_keeps_a_null_message_as_empty_text() -> None:
