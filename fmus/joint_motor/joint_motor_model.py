@@ -488,6 +488,23 @@ class ExactStepper:
         ]
 
 
+def _recurring(stepper: ExactStepper, kept: OrderedDict, key: float, h: float,
+               compute: Callable[[float], Any]) -> tuple[Any, float | None]:
+    """An entry for a hold of ``h`` s and the key under which later holds of the same
+    rounded duration get it (``period_key``; None for a fragment).
+
+    ``kept`` is one of ``stepper.period_caches()`` and ``key`` is ``round(h, 15)``:
+    an entry found there is moved to the end, as ``ExactStepper._kept`` does on its
+    first lookup; otherwise ``compute(h)`` (``matrices`` or ``ramp``) decides.
+    """
+    found = kept.get(key)
+    if found is not None:
+        kept.move_to_end(key)
+        return found, key
+    found = compute(h)
+    return found, stepper.period_key(h, found)
+
+
 @dataclass(frozen=True)
 class DriveGains:
     """State feedback with integral action, U = U_ff + Kθ eθ + Kω eω + Ki ei + KI ∫eθ.
@@ -1058,29 +1075,19 @@ class JointDrive:
                 # Whole periods repeat: while the rounded duration stays that of the
                 # hold in the locals, ExactStepper would return that very hold (and it is
                 # already its cache's most recent entry), so it is not asked again.
-                # A new rounded duration of a kept whole period: _kept's hit, inlined.
+                # A new rounded duration: _recurring (the hit path of _kept).
                 key = round(span, 15)
                 if key != held_key:
-                    hold = kept_holds.get(key)
-                    if hold is None:
-                        hold = stepper.matrices(span)
-                        held_key = stepper.period_key(span, hold)
-                    else:
-                        kept_holds.move_to_end(key)
-                        held_key = key
+                    hold, held_key = _recurring(stepper, kept_holds, key, span,
+                                                stepper.matrices)
                     if hold is not held:
                         held = hold
                         (p00, p01, p02), (p10, p11, p12), (p20, p21, p22) = hold[0]
                         (g00, g01), (g10, g11), (g20, g21) = hold[1]
                 if varying:
                     if key != ramp_key:
-                        columns = kept_ramps.get(key)
-                        if columns is None:
-                            columns = stepper.ramp(span)
-                            ramp_key = stepper.period_key(span, columns)
-                        else:
-                            kept_ramps.move_to_end(key)
-                            ramp_key = key
+                        columns, ramp_key = _recurring(stepper, kept_ramps, key, span,
+                                                       stepper.ramp)
                         if columns is not ramp_held:
                             ramp_held = columns
                             (r0, r1, r2), (s0, s1, s2) = columns
