@@ -537,6 +537,11 @@ def write_report(ssp_path: Path, out: Path, *, quick: bool = False) -> Path:
     with _parameter_folder(ssp_path) as folder:
         paper_set = folder / "paper_openloop.ssv"
         open_loop, analysis = _run_open_loop(ssp_path, paper_set, quick)
+        # The friction and balancers calibrated against ADAMS (docs/parameters.md).
+        adams = _simulate(ssp_path, "adams", stop_time=stop,
+                          overrides=(("planner.order", "5"),),
+                          parameter_sets=(folder / "adams.ssv",),
+                          variables=[f"{j}.force" for j in JOINTS])
 
     _fig_open_loop(open_loop, analysis, figures / FIGURES[0])
     _fig_trajectories(quintic, cubic, figures / FIGURES[1])
@@ -547,7 +552,7 @@ def write_report(ssp_path: Path, out: Path, *, quick: bool = False) -> Path:
     lines = _header(ssp_path, quintic, cubic, seq, open_loop, quick)
     lines += _section_open_loop(open_loop, analysis, paper_set.name)
     lines += _section_trajectories(quintic, cubic, times, via)
-    loads = _section_loads(quintic, cubic)
+    loads = _section_loads(quintic, cubic, adams, times)
     lines += loads[0]
     lines += _section_end_effector(quintic, times, via)
     table2 = _section_tilt(quintic, cubic, seq, times, via, seq_times)
@@ -746,7 +751,16 @@ def _section_trajectories(quintic: Run, cubic: Run, times: list[float],
     return lines
 
 
-def _section_loads(quintic: Run, cubic: Run) -> tuple[list[str], dict[str, Any]]:
+def _own_move_peak(run: Run, joint: str, times: list[float]) -> float:
+    """Peak |force| of ``joint`` during its own Table-1 segment (rotation and stretch
+    the first, lateral the second, vertical the third)."""
+    k = {"rotation": 0, "stretch": 0, "lateral": 1, "vertical": 2}[joint]
+    inside = (run.t > times[k]) & (run.t <= times[k + 1])
+    return float(np.max(np.abs(run.col(f"{joint}.force")[inside])))
+
+
+def _section_loads(quintic: Run, cubic: Run, calibrated: Run, times: list[float]
+                   ) -> tuple[list[str], dict[str, Any]]:
     lines = [SECTIONS[2], ""]
     lines.append(
         "`<joint>.force` is the drive's joint-side load K_M·i/k (N·m for the rotation, N "
@@ -784,6 +798,33 @@ def _section_loads(quintic: Run, cubic: Run) -> tuple[list[str], dict[str, Any]]
                      "paper: ADAMS peak", "ours: peak motor torque K_M·i [N·m] q / c",
                      "paper: motor capacity [N·m]", "ours: use of capacity",
                      "ours: peak |U| over every servo sample [V] q / c"], rows)
+    lines.append(
+        "The physical set has no friction and no balancer (the paper gives neither). The "
+        "`adams` set (`docs/parameters.md`) is their calibration against the ADAMS peaks: "
+        "one Coulomb coefficient `friction_mu` = "
+        f"{_g(calibrated.params['lateral.friction_mu'], 2)} of the guides' normal forces "
+        "(the weights the lateral and vertical joints move) and balancers carrying "
+        f"{100 * calibrated.params['stretch.counterbalance']:.1f} % of the stretch's and "
+        f"{100 * calibrated.params['rotation.counterbalance']:.0f} % of the rotation's gravity "
+        "load. Peak |force| during each joint's own move (quintic):")
+    lines.append("")
+    rows = []
+    for j in JOINTS:
+        adams_peak = PAPER["adams_peak"][j] * (1e-3 if j == "rotation" else 1.0)
+        plain = _own_move_peak(quintic, j, times)
+        fitted = _own_move_peak(calibrated, j, times)
+        facts[j]["own_physical"], facts[j]["own_adams"] = plain, fitted
+        rows.append([j, f"{_g(plain)} {FORCE_UNIT[j]}", f"{_g(fitted)} {FORCE_UNIT[j]}",
+                     f"{_g(adams_peak)} {FORCE_UNIT[j]}",
+                     f"{100 * (fitted / adams_peak - 1):+.1f} %"])
+    lines += _table(["joint", "ours: physical set", "ours: `adams` set", "paper: ADAMS peak",
+                     "`adams` set vs ADAMS"], rows)
+    lines.append(
+        "Not modelled, so absorbed by the calibrated coefficient (far above a real guide's "
+        "0.002–0.2): the guides' moment loads, the inertial forces and the coupling from "
+        "the rotation and stretch the paper names. The rotation's ADAMS load is below even "
+        "the inertia torque of its move, which no balance removes.")
+    lines.append("")
     lr = quintic.col("body.load.rotation")
     ls = quintic.col("body.load.stretch")
     k = int(np.argmax(np.abs(lr)))
@@ -1041,12 +1082,14 @@ def _section_discussion(quintic: Run, cubic: Run, analysis: list[OpenLoopJoint],
         "not publish. Our stretch load is the weight component along the arm, up to "
         f"{_g(loads['stretch_load_peak'])} N with the arm vertical, against ADAMS "
         f"{_g(loads['stretch']['adams'])} N, which the paper says is mainly *friction*. Our "
-        "lateral and vertical drives feel only inertia (no friction or coupling model), "
+        "lateral and vertical drives feel only inertia in the physical set (no friction), "
         f"{_g(loads['lateral']['peak_q'], 3)} N and {_g(loads['vertical']['peak_q'], 3)} N, "
         f"against ADAMS {_g(loads['lateral']['adams'])} N and "
         f"{_g(loads['vertical']['adams'])} N, which the paper attributes to friction and "
-        "to coupling from the rotation and stretch. The paper's conclusion — every motor's "
-        "capacity exceeds the required torque — " + (
+        "to coupling from the rotation and stretch; the `adams` set's friction reproduces "
+        f"them ({_g(loads['lateral']['own_adams'], 4)} N and "
+        f"{_g(loads['vertical']['own_adams'], 4)} N) with one effective coefficient. "
+        "The paper's conclusion — every motor's capacity exceeds the required torque — " + (
             "holds for our loads too (table in §3), including the cubic plan."
             if within else "does **not** hold for our loads (table in §3)."))
     lines.append("")

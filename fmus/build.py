@@ -75,7 +75,8 @@ class FmuSource:
 
 # The joint motor's runtime modules, split by concept (fmus/joint_motor/readme.md).
 JOINT_MOTOR_MODULES = ("joint_motor_slave", "joint_motor_model", "joint_motor_plant",
-                       "joint_motor_energy", "joint_motor_control", "joint_motor_limits")
+                       "joint_motor_energy", "joint_motor_control", "joint_motor_limits",
+                       "joint_motor_friction")
 
 FMU_SOURCES: dict[str, FmuSource] = {
     # One model source, two FMUs: the joint kind fixes the units of the joint side.

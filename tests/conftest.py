@@ -22,6 +22,7 @@ SHARED_MODULES = {"arm2_fmi": "fmus.common.arm2_fmi",
                   "joint_motor_energy": "fmus.joint_motor.joint_motor_energy",
                   "joint_motor_control": "fmus.joint_motor.joint_motor_control",
                   "joint_motor_limits": "fmus.joint_motor.joint_motor_limits",
+                  "joint_motor_friction": "fmus.joint_motor.joint_motor_friction",
                   "joint_motor_model": "fmus.joint_motor.joint_motor_model",
                   "body_tilt_model": "fmus.body_tilt.body_tilt_model",
                   "quintic_planner_model": "fmus.quintic_planner.quintic_planner_model"}

@@ -44,6 +44,9 @@ MEASURED: dict[str, float] = {
     "JointMotor_servo_ref.csv": 9.74e-11,      # U_applied
     "JointMotor_governed_in.csv": 1.41e-15,    # q_ref
     "JointMotor_governed_ref.csv": 2.23e-12,   # U_applied
+    # Written with these very versions (identical when regenerated).
+    "JointMotor_friction_in.csv": 0.0,
+    "JointMotor_friction_ref.csv": 0.0,
 }
 #: The ``.opt`` sidecars were measured identical (their numbers are the scripts' tables
 #: and ``tolerance_for`` of them); a number may still move by the rounding of its file.

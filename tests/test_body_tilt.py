@@ -488,6 +488,8 @@ def test_fmu_interface_and_dependencies(body_fmu):
         "tau_load_rate.stretch": {"rotation.q", "rotation.qd"},
         "tau_load_acc.rotation": pose | velocities | accelerations,
         "tau_load_acc.stretch": {"rotation.q", "rotation.qd", "rotation.qdd"},
+        "normal_force.rotation": set(), "normal_force.stretch": {"rotation.q"},
+        "normal_force.lateral": set(), "normal_force.vertical": set(),
     }
     units = {n: v.unit for n, v in variables.items()}
     assert units["tau_load_rate.rotation"] == "N.m/s"

@@ -192,7 +192,8 @@ def test_arm2_archive_is_reproducible_and_valid(arm2_ssp: Path, tmp_path: Path) 
     system = check(arm2_ssp)
     assert set(system.components) == {"planner", "rotation", "stretch", "lateral",
                                       "vertical", "body"}
-    assert len(system.connections) == 45  # 30 + 15 derivative signals (second order)
+    # 30 + 15 derivative signals (second order) + 4 normal forces (friction)
+    assert len(system.connections) == 49
     # every parameter of every component that the physical set names is bound
     bound = {(a.component, a.variable) for a in system.assignments}
     for joint in ("rotation", "stretch", "lateral", "vertical"):

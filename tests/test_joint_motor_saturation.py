@@ -361,10 +361,13 @@ def test_joint_side_variables_carry_the_joint_unit(fmu_dir: Path, model: str) ->
     description = read_model_description(str(fmu_dir / f"{model}.fmu"))
     units = {v.name: v.unit for v in description.modelVariables}
     assert tuple(units[name] for name in JOINT_SIDE) == EXPECTED_UNITS[model]
-    # Every other Real variable has a unit too (the revolute k = rad/rad is a ratio).
+    # Every other Real variable has a unit too but the ratios: the revolute k = rad/rad,
+    # the friction coefficient, stiction ratio, counterbalance share, screw efficiency.
     unitless = {v.name for v in description.modelVariables
                 if v.type == "Real" and v.unit is None}
-    assert unitless == ({"k"} if model.endswith("Revolute") else set())
+    ratios = {"friction_mu", "stiction_ratio", "counterbalance"}
+    assert unitless == (ratios | {"k"} if model.endswith("Revolute")
+                        else ratios | {"screw_efficiency"})
     assert units["saturation_time"] == "s"
 
 
@@ -381,6 +384,7 @@ def test_summary_lists_saturation_and_peak_error(slave_modules: None) -> None:
                               "peak_i": ("final", "peak |i|"),
                               "E_electrical": ("final", "electrical energy"),
                               "E_mechanical": ("final", "mechanical work"),
+                              "E_friction": ("final", "friction loss"),
                               "peak_tracking_error": ("final", "peak tracking error")}
 
 

@@ -48,6 +48,11 @@ ATOMS: dict[str, tuple[dict[str, int], float]] = {
 DIMENSIONLESS: dict[tuple[str, str], str] = {
     ("BodyTilt", "k_rotation"): "shaft torque per joint torque, N.m/N.m",
     ("JointMotorRevolute", "k"): "joint angle per motor angle, rad/rad",
+    **{(model, name): reason for model in ("JointMotorRevolute", "JointMotorPrismatic")
+       for name, reason in (("friction_mu", "friction coefficient, N/N"),
+                            ("stiction_ratio", "static over kinetic friction, N/N"),
+                            ("counterbalance", "share of the load, N.m/N.m"))},
+    ("JointMotorPrismatic", "screw_efficiency"): "power out over power in, W/W",
 }
 _FACTOR = re.compile(r"^([A-Za-z]+)(-?\d+)?$")
 

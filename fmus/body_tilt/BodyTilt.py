@@ -17,6 +17,7 @@ from body_tilt_model import (
     end_effector,
     gravity_load_derivatives,
     gravity_loads,
+    normal_forces,
 )
 from pythonfmu import DefaultExperiment
 
@@ -148,6 +149,15 @@ class BodyTilt(Arm2Slave):
         self.declare("tau_load.stretch", out, unit="N.m", depends_on=("rotation.q",),
                      getter=lambda: self._pose(6),
                      description="Gravity load torque at the stretch motor shaft")
+        across = {"rotation": "the rotation bearing (the weight of arm and hand)",
+                  "stretch": "the stretch guide ((m_arm + m_hand) g |cos(theta2)|)",
+                  "lateral": "the lateral guide (the weight of arm and hand)",
+                  "vertical": "the vertical joint's guide (the hand's weight)"}
+        for index, (joint, what) in enumerate(across.items(), start=7):
+            self.declare(f"normal_force.{joint}", out, unit="N",
+                         depends_on=("rotation.q",) if joint == "stretch" else (),
+                         getter=lambda index=index: self._pose(index),
+                         description=f"Normal force on {what}, for its Coulomb friction")
         rates = ("rotation.q", "rotation.qd", "stretch.q", "stretch.qd")
         self.declare("tau_load_rate.rotation", out, unit="N.m/s", depends_on=rates,
                      getter=lambda: self._rates(0),
@@ -225,7 +235,8 @@ class BodyTilt(Arm2Slave):
 
     def _pose(self, index: int) -> float:
         """Direct output ``index`` of (end.x, end.y, end.z, load.rotation, load.stretch,
-        tau_load.rotation, tau_load.stretch), all computed once per pose.
+        tau_load.rotation, tau_load.stretch, normal_force.rotation, .stretch, .lateral,
+        .vertical), all computed once per pose.
 
         Before initialization ends the parameters may still change: nothing is kept.
         """
@@ -238,7 +249,8 @@ class BodyTilt(Arm2Slave):
             # shaft_torques(params, theta2, d3), without computing the loads again.
             values = (*end_effector(theta2, d3, source["lateral_q"], source["vertical_q"]),
                       *loads,
-                      params.k_rotation * loads[0], params.k_stretch * loads[1])
+                      params.k_rotation * loads[0], params.k_stretch * loads[1],
+                      *normal_forces(params, theta2))
             if self.model is not None:
                 self._pose_outputs = values
         return values[index]

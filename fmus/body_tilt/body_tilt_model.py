@@ -23,6 +23,8 @@ d4 = vertical (the hand's travel along Y) [m].
   enter. M_trim is ΣM in the initial pose at rest.
 * Inclinometer, first-order lag: T_sensor tilt' = slope_deg + φ·180/π − tilt.
 
+* Normal forces of the joints' bearing and guides (:func:`normal_forces`), for the
+  drives' Coulomb friction.
 * Load rates and accelerations (published so that a drive can extrapolate its load
   over a step): the first and second time derivatives of the gravity loads from the
   joint positions, velocities and accelerations.
@@ -201,6 +203,22 @@ def gravity_loads(params: BodyParameters, theta2: float, d3: float) -> tuple[flo
     rotation = params.g * math.cos(theta2) * lever
     stretch = (params.m_arm + params.m_hand) * params.g * math.sin(theta2)
     return rotation, stretch
+
+
+def normal_forces(params: BodyParameters, theta2: float
+                  ) -> tuple[float, float, float, float]:
+    """Normal forces [N] the joints' bearing and guides carry from the weight of what
+    they move (rotation, stretch, lateral, vertical), for their Coulomb friction.
+
+    The weight components across each joint's axis, at rest: the rotation bearing and
+    the lateral guide (axes horizontal) carry the whole weight of arm and hand, the
+    stretch guide its component across the arm, (m_arm + m_hand) g |cos θ2|, and the
+    vertical joint (the hand's travel along the line, horizontal) the hand's weight.
+    The moments the guides also carry (the arm is cantilevered) and the inertial
+    forces are not included: a calibrated friction coefficient absorbs them.
+    """
+    weight = (params.m_arm + params.m_hand) * params.g
+    return weight, weight * abs(math.cos(theta2)), weight, params.m_hand * params.g
 
 
 def gravity_load_derivatives(params: BodyParameters, theta2: float, theta2_d: float,

@@ -2,7 +2,7 @@
 
 The motor of :mod:`joint_motor_model`, state x = [θ, ω, i]:
 
-    P * dω/dt = K_M * i - l(s)          (l = Q + τ_load, the load torque at the shaft)
+    P * dω/dt = K_M * i - B * ω - l(s)  (l = Q + τ_load, the load torque at the shaft)
     L * di/dt = U - R * i - K_a * ω
 
 Over a hold of ``h`` seconds the voltage ``U`` is constant and the load follows
@@ -19,6 +19,8 @@ form z0ᵀ G z0 with a symmetric 6×6 matrix G that depends only on the motor an
     i·ω          ∫₀ʰ i(s) ω(s) ds         [A·rad]     times K_a: back-EMF work, times
                                                       K_M: electromagnetic work [J]
     load work    ∫₀ʰ l(s) ω(s) ds         [J]         work done on the load
+    ω²           ∫₀ʰ ω(s)² ds             [rad²/s]    times B: viscous friction loss
+                                                      (computed only for B > 0)
 
 :class:`EnergyForms` keeps each as its 21 upper-triangle coefficients c_jk (j <= k, in
 the order of :data:`PAIRS`), off-diagonal ones already doubled, so that the integral is
@@ -29,7 +31,7 @@ In continuous time the integrals satisfy, exactly, the two balances that the dri
 checks (multiply the current equation by i, the speed equation by ω, integrate):
 
     electrical:  ∫U i  = R ∫i² + K_a ∫iω + L (i(h)² − i0²)/2
-    mechanical:  K_M ∫iω = P (ω(h)² − ω0²)/2 + ∫l ω
+    mechanical:  K_M ∫iω = P (ω(h)² − ω0²)/2 + ∫l ω + B ∫ω²
 
 with i(h), ω(h) the end state of the hold (:func:`joint_motor_model.hold_matrices`,
 :func:`joint_motor_model.load_columns`). Evaluated in double precision with
@@ -105,7 +107,8 @@ _ZEROS: Coefficients = (0.0,) * 21
 
 @dataclass(frozen=True, slots=True)
 class EnergyForms:
-    """The four energy integrals of one hold as quadratic forms of z0.
+    """The energy integrals of one hold (four, and ω² with viscous friction) as
+    quadratic forms of z0.
 
     Each attribute holds the 21 coefficients c_jk (j <= k, order of :data:`PAIRS`) of
     a form: the integral is Σ_{j<=k} c_jk z_j z_k with z = [ω0, i0, U, l0, r, a] in
@@ -125,6 +128,9 @@ class EnergyForms:
         ∫₀ʰ i ω ds [A·rad] (times K_a: back-EMF work, times K_M: electromagnetic work).
     load_work : tuple of float
         ∫₀ʰ l ω ds [J], the work done on the load (l = Q + τ_load).
+    speed_squared : tuple of float
+        ∫₀ʰ ω² ds [rad²/s] (times B: the viscous friction loss [J]); all zero for a
+        motor without viscous friction, for which it is not computed.
     """
 
     h: float
@@ -132,12 +138,13 @@ class EnergyForms:
     current_squared: Coefficients
     current_speed: Coefficients
     load_work: Coefficients
+    speed_squared: Coefficients = _ZEROS
     _fast4: tuple[float, ...] = field(init=False, repr=False, compare=False)
     _fast6: tuple[float, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         forms = (self.electrical, self.current_squared, self.current_speed, self.load_work)
-        if any(len(form) != 21 for form in forms):
+        if any(len(form) != 21 for form in (*forms, self.speed_squared)):
             raise ValueError("each form needs 21 coefficients")
         for form, kept in ((self.electrical, _ELECTRICAL_PAIRS), (self.load_work, _LOAD_PAIRS)):
             if any(form[_INDEX[p]] != 0.0 for p in PAIRS if p not in kept):
@@ -217,6 +224,12 @@ class EnergyForms:
             + l * (p33 * l + p34 * r + p35 * a) + r * (p44 * r + p45 * a) + p55 * a * a,
         )
 
+    def speed_integral(self, w: float, i: float, U: float, l: float,  # noqa: E741
+                       r: float = 0.0, a: float = 0.0) -> float:
+        """∫₀ʰ ω² ds [rad²/s] for one start state and input (arguments as
+        :meth:`evaluate`): times B, the viscous friction loss of the hold."""
+        return quadratic6(self.speed_squared, w, i, U, l, r, a)
+
 
 def quadratic4(c: Coefficients, w: float, i: float, U: float,
                l: float) -> float:  # noqa: E741
@@ -269,14 +282,16 @@ def quadratic6(c: Coefficients, w: float, i: float, U: float,
 
 def panel_count(params: MotorParameters, h: float) -> int:
     """Panels of the composite rule for a hold of ``h`` s: the fewest with
-    rate · length <= :data:`PANEL_BOUND`, rate = R/L + sqrt(K_M K_a / (P L)) [1/s]
-    (at least one)."""
-    rate = params.R / params.L + math.sqrt(params.K_M * params.K_a / (params.P * params.L))
+    rate · length <= :data:`PANEL_BOUND`, rate = R/L + B/P + sqrt(K_M K_a / (P L)) [1/s]
+    (at least one), a bound of the eigenvalues' moduli."""
+    rate = (params.R / params.L + params.B / params.P
+            + math.sqrt(params.K_M * params.K_a / (params.P * params.L)))
     return max(1, math.ceil(rate * h / PANEL_BOUND))
 
 
 def energy_forms(params: MotorParameters, h: float) -> EnergyForms:
-    """The four energy integrals of a hold of ``h`` s as quadratic forms of z0.
+    """The energy integrals of a hold of ``h`` s (four; five with viscous friction) as
+    quadratic forms of z0.
 
     Composite 8-point Gauss–Legendre quadrature of C(s)ᵀ M C(s) over [0, h]
     (:func:`panel_count` panels), with the rows ω(s), i(s) of C(s) from the closed
@@ -310,7 +325,8 @@ def energy_forms(params: MotorParameters, h: float) -> EnergyForms:
     panels = panel_count(params, h)
     length = h / panels
     half = 0.5 * length
-    terms: list[list[float]] = [[] for _ in range(84)]
+    viscous = params.B != 0.0
+    terms: list[list[float]] = [[] for _ in range(105 if viscous else 84)]
     # Rows of C(s): ω(s) = wr·z0, i(s) = ir·z0, U = e_U·z0, l(s) = lr·z0.
     for panel in range(panels):
         middle = (panel + 0.5) * length
@@ -330,11 +346,16 @@ def energy_forms(params: MotorParameters, h: float) -> EnergyForms:
                     terms[n + 21].append(gi[j] * ir[j])              # i²
                     terms[n + 42].append(gi[j] * wr[j])              # i·ω
                     terms[n + 63].append(g * lr[j] * wr[j])          # l·ω
+                    if viscous:
+                        terms[n + 84].append(g * wr[j] * wr[j])      # ω²
                 else:
                     terms[n].append(gi[k] if j == 2 else gi[j] if k == 2 else 0.0)
                     terms[n + 21].append(2.0 * gi[j] * ir[k])
                     terms[n + 42].append(gi[j] * wr[k] + gi[k] * wr[j])
                     terms[n + 63].append(g * (lr[j] * wr[k] + lr[k] * wr[j]))
+                    if viscous:
+                        terms[n + 84].append(2.0 * g * wr[j] * wr[k])
                 n += 1
     sums = tuple(math.fsum(column) for column in terms)
-    return EnergyForms(h, sums[:21], sums[21:42], sums[42:63], sums[63:])
+    return EnergyForms(h, sums[:21], sums[21:42], sums[42:63], sums[63:84],
+                       sums[84:] if viscous else _ZEROS)

@@ -9,6 +9,7 @@ library only:
 * :mod:`joint_motor_control` — the servo law, the reference, the saturation strategies
   and the reference governor;
 * :mod:`joint_motor_limits` — the monitors of the limits and their log messages;
+* :mod:`joint_motor_friction` — Coulomb friction, lead-screw losses and stiction;
 * this module — :class:`JointDrive`, which steps the motor under the drive.
 
 The servo drive (:class:`JointDrive`) is a linear state-feedback law with
@@ -22,6 +23,7 @@ governor (:class:`Governor` and the FMU readme).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
 from dataclasses import dataclass, field
@@ -29,14 +31,15 @@ from dataclasses import dataclass, field
 try:  # inside the FMU the modules are top-level
     import joint_motor_control as law
     import joint_motor_energy as energy
+    import joint_motor_friction as friction
     import joint_motor_limits as limits
     import joint_motor_plant as plant
 except ImportError:  # imported from the repository: modules of the fmus.joint_motor package
     from . import joint_motor_control as law
     from . import joint_motor_energy as energy
+    from . import joint_motor_friction as friction
     from . import joint_motor_limits as limits
     from . import joint_motor_plant as plant
-
 
 
 @dataclass
@@ -91,6 +94,14 @@ class JointDrive:
     alpha_r : float
         Temperature coefficient of the winding's resistance [1/K] (copper 3.93e-3);
         0: R constant.
+    coulomb : FrictionParameters, optional
+        The joint's Coulomb friction, lead-screw loss and stiction at the shaft
+        (:mod:`joint_motor_friction`); None: none. Its viscous friction is
+        ``params.B``. The controller knows neither: its model has B = 0.
+    counterbalance : float
+        Fraction of the load Q + τ_load [1], in [0, 1], that a balancer on the joint
+        (a spring or gas-spring mechanism, its own mass neglected) carries: the motor
+        and the controller see (1 − counterbalance)·(Q + τ_load).
     """
 
     params: plant.MotorParameters
@@ -113,6 +124,10 @@ class JointDrive:
     t_ambient: float = 298.15
     t_max: float = math.inf
     alpha_r: float = 0.0
+    coulomb: friction.FrictionParameters | None = None
+    counterbalance: float = 0.0
+    # The normal force the joint carries [N] (an input, held over a step).
+    normal_force: float = 0.0
     x: list[float] = field(default_factory=list)
     u_applied: float = 0.0
     integral: float = 0.0
@@ -132,6 +147,9 @@ class JointDrive:
     energy_iw: float = 0.0
     energy_load: float = 0.0
     energy_copper: float = 0.0  # Σ R·∫i² over the holds, R the winding's at the time [J]
+    # Friction loss [J]: Coulomb torque times the angle turned, B·∫ω², and the kinetic
+    # energy of a joint that passed through rest between two samples.
+    energy_friction: float = 0.0
     stored_start: float = 0.0
     temperature: float = math.nan  # winding temperature [K] (ambient at the start)
     resistance_updates: int = 0
@@ -147,10 +165,20 @@ class JointDrive:
         if self.strategy not in law.STRATEGIES:
             raise ValueError(f"saturation strategy {self.strategy!r} is not one of "
                              f"{sorted(law.STRATEGIES)}")
+        if not 0.0 <= self.counterbalance <= 1.0:
+            raise ValueError(f"counterbalance = {self.counterbalance!r} must be in [0, 1]")
         self.grid = plant.SampleGrid(self.t_start, self.control_period)
-        self.stepper = plant.ExactStepper(self.params, self.grid, energy.energy_forms)
-        # The controller's model of the motor: its design and its virtual motor.
+        # Friction: stick/slip state if there is Coulomb friction; any friction (also
+        # viscous alone) takes the stepping path that accounts for it.
+        active = self.coulomb is not None and self.coulomb.active
+        self.stick = friction.StickSlip(self.coulomb) if active else None
+        self.frictional = active or self.params.B > 0.0
+        self._make_steppers()
+        # The controller's model of the motor: its design and its virtual motor. It
+        # models no friction.
         model = self.params if self.controller is None else self.controller
+        if model.B:
+            model = dataclasses.replace(model, B=0.0)
         self.model = model
         self.model_stepper = self.stepper if model == self.params else \
             plant.ExactStepper(model, self.grid)
@@ -192,6 +220,23 @@ class JointDrive:
         self._thermal_coefficients = (1.0, 0.0)
         self.hot = limits.SaturationMonitor()  # the winding beyond T_max
 
+    def _make_steppers(self) -> None:
+        """The exact steppers of the motor and, with Coulomb friction, of the motor held
+        by stiction (ω = 0, a fixed angle: the winding alone, i.e. K_M = 0 and no
+        load)."""
+        self.stepper = plant.ExactStepper(self.params, self.grid, energy.energy_forms)
+        if self.stick is not None:
+            held = dataclasses.replace(self.params, K_M=0.0, B=0.0)
+            self.held_stepper = plant.ExactStepper(held, self.grid, energy.energy_forms)
+
+    def balanced(self, tau_load: float) -> float:
+        """The load τ_load [N·m] as the motor sees it, the balancer's part taken off:
+        (1 − counterbalance)(Q + τ_load) − Q."""
+        if not self.counterbalance:
+            return tau_load
+        q_load = self.params.Q
+        return (1.0 - self.counterbalance) * (q_load + tau_load) - q_load
+
     def measure(self) -> tuple[float, float]:
         """Read the sensors at a sample: the motor angle through the encoder [rad] and
         the current through its noisy sensor [A]; kept in ``measured`` for the law.
@@ -222,6 +267,7 @@ class JointDrive:
         the armature already carries the holding current (and the matching voltage).
         """
         p = self.params
+        tau_load = self.balanced(tau_load)
         self.x[1] = 0.0
         self.x[2] = (p.Q + tau_load) / p.K_M
         self.u_applied = min(max(p.R * self.x[2], -self.u_max), self.u_max)
@@ -230,11 +276,17 @@ class JointDrive:
 
     # -- outputs -----------------------------------------------------------------
     def acceleration(self, tau_load: float) -> float:
-        """Motor acceleration dω/dt [rad/s²] for the current state."""
+        """Motor acceleration dω/dt [rad/s²] for the current state (0 while stiction
+        holds the joint)."""
         p = self.params
-        return (p.K_M * self.x[2] - p.Q - tau_load) / p.P
+        resisting = p.Q + self.balanced(tau_load)
+        if self.frictional:
+            if self.stick is not None and self.stick.stuck:
+                return 0.0
+            resisting += p.B * self.x[1] + (self.stick.torque if self.stick else 0.0)
+        return (p.K_M * self.x[2] - resisting) / p.P
 
-    def jerk(self, tau_rate: float) -> float:
+    def jerk(self, tau_rate: float, tau_load: float = 0.0) -> float:
         """Motor jerk dα/dt [rad/s³] at the present state, for a model that extrapolates
         the motion over the next communication step.
 
@@ -247,15 +299,21 @@ class JointDrive:
         (i − i_sample)/(t − t_sample): over the control period that ends at a
         communication point on the grid, the slope of the acceleration without its
         ripple (lagging by Tc/2). Before the first sample: the instantaneous value with
-        the holding voltage.
+        the holding voltage. With viscous friction the load ``tau_load`` [N·m] enters
+        through d(B·ω)/dt = B·α.
         """
         p = self.params
+        if self.stick is not None and self.stick.stuck:
+            return 0.0
+        if self.counterbalance:
+            tau_rate *= 1.0 - self.counterbalance
         elapsed = self.now - self.sample_time
         if self.mode == 1 and elapsed > 1e-9 * self.control_period:
             di_dt = (self.x[2] - self.sample_current) / elapsed
         else:
             di_dt = (self.u_applied - p.R * self.x[2] - p.K_a * self.x[1]) / p.L
-        return (p.K_M * di_dt - tau_rate) / p.P
+        viscous = p.B * self.acceleration(tau_load) if p.B else 0.0  # d(B ω)/dt
+        return (p.K_M * di_dt - tau_rate - viscous) / p.P
 
     def stored_energy(self) -> float:
         """Energy stored in the inductance and the moving inertia, ½L i² + ½P ω² [J]."""
@@ -266,8 +324,9 @@ class JointDrive:
         """The energy account so far [J]: (electrical energy drawn ∫U·i, copper loss
         ∫R·i², conversion loss ∫(K_a − K_M)·i·ω, mechanical work on the load
         ∫(Q + τ_load)·ω, the balance residual). The residual is the electrical energy
-        less the other three and the change of :meth:`stored_energy`: 0 but for
-        rounding, as both motor equations multiplied by their flows integrate to it."""
+        less the other three, the friction loss (``energy_friction``) and the change of
+        :meth:`stored_energy`: 0 but for rounding, as both motor equations multiplied by
+        their flows integrate to it."""
         return (self.energy_in, self.energy_copper, self.conversion_loss(),
                 self.energy_load, self.energy_residual())
 
@@ -279,12 +338,24 @@ class JointDrive:
     def energy_residual(self) -> float:
         """The balance of :meth:`energies` [J]: 0 but for rounding."""
         return (self.energy_in - self.energy_copper - self.conversion_loss()
-                - self.energy_load - (self.stored_energy() - self.stored_start))
+                - self.energy_load - self.energy_friction
+                - (self.stored_energy() - self.stored_start))
+
+    def friction_torque(self) -> float:
+        """Friction torque at the shaft now [N·m], opposing the motion: the Coulomb
+        torque held over the control period plus B·ω (0 while stuck: static friction
+        then balances whatever the motor exerts, K_M·i − l)."""
+        coulomb = self.stick.torque if self.stick is not None else 0.0
+        return coulomb + self.params.B * self.x[1]
 
     def _account(self, x: list[float], voltage: float, load: float, rate: float, acc: float,
                  h: float) -> None:
         """Add the energy integrals of a hold of ``h`` s (> 0) from state ``x``."""
-        el, i2, iw, lw = self.stepper.energy(h).evaluate(x[1], x[2], voltage, load, rate, acc)
+        self._book(h, *self.stepper.energy(h).evaluate(x[1], x[2], voltage, load, rate, acc))
+
+    def _book(self, h: float, el: float, i2: float, iw: float, lw: float) -> None:
+        """Add one hold's integrals (∫U·i [J], ∫i² [A²·s], ∫i·ω [A·rad], work on the load
+        [J]) to the account, and its copper loss to the winding's temperature."""
         self.energy_in += el
         self.energy_i2 += i2
         self.energy_iw += iw
@@ -330,10 +401,8 @@ class JointDrive:
         resistance = self.r_ambient * (1.0 + self.alpha_r * (self.temperature - self.t_ambient))
         if abs(resistance - self.params.R) <= self.RESISTANCE_STEP * self.params.R:
             return
-        self.params = plant.MotorParameters(
-            P=self.params.P, Q=self.params.Q, K_M=self.params.K_M, K_a=self.params.K_a,
-            R=resistance, L=self.params.L, k=self.params.k)
-        self.stepper = plant.ExactStepper(self.params, self.grid, energy.energy_forms)
+        self.params = dataclasses.replace(self.params, R=resistance)
+        self._make_steppers()
         self.resistance_updates += 1
 
     def saturation_time(self) -> float:
@@ -503,25 +572,20 @@ class JointDrive:
         (snapped) step start: τ(t + s) = τ_load + τ_rate·s + τ_acc·s²/2, in the motor's
         dynamics (first- and second-order hold, :meth:`ExactStepper.ramp`) and at every
         sample inside the step. Both 0: the load is held, exactly as without them.
+        A counterbalance takes its share off all three first; with friction the step is
+        taken by :meth:`_advance_frictional`.
         """
-        load = self.params.Q + tau_load
+        if self.counterbalance:
+            kept = 1.0 - self.counterbalance
+            tau_load, tau_rate, tau_acc = self.balanced(tau_load), kept * tau_rate, \
+                kept * tau_acc
         if self.mode == 0:
-            periods = self.grid.periods(h)
-            hold = self.grid.duration(periods) if periods else h
-            self.u_applied = min(max(u_in, -self.u_max), self.u_max)
-            self.monitor.update(t, self.u_applied != u_in, 0.0, u_in)
-            self._peaks(self.u_applied, self.x[2])
-            if hold > 0.0:
-                self._account(self.x, self.u_applied, load, tau_rate, tau_acc, hold)
-            if (tau_rate or tau_acc) and hold > 0.0:
-                self.x = self.stepper.step_varying(self.x, self.u_applied, load, tau_rate,
-                                                   tau_acc, hold)
-            else:
-                self.x = self.stepper.step(self.x, (self.u_applied, load), hold)
-            self._peaks(self.u_applied, self.x[2])
-            self.now = t + h
-            self._follow_temperature(self.now)
+            self._voltage_step(t, h, u_in, self.params.Q + tau_load, tau_rate, tau_acc)
             return
+        if self.frictional:
+            self._advance_frictional(t, h, ref, tau_load, tau_rate, tau_acc)
+            return
+        load = self.params.Q + tau_load
         start, t_end = self.grid.span(t, h)
         if ref.t0 == t:
             ref.t0 = start
@@ -711,5 +775,131 @@ class JointDrive:
             e_in, e_i2, e_iw, e_load
         self.energy_copper, self.temperature = e_copper, temperature
         self._peaks(u_applied, x2)  # the hold that ends the step
+        self.now = t_end
+        self._follow_temperature(t_end)
+
+    def _voltage_step(self, t: float, h: float, u_in: float, load: float, rate: float,
+                      acc: float) -> None:
+        """:meth:`advance` in voltage mode: ``u_in`` [V] clipped and held over the host's
+        step (whole periods within the grid's tolerance: exactly those), the load
+        ``load + rate·s + acc·s²/2`` [N·m]; the saturation bookkeeping on the host's
+        clock. With friction, stick or slip is decided at the step's start."""
+        periods = self.grid.periods(h)
+        hold = self.grid.duration(periods) if periods else h
+        self.u_applied = min(max(u_in, -self.u_max), self.u_max)
+        self.monitor.update(t, self.u_applied != u_in, 0.0, u_in)
+        self._peaks(self.u_applied, self.x[2])
+        if self.frictional:
+            self._friction_sample(load)
+            if hold > 0.0:
+                self._friction_hold(self.u_applied, load, rate, acc, hold)
+        else:
+            if hold > 0.0:
+                self._account(self.x, self.u_applied, load, rate, acc, hold)
+            if (rate or acc) and hold > 0.0:
+                self.x = self.stepper.step_varying(self.x, self.u_applied, load, rate, acc,
+                                                   hold)
+            else:
+                self.x = self.stepper.step(self.x, (self.u_applied, load), hold)
+        self._peaks(self.u_applied, self.x[2])
+        self.now = t + h
+        self._follow_temperature(self.now)
+
+    # -- stepping with friction ----------------------------------------------------------
+    def _friction_sample(self, load: float) -> None:
+        """Decide stick or slip at a sample (or a voltage-mode step) with the load
+        ``load`` = Q + τ_load [N·m] at the shaft: a joint that passed through rest is
+        stopped, its kinetic energy counted as friction loss."""
+        stick = self.stick
+        if stick is None:
+            return
+        p, x = self.params, self.x
+        kinetic = stick.params.kinetic(load, self.normal_force)
+        # The torque that would move a joint at rest: K_M i − l (the speed is 0 then).
+        if stick.decide(x[1], p.K_M * x[2] - load, kinetic):
+            self.energy_friction += 0.5 * p.P * x[1] * x[1]
+            x[1] = 0.0
+
+    def _friction_hold(self, voltage: float, load: float, rate: float, acc: float,
+                       h: float) -> None:
+        """Step the motor over a hold of ``h`` s (> 0) with the voltage held and the
+        load ``load + rate·s + acc·s²/2`` [N·m], the friction of the present period
+        (:meth:`_friction_sample`) included, and add the hold to the accounts."""
+        x = self.x
+        stick = self.stick
+        if stick is not None and stick.stuck:
+            # Held by stiction: θ fixed, ω = 0, the winding alone (no load, no work).
+            stepper = self.held_stepper
+            el, i2, _, _ = stepper.energy(h).evaluate(0.0, x[2], voltage, 0.0)
+            after = stepper.step([x[0], 0.0, x[2]], (voltage, 0.0), h)
+            after[0], after[1] = x[0], 0.0
+            iw = work = 0.0
+        else:
+            stepper = self.stepper
+            coulomb = stick.torque if stick is not None else 0.0
+            total = load + coulomb
+            forms = stepper.energy(h)
+            el, i2, iw, work = forms.evaluate(x[1], x[2], voltage, total, rate, acc)
+            if rate or acc:
+                after = stepper.step_varying(x, voltage, total, rate, acc, h)
+            else:
+                after = stepper.step(x, (voltage, total), h)
+            # ∫(l + F)ω = ∫lω + F·Δθ: the Coulomb torque's share is friction loss.
+            turned = coulomb * (after[0] - x[0])
+            work -= turned
+            lost = turned
+            if self.params.B:
+                lost += self.params.B * forms.speed_integral(x[1], x[2], voltage, total,
+                                                             rate, acc)
+            self.energy_friction += lost
+        self._book(h, el, i2, iw, work)
+        self.x = after
+
+    def _advance_frictional(self, t: float, h: float, ref: law.Reference, tau_load: float,
+                            tau_rate: float, tau_acc: float) -> None:
+        """:meth:`advance` in servo mode for a joint with friction (the load already
+        balanced).
+
+        The same sampling, law and accounts as the frictionless path, written plainly:
+        at each sample stick or slip is decided (:meth:`_friction_sample`) before the
+        law reads the state, and each hold is stepped by :meth:`_friction_hold`.
+        """
+        q_load = self.params.Q
+        start, t_end = self.grid.span(t, h)
+        if ref.t0 == t:
+            ref.t0 = start
+        eps = 1e-9 * self.control_period
+        now, governor = start, self.governor
+        while now < t_end - eps:
+            offset = now - start
+            tau_now = tau_load + offset * (tau_rate + 0.5 * offset * tau_acc)
+            rate_now = tau_rate + offset * tau_acc
+            next_sample = self.t_start + self.samples_done * self.control_period
+            if next_sample <= now + eps:
+                self._friction_sample(q_load + tau_now)
+                if not self.perfect_sensors:
+                    self.measure()
+                u = self.control(now, ref, tau_now)
+                # Peaks at the sample instant, with the voltage before and after it.
+                self._peaks(self.u_applied, self.x[2])
+                self._peaks(u, self.x[2])
+                self.u_applied = u
+                self.samples_done += 1
+                self.sample_time, self.sample_current = now, self.x[2]
+                next_sample = self.t_start + self.samples_done * self.control_period
+            until = min(next_sample, t_end)
+            span = until - now
+            if span > eps:
+                self._friction_hold(self.u_applied, q_load + tau_now, rate_now, tau_acc, span)
+                if governor.active:  # the virtual motor: the controller's model
+                    load_now = q_load + tau_now
+                    if rate_now or tau_acc:
+                        governor.x = self.model_stepper.step_varying(
+                            governor.x, governor.voltage, load_now, rate_now, tau_acc, span)
+                    else:
+                        governor.x = self.model_stepper.step(
+                            governor.x, (governor.voltage, load_now), span)
+            now = until
+        self._peaks(self.u_applied, self.x[2])  # the hold that ends the step
         self.now = t_end
         self._follow_temperature(t_end)

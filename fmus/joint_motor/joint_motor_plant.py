@@ -2,7 +2,7 @@
 
 The unified joint model of the paper, eq. (10)-(12), with a load torque added:
 
-    P * domega/dt = K_M * i - Q - tau_load
+    P * domega/dt = K_M * i - B * omega - Q - tau_load
     L * di/dt     = U - R * i - K_a * omega
     dtheta/dt     = omega,            q = k * theta
 
@@ -103,6 +103,9 @@ class MotorParameters:
         Armature inductance [H].
     k : float
         Transmission, joint displacement per motor angle (q = k·θ) [m/rad or 1].
+    B : float
+        Viscous friction at the motor shaft [N·m·s/rad] (0: none). The joint's Coulomb
+        friction is a load torque (:mod:`joint_motor_friction`), not a parameter here.
     """
 
     P: float
@@ -112,12 +115,13 @@ class MotorParameters:
     R: float
     L: float
     k: float
+    B: float = 0.0
 
     def state_matrix(self) -> Matrix:
         """A of dx/dt = A x + B u with x = [θ, ω, i]."""
         return [
             [0.0, 1.0, 0.0],
-            [0.0, 0.0, self.K_M / self.P],
+            [0.0, -self.B / self.P if self.B else 0.0, self.K_M / self.P],
             [0.0, -self.K_a / self.L, -self.R / self.L],
         ]
 
@@ -198,28 +202,35 @@ class SampleGrid:
 
 
 def _halved(params: MotorParameters, h: float
-            ) -> tuple[float, float, float, float, int, float, float, float]:
-    """The 2×2 block N = [[0, a], [−b, −c]] of (ω, i) (a = K_M/P, b = K_a/L, c = R/L),
-    det N = a b, and the halving of a hold of ``h`` s that the series of
-    :func:`hold_matrices` and :func:`load_columns` need: ``squarings`` halvings to
-    τ = h/2^squarings with |eigenvalues|·τ ≤ :data:`SERIES_BOUND`, and the trace and
-    determinant of Z = N τ. Returns (a, b, c, det, squarings, τ, trace Z, det Z)."""
+            ) -> tuple[float, float, float, float, float, float, int, float, float, float]:
+    """The 2×2 block N = [[−d, a], [−b, −c]] of (ω, i) (a = K_M/P, b = K_a/L, c = R/L,
+    d = B/P), −trace N = c + d, det N = a b + c d, and the halving of a hold of ``h`` s
+    that the series of :func:`hold_matrices` and :func:`load_columns` need:
+    ``squarings`` halvings to τ = h/2^squarings with |eigenvalues|·τ ≤
+    :data:`SERIES_BOUND`, and the trace and determinant of Z = N τ. Returns
+    (a, b, c, d, −trace N, det N, squarings, τ, trace Z, det Z). Without viscous
+    friction (d = 0) every number is the one of the frictionless motor, bit for bit."""
     a, b, c = params.K_M / params.P, params.K_a / params.L, params.R / params.L
-    det = a * b  # det N; trace N = -c
-    rate = c + math.sqrt(det)  # bounds |eigenvalues of N|
+    d = params.B / params.P
+    spread = c + d  # -trace N
+    det = a * b + c * d  # det N
+    # |eigenvalues of N| <= c + d + sqrt(a b): the real ones are at most c + d, complex
+    # ones have modulus sqrt(det) <= sqrt(a b) + (c + d)/2.
+    rate = spread + math.sqrt(a * b)
     squarings = 0
     if rate * h > SERIES_BOUND:
         squarings = math.ceil(math.log2(rate * h / SERIES_BOUND))
     tau = h * 0.5**squarings
-    return a, b, c, det, squarings, tau, -c * tau, det * tau * tau
+    return a, b, c, d, spread, det, squarings, tau, -spread * tau, det * tau * tau
 
 
 def hold_matrices(params: MotorParameters, h: float) -> Hold:
     """Φ(h), Γ(h) of the zero-order hold in closed form, without a matrix exponential.
 
     θ' = ω only integrates, so everything follows from the 2×2 block
-    N = [[0, a], [−b, −c]] of (ω, i) (a = K_M/P, b = K_a/L, c = R/L):
-    W = e^{Nh}, F = ∫₀ʰ W, G = ∫₀ʰ F. By Cayley–Hamilton (N² = −c N − ab I) each is
+    N = [[−d, a], [−b, −c]] of (ω, i) (a = K_M/P, b = K_a/L, c = R/L, d = B/P):
+    W = e^{Nh}, F = ∫₀ʰ W, G = ∫₀ʰ F. By Cayley–Hamilton (N² = −(c + d) N − (ab + cd) I)
+    each is
     α I + β N with scalars α, β, summed from the power series of N·τ (Z^k = u_k I + v_k Z)
     for |eigenvalues|·τ ≤ :data:`SERIES_BOUND`; a longer hold is halved s times and
     doubled back with W(2τ) = W², F(2τ) = F + W F, G(2τ) = G + τ F + W G. Every
@@ -236,7 +247,7 @@ def hold_matrices(params: MotorParameters, h: float) -> Hold:
     h : float
         Hold duration [s], >= 0.
     """
-    a, b, c, det, squarings, tau, trace_z, det_z = _halved(params, h)
+    a, b, c, d, spread, det, squarings, tau, trace_z, det_z = _halved(params, h)
     # φ2(Z) = Σ Z^k/(k+2)! = s0 I + s1 Z, term by term (p I + q Z = Z^k/(k+2)!); then
     # φ1 = Z φ2 + I and e^Z = Z φ1 + I (Z² = trace_z Z − det_z I).
     p, q = 0.5, 0.0
@@ -254,15 +265,17 @@ def hold_matrices(params: MotorParameters, h: float) -> Hold:
     F0, F1 = f0 * tau, f1 * tau * tau
     G0, G1 = s0 * tau * tau, s1 * tau * tau * tau
     for _ in range(squarings):
-        wg0, wg1 = w0 * G0 - det * w1 * G1, w0 * G1 + w1 * G0 - c * w1 * G1
-        wf0, wf1 = w0 * F0 - det * w1 * F1, w0 * F1 + w1 * F0 - c * w1 * F1
+        wg0, wg1 = w0 * G0 - det * w1 * G1, w0 * G1 + w1 * G0 - spread * w1 * G1
+        wf0, wf1 = w0 * F0 - det * w1 * F1, w0 * F1 + w1 * F0 - spread * w1 * F1
         G0, G1 = G0 + tau * F0 + wg0, G1 + tau * F1 + wg1
         F0, F1 = F0 + wf0, F1 + wf1
-        w0, w1 = w0 * w0 - det * w1 * w1, 2.0 * w0 * w1 - c * w1 * w1
+        w0, w1 = w0 * w0 - det * w1 * w1, 2.0 * w0 * w1 - spread * w1 * w1
         tau *= 2.0
     inv_l, inv_p = 1.0 / params.L, 1.0 / params.P
-    phi = [[1.0, F0, F1 * a], [0.0, w0, w1 * a], [0.0, -w1 * b, w0 - w1 * c]]
-    gamma = [[G1 * a * inv_l, -G0 * inv_p], [F1 * a * inv_l, -F0 * inv_p],
+    # Row ω of N is [−d, a], row i is [−b, −c]; d = 0 leaves every entry as it was.
+    f_ww, w_ww = F0 - d * F1, w0 - d * w1
+    phi = [[1.0, f_ww, F1 * a], [0.0, w_ww, w1 * a], [0.0, -w1 * b, w0 - w1 * c]]
+    gamma = [[G1 * a * inv_l, -(G0 - d * G1) * inv_p], [F1 * a * inv_l, -f_ww * inv_p],
              [(F0 - F1 * c) * inv_l, F1 * b * inv_p]]
     return phi, gamma
 
@@ -277,7 +290,8 @@ def load_columns(params: MotorParameters, h: float) -> tuple[list[float], list[f
     B_τ = [0, −1/P, 0]. A load ``l0 + l1 s + l2 s²/2`` over the hold then gives
     x⁺ = Φ x + Γ [U, l0] + Γ₁ l1 + Γ₂ l2. With W, F, G of :func:`hold_matrices`,
     H = ∫₀ʰ G and I = ∫₀ʰ H (each power of (h − σ) integrates once more),
-    Γ₁ = [−H₀/P, −G₀/P, G₁ b/P] and Γ₂ = [−I₀/P, −H₀/P, H₁ b/P] in the basis (I, N).
+    Γ₁ = [−(H₀ − d H₁)/P, −(G₀ − d G₁)/P, G₁ b/P] and
+    Γ₂ = [−(I₀ − d I₁)/P, −(H₀ − d H₁)/P, H₁ b/P] in the basis (I, N).
     Summed the same way from φ4(Z) = Σ Z^k/(k+4)!, doubled back with
     H(2τ) = H + τ G + τ²/2 F + W H and I(2τ) = I + τ H + τ²/2 G + τ³/6 F + W I.
     Measured (tests/test_coupling_order.py): every entry within 1.0e-15 of a 60-digit
@@ -294,7 +308,7 @@ def load_columns(params: MotorParameters, h: float) -> tuple[list[float], list[f
     tuple of two lists of float
         Γ₁ [rad, rad/s, A per N·m/s] and Γ₂ [rad, rad/s, A per N·m/s²].
     """
-    a, b, c, det, squarings, tau, trace_z, det_z = _halved(params, h)
+    a, b, c, d, spread, det, squarings, tau, trace_z, det_z = _halved(params, h)
     # φ4(Z) = Σ Z^k/(k+4)! = v0 I + v1 Z, then φ3 = Z φ4 + I/6, φ2 = Z φ3 + I/2,
     # φ1 = Z φ2 + I, e^Z = Z φ1 + I (Z² = trace_z Z − det_z I).
     p, q = 1.0 / 24.0, 0.0
@@ -315,21 +329,22 @@ def load_columns(params: MotorParameters, h: float) -> tuple[list[float], list[f
     H0, H1 = t0 * tau**3, t1 * tau**4
     I0, I1 = v0 * tau**4, v1 * tau**5
     for _ in range(squarings):
-        wi0, wi1 = w0 * I0 - det * w1 * I1, w0 * I1 + w1 * I0 - c * w1 * I1
-        wh0, wh1 = w0 * H0 - det * w1 * H1, w0 * H1 + w1 * H0 - c * w1 * H1
-        wg0, wg1 = w0 * G0 - det * w1 * G1, w0 * G1 + w1 * G0 - c * w1 * G1
-        wf0, wf1 = w0 * F0 - det * w1 * F1, w0 * F1 + w1 * F0 - c * w1 * F1
+        wi0, wi1 = w0 * I0 - det * w1 * I1, w0 * I1 + w1 * I0 - spread * w1 * I1
+        wh0, wh1 = w0 * H0 - det * w1 * H1, w0 * H1 + w1 * H0 - spread * w1 * H1
+        wg0, wg1 = w0 * G0 - det * w1 * G1, w0 * G1 + w1 * G0 - spread * w1 * G1
+        wf0, wf1 = w0 * F0 - det * w1 * F1, w0 * F1 + w1 * F0 - spread * w1 * F1
         half, sixth = 0.5 * tau * tau, tau**3 / 6.0
         I0, I1 = (I0 + tau * H0 + half * G0 + sixth * F0 + wi0,
                   I1 + tau * H1 + half * G1 + sixth * F1 + wi1)
         H0, H1 = H0 + tau * G0 + half * F0 + wh0, H1 + tau * G1 + half * F1 + wh1
         G0, G1 = G0 + tau * F0 + wg0, G1 + tau * F1 + wg1
         F0, F1 = F0 + wf0, F1 + wf1
-        w0, w1 = w0 * w0 - det * w1 * w1, 2.0 * w0 * w1 - c * w1 * w1
+        w0, w1 = w0 * w0 - det * w1 * w1, 2.0 * w0 * w1 - spread * w1 * w1
         tau *= 2.0
     inv_p = 1.0 / params.P
-    return ([-H0 * inv_p, -G0 * inv_p, G1 * b * inv_p],
-            [-I0 * inv_p, -H0 * inv_p, H1 * b * inv_p])
+    h_ww = H0 - d * H1  # row ω of H (row ω of N is [−d, a]); d = 0: H0 itself
+    return ([-h_ww * inv_p, -(G0 - d * G1) * inv_p, G1 * b * inv_p],
+            [-(I0 - d * I1) * inv_p, -h_ww * inv_p, H1 * b * inv_p])
 
 
 class ExactStepper:

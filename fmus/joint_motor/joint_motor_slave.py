@@ -15,6 +15,7 @@ from typing import Any, ClassVar
 
 from arm2_fmi import Arm2Slave, ParameterError
 from joint_motor_control import REGENERATION, STRATEGIES, Reference
+from joint_motor_friction import FrictionParameters
 from joint_motor_limits import SaturationReport
 from joint_motor_model import JointDrive
 from joint_motor_plant import MotorParameters
@@ -56,7 +57,11 @@ CONTROLLER_MODEL: dict[str, tuple[str, str]] = {
 
 #: The inputs a step uses, in the order do_step checks them (a non-finite one fails it).
 STEP_INPUTS = ("U", "q_ref", "qd_ref", "qdd_ref", "qddd_ref", "qdddd_ref", "qddddd_ref",
-               "tau_load", "tau_load_rate", "tau_load_acc")
+               "tau_load", "tau_load_rate", "tau_load_acc", "normal_force")
+# Friction parameters per joint kind beyond the common ones: the lever of mu*N at a
+# revolute joint (a bearing's friction radius [m]) and the lead screw's forward
+# efficiency of a prismatic one.
+KIND_FRICTION = {"revolute": "friction_radius", "prismatic": "screw_efficiency"}
 
 
 class JointMotorSlave(Arm2Slave):
@@ -121,6 +126,16 @@ class JointMotorSlave(Arm2Slave):
         self.encoder_resolution = 0.0
         self.current_noise = 0.0
         self.noise_seed = 0
+        # Friction (docs/parameters.md; all 0: a frictionless joint, the default) and
+        # the counterbalance (0: none).
+        self.friction_viscous = 0.0
+        self.friction_coulomb = 0.0
+        self.friction_mu = 0.0
+        self.friction_radius = 0.0
+        self.screw_efficiency = 1.0
+        self.stiction_ratio = 1.0
+        self.counterbalance = 0.0
+        self.normal_force = 0.0
         self.drive: JointDrive | None = None
         self.reports = self._reports(joint, voltage_mode=False)
         self.t_start = 0.0
@@ -184,6 +199,28 @@ class JointMotorSlave(Arm2Slave):
                                  "at each sample; 0: exact")
         self.declare("noise_seed", par, kind="Integer",
                      description="Seed of the current sensor's noise (reproducible)")
+        force = units["force"]
+        self.declare("friction_viscous", par, unit=f"{force}.s/{joint}", min=0.0,
+                     description="Viscous friction at the joint (force per joint velocity)")
+        self.declare("friction_coulomb", par, unit=force, min=0.0,
+                     description="Constant Coulomb friction at the joint")
+        self.declare("friction_mu", par, min=0.0,
+                     description="Coulomb friction coefficient of the input normal_force")
+        if self.joint_kind == "revolute":
+            self.declare("friction_radius", par, unit="m", min=0.0,
+                         description="Friction radius of the bearing: the Coulomb torque "
+                                     "of the normal force is friction_mu*normal_force*"
+                                     "friction_radius")
+        else:
+            self.declare("screw_efficiency", par, min=0.0, max=1.0,
+                         description="Forward efficiency of the lead screw (1: lossless); "
+                                     "back-drive efficiency 2 - 1/screw_efficiency, "
+                                     "self-locking at <= 0.5")
+        self.declare("stiction_ratio", par, min=1.0,
+                     description="Static over kinetic Coulomb friction (>= 1)")
+        self.declare("counterbalance", par, min=0.0, max=1.0,
+                     description="Fraction of the load (Q + tau_load) carried by a balancer "
+                                 "on the joint (0: none)")
 
         self.declare("U", "input", unit="V", description="Armature voltage (mode 0)")
         self.declare("q_ref", "input", unit=joint, description="Reference position")
@@ -205,6 +242,10 @@ class JointMotorSlave(Arm2Slave):
         self.declare("tau_load_acc", "input", unit="N.m/s2",
                      description="Second time derivative of tau_load at the communication "
                                  "point (0: the load is extrapolated linearly)")
+        self.declare("normal_force", "input", unit="N",
+                     description="Normal force the joint's guide or bearing carries (its "
+                                 "Coulomb friction is friction_mu times it); held over a "
+                                 "step")
 
         out = "output"
         state = ()
@@ -305,7 +346,19 @@ class JointMotorSlave(Arm2Slave):
         self.declare("energy_balance", out, variability=account, unit="J", depends_on=state,
                      getter=self._of_drive(JointDrive.energy_residual),
                      description="E_electrical - E_copper - E_conversion - E_mechanical - "
-                                 "(E_stored - its start value): 0 but for rounding")
+                                 "E_friction - (E_stored - its start value): 0 but for "
+                                 "rounding")
+        self.declare("E_friction", out, variability=account, unit="J", depends_on=state,
+                     getter=self._of_drive(lambda d: d.energy_friction), summary="final",
+                     summary_label="friction loss",
+                     description=energy + "friction loss (Coulomb, lead screw, viscous)")
+        self.declare("friction_force", out, unit=force, depends_on=state,
+                     getter=self._friction_force,
+                     description="Friction at the joint opposing the motion: the Coulomb "
+                                 "friction of the present control period plus the viscous "
+                                 "(0 while the joint is stuck)")
+        self.declare("stuck", out, kind="Boolean", depends_on=state, getter=self._stuck,
+                     description="The joint is held at rest by static friction")
         self.declare("peak_power", out, variability=account, unit="W", depends_on=state,
                      getter=self._of_drive(lambda d: d.peak_power),
                      description="Largest |U*i| (electrical power) so far, at every sample "
@@ -370,7 +423,8 @@ class JointMotorSlave(Arm2Slave):
         if self.drive is None:
             return 0.0
         rate = self.tau_load_rate if self._rate_end is None else self._rate_end
-        return self.k * self.drive.jerk(rate)
+        load = self.tau_load if self._load_end is None else self._load_end
+        return self.k * self.drive.jerk(rate, load)
 
     def _tau(self) -> float:
         return self.K_M * self._x(2)
@@ -386,6 +440,13 @@ class JointMotorSlave(Arm2Slave):
 
     def _temperature(self) -> float:
         return self.drive.temperature if self.drive else self.T_ambient
+
+    def _friction_force(self) -> float:
+        return self.drive.friction_torque() / self.k if self.drive and self.k else 0.0
+
+    def _stuck(self) -> bool:
+        stick = self.drive.stick if self.drive else None
+        return bool(stick is not None and stick.stuck)
 
     def _of_drive(self, read: Callable[[JointDrive], float]) -> Callable[[], float]:
         """A getter of one of the drive's accounts: ``read(drive)``, 0 before there is
@@ -445,8 +506,18 @@ class JointMotorSlave(Arm2Slave):
             raise ParameterError(f"following_error_window = {window!r} must be > 0")
         # 0 is "the plant's" for the controller's model and "perfect" for the sensors.
         for name in [f"controller_{n}" for n in CONTROLLER_MODEL] + [
-                "encoder_resolution", "current_noise"]:
+                "encoder_resolution", "current_noise", "friction_viscous",
+                "friction_coulomb", "friction_mu", KIND_FRICTION[self.joint_kind]]:
             self.require_non_negative(name, getattr(self, name))
+        if not 0.0 < self.screw_efficiency <= 1.0:
+            raise ParameterError(f"screw_efficiency = {self.screw_efficiency!r} must be in "
+                                 "(0, 1]")
+        if not self.stiction_ratio >= 1.0:
+            raise ParameterError(f"stiction_ratio = {self.stiction_ratio!r} must be >= 1 "
+                                 "(static friction is at least the kinetic)")
+        if not 0.0 <= self.counterbalance <= 1.0:
+            raise ParameterError(f"counterbalance = {self.counterbalance!r} must be in "
+                                 "[0, 1]")
         if self.K_M > self.K_a * (1.0 + PASSIVITY_TOLERANCE):
             self.warn(f"K_M = {self.K_M!r} N.m/A exceeds K_a = {self.K_a!r} V.s/rad: the "
                       "motor is not passive (its shaft delivers K_M/K_a times the power its "
@@ -477,10 +548,15 @@ class JointMotorSlave(Arm2Slave):
                           f"q_ref = {self.q_ref!r} {unit}; expect a jump at t = "
                           f"{self.t_start!r} s")
         params = MotorParameters(P=self.P, Q=self.Q, K_M=self.K_M, K_a=self.K_a,
-                                 R=self.R, L=self.L, k=self.k)
+                                 R=self.R, L=self.L, k=self.k,
+                                 B=self.friction_viscous * self.k * self.k)
         believed = {name: getattr(self, f"controller_{name}") or getattr(self, name)
                     for name in CONTROLLER_MODEL}
-        controller = MotorParameters(Q=self.Q, k=self.k, **believed)
+        controller = MotorParameters(Q=self.Q, k=self.k, B=params.B, **believed)
+        lever = self.friction_radius if self.joint_kind == "revolute" else 1.0
+        coulomb = FrictionParameters.of_joint(
+            self.k, coulomb=self.friction_coulomb, mu=self.friction_mu, lever=lever,
+            efficiency=self.screw_efficiency, stiction=self.stiction_ratio)
         self.drive = JointDrive(params, mode=int(self.mode), u_max=self.U_max,
                                 bandwidth=self.bandwidth,
                                 control_period=self.control_period,
@@ -493,7 +569,10 @@ class JointMotorSlave(Arm2Slave):
                                 t_max=float(self.T_max), alpha_r=float(self.alpha_R),
                                 encoder_resolution=float(self.encoder_resolution),
                                 current_noise=float(self.current_noise),
-                                noise_seed=int(self.noise_seed))
+                                noise_seed=int(self.noise_seed),
+                                coulomb=coulomb if coulomb.active else None,
+                                counterbalance=float(self.counterbalance),
+                                normal_force=float(self.normal_force))
         self.reports = self._reports(unit, voltage_mode=not servo)
         if servo:
             self.drive.hold_at_rest(self.tau_load)
@@ -503,7 +582,7 @@ class JointMotorSlave(Arm2Slave):
             return False
         inputs = (self.U, self.q_ref, self.qd_ref, self.qdd_ref, self.qddd_ref,
                   self.qdddd_ref, self.qddddd_ref, self.tau_load, self.tau_load_rate,
-                  self.tau_load_acc)
+                  self.tau_load_acc, self.normal_force)
         if not all(map(math.isfinite, inputs)):
             for name, value in zip(STEP_INPUTS, inputs):
                 if not math.isfinite(value):
@@ -514,6 +593,7 @@ class JointMotorSlave(Arm2Slave):
         ref = Reference(self.q_ref, self.qd_ref, self.qdd_ref, self.qddd_ref, current_time,
                         self.qdddd_ref, self.qddddd_ref)
         rate, acc = self.tau_load_rate, self.tau_load_acc
+        self.drive.normal_force = self.normal_force
         self.drive.advance(current_time, step_size, self.U, ref, self.tau_load, rate, acc)
         if rate or acc:
             # For a host that reads qdd, qddd right after doStep, before it sets the

@@ -16,6 +16,15 @@ Writes beside this file, in the FMI cross-check layout:
   control law at every sample instant, zero-order hold, plant stepped by scipy's
   expm. The reference signals are sampled exactly at the sample instants.
 
+* ``JointMotor_friction_in.csv`` / ``JointMotor_friction_ref.csv`` — servo mode of the
+  stretch joint (``physical`` set) with the arm vertical, lifting its gravity load
+  through a self-locking lead screw (efficiency 0.4) against Coulomb friction of a
+  normal force, viscous friction and stiction (Table 1's stretch move, then at rest):
+  written here from the friction model's description (readme.md): stick or slip decided
+  at every sample, the Coulomb torque held over the period, a joint held by stiction
+  stepped as its winding alone; the friction loss from the Coulomb work, Van Loan's
+  integral of ω² and the kinetic energy of the stops.
+
 Run ``python fmus/joint_motor/make_reference.py``; the output is deterministic.
 """
 
@@ -301,6 +310,103 @@ def governed_reference() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return times, ref, np.array(rows)
 
 
+# Friction reference: the stretch drive of the physical set, the arm vertical (its whole
+# gravity load 5 kg * 9.81 m/s^2 on the screw), Table 1's stretch move.
+FRICTION = {"P": 0.00053125, "Q": 0.0, "k": 0.0025, "K_M": 0.5, "K_a": 0.5, "R": 1.0,
+            "L": 0.1, "U_max": 24.0, "bandwidth": 50.0, "control_period": 1e-3}
+FRICTION_JOINT = {"friction_viscous": 40.0, "friction_coulomb": 2.0, "friction_mu": 0.3,
+                  "screw_efficiency": 0.4, "stiction_ratio": 1.3}
+FRICTION_INPUTS = {"tau_load": 5.0 * 9.81 * 0.0025, "normal_force": 12.0}  # [N.m], [N]
+FRICTION_SEGMENT = (0.0, 5.0, 0.3155, 0.4655)  # t0, tf, q0, qf
+FRICTION_STOP = 6.0
+FRICTION_COLUMNS = ("theta", "omega", "i", "U_applied", "stuck", "friction_force",
+                    "E_friction")
+# Measured as the others (`python -m tests.reference_runs`).
+FRICTION_MEASURED = {"theta": 2.27e-13, "omega": 8.57e-12, "i": 1.02e-12,
+                     "U_applied": 4.74e-12, "stuck": 0.0, "friction_force": 8.53e-13,
+                     "E_friction": 5.51e-14}
+
+
+def friction_reference() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sampled-data simulation of the servo drive on a joint with friction (readme.md).
+
+    At each sample, first friction: F_c = k (F_0 + mu N) + (1/eta - 1) |l| (l the load at
+    the shaft); a slipping joint whose speed is zero or reversed against the direction
+    of the last period stops (omega = 0, its kinetic energy lost to friction) and is
+    stuck; a stuck joint breaks loose when |K_M i - l| exceeds the static friction
+    s F_c, in the direction of that torque; the Coulomb torque of a slipping joint is
+    direction * F_c, held until the next sample. Then the servo law of the controller's
+    model (no friction, no feedforward of it). The hold: a slipping joint by expm of
+    the motor with viscous friction B = b k^2 and the load l + Coulomb torque; a stuck
+    one keeps theta, omega = 0 and its current follows L di/dt = U - R i. The friction
+    loss sums the Coulomb torque times the angle turned, B times Van Loan's integral of
+    omega^2 over each slipping hold, and the stops' kinetic energy.
+    Returns times, inputs, outputs (columns :data:`FRICTION_COLUMNS`).
+    """
+    p, f = FRICTION, FRICTION_JOINT
+    tc, k = p["control_period"], p["k"]
+    n = int(round(FRICTION_STOP / tc))
+    times = np.arange(n + 1) * tc
+    ref = quintic(times, *FRICTION_SEGMENT)
+    load = p["Q"] + FRICTION_INPUTS["tau_load"]
+    b_shaft = f["friction_viscous"] * k * k
+    kinetic = (k * (f["friction_coulomb"] + f["friction_mu"] * FRICTION_INPUTS["normal_force"])
+               + (1.0 / f["screw_efficiency"] - 1.0) * abs(load))
+    static = f["stiction_ratio"] * kinetic
+    lam, pl = p["bandwidth"], p["P"] * p["L"] / p["K_M"]
+    k_theta, k_omega = 4 * lam**3 * pl, 6 * lam**2 * pl - p["K_a"]
+    k_current, k_int = 4 * lam * p["L"] - p["R"], lam**4 * pl
+    # Slipping: z = [theta, omega, i, U, l_total], dz/dt = M z with U, l_total constant.
+    m = np.zeros((5, 5))
+    m[0, 1] = 1.0
+    m[1, 1], m[1, 2], m[1, 4] = -b_shaft / p["P"], p["K_M"] / p["P"], -1.0 / p["P"]
+    m[2, 1], m[2, 2], m[2, 3] = -p["K_a"] / p["L"], -p["R"] / p["L"], 1.0 / p["L"]
+    slip = expm(m * tc)
+    # Van Loan: the integral over the hold of z(s)^T e_w e_w^T z(s) = z0^T W z0.
+    weight = np.zeros((5, 5))
+    weight[1, 1] = 1.0
+    block = np.zeros((10, 10))
+    block[:5, :5], block[:5, 5:], block[5:, 5:] = -m.T, weight, m
+    van_loan = expm(block * tc)
+    speed_squared = van_loan[5:, 5:].T @ van_loan[:5, 5:]
+    decay = math.exp(-p["R"] / p["L"] * tc)
+    x = np.array([ref[0, 0] / k, 0.0, load / p["K_M"]])  # at rest, holding its load
+    integral, lost = 0.0, 0.0
+    stuck, direction = True, 0
+    u_applied = p["R"] * x[2]
+    rows = [[*x, u_applied, 1.0, 0.0, 0.0]]
+    for step in range(n):
+        if not stuck and x[1] * direction <= 0.0:
+            lost += 0.5 * p["P"] * x[1] ** 2
+            x[1] = 0.0
+            stuck = True
+        if stuck:
+            drive = p["K_M"] * x[2] - load
+            if abs(drive) > static:
+                stuck, direction = False, (1 if drive > 0 else -1)
+        else:
+            direction = 1 if x[1] > 0 else -1
+        coulomb = 0.0 if stuck else direction * kinetic
+        q_r, qd_r, qdd_r, qddd_r = ref[step] / k
+        i_ff = (p["P"] * qdd_r + load) / p["K_M"]
+        u_ff = p["R"] * i_ff + p["L"] * p["P"] * qddd_r / p["K_M"] + p["K_a"] * qd_r
+        e_theta = q_r - x[0]
+        u = (u_ff + k_theta * e_theta + k_omega * (qd_r - x[1])
+             + k_current * (i_ff - x[2]) + k_int * integral)
+        assert abs(u) <= p["U_max"], "the reference case stays within the voltage limit"
+        integral += e_theta * tc
+        if stuck:
+            x = np.array([x[0], 0.0, decay * x[2] + (1.0 - decay) * u / p["R"]])
+        else:
+            z0 = np.array([*x, u, load + coulomb])
+            z1 = slip @ z0
+            lost += coulomb * (z1[0] - x[0]) + b_shaft * (z0 @ speed_squared @ z0)
+            x = z1[:3]
+        friction_force = 0.0 if stuck else (coulomb + b_shaft * x[1]) / k
+        rows.append([*x, u, float(stuck), friction_force, lost])
+    return times, ref, np.array(rows)
+
+
 def _write(path: Path, header: list[str], rows: np.ndarray) -> None:
     lines = [",".join(f'"{h}"' for h in header)]
     lines += [",".join(f"{v:.17g}" for v in row) for row in rows]
@@ -337,17 +443,36 @@ def main() -> None:
                                   np.max(np.abs(out), axis=0))))
 
     g_times, g_ref, g_out = governed_reference()
-    _write(HERE / "JointMotor_governed_in.csv",
-           ["time", "q_ref", "qd_ref", "qdd_ref", "qddd_ref"], np.column_stack([g_times, g_ref]))
-    _write(HERE / "JointMotor_governed_ref.csv", ["time", *GOVERNED_COLUMNS],
-           np.column_stack([g_times, g_out])[::every])
-    write_sidecar(HERE / "JointMotor_governed_ref.opt", start=0.0, stop=GOVERNED_STOP,
-                  step=OUTPUT_STEP, output_interval=SERVO["control_period"],
-                  fmu=FMU_OF_JOINT["rotation"], input_file="JointMotor_governed_in.csv",
-                  start_values={"mode": 1, **SERVO, **GOVERNED_DRIVE,
-                                "q0": GOVERNED_SEGMENT[2], "tau_load": SERVO_TAU_LOAD},
-                  measured=GOVERNED_MEASURED,
-                  scales=dict(zip(GOVERNED_COLUMNS, np.max(np.abs(g_out), axis=0))))
+    _write_sampled("governed", g_times, g_ref, g_out, GOVERNED_COLUMNS, GOVERNED_STOP,
+                   FMU_OF_JOINT["rotation"],
+                   {"mode": 1, **SERVO, **GOVERNED_DRIVE, "q0": GOVERNED_SEGMENT[2],
+                    "tau_load": SERVO_TAU_LOAD}, GOVERNED_MEASURED)
+    write_friction()
+
+
+def _write_sampled(name: str, times: np.ndarray, ref: np.ndarray, out: np.ndarray,
+                   columns: tuple[str, ...], stop: float, fmu: str,
+                   start_values: dict[str, float | int], measured: dict[str, float]) -> None:
+    """A sampled-data servo reference ``JointMotor_<name>``: its input file (the
+    reference at every sample), the CSV every 10 ms and its sidecar."""
+    every = int(round(OUTPUT_STEP / SERVO["control_period"]))  # keep the file small
+    _write(HERE / f"JointMotor_{name}_in.csv",
+           ["time", "q_ref", "qd_ref", "qdd_ref", "qddd_ref"], np.column_stack([times, ref]))
+    _write(HERE / f"JointMotor_{name}_ref.csv", ["time", *columns],
+           np.column_stack([times, out])[::every])
+    write_sidecar(HERE / f"JointMotor_{name}_ref.opt", start=0.0, stop=stop,
+                  step=OUTPUT_STEP, output_interval=SERVO["control_period"], fmu=fmu,
+                  input_file=f"JointMotor_{name}_in.csv", start_values=start_values,
+                  measured=measured, scales=dict(zip(columns, np.max(np.abs(out), axis=0))))
+
+
+def write_friction() -> None:
+    """The friction reference, its input file and its sidecar."""
+    times, ref, out = friction_reference()
+    _write_sampled("friction", times, ref, out, FRICTION_COLUMNS, FRICTION_STOP,
+                   FMU_OF_JOINT["stretch"],
+                   {"mode": 1, **FRICTION, **FRICTION_JOINT, **FRICTION_INPUTS,
+                    "q0": FRICTION_SEGMENT[2]}, FRICTION_MEASURED)
 
 
 if __name__ == "__main__":
