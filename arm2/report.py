@@ -250,9 +250,40 @@ def _static_moment(params: dict[str, Any], pose: Pose) -> Any:
     return -g * (params["body.m_arm"] * z_arm + params["body.m_hand"] * z_hand)
 
 
+def _body_stiffness(params: dict[str, Any]) -> float:
+    """The body's own roll stiffness [N·m/rad]: ``K_body`` if given, else the hanging
+    body's m_body g l_body plus the clamps' k_clamp (BodyTilt readme)."""
+    return (params["body.K_body"] or params["body.m_body"] * params["body.g"]
+            * params["body.l_body"] + params["body.k_clamp"])
+
+
+def _body_inertia(params: dict[str, Any]) -> float:
+    """The body's own roll inertia about the line [kg·m²]: ``I_body`` if given, else
+    m_body (l_body² + r_gyration²) (parallel axis)."""
+    return (params["body.I_body"] or params["body.m_body"]
+            * (params["body.l_body"] ** 2 + params["body.r_gyration"] ** 2))
+
+
+def _arm_at_rest(params: dict[str, Any], pose: Pose) -> tuple[Any, Any]:
+    """The arm's share of the roll in ``pose`` at rest (BodyTilt readme): its inertia
+    about the line Σ m (x² + z²) [kg·m²] and the restoring stiffness of its weight
+    g Σ m (h_base − r sin θ2) [N·m/rad]."""
+    theta2, d3, d1 = pose
+    inertia = stiffness = 0.0
+    for mass, r in ((params["body.m_arm"], d3 - 0.5 * params["body.l_arm"]),
+                    (params["body.m_hand"], d3)):
+        x = -params["body.h_base"] + r * np.sin(theta2)
+        z = params["body.z_base"] + d1 + r * np.cos(theta2)
+        inertia = inertia + mass * (x * x + z * z)
+        stiffness = stiffness - mass * params["body.g"] * x
+    return inertia, stiffness
+
+
 def _static_roll(params: dict[str, Any], pose: Pose, pose0: Pose) -> Any:
-    """Static roll φ [rad] = (ΣM(pose) − ΣM(pose0))/K_body of the body trimmed in ``pose0``."""
-    return (_static_moment(params, pose) - _static_moment(params, pose0)) / params["body.K_body"]
+    """Static roll φ [rad] = (ΣM(pose) − ΣM(pose0))/(K + K_arm(pose)) of the body
+    trimmed in ``pose0``."""
+    stiffness = _body_stiffness(params) + _arm_at_rest(params, pose)[1]
+    return (_static_moment(params, pose) - _static_moment(params, pose0)) / stiffness
 
 
 def _static_tilt(params: dict[str, Any], pose: Pose, pose0: Pose) -> Any:
@@ -1022,7 +1053,9 @@ def _section_tilt(quintic: Run, cubic: Run, seq: tuple[Run, Run] | None, times: 
         "Tilt at the rest points against the static value of the body model (BodyTilt "
         "readme): at rest only gravity acts, ΣM = −g Σ m z with z = z_base + d1 + r cos θ2 "
         "(r = d3 − l_arm/2 for the arm's centre of mass, d3 for the hand), and the static "
-        "roll is φ = (ΣM(pose) − ΣM(initial pose))/K_body. With the arm vertical (θ2 = ±π/2, "
+        "roll is φ = (ΣM(pose) − ΣM(initial pose))/(K + K_arm), K the hanging body's roll "
+        "stiffness and K_arm that of the masses' weight at their depth. With the arm "
+        "vertical (θ2 = ±π/2, "
         "every Table-1 via point) only the lateral joint d1 moves the masses across the line, "
         "so only the lateral travel leaves a lasting shift; the vertical joint moves the hand "
         "along the line, the roll axis, and does not enter. The rows at the end of a "
@@ -1122,8 +1155,12 @@ def _discussion_tilt(quintic: Run, tilt: dict[str, Any]) -> list[str]:
     comb = tilt["combined"]
     paper = {row[0].split()[0]: row for row in PAPER["table2"]}
     rot, lat, ver = (_segment_of(comb, j) for j in ("rotation", "lateral", "vertical"))
-    freq = math.sqrt(p["body.K_body"] / p["body.I_body"]) / (2 * math.pi)
-    zeta = p["body.c_body"] / (2 * math.sqrt(p["body.K_body"] * p["body.I_body"]))
+    # The roll with the arm in its start pose (the arm's share included).
+    start = tuple(_floats(p[f"planner.{j}.via"])[0] for j in ("rotation", "stretch", "lateral"))
+    arm_inertia, arm_stiffness = _arm_at_rest(p, start)  # type: ignore[arg-type]
+    inertia, stiffness = _body_inertia(p) + arm_inertia, _body_stiffness(p) + arm_stiffness
+    freq = math.sqrt(stiffness / inertia) / (2 * math.pi)
+    zeta = p["body.c_body"] / (2 * math.sqrt(stiffness * inertia))
     lines: list[str] = []
 
     def span(c: Any, k: int) -> str:
@@ -1148,7 +1185,7 @@ def _discussion_tilt(quintic: Run, tilt: dict[str, Any]) -> list[str]:
             ". The size of the swing agrees in order of magnitude — arm and hand "
             f"({_g(p['body.m_arm'] + p['body.m_hand'])} kg) swinging out to the side, the "
             f"hand up to {_g(reach, 2)} m to the side of its base, roll the body "
-            f"(K = {_g(p['body.K_body'])} N·m/rad) by {_g(rot[3], 2)}° — but not in shape: "
+            f"(K = {_g(_body_stiffness(p))} N·m/rad) by {_g(rot[3], 2)}° — but not in shape: "
             f"{_g(rot[3], 3)}° of our {_g(rot[1], 3)}° rotation range (quintic) is the "
             "quasi-static lever of the masses across the line (the static tilt of the pose, "
             "table (i)), which the body follows on one side of the slope only, whereas the "
@@ -1158,9 +1195,13 @@ def _discussion_tilt(quintic: Run, tilt: dict[str, Any]) -> list[str]:
             f"{_f(2 * slope - qhi, 2)}–{_f(2 * slope - qlo, 2)}°. ")
     text += (
         "The paper gives no model of the robot body; ours is the documented 1-DOF "
-        f"pendulum of the BodyTilt FMU rolling about the line (I = {_g(p['body.I_body'])} "
-        f"kg·m², K = {_g(p['body.K_body'])} N·m/rad: {_g(freq, 2)} Hz, damping ratio "
-        f"{_g(zeta, 2)}; arm base {_g(p['body.h_base'])} m below the line"
+        "pendulum of the BodyTilt FMU rolling about the line: a body of "
+        f"{_g(p['body.m_body'])} kg hanging with its centre of mass "
+        f"{_g(p['body.l_body'])} m below the line (I = {_g(_body_inertia(p))} kg·m², "
+        f"K = {_g(_body_stiffness(p))} N·m/rad), with arm and hand turning with it "
+        f"(in the start pose {_g(inertia, 3)} kg·m² and {_g(stiffness, 4)} N·m/rad in all): "
+        f"{_g(freq, 2)} Hz, damping ratio {_g(zeta, 2)}; arm base "
+        f"{_g(p['body.h_base'])} m below the line"
         + (" and right under it" if p["body.z_base"] == 0 else
            f" and {_g(p['body.z_base'])} m to its side")
         + "). All body parameters are in "

@@ -86,6 +86,64 @@ def static_moment(params: BodyParameters, theta2: float, d3: float, d1: float) -
     return -params.g * (params.m_arm * z_arm + params.m_hand * z_hand)
 
 
+def arm_at_rest(params: BodyParameters, theta2: float, d3: float,
+                d1: float) -> tuple[float, float, float]:
+    """The arm's share (J, J', K_arm) at rest written out: J = Σ m (x² + z²), J' = 0,
+    K_arm = g Σ m (h_base − r sin θ2) (the masses' depth below the line)."""
+    inertia = stiffness = 0.0
+    for mass, r in ((params.m_arm, d3 - params.l_arm / 2), (params.m_hand, d3)):
+        x = -params.h_base + r * math.sin(theta2)
+        z = params.z_base + d1 + r * math.cos(theta2)
+        inertia += mass * (x * x + z * z)
+        stiffness += mass * params.g * (params.h_base - r * math.sin(theta2))
+    return inertia, 0.0, stiffness
+
+
+def test_the_body_can_hang_and_its_inertia_and_stiffness_follow_from_it():
+    """60 kg, centre of mass 0.4 m below the line, radius of gyration 0.3 m: I = 60
+    (0.4² + 0.3²) = 15 kg·m² (parallel axis), K = 60·9.8·0.4 = 235.2 N·m/rad; with the
+    arm in its Table-1 start pose the roll is 0.64 Hz (at most 0.79 Hz for any body
+    hanging 0.4 m below the line, sqrt(g/l)/2π)."""
+    assert P.inertia == pytest.approx(15.0) and P.stiffness == pytest.approx(235.2)
+    assert P.impossibility() is None
+    j, _, k_arm = arm_at_rest(P, -math.pi / 2, 0.3155, 0.0085)
+    frequency = math.sqrt((P.stiffness + k_arm) / (P.inertia + j)) / (2 * math.pi)
+    assert frequency == pytest.approx(0.6376, abs=1e-4)
+    assert frequency < math.sqrt(P.g / P.l_body) / (2 * math.pi)
+    clamped = dataclasses.replace(P, k_clamp=100.0)
+    assert clamped.stiffness == pytest.approx(335.2)
+    assert dataclasses.replace(P, I_body=20.0, K_body=300.0).inertia == 20.0
+    assert dataclasses.replace(P, I_body=20.0, K_body=300.0).stiffness == 300.0
+
+
+@pytest.mark.parametrize(("changes", "names"), [
+    ({"I_body": 6.0}, "I_body = 6.0 kg.m2 is below m_body*l_body^2 = 9.6"),
+    ({"K_body": 200.0}, "K_body = 200.0 N.m/rad is below m_body*g*l_body = 235.2"),
+    ({"m_body": 0.0, "I_body": 0.0}, "m_body = 0.0 kg, l_body = 0.4 m, r_gyration = 0.3 m"),
+])
+def test_a_body_that_cannot_exist_is_named(changes: dict, names: str) -> None:
+    assert dataclasses.replace(P, **changes).impossibility().startswith(names)
+
+
+def test_arm_share_is_the_point_masses_turning_with_the_body():
+    from fmus.body_tilt.body_tilt_model import arm_function
+
+    terms = arm_function(P)
+    for theta2, d3, d1 in ((-math.pi / 2, 0.3155, 0.0085), (0.3, 0.42, 0.1)):
+        inertia, rate, stiffness = terms(theta2, 0.0, d3, 0.0, d1, 0.0)
+        assert (inertia, rate, stiffness) == pytest.approx(arm_at_rest(P, theta2, d3, d1),
+                                                           rel=1e-14)
+    # J' is the time derivative of J along a motion (central difference).
+    h, motion = 1e-6, (0.3, 0.8, 0.42, 0.05, 0.1, -0.03)
+
+    def inertia_at(t: float) -> float:
+        th, th_d, st, st_d, la, la_d = motion
+        return terms(th + t * th_d, th_d, st + t * st_d, st_d, la + t * la_d, la_d)[0]
+
+    numeric = (inertia_at(h) - inertia_at(-h)) / (2 * h)
+    assert terms(*motion)[1] == pytest.approx(numeric, rel=1e-8)
+
+
 def test_static_moment_is_the_lateral_lever_of_the_masses():
     # At rest only the gravity moment −m g z_p remains: the rotation, stretch and
     # lateral joints change z_p; the vertical joint (along the roll axis) does not.
@@ -149,16 +207,18 @@ def test_roll_equilibrium_at_rest(target):
     model = BodyTiltModel.trimmed(P, TABLE1_T0, 1e-3)
     phi_eq = equilibrium_phi(P, target, model.m_trim)
     theta2, d3, d1 = target.rotation.q, target.stretch.q, target.lateral.q
+    arm = arm_at_rest(P, theta2, d3, d1)
     expected = (static_moment(P, theta2, d3, d1) - static_moment(P, -math.pi / 2, 0.3155,
-                                                                 0.0085)) / P.K_body
+                                                                 0.0085)) / (P.stiffness + arm[2])
     assert phi_eq == pytest.approx(expected, rel=1e-12)
     # The equilibrium state is a fixed point of the ODE ...
     equilibrium = (phi_eq, 0.0, P.slope_deg + math.degrees(phi_eq))
     moment = trim_moment(P, target) - model.m_trim
-    assert derivatives(P, equilibrium, moment) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
-    # ... and the damped body settles there (ζ ≈ 0.1, decay e^{-0.625 t}: after 40 s
-    # the transient is e^{-25} ≈ 1.4e-11 of the deviation).
-    for _ in range(400):
+    assert derivatives(P, equilibrium, moment, arm) == pytest.approx((0.0, 0.0, 0.0),
+                                                                    abs=1e-12)
+    # ... and the damped body settles there (decay e^{-c t / 2(I + J)}, at least
+    # e^{-0.37 t}: after 80 s the transient is below e^{-29} ≈ 2.5e-13 of the deviation).
+    for _ in range(800):
         model.advance(0.1, target)
     deviation = abs(math.degrees(phi_eq))
     assert model.phi == pytest.approx(phi_eq, rel=1e-9)
@@ -170,8 +230,9 @@ def test_roll_equilibrium_at_rest(target):
 def test_table1_lateral_shift_rolls_the_body_by_about_2_degrees():
     phi_eq = equilibrium_phi(P, pose(math.pi / 2, 0.4655, 0.1865, -0.001),
                              trim_moment(P, TABLE1_T0))
-    assert phi_eq == pytest.approx(-(P.m_arm + P.m_hand) * P.g * 0.178 / P.K_body)
-    assert math.degrees(phi_eq) == pytest.approx(-2.127, abs=1e-3)
+    k_arm = arm_at_rest(P, math.pi / 2, 0.4655, 0.1865)[2]
+    assert phi_eq == pytest.approx(-(P.m_arm + P.m_hand) * P.g * 0.178 / (P.stiffness + k_arm))
+    assert math.degrees(phi_eq) == pytest.approx(-2.115, abs=1e-3)
 
 
 def test_step_response_matches_the_analytic_solution():
@@ -181,8 +242,12 @@ def test_step_response_matches_the_analytic_solution():
     target = pose(-math.pi / 2, 0.3155, 0.1, -0.1585)
     phi_eq = equilibrium_phi(params, target, model.m_trim)
     assert phi_eq != 0.0
-    omega_n = math.sqrt(params.K_body / params.I_body)
-    zeta = params.c_body / (2.0 * math.sqrt(params.K_body * params.I_body))
+    # At rest in the target pose the arm's share is constant (J' = 0).
+    inertia, _, stiffness = arm_at_rest(params, -math.pi / 2, 0.3155, 0.1)
+    inertia += params.inertia
+    stiffness += params.stiffness
+    omega_n = math.sqrt(stiffness / inertia)
+    zeta = params.c_body / (2.0 * math.sqrt(stiffness * inertia))
     omega_d = omega_n * math.sqrt(1.0 - zeta**2)
     for _ in range(100):
         model.advance(0.01, target)
@@ -232,13 +297,14 @@ def test_arm_inputs_extrapolate_rest_and_check_every_joint():
 def test_one_long_step_equals_short_steps_fed_the_extrapolated_motion():
     """Inside a step the joints follow q + qd τ + qdd τ²/2: one 0.1-s step from the
     sample at its start gives the same states as 100 steps of 1 ms, each fed the motion
-    extrapolated to its own start (ArmInputs.at). Measured: bit-identical."""
+    extrapolated to its own start (ArmInputs.at). Measured: equal to 1.8e-16, relative
+    (the two extrapolate in a different order of operations)."""
     one, many = (BodyTiltModel.trimmed(P, MOVING, 1e-3) for _ in range(2))
     one.advance(0.1, MOVING)
     for k in range(100):
         many.advance(1e-3, MOVING.at(k * 1e-3))
     assert one.phi != 0.0 and one.tilt != P.slope_deg
-    assert one.state == many.state
+    assert one.state == pytest.approx(many.state, rel=2e-15)
 
 
 def test_rk4_is_fourth_order_in_the_substep():
@@ -266,10 +332,12 @@ def test_rk4_is_fourth_order_in_the_substep():
 @pytest.mark.parametrize(("changes", "expected"), [
     # roll rate c/I + sqrt(K/I) = 2 + 3 = 5 1/s beats the sensor's 1 1/s: 0.5/5
     ({"I_body": 2.0, "c_body": 4.0, "K_body": 18.0, "T_sensor": 1.0}, 0.1),
-    # a slow body: rate 0.5/2 + 0 = 0.25 1/s beats the sensor's 1/8: 0.5/0.25 = 2 s
-    ({"I_body": 2.0, "c_body": 0.5, "K_body": 0.0, "T_sensor": 8.0}, 2.0),
+    # a slow body (massless but for its inertia): rate 0.5/2 + 0 = 0.25 1/s beats the
+    # sensor's 1/8: 0.5/0.25 = 2 s
+    ({"m_body": 0.0, "I_body": 2.0, "c_body": 0.5, "K_body": 0.0, "T_sensor": 8.0}, 2.0),
     # nothing moves by itself: no bound
-    ({"c_body": 0.0, "K_body": 0.0, "T_sensor": math.inf}, math.inf),
+    ({"m_body": 0.0, "I_body": 2.0, "c_body": 0.0, "K_body": 0.0, "T_sensor": math.inf},
+     math.inf),
 ])
 def test_max_stable_step_bounds_the_fastest_rate(changes, expected):
     assert dataclasses.replace(P, **changes).max_stable_step() == expected
@@ -324,13 +392,14 @@ def run_model(order: int, step: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
     return times, tilt
 
 
-def test_cubic_plan_disturbs_the_inclinometer_more_than_the_quintic():
+def test_tilt_ranges_of_the_two_plans():
     """Paper claim: with the cubic plan the tilt range of a moving segment is larger.
 
-    Measured with the reference (solve_ivp): 0-5 s quintic 2.4872 deg, cubic 2.5045;
-    5-10 s quintic 2.1443, cubic 2.1840. The differences (0.017, 0.040 deg) are more
-    than twenty times the model's own tilt error (7e-4 deg at h = 0.01 s, inputs
-    sampled exactly), so the ranges are checked to 2e-3 deg.
+    Measured with the reference (solve_ivp): 0-5 s quintic 2.5710 deg, cubic 2.5498;
+    5-10 s quintic 2.1787, cubic 2.2641. The claim holds for the lateral move (by
+    0.085 deg) and not for the rotation and stretch (the quintic's range is 0.021 deg
+    larger): the differences are more than ten times the model's own tilt error (7e-4
+    deg at h = 0.01 s, inputs sampled exactly), so the ranges are checked to 2e-3 deg.
     """
     ranges = {}
     for order in (5, 3):
@@ -339,10 +408,10 @@ def test_cubic_plan_disturbs_the_inclinometer_more_than_the_quintic():
     ref = read("BodyTilt_ref.csv")
     quintic_ref = [span for _, _, span in make_reference.tilt_ranges(ref["time"], ref["tilt"])]
     assert ranges[5] == pytest.approx(quintic_ref, abs=2e-3)
-    assert ranges[5][:2] == pytest.approx([2.4872, 2.1443], abs=2e-3)
-    assert ranges[3][:2] == pytest.approx([2.5045, 2.1840], abs=2e-3)
-    assert ranges[3][0] > ranges[5][0] + 0.01
-    assert ranges[3][1] > ranges[5][1] + 0.03
+    assert ranges[5][:2] == pytest.approx([2.5710, 2.1787], abs=2e-3)
+    assert ranges[3][:2] == pytest.approx([2.5498, 2.2641], abs=2e-3)
+    assert ranges[5][0] > ranges[3][0] + 0.01
+    assert ranges[3][1] > ranges[5][1] + 0.05
 
 
 # -- the slave class, in-process ---------------------------------------------------
@@ -422,8 +491,10 @@ def test_integrate_is_advance_without_objects():
 
 
 @pytest.mark.parametrize(("name", "value"), [
-    ("m_arm", 0.0), ("m_hand", -1.0), ("l_arm", 0.0), ("I_body", 0.0), ("T_sensor", 0.0),
+    ("m_arm", 0.0), ("m_hand", -1.0), ("l_arm", 0.0), ("I_body", -1.0), ("T_sensor", 0.0),
     ("max_internal_step", 0.0), ("K_body", -1.0), ("c_body", -0.1), ("g", -9.8),
+    ("m_body", -60.0), ("l_body", -0.4), ("r_gyration", math.nan), ("k_clamp", -1.0),
+    ("I_body", 6.0), ("K_body", 100.0),
     ("slope_deg", 90.0), ("slope_deg", -95.0), ("slope_deg", math.nan),
     ("h_base", math.inf), ("k_stretch", math.nan), ("z_base", math.nan),
     ("z_base", -math.inf),
@@ -438,6 +509,8 @@ def test_invalid_parameters_are_named(slave, name, value):
 
 def test_valid_edge_parameters_are_accepted(slave):
     slave.K_body = 0.0
+    slave.m_body = 0.0
+    slave.I_body = 2.0
     slave.c_body = 0.0
     slave.g = 0.0
     slave.slope_deg = -89.9
@@ -580,7 +653,7 @@ def test_state_error_is_first_order_in_the_input_sample_interval(body_fmu):
 @pytest.mark.integration
 @pytest.mark.parametrize(("name", "value"), [
     ("m_arm", 0.0), ("K_body", -1.0), ("slope_deg", math.nan), ("T_sensor", 0.0),
-    ("z_base", math.nan),
+    ("z_base", math.nan), ("I_body", 6.0),
 ])
 def test_fmu_rejects_invalid_parameters(body_fmu, name, value):
     from fmpy import simulate_fmu

@@ -245,7 +245,8 @@ def test_servo_jerk_is_the_mean_slope_over_the_last_control_period(motor: str) -
 def body_of(reference_model):
     return reference_model.Body(*(getattr(BodyParameters(), n) for n in (
         "slope_deg", "g", "m_arm", "m_hand", "l_arm", "k_rotation", "k_stretch", "h_base",
-        "z_base", "I_body", "K_body", "c_body", "T_sensor")))
+        "z_base", "m_body", "l_body", "r_gyration", "k_clamp", "I_body", "K_body", "c_body",
+        "T_sensor")))
 
 
 def test_load_rates_are_the_derivative_of_the_reference_loads(reference_model) -> None:
@@ -339,9 +340,11 @@ def test_body_step_with_jerks_follows_the_constant_jerk_motion(reference_model) 
         return q + v * s + a * s * s / 2 + j * s**3 / 6, v + a * s + j * s * s / 2, a + j * s
 
     def rhs(s: float, y: np.ndarray) -> list[float]:
-        (r, rd, rdd), (e, ed, edd), (w, _, wdd) = (motion(j, s) for j in start)
+        (r, rd, rdd), (e, ed, edd), (w, wd, wdd) = (motion(j, s) for j in start)
         moment = reaction_moment(body, r, rd, rdd, e, ed, edd, w, wdd) - m_trim
-        return [y[1], (moment - body.c_body * y[1] - body.K_body * y[0]) / body.I_body,
+        inertia, rate, stiffness = reference_model.arm_share(body, r, rd, e, ed, w, wd)
+        return [y[1], (moment - (body.c_body + rate) * y[1]
+                       - (body.stiffness + stiffness) * y[0]) / (body.inertia + inertia),
                 (body.slope_deg + math.degrees(y[0]) - y[2]) / body.T_sensor]
 
     reaction_moment = reference_model.reaction_moment
@@ -372,6 +375,8 @@ def recorded(ssp: Path, **settings) -> np.ndarray:
     return recorder.array()
 
 
+#: Columns of the stored runs that the body's present physics no longer reproduces.
+BODY_COLUMNS = ("body.tilt", "body.phi")
 #: The motor constants the stored runs were made with (the paper's pair in every joint,
 #: before the physical set became passive, errata E6).
 STORED_MOTORS = {f"{joint}.{name}": value for joint in ("rotation", "stretch", "lateral",
@@ -389,7 +394,10 @@ def test_without_the_rate_connections_the_fmus_compute_what_they_did(first_order
     idx = np.searchsorted(result["time"], np.array(expected["time"]) - 1e-12)
     assert list(result["time"][idx]) == expected["time"]
     for name, values in expected.items():
-        if name != "time":
+        # The body's columns were stored with the former body (its own inertia 6
+        # kg·m², the arm's mass left out of its roll), which no parameter set restores;
+        # the drives do not depend on the body's roll.
+        if name != "time" and not name.startswith(BODY_COLUMNS):
             assert list(result[name][idx]) == values, name  # bit for bit
 
 
@@ -410,9 +418,7 @@ def test_reference_model_with_first_order_coupling_is_the_old_cosimulation(refer
                             ("rotation.i", 3.9e-11),           # measured 3.88e-12
                             ("rotation.U_applied", 3.6e-10),   # measured 3.59e-11
                             ("stretch.q", 5.0e-15),            # measured 5.00e-16
-                            ("stretch.i", 2.0e-12),            # measured 2.04e-13
-                            ("body.tilt", 4.0e-12),            # measured 4.00e-13
-                            ("body.phi", 8.5e-14)):            # measured 8.53e-15
+                            ("stretch.i", 2.0e-12)):           # measured 2.04e-13
         error = np.max(np.abs(sampled[:, column[name]] - np.array(expected[name])))
         assert error <= tolerance, f"{name}: {error:.3e}"
 
@@ -443,17 +449,21 @@ def test_the_ssd_step_is_10_ms() -> None:
 @pytest.mark.integration
 def test_at_5_and_10_ms_the_errors_meet_the_goal_at_second_order(arm2_ssp: Path) -> None:
     five, ten = (errors_against_reference(arm2_ssp, h) for h in (0.005, 0.01))
-    # Measured at 5 ms: tilt 6.80e-6 deg, rotation.q 1.21e-11 rad, stretch.q 1.58e-13 m;
-    # at 10 ms: 2.50e-5, 6.45e-11, 6.79e-13. The assertion is the goal itself.
+    # Measured at 5 ms: tilt 5.91e-6 deg, rotation.q 1.25e-11 rad, stretch.q 1.58e-13 m;
+    # at 10 ms: 1.55e-5, 6.45e-11, 6.76e-13. The assertion is the goal itself.
     for errors in (five, ten):
         for name, bound in GOAL.items():
             assert errors[name] <= bound, (name, errors[name])
-    # Observed order between 5 and 10 ms, measured: tilt 1.88, rotation.q 2.42,
-    # stretch.q 2.10 (about 2; the first-order coupling: 1.22, 0.03, 0.17), and 3.37 for
-    # the current (the load's parabola leaves a third-order error).
+    # Observed order between 5 and 10 ms, measured: rotation.q 2.37, stretch.q 2.10
+    # (about 2; the first-order coupling: 0.03, 0.17), and 3.36 for the current (the
+    # load's parabola leaves a third-order error). The tilt's is 1.39: its error has a
+    # floor of 3-6e-6 deg that does not shrink with the step (1 ms: 3.8e-6, 2.5 ms:
+    # 6.1e-6; the 1-kHz servo's ripple between communication points, which the body
+    # cannot extrapolate), and at 5 ms the floor is most of it.
     orders = {name: math.log2(ten[name] / five[name]) for name in five}
-    for name in GOAL:
+    for name in ("rotation.q", "stretch.q"):
         assert 1.7 <= orders[name] <= 2.6, (name, orders[name])
+    assert 1.2 <= orders["body.tilt"] <= 2.6, orders["body.tilt"]
     assert orders["rotation.i"] >= 2.7
 
 

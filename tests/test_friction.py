@@ -122,10 +122,13 @@ def test_back_drive_efficiency_and_self_locking(efficiency: float, back: float) 
     assert FrictionParameters.back_drive_efficiency(efficiency) == pytest.approx(back)
 
 
-@pytest.mark.parametrize("bad", [{"efficiency": 0.0}, {"efficiency": 1.1},
-                                 {"stiction": 0.9}, {"coulomb": -1.0}])
-def test_impossible_friction_is_refused(bad: dict) -> None:
-    with pytest.raises(ValueError):
+@pytest.mark.parametrize(("bad", "message"), [
+    ({"efficiency": 0.0}, "screw efficiency = 0.0 must be in"),
+    ({"efficiency": 1.1}, "screw efficiency = 1.1 must be in"),
+    ({"stiction": 0.9}, "stiction ratio = 0.9 must be >= 1"),
+    ({"coulomb": -1.0}, "friction coulomb = -1.0 must be >= 0")])
+def test_impossible_friction_is_refused(bad: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
         FrictionParameters.of_joint(1.0, **bad)
 
 
@@ -352,3 +355,110 @@ def test_the_friction_path_without_friction_is_the_fast_path_bit_for_bit(
     assert (plain.peak_voltage, plain.peak_current, plain.peak_power) == (
         fast.peak_voltage, fast.peak_current, fast.peak_power)
     assert plain.monitor.peak_error == fast.monitor.peak_error
+
+
+def equivalence_run(drive: JointDrive, steps: list[float], amplitude: float,
+                    duration: float, load: tuple[float, float, float]) -> JointDrive:
+    """A quintic move of ``amplitude`` in ``duration`` s from 0 with host steps cycling
+    through ``steps`` [s], the load (τ, τ', τ'') given at every step."""
+    drive.hold_at_rest(load[0])
+    t, n = 0.0, 0
+    while t < duration + 0.5:
+        h = steps[n % len(steps)]
+        s = min(t / duration, 1.0)
+        moving = 0.0 < s < 1.0
+        ref = Reference(amplitude * (10 * s**3 - 15 * s**4 + 6 * s**5),
+                        amplitude * (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
+                        if moving else 0.0,
+                        amplitude * (60 * s - 180 * s**2 + 120 * s**3) / duration**2
+                        if moving else 0.0,
+                        amplitude * (60 - 360 * s + 360 * s**2) / duration**3
+                        if moving else 0.0, t)
+        drive.advance(t, h, 0.0, ref, load[0] + 0.1 * load[1] * t, load[1], load[2])
+        t += h
+        n += 1
+    return drive
+
+
+@pytest.mark.parametrize(("case", "options", "steps", "amplitude", "duration", "load"), [
+    ("load rate and acceleration, off-grid steps", {}, [7e-4, 1.3e-3], 1.0, 1.5,
+     (2.0, 0.8, -0.3)),
+    ("the governor in charge", {"window": 1e-3, "i_max": 15.0}, [0.01], math.pi, 0.6,
+     (1.0, 0.0, 0.0)),
+    ("real sensors", {"encoder_resolution": 2 * math.pi / 4096, "current_noise": 0.02,
+                      "noise_seed": 5}, [0.01], 1.0, 1.5, (0.5, 0.2, 0.0)),
+])
+def test_the_friction_path_follows_the_fast_path_in_every_regime(
+        monkeypatch: pytest.MonkeyPatch, case: str, options: dict, steps: list[float],
+        amplitude: float, duration: float, load: tuple[float, float, float]) -> None:
+    def drive() -> JointDrive:
+        return JointDrive(ROTATION, mode=1, u_max=24.0, bandwidth=50.0, control_period=1e-3,
+                          **options)
+
+    fast = equivalence_run(drive(), steps, amplitude, duration, load)
+    made = JointDrive.__post_init__
+
+    def forced(self: JointDrive) -> None:
+        made(self)
+        self.frictional = True
+
+    monkeypatch.setattr(JointDrive, "__post_init__", forced)
+    plain = equivalence_run(drive(), steps, amplitude, duration, load)
+    assert plain.frictional
+    if case == "the governor in charge":
+        assert fast.regeneration_time() > 0.1
+    assert plain.x == fast.x, case
+    assert plain.energies() == fast.energies(), case
+    assert (plain.peak_voltage, plain.peak_current, plain.monitor.peak_error,
+            plain.regeneration_time(), plain.samples_done) == (
+        fast.peak_voltage, fast.peak_current, fast.monitor.peak_error,
+        fast.regeneration_time(), fast.samples_done), case
+
+
+def test_a_joint_that_passed_through_rest_stops_and_its_kinetic_energy_is_friction() -> None:
+    coulomb = FrictionParameters.of_joint(2.5e-3, coulomb=10.0)
+    drive = voltage_drive(STRETCH, coulomb)
+    drive.stick.stuck, drive.stick.direction = False, 1
+    drive.x = [3.0, -0.5, 0.02]  # reversed since the period it slipped forward; small i
+    before = drive.stored_energy()
+    drive._friction_sample(0.0)
+    assert drive.x == [3.0, 0.0, 0.02] and drive.stick.stuck
+    assert drive.energy_friction == pytest.approx(0.5 * STRETCH.P * 0.25, rel=1e-15)
+    assert drive.stored_energy() == pytest.approx(before - drive.energy_friction, rel=1e-15)
+    # Slipping on exactly zero speed is at rest too.
+    drive.stick.stuck, drive.stick.direction = False, -1
+    drive.x = [3.0, 0.0, 0.0]
+    drive._friction_sample(0.0)
+    assert drive.stick.stuck
+
+
+def test_decisions_at_the_edges() -> None:
+    state = StickSlip(FrictionParameters(coulomb=1.0, stiction=1.5))
+    # Exactly at the static friction: still held.
+    assert state.decide(0.0, -1.5, 1.0) is False and state.stuck and state.direction == 0
+    # Without Coulomb friction the direction is the speed's, 0 at rest.
+    assert state.decide(-0.2, 0.0, 0.0) is False and state.direction == -1
+    assert state.decide(0.0, 0.0, 0.0) is False and state.direction == 0
+    # Friction appearing (a screw's load) on a joint that moves: it slips on...
+    assert state.decide(0.3, 0.0, 1.0) is False
+    assert not state.stuck and state.direction == 1 and state.torque == 1.0
+    # ... and on one at rest with no direction yet: it stops and is held.
+    state.decide(0.0, 0.0, 0.0)
+    assert state.decide(0.0, 0.5, 1.0) is True and state.stuck and state.direction == 0
+    # Slipping onto exactly zero speed: through rest, stopped.
+    state.decide(0.0, 2.0, 1.0)
+    assert state.direction == 1 and not state.stuck
+    assert state.decide(0.0, 0.1, 1.0) is True and state.stuck
+
+
+def test_acceleration_with_friction_and_the_balanced_load() -> None:
+    params = dataclasses.replace(STRETCH, Q=0.02, B=1e-4)
+    coulomb = FrictionParameters.of_joint(2.5e-3, coulomb=8.0)
+    drive = JointDrive(params, mode=0, u_max=24.0, bandwidth=50.0, control_period=1e-3,
+                       coulomb=coulomb, counterbalance=0.25)
+    assert drive.balanced(0.1) == pytest.approx(0.75 * 0.12 - 0.02)
+    drive.stick.stuck, drive.stick.direction, drive.stick.torque = False, 1, 0.02
+    drive.x = [0.0, 3.0, 0.4]
+    expected = (0.5 * 0.4 - 0.75 * 0.12 - 1e-4 * 3.0 - 0.02) / params.P
+    assert drive.acceleration(0.1) == pytest.approx(expected, rel=1e-12)
+    assert drive.friction_torque() == pytest.approx(0.02 + 1e-4 * 3.0)

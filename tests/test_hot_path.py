@@ -29,6 +29,7 @@ from fmus.body_tilt.body_tilt_model import (
     BodyParameters,
     BodyTiltModel,
     JointSample,
+    arm_function,
     derivatives,
     joint_moment,
     substeps,
@@ -187,10 +188,21 @@ BODY = BodyParameters()  # the defaults: arm2's body
 
 
 def plain_integrate(model: BodyTiltModel, h: float, joints: tuple, jerks: tuple) -> tuple:
-    """Textbook RK4 over ``derivatives`` with the joints extrapolated with constant jerk."""
+    """Textbook RK4 over ``derivatives`` with the joints extrapolated with constant jerk
+    (the arm's share of inertia, its rate and stiffness from ``arm_function`` along the
+    same motion)."""
     (th, thd, thdd), (st, std, stdd), (la, lad, ladd) = joints
     jt, js, jl = jerks
     count, dt = substeps(h, model.step_length())
+    terms = arm_function(BODY)
+
+    def arm(tau: float) -> tuple[float, float, float]:
+        return terms(th + tau * (thd + tau * (0.5 * thdd + tau * jt / 6.0)),
+                     thd + tau * (thdd + 0.5 * tau * jt),
+                     st + tau * (std + tau * (0.5 * stdd + tau * js / 6.0)),
+                     std + tau * (stdd + 0.5 * tau * js),
+                     la + tau * (lad + tau * (0.5 * ladd + tau * jl / 6.0)),
+                     lad + tau * (ladd + 0.5 * tau * jl))
 
     def net(tau: float) -> float:
         return joint_moment(
@@ -203,10 +215,14 @@ def plain_integrate(model: BodyTiltModel, h: float, joints: tuple, jerks: tuple)
     y = (model.phi, model.phi_dot, model.tilt)
     for k in range(count):
         tau = k * dt
-        k1 = derivatives(BODY, y, net(tau))
-        k2 = derivatives(BODY, tuple(a + 0.5 * dt * b for a, b in zip(y, k1)), net(tau + 0.5 * dt))
-        k3 = derivatives(BODY, tuple(a + 0.5 * dt * b for a, b in zip(y, k2)), net(tau + 0.5 * dt))
-        k4 = derivatives(BODY, tuple(a + dt * b for a, b in zip(y, k3)), net(tau + dt))
+        mid = tau + 0.5 * dt
+        k1 = derivatives(BODY, y, net(tau), arm(tau))
+        k2 = derivatives(BODY, tuple(a + 0.5 * dt * b for a, b in zip(y, k1)), net(mid),
+                         arm(mid))
+        k3 = derivatives(BODY, tuple(a + 0.5 * dt * b for a, b in zip(y, k2)), net(mid),
+                         arm(mid))
+        k4 = derivatives(BODY, tuple(a + dt * b for a, b in zip(y, k3)), net(tau + dt),
+                         arm(tau + dt))
         y = tuple(a + dt / 6.0 * (b1 + 2.0 * (b2 + b3) + b4)
                   for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4))
     return y

@@ -950,9 +950,11 @@ def test_arm2_default_metrics_on_the_table1_run(arm2_run):
     for start, end in ((0, 5), (5, 10), (10, 15)):
         inside = (t >= start) & (t <= end)
         assert got[f"tilt_range_{start}_{end}"] == (np.ptp(tilt[inside]), "deg")
-    # The rotation and lateral moves tilt the body by degrees; the vertical one barely.
+    # The rotation and lateral moves tilt the body by degrees; the vertical one not at
+    # all (it moves along the roll axis): what is left is the lateral move's ring-down
+    # (measured 0.0268 deg).
     assert got["tilt_range_0_5"][0] > 1.0 and got["tilt_range_5_10"][0] > 1.0
-    assert got["tilt_range_10_15"][0] < 0.01
+    assert got["tilt_range_10_15"][0] < 0.05
     # Rest: all four joints below their threshold from then on = the latest of the four.
     rest = max(_settle(t, np.abs(frame[f"{d}.qd"].to_numpy()), REST_SPEED[d]) for d in DRIVES)
     assert got["rest_time"] == (pytest.approx(rest, abs=1e-12), "s")  # measured 0

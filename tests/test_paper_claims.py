@@ -24,10 +24,10 @@ STOP = 20.0
 
 # Tolerances: at most 10x the error measured (the figure in the comment), per plan.
 #: |tilt - static tilt of the drives' pose| at rest [deg], at 15 s and 20 s.
-REST_TILT = {("quintic", 15.0): 1.0e-3,   # measured 1.04e-4
-             ("quintic", 20.0): 4.6e-5,   # measured 4.63e-6
-             ("cubic", 15.0): 1.4e-3,     # measured 1.43e-4
-             ("cubic", 20.0): 1.8e-5}     # measured 1.89e-6
+REST_TILT = {("quintic", 15.0): 2.1e-2,   # measured 2.03e-3
+             ("quintic", 20.0): 1.2e-3,   # measured 1.19e-4
+             ("cubic", 15.0): 2.5e-2,     # measured 2.45e-3
+             ("cubic", 20.0): 4.3e-3}     # measured 4.27e-4
 #: |body.load.rotation| at 5 s, arm vertical again [N·m]: the servo error left.
 LOAD_AT_REST = {"quintic": 3.0e-5,   # measured 3.04e-6
                 "cubic": 1.9e-4}     # measured 1.96e-5
@@ -88,17 +88,24 @@ def _range(data: np.ndarray, name: str, t0: float, t1: float) -> float:
 def _static_tilt(params: dict, pose: tuple, pose0: tuple):
     """BodyTilt readme, body at rest: only the gravity moment −m g z of each point mass
     is left, z = z_base + d1 + r cos θ2 (r = d3 − l_arm/2 for the arm's centre of mass,
-    r = d3 for the hand); phi_eq = (ΣM(pose) − ΣM(pose0))/K_body for the body trimmed
-    in pose0. A pose is (θ2, d3, d1), floats or arrays; d4 moves the hand along the roll
-    axis and does not enter."""
+    r = d3 for the hand); phi_eq = (ΣM(pose) − ΣM(pose0))/(K + K_arm) for the body
+    trimmed in pose0, K = m_body g l_body + k_clamp the hanging body's stiffness and
+    K_arm = g Σ m (h_base − r sin θ2) that of the masses' weight at their depth. A pose
+    is (θ2, d3, d1), floats or arrays; d4 moves the hand along the roll axis and does
+    not enter."""
     g, z_base = params["body.g"], params["body.z_base"]
+    masses = ((params["body.m_arm"], -params["body.l_arm"] / 2), (params["body.m_hand"], 0.0))
 
     def moment(theta2, d3, d1):
-        z_arm = z_base + d1 + (d3 - params["body.l_arm"] / 2) * np.cos(theta2)
-        z_hand = z_base + d1 + d3 * np.cos(theta2)
-        return -g * (params["body.m_arm"] * z_arm + params["body.m_hand"] * z_hand)
+        return -g * sum(m * (z_base + d1 + (d3 + offset) * np.cos(theta2))
+                        for m, offset in masses)
 
-    phi_eq = (moment(*pose) - moment(*pose0)) / params["body.K_body"]
+    theta2, d3, _ = pose
+    stiffness = (params["body.K_body"] or params["body.m_body"] * g * params["body.l_body"]
+                 + params["body.k_clamp"])
+    arm = g * sum(m * (params["body.h_base"] - (d3 + offset) * np.sin(theta2))
+                  for m, offset in masses)
+    phi_eq = (moment(*pose) - moment(*pose0)) / (stiffness + arm)
     return params["body.slope_deg"] + np.degrees(phi_eq)
 
 
@@ -130,7 +137,8 @@ def test_tilt_reads_exactly_the_slope_at_the_start(runs, params, order):
 def test_tilt_at_rest_is_slope_plus_static_shift(runs, params, order, t):
     """15 s: 5 s after the lateral motion stopped (the vertical motion of 10-15 s moves
     the hand along the roll axis and does not roll the body); 20 s: 5 s after the
-    vertical motion. The ring-down of the body (ζ ≈ 0.1, 1 Hz) is below 1e-3° by then.
+    vertical motion. The ring-down of the body (0.64 Hz, decaying as e^(−c t / 2 (I + J)),
+    about e^(−0.37 t)) is 2e-3° at 15 s and below 5e-4° at 20 s.
     The expected value uses the drives' pose at t (the arm is vertical, θ2 = π/2)."""
     data = runs[order]
     pose = tuple(_at(data, f"{j}.q", t) for j in ("rotation", "stretch", "lateral"))
@@ -140,13 +148,15 @@ def test_tilt_at_rest_is_slope_plus_static_shift(runs, params, order, t):
 
 def test_static_shift_of_the_lateral_travel_is_significant(runs, params):
     """The checks above are meaningful: the lateral travel leaves a lasting roll far
-    larger than their tolerance (readme: −5·9.8·0.178/235 rad = −2.13° for Table 1),
+    larger than their tolerance (readme: −5·9.8·0.178/(235.2 + 1.10) rad = −2.115° for
+    Table 1: the body's 235.2 N·m/rad and 1.10 of the arm's weight with the arm vertical),
     while the rotation and stretch alone, which end with the arm vertical again, leave
     none."""
     shift = _static_tilt(params, _table1_pose(params, 3), _table1_pose(params, 0)) - 10.0
+    arm = 9.8 * (4 * (0.3 - (0.4655 - 0.235)) + 1 * (0.3 - 0.4655))
     # measured 4.4e-16; 10x
-    assert shift == pytest.approx(math.degrees(-5 * 9.8 * 0.178 / 235), abs=4.4e-15)
-    assert shift == pytest.approx(-2.127, abs=1e-3)  # measured 4.7e-4: the quoted rounding
+    assert shift == pytest.approx(math.degrees(-5 * 9.8 * 0.178 / (235.2 + arm)), abs=4.4e-15)
+    assert shift == pytest.approx(-2.115, abs=1e-3)  # measured 4e-4: the quoted rounding
     after_rotation = _static_tilt(params, _table1_pose(params, 1), _table1_pose(params, 0))
     assert after_rotation == 10.0  # measured: exact
     assert _at(runs["quintic"], "body.tilt", 20.0) - 10.0 < -2.0
@@ -155,8 +165,8 @@ def test_static_shift_of_the_lateral_travel_is_significant(runs, params):
 @pytest.mark.parametrize("order", ORDERS)
 def test_tilt_follows_the_static_lever_of_the_arm_during_the_rotation(runs, params, order):
     """Readme: with the arm horizontal the masses' lateral lever is largest and the body
-    swings to about −2.5°. The dynamic part (lag, reaction of the accelerations) is small:
-    the tilt's minimum over 0-5 s is within 0.05° of the static tilt of the drives' pose."""
+    swings to about −2.4°. The dynamic part (lag, reaction of the accelerations) is small:
+    the tilt's minimum over 0-5 s is within 0.15° of the static tilt of the drives' pose."""
     data = runs[order]
     first = _window(data, 0.0, 5.0)
     static = _static_tilt(params, _drive_pose(data, first), _table1_pose(params, 0))
@@ -164,11 +174,12 @@ def test_tilt_follows_the_static_lever_of_the_arm_during_the_rotation(runs, para
                         _table1_pose(params, 0))
     assert float(np.min(static)) == pytest.approx(float(np.min(plan)),
                                                   abs=STATIC_OF_DRIVES[order])
-    assert float(np.min(plan)) == pytest.approx(7.52, abs=0.005)  # readme; measured 3.4e-3
-    # The dynamic part: measured 0.0132 deg (quintic), 0.0080 deg (cubic); the claim is
-    # "within 0.05 deg" (3.8x, 6.3x).
+    assert float(np.min(plan)) == pytest.approx(7.64, abs=0.005)  # readme; measured 1.2e-3
+    # The dynamic part: measured 0.137 deg (quintic), 0.082 deg (cubic); the claim is
+    # "within 0.15 deg" (1.1x, 1.8x): the body that can hang (0.64 Hz) lags its
+    # quasi-static roll more than the former 1-Hz one did (0.013, 0.008 deg).
     assert float(np.min(data["body.tilt"][first])) == pytest.approx(float(np.min(static)),
-                                                                   abs=0.05)
+                                                                   abs=0.15)
 
 
 def _floats(text: str) -> list[float]:
@@ -192,17 +203,22 @@ def _planned_pose(params: dict, t: np.ndarray, order: str) -> tuple:
     return tuple(pose)
 
 
-@pytest.mark.parametrize("window", [(0.0, 5.0), (5.0, 10.0), (10.0, 15.0), (15.0, 20.0)])
-def test_quintic_tilt_range_smaller_than_cubic_for_every_action(runs, window):
-    """Rotation + stretch, lateral, vertical (only the ring-down of the lateral move:
-    the vertical joint does not roll the body), rest. The paper's qualitative claim."""
-    assert (_range(runs["quintic"], "body.tilt", *window)
-            < _range(runs["cubic"], "body.tilt", *window))
+@pytest.mark.parametrize(("window", "holds"), [((0.0, 5.0), False), ((5.0, 10.0), True),
+                                              ((10.0, 15.0), True), ((15.0, 20.0), True)])
+def test_the_quintic_tilt_range_against_the_cubic(runs, window, holds):
+    """The paper's qualitative claim, the quintic's range smaller for every action:
+    lateral, vertical (only the ring-down of the lateral move: the vertical joint does
+    not roll the body) and rest hold; rotation + stretch do not (quintic 2.571° against
+    cubic 2.550°, measured: the body that can hang, 0.64 Hz, follows the quasi-static
+    lever of both plans, and the quintic's faster middle swings it a little further)."""
+    quintic = _range(runs["quintic"], "body.tilt", *window)
+    cubic = _range(runs["cubic"], "body.tilt", *window)
+    assert (quintic < cubic) == holds, (quintic, cubic)
 
 
 @pytest.mark.parametrize("window, quintic, quintic_tol, cubic, cubic_tol", [
-    ((0.0, 5.0), 2.4872, 4.9e-4, 2.5045, 2.1e-3),    # measured 4.90e-5, 2.14e-4
-    ((5.0, 10.0), 2.1443, 4.3e-4, 2.1840, 8.7e-4)])  # measured 4.36e-5, 8.77e-5
+    ((0.0, 5.0), 2.5710, 3.0e-4, 2.5498, 5.0e-3),    # measured 2.96e-5, 5.01e-4
+    ((5.0, 10.0), 2.1787, 4.0e-4, 2.2641, 1.1e-3)])  # measured 4.02e-5, 1.14e-4
 def test_tilt_ranges_match_the_body_readme(runs, window, quintic, quintic_tol, cubic,
                                            cubic_tol):
     """The BodyTilt readme's ranges (FMU alone driven by the exact plan, 0.01-s grid)

@@ -124,7 +124,7 @@ def test_body_sample_is_seeded_in_range_and_stratified() -> None:
     bodies = robustness.sample_bodies(50, seed=7)
     assert bodies == robustness.sample_bodies(50, seed=7)
     assert bodies != robustness.sample_bodies(50, seed=8)
-    for name in ("I_body", "K_body", "h_base", "z_base"):
+    for name in ("m_body", "l_body", "r_gyration", "h_base", "z_base"):
         _, low, high, _, _ = robustness.RANGES[name]
         values = np.array([b[name] for b in bodies])
         assert values.min() >= low and values.max() <= high
@@ -132,22 +132,27 @@ def test_body_sample_is_seeded_in_range_and_stratified() -> None:
         u = (np.log(values / low) / math.log(high / low)
              if robustness.RANGES[name][0] == "loguniform" else (values - low) / (high - low))
         assert sorted(np.floor(u * 50).astype(int)) == list(range(50))
-    zeta = [b["c_body"] / (2 * math.sqrt(b["K_body"] * b["I_body"])) for b in bodies]
+    # Every body can exist: its own inertia and stiffness follow from its mass layout
+    # (the FMU refuses any other), and the damping ratio is in range.
+    g = robustness.body_parameters()["g"]
+    inertia = [b["m_body"] * (b["l_body"] ** 2 + b["r_gyration"] ** 2) for b in bodies]
+    stiffness = [b["m_body"] * g * b["l_body"] for b in bodies]
+    assert all(i >= b["m_body"] * b["l_body"] ** 2 for i, b in zip(inertia, bodies))
+    zeta = [b["c_body"] / (2 * math.sqrt(k * i)) for b, k, i in zip(bodies, stiffness, inertia)]
     assert 0.03 <= min(zeta) and max(zeta) <= 0.30
     assert all(type(v) is float for b in bodies for v in b.values())
 
 
 def test_nominal_body_and_paired_cases() -> None:
     nominal = robustness.nominal_body()
-    assert nominal == {"I_body": 6.0, "K_body": 235.0, "c_body": 7.5, "h_base": 0.3,
-                       "z_base": 0.0}
-    # the shipped damping ratio lies inside the sampled range
-    assert 0.03 < 7.5 / (2 * math.sqrt(235.0 * 6.0)) < 0.30
+    assert nominal == {"m_body": 60.0, "l_body": 0.4, "r_gyration": 0.3, "c_body": 12.0,
+                       "h_base": 0.3, "z_base": 0.0}
+    # the shipped damping ratio (of the body alone: I = 15, K = 235.2) is in the range
+    assert 0.03 < 12.0 / (2 * math.sqrt(60 * 9.8 * 0.4 * 60 * (0.4**2 + 0.3**2))) < 0.30
     cases = robustness.cases([nominal])
-    assert cases == [{"planner.order": "3", "body.I_body": "6.0", "body.K_body": "235.0",
-                      "body.c_body": "7.5", "body.h_base": "0.3", "body.z_base": "0.0"},
-                     {"planner.order": "5", "body.I_body": "6.0", "body.K_body": "235.0",
-                      "body.c_body": "7.5", "body.h_base": "0.3", "body.z_base": "0.0"}]
+    body = {"body.m_body": "60.0", "body.l_body": "0.4", "body.r_gyration": "0.3",
+            "body.c_body": "12.0", "body.h_base": "0.3", "body.z_base": "0.0"}
+    assert cases == [{"planner.order": "3", **body}, {"planner.order": "5", **body}]
 
 
 def test_sequential_plan_moves_one_joint_per_segment() -> None:

@@ -195,12 +195,18 @@ def test_body_driven_by_the_drives(chain, physical, reference):
         z_hand = p["z_base"] + d1[k] + d3[k] * math.cos(theta[k])
         return -p["g"] * (p["m_arm"] * z_arm + p["m_hand"] * z_hand)
 
-    shift = (gravity_moment(-1) - gravity_moment(0)) / p["K_body"]
-    # lateral travel 0.178 m; measured 4.7e-4 (the rounding of the quoted -2.127 deg)
-    assert math.degrees(shift) == pytest.approx(-2.127, abs=1e-3)
-    # measured 4.6e-6 deg (ring-down left at 20 s); 10x
+    # The roll stiffness there: the body's own (a pendulum of m_body at l_body) and the
+    # weight of arm and hand at their depth below the line, g Σ m (h_base − r sin θ2).
+    k_arm = p["g"] * sum(mass * (p["h_base"] - r * math.sin(theta[-1])) for mass, r in (
+        (p["m_arm"], d3[-1] - p["l_arm"] / 2), (p["m_hand"], d3[-1])))
+    stiffness = p["m_body"] * p["g"] * p["l_body"] + p["k_clamp"] + k_arm
+    shift = (gravity_moment(-1) - gravity_moment(0)) / stiffness
+    # lateral travel 0.178 m; measured 3.8e-4 (the rounding of the quoted -2.115 deg)
+    assert math.degrees(shift) == pytest.approx(-2.115, abs=1e-3)
+    # measured 1.2e-4 deg (ring-down left at 20 s: the body's roll decays as
+    # e^(-c t / 2 (I + J)), about e^(-0.37 t)); 10x
     assert by_drives["tilt"][-1] == pytest.approx(p["slope_deg"] + math.degrees(shift),
-                                                  abs=4.6e-5)
+                                                  abs=1.2e-3)
 
 
 # -- fmpy's command line ----------------------------------------------------------------------

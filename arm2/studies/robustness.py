@@ -1,7 +1,9 @@
 """Study 2: how robust Table 2 is to the body parameters the paper does not give.
 
-A Latin-hypercube sample of the body (roll inertia, stiffness, damping ratio, arm-base
-offset below and beside the line; ranges and reasons in ``README.md``) is run with
+A Latin-hypercube sample of the body (its mass, the depth of its centre of mass below
+the line, its radius of gyration, the damping ratio, the arm-base offset below and
+beside the line; ranges and reasons in ``README.md``; inertia and stiffness follow from
+them, so every sampled body can exist as a hanging pendulum) is run with
 both plans on the *sequential* plan: Table 1's start and end poses moved one joint at
 a time, each in its own 5-s segment (rotation, stretch, lateral, vertical), so that
 the tilt of each action in Table 2 is measured apart (Table 1 moves the rotation and
@@ -24,15 +26,17 @@ from .common import JOINTS, Plan, body_parameters, table1, wilson_interval
 
 SAMPLES = 200
 SEED = 2026
-#: name -> (distribution, low, high, unit, reason); ``zeta`` is the damping ratio,
-#: turned into ``c_body = 2 zeta sqrt(K_body I_body)``.
+#: name -> (distribution, low, high, unit, reason); ``zeta`` is the damping ratio of
+#: the body alone, turned into ``c_body = 2 zeta sqrt(K I)`` with its own roll inertia
+#: I = m_body (l_body² + r_gyration²) and stiffness K = m_body g l_body.
 RANGES: dict[str, tuple[str, float, float, str, str]] = {
-    "I_body": ("loguniform", 3.0, 12.0, "kg.m2",
-               "roll inertia about the line: the nominal 6 (60 kg, radius of gyration "
-               "0.3 m) within a factor of 2 either way"),
-    "K_body": ("loguniform", 117.5, 470.0, "N.m/rad",
-               "pendulum stiffness m g l: the nominal 235 (60 kg, centre of mass 0.4 m "
-               "below the line) within a factor of 2"),
+    "m_body": ("loguniform", 30.0, 120.0, "kg",
+               "body mass without arm 2: the nominal 60 kg within a factor of 2 either way"),
+    "l_body": ("uniform", 0.2, 0.6, "m",
+               "depth of the body's centre of mass below the line: the nominal 0.4 m +- 50 %"),
+    "r_gyration": ("uniform", 0.15, 0.45, "m",
+                   "roll radius of gyration about the centre of mass: the nominal 0.3 m "
+                   "+- 50 %"),
     "zeta": ("uniform", 0.03, 0.30, "-",
              "damping ratio of the roll: a body hanging from wheels is lightly damped; "
              "the nominal 0.10 within 0.03-0.30"),
@@ -41,7 +45,8 @@ RANGES: dict[str, tuple[str, float, float, str, str]] = {
     "z_base": ("uniform", -0.10, 0.10, "m",
                "arm base beside the line: the nominal 0 +- 0.10 m (half a body width)"),
 }
-BODY_COLUMNS = ("body.I_body", "body.K_body", "body.c_body", "body.h_base", "body.z_base")
+BODY_COLUMNS = ("body.m_body", "body.l_body", "body.r_gyration", "body.c_body",
+                "body.h_base", "body.z_base")
 ORDERS = (3, 5)
 PLAN_NAME = {3: "cubic", 5: "quintic"}
 QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
@@ -64,8 +69,11 @@ def sample_bodies(count: int = SAMPLES, seed: int = SEED) -> list[dict[str, floa
 
 
 def _body(drawn: dict[str, float]) -> dict[str, float]:
-    damping = 2.0 * drawn["zeta"] * math.sqrt(drawn["K_body"] * drawn["I_body"])
-    return {"I_body": drawn["I_body"], "K_body": drawn["K_body"], "c_body": damping,
+    mass, depth, gyration = drawn["m_body"], drawn["l_body"], drawn["r_gyration"]
+    inertia = mass * (depth * depth + gyration * gyration)
+    stiffness = mass * body_parameters()["g"] * depth
+    damping = 2.0 * drawn["zeta"] * math.sqrt(stiffness * inertia)
+    return {"m_body": mass, "l_body": depth, "r_gyration": gyration, "c_body": damping,
             "h_base": drawn["h_base"], "z_base": drawn["z_base"]}
 
 

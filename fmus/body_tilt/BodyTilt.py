@@ -50,14 +50,23 @@ PARAMETERS: dict[str, tuple[str | None, float | None, float | None, str]] = {
     "k_stretch": ("m/rad", None, None, "Stretch travel per motor angle (paper k, mm/rad)"),
     "h_base": ("m", None, None, "Depth of the arm base below the suspension point"),
     "z_base": ("m", None, None, "Lateral offset of the arm base from the line (along Z)"),
-    "I_body": ("kg.m2", 0.0, None, "Body roll inertia about the line (suspension axis)"),
-    "K_body": ("N.m/rad", 0.0, None, "Body roll restoring stiffness"),
+    "m_body": ("kg", 0.0, None, "Mass of the robot body without arm 2 and hand 2"),
+    "l_body": ("m", 0.0, None, "Depth of the body's centre of mass below the line"),
+    "r_gyration": ("m", 0.0, None, "Roll radius of gyration of the body about its centre "
+                                   "of mass"),
+    "k_clamp": ("N.m/rad", 0.0, None, "Roll stiffness of the clamps on the line beyond "
+                                      "gravity (0: hanging freely)"),
+    "I_body": ("kg.m2", 0.0, None, "Override of the body's roll inertia about the line; 0: "
+                                   "m_body*(l_body^2 + r_gyration^2)"),
+    "K_body": ("N.m/rad", 0.0, None, "Override of the body's roll stiffness; 0: "
+                                     "m_body*g*l_body + k_clamp"),
     "c_body": ("N.m.s/rad", 0.0, None, "Body roll damping"),
     "T_sensor": ("s", 0.0, None, "Inclinometer time constant (first-order lag)"),
     "max_internal_step": ("s", 0.0, None, "Largest internal RK4 substep"),
 }
-POSITIVE = ("m_arm", "m_hand", "l_arm", "I_body", "T_sensor", "max_internal_step")
-NON_NEGATIVE = ("K_body", "c_body", "g")
+POSITIVE = ("m_arm", "m_hand", "l_arm", "T_sensor", "max_internal_step")
+NON_NEGATIVE = ("m_body", "l_body", "r_gyration", "k_clamp", "I_body", "K_body", "c_body",
+                "g")
 
 
 class BodyTilt(Arm2Slave):
@@ -266,6 +275,9 @@ class BodyTilt(Arm2Slave):
         if abs(float(self.slope_deg)) >= 90.0:
             raise ParameterError(f"slope_deg = {self.slope_deg!r} must satisfy "
                                  "|slope_deg| < 90")
+        why = self._params().impossibility()
+        if why is not None:
+            raise ParameterError(why)
 
     def initialize(self) -> None:
         params = BodyParameters(**{name: float(getattr(self, name)) for name in PARAMETERS

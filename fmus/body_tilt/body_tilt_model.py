@@ -14,13 +14,19 @@ d4 = vertical (the hand's travel along Y) [m].
   moves in the X–Z plane, perpendicular to the line; two point masses (arm centre of
   mass, hand) drive the roll::
 
-      I_body φ'' + c_body φ' + K_body φ = ΣM − M_trim
+      (I + J) φ'' + (c_body + J') φ' + (K + K_arm) φ = ΣM − M_trim
       M = m [ x_p z_p'' − z_p (x_p'' + g) ]      (one point mass)
 
-  with the arm base at (x_b, z_b) = (−h_base, z_base) from the suspension point and
-  the point masses at (x_b + r sin θ2, z_b + d1 + r cos θ2): r = r_a (arm), r = d3
-  (hand). The vertical joint d4 moves the hand along the roll axis and does not
-  enter. M_trim is ΣM in the initial pose at rest.
+  with the body's roll inertia about the line I = m_body (l_body² + r_gyration²)
+  (parallel axis) and stiffness K = m_body g l_body + k_clamp (pendulum plus clamps),
+  or the overrides I_body, K_body (a body with I < m_body l_body² or K < m_body g
+  l_body cannot exist and is refused), and the arm's share J, J', K_arm
+  (:func:`arm_function`: the point masses turn with the body, adding their inertia
+  about the line, its rate and their weight's restoring moment); the arm base at
+  (x_b, z_b) = (−h_base, z_base) from the suspension point and the point masses at
+  (x_b + r sin θ2, z_b + d1 + r cos θ2): r = r_a (arm), r = d3 (hand). The vertical
+  joint d4 moves the hand along the roll axis and does not enter. M_trim is ΣM in the
+  initial pose at rest.
 * Inclinometer, first-order lag: T_sensor tilt' = slope_deg + φ·180/π − tilt.
 
 * Normal forces of the joints' bearing and guides (:func:`normal_forces`), for the
@@ -74,10 +80,22 @@ class BodyParameters:
         Depth of the arm base below the suspension point [m].
     z_base : float
         Lateral offset of the arm base from the line [m].
+    m_body : float
+        Mass of the robot body without arm 2 and hand 2 [kg].
+    l_body : float
+        Distance from the suspension axis (the line) down to the body's centre of
+        mass [m].
+    r_gyration : float
+        Radius of gyration of the body about its centre of mass, for roll [m].
+    k_clamp : float
+        Roll stiffness of the clamps on the line beyond gravity [N·m/rad] (0: the body
+        hangs freely).
     I_body : float
-        Roll inertia of the body about the line (suspension axis) [kg·m²].
+        Override of the body's roll inertia about the line [kg·m²]; 0: derived,
+        m_body (l_body² + r_gyration²) (parallel axis).
     K_body : float
-        Roll restoring stiffness (pendulum) [N·m/rad].
+        Override of the body's roll stiffness [N·m/rad]; 0: derived,
+        m_body g l_body + k_clamp (pendulum plus clamps).
     c_body : float
         Roll damping [N·m·s/rad].
     T_sensor : float
@@ -93,10 +111,55 @@ class BodyParameters:
     k_stretch: float = 0.0025
     h_base: float = 0.30
     z_base: float = 0.0
-    I_body: float = 6.0
-    K_body: float = 235.0
-    c_body: float = 7.5
+    m_body: float = 60.0
+    l_body: float = 0.4
+    r_gyration: float = 0.3
+    k_clamp: float = 0.0
+    I_body: float = 0.0
+    K_body: float = 0.0
+    c_body: float = 12.0
     T_sensor: float = 0.1
+
+    @property
+    def inertia(self) -> float:
+        """The body's roll inertia about the line [kg·m²]: ``I_body`` if given, else
+        m_body (l_body² + r_gyration²)."""
+        if self.I_body > 0.0:
+            return self.I_body
+        return self.m_body * (self.l_body * self.l_body + self.r_gyration * self.r_gyration)
+
+    @property
+    def stiffness(self) -> float:
+        """The body's roll stiffness [N·m/rad]: ``K_body`` if given, else
+        m_body g l_body + k_clamp."""
+        if self.K_body > 0.0:
+            return self.K_body
+        return self.m_body * self.g * self.l_body + self.k_clamp
+
+    def impossibility(self) -> str | None:
+        """Why this body cannot exist, or None.
+
+        A body of mass m whose centre of mass hangs l below the line has at least the
+        roll inertia m·l² of a point mass there, and at least the gravity stiffness
+        m·g·l (less would need clamps of negative stiffness); and it needs some roll
+        inertia.
+        """
+        hanging = self.m_body * self.l_body * self.l_body
+        if self.I_body > 0.0 and self.I_body < hanging:
+            return (f"I_body = {self.I_body!r} kg.m2 is below m_body*l_body^2 = {hanging:.6g}"
+                    f" kg.m2: a body of m_body = {self.m_body!r} kg whose centre of mass "
+                    f"hangs l_body = {self.l_body!r} m below the line has at least that "
+                    "roll inertia (set r_gyration instead, or I_body >= m_body*l_body^2)")
+        gravity = self.m_body * self.g * self.l_body
+        if self.K_body > 0.0 and self.K_body < gravity:
+            return (f"K_body = {self.K_body!r} N.m/rad is below m_body*g*l_body = "
+                    f"{gravity:.6g} N.m/rad, the gravity stiffness of the hanging body "
+                    "(k_clamp cannot be negative: set k_clamp instead, or K_body >= "
+                    "m_body*g*l_body)")
+        if not self.inertia > 0.0:
+            return (f"m_body = {self.m_body!r} kg, l_body = {self.l_body!r} m, r_gyration = "
+                    f"{self.r_gyration!r} m and no I_body: the body has no roll inertia")
+        return None
 
     def max_stable_step(self) -> float:
         """Largest RK4 substep [s] that keeps |λ|·dt ≤ :data:`RK4_STEP_BOUND`.
@@ -104,7 +167,8 @@ class BodyParameters:
         |λ| of the roll oscillator is bounded by c/I + sqrt(K/I), that of the
         sensor is 1/T_sensor.
         """
-        rate = max(self.c_body / self.I_body + math.sqrt(self.K_body / self.I_body),
+        inertia = self.inertia
+        rate = max(self.c_body / inertia + math.sqrt(self.stiffness / inertia),
                    1.0 / self.T_sensor)
         return RK4_STEP_BOUND / rate if rate > 0.0 else math.inf
 
@@ -326,26 +390,65 @@ def moment_function(params: BodyParameters) -> Callable[..., float]:
     return moment
 
 
+def arm_function(params: BodyParameters) -> Callable[..., tuple[float, float, float]]:
+    """The arm's share of the roll equation for fixed ``params``: ``f(θ2, θ2', d3, d3',
+    d1, d1')`` -> (J [kg·m²], J' [kg·m²/s], K_arm [N·m/rad]).
+
+    Arm and hand are point masses at (x, z) on the body (as :func:`moment_function`);
+    as the body rolls by φ they turn with it, so they add their inertia about the line,
+    J = Σ m (x² + z²), to the body's, its rate J' = 2 Σ m (x x' + z z') damps the roll
+    (the angular momentum J φ' changes with the pose), and their weight restores it like
+    the body's own, K_arm = Σ m g (−x) for masses below the line (small φ).
+    """
+    m_arm, m_hand, g = params.m_arm, params.m_hand, params.g
+    x_base, z_base, half_arm = -params.h_base, params.z_base, 0.5 * params.l_arm
+    sin, cos = math.sin, math.cos
+
+    def terms(theta2: float, theta2_d: float, d3: float, d3_d: float, d1: float,
+              d1_d: float) -> tuple[float, float, float]:
+        s, c = sin(theta2), cos(theta2)
+        inertia = rate = stiffness = 0.0
+        for mass, r in ((m_arm, d3 - half_arm), (m_hand, d3)):
+            x, z = x_base + r * s, z_base + d1 + r * c
+            x_d = d3_d * s + r * theta2_d * c
+            z_d = d1_d + d3_d * c - r * theta2_d * s
+            inertia += mass * (x * x + z * z)
+            rate += 2.0 * mass * (x * x_d + z * z_d)
+            stiffness -= mass * g * x
+        return inertia, rate, stiffness
+
+    return terms
+
+
 def trim_moment(params: BodyParameters, arm: ArmInputs) -> float:
     """M_trim [N·m]: ΣM in the pose of ``arm`` at rest (velocities and accelerations 0)."""
     return body_moment(params, arm.at_rest())
 
 
 def equilibrium_phi(params: BodyParameters, arm: ArmInputs, m_trim: float) -> float:
-    """Static roll φ [rad] = (ΣM − M_trim)/K_body with the arm at rest in ``arm``'s pose.
+    """Static roll φ [rad] = (ΣM − M_trim)/(K + K_arm) with the arm at rest in ``arm``'s
+    pose (K = :attr:`BodyParameters.stiffness`, K_arm of :func:`arm_function`).
 
     Raises
     ------
     ZeroDivisionError
-        If K_body = 0 (no restoring moment, no equilibrium).
+        If K + K_arm = 0 (no restoring moment, no equilibrium).
     """
-    return (trim_moment(params, arm) - m_trim) / params.K_body
+    pose = arm.at_rest()
+    _, _, arm_stiffness = arm_function(params)(pose.rotation.q, 0.0, pose.stretch.q, 0.0,
+                                               pose.lateral.q, 0.0)
+    return (trim_moment(params, arm) - m_trim) / (params.stiffness + arm_stiffness)
 
 
-def derivatives(params: BodyParameters, state: State, moment: float) -> State:
-    """Time derivative of the state for the net moment ``moment`` = ΣM − M_trim [N·m]."""
+def derivatives(params: BodyParameters, state: State, moment: float,
+                arm: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> State:
+    """Time derivative of the state for the net moment ``moment`` = ΣM − M_trim [N·m]
+    and the arm's share ``arm`` = (J, J', K_arm) of :func:`arm_function`:
+    (I + J) φ'' = moment − (c + J') φ' − (K + K_arm) φ."""
     phi, phi_dot, tilt = state
-    phi_ddot = (moment - params.c_body * phi_dot - params.K_body * phi) / params.I_body
+    inertia, rate, stiffness = arm
+    phi_ddot = ((moment - (params.c_body + rate) * phi_dot
+                 - (params.stiffness + stiffness) * phi) / (params.inertia + inertia))
     tilt_dot = (params.slope_deg + math.degrees(phi) - tilt) / params.T_sensor
     return phi_dot, phi_ddot, tilt_dot
 
@@ -431,50 +534,51 @@ class BodyTiltModel:
         th_j, st_j, la_j = jerks
 
         moment = moment_function(p)
+        arm_terms = arm_function(p)
         m_trim = self.m_trim
-        if th_j or st_j or la_j:
-            def net_moment(tau: float) -> float:
-                # Joint motion extrapolated to τ with constant jerk.
-                return moment(
-                    th_q + tau * (th_qd + tau * (0.5 * th_qdd + tau * th_j / 6.0)),
-                    th_qd + tau * (th_qdd + 0.5 * tau * th_j), th_qdd + tau * th_j,
-                    st_q + tau * (st_qd + tau * (0.5 * st_qdd + tau * st_j / 6.0)),
-                    st_qd + tau * (st_qdd + 0.5 * tau * st_j), st_qdd + tau * st_j,
-                    la_q + tau * (la_qd + tau * (0.5 * la_qdd + tau * la_j / 6.0)),
-                    la_qdd + tau * la_j) - m_trim
-        else:
-            def net_moment(tau: float) -> float:
-                # Joint motion extrapolated to τ with constant acceleration (JointSample.at).
-                return moment(
-                    th_q + tau * (th_qd + 0.5 * tau * th_qdd), th_qd + tau * th_qdd,
-                    th_qdd, st_q + tau * (st_qd + 0.5 * tau * st_qdd), st_qd + tau * st_qdd,
-                    st_qdd, la_q + tau * (la_qd + 0.5 * tau * la_qdd), la_qdd) - m_trim
+        c_body, k_body, i_body = p.c_body, p.stiffness, p.inertia
+
+        def stage(tau: float) -> tuple[float, float, float, float]:
+            """(ΣM − M_trim, I + J, c + J', K + K_arm) with the joint motion
+            extrapolated to τ with constant jerk (all zero: constant acceleration)."""
+            th = th_q + tau * (th_qd + tau * (0.5 * th_qdd + tau * th_j / 6.0))
+            th_d = th_qd + tau * (th_qdd + 0.5 * tau * th_j)
+            st = st_q + tau * (st_qd + tau * (0.5 * st_qdd + tau * st_j / 6.0))
+            st_d = st_qd + tau * (st_qdd + 0.5 * tau * st_j)
+            la = la_q + tau * (la_qd + tau * (0.5 * la_qdd + tau * la_j / 6.0))
+            la_d = la_qd + tau * (la_qdd + 0.5 * tau * la_j)
+            inertia, rate, stiffness = arm_terms(th, th_d, st, st_d, la, la_d)
+            net = moment(th, th_d, th_qdd + tau * th_j, st, st_d, st_qdd + tau * st_j, la,
+                         la_qdd + tau * la_j) - m_trim
+            return net, i_body + inertia, c_body + rate, k_body + stiffness
 
         # derivatives() inlined (4 evaluations per substep), the same operations in the
-        # same order: φ'' = (M − c φ' − K φ)/I, tilt' = (slope + deg(φ) − tilt)/T.
-        c_body, k_body, i_body = p.c_body, p.K_body, p.I_body
+        # same order: φ'' = (M − c φ' − K φ)/I with the arm's share in I, c and K,
+        # tilt' = (slope + deg(φ) − tilt)/T.
         slope, t_sensor, degrees = p.slope_deg, p.T_sensor, math.degrees
         phi, phi_dot, tilt = y
         half, w = 0.5 * dt, dt / 6.0
-        moment_start = net_moment(0.0)
+        start = stage(0.0)
         for k in range(count):
             tau = k * dt
-            moment_mid = net_moment(tau + half)
-            moment_end = net_moment(tau + dt)
-            a1 = (moment_start - c_body * phi_dot - k_body * phi) / i_body
+            mid, end = stage(tau + half), stage(tau + dt)
+            m0, i0, c0, k0 = start
+            m1, i1, c1, k1 = mid
+            m2, i2, c2, k2 = end
+            a1 = (m0 - c0 * phi_dot - k0 * phi) / i0
             b1 = (slope + degrees(phi) - tilt) / t_sensor
             phi2, rate2, tilt2 = phi + half * phi_dot, phi_dot + half * a1, tilt + half * b1
-            a2 = (moment_mid - c_body * rate2 - k_body * phi2) / i_body
+            a2 = (m1 - c1 * rate2 - k1 * phi2) / i1
             b2 = (slope + degrees(phi2) - tilt2) / t_sensor
             phi3, rate3, tilt3 = phi + half * rate2, phi_dot + half * a2, tilt + half * b2
-            a3 = (moment_mid - c_body * rate3 - k_body * phi3) / i_body
+            a3 = (m1 - c1 * rate3 - k1 * phi3) / i1
             b3 = (slope + degrees(phi3) - tilt3) / t_sensor
             phi4, rate4, tilt4 = phi + dt * rate3, phi_dot + dt * a3, tilt + dt * b3
-            a4 = (moment_end - c_body * rate4 - k_body * phi4) / i_body
+            a4 = (m2 - c2 * rate4 - k2 * phi4) / i2
             b4 = (slope + degrees(phi4) - tilt4) / t_sensor
             phi, phi_dot, tilt = (phi + w * (phi_dot + 2.0 * (rate2 + rate3) + rate4),
                                   phi_dot + w * (a1 + 2.0 * (a2 + a3) + a4),
                                   tilt + w * (b1 + 2.0 * (b2 + b3) + b4))
-            moment_start = moment_end
+            start = end
         y = phi, phi_dot, tilt
         self.phi, self.phi_dot, self.tilt = y

@@ -14,7 +14,8 @@ Writes, next to this script:
 Nothing here imports the FMU code: the trajectory is computed by solving the 6x6
 boundary-condition system of each quintic segment, the point-mass accelerations are
 written in vector form and checked against finite differences of the positions, and
-the ODE is integrated as the linear system y' = A y + b(t). Run::
+the ODE is integrated as the linear system y' = A(t) y + b(t) (its coefficients follow the
+pose). Run::
 
     python fmus/body_tilt/make_reference.py
 
@@ -44,7 +45,7 @@ RUN_STEP = 0.001
 # error is fmpy's recording convention (outputs recorded before the inputs of the same
 # time are set: one step of lag), first order in RUN_STEP.
 MEASURED: dict[str, float] = {
-    "tilt": 6.41e-05, "phi": 1.23e-06, "phi_dot": 5.27e-06, "end.x": 0.000469,
+    "tilt": 5.55e-05, "phi": 1.01e-06, "phi_dot": 3.38e-06, "end.x": 0.000469,
     "end.y": 5.91e-05, "end.z": 0.000301, "load.rotation": 0.00808, "load.stretch": 0.0577,
     "tau_load.rotation": 0.00808, "tau_load.stretch": 0.000144,
 }
@@ -63,8 +64,14 @@ JOINTS = tuple(VIA_VALUES)
 PARAMETERS = {
     "slope_deg": 10.0, "g": 9.8, "m_arm": 4.0, "m_hand": 1.0, "l_arm": 0.47,
     "k_rotation": 1.0, "k_stretch": 0.0025, "h_base": 0.30, "z_base": 0.0,
-    "I_body": 6.0, "K_body": 235.0, "c_body": 7.5, "T_sensor": 0.1,
+    "m_body": 60.0, "l_body": 0.4, "r_gyration": 0.3, "k_clamp": 0.0, "I_body": 0.0,
+    "K_body": 0.0, "c_body": 12.0, "T_sensor": 0.1,
 }
+# The body's own roll inertia about the line (parallel axis) and stiffness (gravity of
+# the hanging body plus the clamps), as the FMU derives them with no override.
+BODY_INERTIA = PARAMETERS["m_body"] * (PARAMETERS["l_body"] ** 2 + PARAMETERS["r_gyration"] ** 2)
+BODY_STIFFNESS = (PARAMETERS["m_body"] * PARAMETERS["g"] * PARAMETERS["l_body"]
+                  + PARAMETERS["k_clamp"])
 OUTPUTS = ("tilt", "phi", "phi_dot", "end.x", "end.y", "end.z", "load.rotation",
            "load.stretch", "tau_load.rotation", "tau_load.stretch")
 
@@ -147,19 +154,20 @@ def closed_form(m: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 # -- body roll ----------------------------------------------------------------------
-def point_masses(m: dict[str, np.ndarray]) -> list[tuple[float, np.ndarray, np.ndarray]]:
-    """(mass, position, acceleration) of arm CoM and hand in the X-Z plane.
+def point_masses(m: dict[str, np.ndarray]
+                 ) -> list[tuple[float, np.ndarray, np.ndarray, np.ndarray]]:
+    """(mass, position, velocity, acceleration) of arm CoM and hand in the X-Z plane.
 
-    Positions and accelerations are arrays of shape (2, n): rows X (up), Z (lateral),
-    relative to the suspension point on the line. The arm lies in the X-Z plane:
-    p = b + d1 e_Z + r u(θ) with u = (sin θ, cos θ);
+    Arrays of shape (2, n): rows X (up), Z (lateral), relative to the suspension point
+    on the line. The arm lies in the X-Z plane: p = b + d1 e_Z + r u(θ) with
+    u = (sin θ, cos θ); p' = d1' e_Z + r' u + r θ' u';
     p'' = d1'' e_Z + r'' u + 2 r' θ' u' + r (θ'' u' + θ'^2 u''), u'' = −u.
     The vertical joint d4 moves the hand along Y (out of this plane) and is absent.
     """
     p = PARAMETERS
     th, thd, thdd = m["rotation"]
     d3, d3d, d3dd = m["stretch"]
-    d1, _, d1dd = m["lateral"]
+    d1, d1d, d1dd = m["lateral"]
     u = np.array([np.sin(th), np.cos(th)])
     du = np.array([np.cos(th), -np.sin(th)])
     ddu = -u
@@ -168,8 +176,9 @@ def point_masses(m: dict[str, np.ndarray]) -> list[tuple[float, np.ndarray, np.n
     masses = []
     for mass, r in ((p["m_arm"], d3 - p["l_arm"] / 2), (p["m_hand"], d3)):
         pos = base + d1 * e_z + r * u
+        vel = d1d * e_z + d3d * u + r * thd * du
         acc = d1dd * e_z + d3dd * u + 2 * d3d * thd * du + r * (thdd * du + thd**2 * ddu)
-        masses.append((mass, pos, acc))
+        masses.append((mass, pos, vel, acc))
     return masses
 
 
@@ -181,21 +190,36 @@ def moment_on_body(m: dict[str, np.ndarray]) -> np.ndarray:
     """
     g_vec = np.array([[-PARAMETERS["g"]], [0.0]])
     total = 0.0
-    for mass, pos, acc in point_masses(m):
+    for mass, pos, _, acc in point_masses(m):
         force = mass * (acc - g_vec)
         total = total - (pos[1] * force[0] - pos[0] * force[1])
     return total
 
 
 def check_accelerations(order: int) -> None:
-    """Finite differences of the positions confirm the analytic accelerations."""
+    """Finite differences of the positions confirm the analytic velocities and
+    accelerations."""
     t = np.linspace(0.3, 14.7, 97)
     h = 1e-4
     exact = point_masses(motion(t, order))
     before, after = point_masses(motion(t - h, order)), point_masses(motion(t + h, order))
-    for (_, pos, acc), (_, pos_b, _), (_, pos_a, _) in zip(exact, before, after, strict=True):
+    for (_, pos, vel, acc), (_, pos_b, _, _), (_, pos_a, _, _) in zip(exact, before, after,
+                                                                      strict=True):
+        assert np.max(np.abs((pos_a - pos_b) / (2 * h) - vel)) < 1e-6, "velocity mismatch"
         numeric = (pos_a - 2 * pos + pos_b) / h**2
         assert np.max(np.abs(numeric - acc)) < 1e-5, "point-mass acceleration mismatch"
+
+
+def arm_share(m: dict[str, np.ndarray]) -> tuple[float, float, float]:
+    """What the point masses add to the rolling body (they turn with it, small φ): the
+    inertia J = Σ m |p|² about the line, its rate J' = 2 Σ m p·p' and the restoring
+    stiffness of their weight −Σ m g X (X < 0 below the line)."""
+    inertia = rate = stiffness = 0.0
+    for mass, pos, vel, _ in point_masses(m):
+        inertia += mass * float(np.sum(pos * pos))
+        rate += 2.0 * mass * float(np.sum(pos * vel))
+        stiffness -= mass * PARAMETERS["g"] * float(pos[0, 0])
+    return inertia, rate, stiffness
 
 
 def body_response(t_eval: np.ndarray, order: int = 5) -> dict[str, np.ndarray]:
@@ -204,15 +228,20 @@ def body_response(t_eval: np.ndarray, order: int = 5) -> dict[str, np.ndarray]:
     # Trim: ΣM in the Table-1 pose at t = 0 with the arm at rest.
     rest0 = {j: np.array([[v[0]], [0.0], [0.0]]) for j, v in VIA_VALUES.items()}
     m_trim = float(moment_on_body(rest0)[0])
-    a = np.array([
-        [0.0, 1.0, 0.0],
-        [-p["K_body"] / p["I_body"], -p["c_body"] / p["I_body"], 0.0],
-        [180.0 / np.pi / p["T_sensor"], 0.0, -1.0 / p["T_sensor"]],
-    ])
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
-        moment = float(moment_on_body(motion(np.array([t]), order))[0]) - m_trim
-        b = np.array([0.0, moment / p["I_body"], p["slope_deg"] / p["T_sensor"]])
+        # (I + J) φ'' + (c + J') φ' + (K + K_arm) φ = ΣM − M_trim: linear in y with
+        # coefficients that follow the pose.
+        now = motion(np.array([t]), order)
+        moment = float(moment_on_body(now)[0]) - m_trim
+        inertia, rate, stiffness = arm_share(now)
+        total = BODY_INERTIA + inertia
+        a = np.array([
+            [0.0, 1.0, 0.0],
+            [-(BODY_STIFFNESS + stiffness) / total, -(p["c_body"] + rate) / total, 0.0],
+            [180.0 / np.pi / p["T_sensor"], 0.0, -1.0 / p["T_sensor"]],
+        ])
+        b = np.array([0.0, moment / total, p["slope_deg"] / p["T_sensor"]])
         return a @ y + b
 
     y = np.array([0.0, 0.0, p["slope_deg"]])

@@ -831,8 +831,8 @@ class JointDrive:
             # Held by stiction: θ fixed, ω = 0, the winding alone (no load, no work).
             stepper = self.held_stepper
             el, i2, _, _ = stepper.energy(h).evaluate(0.0, x[2], voltage, 0.0)
+            # (K_M = 0 and no load: the angle comes out as it went in, the speed 0.)
             after = stepper.step([x[0], 0.0, x[2]], (voltage, 0.0), h)
-            after[0], after[1] = x[0], 0.0
             iw = work = 0.0
         else:
             stepper = self.stepper

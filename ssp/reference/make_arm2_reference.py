@@ -44,7 +44,8 @@ any other). 31 numbers in all.
   from the joint positions, velocities and accelerations (q_j'' = k_j ω_j' from the
   motor equations above)::
 
-      I φ'' + c φ' + K φ = Σ τ_y − M_trim,     τ_y = (p × F)_y = z F_x − x F_z
+      (I + J) φ'' + (c + J') φ' + (K + K_arm) φ = Σ τ_y − M_trim,
+      τ_y = (p × F)_y = z F_x − x F_z
       F = −m (p'' − g_vec),  g_vec = (−g, 0) in (X, Z)
       T_sensor tilt' = slope_deg + φ·180/π − tilt
 
@@ -52,7 +53,12 @@ any other). 31 numbers in all.
   base at (x_b, z_b) = (−h_base, z_base): x = x_b + r sin θ2,
   z = z_b + d1 + r cos θ2 (r = r_a or d3; d1 = q_lateral). The vertical joint d4
   moves the hand along the roll axis and does not enter. M_trim is Σ τ_y in the
-  initial pose at rest, so φ = 0 and tilt = slope at t = 0.
+  initial pose at rest, so φ = 0 and tilt = slope at t = 0. The body's own roll
+  inertia about the line is I = m_body (l_body² + r_gyration²) (parallel axis) and
+  its stiffness K = m_body g l_body + k_clamp, unless ``I_body`` / ``K_body`` override
+  them; the point masses turn with the body (small φ), adding J = Σ m |p|², the rate
+  J' = 2 Σ m p·p' (the change of their angular momentum J φ') and the restoring moment
+  of their weight K_arm = −Σ m g x.
 * Drives, discrete time: at every sample instant t_n = n·Tc each drive evaluates the
   exact planned motion (rest-to-rest quintic or cubic segments through the Table-1
   via points, right-continuous at a via time) and the gravity load at t_n, and
@@ -255,10 +261,25 @@ class Body:
     k_stretch: float
     h_base: float
     z_base: float
-    I_body: float
+    m_body: float
+    l_body: float
+    r_gyration: float
+    k_clamp: float
+    I_body: float  # overrides (0: derived, see inertia and stiffness)
     K_body: float
     c_body: float
     T_sensor: float
+
+    @property
+    def inertia(self) -> float:
+        """Roll inertia of the body about the line [kg m^2]: the override, else the
+        parallel-axis inertia m (l^2 + r_g^2) of the body hanging l below the line."""
+        return self.I_body or self.m_body * (self.l_body**2 + self.r_gyration**2)
+
+    @property
+    def stiffness(self) -> float:
+        """Roll stiffness [N m/rad]: the override, else gravity m g l plus the clamps."""
+        return self.K_body or self.m_body * self.g * self.l_body + self.k_clamp
 
 
 @dataclass(frozen=True)
@@ -319,7 +340,8 @@ def build_model(values: dict[str, object]) -> tuple[list[Drive], Body, Plan]:
         raise ValueError("all drives must share one control_period")
     body = Body(*(float(get(f"body.{n}")) for n in (
         "slope_deg", "g", "m_arm", "m_hand", "l_arm", "k_rotation", "k_stretch", "h_base",
-        "z_base", "I_body", "K_body", "c_body", "T_sensor")))
+        "z_base", "m_body", "l_body", "r_gyration", "k_clamp", "I_body", "K_body", "c_body",
+        "T_sensor")))
     times = tuple(numbers(str(get("planner.via_times"))))
     plan = Plan(times, tuple(tuple(numbers(str(get(f"planner.{j}.via")))) for j in JOINTS),
                 int(get("planner.order")))
@@ -402,6 +424,25 @@ def reaction_moment(body: Body, th: float, th_d: float, th_dd: float, r3: float,
     return total
 
 
+def arm_share(body: Body, th: float, th_d: float, r3: float, r3_d: float, d1: float,
+              d1_d: float) -> tuple[float, float, float]:
+    """The arm's point masses turning with the rolling body: their inertia about the
+    line J = Σ m |p|² [kg m^2], its rate J' = dJ/dt = 2 Σ m p·p' [kg m^2/s] and the
+    restoring stiffness of their weight K_arm = −Σ m g x [N m/rad] (x < 0 below the
+    line), with p = (x, z) as in :func:`reaction_moment` and p' its time derivative."""
+    s, c = math.sin(th), math.cos(th)
+    inertia = rate = stiffness = 0.0
+    for mass, radius in ((body.m_arm, r3 - 0.5 * body.l_arm), (body.m_hand, r3)):
+        px = -body.h_base + radius * s
+        pz = body.z_base + d1 + radius * c
+        vx = r3_d * s + radius * th_d * c
+        vz = d1_d + r3_d * c - radius * th_d * s
+        inertia += mass * (px * px + pz * pz)
+        rate += 2.0 * mass * (px * vx + pz * vz)
+        stiffness += -mass * body.g * px
+    return inertia, rate, stiffness
+
+
 class System:
     """The monolithic model: right-hand side, sampled drive law, outputs."""
 
@@ -462,16 +503,21 @@ class System:
         if held is None:
             moment = reaction_moment(b, d[ROT].k * yl[0], qd[ROT], qdd[ROT], d[STR].k * yl[3],
                                      qd[STR], qdd[STR], d[LAT].k * yl[6], qdd[LAT])
+            share = arm_share(b, d[ROT].k * yl[0], qd[ROT], d[STR].k * yl[3], qd[STR],
+                              d[LAT].k * yl[6], qd[LAT])
         else:
             s = t - held[0]
             (r, rd, rdd), (e, ed, edd), (w, wd, wdd) = (
                 (q + s * v + s * s / 2.0 * a + s**3 / 6.0 * jk, v + s * a + s * s / 2.0 * jk,
                  a + s * jk) for q, v, a, jk in held[3])
             moment = reaction_moment(b, r, rd, rdd, e, ed, edd, w, wdd)
+            share = arm_share(b, r, rd, e, ed, w, wd)
         moment -= self.m_trim
         phi, phi_d, tilt = yl[12:15]
         dy[12] = phi_d
-        dy[13] = (moment - b.c_body * phi_d - b.K_body * phi) / b.I_body
+        arm_inertia, arm_rate, arm_stiffness = share
+        dy[13] = ((moment - (b.c_body + arm_rate) * phi_d - (b.stiffness + arm_stiffness) * phi)
+                  / (b.inertia + arm_inertia))
         dy[14] = (b.slope_deg + math.degrees(phi) - tilt) / b.T_sensor
         return dy
 
@@ -653,7 +699,7 @@ COSIMULATION_MEASURED = {
     "stretch.i": 3.81e-08, "stretch.U_applied": 1e-06, "lateral.q": 3.61e-16,
     "lateral.qd": 1.87e-14, "lateral.i": 3.11e-13, "lateral.U_applied": 7.88e-12,
     "vertical.q": 1.67e-16, "vertical.qd": 6.38e-15, "vertical.i": 2.48e-13,
-    "vertical.U_applied": 6.32e-12, "body.tilt": 2.5e-05, "body.phi": 5.11e-07,
+    "vertical.U_applied": 6.32e-12, "body.tilt": 1.55e-05, "body.phi": 2.94e-07,
     "body.end.x": 5.84e-12, "body.end.y": 1.67e-16, "body.end.z": 3e-11,
     "body.load.rotation": 8.78e-10, "body.load.stretch": 6.96e-10,
     "rotation.E_electrical": 1.43e-05, "rotation.E_copper": 1.33e-05,
