@@ -751,6 +751,23 @@ def _section_trajectories(quintic: Run, cubic: Run, times: list[float],
                      f"{_g(np.max(np.abs(quintic.col(f'planner.{j}.qdd'))))} / "
                      f"{_g(np.max(np.abs(cubic.col(f'planner.{j}.qdd'))))} {UNITS[j][2]}"])
     lines += _table(["joint", "peak |q̇|", "peak |q̈|"], rows)
+    lines.append(
+        "What each plan costs the drives (quintic / cubic): the joint's peak jerk as the "
+        "drive makes it (its `qddd`, the acceleration's rate from the motor equations: "
+        "the cubic's jumps of acceleration at the via points become a jerk limited only "
+        "by the servo), the winding's copper loss over the run (`E_copper`) and the "
+        "electrical energy drawn (`E_electrical`):")
+    lines.append("")
+    rows = []
+    for j in JOINTS:
+        jerk_q, jerk_c = (float(np.max(np.abs(r.col(f"{j}.qddd")))) for r in (quintic, cubic))
+        copper_q, copper_c = (float(r.col(f"{j}.E_copper")[-1]) for r in (quintic, cubic))
+        drawn_q, drawn_c = (float(r.col(f"{j}.E_electrical")[-1]) for r in (quintic, cubic))
+        rows.append([j, f"{_g(jerk_q, 3)} / {_g(jerk_c, 3)} {UNITS[j][0]}/s³",
+                     f"{_g(copper_q, 4)} / {_g(copper_c, 4)} J",
+                     f"{_g(drawn_q, 4)} / {_g(drawn_c, 4)} J"])
+    lines += _table(["joint", "peak |jerk| of the joint", "copper loss", "electrical energy"],
+                    rows)
     lines += [f"![trajectories](figures/{FIGURES[1]})", "",
               "Errata (the project's decisions, in full in `docs/errata.md`; in short):", "",
               "- **E1** Table 1 prints centimetres, but the numbers are millimetres (a "

@@ -9,7 +9,7 @@ from typing import Any
 
 from arm2_fmi import Arm2Slave, ParameterError
 from pythonfmu import DefaultExperiment
-from quintic_planner_model import ViaPlan, cut_by_stop_time, parse_table
+from quintic_planner_model import JERK_LIMITED, POLYNOMIAL, ViaPlan, cut_by_stop_time, parse_table
 
 #: Axis name -> (position unit, default via values of Table 1 in SI, description).
 AXES: dict[str, tuple[str, str, str]] = {
@@ -19,6 +19,16 @@ AXES: dict[str, tuple[str, str, str]] = {
     "lateral": ("m", "0.0085 0.0085 0.1865 0.1865", "lateral joint d1"),
     "vertical": ("m", "-0.1585 -0.1585 -0.1585 -0.0010", "vertical (hand) joint d4"),
 }
+#: Default limits of the jerk-limited profile per axis (v_max, a_max, j_max) in the
+#: axis unit per s, s², s³: arm2's physical drives (docs/parameters.md, derived by
+#: ``arm2/limits.py``).
+DEFAULT_LIMITS: dict[str, tuple[float, float, float]] = {
+    "rotation": (3.2, 2.17, 18.1),
+    "stretch": (0.0427, 3.8, 125.0),
+    "lateral": (0.0432, 4.37, 127.0),
+    "vertical": (0.0432, 4.59, 133.0),
+}
+LIMIT_NAMES = (("v_max", "speed", 1), ("a_max", "acceleration", 2), ("j_max", "jerk", 3))
 #: Output suffix -> (time-derivative order, quantity).
 DERIVATIVES: dict[str, tuple[int, str]] = {
     "q": (0, "position"),
@@ -50,9 +60,13 @@ class QuinticPlanner(Arm2Slave):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.order = 5
+        self.profile = POLYNOMIAL
+        self.shortest = False
         self.via_times = "0 5 10 15"
         for axis, (_, default, _) in AXES.items():
             setattr(self, f"{axis}_via", default)
+            for (name, _, _), value in zip(LIMIT_NAMES, DEFAULT_LIMITS[axis]):
+                setattr(self, f"{axis}_{name}", value)
         self.t_start = 0.0
         # End of the run [s] from fmi2SetupExperiment; None when it is not defined.
         self.t_stop: float | None = None
@@ -67,6 +81,14 @@ class QuinticPlanner(Arm2Slave):
         self.declare("order", par, kind="Integer", min=3, max=5,
                      description="Polynomial order: 5 = quintic (eq. (24)/(28)), "
                                  "3 = cubic (comparison baseline)")
+        self.declare("profile", par, kind="Integer", min=0, max=1,
+                     description="0 = the polynomial of order (quintic or cubic); 1 = "
+                                 "jerk-limited S-curve within the axes' v_max, a_max, "
+                                 "j_max, all axes of a segment finishing together")
+        self.declare("shortest", par, kind="Boolean",
+                     description="profile 1: each moving segment as short as the limits "
+                                 "allow (via_times then gives only the start time); "
+                                 "false: as via_times says, which must be long enough")
         self.declare("via_times", par, kind="String",
                      description="Via times [s], strictly increasing, whitespace- or "
                                  "comma-separated (Table 1: 0 5 10 15)")
@@ -74,6 +96,9 @@ class QuinticPlanner(Arm2Slave):
             self.declare(f"{axis}.via", par, kind="String",
                          description=f"Via positions of the {text} [{unit}], one per "
                                      "via time (Table 1, SI)")
+            for name, quantity, n in LIMIT_NAMES:
+                self.declare(f"{axis}.{name}", par, unit=unit + _UNIT_SUFFIX[n], min=0.0,
+                             description=f"profile 1: largest {quantity} of the {text}")
 
         out = "output"
         for a, (axis, (unit, _, text)) in enumerate(AXES.items()):
@@ -132,6 +157,9 @@ class QuinticPlanner(Arm2Slave):
         """The plan from the parameters; :class:`ParameterError` naming the culprit."""
         if isinstance(self.order, bool) or self.order not in (3, 5):
             raise ParameterError(f"order = {self.order!r} must be 3 (cubic) or 5 (quintic)")
+        if isinstance(self.profile, bool) or self.profile not in (POLYNOMIAL, JERK_LIMITED):
+            raise ParameterError(f"profile = {self.profile!r} must be 0 (polynomial) or 1 "
+                                 "(jerk-limited)")
         try:
             times = parse_table(self.via_times, "via_times")
         except ValueError as err:
@@ -152,8 +180,13 @@ class QuinticPlanner(Arm2Slave):
                                      f"has {len(times)}")
             positions.append(values)
         try:
+            if self.profile == JERK_LIMITED:
+                limits = [tuple(float(getattr(self, f"{axis}_{name}"))
+                                for name, _, _ in LIMIT_NAMES) for axis in AXES]
+                return ViaPlan.jerk_limited(times, positions, limits, bool(self.shortest),
+                                            names=list(AXES))
             return ViaPlan(times, tuple(positions), int(self.order))
-        except ValueError as err:  # via_times not strictly increasing
+        except ValueError as err:  # via_times not strictly increasing, a limit, a segment
             raise ParameterError(str(err)) from None
 
     def check_parameters(self) -> None:

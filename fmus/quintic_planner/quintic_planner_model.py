@@ -10,6 +10,13 @@ rest-to-rest segment: velocity and acceleration are zero at both via points. Wit
   ``q = q_k + Δ (3 s² - 2 s³)``; the velocity is zero at the via points but the
   acceleration jumps there.
 
+A third profile is jerk-limited (an S-curve, :class:`SCurve` and
+:meth:`ViaPlan.jerk_limited`): every segment is the time-optimal rest-to-rest motion
+of the normalised path s: 0 → 1 under limits on speed, acceleration and jerk, all
+joints moving along it together (q = q_k + Δ s(t)), so they finish together and each
+holds its own limits; the segment either lasts as the via table says (which must be
+long enough) or as short as the limits allow.
+
 Before the first via time and after the last the position is held (all derivatives
 zero). At a via point the planner is right-continuous: it reports the segment that
 *starts* there (this matters only for the jerk, and for the cubic's acceleration).
@@ -29,6 +36,8 @@ from dataclasses import dataclass
 
 #: Polynomial orders the planner supports.
 ORDERS = (3, 5)
+#: Profiles: 0 the polynomial of ``order``, 1 jerk-limited (S-curve).
+POLYNOMIAL, JERK_LIMITED = 0, 1
 
 _SEPARATORS = re.compile(r"[\s,]+")
 
@@ -202,6 +211,104 @@ def next_boundary(times: Sequence[float], t: float) -> float | None:
     return times[index] if index < len(times) else None
 
 
+class SCurve:
+    """The time-optimal rest-to-rest motion s: 0 → 1 under |ds/dt| ≤ v, |d²s/dt²| ≤ a,
+    |d³s/dt³| ≤ j (limits per unit of the path, all > 0 and finite).
+
+    Seven phases of constant jerk +j, 0, −j, 0, −j, 0, +j: the acceleration rises to its
+    peak, holds, falls to zero at the peak speed, which is held (cruise), and the
+    mirror image brings the motion to rest. Three regimes, by which limit binds: the
+    speed is reached (cruise > 0); the acceleration but not the speed (no cruise,
+    v_peak = a/2 (−a/j + sqrt((a/j)² + 4/a))); neither (the acceleration a triangle,
+    v_peak = (j/4)^(1/3)). A profile stretched in time by c ≥ 1 is the optimal one of
+    the limits v/c, a/c², j/c³ (:meth:`stretched`), so a longer segment keeps every
+    limit too.
+
+    Parameters
+    ----------
+    v, a, j : float
+        Limits of speed [1/s], acceleration [1/s²] and jerk [1/s³] of the path.
+    """
+
+    def __init__(self, v: float, a: float, j: float) -> None:
+        for name, value in (("speed", v), ("acceleration", a), ("jerk", j)):
+            if not (value > 0.0 and math.isfinite(value)):
+                raise ValueError(f"{name} limit = {value!r} must be finite and > 0")
+        self.limits = (v, a, j)
+        peak_acc = a if v * j >= a * a else math.sqrt(v * j)
+        ramp = peak_acc / j
+        hold = v / peak_acc - ramp
+        cruise = (1.0 - v * (2.0 * ramp + hold)) / v
+        if cruise < 0.0:  # the speed limit is not reached
+            cruise = 0.0
+            peak = 0.5 * a * (math.sqrt((a / j) ** 2 + 4.0 / a) - a / j)
+            if peak >= a * a / j:
+                ramp, hold = a / j, peak / a - a / j
+            else:
+                peak = (j / 4.0) ** (1.0 / 3.0)
+                ramp, hold = math.sqrt(peak / j), 0.0
+        self.phases = ((ramp, j), (hold, 0.0), (ramp, -j), (cruise, 0.0), (ramp, -j),
+                       (hold, 0.0), (ramp, j))
+        # (start time, s, ds/dt, d²s/dt²) of every phase, by exact integration.
+        starts = []
+        t = pos = vel = acc = 0.0
+        for duration, jerk in self.phases:
+            starts.append((t, pos, vel, acc))
+            pos += duration * (vel + duration * (acc / 2.0 + duration * jerk / 6.0))
+            vel += duration * (acc + duration * jerk / 2.0)
+            acc += duration * jerk
+            t += duration
+        self.starts = tuple(starts)
+        self.duration = t
+
+    def stretched(self, duration: float) -> SCurve:
+        """The profile of the same limits lasting ``duration`` [s] >= :attr:`duration`
+        (the optimal one of the limits v/c, a/c², j/c³, c = duration / this one's)."""
+        c = duration / self.duration
+        v, a, j = self.limits
+        return SCurve(v / c, a / (c * c), j / (c * c * c))
+
+    def switches(self) -> tuple[float, ...]:
+        """Instants [s] from the start, inside the motion, at which the jerk changes
+        (each once, ascending; phases of zero duration do not count)."""
+        found: list[float] = []
+        previous = None
+        for (start, _, _, _), (duration, jerk) in zip(self.starts, self.phases):
+            if duration <= 0.0:
+                continue
+            if previous is not None and jerk != previous and 0.0 < start < self.duration:
+                found.append(start)
+            previous = jerk
+        return tuple(found)
+
+    def at(self, t: float) -> tuple[float, float, float, float]:
+        """(s, ds/dt, d²s/dt², d³s/dt³) at ``t`` [s] from the start (before: 0; after:
+        1, at rest)."""
+        if t <= 0.0:
+            return 0.0, 0.0, 0.0, 0.0
+        if t >= self.duration:
+            return 1.0, 0.0, 0.0, 0.0
+        index = 0
+        for k, (start, _, _, _) in enumerate(self.starts):
+            if start <= t and self.phases[k][0] > 0.0:
+                index = k
+        start, pos, vel, acc = self.starts[index]
+        jerk = self.phases[index][1]
+        tau = t - start
+        return (pos + tau * (vel + tau * (acc / 2.0 + tau * jerk / 6.0)),
+                vel + tau * (acc + tau * jerk / 2.0), acc + tau * jerk, jerk)
+
+
+def path_limits(deltas: Sequence[float], limits: Sequence[tuple[float, float, float]]
+                ) -> tuple[float, float, float]:
+    """Limits of the normalised path s of a segment whose joints move by ``deltas``
+    under their own (v, a, j) ``limits``: each the smallest limit / |Δ| over the moving
+    joints, so that |Δ| ds/dt ≤ v and so on for every joint."""
+    moving = [(abs(d), lim) for d, lim in zip(deltas, limits, strict=True) if d != 0.0]
+    v, a, j = (min(lim[n] / d for d, lim in moving) for n in range(3))
+    return v, a, j
+
+
 @dataclass(frozen=True)
 class ViaPlan:
     """Rest-to-rest motion of several axes through a common via-point table.
@@ -224,6 +331,72 @@ class ViaPlan:
     times: tuple[float, ...]
     positions: tuple[tuple[float, ...], ...]
     order: int = 5
+    #: Per segment the S-curve of a jerk-limited plan (None: a segment where nothing
+    #: moves); empty: the polynomial of ``order``. Made by :meth:`jerk_limited`.
+    curves: tuple[SCurve | None, ...] = ()
+
+    @classmethod
+    def jerk_limited(cls, times: Sequence[float], positions: Sequence[Sequence[float]],
+                     limits: Sequence[tuple[float, float, float]], shortest: bool = False,
+                     names: Sequence[str] | None = None) -> ViaPlan:
+        """A plan of S-curve segments through the via table.
+
+        Parameters
+        ----------
+        times : sequence of float
+            Via times [s]; with ``shortest`` only the first is used (the start) and a
+            segment where nothing moves keeps its duration (a dwell).
+        positions : sequence of sequence of float
+            ``positions[axis][k]`` [rad or m].
+        limits : sequence of (v, a, j)
+            Per axis, its speed [unit/s], acceleration [unit/s²] and jerk [unit/s³]
+            limits, finite and > 0.
+        shortest : bool
+            Each moving segment as short as the limits allow (else: as the via table
+            says, which must be at least that).
+        names : sequence of str, optional
+            Axis names for the error messages.
+
+        Raises
+        ------
+        ValueError
+            A limit that is not finite and > 0, or a segment of the via table shorter
+            than its limits allow (the message names the segment, its shortest
+            feasible duration and the axis that needs it).
+        """
+        names = list(names) if names is not None else [f"axis {n}" for n in
+                                                        range(len(positions))]
+        for name, lim in zip(names, limits, strict=True):
+            for label, value in zip(("v_max", "a_max", "j_max"), lim):
+                if not (value > 0.0 and math.isfinite(value)):
+                    raise ValueError(f"{name}.{label} = {value!r} must be finite and > 0")
+        plain = cls(tuple(times), tuple(tuple(p) for p in positions), 5)  # validates
+        new_times, curves = [plain.times[0]], []
+        for k in range(len(plain.times) - 1):
+            deltas = [p[k + 1] - p[k] for p in plain.positions]
+            table = plain.times[k + 1] - plain.times[k]
+            if not any(deltas):
+                curves.append(None)
+                new_times.append(new_times[-1] + table)
+                continue
+            curve = SCurve(*path_limits(deltas, limits))
+            if shortest:
+                duration = curve.duration
+            else:
+                if table < curve.duration * (1.0 - 1e-12):
+                    own = [SCurve(*path_limits([d], [lim])).duration if d else 0.0
+                           for d, lim in zip(deltas, limits)]
+                    worst = names[own.index(max(own))]
+                    raise ValueError(
+                        f"via_times: segment {k + 1} ({plain.times[k]:g}-"
+                        f"{plain.times[k + 1]:g} s) lasts {table:g} s, shorter than the "
+                        f"{curve.duration:.6g} s its limits allow ({worst} needs "
+                        f"{max(own):.6g} s alone)")
+                duration = table
+                curve = curve.stretched(duration)
+            curves.append(curve)
+            new_times.append(new_times[-1] + duration)
+        return cls(tuple(new_times), plain.positions, 5, tuple(curves))
 
     def __post_init__(self) -> None:
         if self.order not in ORDERS:
@@ -280,13 +453,17 @@ class ViaPlan:
                 out += (values[column], 0.0, 0.0, 0.0)
             return out
         t0 = self.times[k]
-        duration = self.times[k + 1] - t0
-        s = (t - t0) / duration
-        s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
-        h, h1, h2, h3 = shape(self.order, s)
-        h1 /= duration
-        h2 /= duration * duration
-        h3 /= duration * duration * duration
+        if self.curves:  # the S-curve of the segment, in time (none: nothing moves)
+            curve = self.curves[k]
+            h, h1, h2, h3 = (0.0, 0.0, 0.0, 0.0) if curve is None else curve.at(t - t0)
+        else:
+            duration = self.times[k + 1] - t0
+            s = (t - t0) / duration
+            s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+            h, h1, h2, h3 = shape(self.order, s)
+            h1 /= duration
+            h2 /= duration * duration
+            h3 /= duration * duration * duration
         out = []
         for values in self.positions:
             q0 = values[k]
@@ -298,7 +475,7 @@ class ViaPlan:
         """``[snap, crackle]`` (4th and 5th derivatives) of every axis at ``t`` [s],
         concatenated; zero outside the plan. Units per axis [rad or m] / s^4, / s^5."""
         k = self.segment(t)
-        if k is None:
+        if k is None or self.curves:  # an S-curve's jerk is piecewise constant
             return [0.0] * (2 * len(self.positions))
         t0 = self.times[k]
         duration = self.times[k + 1] - t0
@@ -313,9 +490,22 @@ class ViaPlan:
             out += (delta * h4, delta * h5)
         return out
 
+    @property
+    def events(self) -> tuple[float, ...]:
+        """The plan's event instants [s]: the via times and, for a jerk-limited plan,
+        every instant inside a segment at which the jerk switches."""
+        if not self.curves:
+            return self.times
+        found = set(self.times)
+        for t0, curve in zip(self.times, self.curves):
+            if curve is not None:
+                found.update(t0 + dt for dt in curve.switches())
+        return tuple(sorted(found))
+
     def next_event(self, t: float) -> float | None:
-        """Next segment boundary strictly after ``t`` [s], see :func:`next_boundary`."""
-        return next_boundary(self.times, t)
+        """Next event strictly after ``t`` [s] (:attr:`events`, see
+        :func:`next_boundary`)."""
+        return next_boundary(self.events, t)
 
 
 def cut_by_stop_time(times: Sequence[float], stop_time: float) -> str | None:

@@ -1,0 +1,125 @@
+"""The jerk-limited planner's limits of arm2, derived from its drives and its arm.
+
+``python -m arm2.limits`` prints them; ``python -m arm2.limits --write`` writes
+``ssp/arm2/parameters/scurve.ssv`` (the planner's profile 1 with these limits), and the
+planner FMU's defaults are the same numbers (``tests/test_scurve.py`` checks both).
+
+Per joint, from the physical parameter sets (motor at the shaft, transmission k). The
+drive's voltage U = R·i + K_a·ω + L·di/dt must stay within the supply with a margin
+(VOLTAGE_SHARE = 0.9 of U_max) at every instant of the move; the armature current
+that holds the largest gravity load over the arm's travel, i_g = τ_g/K_M (rotation: the
+arm horizontal at full extension; stretch: the arm vertical; lateral and vertical:
+none), takes its IR drop R·i_g first, and what is left, U_free = 0.9 U_max − R·i_g, is
+shared by the three terms of the motion:
+
+* **speed** ``v_max = |k| · 0.40 · U_free / K_a``: the back-EMF's share;
+* **acceleration** ``a_max = |k| · K_M · i_a / P`` with the accelerating current
+  i_a = min(0.35 · U_free / R, 0.8 · I_max − i_g): the IR drop's share, or 80 % of the
+  drive's current limit less the gravity current, whichever is smaller;
+* **jerk** ``j_max = |k| · K_M · (0.25 · U_free / L) / P``: the inductive share, the
+  current slewing at 0.25 · U_free / L.
+
+The three shares add up to 1, so even where a plan's speed, acceleration and jerk all
+reach their limits at once the feedforward voltage stays within 0.9 U_max. Each limit
+is rounded down to three significant digits. The shares are our drive-design decisions
+(``docs/parameters.md``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from arm2.studies.common import body_parameters
+from orchestrator.ssp import read_ssv
+
+REPO = Path(__file__).resolve().parents[1]
+PARAMETERS = REPO / "ssp" / "arm2" / "parameters"
+SCURVE_SET = PARAMETERS / "scurve.ssv"
+JOINTS = ("rotation", "stretch", "lateral", "vertical")
+#: Share of the supply a plan's feedforward may use, and how the part left after the
+#: gravity current's IR drop is shared by speed, acceleration and jerk; the share of
+#: the current limit.
+VOLTAGE_SHARE = 0.9
+SPEED_SHARE, ACCELERATION_SHARE, JERK_SHARE = 0.40, 0.35, 0.25
+CURRENT_SHARE = 0.8
+#: The stretch's largest extension [m] (Table 1's 0.4655 m).
+STRETCH_MAX = 0.4655
+
+
+def round_down(value: float, digits: int = 3) -> float:
+    """``value`` (> 0) rounded down to ``digits`` significant digits."""
+    scale = 10.0 ** (digits - 1 - math.floor(math.log10(value)))
+    return math.floor(value * scale * (1.0 + 1e-12)) / scale
+
+
+def gravity_loads(parameters: Path = PARAMETERS) -> dict[str, float]:
+    """Largest gravity load at each motor shaft over the arm's travel [N·m]."""
+    body = body_parameters(parameters)
+    g, m_arm, m_hand = body["g"], body["m_arm"], body["m_hand"]
+    lever = m_arm * (STRETCH_MAX - 0.5 * body["l_arm"]) + m_hand * STRETCH_MAX
+    return {"rotation": body["k_rotation"] * g * lever,
+            "stretch": abs(body["k_stretch"]) * (m_arm + m_hand) * g,
+            "lateral": 0.0, "vertical": 0.0}
+
+
+def derive(parameters: Path = PARAMETERS) -> dict[str, tuple[float, float, float]]:
+    """(v_max, a_max, j_max) per joint [joint unit / s, / s², / s³]."""
+    loads = gravity_loads(parameters)
+    limits = {}
+    for joint in JOINTS:
+        d = {value.name: float(value.value)  # type: ignore[arg-type]
+             for value in read_ssv(parameters / "physical" / f"{joint}.ssv").values
+             if value.name in ("P", "K_M", "K_a", "R", "L", "k", "U_max", "I_max")}
+        k = abs(d["k"])
+        holding = loads[joint] / d["K_M"]  # [A]
+        free = VOLTAGE_SHARE * d["U_max"] - d["R"] * holding  # [V]
+        if not free > 0.0:
+            raise ValueError(f"{joint}: its gravity current's IR drop leaves no voltage to "
+                             "move with")
+        speed = k * SPEED_SHARE * free / d["K_a"]
+        current = min(ACCELERATION_SHARE * free / d["R"] if d["R"] > 0.0 else math.inf,
+                      CURRENT_SHARE * d["I_max"] - holding)
+        acceleration = k * d["K_M"] * current / d["P"]
+        jerk = k * d["K_M"] * (JERK_SHARE * free / d["L"]) / d["P"]
+        limits[joint] = (round_down(speed), round_down(acceleration), round_down(jerk))
+    return limits
+
+
+def ssv_text(limits: dict[str, tuple[float, float, float]]) -> str:
+    """The ``scurve`` parameter set: profile 1 and the limits."""
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             "<!-- The `scurve` set (docs/parameters.md), written by the write option of "
+             "python -m arm2.limits: the planner's jerk-limited profile with the limits "
+             "derived from the physical drives. Apply it on top of the physical set with "
+             "the parameter-set option of orchestrate; setting planner.shortest to true "
+             "makes each segment as short as the limits allow. -->",
+             '<ssv:ParameterSet version="1.0" name="scurve"',
+             '    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues">',
+             "  <ssv:Parameters>",
+             '    <ssv:Parameter name="planner.profile"><ssv:Integer value="1"/>'
+             "</ssv:Parameter>"]
+    for joint, values in limits.items():
+        for name, value in zip(("v_max", "a_max", "j_max"), values):
+            lines.append(f'    <ssv:Parameter name="planner.{joint}.{name}">'
+                         f'<ssv:Real value="{value!r}"/></ssv:Parameter>')
+    lines += ["  </ssv:Parameters>", "</ssv:ParameterSet>", ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--write", action="store_true", help=f"write {SCURVE_SET}")
+    args = parser.parse_args(argv)
+    limits = derive()
+    for joint, (v, a, j) in limits.items():
+        print(f"{joint}: v_max {v!r}, a_max {a!r}, j_max {j!r}")
+    if args.write:
+        SCURVE_SET.write_text(ssv_text(limits), encoding="utf-8")
+        print(f"wrote {SCURVE_SET}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
