@@ -35,6 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from arm2.pages import page, stamped
+
 JOINTS = ("rotation", "stretch", "lateral", "vertical")
 SYMBOL = {"rotation": "θ2", "stretch": "d3", "lateral": "d1", "vertical": "d4"}
 UNITS = {"rotation": ("rad", "rad/s", "rad/s²"), "stretch": ("m", "m/s", "m/s²"),
@@ -590,7 +592,9 @@ def write_report(ssp_path: Path, out: Path, *, quick: bool = False) -> Path:
     lines += table2[0]
     lines += _section_discussion(quintic, cubic, analysis, loads[1], table2[1])
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
+    # The stamp of the inputs that decide the numbers (arm2/pages.py).
+    text = stamped("\n".join(lines), page("docs/paper-reproduction.md"))
+    out.write_text(text, encoding="utf-8")
     return out
 
 

@@ -116,13 +116,29 @@ def test_the_body_can_hang_and_its_inertia_and_stiffness_follow_from_it():
     assert dataclasses.replace(P, I_body=20.0, K_body=300.0).stiffness == 300.0
 
 
-@pytest.mark.parametrize(("changes", "names"), [
-    ({"I_body": 6.0}, "I_body = 6.0 kg.m2 is below m_body*l_body^2 = 9.6"),
-    ({"K_body": 200.0}, "K_body = 200.0 N.m/rad is below m_body*g*l_body = 235.2"),
-    ({"m_body": 0.0, "I_body": 0.0}, "m_body = 0.0 kg, l_body = 0.4 m, r_gyration = 0.3 m"),
+@pytest.mark.parametrize(("changes", "message"), [
+    ({"I_body": 6.0}, "I_body = 6.0 kg.m2 is below m_body*l_body^2 = 9.6 kg.m2: a body of "
+                      "m_body = 60.0 kg whose centre of mass hangs l_body = 0.4 m below the "
+                      "line has at least that roll inertia (set r_gyration instead, or "
+                      "I_body >= m_body*l_body^2)"),
+    ({"I_body": 0.5}, "I_body = 0.5 kg.m2 is below m_body*l_body^2 = 9.6 kg.m2"),
+    ({"K_body": 200.0}, "K_body = 200.0 N.m/rad is below m_body*g*l_body = 235.2 N.m/rad, "
+                        "the gravity stiffness of the hanging body (k_clamp cannot be "
+                        "negative: set k_clamp instead, or K_body >= m_body*g*l_body)"),
+    ({"K_body": 0.5}, "K_body = 0.5 N.m/rad is below m_body*g*l_body = 235.2 N.m/rad"),
+    ({"m_body": 0.0, "I_body": 0.0}, "m_body = 0.0 kg, l_body = 0.4 m, r_gyration = 0.3 m "
+                                     "and no I_body: the body has no roll inertia"),
 ])
-def test_a_body_that_cannot_exist_is_named(changes: dict, names: str) -> None:
-    assert dataclasses.replace(P, **changes).impossibility().startswith(names)
+def test_a_body_that_cannot_exist_is_named(changes: dict, message: str) -> None:
+    assert dataclasses.replace(P, **changes).impossibility().startswith(message)
+
+
+def test_a_body_at_the_edge_of_existing_exists() -> None:
+    # Exactly a point mass at the centre of mass, exactly the pendulum's stiffness, and
+    # a small inertia given alone.
+    edge = dataclasses.replace(P, m_body=1.0, l_body=0.5, g=8.0, I_body=0.25, K_body=4.0)
+    assert edge.impossibility() is None
+    assert dataclasses.replace(P, m_body=0.0, I_body=0.5).impossibility() is None
 
 
 def test_arm_share_is_the_point_masses_turning_with_the_body():

@@ -203,3 +203,51 @@ def test_arm2_runs_the_jerk_limited_plan(arm2_ssp: Path, shortest: bool) -> None
     assert result["vertical.q"][-1] == pytest.approx(TABLE1[3][-1], abs=3.7e-5)
     assert result["rotation.saturation_time"][-1] == 0.0
     assert max(result["lateral.peak_U"][-1], result["vertical.peak_U"][-1]) < 24.0
+
+
+def test_the_curve_at_its_edges_and_its_switch_instants() -> None:
+    """(2, 3, 10): the acceleration regime, ramps of a/j = 0.3 s and holds of
+    v_peak/a − a/j; the jerk switches at ramp, ramp + hold and their mirror images."""
+    curve = SCurve(2.0, 3.0, 10.0)
+    ramp, hold = curve.phases[0][0], curve.phases[1][0]
+    assert ramp == pytest.approx(0.3) and hold > 0.0 and curve.phases[3][0] == 0.0
+    d = curve.duration
+    assert curve.switches() == pytest.approx((ramp, ramp + hold, d - ramp - hold, d - ramp),
+                                             rel=1e-14)
+    assert curve.at(d) == (1.0, 0.0, 0.0, 0.0) and curve.at(2 * d) == (1.0, 0.0, 0.0, 0.0)
+    assert curve.at(0.0) == (0.0, 0.0, 0.0, 0.0) and curve.at(-1.0) == (0.0, 0.0, 0.0, 0.0)
+    # Right-continuous: at a switch instant the jerk of the phase that starts there.
+    assert curve.at(ramp)[3] == 0.0 and curve.at(ramp + hold)[3] == -10.0
+    # A short cruise (0.51 s) is still a cruise.
+    short = SCurve(0.9, 3.0, 10.0)
+    assert short.phases[3][0] == pytest.approx(0.46 / 0.9, rel=1e-12)
+    assert short.duration == pytest.approx(1.2 + 0.46 / 0.9, rel=1e-12)
+
+
+@pytest.mark.parametrize(("bad", "name"), [((0.0, 1.0, 1.0), "speed"),
+                                           ((1.0, -2.0, 1.0), "acceleration"),
+                                           ((1.0, 1.0, math.inf), "jerk")])
+def test_the_refused_limit_is_named(bad: tuple, name: str) -> None:
+    with pytest.raises(ValueError, match=f"^{name} limit = "):
+        SCurve(*bad)
+
+
+def test_plan_messages_and_edges() -> None:
+    limits = [arm2_limits.derive()[name] for name in NAMES]
+    for axis, label in ((0, "v_max"), (3, "j_max")):
+        bad = [list(lim) for lim in limits]
+        bad[axis][("v_max", "a_max", "j_max").index(label)] = math.nan
+        with pytest.raises(ValueError, match=f"^{NAMES[axis]}.{label} = nan must be"):
+            ViaPlan.jerk_limited(TABLE1_TIMES, TABLE1, [tuple(b) for b in bad], names=NAMES)
+    # A via table exactly as long as the limits allow is accepted.
+    fastest = ViaPlan.jerk_limited(TABLE1_TIMES, TABLE1, limits, shortest=True, names=NAMES)
+    exact = ViaPlan.jerk_limited(fastest.times, TABLE1, limits, names=NAMES)
+    assert exact.times == fastest.times
+    # The message names the joint that needs the time (the others do not move).
+    move = ((0.0, 0.0), (0.3, 0.3), (0.0, 0.01), (0.0, 0.0))
+    with pytest.raises(ValueError, match=r"\(lateral needs"):
+        ViaPlan.jerk_limited((0.0, 0.01), move, limits, names=NAMES)
+    with pytest.raises(ValueError):
+        path_limits([1.0, 2.0], [(1.0, 1.0, 1.0)])
+    with pytest.raises(ValueError):
+        ViaPlan.jerk_limited(TABLE1_TIMES, TABLE1, limits, names=NAMES[:3])

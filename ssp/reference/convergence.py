@@ -368,7 +368,9 @@ def main(argv: list[str] | None = None) -> int:
         first = first_order_system(ssp, Path(tmp) / "first_order")
         result = study({"second": ssp, "first": first}, reference)
     existing = args.output.read_text(encoding="utf-8") if args.output.is_file() else ""
-    text = compose(report(result), existing)
+    from arm2.pages import page, stamped
+
+    text = stamped(compose(report(result), existing), page("docs/convergence.md"))
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(text, encoding="utf-8")
     print(text)
