@@ -95,6 +95,9 @@ PAGES: tuple[Page, ...] = (
          (*FMU_SOURCES, *SYSTEM, "ssp/reference/convergence.py",
           "ssp/reference/arm2_ref.csv"),
          "the FMU sources, ssp/arm2, ssp/reference/convergence.py and its reference"),
+    Page("docs/studies/motion-time.md", "python -m arm2.studies motion-time",
+         (*FMU_SOURCES, *SYSTEM, "arm2/studies/motion_time.py", "arm2/studies/common.py"),
+         "the FMU sources, ssp/arm2, arm2/studies/motion_time.py and common.py"),
 )
 
 

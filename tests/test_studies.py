@@ -28,23 +28,36 @@ def test_each_segment_moves_its_table1_joints_only() -> None:
     assert [s["moving"] for s in found] == [("rotation", "stretch"), ("lateral",),
                                            ("vertical",)]
     assert found[1]["label"] == "lateral (5-10 s)"
-    case = motion_time.segment_case(found[2], 3, 1.25)
-    assert case == {"planner.order": "3", "planner.via_times": "0 1.25",
+    case = motion_time.segment_case(found[2], "cubic", 1.25, "λ 25, L 100 mH")
+    assert case == {"planner.order": "3", "planner.profile": "0", "planner.via_times": "0 1.25",
                     "planner.rotation.via": "1.5707963267948966 1.5707963267948966",
                     "planner.stretch.via": "0.4655 0.4655",
                     "planner.lateral.via": "0.1865 0.1865",
-                    "planner.vertical.via": "-0.1585 -0.001"}
+                    "planner.vertical.via": "-0.1585 -0.001",
+                    **{f"{j}.bandwidth": "25.0" for j in common.JOINTS},
+                    **{f"{j}.L": "0.1" for j in common.JOINTS}}
+    jerk = motion_time.segment_case(found[0], "jerk-limited", 2.0, "λ 50, L 1 mH")
+    assert (jerk["planner.profile"], jerk["rotation.L"], jerk["vertical.bandwidth"]) == (
+        "1", "0.001", "50.0")
 
 
-def _row(segment: int, order: int, duration: float, *, peak: float = 10.0, sat: float = 0.0,
-         rot_err: float = 1e-6, lin_err: float = 1e-7, tilt: tuple[float, float] = (8.0, 10.0),
-         status: str = "completed") -> dict:
+def _row(segment: int, plan: str, duration: float, *, variant: str = "λ 50, L 100 mH",
+         peak: float = 10.0, clip: float = 0.0, limited: float = 0.0, hot: float = 300.0,
+         beyond: float = 0.0, rot_err: float = 1e-6, lin_err: float = 1e-7,
+         tilt: tuple[float, float] = (8.0, 10.0), status: str = "completed",
+         error: str = "") -> dict:
     segment_list = motion_time.segments()
-    row = {**motion_time.segment_case(segment_list[segment], order, duration),
-           "status": status, "tilt_min": tilt[0], "tilt_max": tilt[1]}
+    row = {**motion_time.segment_case(segment_list[segment], plan, duration, variant),
+           "status": status, "error": error, "tilt_min": tilt[0], "tilt_max": tilt[1]}
     for joint in common.JOINTS:
         row[f"peak_U_{joint}"] = peak if joint == "rotation" else 1.0
-        row[f"saturation_{joint}"] = sat if joint == "stretch" else 0.0
+        row[f"saturation_{joint}"] = clip if joint == "stretch" else 0.0
+        row[f"current_limit_{joint}"] = limited if joint == "rotation" else 0.0
+        row[f"overcurrent_{joint}"] = 0.0
+        row[f"following_{joint}"] = beyond if joint == "lateral" else 0.0
+        row[f"winding_{joint}"] = hot if joint == "rotation" else 298.15
+        row[f"copper_{joint}"] = 1.0
+        row[f"jerk_{joint}"] = 2.0
         row[f"track_err_{joint}"] = rot_err if joint == "rotation" else lin_err
     return row
 
@@ -56,68 +69,103 @@ def _assessed(rows: list[dict]) -> pd.DataFrame:
 
 def test_margins_and_feasibility_by_hand() -> None:
     frame = _assessed([
-        _row(0, 5, 2.0, peak=18.0, rot_err=5e-4, tilt=(7.5, 10.2)),  # all inside
-        _row(0, 5, 1.0, peak=23.0, sat=0.004),                          # saturated
-        _row(0, 5, 1.5, lin_err=2e-4),                                  # tracks 2x the bound
-        _row(0, 5, 1.2, tilt=(6.9, 10.0)),                              # tilt 3.1 deg off
-        _row(0, 5, 0.9, status="failed"),
+        _row(0, "quintic", 2.0, peak=18.0, rot_err=5e-4, tilt=(7.5, 10.2)),  # all inside
+        _row(0, "quintic", 1.0, peak=24.0, clip=0.004),   # clipped 4 ms: allowed
+        _row(0, "quintic", 0.9, peak=24.0, clip=0.006),   # clipped 6 ms: not
+        _row(0, "quintic", 1.5, lin_err=2e-4, beyond=0.05),   # beyond the window
+        _row(0, "quintic", 1.2, tilt=(6.9, 10.0)),          # tilt 3.1 deg off
+        _row(0, "quintic", 1.1, limited=0.01),              # the current limit reached
+        _row(0, "quintic", 1.3, hot=400.0),                 # the winding too hot
+        _row(0, "quintic", 0.8, status="failed"),
+        _row(0, "jerk-limited", 0.7, status="failed",
+             error="invalid parameter: via_times: segment 1 (0-0.7 s) lasts 0.7 s, shorter "
+                   "than the 2.5 s its limits allow (stretch needs 2 s alone)"),
     ])
     first = frame.iloc[0]
-    assert (first["segment"], first["order"], first["duration"]) == (0, 5, 2.0)
+    assert (first["segment"], first["plan"], first["variant"], first["duration"]) == (
+        0, "quintic", "λ 50, L 100 mH", 2.0)
     assert first["voltage_margin"] == 6.0 and first["margin_voltage"] == 0.25
     assert first["tracking_ratio"] == pytest.approx(0.5, rel=1e-12)
+    assert first["margin_following"] == pytest.approx(0.5, rel=1e-12)
     assert first["tilt_deviation"] == pytest.approx(2.5, rel=1e-12)  # 10 - 7.5
     assert first["margin_tilt"] == pytest.approx(1 - 2.5 / 3, rel=1e-12)
-    assert first["binding"] == "tilt" and bool(first["feasible"])
-    assert list(frame["feasible"]) == [True, False, False, False, False]
-    assert list(frame["binding"]) == ["tilt", "saturation", "tracking", "tilt", "run failed"]
-    assert frame.iloc[2]["tracking_ratio"] == pytest.approx(2.0, rel=1e-12)
+    assert first["margin_thermal"] == pytest.approx(1 - 1.85 / 100, rel=1e-12)
+    assert first["copper"] == 4.0 and first["binding"] == "tilt" and bool(first["feasible"])
+    assert list(frame["feasible"]) == [True, False, False, False, False, False, False,
+                                       False, False]
+    assert list(frame["binding"]) == ["tilt", "voltage", "voltage", "following", "tilt",
+                                      "current", "thermal", "run failed", "plan limits"]
+    # 4 ms at the limit is within the allowance: what fails there is the voltage margin
+    # of 0 (peak |U| = U_max), not the clipping.
+    assert frame.iloc[1]["margin_voltage"] == 0.0 and frame.iloc[2]["margin_voltage"] == -1.0
 
 
 def test_a_failed_run_without_metrics_is_infeasible() -> None:
-    failed = _row(0, 5, 1.0, status="failed")
+    failed = _row(0, "quintic", 1.0, status="failed")
     failed.update({name: math.nan for name in failed
-                   if name.startswith(("peak_U_", "saturation_", "track_err_", "tilt_"))})
-    frame = _assessed([failed, _row(0, 5, 2.0)])
+                   if name.startswith(("peak_U_", "saturation_", "track_err_", "tilt_",
+                                       "current_limit_", "overcurrent_", "following_",
+                                       "winding_", "copper_", "jerk_"))})
+    frame = _assessed([failed, _row(0, "quintic", 2.0)])
     assert list(frame["feasible"]) == [False, True]
     assert frame.iloc[0]["binding"] == "run failed"
 
 
 def test_brackets_refinement_and_the_shortest_duration() -> None:
-    rows = [_row(1, 3, t, sat=0.01 if t < 2.4 else 0.0) for t in (1.0, 2.0, 3.0, 4.0)]
-    rows += [_row(1, 5, t, sat=0.01 if t < 2.9 else 0.0) for t in (1.0, 2.0, 3.0, 4.0)]
+    def row(plan: str, t: float, edge: float) -> dict:
+        return _row(1, plan, t, clip=0.01 if t < edge else 0.0)
+
+    rows = [row("cubic", t, 2.4) for t in (1.0, 2.0, 3.0, 4.0)]
+    rows += [row("quintic", t, 2.9) for t in (1.0, 2.0, 3.0, 4.0)]
+    rows += [row("jerk-limited", t, 2.9) for t in (1.0, 2.0, 3.0, 4.0)]
     frame = _assessed(rows)
-    found = motion_time.brackets(frame)
-    assert found[(1, 3)] == {"shortest": 3.0, "below": 2.0, "monotone": True}
+    key = (1, "cubic", "λ 50, L 100 mH")
+    assert motion_time.brackets(frame)[key] == {"shortest": 3.0, "below": 2.0,
+                                                "monotone": True}
     new = motion_time.refine(frame, points=4)
-    assert new == {(1, 3): [2.2, 2.4, 2.6, 2.8], (1, 5): [2.2, 2.4, 2.6, 2.8]}
-    frame = _assessed(rows + [_row(1, 3, t, sat=0.01 if t < 2.4 else 0.0) for t in new[(1, 3)]]
-                      + [_row(1, 5, t, sat=0.01 if t < 2.9 else 0.0) for t in new[(1, 5)]])
+    assert new[key] == [2.2, 2.4, 2.6, 2.8] and len(new) == 3
+    frame = _assessed(rows + [row("cubic", t, 2.4) for t in new[key]]
+                      + [row(p, t, 2.9) for p in ("quintic", "jerk-limited")
+                         for t in new[(1, p, "λ 50, L 100 mH")]])
     found = motion_time.brackets(frame)
-    assert found[(1, 3)] == {"shortest": 2.4, "below": 2.2, "monotone": True}
-    assert found[(1, 5)] == {"shortest": 3.0, "below": 2.8, "monotone": True}
-    rows_ = motion_time.summary(frame, motion_time.segments())
-    lateral = [r for r in rows_ if r["segment"] == 1]
-    assert [r["fails_below_by"] for r in lateral] == ["saturation", "saturation"]
+    assert found[key] == {"shortest": 2.4, "below": 2.2, "monotone": True}
+    assert found[(1, "quintic", "λ 50, L 100 mH")]["shortest"] == 3.0
+    lateral = [r for r in motion_time.summary(frame, motion_time.segments())
+               if r["segment"] == 1 and r["variant"] == "λ 50, L 100 mH"]
+    assert [r["fails_below_by"] for r in lateral] == ["voltage"] * 3
+    assert lateral[0]["copper"] == 4.0 and lateral[0]["jerk"] == {"lateral": 2.0}
     assert motion_time.conclusion(lateral) == [
-        "* lateral (5-10 s): the cubic plan allows the shorter motion, 2.4 s against 3 s "
-        "for the quintic (20 % shorter)."]
+        "* lateral (5-10 s): the cubic plan allows the shortest motion on every drive "
+        "(within 2 %) (λ 50, L 100 mH: cubic 2.4 s, quintic 3 s, jerk-limited 3 s)."]
     # a refinement step below the resolution stops the search
     assert motion_time.refine(frame, points=4, resolution=0.25) == {}
 
 
+def test_the_conclusion_says_when_the_answer_depends_on_the_drive() -> None:
+    rows = [_row(1, plan, t, variant=v, clip=0.01 if t < edge else 0.0)
+            for v, edges in (("λ 25, L 100 mH", {"cubic": 3.0, "quintic": 2.0}),
+                             ("λ 100, L 100 mH", {"cubic": 1.5, "quintic": 2.0}))
+            for plan, edge in edges.items() for t in (1.0, 1.5, 2.0, 3.0)]
+    lines = motion_time.conclusion(motion_time.summary(_assessed(rows),
+                                                       motion_time.segments()))
+    assert lines[1].startswith("* lateral (5-10 s): which plan is fastest depends on the "
+                               "drive: λ 25, L 100 mH: quintic; λ 100, L 100 mH: cubic")
+
+
 def test_a_feasible_duration_below_an_infeasible_one_is_flagged() -> None:
-    frame = _assessed([_row(2, 5, 1.0), _row(2, 5, 2.0, sat=0.1), _row(2, 5, 3.0)])
-    assert motion_time.brackets(frame)[(2, 5)] == {"shortest": 3.0, "below": 2.0,
-                                                  "monotone": False}
+    frame = _assessed([_row(2, "quintic", 1.0), _row(2, "quintic", 2.0, clip=0.1),
+                       _row(2, "quintic", 3.0)])
+    assert motion_time.brackets(frame)[(2, "quintic", "λ 50, L 100 mH")] == {
+        "shortest": 3.0, "below": 2.0, "monotone": False}
 
 
 def test_other_tilt_limits_from_the_same_table() -> None:
-    rows = [_row(0, 5, 1.0, tilt=(7.2, 10.0)), _row(0, 5, 2.0, tilt=(7.4, 10.0)),
-            _row(0, 5, 3.0, tilt=(7.6, 10.0))]
+    rows = [_row(0, "quintic", 1.0, tilt=(7.2, 10.0)), _row(0, "quintic", 2.0, tilt=(7.4, 10.0)),
+            _row(0, "quintic", 3.0, tilt=(7.6, 10.0))]
     found = motion_time.shortest_for_limits(_assessed(rows), (2.5, 2.7, 3.0), slope=10.0,
                                             u_max=24.0)
-    assert {x: v[(0, 5)] for x, v in found.items()} == {2.5: 3.0, 2.7: 2.0, 3.0: 1.0}
+    key = (0, "quintic", "λ 50, L 100 mH")
+    assert {x: v[key] for x, v in found.items()} == {2.5: 3.0, 2.7: 2.0, 3.0: 1.0}
 
 
 def test_body_sample_is_seeded_in_range_and_stratified() -> None:
@@ -219,5 +267,12 @@ def test_the_studies_metrics_fit_the_system(arm2_ssp) -> None:
                 assert unit == "deg", name
             elif name.startswith("peak_U_"):
                 assert unit == "V", name
+            elif name.startswith("winding_"):
+                assert unit == "K", name
+            elif name.startswith("copper_"):
+                assert unit == "J", name
+            elif name.startswith("jerk_"):
+                joint = name.removeprefix("jerk_")
+                assert unit == f"{common.JOINT_UNIT[joint]}/s3", name
             else:
                 assert unit == "s", name

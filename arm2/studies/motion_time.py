@@ -1,14 +1,24 @@
-"""Study 1: the shortest feasible motion time of each Table-1 segment, cubic vs quintic.
+"""Study 1: the shortest feasible motion time of each Table-1 segment, three plans,
+four drives.
 
 Each Table-1 segment is run on its own (design and reasons: ``README.md`` beside this
 file): a two-point plan ``planner.via_times = "0 T"`` from the segment's start pose to
-its end pose, the joints that do not move held where they are, with ``planner.order``
-3 or 5, to ``T + SETTLE`` seconds. A duration is *feasible* when
+its end pose, the joints that do not move held where they are, to ``T + SETTLE``
+seconds, with each plan of :data:`PLANS` (cubic, quintic, the planner's jerk-limited
+S-curve stretched to T) on each drive of :data:`VARIANTS` (the servo's bandwidth 25,
+50, 100 1/s with the paper's L = 100 ms, and a realistic L = 1 mH at 50 1/s). A
+duration is *feasible* when it respects the physical limits:
 
-* no drive saturates (``saturation_time`` 0) and every applied voltage stays below
-  ``U_max`` (24 V);
-* every joint tracks its plan within the normal tracking bound (1e-3 rad, 1e-4 m);
-* the inclinometer stays within ``slope ± TILT_LIMIT`` (3°) for the whole run.
+* no drive's voltage is at its limit for more than ``CLIP_ALLOWANCE`` (a few clipped
+  samples are what a real drive does in a transient);
+* no drive's current command reaches ``I_max`` and no current exceeds it;
+* no winding passes its ``T_max``;
+* every joint stays within its following-error window (the drive's own monitor:
+  1e-3 rad, 1e-4 m);
+* the inclinometer stays within ``slope ± TILT_LIMIT`` (3°) for the whole run;
+
+and, for the jerk-limited plan, T is at least what its own limits allow (else the
+planner refuses the plan: "plan limits").
 
 The search is a grid of durations refined where feasibility changes: a coarse grid,
 then ``REFINE_POINTS`` durations inside each bracket (largest infeasible, smallest
@@ -32,14 +42,32 @@ TILT_LIMIT = 3.0
 slope for the cubic plan it ran, i.e. excursions of up to 3°; a plan that stays within
 ±3° is no worse than anything the paper shows working (README.md)."""
 TILT_LIMITS_SENSITIVITY = (2.5, 3.0, 3.5)
+CLIP_ALLOWANCE = 0.005
+"""Largest time a drive's voltage may sit at its limit [s]: five 1-kHz samples, a
+transient clip that leaves the tracking intact (the drive readme's strategy table)."""
+T_MAX = 398.15
+"""Largest permissible winding temperature [K] (the drives' T_max)."""
 SETTLE = 3.0
-"""Seconds simulated after the motion [s]: three periods of the body's 1 Hz roll, over
-which its ring-down (damping ratio 0.1) has fallen to about 15 %."""
-COARSE_DURATIONS = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0)
+"""Seconds simulated after the motion [s]: about two periods of the body's 0.64-Hz
+roll, so a limit crossed while the body swings after the stop counts too."""
+COARSE_DURATIONS = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0)
 REFINE_POINTS = 4
-ROUNDS = 3
-ORDERS = (3, 5)
-PLAN_NAME = {3: "cubic", 5: "quintic"}
+ROUNDS = 2
+#: Plan name -> the planner's parameters.
+PLANS: dict[str, dict[str, str]] = {
+    "cubic": {"planner.order": "3", "planner.profile": "0"},
+    "quintic": {"planner.order": "5", "planner.profile": "0"},
+    "jerk-limited": {"planner.order": "5", "planner.profile": "1"},
+}
+#: Drive variant name -> (bandwidth [1/s], inductance L [H]) of all four drives.
+VARIANTS: dict[str, tuple[float, float]] = {
+    "λ 25, L 100 mH": (25.0, 0.1),
+    "λ 50, L 100 mH": (50.0, 0.1),
+    "λ 100, L 100 mH": (100.0, 0.1),
+    "λ 50, L 1 mH": (50.0, 1e-3),
+}
+#: The criteria in the order they are judged, with the margin column of each.
+CRITERIA = ("voltage", "current", "thermal", "following", "tilt")
 
 
 def segments(plan: Plan | None = None) -> list[dict[str, Any]]:
@@ -57,88 +85,129 @@ def segments(plan: Plan | None = None) -> list[dict[str, Any]]:
     return found
 
 
-def segment_case(segment: dict[str, Any], order: int, duration: float) -> dict[str, str]:
+def segment_case(segment: dict[str, Any], plan: str, duration: float,
+                 variant: str = "λ 50, L 100 mH") -> dict[str, str]:
     """The sweep case (``INSTANCE.VARIABLE`` -> value text) of one segment run."""
-    case = {"planner.order": str(order), "planner.via_times": f"0 {duration!r}"}
+    bandwidth, inductance = VARIANTS[variant]
+    case = {**PLANS[plan], "planner.via_times": f"0 {duration!r}"}
     for joint in JOINTS:
         case[f"planner.{joint}.via"] = f"{segment['start'][joint]!r} {segment['end'][joint]!r}"
+    for joint in JOINTS:
+        case[f"{joint}.bandwidth"] = repr(bandwidth)
+        case[f"{joint}.L"] = repr(inductance)
     return case
 
 
 def metrics() -> list[str]:
-    """Per case: each drive's peak |U| and saturation time, each joint's largest
-    tracking error, the inclinometer's extremes."""
+    """Per case and drive: the time at each limit, the winding's hottest temperature,
+    the peak |U|, the largest tracking error, the copper loss and the joint's peak jerk;
+    the inclinometer's extremes."""
     found = []
     for joint in JOINTS:
         found += [f"peak_U_{joint}=final({joint}.peak_U)",
                   f"saturation_{joint}=final({joint}.saturation_time)",
+                  f"current_limit_{joint}=final({joint}.current_limit_time)",
+                  f"overcurrent_{joint}=final({joint}.overcurrent_time)",
+                  f"following_{joint}=final({joint}.following_error_time)",
+                  f"winding_{joint}=max({joint}.T_winding)",
+                  f"copper_{joint}=final({joint}.E_copper)",
+                  f"jerk_{joint}=max(abs({joint}.qddd))",
                   f"track_err_{joint}=max(abs(planner.{joint}.q - {joint}.q))"]
     return found + ["tilt_max=max(body.tilt)", "tilt_min=min(body.tilt)"]
 
 
-def cases(segment_list: Sequence[dict[str, Any]], durations: dict[tuple[int, int], list[float]]
+Key = tuple[int, str, str]
+"""(segment, plan, variant)."""
+
+
+def cases(segment_list: Sequence[dict[str, Any]], durations: dict[Key, list[float]]
           ) -> list[dict[str, str]]:
-    """Cases of ``durations[(segment, order)]`` for every segment and order."""
+    """Cases of ``durations[(segment, plan, variant)]``."""
     found = []
     for segment in segment_list:
-        for order in ORDERS:
-            for duration in durations.get((segment["segment"], order), []):
-                found.append(segment_case(segment, order, duration))
+        for plan in PLANS:
+            for variant in VARIANTS:
+                for duration in durations.get((segment["segment"], plan, variant), []):
+                    found.append(segment_case(segment, plan, duration, variant))
     return found
 
 
 def identify(table: Any, segment_list: Sequence[dict[str, Any]]) -> Any:
-    """``table`` with ``segment``, ``order`` and ``duration`` [s] columns recovered
-    from each case's planner values."""
+    """``table`` with ``segment``, ``plan``, ``variant`` and ``duration`` [s] columns
+    recovered from each case's parameter values."""
     frame = table.copy()
     by_pose = {tuple(f"{s['start'][j]!r} {s['end'][j]!r}" for j in JOINTS): s["segment"]
                for s in segment_list}
     frame["segment"] = [by_pose[tuple(str(row[f"planner.{j}.via"]) for j in JOINTS)]
                         for _, row in frame.iterrows()]
-    frame["order"] = frame["planner.order"].astype(int)
+    by_plan = {(v["planner.order"], v["planner.profile"]): name for name, v in PLANS.items()}
+    frame["plan"] = [by_plan[(str(int(float(o))), str(int(float(p))))] for o, p in
+                     zip(frame["planner.order"], frame["planner.profile"])]
+    by_variant = {value: name for name, value in VARIANTS.items()}
+    frame["variant"] = [by_variant[(float(b), float(inductance))] for b, inductance in
+                        zip(frame["rotation.bandwidth"], frame["rotation.L"])]
     frame["duration"] = [float(str(text).split()[1]) for text in frame["planner.via_times"]]
     return frame
 
 
-def assess(table: Any, *, slope: float, u_max: float, tilt_limit: float = TILT_LIMIT) -> Any:
+def assess(table: Any, *, slope: float, u_max: float, tilt_limit: float = TILT_LIMIT,
+           t_ambient: float = 298.15) -> Any:
     """Margins and feasibility of every case.
 
-    Adds ``voltage_margin`` [V] (``u_max`` minus the largest peak |U|), ``saturated``
-    (any drive), ``tracking_ratio`` (largest tracking error over its bound),
-    ``tilt_deviation`` [deg] (largest |tilt - slope|), the normalised margins
-    ``margin_voltage``, ``margin_tracking``, ``margin_tilt`` (1 = untouched, 0 = at the
-    limit, < 0 = beyond), ``feasible`` and ``binding`` (the criterion with the smallest
-    margin, or why the case failed).
+    Adds per criterion of :data:`CRITERIA` a normalised margin ``margin_<criterion>``
+    (1 = untouched, 0 = at the limit, < 0 = beyond): voltage 1 − peak |U|/U_max (0 when
+    clipped longer than the allowance), current 0 when the current limit was reached
+    (else 1), thermal 1 − (T − T_a)/(T_max − T_a), following 1 − the largest tracking
+    error over its window (< 0 when the drive's monitor saw it beyond), tilt
+    1 − |tilt − slope|/limit; ``feasible``; ``binding`` (the first criterion that
+    fails, ``plan limits`` when the planner refused the duration, or the smallest margin
+    of a feasible case); and ``copper`` [J] (all drives) at the case.
     """
     frame = table.copy()
     peaks = frame[[f"peak_U_{j}" for j in JOINTS]].max(axis=1)
-    saturation = frame[[f"saturation_{j}" for j in JOINTS]].max(axis=1)
+    clipped = frame[[f"saturation_{j}" for j in JOINTS]].max(axis=1)
+    limited = frame[[f"current_limit_{j}" for j in JOINTS]].max(axis=1) \
+        + frame[[f"overcurrent_{j}" for j in JOINTS]].max(axis=1)
+    hottest = frame[[f"winding_{j}" for j in JOINTS]].max(axis=1)
+    beyond = frame[[f"following_{j}" for j in JOINTS]].max(axis=1)
     ratios = np.column_stack([frame[f"track_err_{j}"] / TRACKING_BOUND[JOINT_UNIT[j]]
-                              for j in JOINTS])
+                              for j in JOINTS]).max(axis=1)
     frame["voltage_margin"] = u_max - peaks
-    frame["saturated"] = saturation > 0
-    frame["tracking_ratio"] = ratios.max(axis=1)
+    frame["tracking_ratio"] = ratios
     frame["tilt_deviation"] = np.maximum(frame["tilt_max"] - slope, slope - frame["tilt_min"])
-    frame["margin_voltage"] = frame["voltage_margin"] / u_max
-    frame["margin_tracking"] = 1.0 - frame["tracking_ratio"]
+    frame["copper"] = frame[[f"copper_{j}" for j in JOINTS]].sum(axis=1, min_count=len(JOINTS))
+    frame["margin_voltage"] = np.where(clipped > CLIP_ALLOWANCE, -1.0, 1.0 - peaks / u_max)
+    frame["margin_current"] = np.where(limited > 0.0, -1.0, 1.0)
+    frame["margin_thermal"] = 1.0 - (hottest - t_ambient) / (T_MAX - t_ambient)
+    frame["margin_following"] = np.where(beyond > 0.0, np.minimum(1.0 - ratios, -1e-9),
+                                         1.0 - ratios)
     frame["margin_tilt"] = 1.0 - frame["tilt_deviation"] / tilt_limit
+    margins = frame[[f"margin_{c}" for c in CRITERIA]]
     completed = frame["status"] == "completed"
-    margins = frame[["margin_voltage", "margin_tracking", "margin_tilt"]]
-    frame["feasible"] = (completed & ~frame["saturated"] & (margins > 0).all(axis=1)
-                         & margins.notna().all(axis=1))
-    binding = margins.fillna(math.inf).idxmin(axis=1).str.replace("margin_", "", regex=False)
+    frame["feasible"] = completed & (margins > 0).all(axis=1) & margins.notna().all(axis=1)
+    failing = margins.where(margins <= 0).notna()
+    first = failing.idxmax(axis=1).str.replace("margin_", "", regex=False)
+    smallest = margins.fillna(math.inf).idxmin(axis=1).str.replace("margin_", "", regex=False)
+    binding = smallest.where(~failing.any(axis=1), first)
     binding = binding.where(margins.notna().any(axis=1), "no metrics")
-    binding = binding.where(~frame["saturated"], "saturation")
-    frame["binding"] = binding.where(completed, "run " + frame["status"].astype(str))
+    errors = frame["error"].astype(str) if "error" in frame else ""
+    refused = (~completed) & errors.str.contains("its limits allow", regex=False)
+    status = "run " + frame["status"].astype(str)
+    frame["binding"] = binding.where(completed, status.where(~refused, "plan limits"))
     return frame
 
 
-def brackets(assessed: Any) -> dict[tuple[int, int], dict[str, Any]]:
-    """Per (segment, order): the shortest duration from which every tried duration is
-    feasible (``shortest``), the longest infeasible duration below it (``below``, None if
-    none was tried), and ``monotone`` (False when a shorter duration was also feasible)."""
+def _groups(assessed: Any):
+    return assessed.groupby(["segment", "plan", "variant"])
+
+
+def brackets(assessed: Any) -> dict[Key, dict[str, Any]]:
+    """Per (segment, plan, variant): the shortest duration from which every tried
+    duration is feasible (``shortest``), the longest infeasible duration below it
+    (``below``, None if none was tried), and ``monotone`` (False when a shorter duration
+    was also feasible)."""
     found = {}
-    for (segment, order), group in assessed.groupby(["segment", "order"]):
+    for (segment, plan, variant), group in _groups(assessed):
         ordered = group.sort_values("duration")
         durations = ordered["duration"].to_numpy(float)
         feasible = ordered["feasible"].to_numpy(bool)
@@ -149,57 +218,65 @@ def brackets(assessed: Any) -> dict[tuple[int, int], dict[str, Any]]:
                 break
             shortest = float(durations[index])
         monotone = not feasible[: index + 1].any() if below is not None else True
-        found[(int(segment), int(order))] = {"shortest": shortest, "below": below,
-                                            "monotone": bool(monotone)}
+        found[(int(segment), str(plan), str(variant))] = {
+            "shortest": shortest, "below": below, "monotone": bool(monotone)}
     return found
 
 
 def refine(assessed: Any, points: int = REFINE_POINTS, resolution: float = 0.01
-           ) -> dict[tuple[int, int], list[float]]:
+           ) -> dict[Key, list[float]]:
     """New durations inside each bracket wider than ``resolution`` [s]: ``points``
     evenly spaced between the longest infeasible and the shortest feasible duration,
-    rounded to 1 ms (the communication step)."""
+    rounded to 1 ms."""
     found = {}
     for key, bracket in brackets(assessed).items():
         low, high = bracket["below"], bracket["shortest"]
         if low is None or high is None or high - low <= resolution:
             continue  # nothing to refine: found to the resolution, or outside the grid
         inner = np.linspace(low, high, points + 2)[1:-1]
-        tried = set(assessed.loc[(assessed["segment"] == key[0])
-                                 & (assessed["order"] == key[1]), "duration"])
+        mask = ((assessed["segment"] == key[0]) & (assessed["plan"] == key[1])
+                & (assessed["variant"] == key[2]))
+        tried = set(assessed.loc[mask, "duration"])
         new = sorted({round(float(t), 3) for t in inner} - tried - {low, high})
         if new:
             found[key] = new
     return found
 
 
+def _at(assessed: Any, key: Key, duration: float | None) -> Any:
+    segment, plan, variant = key
+    return assessed[(assessed["segment"] == segment) & (assessed["plan"] == plan)
+                    & (assessed["variant"] == variant) & (assessed["duration"] == duration)]
+
+
 def summary(assessed: Any, segment_list: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per segment and plan: the shortest feasible duration, its bracket and
-    the margins there; with the ratio cubic / quintic."""
+    """One row per segment, plan and drive: the shortest feasible duration, its bracket,
+    what fails below it, and at it the copper loss [J], the moving joints' peak jerk
+    and the margins."""
     found = brackets(assessed)
     rows = []
     for segment in segment_list:
-        for order in ORDERS:
-            bracket = found.get((segment["segment"], order), {})
-            shortest = bracket.get("shortest")
-            row = {"segment": segment["segment"], "label": segment["label"], "order": order,
-                   "plan": PLAN_NAME[order], **bracket}
-            at = assessed[(assessed["segment"] == segment["segment"])
-                          & (assessed["order"] == order)
-                          & (assessed["duration"] == shortest)]
-            below = assessed[(assessed["segment"] == segment["segment"])
-                             & (assessed["order"] == order)
-                             & (assessed["duration"] == bracket.get("below"))]
-            if len(at):
-                row.update({name: float(at.iloc[0][name]) for name in
-                            ("voltage_margin", "tracking_ratio", "tilt_deviation")})
-            row["fails_below_by"] = str(below.iloc[0]["binding"]) if len(below) else None
-            rows.append(row)
+        for variant in VARIANTS:
+            for plan in PLANS:
+                key = (segment["segment"], plan, variant)
+                bracket = found.get(key, {})
+                row = {"segment": segment["segment"], "label": segment["label"],
+                       "plan": plan, "variant": variant, **bracket}
+                at = _at(assessed, key, bracket.get("shortest"))
+                below = _at(assessed, key, bracket.get("below"))
+                if len(at):
+                    first = at.iloc[0]
+                    row.update({name: float(first[name]) for name in
+                                ("voltage_margin", "tracking_ratio", "tilt_deviation",
+                                 "copper")})
+                    row["jerk"] = {j: float(first[f"jerk_{j}"]) for j in segment["moving"]}
+                row["fails_below_by"] = str(below.iloc[0]["binding"]) if len(below) else None
+                rows.append(row)
     return rows
 
 
 def shortest_for_limits(assessed: Any, limits: Sequence[float], *, slope: float,
-                        u_max: float) -> dict[float, dict[tuple[int, int], float | None]]:
+                        u_max: float) -> dict[float, dict[Key, float | None]]:
     """The shortest feasible durations again for other tilt limits [deg] (no new runs:
     the margins of every case are in the table)."""
     return {limit: {key: value["shortest"] for key, value in brackets(
@@ -211,7 +288,8 @@ def run(out: Path, work: Path, *, workers: int | None = None, scheduler: str | N
         rounds: int = ROUNDS, coarse: Sequence[float] = COARSE_DURATIONS,
         archive: Path | None = None) -> Path:
     """Run the study (coarse grid, then ``rounds - 1`` refinements), write
-    ``out/motion-time.md`` and its figure; the sweeps' tables go to ``work/round-N``."""
+    ``out/motion-time.md``, its CSV twin and its figure; the sweeps' tables go to
+    ``work/round-N``."""
     import pandas as pd
 
     import orchestrator
@@ -221,7 +299,8 @@ def run(out: Path, work: Path, *, workers: int | None = None, scheduler: str | N
     archive = ARCHIVE if archive is None else archive
     segment_list = segments()
     slope, u_max = slope_deg(), supply_voltage()
-    todo = {(s["segment"], order): list(coarse) for s in segment_list for order in ORDERS}
+    todo = {(s["segment"], plan, variant): list(coarse) for s in segment_list
+            for plan in PLANS for variant in VARIANTS}
     tables = []
     for index in range(rounds):
         if not todo:
@@ -245,80 +324,109 @@ def _fmt(value: float | None, digits: str = ".3g") -> str:
 
 
 def conclusion(rows: Sequence[dict[str, Any]]) -> list[str]:
-    """One sentence per segment: which plan allows the shorter motion, by how much."""
+    """Per segment: which plan allows the shortest motion on each drive, and whether that
+    answer depends on the drive."""
     lines = []
-    by_segment: dict[int, dict[int, dict[str, Any]]] = {}
+    by_segment: dict[int, list[dict[str, Any]]] = {}
     for row in rows:
-        by_segment.setdefault(row["segment"], {})[row["order"]] = row
-    for plans in by_segment.values():
-        cubic, quintic = plans[3], plans[5]
-        label = cubic["label"]
-        tc, tq = cubic.get("shortest"), quintic.get("shortest")
-        if tc is None and tq is None:
-            lines.append(f"* {label}: neither plan is feasible at the durations tried.")
-            continue
-        if tc is None or tq is None:
-            only, value = ("quintic", tq) if tc is None else ("cubic", tc)
-            lines.append(f"* {label}: only the {only} plan is feasible within the durations "
-                         f"tried (from {value:.3g} s).")
-            continue
-        resolution = max(tc - (cubic.get("below") or tc), tq - (quintic.get("below") or tq))
-        if abs(tc - tq) <= resolution:
-            lines.append(f"* {label}: no difference within the search resolution "
-                         f"({tc:.3g} s cubic, {tq:.3g} s quintic, resolution {resolution:.2g} s).")
+        by_segment.setdefault(row["segment"], []).append(row)
+    for segment_rows in by_segment.values():
+        label = segment_rows[0]["label"]
+        winners = {}
+        parts = []
+        for variant in dict.fromkeys(r["variant"] for r in segment_rows):
+            times = {r["plan"]: r.get("shortest") for r in segment_rows
+                     if r["variant"] == variant}
+            known = {p: t for p, t in times.items() if t is not None}
+            if not known:
+                parts.append(f"{variant}: no plan feasible")
+                continue
+            best = min(known.values())
+            winners[variant] = tuple(sorted(p for p, t in known.items()
+                                            if t <= best * 1.02))
+            parts.append(f"{variant}: " + ", ".join(
+                f"{p} {_fmt(times[p])} s" if times[p] is not None
+                else f"{p} not feasible up to the longest T tried" for p in PLANS))
+        distinct = set(winners.values())
+        if len(distinct) == 1:
+            (tied,) = distinct
+            verdict = (f"the {' and the '.join(tied)} plan"
+                       + ("s allow" if len(tied) > 1 else " allows")
+                       + " the shortest motion on every drive (within 2 %)")
         else:
-            shorter, longer = ("quintic", "cubic") if tq < tc else ("cubic", "quintic")
-            gain = 100.0 * abs(tc - tq) / max(tc, tq)
-            lines.append(f"* {label}: the {shorter} plan allows the shorter motion, "
-                         f"{min(tc, tq):.3g} s against {max(tc, tq):.3g} s for the {longer} "
-                         f"({gain:.0f} % shorter).")
+            verdict = ("which plan is fastest depends on the drive: "
+                       + "; ".join(f"{v}: {' = '.join(w)}" for v, w in winners.items()))
+        lines.append(f"* {label}: {verdict} ({'; '.join(parts)}).")
     return lines
 
 
 def write_report(assessed: Any, segment_list: Sequence[dict[str, Any]], out: Path, *,
                  slope: float, u_max: float) -> Path:
-    """``out/motion-time.md`` with the table and ``out/figures/motion_time_margins.png``."""
+    """``out/motion-time.md`` with the table, ``out/motion-time.csv`` (one row per
+    segment, drive and plan) and ``out/figures/motion_time_margins.png``."""
+    import pandas as pd
+
+    from arm2.pages import page, stamped
+
     rows = summary(assessed, segment_list)
     figure = out / "figures" / "motion_time_margins.png"
     plot_margins(assessed, segment_list, figure)
-    lines = ["# Shortest feasible motion time, cubic vs quintic", "",
-             "*Generated by `python -m arm2.studies motion-time` (`arm2/studies/"
-             "motion_time.py`); design and bounds: `arm2/studies/README.md`.*", "",
-             f"Feasible: no drive saturates and every |U| < {u_max:g} V; every joint within "
-             f"1e-3 rad / 1e-4 m of its plan; the inclinometer within {slope:g} ± "
-             f"{TILT_LIMIT:g}°. {len(assessed)} runs, each segment on its own, to "
-             f"T + {SETTLE:g} s.", "",
-             "| segment | plan | shortest feasible T [s] | infeasible at [s] | limited by "
-             "(below) | voltage margin at T [V] | tracking / bound at T | max \\|tilt − "
-             "slope\\| at T [°] |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["# Shortest feasible motion time: cubic, quintic and jerk-limited", "",
+             "Design and bounds: `arm2/studies/README.md`.", "",
+             f"Feasible means within the physical limits: no drive's voltage at its "
+             f"{u_max:g}-V limit for more than {CLIP_ALLOWANCE * 1e3:g} ms, no current at "
+             f"its drive's limit, no winding above {T_MAX - 273.15:g} °C, every joint "
+             "within its following-error window (1e-3 rad, 1e-4 m), the inclinometer "
+             f"within {slope:g} ± {TILT_LIMIT:g}°. {len(assessed)} runs, each segment on "
+             f"its own, to T + {SETTLE:g} s, on four drives (servo bandwidth λ [1/s] and "
+             "armature inductance L). Copper loss: all four drives over the run at the "
+             "shortest T; peak jerk: the moving joints' as their drives make it.", "",
+             "| segment | drive | plan | shortest feasible T [s] | infeasible at [s] | "
+             "limited by (below) | copper loss at T [J] | peak jerk at T | voltage margin "
+             "at T [V] | max \\|tilt − slope\\| at T [°] |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
-        lines.append(f"| {row['label']} | {row['plan']} | {_fmt(row.get('shortest'))} | "
-                     f"{_fmt(row.get('below'))} | {row.get('fails_below_by') or '–'} | "
-                     f"{_fmt(row.get('voltage_margin'))} | {_fmt(row.get('tracking_ratio'))} | "
+        jerk = ", ".join(f"{j} {_fmt(v)} {JOINT_UNIT[j]}/s³"
+                         for j, v in row.get("jerk", {}).items()) or "–"
+        lines.append(f"| {row['label']} | {row['variant']} | {row['plan']} | "
+                     f"{_fmt(row.get('shortest'))} | {_fmt(row.get('below'))} | "
+                     f"{row.get('fails_below_by') or '–'} | {_fmt(row.get('copper'), '.4g')} | "
+                     f"{jerk} | {_fmt(row.get('voltage_margin'))} | "
                      f"{_fmt(row.get('tilt_deviation'))} |")
-    lines += ["", *conclusion(rows), "", "Sensitivity to the tilt limit (shortest feasible "
-              "T [s], cubic / quintic):", "", "| segment | " + " | ".join(
-                  f"±{x:g}°" for x in TILT_LIMITS_SENSITIVITY) + " |",
+    lines += ["", "**Conclusions**, from the table:", "", *conclusion(rows), "",
+              "What they depend on: the servo's bandwidth and the armature inductance "
+              "(the rows per drive), the clip allowance, the following-error windows and "
+              "the tilt band (above), and for the jerk-limited plan its own limits "
+              "(`arm2/limits.py`).", "",
+              "Sensitivity to the tilt limit (shortest feasible T [s] on the λ 50, L 100 mH "
+              "drive, " + " / ".join(PLANS) + "):", "",
+              "| segment | " + " | ".join(f"±{x:g}°" for x in TILT_LIMITS_SENSITIVITY) + " |",
               "|---|" + "---|" * len(TILT_LIMITS_SENSITIVITY)]
     other = shortest_for_limits(assessed, TILT_LIMITS_SENSITIVITY, slope=slope, u_max=u_max)
     for segment in segment_list:
-        cells = [f"{_fmt(other[x].get((segment['segment'], 3)))} / "
-                 f"{_fmt(other[x].get((segment['segment'], 5)))}"
-                 for x in TILT_LIMITS_SENSITIVITY]
+        cells = [" / ".join(_fmt(other[x].get((segment["segment"], plan, "λ 50, L 100 mH")))
+                            for plan in PLANS) for x in TILT_LIMITS_SENSITIVITY]
         lines.append(f"| {segment['label']} | " + " | ".join(cells) + " |")
     if not all(row.get("monotone", True) for row in rows):
-        lines += ["", "**Note:** in at least one segment a duration shorter than the "
-                  "bracket was feasible too (feasibility not monotone in T); the table "
-                  "gives the shortest T from which every longer duration tried is feasible."]
-    lines += ["", "![margins versus T](figures/motion_time_margins.png)", ""]
+        lines += ["", "**Note:** in at least one case a duration shorter than the bracket "
+                  "was feasible too (feasibility not monotone in T); the table gives the "
+                  "shortest T from which every longer duration tried is feasible."]
+    lines += ["", "![margins versus T](figures/motion_time_margins.png)", "",
+              "The table as CSV: `motion-time.csv`."]
     out.mkdir(parents=True, exist_ok=True)
+    twin = pd.DataFrame([{**{k: v for k, v in row.items() if k != "jerk"},
+                          **{f"jerk_{j}": v for j, v in row.get("jerk", {}).items()}}
+                         for row in rows])
+    twin.to_csv(out / "motion-time.csv", index=False)
     path = out / "motion-time.md"
-    path.write_text("\n".join(lines), encoding="utf-8")
+    path.write_text(stamped("\n".join(lines), page("docs/studies/motion-time.md")),
+                    encoding="utf-8")
     return path
 
 
 def plot_margins(assessed: Any, segment_list: Sequence[dict[str, Any]], path: Path) -> Path:
-    """Normalised margins (voltage, tracking, tilt) versus T, one panel per segment."""
+    """Normalised margins (voltage, following, tilt) versus T on the λ 50, L 100 mH
+    drive, one panel per segment, one line style per plan."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -326,32 +434,34 @@ def plot_margins(assessed: Any, segment_list: Sequence[dict[str, Any]], path: Pa
 
     fig, axes = plt.subplots(1, len(segment_list), figsize=(5 * len(segment_list), 4),
                              squeeze=False)
-    colours = {"voltage": "tab:blue", "tracking": "tab:orange", "tilt": "tab:green"}
+    colours = {"voltage": "tab:blue", "following": "tab:orange", "tilt": "tab:green"}
+    styles = {"cubic": ":", "quintic": "-", "jerk-limited": "--"}
+    variant = "λ 50, L 100 mH"
     found = brackets(assessed) if len(assessed) else {}
     for axis, segment in zip(axes[0], segment_list):
-        for order, style in ((3, "--"), (5, "-")):
-            shortest = found.get((segment["segment"], order), {}).get("shortest")
-            if shortest is not None:  # the shortest feasible duration of this plan
+        for plan, style in styles.items():
+            shortest = found.get((segment["segment"], plan, variant), {}).get("shortest")
+            if shortest is not None:
                 axis.axvline(shortest, color="grey", linestyle=style, linewidth=0.8)
             group = assessed[(assessed["segment"] == segment["segment"])
-                             & (assessed["order"] == order)].sort_values("duration")
+                             & (assessed["plan"] == plan)
+                             & (assessed["variant"] == variant)].sort_values("duration")
             for name, colour in colours.items():
                 axis.plot(group["duration"], group[f"margin_{name}"].clip(lower=-1.0), style,
-                          color=colour, marker=".", label=f"{name} ({PLAN_NAME[order]})")
+                          color=colour, marker=".", label=f"{name} ({plan})")
         axis.axhline(0.0, color="black", linewidth=0.8)
         if (assessed["segment"] == segment["segment"]).any():
             from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
 
             axis.set_xscale("log")
-            # Plain numbers at round durations; the log axis's own minor labels overlap.
-            axis.xaxis.set_major_locator(FixedLocator([0.25, 0.5, 1, 2, 4, 8]))
+            axis.xaxis.set_major_locator(FixedLocator([0.5, 1, 2, 4, 8]))
             axis.xaxis.set_major_formatter(ScalarFormatter())
             axis.xaxis.set_minor_formatter(NullFormatter())
         axis.set_ylim(-1.05, 1.05)
         axis.set_title(segment["label"])
         axis.set_xlabel("segment duration T [s]")
     axes[0][0].set_ylabel("margin (1 free, 0 at the limit; clipped at -1)")
-    axes[0][-1].legend(fontsize=7, loc="lower right")
+    axes[0][-1].legend(fontsize=6, loc="lower right")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
