@@ -89,8 +89,8 @@ class Page:
 
 PAGES: tuple[Page, ...] = (
     Page("docs/paper-reproduction.md", "orchestrate report",
-         (*FMU_SOURCES, *SYSTEM, "arm2/report.py"),
-         "the FMU sources, ssp/arm2, arm2/report.py"),
+         (*FMU_SOURCES, *SYSTEM, "arm2/report.py", "docs/studies/motion-time.csv"),
+         "the FMU sources, ssp/arm2, arm2/report.py, the motion-time study's table"),
     Page("docs/convergence.md", "python ssp/reference/convergence.py",
          (*FMU_SOURCES, *SYSTEM, "ssp/reference/convergence.py",
           "ssp/reference/arm2_ref.csv"),
@@ -98,6 +98,9 @@ PAGES: tuple[Page, ...] = (
     Page("docs/studies/motion-time.md", "python -m arm2.studies motion-time",
          (*FMU_SOURCES, *SYSTEM, "arm2/studies/motion_time.py", "arm2/studies/common.py"),
          "the FMU sources, ssp/arm2, arm2/studies/motion_time.py and common.py"),
+    Page("docs/studies/robustness.md", "python -m arm2.studies robustness",
+         (*FMU_SOURCES, *SYSTEM, "arm2/studies/robustness.py", "arm2/studies/common.py"),
+         "the FMU sources, ssp/arm2, arm2/studies/robustness.py and common.py"),
 )
 
 

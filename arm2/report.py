@@ -1152,16 +1152,42 @@ def _section_discussion(quintic: Run, cubic: Run, analysis: list[OpenLoopJoint],
     earlier = sum(1 for a, b in zip(fq, fc) if a < b)
     lines.append(
         "**Timing.** With the same Table-1 segment times both plans end their motions at "
-        f"the same nominal instants; by our finishing criterion the quintic finishes "
-        f"earlier in {earlier} of {len(fq)} actions (it approaches its target more gently, "
-        "so it enters a tolerance band sooner), which is one reading of the paper's "
-        "\"quintic takes less time\". The paper gives no times to compare with.")
+        f"the same nominal instants; by our finishing criterion the quintic enters its "
+        f"tolerance band earlier in {earlier} of {len(fq)} actions, because it approaches "
+        "its target more gently. That is a property of the band, not a shorter motion, "
+        "so it does not answer the paper's \"quintic takes less time\". What does is the "
+        "shortest duration each plan allows within the drives' limits, the motion-time "
+        "study (`docs/studies/motion-time.md`)" + _motion_time_answer() + ". The paper "
+        "gives no times to compare with.")
     lines.append("")
     lines.append(
         "**What is not reproduced at all.** The ADAMS curves of Fig. 3 and the Y jitter "
         "of Fig. 4 (ADAMS contact/friction model, not published), the field measurements "
         "of Table 2 and Fig. 5, and the walking-wheel impact row of Table 2.")
     return lines
+
+
+#: The motion-time study's table (docs/studies/motion-time.csv), cited by §6.
+MOTION_TIME_TABLE = Path(__file__).resolve().parents[1] / "docs" / "studies" / "motion-time.csv"
+
+
+def _motion_time_answer(drive: str = "λ 50, L 100 mH") -> str:
+    """The study's shortest feasible T per segment and plan on the shipped drive, as a
+    clause (empty without the table)."""
+    import csv
+
+    if not MOTION_TIME_TABLE.is_file():
+        return ""
+    with MOTION_TIME_TABLE.open(encoding="utf-8") as stream:
+        rows = [r for r in csv.DictReader(stream) if r["variant"] == drive]
+    parts = {}
+    for row in rows:
+        value = f"{float(row['shortest']):.3g} s" if row["shortest"] else "none"
+        parts.setdefault(row["label"], []).append(f"{row['plan']} {value}")
+    cells = "; ".join(f"{label}: {', '.join(plans)}" for label, plans in parts.items())
+    return (f": on the shipped drive (bandwidth 50 1/s, L = 100 mH) the shortest feasible "
+            f"durations are {cells}, and the page shows how the answer moves with the "
+            "drive's bandwidth and inductance")
 
 
 def _segment_of(comb: list[Any], joint: str) -> Any:

@@ -31,7 +31,7 @@ def test_a_changed_input_makes_the_page_stale_and_restamping_makes_it_current(
     entry = pages.page("docs/paper-reproduction.md")
     copy_of_inputs(entry, tmp_path)
     page = tmp_path / entry.path
-    page.parent.mkdir(parents=True)
+    page.parent.mkdir(parents=True, exist_ok=True)
     page.write_text(pages.stamped("# a page\n\nnumbers\n", entry, tmp_path), encoding="utf-8")
     assert entry.state(tmp_path) == "current"
     model = tmp_path / "fmus" / "body_tilt" / "body_tilt_model.py"

@@ -172,9 +172,15 @@ def test_body_sample_is_seeded_in_range_and_stratified() -> None:
     bodies = robustness.sample_bodies(50, seed=7)
     assert bodies == robustness.sample_bodies(50, seed=7)
     assert bodies != robustness.sample_bodies(50, seed=8)
-    for name in ("m_body", "l_body", "r_gyration", "h_base", "z_base"):
+    column = {"resistance": "rotation.R", "motor_constant": "stretch.K_M",
+              "guide_friction": "lateral.friction_mu"}
+    nominal = robustness.nominal_body()
+    for name in ("m_body", "l_body", "r_gyration", "h_base", "z_base", "resistance",
+                 "motor_constant", "guide_friction"):
         _, low, high, _, _ = robustness.RANGES[name]
-        values = np.array([b[name] for b in bodies])
+        key = column.get(name, f"body.{name}")
+        scale = nominal[key] if name in ("resistance", "motor_constant") else 1.0
+        values = np.array([b[key] for b in bodies]) / scale
         assert values.min() >= low and values.max() <= high
         # Latin hypercube: exactly one value in each of the 50 strata of probability
         u = (np.log(values / low) / math.log(high / low)
@@ -183,24 +189,39 @@ def test_body_sample_is_seeded_in_range_and_stratified() -> None:
     # Every body can exist: its own inertia and stiffness follow from its mass layout
     # (the FMU refuses any other), and the damping ratio is in range.
     g = robustness.body_parameters()["g"]
-    inertia = [b["m_body"] * (b["l_body"] ** 2 + b["r_gyration"] ** 2) for b in bodies]
-    stiffness = [b["m_body"] * g * b["l_body"] for b in bodies]
-    assert all(i >= b["m_body"] * b["l_body"] ** 2 for i, b in zip(inertia, bodies))
-    zeta = [b["c_body"] / (2 * math.sqrt(k * i)) for b, k, i in zip(bodies, stiffness, inertia)]
+    inertia = [b["body.m_body"] * (b["body.l_body"] ** 2 + b["body.r_gyration"] ** 2)
+               for b in bodies]
+    stiffness = [b["body.m_body"] * g * b["body.l_body"] for b in bodies]
+    assert all(i >= b["body.m_body"] * b["body.l_body"] ** 2 for i, b in zip(inertia, bodies))
+    zeta = [b["body.c_body"] / (2 * math.sqrt(k * i))
+            for b, k, i in zip(bodies, stiffness, inertia)]
     assert 0.03 <= min(zeta) and max(zeta) <= 0.30
     assert all(type(v) is float for b in bodies for v in b.values())
+    # Every motor stays passive (K_M = K_a), all drives share one resistance factor, the
+    # two guides one friction.
+    for b in bodies:
+        assert all(b[f"{j}.K_M"] == b[f"{j}.K_a"] for j in common.JOINTS)
+        assert b["rotation.R"] == b["vertical.R"]
+        assert b["lateral.friction_mu"] == b["vertical.friction_mu"]
 
 
 def test_nominal_body_and_paired_cases() -> None:
     nominal = robustness.nominal_body()
-    assert nominal == {"m_body": 60.0, "l_body": 0.4, "r_gyration": 0.3, "c_body": 12.0,
-                       "h_base": 0.3, "z_base": 0.0}
+    motors = {f"{j}.{n}": (1.0 if n == "R" or j == "rotation" else 0.5)
+              for j in common.JOINTS for n in ("R", "K_M", "K_a")}
+    assert nominal == {"body.m_body": 60.0, "body.l_body": 0.4, "body.r_gyration": 0.3,
+                       "body.c_body": 12.0, "body.h_base": 0.3, "body.z_base": 0.0,
+                       **motors, "lateral.friction_mu": 0.0, "vertical.friction_mu": 0.0}
     # the shipped damping ratio (of the body alone: I = 15, K = 235.2) is in the range
     assert 0.03 < 12.0 / (2 * math.sqrt(60 * 9.8 * 0.4 * 60 * (0.4**2 + 0.3**2))) < 0.30
     cases = robustness.cases([nominal])
-    body = {"body.m_body": "60.0", "body.l_body": "0.4", "body.r_gyration": "0.3",
-            "body.c_body": "12.0", "body.h_base": "0.3", "body.z_base": "0.0"}
-    assert cases == [{"planner.order": "3", **body}, {"planner.order": "5", **body}]
+    assert [c["planner.order"] for c in cases] == ["3", "5"]
+    assert cases[0]["body.m_body"] == "60.0" and cases[0]["stretch.K_M"] == "0.5"
+    # every controller keeps the nominal motor, whatever the plant
+    sample = robustness.cases(robustness.sample_bodies(2, seed=3))[0]
+    assert sample["rotation.controller_R"] == "1.0" and sample["rotation.R"] != "1.0"
+    assert set(robustness.CASE_COLUMNS) | set(robustness.CONTROLLER_COLUMNS) | {
+        "planner.order"} == set(cases[0])
 
 
 def test_sequential_plan_moves_one_joint_per_segment() -> None:
@@ -217,14 +238,14 @@ def test_paired_analysis_by_hand() -> None:
     rows = []
     # four bodies: quintic smaller in 3 of them; one body's cubic run failed (dropped)
     for k, (cubic, quintic) in enumerate([(1.0, 0.9), (2.0, 1.5), (1.0, 1.2), (3.0, 2.0)]):
-        body = {c: float(k) for c in robustness.BODY_COLUMNS}
+        body = {c: float(k) for c in robustness.CASE_COLUMNS}
         rows.append({**body, "planner.order": 3, "status": "completed",
                      "tilt_range_rotation": cubic})
         rows.append({**body, "planner.order": 5, "status": "completed",
                      "tilt_range_rotation": quintic})
-    rows.append({**{c: 9.0 for c in robustness.BODY_COLUMNS}, "planner.order": 3,
+    rows.append({**{c: 9.0 for c in robustness.CASE_COLUMNS}, "planner.order": 3,
                  "status": "failed", "tilt_range_rotation": math.nan})
-    rows.append({**{c: 9.0 for c in robustness.BODY_COLUMNS}, "planner.order": 5,
+    rows.append({**{c: 9.0 for c in robustness.CASE_COLUMNS}, "planner.order": 5,
                  "status": "completed", "tilt_range_rotation": 0.1})
     pairs = robustness.paired(pd.DataFrame(rows), acts)
     assert len(pairs) == 4
@@ -234,6 +255,16 @@ def test_paired_analysis_by_hand() -> None:
     assert result["median_difference"] == pytest.approx(0.3, rel=1e-12)
     assert result["cubic"][0] == 1.0 and result["cubic"][-1] == 3.0
     assert result["quintic"][3] == pytest.approx(1.35, rel=1e-12)  # median of 0.9 1.2 1.5 2
+    # against the 0.01-deg resolution: the quintic smaller by more in 3, the cubic in 1
+    assert (result["quintic_better"], result["cubic_better"]) == (3, 1)
+    (line,) = robustness.conclusion([result])
+    assert line == ("* rotation (0–5 s): the quintic's range is the smaller in 3 of 4 "
+                    "samples (75 %, 95 % interval 30–95 %), beyond the 0.01° resolution the "
+                    "quintic is the smaller in 3 (75 %) and the cubic in 1 (25 %); median "
+                    "difference cubic − quintic 0.3°.")
+    tiny = {**result, "quintic_better": 0, "cubic_better": 0}
+    assert "never differ by more than the inclinometer's 0.01° resolution" in \
+        robustness.conclusion([tiny])[0]
 
 
 def test_wilson_interval_known_values() -> None:

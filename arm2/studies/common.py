@@ -57,6 +57,17 @@ def body_parameters(parameters: Path = PARAMETERS) -> dict[str, float]:
             for name, value in _values(parameters / "physical" / "body.ssv").items()}
 
 
+def drive_parameters(joint: str, parameters: Path = PARAMETERS) -> dict[str, float]:
+    """The physical drive set of ``joint``, name -> value (numbers only)."""
+    found = {}
+    for name, value in _values(parameters / "physical" / f"{joint}.ssv").items():
+        try:
+            found[name] = float(value)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            continue
+    return found
+
+
 def supply_voltage(parameters: Path = PARAMETERS) -> float:
     """U_max of the drives [V]; every physical drive set must agree."""
     limits = {float(_values(parameters / "physical" / f"{j}.ssv")["U_max"])  # type: ignore[arg-type]

@@ -1,9 +1,13 @@
-"""Study 2: how robust Table 2 is to the body parameters the paper does not give.
+"""Study 2: how robust Table 2 is to what the paper does not give: the body, the motors,
+the friction, the controller's knowledge of the plant.
 
 A Latin-hypercube sample of the body (its mass, the depth of its centre of mass below
 the line, its radius of gyration, the damping ratio, the arm-base offset below and
-beside the line; ranges and reasons in ``README.md``; inertia and stiffness follow from
-them, so every sampled body can exist as a hanging pendulum) is run with
+beside the line; inertia and stiffness follow from them, so every sampled body can
+exist as a hanging pendulum) and of the drives (winding resistance ±20 % with
+temperature, torque constant ±5 %, the lateral and vertical guides' friction), the
+controllers keeping their nominal motor (a controller–plant mismatch; ranges and
+reasons in ``README.md``) is run with
 both plans on the *sequential* plan: Table 1's start and end poses moved one joint at
 a time, each in its own 5-s segment (rotation, stretch, lateral, vertical), so that
 the tilt of each action in Table 2 is measured apart (Table 1 moves the rotation and
@@ -44,9 +48,29 @@ RANGES: dict[str, tuple[str, float, float, str, str]] = {
                "arm base below the line: the nominal 0.30 m +- 50 %"),
     "z_base": ("uniform", -0.10, 0.10, "m",
                "arm base beside the line: the nominal 0 +- 0.10 m (half a body width)"),
+    "resistance": ("uniform", 0.8, 1.2, "-",
+                   "winding resistance of every drive over its nominal: copper's 0.393 %/K "
+                   "over a winding 50 K colder or hotter than 25 degC"),
+    "motor_constant": ("uniform", 0.95, 1.05, "-",
+                       "torque = back-EMF constant of every drive over its nominal: a motor "
+                       "series' tolerance"),
+    "guide_friction": ("uniform", 0.0, 0.1, "-",
+                       "Coulomb coefficient of the lateral and vertical guides (of their "
+                       "normal forces): from none to a plain guide"),
 }
 BODY_COLUMNS = ("body.m_body", "body.l_body", "body.r_gyration", "body.c_body",
                 "body.h_base", "body.z_base")
+#: The drives' plant parameters a sample varies, and the controller's model of them,
+#: which stays at the nominal motor.
+DRIVE_COLUMNS = tuple(f"{j}.{name}" for j in JOINTS for name in ("R", "K_M", "K_a")) + (
+    "lateral.friction_mu", "vertical.friction_mu")
+CONTROLLER_COLUMNS = tuple(f"{j}.controller_{name}" for j in JOINTS
+                           for name in ("R", "K_M", "K_a"))
+CASE_COLUMNS = BODY_COLUMNS + DRIVE_COLUMNS
+RESOLUTION = 0.01
+"""The practical-significance threshold [deg]: the resolution of an inclinometer of the
+paper's kind (a MEMS dual-axis sensor resolves about 0.01°; its accuracy is about
+0.1°). A difference between the plans below it cannot be seen by the sensor."""
 ORDERS = (3, 5)
 PLAN_NAME = {3: "cubic", 5: "quintic"}
 QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
@@ -68,19 +92,38 @@ def sample_bodies(count: int = SAMPLES, seed: int = SEED) -> list[dict[str, floa
     return bodies
 
 
+def _drive_nominal() -> dict[str, float]:
+    """The drives' nominal R, K_M, K_a (``physical/<joint>.ssv``), as ``joint.name``."""
+    from .common import drive_parameters
+
+    found = {}
+    for joint in JOINTS:
+        values = drive_parameters(joint)
+        found.update({f"{joint}.{name}": values[name] for name in ("R", "K_M", "K_a")})
+    return found
+
+
 def _body(drawn: dict[str, float]) -> dict[str, float]:
     mass, depth, gyration = drawn["m_body"], drawn["l_body"], drawn["r_gyration"]
     inertia = mass * (depth * depth + gyration * gyration)
     stiffness = mass * body_parameters()["g"] * depth
     damping = 2.0 * drawn["zeta"] * math.sqrt(stiffness * inertia)
-    return {"m_body": mass, "l_body": depth, "r_gyration": gyration, "c_body": damping,
-            "h_base": drawn["h_base"], "z_base": drawn["z_base"]}
+    case = {"body.m_body": mass, "body.l_body": depth, "body.r_gyration": gyration,
+            "body.c_body": damping, "body.h_base": drawn["h_base"],
+            "body.z_base": drawn["z_base"]}
+    for name, value in _drive_nominal().items():
+        factor = drawn["resistance"] if name.endswith(".R") else drawn["motor_constant"]
+        case[name] = value * factor
+    case["lateral.friction_mu"] = case["vertical.friction_mu"] = drawn["guide_friction"]
+    return case
 
 
 def nominal_body() -> dict[str, float]:
-    """The shipped body (``physical/body.ssv``)."""
+    """The shipped body and drives (``physical/*.ssv``), no guide friction."""
     values = body_parameters()
-    return {name.split(".", 1)[1]: values[name.split(".", 1)[1]] for name in BODY_COLUMNS}
+    case = {name: values[name.split(".", 1)[1]] for name in BODY_COLUMNS}
+    return {**case, **_drive_nominal(), "lateral.friction_mu": 0.0,
+            "vertical.friction_mu": 0.0}
 
 
 def actions(plan: Plan | None = None) -> list[dict[str, Any]]:
@@ -107,9 +150,12 @@ def metrics(action_list: Sequence[dict[str, Any]]) -> list[str]:
 
 
 def cases(bodies: Sequence[dict[str, float]]) -> list[dict[str, str]]:
-    """Every body with both plans (cubic first), values as exact decimal text."""
-    return [{"planner.order": str(order), **{f"body.{k}": repr(v) for k, v in body.items()}}
-            for body in bodies for order in ORDERS]
+    """Every sample with both plans (cubic first), values as exact decimal text; every
+    controller keeps the nominal motor."""
+    controller = {f"{name.split('.')[0]}.controller_{name.split('.')[1]}": repr(value)
+                  for name, value in _drive_nominal().items()}
+    return [{"planner.order": str(order), **{k: repr(v) for k, v in body.items()},
+             **controller} for body in bodies for order in ORDERS]
 
 
 def paired(table: Any, action_list: Sequence[dict[str, Any]]) -> Any:
@@ -119,7 +165,7 @@ def paired(table: Any, action_list: Sequence[dict[str, Any]]) -> Any:
 
     done = table[table["status"] == "completed"]
     columns = [f"tilt_range_{a['action']}" for a in action_list]
-    wide = done.pivot_table(index=list(BODY_COLUMNS), columns="planner.order",
+    wide = done.pivot_table(index=list(CASE_COLUMNS), columns="planner.order",
                             values=columns, aggfunc="first")
     frame = pd.DataFrame(index=wide.index)
     for action in action_list:
@@ -140,8 +186,11 @@ def analyse(pairs: Any, action_list: Sequence[dict[str, Any]]) -> list[dict[str,
         quintic = pairs[f"{name}_quintic"].to_numpy(float)
         smaller = int(np.sum(quintic < cubic))
         low, high = wilson_interval(smaller, len(cubic))
+        difference = cubic - quintic
         rows.append({"action": name, "window": action["window"], "bodies": len(cubic),
                      "quintic_smaller": smaller,
+                     "quintic_better": int(np.sum(difference > RESOLUTION)),
+                     "cubic_better": int(np.sum(difference < -RESOLUTION)),
                      "probability": smaller / len(cubic) if len(cubic) else math.nan,
                      "interval": (low, high),
                      "median_difference": float(np.median(cubic - quintic))
@@ -172,8 +221,40 @@ def run(out: Path, work: Path, *, samples: int = SAMPLES, seed: int = SEED,
 
 def _is_nominal(pairs: Any) -> Any:
     nominal = nominal_body()
-    return np.logical_and.reduce([np.isclose(pairs[c], nominal[c.split(".", 1)[1]],
-                                             rtol=0, atol=1e-12) for c in BODY_COLUMNS])
+    return np.logical_and.reduce([np.isclose(pairs[c], nominal[c], rtol=0, atol=1e-12)
+                                  for c in CASE_COLUMNS])
+
+
+def conclusion(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """Per action, what the sample says against the inclinometer's resolution."""
+    lines = []
+    for row in rows:
+        n = row["bodies"]
+        if not n:
+            continue
+        better, worse = row["quintic_better"], row["cubic_better"]
+        lo, hi = row["interval"]
+        share = (f"the quintic's range is the smaller in {row['quintic_smaller']} of {n} "
+                 f"samples ({100 * row['probability']:.0f} %, 95 % interval "
+                 f"{100 * lo:.0f}–{100 * hi:.0f} %)")
+        if better + worse == 0:
+            verdict = (f"but the two plans never differ by more than the inclinometer's "
+                       f"{RESOLUTION:g}° resolution: no sensor of this kind could tell them "
+                       "apart")
+        elif worse == 0:
+            verdict = (f"and by more than the {RESOLUTION:g}° resolution in {better} "
+                       f"({100 * better / n:.0f} %); never the other way by that much")
+        elif better == 0:
+            verdict = (f"yet the cubic's is the smaller by more than the {RESOLUTION:g}° "
+                       f"resolution in {worse} ({100 * worse / n:.0f} %), the quintic's never")
+        else:
+            verdict = (f"beyond the {RESOLUTION:g}° resolution the quintic is the smaller in "
+                       f"{better} ({100 * better / n:.0f} %) and the cubic in {worse} "
+                       f"({100 * worse / n:.0f} %)")
+        lines.append(f"* {row['action']} ({row['window'][0]:g}–{row['window'][1]:g} s): "
+                     f"{share}, {verdict}; median difference cubic − quintic "
+                     f"{row['median_difference']:.3g}°.")
+    return lines
 
 
 def write_report(table: Any, action_list: Sequence[dict[str, Any]], out: Path, *,
@@ -186,13 +267,13 @@ def write_report(table: Any, action_list: Sequence[dict[str, Any]], out: Path, *
     failed = int((table["status"] != "completed").sum())
     saturated = int((table[[f"saturation_{j}" for j in JOINTS]].max(axis=1) > 0).sum())
     plot_ranges(sampled, action_list, out / "figures" / "robustness_tilt_range.png")
-    lines = ["# Robustness of Table 2 to the unknown body", "",
-             "*Generated by `python -m arm2.studies robustness` (`arm2/studies/"
-             "robustness.py`); design and ranges: `arm2/studies/README.md`.*", "",
-             f"{len(sampled)} bodies (Latin hypercube, seed {seed}, {samples} drawn) and the "
-             f"shipped one, each with the cubic and the quintic plan on the sequential plan "
-             f"(one joint at a time, 5 s each); {failed} run(s) failed, {saturated} run(s) "
-             "saturated a drive.", "",
+    lines = ["# Robustness of Table 2 to the unknown body, motors and friction", "",
+             "Design and ranges: `arm2/studies/README.md`.", "",
+             f"{len(sampled)} samples (Latin hypercube, seed {seed}, {samples} drawn: body, "
+             "winding resistance, torque constant, guide friction; every controller keeps "
+             "the nominal motor) and the shipped system, each with the cubic and the "
+             "quintic plan on the sequential plan (one joint at a time, 5 s each); "
+             f"{failed} run(s) failed, {saturated} run(s) saturated a drive.", "",
              "| action (window) | plan | min | 5 % | 25 % | median | 75 % | 95 % | max |",
              "|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
@@ -202,9 +283,10 @@ def write_report(table: Any, action_list: Sequence[dict[str, Any]], out: Path, *
                          f"| {plan} | {cells} |")
     lines += ["", "Tilt range [°] of each action (max − min of the inclinometer in its "
               "window).", "",
-              "| action | P(quintic range < cubic range) | 95 % interval (Wilson) | median "
-              "cubic − quintic [°] | shipped body: cubic / quintic [°] |",
-              "|---|---|---|---|---|"]
+              "| action | P(quintic range < cubic range) | 95 % interval (Wilson) | quintic "
+              f"smaller by > {RESOLUTION:g}° | cubic smaller by > {RESOLUTION:g}° | median "
+              "cubic − quintic [°] | shipped system: cubic / quintic [°] |",
+              "|---|---|---|---|---|---|---|"]
     for row in rows:
         shipped = pairs[nominal]
         reference = (f"{float(shipped.iloc[0][row['action'] + '_cubic']):.4g} / "
@@ -212,12 +294,33 @@ def write_report(table: Any, action_list: Sequence[dict[str, Any]], out: Path, *
                      if len(shipped) else "–")
         lines.append(f"| {row['action']} | {row['quintic_smaller']}/{row['bodies']} = "
                      f"{row['probability']:.3f} | {row['interval'][0]:.3f}–"
-                     f"{row['interval'][1]:.3f} | {row['median_difference']:.3g} | "
+                     f"{row['interval'][1]:.3f} | {row['quintic_better']} | "
+                     f"{row['cubic_better']} | {row['median_difference']:.3g} | "
                      f"{reference} |")
-    lines += ["", "![tilt range per action](figures/robustness_tilt_range.png)", ""]
+    lines += ["", "**Conclusions**, from the table (the significance threshold is the "
+              f"inclinometer's {RESOLUTION:g}° resolution):", "", *conclusion(rows), "",
+              "What they depend on: the sampled ranges (README), the sequential plan's 5-s "
+              "segments, the inclinometer's resolution as the threshold and its lag "
+              "(held at the shipped 0.1 s), the drives' controller (shipped bandwidth, "
+              "nominal model).", "",
+              "![tilt range per action](figures/robustness_tilt_range.png)", "",
+              "The table as CSV: `robustness.csv`."]
     out.mkdir(parents=True, exist_ok=True)
+    import pandas as pd
+
+    pd.DataFrame([{**{k: v for k, v in row.items() if k not in ("cubic", "quintic",
+                                                                 "interval", "window")},
+                   "window_start": row["window"][0], "window_end": row["window"][1],
+                   "interval_low": row["interval"][0], "interval_high": row["interval"][1],
+                   **{f"cubic_q{int(100 * q)}": v for q, v in zip(QUANTILES, row["cubic"])},
+                   **{f"quintic_q{int(100 * q)}": v for q, v in zip(QUANTILES,
+                                                                    row["quintic"])}}
+                  for row in rows]).to_csv(out / "robustness.csv", index=False)
+    from arm2.pages import page, stamped
+
     path = out / "robustness.md"
-    path.write_text("\n".join(lines), encoding="utf-8")
+    path.write_text(stamped("\n".join(lines), page("docs/studies/robustness.md")),
+                    encoding="utf-8")
     return path
 
 
