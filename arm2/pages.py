@@ -89,8 +89,9 @@ class Page:
 
 PAGES: tuple[Page, ...] = (
     Page("docs/paper-reproduction.md", "orchestrate report",
-         (*FMU_SOURCES, *SYSTEM, "arm2/report.py", "docs/studies/motion-time.csv"),
-         "the FMU sources, ssp/arm2, arm2/report.py, the motion-time study's table"),
+         (*FMU_SOURCES, *SYSTEM, "arm2/report.py", "docs/studies/motion-time.csv",
+          "docs/studies/robustness.csv"),
+         "the FMU sources, ssp/arm2, arm2/report.py, the studies' tables"),
     Page("docs/convergence.md", "python ssp/reference/convergence.py",
          (*FMU_SOURCES, *SYSTEM, "ssp/reference/convergence.py",
           "ssp/reference/arm2_ref.csv"),

@@ -1167,6 +1167,43 @@ def _section_discussion(quintic: Run, cubic: Run, analysis: list[OpenLoopJoint],
     return lines
 
 
+#: The robustness study's table (docs/studies/robustness.csv), cited by §6.
+ROBUSTNESS_TABLE = Path(__file__).resolve().parents[1] / "docs" / "studies" / "robustness.csv"
+
+
+def _robustness_answer() -> str:
+    """How far the agreement holds beyond our one body: the robustness study's
+    probabilities per action, as sentences (empty without the table)."""
+    import csv
+
+    if not ROBUSTNESS_TABLE.is_file():
+        return ""
+    with ROBUSTNESS_TABLE.open(encoding="utf-8") as stream:
+        rows = list(csv.DictReader(stream))
+    cells = "; ".join(
+        f"{r['action']} {100 * float(r['probability']):.0f} % (95 % interval "
+        f"{100 * float(r['interval_low']):.0f}–{100 * float(r['interval_high']):.0f} %; "
+        f"smaller by more than the inclinometer's 0.01° resolution in "
+        f"{int(r['quintic_better'])} of {int(r['bodies'])}, larger by that much in "
+        f"{int(r['cubic_better'])})" for r in rows)
+    # Read as: the quintic tilts less (its range the smaller in at least 90 % of the
+    # systems), more (in at most 10 %), or it depends on the system.
+    verdicts: dict[str, list[str]] = {"it does": [], "it does not": [], "it depends on the "
+                                      "system": []}
+    for r in rows:
+        share = float(r["probability"])
+        key = "it does" if share >= 0.9 else "it does not" if share <= 0.1 else \
+            "it depends on the system"
+        verdicts[key].append(r["action"])
+    said = "; ".join(f"{key} for {', '.join(actions)}" for key, actions in verdicts.items()
+                     if actions)
+    return (" Beyond our one body, the robustness study (`docs/studies/robustness.md`: "
+            "bodies, motors, guide friction and controller mismatch sampled, the "
+            "sequential plan) gives the share of systems in which the quintic's range is "
+            f"the smaller: {cells}. Whether the quintic tilts the body less (in at least "
+            f"90 % of the systems) therefore depends on the action: {said}.")
+
+
 #: The motion-time study's table (docs/studies/motion-time.csv), cited by §6.
 MOTION_TIME_TABLE = Path(__file__).resolve().parents[1] / "docs" / "studies" / "motion-time.csv"
 
@@ -1313,5 +1350,6 @@ def _discussion_tilt(quintic: Run, tilt: dict[str, Any]) -> list[str]:
                  + "; ".join(f"{s[0]} {_g(s[1], 4 if s[1] > 1 else 2)}° vs "
                              f"{_g(s[2], 4 if s[2] > 1 else 2)}°" for s in seq)
                  + ").")
+    text += _robustness_answer()
     lines += [text, ""]
     return lines

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from .errors import UsageError, one_line
+from .values import parse_decimal
 
 CASE_ID_LENGTH = 16
 """Hex digits of the SHA-256 kept as a case id (64 bits: no collision in any sweep)."""
@@ -91,7 +92,7 @@ def value_text(value: Any) -> str:
 
 def _number(text: str, where: str) -> float:
     try:
-        value = float(text)
+        value = parse_decimal(text)
     except ValueError:
         raise UsageError(f"{where}: {text.strip()!r} is not a number") from None
     if not math.isfinite(value):
@@ -220,18 +221,26 @@ class Distribution:
             index = np.minimum((u * len(self.choices)).astype(int), len(self.choices) - 1)
             return [self.choices[k] for k in index]
         a = self.args
-        if self.kind == "uniform":
-            values = a[0] + (a[1] - a[0]) * u
-        elif self.kind == "loguniform":
-            values = np.exp(np.log(a[0]) + (np.log(a[1]) - np.log(a[0])) * u)
-        elif self.kind == "normal":
-            values = stats.norm.ppf(u, loc=a[0], scale=a[1])
-        elif self.kind == "lognormal":
-            values = np.exp(stats.norm.ppf(u, loc=a[0], scale=a[1]))
-        else:  # triangular
-            width = a[2] - a[0]
-            c = (a[1] - a[0]) / width if width > 0 else 0.5
-            values = stats.triang.ppf(u, c, loc=a[0], scale=width)
+        # An overflow is refused below in one line, not printed as numpy's warning.
+        with np.errstate(over="ignore", invalid="ignore"):
+            if self.kind == "uniform":
+                values = a[0] + (a[1] - a[0]) * u
+            elif self.kind == "loguniform":
+                values = np.exp(np.log(a[0]) + (np.log(a[1]) - np.log(a[0])) * u)
+            elif self.kind == "normal":
+                values = stats.norm.ppf(u, loc=a[0], scale=a[1])
+            elif self.kind == "lognormal":
+                values = np.exp(stats.norm.ppf(u, loc=a[0], scale=a[1]))
+            else:  # triangular
+                width = a[2] - a[0]
+                c = (a[1] - a[0]) / width if width > 0 else 0.5
+                values = stats.triang.ppf(u, c, loc=a[0], scale=width)
+        values = np.asarray(values, dtype=np.float64)
+        if not np.all(np.isfinite(values)):
+            bad = float(values[~np.isfinite(values)][0])
+            shown = ", ".join(f"{x:g}" for x in a)
+            raise UsageError(f"--dist {self.name}: {self.kind}({shown}) draws {bad!r}, "
+                             "beyond the largest finite number")
         return [value_text(v) for v in values]
 
 

@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError, UsageError
+from .values import parse_decimal
 
 DEFAULT_RTOL = 1e-5
 DEFAULT_ATOL = 1e-8
@@ -111,7 +112,7 @@ class Table:
 
 def _number(text: str) -> float:
     try:
-        return float(text)
+        return parse_decimal(text)
     except ValueError:
         lowered = text.strip().lower()
         if lowered == "true":
@@ -175,6 +176,10 @@ def read_table(path: Path | str) -> Table:
         header = [header[col] for col in keep]
         cells = [[row[col] for col in keep] for row in cells]
     try:
+        # numpy reads cells as Python's float does ("1_5" is 15): only when every cell
+        # is a plain decimal number is its fast conversion the same as the strict one.
+        if not all(_is_decimal(cell) for row in cells for cell in row):
+            raise ValueError("a cell is not a plain decimal number")
         data = np.array(cells, dtype=np.float64)
     except ValueError:
         data = np.empty((len(cells), len(header)))
@@ -189,6 +194,14 @@ def read_table(path: Path | str) -> Table:
                   _units_beside(path), text)
     _check_time(table)
     return table
+
+
+def _is_decimal(text: str) -> bool:
+    try:
+        parse_decimal(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _is_number(text: str) -> bool:
@@ -293,7 +306,7 @@ class ToleranceFile:
 
 def _tolerance_value(text: str, where: str) -> float:
     try:
-        value = float(text)
+        value = parse_decimal(text)
     except ValueError:
         raise InputError(f"{where}: {text.strip()!r} is not a number") from None
     if not (math.isfinite(value) and value >= 0):

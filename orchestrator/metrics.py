@@ -710,7 +710,8 @@ def read_metric_file(path: Path) -> list[Metric]:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        # utf-8-sig: a byte-order mark is taken off, as for case files and compare.
+        text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise UsageError(f"{path}: cannot read the metric file: {exc}") from None
     metrics = []

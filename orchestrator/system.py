@@ -18,6 +18,7 @@ Ordering rules (documented in docs/orchestrator.md):
 from __future__ import annotations
 
 import math
+import re
 import zipfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -31,6 +32,7 @@ from .archive import read_fmu_description
 from .errors import SystemCheckError
 from .ssp import ParameterBindingDecl, ParameterValue, SystemDescription
 from .units import Unit, definition_problem, from_fmpy
+from .values import parse_decimal
 
 EVENT_OUTPUT = "next_event_time"
 
@@ -214,12 +216,17 @@ def _enumeration_item(text: str, var: ModelVariable, where: str, problems: list[
     return text
 
 
+#: An integer as text: ASCII digits with an optional sign, blanks around it.
+_INTEGER = re.compile(r"[ \t]*[+-]?[0-9]+[ \t]*")
+
+
 def _coerce(value: Any, var_type: str, where: str, problems: list[str]) -> Any:
     try:
         if var_type == "Real":
             if isinstance(value, bool):
                 raise ValueError
-            number = float(value)
+            # Text is read as a CSV reader reads it ("1_5" is not 15).
+            number = parse_decimal(value) if isinstance(value, str) else float(value)
             if not math.isfinite(number):
                 problems.append(f"{where}: value {number!r} is not a finite number")
             return number
@@ -230,6 +237,8 @@ def _coerce(value: Any, var_type: str, where: str, problems: list[str]) -> Any:
                 value = int(value)
             if isinstance(value, bool):
                 raise ValueError
+            if isinstance(value, str) and not _INTEGER.fullmatch(value):
+                raise ValueError  # int() takes "1_5" and any script's digits too
             number = int(value)
             if not INT32_MIN <= number <= INT32_MAX:
                 problems.append(f"{where}: value {number} is outside the 32-bit range of "

@@ -14,14 +14,37 @@ The CSV layout (RFC 4180, one header row, ``time`` first):
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
+# A number as the field's CSV readers and writers know it: ASCII digits, an optional
+# sign, decimal point and exponent, or inf/infinity/nan; blanks around it. Python's
+# float also takes digit separators ("1_5" is 15) and any script's digits ("١٢" is 12),
+# which no CSV tool reads so.
+_DECIMAL = re.compile(r"[ \t]*[+-]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
+                      r"|inf|infinity|nan)[ \t]*", re.IGNORECASE)
+
 #: FMI 2.0 types whose values are integers (Enumeration values are their item numbers).
 INTEGER_TYPES = ("Integer", "Enumeration")
 NUMERIC_TYPES = ("Real", "Integer", "Enumeration", "Boolean")
+
+
+def parse_decimal(text: str) -> float:
+    """``text`` as a number the way a CSV reader of the field reads it.
+
+    Raises
+    ------
+    ValueError
+        ``text`` is not a plain decimal or scientific number (nor inf, nan): digit
+        separators, non-ASCII digits, hexadecimal and the like are refused, where
+        ``float`` would read ``1_5`` as 15.
+    """
+    if not _DECIMAL.fullmatch(text):
+        raise ValueError(f"{text!r} is not a decimal number")
+    return float(text)
 
 
 def csv_field(text: str) -> str:
