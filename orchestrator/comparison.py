@@ -196,20 +196,21 @@ def read_table(path: Path | str) -> Table:
     return table
 
 
-def _is_decimal(text: str) -> bool:
+def _reads(parse: Any, text: str) -> bool:
+    """Whether ``parse(text)`` reads ``text`` (raises no ValueError)."""
     try:
-        parse_decimal(text)
+        parse(text)
     except ValueError:
         return False
     return True
+
+
+def _is_decimal(text: str) -> bool:
+    return _reads(parse_decimal, text)
 
 
 def _is_number(text: str) -> bool:
-    try:
-        _number(text)
-    except ValueError:
-        return False
-    return True
+    return _reads(_number, text)
 
 
 def _strings_beside(path: Path) -> set[str]:
