@@ -74,3 +74,9 @@ def test_a_distribution_that_overflows_is_refused_in_one_line() -> None:
     assert str(caught.value) == ("--dist body.c_body: lognormal(800, 1) draws inf, beyond "
                                  "the largest finite number")
     assert parse_distribution("g.k=lognormal(0,1)").ppf(np.array([0.5])) == ["1.0"]
+
+
+def test_the_log_uniform_inverse_cdf() -> None:
+    """exp(ln a + (ln b − ln a) u): at u = 0, 1/2 and 3/4 of (1, 100): 1, 10, 31.6."""
+    values = parse_distribution("g.k=loguniform(1,100)").ppf(np.array([0.0, 0.5, 0.75]))
+    assert [float(v) for v in values] == pytest.approx([1.0, 10.0, 10**1.5], rel=1e-14)
