@@ -523,6 +523,26 @@ def test_invalid_parameters_are_named(slave, name, value):
         slave.check_parameters()
 
 
+@pytest.mark.parametrize(("changes", "step"), [
+    ({"m_body": 0.0, "I_body": 1e-300}, "4.17e-302 s"),   # would take for ever
+    ({"T_sensor": 1e-7}, "5e-08 s"),
+])
+def test_a_body_too_fast_to_integrate_is_refused(slave, changes, step):
+    """A parameter inside its declared range that would make every step take for
+    ever (the substep count grows as the roll's rate) is refused, naming the
+    parameters, instead of hanging the run."""
+    from arm2_fmi import ParameterError
+
+    for name, value in changes.items():
+        setattr(slave, name, value)
+    with pytest.raises(ParameterError, match=rf"^I_body/K_body/c_body/T_sensor: .* needs "
+                                             rf"internal steps of {step}, shorter than the "
+                                             rf"1e-06 s"):
+        slave.check_parameters()
+    slave.T_sensor, slave.m_body, slave.I_body = 1e-5, 60.0, 0.0  # 5e-6 s: accepted
+    slave.check_parameters()
+
+
 def test_valid_edge_parameters_are_accepted(slave):
     slave.K_body = 0.0
     slave.m_body = 0.0

@@ -271,6 +271,7 @@ def test_a_motor_that_makes_energy_warns_at_initialization(fmu_dir: Path, values
     ("encoder_resolution", -1e-3), ("current_noise", -0.1), ("controller_P", -1.0),
     ("controller_R", float("inf")), ("I_max", 0.0), ("I_max", float("nan")),
     ("R_th", -1.0), ("R_th", 0.0), ("tau_th", -1.0), ("alpha_R", -1e-3), ("T_max", 290.0),
+    ("control_period", 1e-12), ("control_period", 9e-7),
 ])
 def test_invalid_drive_parameter_fails_initialization(fmu_dir: Path, name: str,
                                                       value: float) -> None:

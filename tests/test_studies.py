@@ -307,3 +307,20 @@ def test_the_studies_metrics_fit_the_system(arm2_ssp) -> None:
                 assert unit == f"{common.JOINT_UNIT[joint]}/s3", name
             else:
                 assert unit == "s", name
+
+
+def test_a_resumed_table_counts_the_latest_run_of_a_case() -> None:
+    """After the system changed, a resumed sweep's table holds the older run of a case
+    beside the new one (the archive is part of a case's identity)."""
+    old = {**_row(1, "quintic", 2.0, clip=0.1), "started_at": "2026-12-24T10:00:00"}
+    new = {**_row(1, "quintic", 2.0), "started_at": "2026-12-24T11:00:00"}
+    frame = _assessed([new, old])
+    assert len(frame) == 1 and bool(frame.iloc[0]["feasible"])
+    acts = robustness.actions()[:1]
+    body = {c: 1.0 for c in robustness.CASE_COLUMNS}
+    rows = [{**body, "planner.order": order, "status": "completed",
+             "tilt_range_rotation": value, "started_at": when}
+            for order, value, when in ((3, 9.0, "10:00"), (5, 9.0, "10:00"),
+                                       (3, 2.0, "11:00"), (5, 1.0, "11:00"))]
+    pairs = robustness.paired(pd.DataFrame(rows), acts)
+    assert list(pairs["rotation_cubic"]) == [2.0] and list(pairs["rotation_quintic"]) == [1.0]

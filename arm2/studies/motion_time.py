@@ -147,6 +147,11 @@ def identify(table: Any, segment_list: Sequence[dict[str, Any]]) -> Any:
     frame["variant"] = [by_variant[(float(b), float(inductance))] for b, inductance in
                         zip(frame["rotation.bandwidth"], frame["rotation.L"])]
     frame["duration"] = [float(str(text).split()[1]) for text in frame["planner.via_times"]]
+    if "started_at" in frame:
+        # A table resumed after the system changed holds the older runs of a case too
+        # (other case ids: the archive is part of a case's identity): the latest counts.
+        frame = frame.sort_values("started_at", kind="stable").drop_duplicates(
+            ["segment", "plan", "variant", "duration"], keep="last")
     return frame
 
 

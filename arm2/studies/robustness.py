@@ -164,9 +164,13 @@ def paired(table: Any, action_list: Sequence[dict[str, Any]]) -> Any:
     import pandas as pd
 
     done = table[table["status"] == "completed"]
+    if "started_at" in done:
+        # A table resumed after the system changed holds older runs of a sample too:
+        # the latest counts.
+        done = done.sort_values("started_at", kind="stable")
     columns = [f"tilt_range_{a['action']}" for a in action_list]
     wide = done.pivot_table(index=list(CASE_COLUMNS), columns="planner.order",
-                            values=columns, aggfunc="first")
+                            values=columns, aggfunc="last")
     frame = pd.DataFrame(index=wide.index)
     for action in action_list:
         for order in ORDERS:
@@ -264,6 +268,9 @@ def write_report(table: Any, action_list: Sequence[dict[str, Any]], out: Path, *
     nominal = _is_nominal(pairs)
     sampled = pairs[~nominal]
     rows = analyse(sampled, action_list)
+    if "started_at" in table:  # the latest run of every case (see paired)
+        table = table.sort_values("started_at", kind="stable").drop_duplicates(
+            [*CASE_COLUMNS, "planner.order"], keep="last")
     failed = int((table["status"] != "completed").sum())
     saturated = int((table[[f"saturation_{j}" for j in JOINTS]].max(axis=1) > 0).sum())
     plot_ranges(sampled, action_list, out / "figures" / "robustness_tilt_range.png")

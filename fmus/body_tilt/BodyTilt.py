@@ -10,6 +10,7 @@ from typing import Any
 
 from arm2_fmi import Arm2Slave, ParameterError
 from body_tilt_model import (
+    MIN_INTERNAL_STEP,
     ArmInputs,
     BodyParameters,
     BodyTiltModel,
@@ -275,9 +276,18 @@ class BodyTilt(Arm2Slave):
         if abs(float(self.slope_deg)) >= 90.0:
             raise ParameterError(f"slope_deg = {self.slope_deg!r} must satisfy "
                                  "|slope_deg| < 90")
-        why = self._params().impossibility()
+        params = self._params()
+        why = params.impossibility()
         if why is not None:
             raise ParameterError(why)
+        step = params.max_stable_step()
+        if step < MIN_INTERNAL_STEP:
+            raise ParameterError(
+                f"I_body/K_body/c_body/T_sensor: the body's roll (inertia "
+                f"{params.inertia:.6g} kg.m2, stiffness {params.stiffness:.6g} N.m/rad, "
+                f"damping {params.c_body:.6g} N.m.s/rad) or its sensor lag "
+                f"({params.T_sensor:.6g} s) needs internal steps of {step:.3g} s, shorter "
+                f"than the {MIN_INTERNAL_STEP:g} s that bound an FMU step's work")
 
     def initialize(self) -> None:
         params = BodyParameters(**{name: float(getattr(self, name)) for name in PARAMETERS

@@ -54,6 +54,10 @@ State = tuple[float, float, float]
 # |λ|·dt bound of the RK4 substep used to guard against user parameters whose time
 # constants are shorter than max_internal_step (RK4 is stable up to |λ|·dt ≈ 2.8).
 RK4_STEP_BOUND = 0.5
+# The shortest RK4 substep a parameter set may need [s]: 10 000 substeps per 10-ms step.
+# A body faster than that (a roll inertia of 1e-300 kg·m²) would take for ever; it is
+# refused at initialization instead, naming its parameters.
+MIN_INTERNAL_STEP = 1e-6
 
 
 @dataclass(frozen=True)

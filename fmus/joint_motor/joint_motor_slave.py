@@ -45,6 +45,9 @@ DEFAULT_CURRENT_LIMIT: dict[str, float] = {"revolute": 20.0, "prismatic": 1.1632
 DEFAULT_THERMAL: dict[str, tuple[float, float]] = {"revolute": (1.5, 60.0),
                                                    "prismatic": (10.0, 20.0)}
 T_AMBIENT, T_WINDING_MAX = 298.15, 398.15
+# The shortest control period a drive may have [s]: a 10-ms step then takes 10 000
+# samples; a shorter one (1e-12 s) would make every step take for ever, so it is refused.
+MIN_CONTROL_PERIOD = 1e-6
 # K_M above K_a by more than this fraction is a motor that makes energy.
 PASSIVITY_TOLERANCE = 1e-9
 #: The motor parameters the controller has a model of: name -> (unit, description).
@@ -523,6 +526,11 @@ class JointMotorSlave(Arm2Slave):
                       "motor is not passive (its shaft delivers K_M/K_a times the power its "
                       "back-EMF draws); a DC machine in SI units has K_M = eta*K_a with a "
                       "transmission efficiency eta <= 1")
+        if self.mode == 1 and self.control_period < MIN_CONTROL_PERIOD:
+            raise ParameterError(
+                f"control_period = {self.control_period!r} s is shorter than the "
+                f"{MIN_CONTROL_PERIOD:g} s that bound a step's work (every 10-ms step would "
+                f"take {0.01 / self.control_period:.3g} samples)")
         if self.mode == 1 and self.bandwidth * self.control_period > 0.5:
             raise ParameterError(
                 f"bandwidth = {self.bandwidth!r} is too high for control_period = "
