@@ -303,6 +303,8 @@ def sample(count: int, distributions: Sequence[Distribution], seed: int = 0,
     """``count`` cases drawn from ``distributions`` (one per variable)."""
     if count < 1:
         raise UsageError(f"--sample {count}: must be at least 1")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise UsageError(f"--seed {seed!r}: must be a non-negative integer")
     if not distributions:
         raise UsageError("--sample needs a distribution per sampled variable (--dist "
                          "INSTANCE.VAR=uniform(a,b), ...)")

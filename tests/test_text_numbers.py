@@ -80,3 +80,34 @@ def test_the_log_uniform_inverse_cdf() -> None:
     """exp(ln a + (ln b − ln a) u): at u = 0, 1/2 and 3/4 of (1, 100): 1, 10, 31.6."""
     values = parse_distribution("g.k=loguniform(1,100)").ppf(np.array([0.0, 0.5, 0.75]))
     assert [float(v) for v in values] == pytest.approx([1.0, 10.0, 10**1.5], rel=1e-14)
+
+
+# -- one line and exit 2 where a careless option gave a traceback ----------------------
+
+ORCHESTRATE = Path(__import__("sys").executable).with_name("orchestrate")
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("output", [".", "", "/", "{tmp}"])
+def test_a_folder_given_as_the_results_file_is_refused(arm2_ssp: Path, tmp_path: Path,
+                                                       output: str) -> None:
+    import subprocess
+
+    done = subprocess.run([str(ORCHESTRATE), str(arm2_ssp), "-o",
+                           output.format(tmp=tmp_path), "--stop-time", "0.02"],
+                          capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr
+    (line,) = done.stderr.strip().splitlines()
+    assert line.startswith("orchestrate: error: -o ") and "must name a results file" in line
+    assert list(tmp_path.iterdir()) == []  # nothing written
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, True])
+def test_a_seed_that_is_not_a_non_negative_integer_is_refused(seed: object) -> None:
+    from orchestrator.cases import sample
+
+    spec = parse_distribution("g.k=uniform(0,1)")
+    with pytest.raises(UsageError, match=r"^--seed .*: must be a non-negative integer$"):
+        sample(2, [spec], seed=seed)  # type: ignore[arg-type]
+    assert sample(1, [spec], seed=0) == sample(1, [spec], seed=0)
