@@ -188,10 +188,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                            tolerance=args.tolerance, min_step=args.min_step,
                            max_step=args.max_step,
                            allow_outside_sources=args.allow_outside_sources)
-    output = Path(args.output)
-    if not output.name or output.is_dir():
-        raise UsageError(f"-o {str(args.output)!r}: must name a results file, not a "
-                         "folder (e.g. -o results.csv)")
+    if not Path(args.output).name:  # ".", "/", "": no file name to put a record beside
+        check_outputs([("-o", args.output)], [])  # says it is a folder
     record_path = RunRecordWriter.for_results(args.output).path
     outputs = [("-o", args.output), ("run record", record_path)]
     if args.plot is not None:

@@ -99,7 +99,7 @@ def test_a_folder_given_as_the_results_file_is_refused(arm2_ssp: Path, tmp_path:
     assert done.returncode == 2, done.stderr
     assert "Traceback" not in done.stderr
     (line,) = done.stderr.strip().splitlines()
-    assert line.startswith("orchestrate: error: -o ") and "must name a results file" in line
+    assert line.startswith("orchestrate: error: -o ") and "is a folder" in line
     assert list(tmp_path.iterdir()) == []  # nothing written
 
 
