@@ -31,7 +31,6 @@ import argparse
 import math
 from pathlib import Path
 
-from arm2.studies.common import body_parameters
 from orchestrator.ssp import read_ssv
 
 REPO = Path(__file__).resolve().parents[1]
@@ -54,9 +53,18 @@ def round_down(value: float, digits: int = 3) -> float:
     return math.floor(value * scale * (1.0 + 1e-12)) / scale
 
 
+def _numbers(path: Path) -> dict[str, float]:
+    """The numeric values of a parameter set, name -> value."""
+    found = {}
+    for value in read_ssv(path).values:
+        if isinstance(value.value, (int, float)) and not isinstance(value.value, bool):
+            found[value.name] = float(value.value)
+    return found
+
+
 def gravity_loads(parameters: Path = PARAMETERS) -> dict[str, float]:
     """Largest gravity load at each motor shaft over the arm's travel [N·m]."""
-    body = body_parameters(parameters)
+    body = _numbers(parameters / "physical" / "body.ssv")
     g, m_arm, m_hand = body["g"], body["m_arm"], body["m_hand"]
     lever = m_arm * (STRETCH_MAX - 0.5 * body["l_arm"]) + m_hand * STRETCH_MAX
     return {"rotation": body["k_rotation"] * g * lever,
@@ -69,9 +77,7 @@ def derive(parameters: Path = PARAMETERS) -> dict[str, tuple[float, float, float
     loads = gravity_loads(parameters)
     limits = {}
     for joint in JOINTS:
-        d = {value.name: float(value.value)  # type: ignore[arg-type]
-             for value in read_ssv(parameters / "physical" / f"{joint}.ssv").values
-             if value.name in ("P", "K_M", "K_a", "R", "L", "k", "U_max", "I_max")}
+        d = _numbers(parameters / "physical" / f"{joint}.ssv")
         k = abs(d["k"])
         holding = loads[joint] / d["K_M"]  # [A]
         free = VOLTAGE_SHARE * d["U_max"] - d["R"] * holding  # [V]
