@@ -19,6 +19,12 @@ over uncertain parameters give every sample for every order.
 A case's identity (:func:`case_id`) is a SHA-256 digest of what resolves its run: the
 system file's digest, the parameter-set files' digests, every override as text in
 order, the stop time, step size and algorithm; ``--resume`` matches finished cases by it.
+
+A sweep has at most :data:`MAX_CASES` cases unless the caller raises the limit
+(``--max-cases N``, ``sweep(max_cases=N)``): the count is worked out from the sources'
+sizes before any case is built, so a typo (``--grid gain.k=0:1:1000000000``, two grids
+of 1e5 values, ``--sample 1000000000``) is refused in one line, and a case file is read
+within :data:`MAX_CASE_FILE_BYTES`.
 """
 
 from __future__ import annotations
@@ -37,10 +43,15 @@ from typing import Any
 import numpy as np
 
 from .errors import UsageError, one_line
-from .values import parse_decimal
+from .values import parse_decimal, read_text_within
 
 CASE_ID_LENGTH = 16
 """Hex digits of the SHA-256 kept as a case id (64 bits: no collision in any sweep)."""
+MAX_CASES = 100_000
+"""Cases a sweep may have unless the caller raises the limit: about 6 hours of the
+15-s arm2 run on 2 workers, and a few hundred MB of case table and run records."""
+MAX_CASE_FILE_BYTES = 64 << 20
+"""Bytes [B] a case file may hold (64 MiB: far more rows than :data:`MAX_CASES`)."""
 _NAME = re.compile(r"[^\s=.][^\s=]*\.[^\s=]+")
 _RANGE = re.compile(r"^\s*([^:]+):([^:]+):([^:]+)\s*$")
 
@@ -100,13 +111,19 @@ def _number(text: str, where: str) -> float:
     return value
 
 
-def parse_grid(spec: str, where: str = "--grid") -> tuple[str, list[str]]:
+def _too_many(count: int, limit: int, what: str) -> UsageError:
+    return UsageError(f"{what}: {count} cases, more than the {limit} a sweep may have "
+                      "(--max-cases N raises the limit)")
+
+
+def parse_grid(spec: str, where: str = "--grid", limit: int = MAX_CASES
+               ) -> tuple[str, list[str]]:
     """``NAME=v1,v2,...`` or ``NAME=start:stop:count`` -> (name, value texts).
 
     A range gives ``count`` values evenly spaced from ``start`` to ``stop``, both
     included (``0:1:5`` is 0, 0.25, 0.5, 0.75, 1); values of a list are kept as written
     (numbers, booleans, enumeration items or strings, parsed later by the variable's
-    type).
+    type). A range of more than ``limit`` values is refused before it is built.
     """
     name, sep, rest = spec.partition("=")
     if not sep:
@@ -124,6 +141,8 @@ def parse_grid(spec: str, where: str = "--grid") -> tuple[str, list[str]]:
                              "not a whole number") from None
         if count < 1:
             raise UsageError(f"{here}: count {count} of start:stop:count must be at least 1")
+        if count > limit:
+            raise _too_many(count, limit, here)
         if count == 1 and start != stop:
             raise UsageError(f"{here}: count 1 needs start = stop")
         values = [start + (stop - start) * k / (count - 1) for k in range(count)] \
@@ -138,33 +157,42 @@ def parse_grid(spec: str, where: str = "--grid") -> tuple[str, list[str]]:
     return name, values
 
 
-def grid_cases(specs: Sequence[str]) -> list[dict[str, str]]:
-    """The full-factorial product of ``--grid`` specs, the last varying fastest."""
+def grid_cases(specs: Sequence[str], limit: int = MAX_CASES) -> list[dict[str, str]]:
+    """The full-factorial product of ``--grid`` specs, the last varying fastest; more
+    than ``limit`` points are refused before the product is built."""
     axes: list[tuple[str, list[str]]] = []
     for spec in specs:
-        name, values = parse_grid(spec)
+        name, values = parse_grid(spec, limit=limit)
         if any(name == other for other, _ in axes):
             raise UsageError(f"--grid {name}: the variable is given twice")
         axes.append((name, values))
     if not axes:
         return [{}]
+    count = math.prod(len(values) for _, values in axes)
+    if count > limit:
+        sizes = " x ".join(str(len(values)) for _, values in axes)
+        raise _too_many(count, limit, f"--grid ({sizes} values)")
     names = [name for name, _ in axes]
     return [dict(zip(names, combo)) for combo in itertools.product(*(v for _, v in axes))]
 
 
-def read_cases(path: Path | str) -> list[tuple[str, dict[str, str]]]:
+def read_cases(path: Path | str, limit: int = MAX_CASES
+               ) -> list[tuple[str, dict[str, str]]]:
     """A case file: CSV, header of ``INSTANCE.VARIABLE`` names, one case a row.
 
     Returns (``FILE:LINE``, values) per row; blank lines are skipped. A malformed row,
-    an empty cell or a bad header name is a one-line UsageError naming ``FILE:LINE``.
+    an empty cell or a bad header name is a one-line UsageError naming ``FILE:LINE``;
+    so are a file of more than :data:`MAX_CASE_FILE_BYTES` and more than ``limit`` rows.
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8-sig")
+        text = read_text_within(path, MAX_CASE_FILE_BYTES, f"--cases {path}")
     except FileNotFoundError:
         raise UsageError(f"--cases {path}: no such file") from None
     except (OSError, UnicodeDecodeError) as err:
         raise UsageError(f"--cases {path}: cannot be read: {one_line(err)}") from None
+    except ValueError as err:  # larger than the limit
+        raise UsageError(str(err)) from None
     reader = csv.reader(text.splitlines())
     header: list[str] | None = None
     cases: list[tuple[str, dict[str, str]]] = []
@@ -186,6 +214,8 @@ def read_cases(path: Path | str) -> list[tuple[str, dict[str, str]]]:
             empty = [name for name, cell in zip(header, cells) if not cell]
             if empty:
                 raise UsageError(f"{where}: no value for '{empty[0]}'")
+            if len(cases) == limit:
+                raise _too_many(limit + 1, limit, f"--cases {path} (at line {line})")
             cases.append((where, dict(zip(header, cells))))
     except csv.Error as err:
         raise UsageError(f"{path}:{reader.line_num}: {one_line(err)}") from None
@@ -299,10 +329,15 @@ def unit_sample(count: int, dimensions: int, seed: int, lhs: bool) -> np.ndarray
 
 
 def sample(count: int, distributions: Sequence[Distribution], seed: int = 0,
-           lhs: bool = False) -> list[dict[str, str]]:
-    """``count`` cases drawn from ``distributions`` (one per variable)."""
+           lhs: bool = False, limit: int = MAX_CASES) -> list[dict[str, str]]:
+    """``count`` cases drawn from ``distributions`` (one per variable); more than
+    ``limit`` are refused before any is drawn."""
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)):
+        raise UsageError(f"--sample {count!r}: must be a whole number of cases")
     if count < 1:
         raise UsageError(f"--sample {count}: must be at least 1")
+    if count > limit:
+        raise _too_many(count, limit, f"--sample {count}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise UsageError(f"--seed {seed!r}: must be a non-negative integer")
     if not distributions:
@@ -349,18 +384,23 @@ def build_cases(*, grid: Sequence[str] = (), cases_file: Path | str | None = Non
                 case_rows: Sequence[tuple[str, dict[str, str]]] | None = None,
                 sample_count: int | None = None, distributions: Sequence[str] = (),
                 seed: int | None = None, lhs: bool = False,
-                common: Sequence[tuple[str, str]] = ()) -> list[Case]:
-    """Every case of a sweep from the command-line forms (see the module docstring)."""
+                common: Sequence[tuple[str, str]] = (),
+                max_cases: int = MAX_CASES) -> list[Case]:
+    """Every case of a sweep from the command-line forms (see the module docstring);
+    more than ``max_cases`` in all are refused before the product is built."""
+    if isinstance(max_cases, bool) or not isinstance(max_cases, (int, np.integer)) \
+            or max_cases < 1:
+        raise UsageError(f"--max-cases {max_cases!r}: must be a whole number of at least 1")
     sources: list[list[tuple[str, dict[str, str]]]] = []
     if cases_file is not None:
-        sources.append(read_cases(cases_file))
+        sources.append(read_cases(cases_file, max_cases))
     if case_rows is not None:
         sources.append(list(case_rows))
     if grid:
-        sources.append([("grid", values) for values in grid_cases(grid)])
+        sources.append([("grid", values) for values in grid_cases(grid, max_cases)])
     parsed = [parse_distribution(spec) for spec in distributions]
     if sample_count is not None:
-        drawn = sample(sample_count, parsed, 0 if seed is None else seed, lhs)
+        drawn = sample(sample_count, parsed, 0 if seed is None else seed, lhs, max_cases)
         sources.append([(f"sample {k}", values) for k, values in enumerate(drawn)])
     elif parsed:
         raise UsageError("--dist needs --sample N (the number of cases to draw)")
@@ -370,6 +410,10 @@ def build_cases(*, grid: Sequence[str] = (), cases_file: Path | str | None = Non
     for source in sources:
         for name in {n for _, values in source for n in values} & common_names:
             raise UsageError(f"--set {name}: the variable is also varied by the sweep")
+    count = math.prod(len(source) for source in sources)
+    if count > max_cases:
+        sizes = " x ".join(str(len(source)) for source in sources)
+        raise _too_many(count, max_cases, f"the sweep ({sizes} cases of its sources)")
     return combine(sources, common)
 
 

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UsageError, one_line
+from .values import read_text_within
 
 __all__ = [
     "Metric", "parse_metric", "parse_metrics", "read_metric_file", "evaluate",
@@ -43,6 +44,8 @@ __all__ = [
 MAX_DEPTH = 25
 #: Longest expression accepted [characters].
 MAX_LENGTH = 4000
+#: Largest metric file accepted [B]: room for hundreds of metrics of MAX_LENGTH.
+MAX_METRIC_FILE_BYTES = 1 << 20
 
 # --------------------------------------------------------------------------- units
 # A unit is a tuple of (symbol, exponent) in order of first appearance, e.g. "N.m/A" ->
@@ -710,10 +713,12 @@ def read_metric_file(path: Path) -> list[Metric]:
     """
     path = Path(path)
     try:
-        # utf-8-sig: a byte-order mark is taken off, as for case files and compare.
-        text = path.read_text(encoding="utf-8-sig")
+        # A byte-order mark is taken off, as for case files and compare.
+        text = read_text_within(path, MAX_METRIC_FILE_BYTES, f"{path}: the metric file")
     except (OSError, UnicodeDecodeError) as exc:
-        raise UsageError(f"{path}: cannot read the metric file: {exc}") from None
+        raise UsageError(f"{path}: cannot read the metric file: {one_line(exc)}") from None
+    except ValueError as exc:  # larger than the limit
+        raise UsageError(str(exc)) from None
     metrics = []
     for number, line in enumerate(text.splitlines(), start=1):
         content = _strip_comment(line).strip()

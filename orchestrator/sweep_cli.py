@@ -47,6 +47,10 @@ def add_sweep_parser(sub: argparse._SubParsersAction, number: Callable[[str], fl
     cases.add_argument("--lhs", action="store_true",
                        help="Latin hypercube sample instead of independent draws")
     cases.add_argument("--seed", type=int, help="seed of the sample (default 0)")
+    # The default is orchestrator.cases.MAX_CASES (not imported: it needs numpy).
+    cases.add_argument("--max-cases", type=int, metavar="N",
+                       help="refuse a sweep of more than N cases (default 100000), "
+                            "counted before any is built")
     metrics = sweep.add_argument_group("metrics (docs/metrics.md)")
     metrics.add_argument("--metric", dest="metrics", action="append", default=[],
                          metavar="NAME=EXPR", help="a summary value of each case (repeatable)")
@@ -102,7 +106,8 @@ def run_sweep(args: argparse.Namespace) -> int:
                   workers=args.workers, scheduler=args.scheduler, output_dir=args.output,
                   resume=args.resume, keep_results=args.keep_results,
                   variables=args.variables, progress=False if args.quiet else None,
-                  on_case=finished)
+                  on_case=finished,
+                  **({} if args.max_cases is None else {"max_cases": args.max_cases}))
     failed = table[(table["status"] != "completed") | (table["verdict"] == "failed")]
     if not args.quiet:
         completed = int((table["status"] == "completed").sum())

@@ -51,7 +51,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .cases import Case, build_cases, case_id, check_cases, value_text
+from .cases import MAX_CASES, Case, build_cases, case_id, check_cases, value_text
 from .errors import Interrupted, UsageError, one_line
 from .sweep_worker import SweepSpec, SystemPlugin, run_case
 
@@ -468,7 +468,8 @@ def sweep(path: Path | str, cases: Any = None, *,
           output_dir: Path | str | None = None, resume: bool = False,
           keep_results: bool = False, variables: str | Sequence[str] | None = None,
           progress: bool | None = None,
-          on_case: Any = None, reuse: bool = True) -> pandas.DataFrame:
+          on_case: Any = None, reuse: bool = True,
+          max_cases: int = MAX_CASES) -> pandas.DataFrame:
     """Run one SSP system over many cases on dask.distributed; one row per case.
 
     Parameters
@@ -524,6 +525,9 @@ def sweep(path: Path | str, cases: Any = None, *,
     reuse : bool
         Keep each worker's FMU instances from case to case (``fmi2Reset``, the default);
         ``False`` instantiates them afresh for every case (for comparison).
+    max_cases : int
+        Refuse a sweep of more cases (default
+        :data:`orchestrator.cases.MAX_CASES`), counted before any case is built.
 
     Returns
     -------
@@ -574,7 +578,8 @@ def sweep(path: Path | str, cases: Any = None, *,
     case_file, case_rows = _case_source(cases)
     case_list = build_cases(grid=_grid_specs(grid), cases_file=case_file,
                             case_rows=case_rows, sample_count=sample,
-                            distributions=dist_specs, seed=seed, lhs=lhs, common=common)
+                            distributions=dist_specs, seed=seed, lhs=lhs, common=common,
+                            max_cases=max_cases)
     ensure_built(path)
     settings = RunSettings(stop_time=stop_time, step_size=step_size, algorithm=algorithm,
                            overrides=common, parameter_sets=sets, strict=bool(strict))

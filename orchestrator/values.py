@@ -10,12 +10,18 @@ The CSV layout (RFC 4180, one header row, ``time`` first):
 * String values: always quoted, an embedded ``"`` doubled, so an empty string (``""``)
   and a string that looks like a number (``"1.5"``) stay distinguishable for a reader
   that keeps the quoting.
+
+The text files a user hands the product beside a system (case files, metric files) are
+read with :func:`read_text_within`: at most a stated number of bytes, so that a wrong
+path (``/dev/zero``, a multi-gigabyte log) is refused in one line instead of filling
+the memory.
 """
 
 from __future__ import annotations
 
 import re
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -45,6 +51,36 @@ def parse_decimal(text: str) -> float:
     if not _DECIMAL.fullmatch(text):
         raise ValueError(f"{text!r} is not a decimal number")
     return float(text)
+
+
+def read_text_within(path: Path, limit: int, what: str) -> str:
+    """The UTF-8 text of ``path`` (a byte-order mark taken off), at most ``limit`` bytes.
+
+    Parameters
+    ----------
+    path : Path
+        The file; it is read once, without asking its size first, so a device or pipe
+        (``/dev/zero``) is bounded too.
+    limit : int
+        Largest size accepted [B].
+    what : str
+        How messages name the file (``--cases cases.csv``).
+
+    Raises
+    ------
+    FileNotFoundError
+        No such file (the caller words it).
+    OSError, UnicodeDecodeError
+        Unreadable, or not UTF-8.
+    ValueError
+        Larger than ``limit``; the message names ``what`` and the limit.
+    """
+    with open(path, "rb") as handle:
+        data = handle.read(limit + 1)
+    if len(data) > limit:
+        raise ValueError(f"{what}: larger than {limit} bytes, the most such a file may "
+                         "hold (is it the right file?)")
+    return data.decode("utf-8-sig")
 
 
 def csv_field(text: str) -> str:
