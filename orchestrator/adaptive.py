@@ -59,6 +59,10 @@ if TYPE_CHECKING:
     from .master import Master, SteppingPolicy
     from .system import System
 
+# The step-doubling estimate differs by rounding alone at some 1e-16 relative per signal,
+# accumulated over the sub-steps of the FMUs: a tolerance below 1e-12 would reject every
+# step down to --min-step (and its terms would overflow a double below about 1e-154).
+MIN_TOLERANCE = 1e-12
 SAFETY = 0.9  # aim below the tolerance so that the next step is rarely rejected
 MAX_GROWTH = 2.0  # at most doubling per step: the coupling error is not smooth in time
 MAX_SHRINK = 0.2  # at most a fifth per rejection: one bad estimate does not collapse H
@@ -112,11 +116,15 @@ def step_limits(initial: float, start: float, stop: float, min_step: float | Non
 
 
 def check_tolerance(tolerance: float) -> float:
-    """``tolerance`` if it is a number in (0, 1), else UsageError."""
+    """``tolerance`` if it is a number in [:data:`MIN_TOLERANCE`, 1), else UsageError."""
     if not (isinstance(tolerance, int | float) and math.isfinite(tolerance)
             and 0 < tolerance < 1):
         raise UsageError(f"--tolerance {tolerance!r} must be a number between 0 and 1 "
                          "(relative, and absolute times each variable's nominal value)")
+    if tolerance < MIN_TOLERANCE:
+        raise UsageError(f"--tolerance {tolerance!r} is below {MIN_TOLERANCE:g}: the two "
+                         "estimates of a step differ by more than that through rounding "
+                         "alone, so no step could meet it")
     return float(tolerance)
 
 
@@ -312,8 +320,14 @@ class ErrorControlled:
     def _terms(self, small: list[float], big: list[float]) -> list[float]:
         """Squared weighted differences, one per compared output."""
         tolerance = self.tolerance
-        return [((a - b) / (tolerance * (nominal + max(abs(a), abs(b))))) ** 2
-                for a, b, nominal in zip(small, big, self._nominal_list, strict=True)]
+        terms = []
+        for a, b, nominal in zip(small, big, self._nominal_list, strict=True):
+            scale = tolerance * (nominal + max(abs(a), abs(b)))
+            # q * q, not q ** 2: a product overflows to inf, a power raises; a scale that
+            # underflowed to 0 (a tiny declared nominal) makes any difference infinite.
+            quotient = (a - b) / scale if scale > 0 else (0.0 if a == b else math.inf)
+            terms.append(quotient * quotient)
+        return terms
 
     def _bind(self, master: Master) -> list[tuple[Any, list[int]]]:
         """The compared signals: every continuous Real output read (connected or not:

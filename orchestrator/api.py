@@ -272,7 +272,7 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
         Any FMU warning fails the run: :class:`SimulationError` is raised after the
         run completed (its ``result`` holds every row).
     tolerance : float, optional
-        Error-controlled variable step with rollback (``--tolerance``): TOL in (0, 1),
+        Error-controlled variable step with rollback (``--tolerance``): TOL in [1e-12, 1),
         relative and, times each coupling input's nominal value, absolute;
         ``step_size`` is then the first step tried. Every FMU must declare
         ``canGetAndSetFMUstate``. See docs/orchestrator.md.

@@ -60,7 +60,8 @@ def parameter_set_files(ssd: Path) -> list[Path]:
     """Every ``.ssv`` file an SSD's ParameterBindings reference (``source``), resolved
     against the SSD's folder, in document order, without duplicates."""
     try:
-        root = etree.parse(str(ssd)).getroot()
+        # From bytes: lxml cannot take a file name that is not valid UTF-8.
+        root = etree.fromstring(Path(ssd).read_bytes())
     except (OSError, etree.XMLSyntaxError):
         return []
     found: list[Path] = []

@@ -264,20 +264,51 @@ class _Table:
         self.written_at, self.dirty = time.monotonic(), False
 
 
+#: Columns every sweep table has, and what each must hold.
+_TABLE_COLUMNS = {"case": "a whole number", "case_id": "text", "status": "text",
+                  "verdict": "text"}
+
+
 def read_table(folder: Path | str) -> pandas.DataFrame:
-    """``DIR/cases.parquet`` as a DataFrame, units in ``attrs["units"]``."""
+    """``DIR/cases.parquet`` as a DataFrame, units in ``attrs["units"]``.
+
+    Raises
+    ------
+    UsageError
+        No such file, a file that is no readable Parquet, a Parquet file that is not a
+        sweep table (a column of :data:`_TABLE_COLUMNS` missing or of another type), or
+        damaged units metadata: one line naming the file.
+    """
+    import pandas as pd
     import pyarrow.parquet as pq
 
     path = Path(folder) / TABLE
     try:
         table = pq.read_table(path)
+        frame = table.to_pandas()
     except FileNotFoundError:
         raise UsageError(f"{path}: no such file") from None
     except Exception as err:  # pyarrow raises several types for a damaged file
         raise UsageError(f"{path}: not a readable sweep table: {one_line(err)}") from None
-    frame = table.to_pandas()
+    for name, holds in _TABLE_COLUMNS.items():
+        if name not in frame.columns:
+            raise UsageError(f"{path}: not a sweep table (no column '{name}')")
+        column = frame[name]
+        kind_ok = (pd.api.types.is_integer_dtype(column) or column.empty if name == "case"
+                   else all(isinstance(v, str) for v in column))
+        if not kind_ok:
+            raise UsageError(f"{path}: not a sweep table (column '{name}' does not hold "
+                             f"{holds} in every row)")
     raw = (table.schema.metadata or {}).get(b"orchestrator.units", b"{}")
-    frame.attrs["units"] = json.loads(raw)
+    try:
+        units = json.loads(raw)
+    except ValueError:
+        units = None
+    if not isinstance(units, dict) or not all(
+            isinstance(k, str) and (v is None or isinstance(v, str)) for k, v in units.items()):
+        raise UsageError(f"{path}: damaged metadata: 'orchestrator.units' is not a JSON "
+                         "object of column units")
+    frame.attrs["units"] = units
     return frame
 
 
@@ -370,6 +401,95 @@ def worker_log_length() -> int:
     return SWEEP_LOG_LENGTH if configured == DASK_LOG_LENGTH else int(configured)
 
 
+#: Seconds a scheduler has to greet a new connection before it is taken for no scheduler.
+SCHEDULER_GREETING_TIMEOUT = 10.0
+#: Bytes [B] a dask scheduler's greeting (its handshake: versions, compression, a few
+#: hundred bytes) may announce; a larger length means a server of another protocol.
+MAX_GREETING_BYTES = 1 << 20
+SCHEDULER_FILE_BYTES = 1 << 20  # a scheduler file is a small JSON object
+
+
+def scheduler_address(scheduler: str) -> str:
+    """The address of ``--scheduler``: the address itself, or the ``address`` of a
+    scheduler file (the JSON object dask writes with ``--scheduler-file``).
+
+    Raises
+    ------
+    UsageError
+        A file that is not such an object, read within :data:`SCHEDULER_FILE_BYTES`.
+    """
+    from .values import read_text_within
+
+    path = Path(scheduler)
+    if not path.is_file():
+        return scheduler
+    where = f"--scheduler {scheduler}"
+    try:
+        info = json.loads(read_text_within(path, SCHEDULER_FILE_BYTES, where))
+    except (OSError, UnicodeDecodeError) as err:
+        raise UsageError(f"{where}: cannot read the scheduler file: {one_line(err)}") \
+            from None
+    except ValueError as err:  # not JSON, or larger than the limit
+        raise UsageError(f"{where}: not a dask scheduler file ({one_line(err)})") from None
+    address = info.get("address") if isinstance(info, dict) else None
+    if not isinstance(address, str) or not address.strip():
+        raise UsageError(f"{where}: not a dask scheduler file (expected a JSON object "
+                         "with an 'address' such as \"tcp://host:8786\")")
+    return address.strip()
+
+
+def check_scheduler(address: str, timeout: float = SCHEDULER_GREETING_TIMEOUT) -> None:
+    """Refuse a TCP ``address`` that no dask scheduler answers, before dask connects.
+
+    A dask scheduler greets every new connection with its handshake, framed by its
+    8-byte little-endian length. dask's own client waits for that greeting without a
+    time limit and allocates whatever length arrives, so a server of another protocol
+    hangs it (an HTTP server says nothing first) or makes it allocate exabytes (one that
+    does speak first). Only ``tcp://`` and bare ``host:port`` addresses are probed: TLS
+    and the other transports are left to dask.
+
+    Raises
+    ------
+    UsageError
+        Nothing listens, nothing is said within ``timeout`` [s], or the first 8 bytes
+        announce more than :data:`MAX_GREETING_BYTES`.
+    """
+    import socket
+    import struct
+
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    where = f"--scheduler {address}"
+    try:
+        protocol, location = parse_address(address)
+        if protocol != "tcp":
+            return
+        host, port = parse_host_port(location)
+    except (ValueError, TypeError) as err:
+        raise UsageError(f"{where}: not a scheduler address ({one_line(err)}); expected "
+                         "tcp://HOST:PORT or a scheduler file") from None
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            greeting = b""
+            while len(greeting) < 8:
+                chunk = sock.recv(8 - len(greeting))
+                if not chunk:
+                    break
+                greeting += chunk
+    except TimeoutError:
+        raise UsageError(f"{where}: no dask scheduler answered within {timeout:g} s (is it "
+                         "a server of another kind?)") from None
+    except OSError as err:
+        raise UsageError(f"{where}: cannot connect: {one_line(err)}") from None
+    if len(greeting) < 8:
+        raise UsageError(f"{where}: the server closed the connection without the greeting "
+                         "of a dask scheduler")
+    (length,) = struct.unpack("<Q", greeting)
+    if length > MAX_GREETING_BYTES:
+        raise UsageError(f"{where}: not a dask scheduler (its first bytes "
+                         f"{greeting!r} are no dask greeting)")
+
+
 @contextlib.contextmanager
 def _client(workers: int | None, scheduler: str | None, cases: int) -> Iterator[Any]:
     """A dask Client: on the cluster at ``scheduler`` (an address or a scheduler file),
@@ -378,11 +498,10 @@ def _client(workers: int | None, scheduler: str | None, cases: int) -> Iterator[
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
+        address = scheduler_address(scheduler)
+        check_scheduler(address)
         try:
-            if Path(scheduler).is_file():
-                client = Client(scheduler_file=scheduler, timeout="30s")
-            else:
-                client = Client(scheduler, timeout="30s")
+            client = Client(address, timeout="30s")
         except (OSError, TimeoutError, ValueError) as err:
             raise UsageError(f"--scheduler {scheduler}: cannot connect: {one_line(err)}") \
                 from None
@@ -680,10 +799,18 @@ def _prepare_folder(folder: Path, manifest: dict[str, Any], table: _Table, resum
 
 
 def _read_manifest(folder: Path) -> dict[str, Any] | None:
+    """The sweep's ``sweep.json``; None when there is none. A damaged one (unreadable,
+    not JSON, not an object) is a one-line UsageError: resuming would skip its checks."""
+    path = folder / MANIFEST
     try:
-        return json.loads((folder / MANIFEST).read_text())
-    except (OSError, ValueError):
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
         return None
+    except (OSError, ValueError) as err:
+        raise UsageError(f"{path}: damaged sweep manifest ({one_line(err)})") from None
+    if not isinstance(manifest, dict):
+        raise UsageError(f"{path}: damaged sweep manifest (not a JSON object)")
+    return manifest
 
 
 def _execute(todo: Sequence[tuple[Case, str]], data: bytes, spec: SweepSpec, table: _Table,

@@ -28,8 +28,10 @@ import pytest
 
 from orchestrator.adaptive import (
     MAX_GROWTH,
+    MIN_TOLERANCE,
     ErrorControlled,
     StepLimits,
+    check_tolerance,
     require_rollback,
     step_limits,
 )
@@ -402,6 +404,9 @@ def test_cli_refuses_an_fmu_that_cannot_save_its_state(chain: Path, tmp_path: Pa
     (["--min-step", "1e-3"], "--min-step applies only with --tolerance"),
     (["--tolerance", "0"], "--tolerance 0.0 must be a number between 0 and 1"),
     (["--tolerance", "1.5"], "--tolerance 1.5 must be a number between 0 and 1"),
+    (["--tolerance", "1e-300"], "--tolerance 1e-300 is below 1e-12: the two estimates"),
+    (["--tolerance", "1e-300", "--isolate"], "--tolerance 1e-300 is below 1e-12"),
+    (["--tolerance", "9.9e-13"], "--tolerance 9.9e-13 is below 1e-12"),
     (["--tolerance", "1e-3", "--min-step", "0.1", "--max-step", "0.01"],
      "--min-step 0.1 s is larger than --max-step 0.01 s"),
     (["--tolerance", "1e-3", "--step-size", "0.5"], "--step-size 0.5 s (the initial step"),
@@ -537,3 +542,21 @@ def test_no_growth_right_after_a_rejection() -> None:
             assert after.size <= now.size  # the error was small, yet no growth
             checked += 1
     assert checked >= 3
+
+
+def test_the_smallest_tolerance_is_accepted_and_the_estimate_never_raises() -> None:
+    """The estimate is relative, so above MIN_TOLERANCE it stays below 2/TOL; a scale
+    that underflows to zero (a tiny declared nominal at a zero value) makes any
+    difference infinite (a rejection) and no difference zero, never an exception."""
+    assert check_tolerance(MIN_TOLERANCE) == 1e-12
+    policy, _, _ = adaptive_run(*loop(-1.0), tolerance=MIN_TOLERANCE)
+    policy._nominal_list = [1.0, 1e-320]
+    assert policy.error_norm([0.0, 1e-320], [0.0, 0.0]) == math.inf
+    assert policy.error_norm([0.0, -1e-320], [0.0, 0.0]) == math.inf
+    assert policy.error_norm([1.0, 0.0], [1.0, 0.0]) == 0.0
+    assert policy.error_norm([1e300, 0.0], [-1e300, 0.0]) == pytest.approx(
+        math.sqrt((2e300 / (1e-12 * (1.0 + 1e300))) ** 2 / 2), rel=1e-12)
+    # a difference of TOL times (nominal + the larger magnitude) is 1 in its units
+    step = 2.0**-39  # 1.8e-12, exact in 1 + step
+    assert policy.error_norm([1.0 + step, 0.0], [1.0, 0.0]) == pytest.approx(
+        step / (1e-12 * (2.0 + step)) / math.sqrt(2), rel=1e-12)

@@ -83,8 +83,8 @@ def test_private_tempdir_keeps_a_plain_tmpdir_and_avoids_an_odd_one(tmp_path: Pa
     monkeypatch.setattr(tempfile, "tempdir", str(odd))
     made2 = private_tempdir("t_")
     assert is_plain_path(made2) and made2.parent != odd and list(odd.iterdir()) == []
-    made.rmdir()
-    made2.rmdir()
+    shutil.rmtree(made)  # it holds its owner marker
+    shutil.rmtree(made2)
 
 
 @pytest.mark.parametrize(("path", "plain"), [
@@ -93,3 +93,20 @@ def test_private_tempdir_keeps_a_plain_tmpdir_and_avoids_an_odd_one(tmp_path: Pa
 ])
 def test_is_plain_path(path: str, plain: bool) -> None:
     assert is_plain_path(path) is plain
+
+
+def test_run_an_unpacked_folder_whose_name_is_not_utf8(tmp_path: Path, arm2_ssp: Path) -> None:
+    """The run record lists the parameter-set files of the SSD: they are found from the
+    SSD's bytes, since lxml cannot take a file name with a byte that is not UTF-8."""
+    from orchestrator.provenance import parameter_set_files
+
+    folder = tmp_path / f"sys {NAMES[-1]}"
+    with zipfile.ZipFile(arm2_ssp) as packed:
+        packed.extractall(folder)
+    sets = parameter_set_files(folder / "SystemStructure.ssd")
+    assert sets and all(p.suffix == ".ssv" and p.is_file() for p in sets)
+    out = tmp_path / "out.csv"
+    proc = _orchestrate([folder, "--stop-time", "0.01", "-o", out], tmp_path, tmp_path)
+    assert proc.returncode == 0 and b"Traceback" not in proc.stderr, proc.stderr.decode(
+        errors="replace")
+    assert len(_rows(out)) == 3  # the header, t = 0 and t = 0.01 (one 10-ms step)
