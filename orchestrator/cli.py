@@ -142,7 +142,9 @@ def _parser() -> argparse.ArgumentParser:
 
 def _add_plugin_parsers(sub: argparse._SubParsersAction) -> None:
     """One subcommand per ``orchestrator.commands`` entry point; one that cannot be
-    loaded is still listed and fails with its PluginError when used."""
+    loaded, or whose ``add_arguments`` raises, is still listed and fails with its
+    PluginError when used. Its arguments are declared on a parser of its own first, so
+    that a failure halfway leaves no half-built subcommand behind."""
     from .errors import PluginError
     from .plugins import COMMANDS_GROUP, Command, entry_point_names, load
 
@@ -153,15 +155,24 @@ def _add_plugin_parsers(sub: argparse._SubParsersAction) -> None:
             continue
         try:
             command = load(COMMANDS_GROUP, name, Command)
+            arguments = argparse.ArgumentParser(add_help=False)
+            try:
+                command.add_arguments(arguments)
+            except Exception as err:  # third-party code: reported when used, not raised
+                raise PluginError(f"command '{name}' of group {COMMANDS_GROUP}: its "
+                                  f"add_arguments failed: {type(err).__name__}: "
+                                  f"{' '.join(str(err).split())}") from None
         except PluginError as err:
-            broken = sub.add_parser(name, help=f"(cannot be loaded: {err})")
+            # No option prefix: every word after the name, "--help" and "--x" too, is
+            # taken, so that using the command always reports why it is broken.
+            broken = sub.add_parser(name, help=f"(cannot be loaded: {err})", add_help=False,
+                                    prefix_chars="\x00")
             broken.add_argument("rest", nargs=argparse.REMAINDER)
             broken.set_defaults(plugin_run=lambda _args, err=err: _raise(err))
             continue
-        parser = sub.add_parser(name, help=command.help,
+        parser = sub.add_parser(name, help=command.help, parents=[arguments],
                                 description=command.description or command.help)
-        command.add_arguments(parser)
-        parser.set_defaults(plugin_run=command.run)
+        parser.set_defaults(plugin_run=command.run, plugin_name=name)
 
 
 def _raise(err: Exception) -> NoReturn:
@@ -169,8 +180,24 @@ def _raise(err: Exception) -> NoReturn:
 
 
 def _cmd_plugin(args: argparse.Namespace) -> int:
-    """A subcommand registered by a plugin (:func:`_add_plugin_parsers`)."""
-    return args.plugin_run(args)
+    """A subcommand registered by a plugin (:func:`_add_plugin_parsers`). An exception
+    that is no :mod:`orchestrator.errors` one, or a result that is no exit code, is the
+    plugin's defect: a one-line PluginError naming the command."""
+    from .errors import PluginError
+
+    name = getattr(args, "plugin_name", args.command)
+    try:
+        code = args.plugin_run(args)
+    except (OrchestratorError, OSError, KeyboardInterrupt):
+        raise
+    except Exception as err:
+        raise PluginError(f"command '{name}' failed: {type(err).__name__}: "
+                          f"{' '.join(str(err).split())}") from None
+    if code is None:
+        return 0
+    if isinstance(code, bool) or not isinstance(code, int) or not 0 <= code <= 255:
+        raise PluginError(f"command '{name}' returned {code!r}, not an exit code (0-255)")
+    return code
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

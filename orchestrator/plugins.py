@@ -19,18 +19,22 @@ of the entry points takes effect when the package is installed again), once per
 process and group.
 
 A plugin that cannot be loaded (its module does not import, the object is of the
-wrong kind) is a :class:`PluginError` naming the entry point, raised when it is used:
-a broken command fails alone, a broken product fails every build and run (which
-archive it would have built is unknown). A command that has a built-in command's name
-is ignored with a warning.
+wrong kind or its fields are, its ``add_arguments`` raises) is a :class:`PluginError`
+naming the entry point, raised when it is used: a broken command fails alone, a broken
+product fails every build and run (which archive it would have built is unknown). A
+command whose ``run`` raises anything but an :mod:`orchestrator.errors` exception, or
+returns no exit code, fails alone too, in one line. An installed distribution whose
+entry points cannot be read is skipped with a one-line warning. A command that has a
+built-in command's name is ignored with a warning.
 """
 
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
+import sys
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from importlib.metadata import EntryPoint, entry_points
+from importlib.metadata import Distribution, EntryPoint, distributions, entry_points
 from typing import TypeVar
 
 from .errors import PluginError
@@ -64,6 +68,18 @@ class Command:
     run: Callable[[argparse.Namespace], int]
     description: str | None = field(default=None)
 
+    def __post_init__(self) -> None:
+        # Checked here, when the plugin module builds it: a help that is no text would
+        # otherwise break ``orchestrate --help`` for every command.
+        if not isinstance(self.help, str):
+            raise TypeError(f"Command.help is a {type(self.help).__name__}, not a str")
+        if self.description is not None and not isinstance(self.description, str):
+            raise TypeError(f"Command.description is a {type(self.description).__name__}, "
+                            "not a str")
+        for name in ("add_arguments", "run"):
+            if not callable(getattr(self, name)):
+                raise TypeError(f"Command.{name} is not callable")
+
 
 # One scan of the installed distributions per group and process: a command line run
 # asks for the same groups up to six times (dispatch, parser, products), and every
@@ -72,13 +88,39 @@ class Command:
 _SCANNED: dict[tuple[Callable[..., object], str], list[EntryPoint]] = {}
 
 
+def _readable_points(found: Iterable[Distribution], group: str) -> Iterable[EntryPoint]:
+    """The entry points of ``group`` of each distribution in ``found``, the first
+    distribution of a name only (as :func:`importlib.metadata.entry_points`). One whose
+    ``entry_points.txt`` cannot be parsed is skipped with a warning: it would otherwise
+    break every command, ``--help`` included."""
+    seen: set[str] = set()
+    for dist in found:
+        try:
+            name = (dist.metadata["Name"] or "").lower().replace("_", "-")
+            if name in seen:
+                continue
+            seen.add(name)
+            points = [point for point in dist.entry_points if point.group == group]
+        except Exception as err:  # a damaged dist-info: configparser, decoding, ...
+            where = getattr(dist, "_path", "a distribution")
+            print(f"orchestrate: warning: the entry points of {where} cannot be read "
+                  f"and are ignored: {type(err).__name__}: {' '.join(str(err).split())}",
+                  file=sys.stderr)
+            continue
+        yield from points
+
+
 def _entry_points(group: str) -> list[EntryPoint]:
     """The group's entry points by name; the first of a name wins (sys.path order).
     Read once per process (a plugin installed meanwhile is seen by the next process)."""
     key = (entry_points, group)
     if key not in _SCANNED:
+        try:
+            scanned: Iterable[EntryPoint] = list(entry_points(group=group))
+        except Exception:  # a damaged distribution: scanned one by one, it skipped
+            scanned = list(_readable_points(distributions(), group))
         found: dict[str, EntryPoint] = {}
-        for point in entry_points(group=group):
+        for point in scanned:
             found.setdefault(point.name, point)
         _SCANNED[key] = [found[name] for name in sorted(found)]
     return list(_SCANNED[key])

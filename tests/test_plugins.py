@@ -61,6 +61,29 @@ def _hello(args):
 
 
 HELLO = Command(help="greet from the demo system", add_arguments=_arguments, run=_hello)
+
+
+def _bad_arguments(parser):
+    parser.add_argument("--fine")
+    raise RuntimeError("cannot declare\\nits arguments")
+
+
+def _crash(args):
+    return 1 / 0
+
+
+BADARGS = Command(help="declares its arguments badly", add_arguments=_bad_arguments,
+                  run=_hello)
+CRASH = Command(help="crashes", add_arguments=lambda parser: None, run=_crash)
+NOEXIT = Command(help="returns no exit code", add_arguments=lambda parser: None,
+                 run=lambda args: "done")
+QUIET = Command(help="returns None", add_arguments=lambda parser: None,
+                run=lambda args: None)
+"""
+_BAD_HELP = """
+from orchestrator.plugins import Command
+
+COMMAND = Command(help=5, add_arguments=lambda parser: None, run=lambda args: 0)
 """
 _ENTRY_POINTS = """
 [orchestrator.products]
@@ -70,6 +93,11 @@ demo = demo_robot.build:PRODUCT
 hello = demo_robot.commands:HELLO
 broken = demo_robot.missing:COMMAND
 run = demo_robot.commands:HELLO
+badargs = demo_robot.commands:BADARGS
+crash = demo_robot.commands:CRASH
+noexit = demo_robot.commands:NOEXIT
+quiet = demo_robot.commands:QUIET
+badhelp = demo_robot.badhelp:COMMAND
 """
 
 
@@ -82,6 +110,7 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (package / "__init__.py").write_text("")
     (package / "build.py").write_text(_BUILD.format(test_fmus=str(TEST_FMUS)))
     (package / "commands.py").write_text(_COMMANDS)
+    (package / "badhelp.py").write_text(_BAD_HELP)
     info = root / "demo_robot-0.1.dist-info"
     info.mkdir()
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: demo-robot\nVersion: 0.1\n")
@@ -190,3 +219,59 @@ def test_a_product_that_does_not_load_stops_runs_with_one_line(tmp_path: Path) -
         "orchestrate: error: entry point 'broken' of group orchestrator.products "
         "(broken_robot.build:PRODUCT) cannot be loaded: ModuleNotFoundError: No module "
         "named 'broken_robot'")
+
+
+def test_a_plugin_whose_arguments_fail_breaks_no_other_command(site: Path) -> None:
+    """Every built-in command and ``--help`` still work beside it; using it is one line."""
+    listing = _orchestrate(site, "--help")
+    assert listing.returncode == 0 and "hello" in listing.stdout, listing.stderr
+    assert "badargs" in listing.stdout and "badhelp" in listing.stdout
+    for args in (["hello"], ["validate", "--help"], ["compare", "--help"],
+                 ["sweep", "--help"], ["run", "--help"], ["hello", "--help"]):
+        done = _orchestrate(site, *args)
+        assert done.returncode == 0 and "Traceback" not in done.stderr, (args, done.stderr)
+    for words in (["--help"], ["--fine", "x"]):
+        used = _orchestrate(site, "badargs", *words)
+        assert used.returncode == 2 and "add_arguments failed" in used.stderr, used.stderr
+    used = _orchestrate(site, "badargs", "--fine", "x")
+    assert used.returncode == 2 and "Traceback" not in used.stderr
+    assert used.stderr.splitlines()[-1] == (
+        "orchestrate: error: command 'badargs' of group orchestrator.commands: its "
+        "add_arguments failed: RuntimeError: cannot declare its arguments")
+    help_text = _orchestrate(site, "badhelp")
+    assert help_text.returncode == 2 and help_text.stderr.splitlines()[-1].startswith(
+        "orchestrate: error: entry point 'badhelp' of group orchestrator.commands "
+        "(demo_robot.badhelp:COMMAND) cannot be loaded: TypeError: Command.help is a int, "
+        "not a str")
+
+
+def test_a_plugin_that_crashes_or_returns_no_exit_code_is_one_line(site: Path) -> None:
+    # (the first stderr line of every command here: the warning about the plugin 'run')
+    crash = _orchestrate(site, "crash")
+    assert (crash.returncode, crash.stderr.splitlines()[1:]) == (
+        2, ["orchestrate: error: command 'crash' failed: ZeroDivisionError: division by "
+            "zero"])
+    noexit = _orchestrate(site, "noexit")
+    assert (noexit.returncode, noexit.stderr.splitlines()[1:]) == (
+        2, ["orchestrate: error: command 'noexit' returned 'done', not an exit code "
+            "(0-255)"])
+    quiet = _orchestrate(site, "quiet")
+    assert (quiet.returncode, quiet.stderr.splitlines()[1:]) == (0, [])
+
+
+@pytest.mark.parametrize("damage", [b"[orchestrator.commands]\nx\n",  # no '='
+                                    b"[orchestrator.commands]\n\xff = a:b\n"])  # no UTF-8
+def test_a_distribution_whose_entry_points_cannot_be_read_is_skipped(
+        site: Path, tmp_path: Path, damage: bytes) -> None:
+    damaged = tmp_path / "damaged-0.1.dist-info"
+    damaged.mkdir()
+    (damaged / "METADATA").write_text("Metadata-Version: 2.1\nName: damaged\nVersion: 0.1\n")
+    (damaged / "entry_points.txt").write_bytes(damage)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(site), str(REPO)])}
+    done = subprocess.run([str(ORCHESTRATE), "hello"], cwd=site, env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert (done.returncode, done.stdout) == (0, "hello world\n"), done.stderr
+    warning = done.stderr.splitlines()
+    assert any(line.startswith(f"orchestrate: warning: the entry points of {damaged} cannot "
+                               "be read and are ignored: ") for line in warning), warning
+    assert "Traceback" not in done.stderr
