@@ -26,7 +26,7 @@ import dataclasses
 import difflib
 import math
 import re
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Collection, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -775,7 +775,8 @@ def result_units(metrics: Sequence[Metric], units: Mapping[str, str | None]
 
 
 def check_metrics(metrics: Sequence[Metric], available_columns: Mapping[str, str | None], *,
-                  start_time: float | None = None, stop_time: float | None = None) -> None:
+                  start_time: float | None = None, stop_time: float | None = None,
+                  text_columns: Collection[str] = ()) -> None:
     """Check metrics against a system's result columns before a sweep starts.
 
     Parameters
@@ -786,12 +787,16 @@ def check_metrics(metrics: Sequence[Metric], available_columns: Mapping[str, str
     start_time, stop_time : float, optional
         The run's time span [s]; when given, a window or ``at`` time outside it is an
         error here (otherwise the metric is NaN in each case, with a note).
+    text_columns : collection of str
+        The columns of ``available_columns`` that hold text (FMI String outputs): a
+        metric computes with numbers, so reading one is an error here rather than in
+        every case.
 
     Raises
     ------
     UsageError
-        An unknown column, incompatible units, a window outside the run: one line
-        naming the source, the metric and the column or part.
+        An unknown column or one of text, incompatible units, a window outside the run:
+        one line naming the source, the metric and the column or part.
     """
     for metric in metrics:
         for column in sorted(metric.columns()):
@@ -799,6 +804,9 @@ def check_metrics(metrics: Sequence[Metric], available_columns: Mapping[str, str
                 close = difflib.get_close_matches(column, list(available_columns), n=1)
                 hint = f" (did you mean '{close[0]}'?)" if close else ""
                 raise metric._fail(f"unknown column '{column}'{hint}")
+            if column in text_columns:
+                raise metric._fail(f"column '{column}' holds text (an FMI String output); "
+                                   "a metric computes with numbers")
         _quantity(metric, metric.tree, available_columns)
         for low, high in metric.windows():
             for bound in (low, high):

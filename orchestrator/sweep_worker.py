@@ -446,8 +446,8 @@ def _outcome(spec: SweepSpec, identifier: str, overrides: tuple[tuple[str, str],
         end_time, steps, run_seconds = math.nan, 0, math.nan
     else:
         status, verdict, reasons = summary.status, summary.verdict, summary.verdict_reasons
-        if error is not None:
-            status = "failed"
+        if error is not None:  # a run that completed but whose metrics could not be
+            status = verdict = "failed"  # computed: no row reads "failed" and "passed"
         warnings = summary.warning_count + len(summary.check_warnings)
         entries = sorted(((name, e) for name, items in summary.warnings.items()
                           for e in items), key=lambda item: item[1].time)
@@ -465,6 +465,8 @@ def _outcome(spec: SweepSpec, identifier: str, overrides: tuple[tuple[str, str],
     record.update(spec.input_record)
     if error and not record.get("error"):
         record["error"], record["status"] = error, "failed"
+    if record.get("status") == "failed" and "verdict" in record:
+        record["verdict"] = "failed"  # as the row: a failed case has no other verdict
     record["sweep"] = {"case_id": identifier, "worker": row["worker"],
                        "overrides": [list(p) for p in overrides],
                        "metrics": {m.name: row[m.name] for m in spec.metrics},

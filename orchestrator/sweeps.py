@@ -712,7 +712,10 @@ def sweep(path: Path | str, cases: Any = None, *,
         outputs = {f"{c}.{v}": unit_name(system.components[c].variables[v])
                    for c, v in system.columns()}
         kept = [f"{c}.{v}" for c, v in result_columns(system, chosen)] if chosen else None
-        check_metrics(metric_list, outputs, start_time=start, stop_time=stop)
+        text_outputs = {f"{c}.{v}" for c, v in system.columns()
+                        if system.components[c].variables[v].type == "String"}
+        check_metrics(metric_list, outputs, start_time=start, stop_time=stop,
+                      text_columns=text_outputs)
         metric_units = result_units(metric_list, outputs)
         varied = [n for c in case_list for n, _ in c.overrides[len(common):]]
         varied = list(dict.fromkeys(varied))

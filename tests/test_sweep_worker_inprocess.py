@@ -274,11 +274,13 @@ def test_a_metric_the_run_cannot_evaluate_fails_the_case(packed: tuple[str, byte
                                   parse_metric("x_end=final(integrator.x)")))
     out = _run(packed, spec, "m", **{"gain.k": "1"})
     row = out["row"]
-    assert row["status"] == "failed" and row["verdict"] == "warnings"
+    # the run itself completed with a warning; the case failed, and says so in both
+    assert row["status"] == "failed" and row["verdict"] == "failed"
     assert row["error"] == ("--metric: metric 's_end': unknown column 'integrator.steps' "
                             "(not in this run's results)")
     assert math.isnan(row["s_end"]) and math.isnan(row["x_end"])  # no value at all
-    assert out["record"]["status"] == "failed"
+    assert out["record"]["status"] == "failed" and out["record"]["verdict"] == "failed"
+    assert out["record"]["verdict_reasons"]  # the run's own reasons are kept
     assert out["record"]["error"] == row["error"]
 
 
