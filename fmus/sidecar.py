@@ -25,8 +25,20 @@ script that writes the CSV. Keys:
     by ``orchestrate compare``; per-column entries win over the global ones.
 ``MeasuredError.<column>``
     Max |result - reference| measured when the tolerance was set, with the run the
-    other keys describe. ``AbsTol.<column>`` is :func:`tolerance_for` of it: at most 10
-    times the measured error.
+    other keys describe. ``AbsTol.<column>`` is :func:`tolerance_for` of it: 10 times
+    the measured error rounded down to one digit (5 to 10 times it), but never below
+    the column's band floor (:func:`band_floor`): :data:`BAND_FLOOR` times the column's
+    largest magnitude, rounded up to one digit. So a band is at most 10 times the
+    measured error except where the floor applies: where the run matched to about
+    1e-10 of the column (to within rounding, or nearly), and a platform that rounds
+    differently must pass too.
+
+Band floors (docs/compare.md, "Band floors"): a CPU, libm or numpy that rounds
+differently moves a reference run by at most 4.6e-11 of a column's largest magnitude
+(``python -m tests.rounding_runs``: sin/cos/exp results, input samples or start values
+moved by one ulp); :data:`BAND_FLOOR` is 1e-9, 22 times that, and far below any
+physical effect: 2e-10 m of the lateral joint's 0.19 m, 2e-8 degrees of the
+inclinometer's 10-degree reading (its resolution is 0.01 degrees).
 
 Lines starting with ``#`` and blank lines are comments. Only the standard library is
 used; nothing here runs a model.
@@ -40,22 +52,68 @@ from pathlib import Path
 
 #: Relative size of one unit in the last place of a double.
 EPS = 2.220446049250313e-16
+#: Smallest band of a column, relative to its largest magnitude: 22 times the largest
+#: change a rounding difference of one ulp makes in a reference run (4.6e-11, see the
+#: module docstring), far below any physical effect.
+BAND_FLOOR = 1e-9
 
 
-def tolerance_for(measured: float, scale: float = 0.0) -> float:
-    """The absolute tolerance for a measured max error: 10 x the error, rounded down
-    to one significant digit (so between 5 and 10 times it).
-
-    ``scale`` (the column's largest magnitude) sets a floor of one unit in the last
-    place, ``EPS * scale``, for columns that matched to the last bit: a band of zero
-    would fail on any other platform's rounding.
-    """
-    value = 10.0 * max(measured, EPS * scale)
+def _one_digit(value: float, up: bool) -> float:
+    """``value`` >= 0 rounded down (or ``up``) to one significant digit; the 1e-12 keeps
+    a value that is a digit in decimal (``10 * 2e-11`` is 1.9999999999999998e-10) at it."""
     if value == 0.0:
         return 0.0
     exponent = math.floor(math.log10(value))
-    digit = math.floor(value / 10.0**exponent * (1 + 1e-12))
+    mantissa = value / 10.0**exponent
+    digit = (math.ceil(mantissa * (1 - 1e-12)) if up
+             else math.floor(mantissa * (1 + 1e-12)))
     return float(f"{digit}e{exponent}")
+
+
+def band_floor(scale: float, absolute: float = 0.0) -> float:
+    """The smallest band of a column [column unit], whatever its measured error.
+
+    Parameters
+    ----------
+    scale : float
+        The column's largest magnitude in the reference [column unit].
+    absolute : float
+        A floor in the column's unit for a column that is zero or nearly everywhere,
+        where a share of its own magnitude means nothing (0: none).
+
+    Returns
+    -------
+    float
+        ``max(BAND_FLOOR * scale, absolute)`` rounded up to one significant digit
+        (between 1 and 2 times it); 0 for a column that is zero with no ``absolute``.
+    """
+    return _one_digit(max(BAND_FLOOR * scale, absolute), up=True)
+
+
+def tolerance_for(measured: float, scale: float = 0.0, absolute: float = 0.0) -> float:
+    """The absolute tolerance [column unit] for a measured max error.
+
+    10 x the error, rounded down to one significant digit (so between 5 and 10 times
+    it), or the column's :func:`band_floor` if that is larger: a run that matched the
+    reference to within rounding (down to the last bit) gets a band that another
+    platform's rounding cannot leave.
+
+    Parameters
+    ----------
+    measured : float
+        Max |result - reference| of the run [column unit].
+    scale : float
+        The column's largest magnitude in the reference [column unit]; 0 sets no
+        relative floor.
+    absolute : float
+        Absolute floor [column unit] (see :func:`band_floor`).
+
+    Returns
+    -------
+    float
+        ``max(10 * measured rounded down, band_floor(scale, absolute))``.
+    """
+    return max(_one_digit(10.0 * measured, up=False), band_floor(scale, absolute))
 
 
 def format_value(value: object) -> str:
@@ -72,7 +130,8 @@ def write_sidecar(path: Path, *, start: float, stop: float, step: float,
                   input_file: str | None = None,
                   start_values: Mapping[str, object] | None = None,
                   measured: Mapping[str, float] | None = None,
-                  scales: Mapping[str, float] | None = None) -> Path:
+                  scales: Mapping[str, float] | None = None,
+                  floors: Mapping[str, float] | None = None) -> Path:
     """Write the ``.opt`` sidecar of one reference (see the module docstring).
 
     Parameters
@@ -82,7 +141,11 @@ def write_sidecar(path: Path, *, start: float, stop: float, step: float,
         (:func:`tolerance_for`) and ``MeasuredError.<column>``. The global band is then
         ``RelTol, 0`` and ``AbsTol, 0``: every compared column has its own entry.
     scales : mapping, optional
-        Column -> largest |value| of the reference, for the one-ulp floor.
+        Column -> largest |value| of the reference [column unit], for the band floor
+        (:func:`band_floor`).
+    floors : mapping, optional
+        Column -> absolute band floor [column unit], for a column that is zero or nearly
+        everywhere.
     """
     lines = [f"StartTime, {format_value(float(start))}",
              f"StopTime, {format_value(float(stop))}",
@@ -97,8 +160,9 @@ def write_sidecar(path: Path, *, start: float, stop: float, step: float,
     if measured:
         lines += ["RelTol, 0.0", "AbsTol, 0.0"]
         for column, error in measured.items():
-            scale = (scales or {}).get(column, 0.0)
-            lines.append(f"AbsTol.{column}, {format_value(tolerance_for(error, scale))}")
+            band = tolerance_for(error, (scales or {}).get(column, 0.0),
+                                 (floors or {}).get(column, 0.0))
+            lines.append(f"AbsTol.{column}, {format_value(band)}")
         for column, error in measured.items():
             lines.append(f"MeasuredError.{column}, {format_value(float(error))}")
     path = Path(path)

@@ -1,7 +1,8 @@
 """Every reference CSV is usable on its own: its ``.opt`` sidecar states every start value
 and the input file of the run that reproduces it (the values the reference script
 used), and tolerances for ``orchestrate compare`` that the run meets and that are at
-most 10 times its measured error."""
+most 10 times its measured error, or the column's band floor where that is larger
+(tests/test_band_floors.py)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ import pytest
 from fmus.body_tilt import make_reference as body_ref
 from fmus.joint_motor import make_reference as motor_ref
 from fmus.quintic_planner import make_reference as planner_ref
-from fmus.sidecar import EPS, format_value, read_sidecar, tolerance_for, write_sidecar
+from fmus.sidecar import band_floor, format_value, read_sidecar, tolerance_for, write_sidecar
 from orchestrator.comparison import compare, read_table
 
 from . import reference_files, reference_runs
@@ -30,16 +31,19 @@ JOINTS = tuple(motor_ref.PAPER_SET)
 ALL_REFERENCES = sorted([*(REPO / "fmus").glob("*/*_ref.csv"), ARM2_REF])
 
 
-def _check_band(name: str, entries: dict[str, str], measured_now: float, scale: float) -> None:
+def _check_band(name: str, entries: dict[str, str], measured_now: float, scale: float,
+                absolute: float = 0.0) -> None:
     """The run is inside the band, and the band is at most 10x what the run measures
-    (one ulp of the column where it matches to the last bit)."""
+    or the column's band floor (``scale``: its largest magnitude, ``absolute``: the
+    floor of a column that is zero throughout)."""
     tolerance = float(entries[f"AbsTol.{name}"])
     assert measured_now <= tolerance, f"{name}: {measured_now:.3g} > AbsTol {tolerance:.3g}"
-    assert tolerance <= 10 * max(measured_now, EPS * scale), (
-        f"{name}: AbsTol {tolerance:.3g} > 10x the measured {measured_now:.3g}: "
-        "re-measure (python -m tests.reference_runs) and update the script's table")
+    assert tolerance <= max(10 * measured_now, band_floor(scale, absolute)), (
+        f"{name}: AbsTol {tolerance:.3g} > 10x the measured {measured_now:.3g} and above "
+        "the band floor: re-measure (python -m tests.reference_runs) and update the "
+        "script's table")
     recorded = float(entries[f"MeasuredError.{name}"])
-    assert tolerance == tolerance_for(recorded, scale) or tolerance == tolerance_for(recorded)
+    assert tolerance == tolerance_for(recorded, scale, absolute)
 
 
 def test_every_reference_has_a_sidecar_with_a_band_per_column() -> None:
@@ -205,7 +209,7 @@ def test_tolerance_rule() -> None:
     assert tolerance_for(4.27e-13) == 4e-12
     assert tolerance_for(1e-3) == 1e-2  # exactly 10x
     assert tolerance_for(0.0) == 0.0
-    assert tolerance_for(0.0, scale=15.0) == 3e-14  # 10 ulp of 15 (measured: exact)
+    assert tolerance_for(0.0, scale=15.0) == 2e-8  # the floor, 1e-9 x 15 rounded up
     for measured in (1.01e-7, 1.99e-7, 9.99e-7, 3.39e-4):
         assert 5 * measured <= tolerance_for(measured) <= 10 * measured
 
@@ -220,13 +224,21 @@ def arm2_model():
     return module
 
 
+def _arm2_rows() -> np.ndarray:
+    """The committed arm2 reference as :func:`simulate` of the script returns it."""
+    reference = read_table(ARM2_REF)
+    return np.column_stack([reference.time, reference.values])
+
+
 def test_arm2_sidecar_is_what_the_reference_script_writes(arm2_model, tmp_path: Path) -> None:
-    arm2_model.write_opt(tmp_path / "arm2_ref.opt", arm2_model.OUTPUT_STEP)
+    assert list(read_table(ARM2_REF).names) == arm2_model.COLUMNS[1:]
+    arm2_model.write_opt(tmp_path / "arm2_ref.opt", arm2_model.OUTPUT_STEP, _arm2_rows())
     assert (tmp_path / "arm2_ref.opt").read_text() == ARM2_REF.with_suffix(".opt").read_text()
-    assert arm2_model.tolerance_for(3.39e-4) == tolerance_for(3.39e-4)
+    assert arm2_model.tolerance_for is tolerance_for  # one rule for every sidecar
 
 
-def test_default_arm2_run_passes_orchestrate_compare(arm2_ssp: Path, tmp_path: Path) -> None:
+def test_default_arm2_run_passes_orchestrate_compare(arm2_ssp: Path, arm2_model,
+                                                     tmp_path: Path) -> None:
     """The CI check of the README: a default run of the archive against arm2_ref.csv."""
     orchestrate = Path(sys.executable).with_name("orchestrate")
     result = tmp_path / "arm2.csv"
@@ -238,7 +250,7 @@ def test_default_arm2_run_passes_orchestrate_compare(arm2_ssp: Path, tmp_path: P
     assert done.stdout.strip().splitlines()[-1].startswith("PASS: 39 column(s)")
     entries = read_sidecar(ARM2_REF.with_suffix(".opt"))
     measured = compare(result, ARM2_REF, rtol=0.0, atol=0.0, tolerances=False)
-    reference = read_table(ARM2_REF)
+    scales, floors = arm2_model.band_scales(_arm2_rows())
     for column in measured.columns:
-        scale = float(np.max(np.abs(reference.column(column.name))))
-        _check_band(column.name, entries, column.max_abs_deviation, scale)
+        _check_band(column.name, entries, column.max_abs_deviation, scales[column.name],
+                    floors.get(column.name, 0.0))

@@ -40,10 +40,11 @@ START, STOP, STEP = 0.0, 15.0, 0.01
 # with: inputs from the 0.01-s CSV, interpolated linearly by fmpy in between.
 RUN_STEP = 0.001
 # Max |FMU - reference| per output, measured with `fmpy simulate` as the sidecar says:
-# `python -m tests.reference_runs`. The sidecar's tolerances are 5-10x these. The
-# direct-feedthrough outputs (end.*, load.*, tau_load.*) are exact in the FMU; their
-# error is fmpy's recording convention (outputs recorded before the inputs of the same
-# time are set: one step of lag), first order in RUN_STEP.
+# `python -m tests.reference_runs`. The sidecar's tolerances are 5-10x these (all
+# above the band floor of fmus/sidecar.py). The direct-feedthrough outputs (end.*,
+# load.*, tau_load.*) are exact in the FMU; their error is fmpy's recording convention
+# (outputs recorded before the inputs of the same time are set: one step of lag),
+# first order in RUN_STEP.
 MEASURED: dict[str, float] = {
     "tilt": 5.55e-05, "phi": 1.01e-06, "phi_dot": 3.38e-06, "end.x": 0.000469,
     "end.y": 5.91e-05, "end.z": 0.000301, "load.rotation": 0.00808, "load.stretch": 0.0577,

@@ -60,7 +60,8 @@ OUTPUT_STEP = 0.01
 U_MAX_PAPER = 24.0  # the supply; U = 24 V is applied unclipped
 # Max |FMU - reference| of the open-loop runs, measured with `fmpy simulate` as each
 # sidecar says (communication step 0.01 s): `python -m tests.reference_runs`.
-# The sidecars' tolerances are 5-10x these (fmus/sidecar.py).
+# The sidecars' tolerances are 5-10x these, or the column's band floor (1e-9 of its
+# largest magnitude) where that is larger (fmus/sidecar.py).
 OPEN_LOOP_MEASURED: dict[str, dict[str, float]] = {
     "rotation": {"theta": 1.25e-12, "omega": 9.24e-13, "i": 4.27e-13},
     "stretch": {"theta": 9.77e-14, "omega": 1.56e-13, "i": 1.08e-13},

@@ -52,7 +52,8 @@ SUFFIXES = ("q", "qd", "qdd", "qddd")
 START, STOP, STEP = 0.0, 15.0, 0.01
 # Max |FMU - reference| per column, measured with `fmpy simulate` as each sidecar says
 # (communication step 0.01 s): `python -m tests.reference_runs`. The sidecars'
-# tolerances are 5-10x these, at least 10 ulp of the column (fmus/sidecar.py).
+# tolerances are 5-10x these, or the column's band floor (1e-9 of its largest
+# magnitude) where that is larger: all of them here (fmus/sidecar.py).
 MEASURED: dict[int, dict[str, float]] = {
     5: {"rotation.q": 4.44e-15, "rotation.qd": 3.66e-15, "rotation.qdd": 2.66e-15,
         "rotation.qddd": 2.22e-15, "stretch.q": 4.44e-16, "stretch.qd": 2.12e-16,

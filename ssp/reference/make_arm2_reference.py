@@ -1,8 +1,9 @@
 """Monolithic reference of the arm2 system (planner, four servo drives, robot body).
 
 The whole system of ``ssp/arm2`` is written here as ONE model and integrated without
-co-simulation coupling. Nothing is imported from the FMUs (``fmus/``) or from the
-orchestrator: the equations are recoded from their documentation (the readmes and
+co-simulation coupling. Nothing is imported from the FMUs (``fmus/*/``) or from the
+orchestrator (only the comparison bands' rule of ``fmus/sidecar.py``, which runs no
+model): the equations are recoded from their documentation (the readmes and
 docstrings of the FMUs; the paper's model with the decisions of docs/errata.md), and
 every number is read from the SSP parameter sets that ``ssp/arm2/SystemStructure.ssd``
 binds to its components
@@ -140,6 +141,8 @@ from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
+
+from fmus.sidecar import band_floor, tolerance_for
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
@@ -691,8 +694,9 @@ def write_csv(path: Path, data: np.ndarray) -> None:
 # Max |co-simulation - reference| per column of a default `orchestrate ssp/arm2.ssp`
 # run (Jacobi, second-order coupling, h = 10 ms), measured with `orchestrate compare
 # RESULT arm2_ref.csv --rtol 0 --atol 0` (its max |deviation| per column);
-# arm2_ref.opt's tolerances for `orchestrate compare` are 5-10x these (see
-# tolerance_for), checked by tests/test_reference_sidecars.py.
+# arm2_ref.opt's tolerances for `orchestrate compare` are 5-10x these, or the column's
+# band floor where that is larger (fmus/sidecar.py, tolerance_for), checked by
+# tests/test_reference_sidecars.py and tests/test_band_floors.py.
 COSIMULATION_MEASURED = {
     "rotation.q": 6.45e-11, "rotation.qd": 3.09e-09, "rotation.i": 1.65e-06,
     "rotation.U_applied": 4.44e-05, "stretch.q": 6.76e-13, "stretch.qd": 1.82e-10,
@@ -713,20 +717,29 @@ COSIMULATION_MEASURED = {
 }
 
 
-def tolerance_for(measured: float) -> float:
-    """10 x a measured max error, rounded down to one significant digit (5-10 x it)."""
-    value = 10.0 * measured
-    if value == 0.0:
-        return 0.0
-    exponent = math.floor(math.log10(value))
-    return float(f"{math.floor(value / 10.0**exponent * (1 + 1e-12))}e{exponent}")
+def band_scales(data: np.ndarray) -> tuple[dict[str, float], dict[str, float]]:
+    """Per column of ``data`` (rows as :func:`simulate` returns them) the largest |value|
+    [column unit] and, where the column is zero throughout, an absolute band floor.
+
+    The mechanical work of a joint without load (lateral, vertical: Q = tau = 0) is
+    zero throughout; its floor is that of the joint's electrical energy, the energy
+    flow the work is a part of [J].
+    """
+    scales = {name: float(np.max(np.abs(data[:, index])))
+              for index, name in enumerate(COLUMNS[1:], start=1)}
+    floors = {name: band_floor(scales[name.replace("E_mechanical", "E_electrical")])
+              for name in scales if name.endswith(".E_mechanical") and scales[name] == 0.0}
+    return scales, floors
 
 
-def write_opt(path: Path, step: float) -> None:
-    """The experiment and the comparison band |Δ| <= AbsTol.<column> of every column."""
+def write_opt(path: Path, step: float, data: np.ndarray) -> None:
+    """The experiment and the comparison band |Δ| <= AbsTol.<column> of every column
+    (:func:`fmus.sidecar.tolerance_for` of the measured error, with the band floor of
+    the column in ``data``, the reference's rows)."""
+    scales, floors = band_scales(data)
     lines = [f"StartTime, {START!r}", f"StopTime, {STOP!r}", f"StepSize, {step!r}",
              "RelTol, 0.0", "AbsTol, 0.0"]
-    lines += [f"AbsTol.{name}, {tolerance_for(error)!r}"
+    lines += [f"AbsTol.{name}, {tolerance_for(error, scales[name], floors.get(name, 0.0))!r}"
               for name, error in COSIMULATION_MEASURED.items()]
     lines += [f"MeasuredError.{name}, {error!r}" for name, error in COSIMULATION_MEASURED.items()]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
@@ -744,7 +757,7 @@ def main(argv: list[str] | None = None) -> int:
     seconds = time.perf_counter() - wall
     args.output_dir.mkdir(parents=True, exist_ok=True)
     write_csv(args.output_dir / "arm2_ref.csv", data)
-    write_opt(args.output_dir / "arm2_ref.opt", OUTPUT_STEP)
+    write_opt(args.output_dir / "arm2_ref.opt", OUTPUT_STEP, data)
     print(f"wrote {args.output_dir / 'arm2_ref.csv'} ({len(data)} rows) in {seconds:.1f} s")
     if args.check:
         # DOP853 takes one step per 1-ms interval at rtol 1e-10 (|λ|·Tc ≈ 0.1, so
