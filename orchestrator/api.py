@@ -172,6 +172,9 @@ def _parameter_text(name: str, value: Any) -> str:
 
 
 def _overrides(parameters: Mapping[str, Any] | None) -> tuple[tuple[str, str], ...]:
+    if parameters is not None and not isinstance(parameters, Mapping):
+        raise UsageError(f"parameters: {type(parameters).__name__} {parameters!r} is not a "
+                         "mapping of INSTANCE.VARIABLE to value (e.g. {'gain.k': 2})")
     if not parameters:
         return ()
     pairs = []
@@ -191,6 +194,51 @@ def variables_argument(variables: str | Iterable[str] | None) -> tuple[str, ...]
     if not chosen:
         raise UsageError("variables: no column named")
     return chosen
+
+
+def path_argument(name: str, value: Any) -> Path:
+    """``value`` (a ``str`` or path-like) as an absolute path, resolved while no FMU
+    library is being loaded (:data:`orchestrator.slave.WORKING_FOLDER_LOCK`): fmpy
+    changes the process's working folder for that moment, so a relative path resolved
+    by another thread then would point into the FMU's files."""
+    import os
+
+    from .slave import absolute_path
+
+    if isinstance(value, bytes) or not isinstance(value, (str, os.PathLike)):
+        raise UsageError(f"{name}: {type(value).__name__} {value!r} is not a path")
+    if not str(value):
+        raise UsageError(f"{name}: an empty path")
+    return absolute_path(value)
+
+
+def paths_argument(name: str, values: Any) -> tuple[Path, ...]:
+    """A sequence of paths (see :func:`path_argument`); one path alone is refused, since
+    a string is a sequence of letters."""
+    import os
+
+    if isinstance(values, (str, bytes, os.PathLike)):
+        raise UsageError(f"{name}: {values!r} is one path; give a list of paths "
+                         f"({name}=[{str(values)!r}])")
+    if not isinstance(values, Iterable):
+        raise UsageError(f"{name}: {type(values).__name__} {values!r} is not a list of paths")
+    return tuple(path_argument(f"{name}[{k}]", value) for k, value in enumerate(values))
+
+
+def flag_argument(name: str, value: Any) -> bool:
+    """``value`` if it is a bool (numpy's too); any other value is refused: ``"no"``
+    would otherwise be true."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise UsageError(f"{name}: {value!r} is not True or False")
+    return bool(value)
+
+
+def seconds_argument(name: str, values: Any) -> tuple[float, ...]:
+    """A sequence of times [s], each checked by :func:`number_argument`."""
+    if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
+        raise UsageError(f"{name}: {values!r} is not a list of numbers of seconds")
+    return tuple(number_argument(f"{name}[{k}]", value)  # type: ignore[misc]
+                 for k, value in enumerate(values))
 
 
 def number_argument(name: str, value: float | None) -> float | None:
@@ -299,19 +347,23 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
     from .run import RunSettings
     from .run import simulate as run_system
 
-    path = Path(path)
+    # Every path absolute first: another thread may be loading an FMU (see
+    # path_argument), and the run itself must not depend on the working folder.
+    path = path_argument("path", path)
+    output_path = path_argument("output", output) if output is not None else None
     seconds = number_argument
     settings = RunSettings(
         stop_time=seconds("stop_time", stop_time), step_size=seconds("step_size", step_size),
         algorithm=algorithm, overrides=_overrides(parameters),
-        parameter_sets=tuple(Path(p) for p in parameter_sets),
+        parameter_sets=paths_argument("parameter_sets", parameter_sets),
         variables=variables_argument(variables),
-        event_times=tuple(seconds("event_times", t) for t in event_times),  # type: ignore[misc]
-        strict=bool(strict), tolerance=seconds("tolerance", tolerance),
+        event_times=seconds_argument("event_times", event_times),
+        strict=flag_argument("strict", strict), tolerance=seconds("tolerance", tolerance),
         min_step=seconds("min_step", min_step), max_step=seconds("max_step", max_step))
+    if algorithm is not None and not isinstance(algorithm, str):
+        raise UsageError(f"algorithm: {algorithm!r} is not 'gauss-seidel' or 'jacobi'")
     ensure_built(path)  # raises BuildFailedError (an InputError) if its sources do not build
     recorder = Recorder()
-    output_path = Path(output) if output is not None else None
     with contextlib.ExitStack() as stack:
         if output_path is not None:  # the command line's rules for -o: checked and locked
             from .outputs import OutputLock, check_outputs, input_files

@@ -25,6 +25,7 @@ import ctypes
 import os
 import re
 import sys
+import threading
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -81,6 +82,19 @@ def fmu_message(message: str) -> str:
     return " ".join(f"{head} {rest}".split())
 
 
+#: Held while fmpy loads an FMU's library: it changes the process's working folder into
+#: the library's folder for that moment, so a relative path resolved by another thread
+#: then would point into it (a result written there is lost with the FMU's files).
+#: :func:`absolute_path` resolves under it; library loads are serialised by it.
+WORKING_FOLDER_LOCK = threading.RLock()
+
+
+def absolute_path(path: str | os.PathLike[str]) -> Path:
+    """``path`` made absolute against the working folder, never while an FMU loads."""
+    with WORKING_FOLDER_LOCK:
+        return Path(os.path.abspath(path))
+
+
 class ValueBatch:
     """Value references and a value buffer of one type, allocated once.
 
@@ -130,19 +144,24 @@ class FmuSlave:
         self.log = WarningLog()
         self.unzip_dir = Path(unzip_dir)
         md = component.model
-        cwd = os.getcwd()
         # A PythonFMU library left loaded at exit frees its state twice (a glibc abort
         # after the run, docs/testing.md): release it before that, in every process
         # that loads an FMU (console, API, sweep worker, isolated child).
         teardown.install()
-        try:
-            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip_dir),
-                                 modelIdentifier=md.coSimulation.modelIdentifier,
-                                 instanceName=component.name)
-        except Exception as err:  # missing platform binary, unloadable library, ...
-            # fmpy changes into the library's folder to load it and stays there when
-            # loading fails; that folder is removed with the run's temporary files.
-            os.chdir(cwd)
+        # fmpy changes into the library's folder to load it and stays there when loading
+        # fails (that folder is removed with the run's temporary files): the working
+        # folder is restored, and no other thread resolves a path meanwhile.
+        with WORKING_FOLDER_LOCK:
+            cwd = os.getcwd()
+            try:
+                self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzip_dir),
+                                     modelIdentifier=md.coSimulation.modelIdentifier,
+                                     instanceName=component.name)
+                err = None
+            except Exception as failure:  # missing platform binary, unloadable library
+                os.chdir(cwd)
+                err = failure
+        if err is not None:
             first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
             raise InputError(f"{component.fmu.name}: component '{component.name}': cannot "
                              f"load the FMU's binary: {first}") from None

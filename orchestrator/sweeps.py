@@ -105,6 +105,9 @@ def _packed(path: Path) -> tuple[str, bytes]:
 
 def _as_overrides(parameters: Mapping[str, Any] | Sequence[tuple[str, Any]] | None
                   ) -> tuple[tuple[str, str], ...]:
+    if isinstance(parameters, (str, bytes)):
+        raise UsageError(f"parameters: {parameters!r} is not a mapping of INSTANCE.VARIABLE "
+                         "to value (e.g. {'gain.k': 2})")
     if not parameters:
         return ()
     pairs = parameters.items() if isinstance(parameters, Mapping) else parameters
@@ -140,7 +143,9 @@ def _case_source(cases: Any) -> tuple[Path | None, list[tuple[str, dict[str, str
     if cases is None:
         return None, None
     if isinstance(cases, (str, os.PathLike)):
-        return Path(cases), None
+        from .api import path_argument
+
+        return path_argument("cases", cases), None
     rows = cases.to_dict("records") if hasattr(cases, "to_dict") else list(cases)
     found = []
     for k, row in enumerate(rows):
@@ -663,7 +668,14 @@ def sweep(path: Path | str, cases: Any = None, *,
     Interrupted
         SIGINT/SIGTERM/SIGHUP: pending cases cancelled, finished ones kept.
     """
-    from .api import number_argument, variables_argument
+    from .api import (
+        flag_argument,
+        number_argument,
+        path_argument,
+        paths_argument,
+        seconds_argument,
+        variables_argument,
+    )
     from .artifacts import ensure_built
     from .master import DEFAULT_STEP_SIZE
     from .metrics import check_metrics, result_units
@@ -672,7 +684,16 @@ def sweep(path: Path | str, cases: Any = None, *,
     from .ssp import open_ssp
     from .system import unit_name
 
-    path = Path(path)
+    # Every path absolute first (see orchestrator.api.path_argument), every flag a bool.
+    path = path_argument("path", path)
+    sets = paths_argument("parameter_sets", parameter_sets)
+    metric_paths = paths_argument("metric_files", metric_files)
+    output_dir = path_argument("output_dir", output_dir) if output_dir is not None else None
+    lhs, strict, resume, keep_results, reuse = (
+        flag_argument(name, value) for name, value in (
+            ("lhs", lhs), ("strict", strict), ("resume", resume),
+            ("keep_results", keep_results), ("reuse", reuse)))
+    event_times = seconds_argument("event_times", event_times)
     stop_time = number_argument("stop_time", stop_time)
     step_size = number_argument("step_size", step_size)
     step_timeout = number_argument("step_timeout", step_timeout)
@@ -684,12 +705,11 @@ def sweep(path: Path | str, cases: Any = None, *,
     if keep_results and output_dir is None:
         raise UsageError("--keep-results needs -o DIR (where the time series go)")
     common = _as_overrides(parameters)
-    sets = tuple(Path(p) for p in parameter_sets)
     for ssv in sets:
         if not ssv.is_file():
             raise UsageError(f"--parameter-set {ssv}: no such file")
     chosen = variables_argument(variables)
-    metric_list = _metrics(metrics, metric_files)
+    metric_list = _metrics(metrics, metric_paths)
     if isinstance(distributions, Mapping):
         dist_specs = [f"{n}={d}" for n, d in distributions.items()]
     else:
