@@ -35,6 +35,7 @@ from .errors import (
     SystemCheckError,
     UsageError,
 )
+from .interrupts import DEFAULT_STEP_TIMEOUT, step_timeout_argument
 
 if TYPE_CHECKING:
     from .run import RunSettings
@@ -109,7 +110,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="accept SSD sources (FMUs, .ssv) outside the archive or SSP folder")
     run.add_argument("--step-timeout", type=_float, metavar="S",
                      help="fail the run (exit 1, component named) when one FMI call takes "
-                          "longer than S seconds")
+                          f"longer than S seconds (default {DEFAULT_STEP_TIMEOUT:g}; 0: no "
+                          "limit)")
     run.add_argument("--isolate", action="store_true",
                      help="run the FMUs in a child process: an FMU that crashes the process "
                           "fails the run (exit 1, component named) instead of killing it")
@@ -222,9 +224,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.plot is not None:
         outputs.append(("--plot", args.plot))
     check_outputs(outputs, input_files(args.path, args.parameter_sets))
-    if args.step_timeout is not None and not args.step_timeout > 0:
-        raise UsageError(f"--step-timeout {args.step_timeout!r} must be a positive number "
-                         "of seconds")
+    args.step_timeout = step_timeout_argument(args.step_timeout)
     from .interrupts import guarded
 
     # SIGINT/SIGTERM/SIGHUP end the run between FMI calls (exit 128 + signal).

@@ -45,6 +45,10 @@ from .errors import Interrupted, OrchestratorError, StepTimeoutError
 SIGNALS = tuple(s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None))
                 if s is not None)
 GRACE_SECONDS = 2.0  # after a signal, how long the main thread may take to reach a check
+# One FMI call of a sound FMU lasts milliseconds (a Python FMU's instantiation under a
+# second): a call still running after ten minutes is hung, and a run or sweep case that
+# would otherwise never end fails, naming the call. ``--step-timeout 0`` removes it.
+DEFAULT_STEP_TIMEOUT = 600.0
 QUIET = False  # an --isolate child: the parent prints the error
 ON_TRACK: Any = None  # an --isolate child: tells the parent each temporary folder
 _CALLS = {"do_step": "fmi2DoStep", "get_values": "fmi2Get", "set_values": "fmi2Set",
@@ -215,6 +219,22 @@ class _Watchdog(threading.Thread):
 def _time_reached() -> float | None:
     master = STATE.master
     return master.summary.end_time if master is not None else None
+
+
+def step_timeout_argument(value: float | None) -> float | None:
+    """``--step-timeout`` [s] as the watchdog takes it: :data:`DEFAULT_STEP_TIMEOUT` when
+    not given, None (no limit) for 0; negative or non-finite values are a UsageError."""
+    import math
+
+    from .errors import UsageError
+
+    if value is None:
+        return DEFAULT_STEP_TIMEOUT
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(value) or value < 0:
+        raise UsageError(f"--step-timeout {value!r} must be a number of seconds, at least 0 "
+                         "(0: no limit)")
+    return None if value == 0 else float(value)
 
 
 @contextlib.contextmanager

@@ -16,6 +16,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from .interrupts import DEFAULT_STEP_TIMEOUT
+
 FAILED_SHOWN = 5  # failed cases named on stderr; all are in the table
 
 
@@ -70,7 +72,8 @@ def add_sweep_parser(sub: argparse._SubParsersAction, number: Callable[[str], fl
     run.add_argument("--strict", action="store_true",
                      help="any FMU warning fails the case's verdict")
     run.add_argument("--step-timeout", type=number, metavar="S",
-                     help="fail a case when one of its FMI calls takes longer than S s")
+                     help="fail a case when one of its FMI calls takes longer than S s "
+                          "(default 600; 0: no limit)")
     run.add_argument("--variables", help="comma-separated columns or patterns to keep "
                      "with --keep-results (default: every output)")
     run.add_argument("--keep-results", action="store_true",
@@ -102,7 +105,9 @@ def run_sweep(args: argparse.Namespace) -> int:
                   parameters=list(args.overrides), parameter_sets=args.parameter_sets,
                   stop_time=args.stop_time, step_size=args.step_size,
                   algorithm=args.algorithm, event_times=args.event_times,
-                  strict=args.strict, step_timeout=args.step_timeout,
+                  strict=args.strict,
+                  step_timeout=(DEFAULT_STEP_TIMEOUT if args.step_timeout is None
+                                else args.step_timeout),
                   workers=args.workers, scheduler=args.scheduler, output_dir=args.output,
                   resume=args.resume, keep_results=args.keep_results,
                   variables=args.variables, progress=False if args.quiet else None,

@@ -53,6 +53,7 @@ import numpy as np
 
 from .cases import MAX_CASES, Case, build_cases, case_id, check_cases, value_text
 from .errors import Interrupted, UsageError, one_line
+from .interrupts import DEFAULT_STEP_TIMEOUT, step_timeout_argument
 from .sweep_worker import SweepSpec, SystemPlugin, run_case
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -587,7 +588,7 @@ def sweep(path: Path | str, cases: Any = None, *,
           parameter_sets: Sequence[Path | str] = (),
           stop_time: float | None = None, step_size: float | None = None,
           algorithm: str | None = None, event_times: Sequence[float] = (),
-          strict: bool = False, step_timeout: float | None = None,
+          strict: bool = False, step_timeout: float | None = DEFAULT_STEP_TIMEOUT,
           workers: int | None = None, scheduler: str | None = None,
           output_dir: Path | str | None = None, resume: bool = False,
           keep_results: bool = False, variables: str | Sequence[str] | None = None,
@@ -625,7 +626,9 @@ def sweep(path: Path | str, cases: Any = None, *,
         As for :func:`orchestrator.simulate`, common to every case (a case's own values
         are applied after ``parameters``).
     step_timeout : float, optional
-        Fail a case (its row, not the sweep) when one FMI call takes longer [s].
+        Fail a case (its row, not the sweep) when one FMI call takes longer [s]
+        (default :data:`orchestrator.interrupts.DEFAULT_STEP_TIMEOUT`, 600 s; 0 or None:
+        no limit).
     workers : int, optional
         Processes of the LocalCluster started for the sweep (default: the CPU count,
         at most one per case).
@@ -697,9 +700,8 @@ def sweep(path: Path | str, cases: Any = None, *,
     stop_time = number_argument("stop_time", stop_time)
     step_size = number_argument("step_size", step_size)
     step_timeout = number_argument("step_timeout", step_timeout)
-    if step_timeout is not None and not step_timeout > 0:
-        raise UsageError(f"--step-timeout {step_timeout!r} must be a positive number of "
-                         "seconds")
+    if step_timeout is not None:  # None: no limit, as 0
+        step_timeout = step_timeout_argument(step_timeout)
     if resume and output_dir is None:
         raise UsageError("--resume needs -o DIR (the table of the sweep to continue)")
     if keep_results and output_dir is None:

@@ -146,9 +146,38 @@ def test_a_thread_left_running_by_an_fmu_does_not_keep_orchestrate(system: Path,
     assert outcome.leftovers == []
 
 
-@pytest.mark.parametrize("value", ["0", "-1"])
-def test_step_timeout_must_be_positive(system: Path, tmp_path: Path, value: str) -> None:
+@pytest.mark.parametrize("value", ["-1", "-0.5"])
+def test_step_timeout_must_be_a_number_of_seconds(system: Path, tmp_path: Path,
+                                                  value: str) -> None:
     outcome = run_to_end(system, tmp_path, {}, f"--step-timeout={value}")
     assert outcome.code == 2
     assert outcome.stderr.strip() == (f"orchestrate: error: --step-timeout {float(value)!r} "
-                                      "must be a positive number of seconds")
+                                      "must be a number of seconds, at least 0 (0: no limit)")
+
+
+def test_a_run_has_a_default_step_timeout_and_0_removes_it(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A hung FMU ends a run after DEFAULT_STEP_TIMEOUT even when nobody asked (a run that
+    would otherwise never end); ``--step-timeout 0`` is no limit, a value is kept."""
+    from orchestrator import cli, interrupts
+    from orchestrator.interrupts import DEFAULT_STEP_TIMEOUT, step_timeout_argument
+
+    assert DEFAULT_STEP_TIMEOUT == 600.0
+    assert step_timeout_argument(None) == DEFAULT_STEP_TIMEOUT
+    assert step_timeout_argument(0) is None and step_timeout_argument(0.0) is None
+    assert step_timeout_argument(2) == 2.0 and step_timeout_argument(1e-3) == 1e-3
+    seen: list[float | None] = []
+
+    class Stop(Exception):
+        pass
+
+    def guarded(step_timeout: float | None) -> None:
+        seen.append(step_timeout)
+        raise Stop
+
+    monkeypatch.setattr(interrupts, "guarded", guarded)
+    for options, expected in (([], 600.0), (["--step-timeout", "0"], None),
+                              (["--step-timeout", "2.5"], 2.5)):
+        with pytest.raises(Stop):
+            cli.main(["run", "x.ssp", "-o", "/nonexistent-dir-for-test/r.csv", *options])
+        assert seen[-1] == expected

@@ -87,6 +87,7 @@ def test_every_option_reaches_the_sweep(fake_sweep: dict[str, Any]) -> None:
         "variables": "a.x", "progress": False}
     assert run_sweep(_args()) == 0
     assert fake_sweep["kwargs"]["progress"] is None  # a bar when stderr is a terminal
+    assert fake_sweep["kwargs"]["step_timeout"] == 600.0  # the default, not "no limit"
     assert fake_sweep["kwargs"]["lhs"] is False
 
 

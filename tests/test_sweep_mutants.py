@@ -93,12 +93,12 @@ def test_the_manifest_says_what_the_sweep_was(chain: Path, tmp_path: Path,
     assert record["sweep"]["overrides"] == [["integrator.x0", "0.0"], ["ramp.slope", "1"]]
 
 
-@pytest.mark.parametrize("value", [0, -1.0])
-def test_a_step_timeout_must_be_positive(chain: Path, value: float) -> None:
+@pytest.mark.parametrize("value", [-1.0, -1e-9])
+def test_a_step_timeout_must_not_be_negative(chain: Path, value: float) -> None:
     with pytest.raises(UsageError) as refused:
         orchestrator.sweep(chain, step_timeout=value)
-    assert str(refused.value) == (f"--step-timeout {float(value)!r} must be a positive "
-                                  "number of seconds")
+    assert str(refused.value) == (f"--step-timeout {value!r} must be a number of seconds, "
+                                  "at least 0 (0: no limit)")
 
 
 def _case(index: int = 3) -> Case:
