@@ -14,8 +14,10 @@
     ``fmi2GetBooleanStatus(fmi2Terminated)``. True: the slave asks to
     end the simulation (a model that reached its end), so the run stops there with
     :class:`~orchestrator.errors.TerminationRequest`: every row up to the last
-    communication point is kept, the run is ``terminated`` with the component and its
-    ``fmi2GetRealStatus(fmi2LastSuccessfulTime)``, exit 0. False (or the FMU cannot
+    communication point is kept, and a last row at the component's
+    ``fmi2GetRealStatus(fmi2LastSuccessfulTime)`` when that is later (its outputs read
+    there, the others held); the run is ``terminated`` with the component and that
+    time, exit 0. False (or the FMU cannot
     answer): the step was not completed and this fixed-step master cannot retry a
     shorter one, so the run fails (exit 1) naming the component and its last
     successful time.

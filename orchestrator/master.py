@@ -411,6 +411,7 @@ class Master:
         self.column_names = [f"{c}.{v}" for c, v in columns]
         self._cells = [(slave.read[var_type].values, index)
                        for slave, var_type, index in self._columns]
+        self._last_row: list[Any] | None = None  # the row last handed to the observers
         self._event_sources = [
             (slaves[name], *self._locate(slaves[name], var))
             for name in system.order for var in system.components[name].event_outputs]
@@ -533,7 +534,7 @@ class Master:
         for item, values, index, boolean in self._reducers:
             item.update(t, bool(values[index]) if boolean else values[index])
         if self.observers:
-            row = self._row()
+            row = self._last_row = self._row()
             for observer in self.observers:
                 observer.record(t, row)
         self._check_finite(tick)
@@ -576,18 +577,49 @@ class Master:
                 interrupts.raise_pending(to_seconds(now))
         except TerminationRequest as request:  # FMI 2.0: the master may end the run here
             summary.terminated_by, summary.terminated_at = request.component, request.time
+            try:
+                self._record_termination(now, request)
+            except BaseException as err:
+                self._fail(summary, wall, err)
+                raise
         except BaseException as err:  # observers learn of every failure, Ctrl-C included
-            summary.error = str(err) or type(err).__name__
-            if isinstance(err, Interrupted | KeyboardInterrupt):
-                summary.interrupted_by = interrupts.signal_name(err)
-            self._finish(summary, wall)
-            for observer in self.observers:
-                observer.fail(err, summary)
+            self._fail(summary, wall, err)
             raise
         self._finish(summary, wall)
         for observer in self.observers:
             observer.finish(summary)
         return summary
+
+    def _fail(self, summary: RunSummary, wall: float, err: BaseException) -> None:
+        """Record ``err`` as the run's failure and tell every observer."""
+        summary.error = str(err) or type(err).__name__
+        if isinstance(err, Interrupted | KeyboardInterrupt):
+            summary.interrupted_by = interrupts.signal_name(err)
+        self._finish(summary, wall)
+        for observer in self.observers:
+            observer.fail(err, summary)
+
+    def _record_termination(self, now: int, request: TerminationRequest) -> None:
+        """The last row of a run a component ended: at its fmi2LastSuccessfulTime when
+        that lies after the last communication point ``now`` (as fmpy records a single
+        FMU's end). The terminating component's outputs are read there (FMI 2.0 allows
+        fmi2Get after a discarded step); every other column holds its value of the last
+        communication point, as the master holds every signal between points (their
+        FMUs are at that point or the next, neither at this time)."""
+        slave = self.slaves.get(request.component)
+        if (slave is None or self._last_row is None or not math.isfinite(request.time)
+                or not to_seconds(now) < request.time <= to_seconds(self.stop)):
+            return
+        tick = to_ticks(request.time)
+        if tick <= now:  # closer to the last point than the tick grid resolves
+            return
+        slave.get_values()
+        for (owner, _, _), (values, index), held in zip(self._columns, self._cells,
+                                                        self._last_row, strict=True):
+            if owner is not slave:
+                values[index] = held
+        self.summary.end_time = to_seconds(tick)
+        self._notify_record(tick)
 
     def _finish(self, summary: RunSummary, wall: float) -> None:
         summary.wall_seconds = time.perf_counter() - wall

@@ -88,7 +88,7 @@ def test_a_termination_request_in_an_isolated_run(system: Path, tmp_path: Path) 
     assert outcome.code == 0, outcome.stderr
     assert outcome.record["status"] == "terminated"
     assert (outcome.record["terminated_by"], outcome.record["terminated_at"]) == ("c", 0.5)
-    assert [round(t, 9) for t in row_times(outcome)] == UP_TO_049
+    assert [round(t, 9) for t in row_times(outcome)] == [*UP_TO_049, 0.5]
 
 
 def test_invalid_input_in_an_isolated_run_is_one_line_exit_2(system: Path,

@@ -59,16 +59,25 @@ def test_a_component_asking_to_terminate_ends_the_run_successfully(system: Path)
     assert (summary.terminated_by, summary.terminated_at) == ("c", 0.5)
     assert summary.error is None and summary.verdict == "passed"
     assert summary.verdict_reasons == ["terminated by c at t = 0.5 s"]
-    assert times(recorder) == BEFORE  # every row before the step is kept, both components
+    # every row before the step is kept, both components; then one at c's last
+    # successful time, as fmpy records a single FMU's end: c's own output read there,
+    # the ramp's held at its value of the last communication point
+    assert times(recorder) == [*BEFORE, 0.5]
     ramp, c = recorder.columns.index("ramp.y"), recorder.columns.index("c.y")
     reached = [0.0, 0.1, 0.2, 0.2 + 0.1, 0.4]  # each FMU adds h to its start time
-    assert [(row[ramp], row[c]) for row in recorder.rows] == [(t, t) for t in reached]
-    assert summary.end_time == 0.4 and summary.steps == 4
+    assert [(row[ramp], row[c]) for row in recorder.rows] == [
+        *[(t, t) for t in reached], (0.4, 0.5)]
+    assert summary.end_time == 0.5 and summary.steps == 4
 
 
 def test_the_last_successful_time_is_the_fmus_own(system: Path) -> None:
-    _, summary = run(system, 1, ("c.last", "0.45"))
+    recorder, summary = run(system, 1, ("c.last", "0.45"))
     assert (summary.status, summary.terminated_at) == ("terminated", 0.45)
+    assert times(recorder) == [*BEFORE, 0.45] and recorder.rows[-1][
+        recorder.columns.index("c.y")] == 0.45
+    # a last successful time at the last communication point adds no row
+    recorder, summary = run(system, 1, ("c.last", "0.4"))
+    assert times(recorder) == BEFORE and summary.end_time == 0.4
 
 
 def test_termination_on_the_command_line_exits_0_and_records_it(system: Path,
@@ -79,8 +88,9 @@ def test_termination_on_the_command_line_exits_0_and_records_it(system: Path,
     record = json.loads(out.with_suffix(".run.json").read_text())
     assert record["status"] == "terminated" and record["verdict"] == "passed"
     assert (record["terminated_by"], record["terminated_at"]) == ("c", 0.5)
-    assert record["end_time"] == 0.4 and record["error"] is None
-    assert len(out.read_text().splitlines()) == 1 + len(BEFORE)
+    assert record["end_time"] == 0.5 and record["error"] is None
+    lines = out.read_text().splitlines()
+    assert len(lines) == 1 + len(BEFORE) + 1 and lines[-1].startswith("0.5,")
 
 
 def test_a_discard_without_termination_fails_with_the_rows_kept(system: Path,
@@ -144,5 +154,5 @@ def test_termination_keeps_exactly_the_points_before_the_terminating_step(
     points = [round(k * step, 9) for k in range(int(round(1 / step)) + 1)]
     expected = [t for t in points if round(t + step, 9) < at_time - 1e-12]
     expected = points[:len(expected) + 1]  # the terminating step starts at the last one
-    assert times(recorder) == expected
+    assert times(recorder) == [*expected, at_time]  # and a row at its last successful time
     assert summary.status == "terminated" and summary.terminated_at == at_time
