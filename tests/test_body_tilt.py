@@ -439,7 +439,11 @@ def slave(slave_modules):
 
 
 def test_direct_outputs_follow_the_inputs_before_any_step(slave):
+    """In initialization mode (FMI 2.0 allows fmi2Get from there on) the outputs that
+    depend on the inputs directly follow them."""
     vr = {var.name: ref for ref, var in slave.vars.items()}
+    slave.setup_experiment(0.0, None, None)
+    slave.enter_initialization_mode()
 
     def get(name):
         return slave.get_real([vr[name]])[0]
@@ -468,10 +472,11 @@ def test_direct_outputs_are_computed_once_per_pose(slave, monkeypatch):
     monkeypatch.setattr(module, "gravity_loads", counted)
     vr = {var.name: ref for ref, var in slave.vars.items()}
     refs = [vr[name] for name in DIRECT]
-    slave.get_real(refs)
-    slave.get_real(refs)
-    assert len(calls) == 14  # before initialization: parameters may still change
     slave.setup_experiment(0.0, None, None)
+    slave.enter_initialization_mode()
+    slave.get_real(refs)
+    slave.get_real(refs)
+    assert len(calls) == 14  # in initialization mode: parameters may still change
     slave.exit_initialization_mode()
     calls.clear()
     first = slave.get_real(refs)

@@ -308,6 +308,7 @@ def test_the_slave_publishes_the_rates_of_its_inputs(slave_modules) -> None:
     vr = {var.name: ref for ref, var in slave.vars.items()}
     names = ["tau_load_rate.rotation", "tau_load_rate.stretch"]
     slave.setup_experiment(0.0, None, None)
+    slave.enter_initialization_mode()
     slave.exit_initialization_mode()
     assert slave.get_real([vr[n] for n in names]) == [0.0, 0.0]  # at rest
     params = BodyParameters()
@@ -531,6 +532,7 @@ def test_body_outputs_after_a_step_with_jerks_use_the_continued_motion(slave_mod
     slave = BodyTilt(instance_name="predict", resources=None)
     vr = {var.name: ref for ref, var in slave.vars.items()}
     slave.setup_experiment(0.0, None, None)
+    slave.enter_initialization_mode()
     slave.exit_initialization_mode()
     motion = {"rotation": (0.3, 0.8, -0.5, 2.0), "stretch": (0.4, 0.05, 0.1, -0.3),
               "lateral": (0.05, 0.02, 0.01, 0.4)}
@@ -569,6 +571,7 @@ def test_drive_acceleration_after_a_step_with_load_rates_uses_the_continued_load
     vr = {var.name: ref for ref, var in slave.vars.items()}
     slave.setup_experiment(0.0, None, None)
     slave.set_real([vr["tau_load"]], [2.0])
+    slave.enter_initialization_mode()
     slave.exit_initialization_mode()
     assert slave.do_step(0.0, 0.01)
     held = slave.get_real([vr["qdd"], vr["qddd"]])

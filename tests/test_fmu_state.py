@@ -252,6 +252,7 @@ def _body(slave_modules: None):
 
     slave = BodyTilt(instance_name="test", resources=None)
     slave.setup_experiment(0.0, None, None)
+    slave.enter_initialization_mode()
     slave.exit_initialization_mode()
     return slave
 

@@ -600,6 +600,7 @@ def test_the_slave_snaps_the_reference_origin_too(slave_modules: None) -> None:
     def run_slave(instants: list[float]) -> list[tuple[float, float, float]]:
         slave = JointMotorRevolute(instance_name="host-time", resources=None)
         slave.setup_experiment(0.0, None, None)
+        slave.enter_initialization_mode()
         slave.exit_initialization_mode()
         out = []
         for k, t in enumerate(instants):

@@ -119,6 +119,7 @@ NOT_STATE = frozenset({
     "vars", "log_queue", "instance_name", "resources", "visible", "guid", "author",
     "license", "version", "copyright", "modelName", "description", "default_experiment",
     "_meta", "_summary", "_state_identity", "_real_getters", "_real_setters",
+    "_entered_initialization",
 })
 
 _CAUSALITY = {
@@ -229,6 +230,10 @@ class ParameterError(ValueError):
 
 class FmuStateError(ValueError):
     """An FMU state that cannot be taken, serialized or restored."""
+
+
+class FmiOrderError(RuntimeError):
+    """An FMI call in a state of the FMU in which FMI 2.0 does not allow it."""
 
 
 class _SlaveReference:
@@ -387,6 +392,9 @@ class Arm2Slave(Fmi2Slave):
         self._real_getters: dict[int, Callable[[], Any]] = {}
         self._real_setters: dict[int, Callable[[Any], None]] = {}
         self.failed = False
+        # False until fmi2EnterInitializationMode: FMI 2.0 allows no fmi2Get before it
+        # (state "instantiated"), and the values would be those of no computed state.
+        self._entered_initialization = False
 
     # -- declaration -----------------------------------------------------------------
     def declare(
@@ -470,11 +478,23 @@ class Arm2Slave(Fmi2Slave):
                                  f"{SUMMARY_REDUCTIONS}")
             self._summary[name] = (summary, summary_label or name)
 
-    # -- Real values (pythonfmu's C wrapper calls these once per fmi2Get/SetReal) -------
+    # -- values (pythonfmu's C wrapper calls these once per fmi2Get/Set<Type>) ----------
+    def _refuse_get(self, call: str) -> None:
+        """An fmi2Get before fmi2EnterInitializationMode: logged as an error naming the
+        call and refused. pythonfmu 0.7.0 reports any exception of a Python callback as
+        fmi2Fatal (FMI 2.0 would allow fmi2Error): the instance is pinned for that."""
+        self.log(f"{call} before fmi2EnterInitializationMode: FMI 2.0 allows no value to "
+                 "be read in the state 'instantiated' (a host's calling order is wrong); "
+                 "refused", Fmi2Status.error)
+        _pin_before_fatal(self)
+        raise FmiOrderError(f"{self.instance_name}: {call} before initialization")
+
     def get_real(self, vrs: list[int]) -> list[float]:
         """Values of the Real variables ``vrs``: pythonfmu's lookup without its per-value
         type test (a 10-ms arm2 step makes 60 such calls); a reference that is not a
         Real variable's gets pythonfmu's own error."""
+        if not self._entered_initialization:
+            self._refuse_get("fmi2GetReal")
         getters = self._real_getters
         try:
             return [float(getters[vr]()) for vr in vrs]
@@ -482,6 +502,21 @@ class Arm2Slave(Fmi2Slave):
             if all(vr in getters for vr in vrs):
                 raise  # from a getter, not from the lookup
             return super().get_real(vrs)
+
+    def get_integer(self, vrs: list[int]) -> list[int]:
+        if not self._entered_initialization:
+            self._refuse_get("fmi2GetInteger")
+        return super().get_integer(vrs)
+
+    def get_boolean(self, vrs: list[int]) -> list[bool]:
+        if not self._entered_initialization:
+            self._refuse_get("fmi2GetBoolean")
+        return super().get_boolean(vrs)
+
+    def get_string(self, vrs: list[int]) -> list[str]:
+        if not self._entered_initialization:
+            self._refuse_get("fmi2GetString")
+        return super().get_string(vrs)
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         """Set the Real variables ``vrs`` (as :meth:`get_real`; a parameter or input
@@ -501,6 +536,10 @@ class Arm2Slave(Fmi2Slave):
 
     def initialize(self) -> None:
         """Compute the initial state and outputs from the (checked) parameters."""
+
+    @_guarded
+    def enter_initialization_mode(self) -> None:
+        self._entered_initialization = True
 
     @_guarded
     def exit_initialization_mode(self) -> None:
@@ -631,7 +670,13 @@ class Arm2Slave(Fmi2Slave):
         # The state functions above save every internal variable: declare them.
         options: dict[str, Any] = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
         options.update(model_options or {})
-        root = super().to_xml(options)
+        # The description's start values are read through get_real & co. at build time,
+        # not through an FMI call: the order rule of the FMI state machine is not theirs.
+        entered, self._entered_initialization = self._entered_initialization, True
+        try:
+            root = super().to_xml(options)
+        finally:
+            self._entered_initialization = entered
         # Reproducible builds: the builder stamps the GUID from the sources.
         for key in ("generationDateAndTime",):
             root.attrib.pop(key, None)
