@@ -102,3 +102,21 @@ def test_the_planner_string_getter_refuses_too(slave_modules: None) -> None:
     slave.setup_experiment(0.0, None, None)
     slave.enter_initialization_mode()
     assert isinstance(slave.get_string([text])[0], str)
+
+
+def test_an_override_of_enter_initialization_mode_need_not_call_the_base(
+        slave_modules: None) -> None:
+    """The test FMUs (CoHazard) override it without super(): the state still changes."""
+    from JointMotorRevolute import JointMotorRevolute
+
+    entered: list[bool] = []
+
+    class Overriding(JointMotorRevolute):
+        def enter_initialization_mode(self) -> None:
+            entered.append(True)
+
+    slave = Overriding(instance_name="override", resources=None)
+    real = next(vr for vr, var in slave.vars.items() if type(var).__name__ == "Real")
+    slave.setup_experiment(0.0, None, None)
+    slave.enter_initialization_mode()
+    assert entered == [True] and len(slave.get_real([real])) == 1

@@ -204,6 +204,21 @@ def _guarded(method: Callable[..., Any]) -> Callable[..., Any]:
     return call
 
 
+def _entering(method: Callable[..., Any]) -> Callable[..., Any]:
+    """Wrap a subclass's ``enter_initialization_mode`` so that the FMU leaves the state
+    "instantiated" whatever the override does (it need not call the base method)."""
+    if getattr(method, "_arm2_entering", False):
+        return method
+
+    @functools.wraps(method)
+    def enter(self: Any, *args: Any, **kwargs: Any) -> Any:
+        self._entered_initialization = True
+        return method(self, *args, **kwargs)
+
+    enter._arm2_entering = True  # type: ignore[attr-defined]
+    return enter
+
+
 def _checked_step(do_step: Callable[..., bool]) -> Callable[..., bool]:
     """Refuse a communication step that FMI 2.0 does not allow (a step size that is not
     positive and finite, a non-finite time): log an error and fail the step before the
@@ -376,6 +391,9 @@ class Arm2Slave(Fmi2Slave):
         _pin_module_namespace(cls)
         if "do_step" in cls.__dict__:
             cls.do_step = _checked_step(cls.__dict__["do_step"])  # type: ignore[method-assign]
+        if "enter_initialization_mode" in cls.__dict__:
+            cls.enter_initialization_mode = _entering(  # type: ignore[method-assign]
+                cls.__dict__["enter_initialization_mode"])
         for name in _GUARDED:
             if name in cls.__dict__:
                 setattr(cls, name, _guarded(cls.__dict__[name]))
