@@ -3,6 +3,7 @@ metric file that names the wrong file is refused in one line, not materialised."
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -126,3 +127,77 @@ def test_the_command_refuses_in_one_line_before_running(options: list[str],
     assert err.count("\n") == 0 and err.startswith("orchestrate: error: ")
     assert "more than" in err or "larger than" in err
     assert not out.exists()  # nothing was started
+
+
+# -- the sources as build_cases combines them (each source's own limit and message) ---
+
+def test_each_source_is_refused_with_its_own_message(tmp_path: Path) -> None:
+    rows = tmp_path / "rows.csv"
+    rows.write_text("a.x\n1\n2\n3\n")
+    with pytest.raises(UsageError, match=rf"^--cases {re.escape(str(rows))} \(at line 4\): "
+                                         "3 cases, more than the 2"):
+        build_cases(cases_file=rows, max_cases=2)
+    with pytest.raises(UsageError, match=r"^--grid a\.x: 3 cases, more than the 2"):
+        build_cases(grid=["a.x=0:1:3"], max_cases=2)
+    with pytest.raises(UsageError, match=r"^--grid \(3 values\): 3 cases, more than the 2"):
+        build_cases(grid=["a.x=1,2,3"], max_cases=2)
+    with pytest.raises(UsageError, match=r"^--sample 3: 3 cases, more than the 2"):
+        build_cases(sample_count=3, distributions=[U], max_cases=2)
+    assert [c.overrides for c in build_cases(grid=["a.x=1"], max_cases=1)] == [
+        (("a.x", "1"),)]  # the smallest limit
+
+
+def test_case_rows_the_seed_and_the_latin_hypercube_reach_the_sources() -> None:
+    rows = [("cases[0]", {"a.x": "1"}), ("cases[1]", {"a.x": "2"})]
+    assert [c.overrides for c in build_cases(case_rows=rows)] == [(("a.x", "1"),),
+                                                                  (("a.x", "2"),)]
+    dist = [cases.parse_distribution(U)]
+    drawn = [dict(c.overrides) for c in build_cases(sample_count=4, distributions=[U],
+                                                    lhs=True)]
+    assert drawn == sample(4, dist, 0, lhs=True) != sample(4, dist, 0, lhs=False)
+    assert sample(4, dist) == sample(4, dist, 0)  # seed 0 by default
+    assert [dict(c.overrides) for c in build_cases(sample_count=4, distributions=[U])] == \
+        sample(4, dist, 0)
+
+
+def test_a_two_point_range_and_an_equals_sign_in_a_value() -> None:
+    assert parse_grid("a.b=0:1:2") == ("a.b", ["0.0", "1.0"])
+    assert parse_grid("a.b=x=y,z") == ("a.b", ["x=y", "z"])
+
+
+def test_unreadable_case_and_metric_files_are_one_line(tmp_path: Path) -> None:
+    with pytest.raises(UsageError, match=rf"^--cases {re.escape(str(tmp_path))}: cannot be "
+                                         r"read: \[Errno 21\] Is a directory"):
+        read_cases(tmp_path)
+    with pytest.raises(UsageError, match=rf"^{re.escape(str(tmp_path))}: cannot read the "
+                                         r"metric file: \[Errno 21\] Is a directory"):
+        read_metric_file(tmp_path)
+    long = tmp_path / "long.csv"
+    long.write_text("a.x\n" + "1" * 200_000 + "\n")
+    with pytest.raises(UsageError, match=rf"^{re.escape(str(long))}:2: field larger than "
+                                         r"field limit \(131072\)$"):
+        read_cases(long)
+    empty = tmp_path / "empty.csv"
+    empty.write_text("\n\n")
+    with pytest.raises(UsageError) as caught:
+        read_cases(empty)
+    assert str(caught.value) == (f"--cases {empty}: empty file (expected a header of "
+                                 "INSTANCE.VARIABLE names)")
+    with pytest.raises(UsageError) as caught:
+        sample(2, [])
+    assert str(caught.value) == ("--sample needs a distribution per sampled variable "
+                                 "(--dist INSTANCE.VAR=uniform(a,b), ...)")
+    with pytest.raises(UsageError, match="^--dist a.b: the variable is given twice$"):
+        sample(2, [cases.parse_distribution("c.d=uniform(0,1)"),
+                   cases.parse_distribution("a.b=uniform(0,1)"),
+                   cases.parse_distribution("a.b=uniform(0,2)")])
+
+
+def test_the_size_refusal_in_full(tmp_path: Path) -> None:
+    big = tmp_path / "big.txt"
+    big.write_bytes(b"x" * 11)
+    with pytest.raises(ValueError) as caught:
+        read_text_within(big, 10, "the file")
+    assert str(caught.value) == ("the file: larger than 10 bytes, the most such a file may "
+                                 "hold (is it the right file?)")
+    assert read_text_within(big, 11, "the file") == "x" * 11
