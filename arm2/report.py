@@ -26,7 +26,6 @@ from __future__ import annotations
 import contextlib
 import math
 import shutil
-import tempfile
 import zipfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -168,7 +167,9 @@ def _parameter_folder(ssp_path: Path) -> Iterator[Path]:
     if ssp_path.suffix.lower() == ".ssd":
         yield ssp_path.parent / "parameters"
         return
-    tmp = Path(tempfile.mkdtemp(prefix="arm2_report_"))
+    from orchestrator.archive import private_tempdir
+
+    tmp = private_tempdir("orchestrate_report_")  # marked: reaped if this process crashes
     try:
         with zipfile.ZipFile(ssp_path) as archive:
             for member in archive.namelist():

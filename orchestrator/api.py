@@ -19,7 +19,6 @@ import contextlib
 import dataclasses
 import json
 import math
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import OrchestratorError, SimulationError, UsageError
+from .scratch import temporary_folder
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas
@@ -372,7 +372,7 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
                            ("run record", RunRecordWriter.for_results(output_path).path)],
                           input_files(path, settings.parameter_sets))
             stack.enter_context(OutputLock(output_path))
-        tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="orchestrate_api_"))
+        tmp = stack.enter_context(temporary_folder("orchestrate_api_"))  # marked, reaped
         if output_path is not None:
             writer = RunRecordWriter.for_results(output_path)
             observers: list[Any] = [CsvWriter(output_path), writer, recorder]

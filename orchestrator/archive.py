@@ -17,7 +17,10 @@ naming the archive and the member:
 
 Temporary folders are made under a base whose path is plain ASCII
 (:func:`private_tempdir`): FMUs get their resource folder as a ``file:`` URI, and some
-FMU runtimes (pythonfmu 0.7.0) decode a percent-encoded URI wrongly and crash.
+FMU runtimes (pythonfmu 0.7.0) decode a percent-encoded URI wrongly and crash. Each
+holds a marker naming its owner process, so that one a crash left behind is reaped by a
+later process (:mod:`orchestrator.scratch`); archives are unpacked into subfolders of
+it, so no member can replace the marker.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ import zlib
 from collections.abc import Iterable, Iterator
 from pathlib import Path, PurePosixPath
 
+from . import scratch
 from .errors import SspFormatError
 
 MAX_MEMBERS = 10_000
@@ -53,18 +57,25 @@ def is_plain_path(path: str | Path) -> bool:
 
 
 def private_tempdir(prefix: str) -> Path:
-    """A new private temporary folder whose path is plain ASCII (:func:`is_plain_path`).
+    """A new private temporary folder whose path is plain ASCII (:func:`is_plain_path`),
+    marked with its owner (:func:`orchestrator.scratch.mark`); the caller removes it.
 
     The first of ``$TMPDIR`` (:func:`tempfile.gettempdir`), ``/tmp``, ``/var/tmp``,
     ``/dev/shm`` and the current folder that is plain and writable is used; if none
-    is, the usual temporary folder.
+    is, the usual temporary folder. Folders of processes that ended without removing
+    theirs are reaped first (:func:`orchestrator.scratch.reap_at_start`).
     """
+    scratch.reap_at_start()
     for base in _plain_bases():
         try:
-            return Path(tempfile.mkdtemp(prefix=prefix, dir=base))
+            folder = Path(tempfile.mkdtemp(prefix=prefix, dir=base))
         except OSError:
             continue
-    return Path(tempfile.mkdtemp(prefix=prefix))
+        scratch.mark(folder)
+        return folder
+    folder = Path(tempfile.mkdtemp(prefix=prefix))
+    scratch.mark(folder)
+    return folder
 
 
 def private_tempfile(prefix: str, suffix: str) -> Path:

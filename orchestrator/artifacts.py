@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import tempfile
 import zipfile
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
@@ -36,6 +35,7 @@ from typing import Any
 
 from .errors import SspFormatError, UsageError
 from .outputs import OutputLock
+from .scratch import temporary_folder
 
 MANIFEST_ENTRY = "resources/build-manifest.json"
 MANIFEST_FORMAT = 1
@@ -152,7 +152,7 @@ def build_archive(product: Product, archive: Path | None = None) -> Path:
     ``archive`` (default: the product's). Not locked: see :func:`build_product`."""
     archive = Path(product.archive if archive is None else archive)
     manifest = source_manifest(product)
-    with tempfile.TemporaryDirectory(prefix=f"{product.name}_fmus_") as tmp:
+    with temporary_folder(f"orchestrate_{product.name}_fmus_") as tmp:  # reaped after a crash
         fmus = {path.name: path.read_bytes() for path in build_fmus(product, Path(tmp))}
     entries = [(name, path.read_bytes()) for name, path in _source_files(product.sources)]
     entries += [(f"resources/{name}", data) for name, data in fmus.items()]

@@ -36,6 +36,7 @@ from .errors import (
     UsageError,
 )
 from .interrupts import DEFAULT_STEP_TIMEOUT, step_timeout_argument
+from .scratch import reap_at_start
 
 if TYPE_CHECKING:
     from .run import RunSettings
@@ -396,6 +397,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     handlers = {"run": _cmd_run, "validate": _cmd_validate, "build": _cmd_build,
                 "compare": _cmd_compare, "sweep": _cmd_sweep}
     try:
+        reap_at_start()  # folders left by orchestrate processes that ended (scratch.py)
         code = handlers.get(args.command, _cmd_plugin)(args)
     except Interrupted as err:
         print(f"orchestrate: {err}", file=sys.stderr)

@@ -582,8 +582,9 @@ def open_ssp(path: Path | str, allow_outside_sources: bool = False
         raise SspFormatError(f"{path}: neither an SSP (zip) archive nor an .ssd file")
     tmp = private_tempdir("orchestrate_")
     try:
-        ssd = extract_ssp(path, tmp)
-        with _reading(_Package(tmp, allow_outside_sources, path)):
+        root = tmp / "ssp"  # the members only: the folder's owner marker stays beside them
+        ssd = extract_ssp(path, root)
+        with _reading(_Package(root, allow_outside_sources, path)):
             yield _read_checked(ssd)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -60,7 +60,12 @@ class SystemPlugin(WorkerPlugin):
         self.data = data
 
     def setup(self, worker: Any) -> None:
-        pass  # the bytes came with the plugin; unpacked on the first case that needs them
+        # The bytes came with the plugin; unpacked on the first case that needs them. A
+        # worker that replaces one killed mid-case removes the folders it left (and any
+        # other orchestrate process's whose owner ended), before it makes its own.
+        from .scratch import reap_at_start
+
+        reap_at_start()
 
     def teardown(self, worker: Any) -> None:
         release_kept(self.digest)

@@ -54,6 +54,7 @@ import numpy as np
 from .cases import MAX_CASES, Case, build_cases, case_id, check_cases, value_text
 from .errors import Interrupted, UsageError, one_line
 from .interrupts import DEFAULT_STEP_TIMEOUT, step_timeout_argument
+from .scratch import dask_scratch
 from .sweep_worker import SweepSpec, SystemPlugin, run_case
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -849,6 +850,7 @@ def _execute(todo: Sequence[tuple[Case, str]], data: bytes, spec: SweepSpec, tab
     stack.callback(bar.close)
     stack.callback(table.write, True)  # runs before the cluster closes: rows kept first
     stop = stack.enter_context(_signals())
+    stack.enter_context(dask_scratch(scheduler is None))  # removed after the cluster closes
     client = stack.enter_context(_client(workers, scheduler, len(todo)))
     stack.callback(table.write, True)
     plugin = SystemPlugin(spec.plugin, spec.digest, data)

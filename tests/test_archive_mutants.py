@@ -4,6 +4,7 @@ are built in memory or in ``tmp_path``; no FMU is built."""
 
 from __future__ import annotations
 
+import shutil
 import zipfile
 from pathlib import Path
 
@@ -276,7 +277,7 @@ def test_private_tempdir_falls_back_when_no_base_is_usable(monkeypatch) -> None:
     try:
         assert made.is_dir() and made.name.startswith("t_")
     finally:
-        made.rmdir()
+        shutil.rmtree(made)  # it holds its owner marker
 
 
 def test_private_tempdir_skips_a_base_it_cannot_use(tmp_path: Path, monkeypatch) -> None:
@@ -295,7 +296,7 @@ def test_private_tempdir_skips_a_base_it_cannot_use(tmp_path: Path, monkeypatch)
     monkeypatch.setattr(archive.tempfile, "mkdtemp", refuse_first)
     made = archive.private_tempdir("t_")
     assert made.parent == Path("/tmp") and made.name.startswith("t_")
-    made.rmdir()
+    shutil.rmtree(made)
 
 
 def test_each_reader_names_the_kind_of_archive(tmp_path: Path, monkeypatch) -> None:

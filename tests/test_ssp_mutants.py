@@ -483,9 +483,14 @@ def test_open_ssp_refuses_what_it_cannot_read(tmp_path: Path) -> None:
     assert str(caught.value) == f"{text}: neither an SSP (zip) archive nor an .ssd file"
 
 
-def test_open_ssp_reads_a_folder_an_ssd_and_an_archive(tmp_path: Path) -> None:
+def test_open_ssp_reads_a_folder_an_ssd_and_an_archive(tmp_path: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
     import tempfile
 
+    # A private temporary folder: what another process left in /tmp (and this process
+    # may reap meanwhile, orchestrator.scratch) is not counted.
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
     folder = tmp_path / "sys"
     ssd = _ssd(folder, elements=_component())
     (folder / "resources").mkdir()

@@ -133,7 +133,8 @@ def test_a_case_on_instances_kept_from_the_previous_case(packed: tuple[str, byte
     assert values[("gain", "k")]["value"] == 1.0
     assert values[("gain", "k")]["origin"] == "--set gain.k=1"
     assert [c["name"] for c in record["columns"]] == ["integrator.x"]
-    assert sorted(p.name for p in kept.folder.iterdir()) == ["fmus", "ssp"]  # record gone
+    assert sorted(p.name for p in kept.folder.iterdir()) == [  # record gone
+        ".orchestrate-owner", "fmus", "ssp"]  # the folder's owner marker (scratch.py)
     assert _extracted(kept) == {"CoRamp.fmu": "1_CoRamp", "CoGain.fmu": "2_CoGain",
                                 "CoIntegrator.fmu": "3_CoIntegrator"}
 
