@@ -69,10 +69,40 @@ class _Parser(argparse.ArgumentParser):
                      f"(see '{self.prog} --help')\n")
 
 
+def version_text() -> str:
+    """``orchestrate --version``: this package's version and those a run record states
+    (fmpy, pythonfmu, Python), read from the installed metadata without importing."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    def of(name: str) -> str:
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return "not installed"
+
+    return (f"orchestrate {of('arm2-cosim')} (fmpy {of('fmpy')}, pythonfmu "
+            f"{of('pythonfmu')}, Python {platform.python_version()})")
+
+
+class _Version(argparse.Action):
+    """``--version``: the text is worked out only when asked for."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS,
+                 default: str = argparse.SUPPRESS, help: str | None = None) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=default, help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: object, option_string: str | None = None) -> None:
+        parser.exit(0, version_text() + "\n")
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="orchestrate",
         description="Co-simulate SSP 1.0 systems of FMI 2.0 co-simulation FMUs.")
+    parser.add_argument("--version", action=_Version,
+                        help="show the versions of orchestrate, fmpy, pythonfmu and Python")
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run an SSP system (default command)")
