@@ -94,7 +94,8 @@ class _Version(argparse.Action):
 
     def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
                  values: object, option_string: str | None = None) -> None:
-        parser.exit(0, version_text() + "\n")
+        print(version_text())  # on stdout, as argparse's own version action
+        parser.exit(0)
 
 
 def _parser() -> argparse.ArgumentParser:
