@@ -237,6 +237,13 @@ def check_outputs(outputs: Sequence[tuple[str, Path]], inputs: Iterable[Path]) -
     for index, (label, output) in enumerate(outputs):
         if Path(output).is_dir():
             raise UsageError(f"{label} {output}: is a folder; give a file name")
+        name = Path(output).name
+        if label != "run record" and name.lower().endswith(".run.json"):
+            # another run's record has that name: `-o x.csv` writes x.run.json
+            stem = name[:-len(".run.json")] or "results"
+            raise UsageError(f"{label} {output}: is the name of a run record (*.run.json), "
+                             f"which another run would overwrite or has written; give "
+                             f"another name, e.g. {stem}.csv")
         for source in inputs:
             if _same_file(output, source):
                 raise UsageError(f"{label} {output}: is an input of the run ({source}); "
