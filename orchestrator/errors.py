@@ -28,10 +28,21 @@ built-ins can still catch them.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 
 def one_line(text: object) -> str:
     """Collapse any whitespace run (newlines from parsers, FMU logs) to one space."""
     return " ".join(str(text).split())
+
+
+def did_you_mean(name: str, choices: Iterable[str], prefix: str = "") -> str:
+    """`` (did you mean 'X'?)`` for the choice closest to a mistyped ``name`` (shown
+    after ``prefix``), or ``""`` when none is close (difflib's ratio of at least 0.6)."""
+    import difflib
+
+    close = difflib.get_close_matches(name, list(choices), n=1)
+    return f" (did you mean '{prefix}{close[0]}'?)" if close else ""
 
 
 class OrchestratorError(Exception):

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import difflib
 import math
 import re
 from collections.abc import Collection, Iterator, Mapping, Sequence
@@ -32,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import UsageError, one_line
+from .errors import UsageError, did_you_mean, one_line
 from .values import read_text_within
 
 __all__ = [
@@ -801,8 +800,7 @@ def check_metrics(metrics: Sequence[Metric], available_columns: Mapping[str, str
     for metric in metrics:
         for column in sorted(metric.columns()):
             if column not in available_columns:
-                close = difflib.get_close_matches(column, list(available_columns), n=1)
-                hint = f" (did you mean '{close[0]}'?)" if close else ""
+                hint = did_you_mean(column, available_columns)
                 raise metric._fail(f"unknown column '{column}'{hint}")
             if column in text_columns:
                 raise metric._fail(f"column '{column}' holds text (an FMI String output); "

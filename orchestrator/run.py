@@ -21,7 +21,14 @@ from pathlib import Path
 from . import interrupts
 from .archive import extract_fmu, private_tempdir
 from .diagnostics import SummaryValue, summary_specs
-from .errors import InitializationError, InputError, OrchestratorError, SystemCheckError, UsageError
+from .errors import (
+    InitializationError,
+    InputError,
+    OrchestratorError,
+    SystemCheckError,
+    UsageError,
+    did_you_mean,
+)
 from .master import (
     DEFAULT_STEP_SIZE,
     POLICIES,
@@ -174,7 +181,12 @@ def result_columns(system: System, variables: Sequence[str] | None) -> list[tupl
             continue
         split = split_instance_name(name, system.components)
         if split is None or split[1] not in system.components[split[0]].variables:
-            raise UsageError(f"--variables: '{name}' is not INSTANCE.VARIABLE of this system")
+            known = split is not None
+            hint = (did_you_mean(split[1], [v for c, v in outputs if c == split[0]],
+                                 f"{split[0]}.") if known
+                    else did_you_mean(name, [f"{c}.{v}" for c, v in outputs]))
+            raise UsageError(f"--variables: '{name}' is not INSTANCE.VARIABLE of this "
+                             f"system{hint}")
         owner = split[0]
         var = system.components[owner].variables[split[1]]
         if (owner, var.name) not in chosen:

@@ -29,7 +29,7 @@ import fmpy
 from fmpy.model_description import ModelDescription, ModelVariable
 
 from .archive import read_fmu_description
-from .errors import SystemCheckError
+from .errors import SystemCheckError, did_you_mean
 from .ssp import ParameterBindingDecl, ParameterValue, SystemDescription
 from .units import Unit, definition_problem, from_fmpy
 from .values import parse_decimal
@@ -465,6 +465,15 @@ def bind_values(system_desc: SystemDescription, components: dict[str, Component]
     return checked
 
 
+def _settable_names(components: dict[str, Component]) -> list[str]:
+    """``INSTANCE.VAR`` of every variable a value may be given to (the suggestions for a
+    mistyped name)."""
+    return [f"{name}.{var.name}" for name, comp in components.items()
+            for var in comp.variables.values()
+            if var.causality in SETTABLE_CAUSALITIES
+            or (var.initial in ("exact", "approx") and var.variability != "constant")]
+
+
 def _resolve_name(scope: str | None, value: ParameterValue, components: dict[str, Component],
                   declared: Iterable[str], problems: list[str]
                   ) -> tuple[Component, ModelVariable] | None:
@@ -474,7 +483,9 @@ def _resolve_name(scope: str | None, value: ParameterValue, components: dict[str
     else:
         split = split_instance_name(value.name, declared)
         if split is None:
-            problems.append(f"{value.origin}: '{value.name}' names no component of the system")
+            hint = did_you_mean(value.name, _settable_names(components))
+            problems.append(f"{value.origin}: '{value.name}' names no component of the "
+                            f"system{hint}")
             return None
         owner, name = split
         if owner not in components:
@@ -482,7 +493,11 @@ def _resolve_name(scope: str | None, value: ParameterValue, components: dict[str
         comp = components[owner]
     var = comp.variables.get(name)
     if var is None:
-        problems.append(f"{value.origin}: component '{comp.name}' has no variable '{name}'")
+        # the variable's name alone: a shared "INSTANCE." would make any name look close
+        hint = did_you_mean(name, [n.split(".", 1)[1] for n in
+                                   _settable_names({comp.name: comp})], f"{comp.name}.")
+        problems.append(f"{value.origin}: component '{comp.name}' has no variable "
+                        f"'{name}'{hint}")
         return None
     settable = (var.causality in SETTABLE_CAUSALITIES
                 or (var.initial in ("exact", "approx") and var.variability != "constant"))

@@ -44,3 +44,33 @@ def test_the_command_refuses_it_before_running(tmp_path, capsys) -> None:
     assert cli.main(["run", "no-such.ssp", "-o", str(target)]) == 2
     assert "is the name of a run record" in capsys.readouterr().err
     assert target.read_text() == '{"previous": "record"}'  # kept
+
+
+def test_did_you_mean_names_the_closest_choice_only_when_close() -> None:
+    from orchestrator.errors import did_you_mean
+
+    assert did_you_mean("rotaton.U_max", ["rotation.U_max", "stretch.U_max"]) == \
+        " (did you mean 'rotation.U_max'?)"
+    assert did_you_mean("zzz", ["rotation.U_max"]) == ""
+    assert did_you_mean("a", []) == ""
+    assert did_you_mean("U_mx", ["U_max", "P"], "lateral.") == " (did you mean 'lateral.U_max'?)"
+
+
+@pytest.mark.integration
+def test_every_mistyped_name_gets_a_suggestion(arm2_ssp, capsys, tmp_path) -> None:
+    code = cli.main(["validate", str(arm2_ssp), "--no-initialize", "--set",
+                     "rotaton.U_max=3", "--set", "lateral.U_mx=1", "--set", "rotation.PP=2",
+                     "--set", "body.xyzzy=1"])
+    captured = capsys.readouterr()
+    lines = (captured.err + captured.out).splitlines()
+    assert code == 2
+    assert lines[0].endswith("--set rotaton.U_max=3: 'rotaton.U_max' names no component of "
+                             "the system (did you mean 'rotation.U_max'?)")
+    assert lines[1].endswith("component 'lateral' has no variable 'U_mx' (did you mean "
+                             "'lateral.U_max'?)")
+    assert lines[2].endswith("(did you mean 'rotation.P'?)")
+    assert lines[3].endswith("component 'body' has no variable 'xyzzy'")  # nothing close
+    assert cli.main(["run", str(arm2_ssp), "--variables", "body.tlt",
+                     "-o", str(tmp_path / "r.csv")]) == 2
+    assert capsys.readouterr().err.strip().endswith(
+        "'body.tlt' is not INSTANCE.VARIABLE of this system (did you mean 'body.tilt'?)")
