@@ -98,9 +98,19 @@ class _Version(argparse.Action):
         parser.exit(0)
 
 
+class _WholeOptions(argparse.HelpFormatter):
+    """Help text wrapped without breaking an option such as ``--min-step`` at its hyphen."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        import textwrap
+
+        return textwrap.fill(" ".join(text.split()), width, initial_indent=indent,
+                             subsequent_indent=indent, break_on_hyphens=False)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
-        prog="orchestrate",
+        prog="orchestrate", formatter_class=_WholeOptions,
         description="Co-simulate SSP 1.0 systems of FMI 2.0 co-simulation FMUs.")
     parser.add_argument("--version", action=_Version,
                         help="show the versions of orchestrate, fmpy, pythonfmu and Python")
@@ -171,6 +181,11 @@ def _parser() -> argparse.ArgumentParser:
 
     add_sweep_parser(sub, _float, _assignment)
     _add_plugin_parsers(sub)
+    # `orchestrate PATH` is a run: its options belong on the first page a user reads.
+    options = [action.option_strings[-1] for action in run._actions
+               if action.option_strings and action.dest != "help"]
+    parser.epilog = ("'orchestrate PATH ...' runs PATH (the command 'run' is the default). "
+                     f"Run options: {', '.join(options)}; see 'orchestrate run --help'.")
     return parser
 
 

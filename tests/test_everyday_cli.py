@@ -74,3 +74,13 @@ def test_every_mistyped_name_gets_a_suggestion(arm2_ssp, capsys, tmp_path) -> No
                      "-o", str(tmp_path / "r.csv")]) == 2
     assert capsys.readouterr().err.strip().endswith(
         "'body.tlt' is not INSTANCE.VARIABLE of this system (did you mean 'body.tilt'?)")
+
+
+def test_the_top_help_shows_the_run_options(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        cli.main(["--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for option in ("--output", "--stop-time", "--set", "--parameter-set", "--min-step",
+                   "--step-timeout", "--isolate"):
+        assert option in text
+    assert "see 'orchestrate run --help'" in text
