@@ -497,6 +497,24 @@ def check_scheduler(address: str, timeout: float = SCHEDULER_GREETING_TIMEOUT) -
                          f"{greeting!r} are no dask greeting)")
 
 
+GUARD = 'if __name__ == "__main__":'
+
+
+def refuse_worker_import() -> None:
+    """End a worker process that is importing the user's script and has reached a call of
+    :func:`sweep` in its top level: a script that starts a LocalCluster without
+    :data:`GUARD` is imported again by every worker it starts (the ``spawn`` start
+    method), which would start a cluster of its own. One line on stderr, then the worker
+    leaves; the sweeping process reports it (:func:`_client`)."""
+    import multiprocessing
+
+    if getattr(multiprocessing.current_process(), "_inheriting", False):
+        print(f"orchestrate: error: sweep() called while a worker process imports this "
+              f"script; put the script's top level under {GUARD}", file=sys.stderr,
+              flush=True)
+        os._exit(2)
+
+
 @contextlib.contextmanager
 def _client(workers: int | None, scheduler: str | None, cases: int) -> Iterator[Any]:
     """A dask Client: on the cluster at ``scheduler`` (an address or a scheduler file),
@@ -538,6 +556,10 @@ def _client(workers: int | None, scheduler: str | None, cases: int) -> Iterator[
                                    scheduler_kwargs={"dashboard_address": ":0"},
                                    # a worker crash is the case's row, not a log on stderr
                                    silence_logs=logging.CRITICAL)
+    except RuntimeError as err:  # "Nanny failed to start": its process ended at once
+        raise UsageError(f"the sweep's worker processes did not start ({one_line(err)}); "
+                         f"a script that calls sweep must run it under {GUARD} (the workers "
+                         "import the script again)") from None
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)
@@ -688,6 +710,8 @@ def sweep(path: Path | str, cases: Any = None, *,
     from .ssp import open_ssp
     from .system import unit_name
 
+    if scheduler is None:
+        refuse_worker_import()
     # Every path absolute first (see orchestrator.api.path_argument), every flag a bool.
     path = path_argument("path", path)
     sets = paths_argument("parameter_sets", parameter_sets)

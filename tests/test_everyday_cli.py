@@ -84,3 +84,43 @@ def test_the_top_help_shows_the_run_options(capsys: pytest.CaptureFixture[str]) 
                    "--step-timeout", "--isolate"):
         assert option in text
     assert "see 'orchestrate run --help'" in text
+
+
+def _sweeps_md_example() -> str:
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "sweeps.md").read_text()
+    start = text.index("```python\nimport orchestrator\n") + len("```python\n")
+    return text[start:text.index("```", start)]
+
+
+@pytest.mark.integration
+def test_the_sweep_example_of_the_docs_runs_pasted_as_a_script(arm2_ssp, tmp_path) -> None:
+    """The documented example, pasted into a file and run (shortened to 0.1 s)."""
+    import shutil
+    import subprocess
+    import sys
+
+    (tmp_path / "ssp").mkdir()
+    shutil.copy(arm2_ssp, tmp_path / "ssp" / "arm2.ssp")
+    script = _sweeps_md_example().replace("stop_time=15.0", "stop_time=0.1")
+    assert 'if __name__ == "__main__":' in script
+    (tmp_path / "example.py").write_text(script)
+    done = subprocess.run([sys.executable, "example.py"], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().endswith("V") and "planner.order" in done.stdout
+    # the same without the guard: one line per worker, then sweep's own error
+    unguarded = "\n".join(line.strip() for line in script.splitlines()
+                          if "__main__" not in line).replace('"study"', '"again"') + "\n"
+    (tmp_path / "unguarded.py").write_text(unguarded)
+    done = subprocess.run([sys.executable, "unguarded.py"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 1
+    lines = done.stderr.splitlines()
+    assert len(lines) < 40  # was a 300-line cascade of the workers' tracebacks
+    # (the workers' lines and the script's traceback interleave in any order)
+    assert ("orchestrate: error: sweep() called while a worker process imports this "
+            'script; put the script\'s top level under if __name__ == "__main__":') in lines
+    assert any(line.startswith("orchestrator.errors.UsageError: the sweep's worker "
+                               "processes did not start") for line in lines)
