@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -41,7 +42,7 @@ from .scratch import reap_at_start
 if TYPE_CHECKING:
     from .run import RunSettings
 
-COMMANDS = ("run", "validate", "build", "compare", "sweep")  # built in; plugins add more
+COMMANDS = ("run", "validate", "info", "build", "compare", "sweep")  # built in; plugins add more
 
 
 def _float(text: str) -> float:
@@ -169,6 +170,27 @@ def _parser() -> argparse.ArgumentParser:
                                "the FMUs")
     validate.add_argument("--allow-outside-sources", action="store_true",
                           help="accept SSD sources outside the archive or SSP folder")
+
+    info = sub.add_parser(
+        "info", help="list every component and variable of a system (values, units, "
+        "ranges, origins)", description="List every component of a system and every "
+        "variable, one INSTANCE.VAR a line: causality, type, the value a run starts from, "
+        "unit, range, where the value comes from (file and line, --set, a connection, "
+        "the FMU) and description.")
+    info.add_argument("path", type=Path, help=".ssp archive, SSP folder or .ssd file")
+    info.add_argument("patterns", nargs="*", metavar="PATTERN",
+                      help="only these INSTANCE.VARs (shell patterns: 'rotation.*', "
+                           "'*.U_max')")
+    info.add_argument("--causality", action="append", default=[],
+                      choices=("parameter", "calculatedParameter", "input", "output",
+                               "local", "independent"),
+                      help="only variables of this causality (repeatable)")
+    info.add_argument("--set", dest="overrides", type=_assignment, action="append",
+                      default=[], metavar="INSTANCE.VAR=VALUE",
+                      help="show the values as a run with these --set values starts")
+    info.add_argument("--parameter-set", dest="parameter_sets", type=Path, action="append",
+                      default=[], metavar="FILE.ssv")
+    info.add_argument("--json", action="store_true", help="one JSON document instead")
 
     build = sub.add_parser("build", help="build the registered products from source: "
                            "their FMUs into --dest, their archives in place")
@@ -347,6 +369,35 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_info(args: argparse.Namespace) -> int:
+    from .artifacts import ensure_built
+    from .info import as_json, components_text, select, table, variables
+    from .run import RunSettings, check
+
+    settings = RunSettings(overrides=tuple(args.overrides),
+                           parameter_sets=tuple(args.parameter_sets))
+    ensure_built(args.path)
+    try:
+        system = check(args.path, settings, initialize=False)
+    except SystemCheckError as err:
+        for problem in err.problems:
+            print(f"{args.path}: {problem}", file=sys.stderr)
+        print(f"{args.path}: {len(err.problems)} problem(s)", file=sys.stderr)
+        return err.exit_code
+    rows = select(variables(system), args.patterns, args.causality)
+    if args.json:
+        print(as_json(str(args.path), system, rows))
+        return 0
+    print(f"{args.path}: {len(system.components)} components, {len(system.connections)} "
+          f"connections, {len(system.assignments)} parameter values")
+    for line in components_text(system):
+        print(f"  {line}")
+    print()
+    for line in table(rows):
+        print(line)
+    return 0
+
+
 def _cmd_build(args: argparse.Namespace) -> int:
     from .artifacts import build_product, registered_products
     from .plugins import PRODUCTS_GROUP
@@ -440,7 +491,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if argv[0] not in entry_point_names(COMMANDS_GROUP):
             argv.insert(0, "run")
     args = _parser().parse_args(argv)
-    handlers = {"run": _cmd_run, "validate": _cmd_validate, "build": _cmd_build,
+    handlers = {"run": _cmd_run, "validate": _cmd_validate, "info": _cmd_info,
+                "build": _cmd_build,
                 "compare": _cmd_compare, "sweep": _cmd_sweep}
     try:
         reap_at_start()  # folders left by orchestrate processes that ended (scratch.py)
@@ -454,6 +506,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("orchestrate: interrupted", file=sys.stderr)
         code = 130
+    except BrokenPipeError:  # `orchestrate info ... | head`: the reader has what it wants
+        with contextlib.suppress(OSError):  # no second error when Python flushes at exit
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = 141  # 128 + SIGPIPE, as a shell reports a command ended by it
     except OSError as err:
         from .outputs import describe_os_error
 
