@@ -15,8 +15,6 @@ from orchestrator.errors import UsageError
 from orchestrator.info import VariableInfo, select, table, variables
 from orchestrator.run import RunSettings, check
 
-pytestmark = pytest.mark.integration
-
 
 @pytest.fixture(scope="module")
 def arm2_rows(arm2_ssp: Path) -> list[VariableInfo]:
@@ -27,6 +25,7 @@ def by_name(rows: list[VariableInfo]) -> dict[str, VariableInfo]:
     return {row.name: row for row in rows}
 
 
+@pytest.mark.integration
 def test_every_variable_of_every_component_is_listed(arm2_ssp: Path,
                                                      arm2_rows: list[VariableInfo]) -> None:
     system = check(arm2_ssp, RunSettings(), initialize=False)
@@ -35,6 +34,7 @@ def test_every_variable_of_every_component_is_listed(arm2_ssp: Path,
     assert [row.name for row in arm2_rows] == expected
 
 
+@pytest.mark.integration
 def test_values_units_ranges_and_origins(arm2_rows: list[VariableInfo]) -> None:
     rows = by_name(arm2_rows)
     order = rows["planner.order"]
@@ -50,12 +50,14 @@ def test_values_units_ranges_and_origins(arm2_rows: list[VariableInfo]) -> None:
     assert rows["planner.shortest"].value == "false"  # a Boolean as the SSV writes it
 
 
+@pytest.mark.integration
 def test_a_set_value_is_shown_with_its_origin(arm2_ssp: Path) -> None:
     settings = RunSettings(overrides=(("rotation.U_max", "20"),))
     row = by_name(variables(check(arm2_ssp, settings, initialize=False)))["rotation.U_max"]
     assert (row.value, row.origin) == ("20.0", "--set rotation.U_max=20")
 
 
+@pytest.mark.integration
 def test_patterns_and_causalities_select(arm2_rows: list[VariableInfo]) -> None:
     chosen = select(arm2_rows, ["*.U_max"])
     assert [r.name for r in chosen] == ["rotation.U_max", "stretch.U_max", "lateral.U_max",
@@ -88,6 +90,7 @@ def test_the_table_aligns_and_cuts_long_values() -> None:
     assert "0 1 2 3 4 5 6 7 8 9 10 …" in lines[2] and lines[1].endswith("a length")
 
 
+@pytest.mark.integration
 def test_the_command_prints_components_then_variables(arm2_ssp: Path,
                                                       capsys: pytest.CaptureFixture[str]
                                                       ) -> None:
@@ -109,6 +112,7 @@ def test_the_command_prints_components_then_variables(arm2_ssp: Path,
     assert "did you mean 'rotation.U_max'?" in capsys.readouterr().err
 
 
+@pytest.mark.integration
 def test_a_reader_that_stops_early_is_no_error(arm2_ssp: Path) -> None:
     """``orchestrate info ... | head -1``: exit 141 (SIGPIPE's), nothing on stderr."""
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "info", str(arm2_ssp)],
@@ -117,3 +121,76 @@ def test_a_reader_that_stops_early_is_no_error(arm2_ssp: Path) -> None:
     proc.stdout.close()
     assert proc.wait(timeout=120) == 141
     assert proc.stderr is not None and proc.stderr.read() == b""
+
+
+# -- the same in-process on a stand-in system (no FMU: the helpers alone) -------------
+
+def _fake_system() -> object:
+    from types import SimpleNamespace as NS
+
+    declared = NS(unit="N.m", min=-5.0, max=None)
+    model_vars = [
+        NS(name="k", causality="parameter", variability="fixed", type="Real", start=2.0,
+           unit=None, min=None, max=None, description="gain", declaredType=declared),
+        NS(name="u", causality="input", variability="continuous", type="Real", start=0.0,
+           unit="m", min=0.0, max=1.0, description=None, declaredType=None),
+        NS(name="y", causality="output", variability="continuous", type="Real", start=None,
+           unit=None, min=None, max=3.0, description="out", declaredType=None),
+        NS(name="on", causality="parameter", variability="fixed", type="Boolean",
+           start=True, unit=None, min=None, max=None, description="", declaredType=None),
+        NS(name="big", causality="parameter", variability="fixed", type="Real",
+           start=float("inf"), unit=None, min=None, max=None, description="",
+           declaredType=None)]
+    comp = NS(model=NS(modelVariables=model_vars, modelName="M", fmiVersion="2.0",
+                       description="a model"), fmu=Path("/x/M.fmu"))
+    assignment = NS(component="g", variable="on", value=False, origin="x.ssv:4")
+    connection = NS(source="s", source_var="out", target="g", target_var="u")
+    return NS(order=["g"], components={"g": comp}, assignments=[assignment],
+              connections=[connection])
+
+
+def test_the_rows_of_a_stand_in_system() -> None:
+    rows = by_name(variables(_fake_system()))
+    assert rows["g.k"] == VariableInfo("g.k", "parameter", "fixed", "Real", "2.0", "N.m",
+                                       "[-5.0, inf]", "FMU start value", "gain")
+    assert rows["g.u"] == VariableInfo("g.u", "input", "continuous", "Real", "0.0", "m",
+                                       "[0.0, 1.0]", "connected from s.out", "")
+    assert rows["g.y"] == VariableInfo("g.y", "output", "continuous", "Real", "", "",
+                                       "[-inf, 3.0]", "", "out")
+    assert (rows["g.on"].value, rows["g.on"].origin) == ("false", "x.ssv:4")
+    assert rows["g.big"].value == "inf" and rows["g.big"].range == ""
+
+
+def test_the_components_line_and_json(capsys: pytest.CaptureFixture[str]) -> None:
+    from orchestrator.info import as_json, components_text
+
+    system = _fake_system()
+    assert components_text(system) == ["g: M.fmu (M, FMI 2.0 co-simulation, 5 variables; "
+                                       "a model)"]
+    document = json.loads(as_json("sys.ssp", system, variables(system)[:1]))
+    assert document == {"system": "sys.ssp", "components": components_text(system),
+                        "variables": [{"name": "g.k", "causality": "parameter",
+                                       "variability": "fixed", "type": "Real",
+                                       "value": "2.0", "unit": "N.m",
+                                       "range": "[-5.0, inf]", "origin": "FMU start value",
+                                       "description": "gain"}]}
+
+
+def test_select_on_a_stand_in_system() -> None:
+    rows = variables(_fake_system())
+    assert [r.name for r in select(rows, ["g.?"])] == ["g.k", "g.u", "g.y"]
+    assert [r.name for r in select(rows, causalities=["input", "output"])] == ["g.u", "g.y"]
+    assert [r.name for r in select(rows, ["g.*"], ["parameter"])] == ["g.k", "g.on", "g.big"]
+    with pytest.raises(UsageError) as caught:
+        select(rows, ["g.bigg"])
+    assert str(caught.value).endswith("(did you mean 'g.big'?)")
+    with pytest.raises(UsageError) as caught:
+        select(rows, ["g.zz*"])
+    assert str(caught.value) == "info: 'g.zz*' matches no variable of the system"
+    with pytest.raises(UsageError) as caught:
+        select(rows, causalities=["state"])
+    assert str(caught.value) == ("--causality state: not an FMI 2.0 causality (one of "
+                                 "parameter, calculatedParameter, input, output, local, "
+                                 "independent)")
+    header = table(rows)[0]
+    assert header.startswith("variable  causality  type  ") and "variability" not in header
