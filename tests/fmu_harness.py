@@ -9,10 +9,12 @@ from __future__ import annotations
 import ctypes
 import math
 import shutil
-from collections.abc import Iterator
+import zipfile
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import (
@@ -133,3 +135,18 @@ def open_slaves(fmu: Path, count: int = 1) -> Iterator[list[Slave]]:
             except Exception:  # noqa: BLE001 - a failed test must still free the others
                 pass
         shutil.rmtree(unzipped, ignore_errors=True)
+
+
+def rewritten_fmu(fmu: Path, target: Path,
+                  edit: Callable[[ElementTree.Element], None]) -> Path:
+    """A copy of ``fmu`` at ``target`` whose model description went through
+    ``edit(root)`` (every other member unchanged)."""
+    with zipfile.ZipFile(fmu) as archive:
+        entries = {name: archive.read(name) for name in archive.namelist()}
+    root = ElementTree.fromstring(entries["modelDescription.xml"])
+    edit(root)
+    entries["modelDescription.xml"] = ElementTree.tostring(root, encoding="UTF-8")
+    with zipfile.ZipFile(target, "w") as archive:
+        for name, data in entries.items():
+            archive.writestr(name, data)
+    return target

@@ -15,7 +15,7 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from fmus.build import FMU_SOURCES, FmuSource, build_all, build_fmu
-from tests.fmu_harness import BUILT
+from tests.fmu_harness import BUILT, rewritten_fmu
 
 pytestmark = pytest.mark.integration
 
@@ -44,19 +44,6 @@ FMI2_SEQUENCE = ("ModelExchange", "CoSimulation", "UnitDefinitions", "TypeDefini
 def _model_description(fmu: Path) -> ElementTree.Element:
     with zipfile.ZipFile(fmu) as archive:
         return ElementTree.fromstring(archive.read("modelDescription.xml"))
-
-
-def _rewritten(fmu: Path, target: Path, edit) -> Path:
-    """A copy of ``fmu`` whose model description went through ``edit(root)``."""
-    with zipfile.ZipFile(fmu) as archive:
-        entries = {name: archive.read(name) for name in archive.namelist()}
-    root = ElementTree.fromstring(entries["modelDescription.xml"])
-    edit(root)
-    entries["modelDescription.xml"] = ElementTree.tostring(root, encoding="UTF-8")
-    with zipfile.ZipFile(target, "w") as archive:
-        for name, data in entries.items():
-            archive.writestr(name, data)
-    return target
 
 
 @pytest.mark.parametrize("name", BUILT)
@@ -118,7 +105,7 @@ def test_summary_annotation_is_valid_and_placed_before_the_variables(summary_fmu
         tool.extend(list(wrapper))
 
     for edit in (move_after_variables, without_wrapper):
-        problems = validate_fmu(str(_rewritten(summary_fmu, tmp_path / f"{edit.__name__}.fmu",
+        problems = validate_fmu(str(rewritten_fmu(summary_fmu, tmp_path / f"{edit.__name__}.fmu",
                                                edit)))
         assert len(problems) == 1 and "is not expected" in problems[0], problems
 
