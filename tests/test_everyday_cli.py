@@ -124,3 +124,17 @@ def test_the_sweep_example_of_the_docs_runs_pasted_as_a_script(arm2_ssp, tmp_pat
             'script; put the script\'s top level under if __name__ == "__main__":') in lines
     assert any(line.startswith("orchestrator.errors.UsageError: the sweep's worker "
                                "processes did not start") for line in lines)
+
+
+@pytest.mark.parametrize("value", [-1, -0.5, float("inf"), float("nan"), True, "5", None])
+def test_a_step_timeout_that_is_no_number_of_seconds_is_refused(value: object) -> None:
+    from orchestrator.errors import UsageError
+    from orchestrator.interrupts import step_timeout_argument
+
+    if value is None:  # not given: the default
+        assert step_timeout_argument(None) == 600.0
+        return
+    with pytest.raises(UsageError) as refused:
+        step_timeout_argument(value)  # type: ignore[arg-type]
+    assert str(refused.value) == (f"--step-timeout {value!r} must be a number of seconds, "
+                                  "at least 0 (0: no limit)")

@@ -159,6 +159,17 @@ def test_the_rows_of_a_stand_in_system() -> None:
                                        "[-inf, 3.0]", "", "out")
     assert (rows["g.on"].value, rows["g.on"].origin) == ("false", "x.ssv:4")
     assert rows["g.big"].value == "inf" and rows["g.big"].range == ""
+    on = _fake_system().components["g"].model.modelVariables[3]
+    on.start = True
+    assert by_name(variables(_fake_system()))["g.on"].value == "false"  # the binding wins
+    from types import SimpleNamespace as NS
+
+    from orchestrator.info import _range, _text
+
+    assert (_text(True), _text(False), _text(None), _text(float("-inf"))) == (
+        "true", "false", "", "-inf")
+    assert _range(NS(min=None, max=None), NS(min=None, max=7)) == "[-inf, 7]"
+    assert _range(NS(min=1, max=None), None) == "[1, inf]"
 
 
 def test_the_components_line_and_json(capsys: pytest.CaptureFixture[str]) -> None:
@@ -187,6 +198,9 @@ def test_select_on_a_stand_in_system() -> None:
     with pytest.raises(UsageError) as caught:
         select(rows, ["g.zz*"])
     assert str(caught.value) == "info: 'g.zz*' matches no variable of the system"
+    with pytest.raises(UsageError) as caught:  # a pattern is no typo: no suggestion
+        select(rows, ["g.big?"])
+    assert str(caught.value) == "info: 'g.big?' matches no variable of the system"
     with pytest.raises(UsageError) as caught:
         select(rows, causalities=["state"])
     assert str(caught.value) == ("--causality state: not an FMI 2.0 causality (one of "
