@@ -48,8 +48,8 @@ from .values import parse_decimal, read_text_within
 CASE_ID_LENGTH = 16
 """Hex digits of the SHA-256 kept as a case id (64 bits: no collision in any sweep)."""
 MAX_CASES = 100_000
-"""Cases a sweep may have unless the caller raises the limit: about 6 hours of the
-15-s arm2 run on 2 workers, and a few hundred MB of case table and run records."""
+"""Cases a sweep may have unless the caller raises the limit: hours of runs of a
+second each on 2 workers, and a few hundred MB of case table and run records."""
 MAX_CASE_FILE_BYTES = 64 << 20
 """Bytes [B] a case file may hold (64 MiB: far more rows than :data:`MAX_CASES`)."""
 _NAME = re.compile(r"[^\s=.][^\s=]*\.[^\s=]+")

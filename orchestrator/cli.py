@@ -74,7 +74,7 @@ def version_text() -> str:
     """``orchestrate --version``: this package's version and those a run record states
     (fmpy, pythonfmu, Python), read from the installed metadata without importing."""
     import platform
-    from importlib.metadata import PackageNotFoundError, version
+    from importlib.metadata import PackageNotFoundError, packages_distributions, version
 
     def of(name: str) -> str:
         try:
@@ -82,7 +82,9 @@ def version_text() -> str:
         except PackageNotFoundError:
             return "not installed"
 
-    return (f"orchestrate {of('arm2-cosim')} (fmpy {of('fmpy')}, pythonfmu "
+    # the distribution that installed this package, whatever it is named
+    ours = (packages_distributions().get(__package__ or "orchestrator") or ["?"])[0]
+    return (f"orchestrate {of(ours)} (fmpy {of('fmpy')}, pythonfmu "
             f"{of('pythonfmu')}, Python {platform.python_version()})")
 
 
@@ -179,8 +181,8 @@ def _parser() -> argparse.ArgumentParser:
         "the FMU) and description.")
     info.add_argument("path", type=Path, help=".ssp archive, SSP folder or .ssd file")
     info.add_argument("patterns", nargs="*", metavar="PATTERN",
-                      help="only these INSTANCE.VARs (shell patterns: 'rotation.*', "
-                           "'*.U_max')")
+                      help="only these INSTANCE.VARs (shell patterns: 'motor.*', "
+                           "'*.k')")
     info.add_argument("--causality", action="append", default=[],
                       choices=("parameter", "calculatedParameter", "input", "output",
                                "local", "independent"),

@@ -5,7 +5,7 @@ count) and every variable with its causality, type, value, unit, range, where th
 comes from and its description. The value is the one a run would start from: a binding
 (an ``.ssv`` file, the SSD, ``--parameter-set``, ``--set``: the origin names the file and
 line) or else the FMU's own start value; an input fed by a connection says which output
-feeds it. Patterns (``rotation.*``, ``*.U_max``) and causalities select lines.
+feeds it. Patterns (``motor.*``, ``*.k``) and causalities select lines.
 """
 
 from __future__ import annotations

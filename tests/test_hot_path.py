@@ -247,7 +247,11 @@ def test_body_integration_is_textbook_rk4(jerks: tuple) -> None:
 
 @pytest.fixture
 def body_slave() -> BodyTilt:
-    return BodyTilt(instance_name="accessors", resources=None)
+    """A body in initialization mode (FMI 2.0 allows no fmi2Get before it)."""
+    slave = BodyTilt(instance_name="accessors", resources=None)
+    slave.setup_experiment(0.0, None, None)
+    slave.enter_initialization_mode()
+    return slave
 
 
 def refs_by_name(slave: Fmi2Slave) -> dict[str, int]:
@@ -268,6 +272,8 @@ def test_real_accessors_refuse_as_pythonfmu_does(body_slave: BodyTilt, slave_mod
 
     vr = refs_by_name(body_slave)
     joint = JointMotorRevolute(instance_name="accessors", resources=None)
+    joint.setup_experiment(0.0, None, None)
+    joint.enter_initialization_mode()
     mode = refs_by_name(joint)["mode"]  # an Integer
     for call in (lambda s: Fmi2Slave.get_real(s, [mode]), lambda s: s.get_real([mode]),
                  lambda s: Fmi2Slave.set_real(s, [mode], [1.0]),

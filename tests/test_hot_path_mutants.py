@@ -311,6 +311,8 @@ def test_real_accessors_do_not_go_through_pythonfmu(slave_modules,
     from JointMotorRevolute import JointMotorRevolute
 
     slave = JointMotorRevolute(instance_name="tables", resources=None)
+    slave.setup_experiment(0.0, None, None)
+    slave.enter_initialization_mode()  # fmi2Get is allowed from here on
     monkeypatch.setattr(Fmi2Slave, "get_real", lambda *args: pytest.fail("pythonfmu's"))
     monkeypatch.setattr(Fmi2Slave, "set_real", lambda *args: pytest.fail("pythonfmu's"))
     settable = sorted(slave._real_setters)
