@@ -168,3 +168,18 @@ def test_a_damaged_installation_falls_back_to_one_distribution_at_a_time(
                         lambda: [_Dist("x", None, "/x"), _Dist("y", [point])])
     assert plugins.entry_point_names("g9") == ["z"]
     assert "the entry points of /x cannot be read" in capsys.readouterr().err
+
+
+def test_a_plugin_with_a_built_in_name_is_ignored_and_the_rest_load(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """'validate' comes before 'wrongkind' in the names: the ones after it still load."""
+    points = [EntryPoint(name="validate", value=f"{HERE}:HELLO", group=plugins.COMMANDS_GROUP),
+              EntryPoint(name="wrongkind", value=f"{HERE}:NOT_A_COMMAND",
+                         group=plugins.COMMANDS_GROUP)]
+    monkeypatch.setattr(plugins, "entry_points",
+                        lambda group: points if group == plugins.COMMANDS_GROUP else [])
+    code, _, err = run(capsys, "wrongkind")
+    assert code == 2 and "is a int, not a Command" in err
+    assert err.splitlines()[0] == ("orchestrate: warning: entry point 'validate' of group "
+                                   "orchestrator.commands is ignored: a built-in command has "
+                                   "that name")

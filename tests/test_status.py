@@ -156,3 +156,16 @@ def test_termination_keeps_exactly_the_points_before_the_terminating_step(
     expected = points[:len(expected) + 1]  # the terminating step starts at the last one
     assert times(recorder) == [*expected, at_time]  # and a row at its last successful time
     assert summary.status == "terminated" and summary.terminated_at == at_time
+
+
+def test_a_termination_at_the_stop_time_gets_its_row(system: Path) -> None:
+    """c ends the run in the step that reaches the stop time: its row at 1 s is kept."""
+    recorder, summary = run(system, 1, ("c.at", "1.0"))
+    assert summary.status == "terminated" and summary.terminated_at == 1.0
+    assert times(recorder) == ALL and summary.end_time == 1.0
+
+
+def test_a_termination_without_observers_records_nothing_and_ends_well(system: Path) -> None:
+    summary = simulate(system, RunSettings(overrides=(("c.mode", "1"), ("c.at", "0.5"))), [])
+    assert (summary.status, summary.terminated_at, summary.end_time) == ("terminated", 0.5,
+                                                                          0.4)
