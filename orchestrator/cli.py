@@ -493,6 +493,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if argv[0] not in entry_point_names(COMMANDS_GROUP):
             argv.insert(0, "run")
     args = _parser().parse_args(argv)
+    args.argv = list(argv)  # as given (after the default 'run'): for a --resume hint
     handlers = {"run": _cmd_run, "validate": _cmd_validate, "info": _cmd_info,
                 "build": _cmd_build,
                 "compare": _cmd_compare, "sweep": _cmd_sweep}

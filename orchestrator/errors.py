@@ -176,9 +176,10 @@ class ProcessCrashError(SimulationError):
 
 class Interrupted(OrchestratorError):
     """The run was ended by a signal (SIGINT, SIGTERM, SIGHUP): exit 128 + the signal
-    number. ``signum`` is the signal; ``time`` the simulation time reached [s]."""
+    number. ``signum`` is the signal; ``time`` the simulation time reached [s];
+    ``detail`` what was kept and how to go on (a sweep's count and ``--resume``)."""
 
-    def __init__(self, signum: int, time: float | None = None) -> None:
+    def __init__(self, signum: int, time: float | None = None, detail: str = "") -> None:
         import signal
 
         self.signum = signum
@@ -186,7 +187,7 @@ class Interrupted(OrchestratorError):
         self.exit_code = 128 + signum
         name = signal.Signals(signum).name
         at = f" at t = {time:.9g} s" if time is not None else ""
-        super().__init__(f"interrupted by {name}{at}")
+        super().__init__(f"interrupted by {name}{at}" + (f"; {detail}" if detail else ""))
 
 
 class TerminationRequest(Exception):  # noqa: N818 - a request, not an error

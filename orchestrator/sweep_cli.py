@@ -16,6 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from .errors import Interrupted
 from .interrupts import DEFAULT_STEP_TIMEOUT
 
 FAILED_SHOWN = 5  # failed cases named on stderr; all are in the table
@@ -99,7 +100,29 @@ def run_sweep(args: argparse.Namespace) -> int:
     def finished(row: dict[str, Any]) -> None:
         counted["run"] += 1
 
-    table = sweep(args.path, args.cases, grid=args.grid, sample=args.sample,
+    try:
+        table = _sweep_counted(args, sweep, finished)
+    except Interrupted as err:
+        raise Interrupted(err.signum, err.time, _resume_hint(args, counted["run"])) from None
+    failed = table[(table["status"] != "completed") | (table["verdict"] == "failed")]
+    return _report(args, table, failed, counted["run"])
+
+
+def _resume_hint(args: argparse.Namespace, finished: int) -> str:
+    """What an interrupted sweep kept and the command that continues it."""
+    import shlex
+
+    words = list(getattr(args, "argv", None) or ["sweep", str(args.path), "-o",
+                                                 str(args.output)])
+    if "--resume" not in words:
+        words.append("--resume")
+    return (f"{finished} case(s) finished in this run are kept in {args.output / 'cases.parquet'};"
+            f" continue with: orchestrate {shlex.join(words)}")
+
+
+def _sweep_counted(args: argparse.Namespace, sweep: Callable[..., Any],
+                   finished: Callable[[dict[str, Any]], None]) -> Any:
+    return sweep(args.path, args.cases, grid=args.grid, sample=args.sample,
                   distributions=args.dist, lhs=args.lhs, seed=args.seed,
                   metrics=args.metrics, metric_files=args.metric_files,
                   parameters=list(args.overrides), parameter_sets=args.parameter_sets,
@@ -113,12 +136,14 @@ def run_sweep(args: argparse.Namespace) -> int:
                   variables=args.variables, progress=False if args.quiet else None,
                   on_case=finished,
                   **({} if args.max_cases is None else {"max_cases": args.max_cases}))
-    failed = table[(table["status"] != "completed") | (table["verdict"] == "failed")]
+
+
+def _report(args: argparse.Namespace, table: Any, failed: Any, ran: int) -> int:
+    """The summary lines of a finished sweep (``ran`` cases run now) and its exit code."""
     if not args.quiet:
         completed = int((table["status"] == "completed").sum())
         warned = int((table["verdict"] == "warnings").sum())
-        skipped = len(table) - counted["run"]
-        print(f"sweep: {len(table)} cases ({counted['run']} run, {skipped} already in the "
+        print(f"sweep: {len(table)} cases ({ran} run, {len(table) - ran} already in the "
               f"table): {completed} completed ({warned} with warnings), "
               f"{len(table) - completed} failed")
         print(f"table: {args.output / 'cases.parquet'}, {args.output / 'cases.csv'}")

@@ -138,3 +138,24 @@ def test_a_step_timeout_that_is_no_number_of_seconds_is_refused(value: object) -
         step_timeout_argument(value)  # type: ignore[arg-type]
     assert str(refused.value) == (f"--step-timeout {value!r} must be a number of seconds, "
                                   "at least 0 (0: no limit)")
+
+
+def test_the_resume_hint_repeats_the_command_with_resume_once(tmp_path) -> None:
+    import argparse
+    from pathlib import Path
+
+    from orchestrator.errors import Interrupted
+    from orchestrator.sweep_cli import _resume_hint
+
+    out = tmp_path / "my study"
+    args = argparse.Namespace(path=Path("s.ssp"), output=out,
+                              argv=["sweep", "s.ssp", "-o", str(out), "--grid", "a.b=1,2"])
+    assert _resume_hint(args, 3) == (
+        f"3 case(s) finished in this run are kept in {out / 'cases.parquet'}; continue "
+        f"with: orchestrate sweep s.ssp -o '{out}' --grid a.b=1,2 --resume")
+    args.argv.append("--resume")
+    assert _resume_hint(args, 0).endswith("--grid a.b=1,2 --resume")
+    del args.argv
+    assert _resume_hint(args, 1).endswith(f"orchestrate sweep s.ssp -o '{out}' --resume")
+    assert str(Interrupted(2, None, "kept")) == "interrupted by SIGINT; kept"
+    assert str(Interrupted(15, 1.5)) == "interrupted by SIGTERM at t = 1.5 s"

@@ -345,8 +345,12 @@ def test_ctrl_c_keeps_the_finished_cases_and_exits_130(chain: Path, tmp_path: Pa
             process.kill()
             process.wait()
     assert process.returncode == 130, stderr
-    assert stderr.strip().splitlines()[-1] == "orchestrate: interrupted by SIGINT"
     table = read_table(out)
+    # the last line says what was kept and the command that continues the sweep
+    assert stderr.strip().splitlines()[-1] == (
+        f"orchestrate: interrupted by SIGINT; {len(table)} case(s) finished in this run are "
+        f"kept in {out / 'cases.parquet'}; continue with: orchestrate sweep {chain} -o {out} "
+        "--grid gain.k=0:1:40 --stop-time 1.0 --step-size 0.0005 --workers 1 -q --resume")
     assert 1 <= len(table) < 40
     assert (table["status"] == "completed").all()
     assert all((out / path).is_file() for path in table["run_record"])
