@@ -85,6 +85,9 @@ def add_sweep_parser(sub: argparse._SubParsersAction, number: Callable[[str], fl
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="run on an existing dask cluster: tcp://HOST:PORT or a "
                             "scheduler file")
+    sweep.add_argument("--dry-run", action="store_true",
+                       help="check everything, print the cases as CSV (case, case_id, the "
+                            "varied values) and run none; DIR is not written")
     sweep.add_argument("--resume", action="store_true",
                        help="skip the cases already in DIR's table (same case id)")
     sweep.add_argument("-q", "--quiet", action="store_true",
@@ -104,6 +107,11 @@ def run_sweep(args: argparse.Namespace) -> int:
         table = _sweep_counted(args, sweep, finished)
     except Interrupted as err:
         raise Interrupted(err.signum, err.time, _resume_hint(args, counted["run"])) from None
+    if args.dry_run:
+        sys.stdout.write(table.to_csv(index=False))
+        print(f"sweep: {len(table)} cases, checked; none run (--dry-run), {args.output} not "
+              "written", file=sys.stderr)
+        return 0
     failed = table[(table["status"] != "completed") | (table["verdict"] == "failed")]
     return _report(args, table, failed, counted["run"])
 
@@ -134,7 +142,7 @@ def _sweep_counted(args: argparse.Namespace, sweep: Callable[..., Any],
                   workers=args.workers, scheduler=args.scheduler, output_dir=args.output,
                   resume=args.resume, keep_results=args.keep_results,
                   variables=args.variables, progress=False if args.quiet else None,
-                  on_case=finished,
+                  on_case=finished, dry_run=args.dry_run,
                   **({} if args.max_cases is None else {"max_cases": args.max_cases}))
 
 

@@ -617,7 +617,7 @@ def sweep(path: Path | str, cases: Any = None, *,
           keep_results: bool = False, variables: str | Sequence[str] | None = None,
           progress: bool | None = None,
           on_case: Any = None, reuse: bool = True,
-          max_cases: int = MAX_CASES) -> pandas.DataFrame:
+          max_cases: int = MAX_CASES, dry_run: bool = False) -> pandas.DataFrame:
     """Run one SSP system over many cases on dask.distributed; one row per case.
 
     Parameters
@@ -678,6 +678,9 @@ def sweep(path: Path | str, cases: Any = None, *,
     max_cases : int
         Refuse a sweep of more cases (default
         :data:`orchestrator.cases.MAX_CASES`), counted before any case is built.
+    dry_run : bool
+        Check everything and return the cases (``case``, ``case_id`` and the varied
+        values) without running one or writing anything.
 
     Returns
     -------
@@ -794,6 +797,8 @@ def sweep(path: Path | str, cases: Any = None, *,
                      plugin=f"orchestrate-system-{digest[:16]}-{os.urandom(4).hex()}")
     ids = [case_id(inputs, c.overrides) for c in case_list]
     units = {n: kinds[n][1] for n in varied} | dict(metric_units)
+    if flag_argument("dry_run", dry_run):
+        return _planned(case_list, ids, varied, len(common), units)
     folder = Path(output_dir) if output_dir is not None else None
     table = _Table(folder, varied, kinds, [m.name for m in metric_list], units)
     manifest = {"schema": 1, "input": input_record["input"], "inputs": inputs,
@@ -815,6 +820,18 @@ def sweep(path: Path | str, cases: Any = None, *,
             _execute(todo, data, spec, table, workers, scheduler, progress, on_case, stack)
         table.write(force=True)
         return table.frame()
+
+
+def _planned(case_list: Sequence[Case], ids: Sequence[str], varied: Sequence[str],
+             common: int, units: Mapping[str, str | None]) -> pandas.DataFrame:
+    """The cases of a dry run: number, id and the value text of each varied variable."""
+    import pandas as pd
+
+    rows = [{"case": case.index, "case_id": identifier, **dict(case.overrides[common:])}
+            for case, identifier in zip(case_list, ids, strict=True)]
+    frame = pd.DataFrame(rows, columns=["case", "case_id", *varied])
+    frame.attrs["units"] = {name: units.get(name) for name in varied}
+    return frame
 
 
 def _prepare_folder(folder: Path, manifest: dict[str, Any], table: _Table, resume: bool,

@@ -159,3 +159,32 @@ def test_the_resume_hint_repeats_the_command_with_resume_once(tmp_path) -> None:
     assert _resume_hint(args, 1).endswith(f"orchestrate sweep s.ssp -o '{out}' --resume")
     assert str(Interrupted(2, None, "kept")) == "interrupted by SIGINT; kept"
     assert str(Interrupted(15, 1.5)) == "interrupted by SIGTERM at t = 1.5 s"
+
+
+@pytest.mark.integration
+def test_a_dry_run_lists_the_cases_a_sweep_would_run_and_writes_nothing(
+        tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
+    import orchestrator
+    from tests.summary_system import gain_chain
+
+    chain = gain_chain(tmp_path, 0.01)
+    out = tmp_path / "study"
+    planned = orchestrator.sweep(chain, grid={"gain.k": [1, 2, 4]}, output_dir=out,
+                                 dry_run=True)
+    assert list(planned.columns) == ["case", "case_id", "gain.k"]
+    assert list(planned["gain.k"]) == ["1", "2", "4"] and not out.exists()
+    assert cli.main(["sweep", str(chain), "-o", str(out), "--grid", "gain.k=1,2,4",
+                     "--dry-run"]) == 0
+    captured = capsys.readouterr()
+    lines = captured.out.splitlines()
+    assert lines[0] == "case,case_id,gain.k" and len(lines) == 4
+    assert captured.err == (f"sweep: 3 cases, checked; none run (--dry-run), {out} not "
+                            "written\n")
+    assert not out.exists()
+    # the ids are those the sweep then runs under
+    table = orchestrator.sweep(chain, grid={"gain.k": [1, 2, 4]}, output_dir=out, workers=1)
+    assert list(table["case_id"]) == list(planned["case_id"])
+    from orchestrator.errors import UsageError
+
+    with pytest.raises(UsageError, match="dry_run: 'yes' is not True or False"):
+        orchestrator.sweep(chain, grid={"gain.k": [1]}, dry_run="yes")

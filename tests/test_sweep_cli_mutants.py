@@ -72,7 +72,7 @@ def test_every_option_reaches_the_sweep(fake_sweep: dict[str, Any]) -> None:
                  "--stop-time", "2", "--step-size", "0.01", "--algorithm", "jacobi",
                  "--event-time", "0.5", "--strict", "--step-timeout", "3",
                  "--workers", "2", "--scheduler", "tcp://127.0.0.1:8786", "--resume",
-                 "--keep-results", "--variables", "a.x", "-q")
+                 "--keep-results", "--variables", "a.x", "-q", "--max-cases", "7")
     assert run_sweep(args) == 0
     assert fake_sweep["path"] == Path("sys.ssp") and fake_sweep["cases"] == Path("c.csv")
     kwargs = dict(fake_sweep["kwargs"])
@@ -84,10 +84,12 @@ def test_every_option_reaches_the_sweep(fake_sweep: dict[str, Any]) -> None:
         "step_size": 0.01, "algorithm": "jacobi", "event_times": [0.5], "strict": True,
         "step_timeout": 3.0, "workers": 2, "scheduler": "tcp://127.0.0.1:8786",
         "output_dir": Path("study"), "resume": True, "keep_results": True,
-        "variables": "a.x", "progress": False}
+        "variables": "a.x", "progress": False, "dry_run": False, "max_cases": 7}
     assert run_sweep(_args()) == 0
     assert fake_sweep["kwargs"]["progress"] is None  # a bar when stderr is a terminal
     assert fake_sweep["kwargs"]["step_timeout"] == 600.0  # the default, not "no limit"
+    assert "max_cases" not in fake_sweep["kwargs"]  # the API's own default applies
+    assert run_sweep(_args("--dry-run")) == 0 and fake_sweep["kwargs"]["dry_run"] is True
     assert fake_sweep["kwargs"]["lhs"] is False
 
 
