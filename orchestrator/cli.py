@@ -435,9 +435,12 @@ def _add_compare_parser(sub: argparse._SubParsersAction) -> None:
     compare.add_argument("--tolerance", dest="column_tolerances", action="append", default=[],
                          metavar="COLUMN=RTOL[,ATOL]",
                          help="tolerance of one column or pattern (repeatable)")
-    compare.add_argument("--tolerances", type=Path, metavar="FILE.opt",
-                         help="tolerance file (RelTol/AbsTol[.COLUMN], value lines; default: "
-                         "<reference stem>.opt beside the reference, if any)")
+    files = compare.add_mutually_exclusive_group()
+    files.add_argument("--tolerances", type=Path, metavar="FILE.opt",
+                       help="tolerance file (RelTol/AbsTol[.COLUMN], value lines; default: "
+                       "<reference stem>.opt beside the reference, if any)")
+    files.add_argument("--no-tolerances", dest="tolerances", action="store_false",
+                       help="use no tolerance file, not even the reference's own sidecar")
     compare.add_argument("--variables", help="comma-separated reference columns or "
                          "patterns such as 'integrator.*' (default: every reference column)")
     compare.add_argument("--allow-partial", action="store_true",

@@ -499,6 +499,9 @@ class Comparison:
     not_numeric : list of str
         Non-numeric (String) reference columns: never compared, named in the report.
     tolerance_file : ToleranceFile or None
+    unread_tolerance_file : Path or None
+        The sidecar beside the reference that ``tolerances=False`` (``--no-tolerances``)
+        left unread; the report says so.
     reference_rows : int
         Rows of the reference.
     compared_rows : int
@@ -523,6 +526,7 @@ class Comparison:
     partial_allowed: bool = False
     result_table: Table | None = field(default=None, repr=False)
     reference_table: Table | None = field(default=None, repr=False)
+    unread_tolerance_file: Path | None = None
     not_numeric: list[str] = field(default_factory=list)
 
     @property
@@ -685,9 +689,9 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
     result_table = _as_table(result, "result")
     reference_table = _as_table(reference, "reference")
     tolerance_file: ToleranceFile | None = None
+    beside = (tolerance_file_beside(reference) if isinstance(reference, (str, Path))
+              and tolerances in (None, False) else None)
     if tolerances is None:
-        beside = (tolerance_file_beside(reference) if isinstance(reference, (str, Path))
-                  else None)
         if beside is not None:
             tolerance_file = read_tolerance_file(beside, found_beside_reference=True)
     elif tolerances is not False:
@@ -796,7 +800,8 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
         compared_rows=int(rows.size), result_range=(float(res_time[0]), float(res_time[-1])),
         reference_range=(float(ref_time[0]), float(ref_time[-1])),
         result_rows=len(res_time), partial_allowed=allow_partial,
-        result_table=result_table, reference_table=reference_table)
+        result_table=result_table, reference_table=reference_table,
+        unread_tolerance_file=Path(beside) if tolerances is False and beside else None)
 
 
 # -- the report -------------------------------------------------------------------------
@@ -819,6 +824,9 @@ def format_comparison(comparison: Comparison) -> str:
     if c.tolerance_file is not None:
         how = " (found beside the reference)" if c.tolerance_file.found_beside_reference else ""
         lines.append(f"tolerances: {c.tolerance_file.path}{how}")
+    elif c.unread_tolerance_file is not None:
+        lines.append(f"tolerances: none; {c.unread_tolerance_file} beside the reference is "
+                     "not read (--no-tolerances)")
     uses_range = any(col.tolerance.range_tol > 0 for col in c.columns)
     lines.append("band: |result - reference| <= atol + rtol*|reference|"
                  + (" + range_tol*(max - min of reference)" if uses_range else ""))

@@ -188,3 +188,28 @@ def test_a_dry_run_lists_the_cases_a_sweep_would_run_and_writes_nothing(
 
     with pytest.raises(UsageError, match="dry_run: 'yes' is not True or False"):
         orchestrator.sweep(chain, grid={"gain.k": [1]}, dry_run="yes")
+
+
+def test_no_tolerances_switches_the_sidecar_off_and_says_so(
+        tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
+    from orchestrator.comparison import compare
+
+    reference = tmp_path / "ref.csv"
+    reference.write_text('"time","x"\n0,1\n1,2\n')
+    (tmp_path / "ref.opt").write_text("AbsTol, 1.0\n")
+    result = tmp_path / "res.csv"
+    result.write_text('"time","x"\n0,1.5\n1,2.5\n')
+    assert cli.main(["compare", str(result), str(reference)]) == 0  # the sidecar's band
+    capsys.readouterr()
+    assert cli.main(["compare", str(result), str(reference), "--no-tolerances"]) == 1
+    report = capsys.readouterr().out.splitlines()
+    assert report[2] == (f"tolerances: none; {tmp_path / 'ref.opt'} beside the reference is "
+                         "not read (--no-tolerances)")
+    assert compare(result, reference, tolerances=False).unread_tolerance_file == \
+        tmp_path / "ref.opt"
+    assert compare(result, reference).unread_tolerance_file is None
+    (tmp_path / "ref.opt").unlink()
+    assert compare(result, reference, tolerances=False).unread_tolerance_file is None
+    with pytest.raises(SystemExit):
+        cli.main(["compare", str(result), str(reference), "--no-tolerances",
+                  "--tolerances", "x.opt"])
