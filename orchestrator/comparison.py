@@ -433,6 +433,27 @@ def resolve_tolerances(columns: Sequence[str], reference_columns: Sequence[str],
     return result
 
 
+def _overruled_options(chosen: Mapping[str, Tolerance],
+                       given: Mapping[str, float | None]) -> tuple[str, ...]:
+    """For each global option given, the columns whose value a tolerance file set instead
+    (a file's per-column entry is more specific, so it wins: it must be said)."""
+    lines = []
+    for quantity, value in given.items():
+        if value is None:
+            continue
+        option = f"--{quantity.replace('_', '-')}"
+        # a file's entry has the origin FILE:LINE; the others start with "--" or are "default"
+        from_file = [tol.origin[quantity] for tol in chosen.values()
+                     if not tol.origin[quantity].startswith("--")
+                     and tol.origin[quantity] != "default"]
+        if from_file:
+            files = ", ".join(sorted({where.rsplit(":", 1)[0] for where in from_file}))
+            lines.append(f"note: {files} sets {quantity} of {len(from_file)} column(s), "
+                         f"overruling {option} {value:g} there (--no-tolerances: {option} "
+                         "for every column)")
+    return tuple(lines)
+
+
 def _require_matches(name: str, columns: Sequence[str], where: str) -> None:
     if name in columns:
         return
@@ -502,6 +523,10 @@ class Comparison:
     unread_tolerance_file : Path or None
         The sidecar beside the reference that ``tolerances=False`` (``--no-tolerances``)
         left unread; the report says so.
+    overruled : tuple of str
+        One line per global option (``--rtol``, ``--atol``, ``--range-tol``) that a
+        tolerance file's per-column entries overrule, with the count; the report prints
+        them, so a file never beats a number on the command line silently.
     reference_rows : int
         Rows of the reference.
     compared_rows : int
@@ -527,6 +552,7 @@ class Comparison:
     result_table: Table | None = field(default=None, repr=False)
     reference_table: Table | None = field(default=None, repr=False)
     unread_tolerance_file: Path | None = None
+    overruled: tuple[str, ...] = ()
     not_numeric: list[str] = field(default_factory=list)
 
     @property
@@ -737,6 +763,8 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
     chosen = resolve_tolerances(columns, reference_columns, rtol=rtol, atol=atol,
                                 range_tol=range_tol, overrides=overrides,
                                 tolerance_file=tolerance_file)
+    overruled = _overruled_options(chosen, {"rtol": rtol, "atol": atol,
+                                            "range_tol": range_tol})
 
     ref_time, res_time = reference_table.time, result_table.time
     match = TIME_MATCH * max(1.0, float(np.max(np.abs(ref_time))))
@@ -801,7 +829,8 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
         reference_range=(float(ref_time[0]), float(ref_time[-1])),
         result_rows=len(res_time), partial_allowed=allow_partial,
         result_table=result_table, reference_table=reference_table,
-        unread_tolerance_file=Path(beside) if tolerances is False and beside else None)
+        unread_tolerance_file=Path(beside) if tolerances is False and beside else None,
+        overruled=overruled)
 
 
 # -- the report -------------------------------------------------------------------------
@@ -827,6 +856,7 @@ def format_comparison(comparison: Comparison) -> str:
     elif c.unread_tolerance_file is not None:
         lines.append(f"tolerances: none; {c.unread_tolerance_file} beside the reference is "
                      "not read (--no-tolerances)")
+    lines.extend(c.overruled)
     uses_range = any(col.tolerance.range_tol > 0 for col in c.columns)
     lines.append("band: |result - reference| <= atol + rtol*|reference|"
                  + (" + range_tol*(max - min of reference)" if uses_range else ""))

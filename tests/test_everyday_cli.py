@@ -213,3 +213,21 @@ def test_no_tolerances_switches_the_sidecar_off_and_says_so(
     with pytest.raises(SystemExit):
         cli.main(["compare", str(result), str(reference), "--no-tolerances",
                   "--tolerances", "x.opt"])
+
+
+def test_a_sidecar_that_overrules_a_command_line_tolerance_says_so(tmp_path) -> None:
+    from orchestrator.comparison import compare
+
+    reference = tmp_path / "ref.csv"
+    reference.write_text('"time","x","y"\n0,1,5\n1,2,6\n')
+    (tmp_path / "ref.opt").write_text("AbsTol, 0.0\nAbsTol.x, 1.0\n")
+    result = tmp_path / "res.csv"
+    result.write_text('"time","x","y"\n0,1.5,5\n1,2.5,6\n')
+    notes = compare(result, reference, atol=1e-3).overruled
+    assert notes == ("note: ref.opt sets atol of 1 column(s), overruling --atol 0.001 there "
+                     "(--no-tolerances: --atol for every column)",)
+    assert notes[0] in compare(result, reference, atol=1e-3).report()
+    assert compare(result, reference).overruled == ()  # nothing given: nothing overruled
+    assert compare(result, reference, rtol=0.1).overruled == ()  # the file sets no rtol
+    assert compare(result, reference, atol=1e-3, tolerance=[("x", 0.0, 2.0)]).overruled == ()
+    assert compare(result, reference, atol=1e-3, tolerances=False).overruled == ()
