@@ -29,8 +29,11 @@ Every fake has a ``log`` (:class:`orchestrator.diagnostics.WarningLog`), as
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Iterable, Mapping, Sequence
+import socket
+import threading
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -363,3 +366,29 @@ class LogObserver:
     def column(self, name: str) -> list[float]:
         index = self.columns.index(name) + 1
         return [row[index] for row in self.rows]
+
+
+@contextlib.contextmanager
+def greeting_server(greeting: bytes | None, hold: bool = True) -> Iterator[int]:
+    """A TCP server on a free port of 127.0.0.1 (its port yielded) that sends ``greeting``
+    (None: nothing, as an HTTP server waiting for a request) to each connection, then
+    holds it open until the client leaves (``hold=False``: closes it at once)."""
+    listener = socket.create_server(("127.0.0.1", 0))
+
+    def serve() -> None:
+        while True:
+            try:
+                conn, _ = listener.accept()
+            except OSError:
+                return
+            with conn, contextlib.suppress(OSError):
+                if greeting is not None:
+                    conn.sendall(greeting)
+                if hold:
+                    conn.recv(1)
+
+    threading.Thread(target=serve, daemon=True).start()
+    try:
+        yield listener.getsockname()[1]
+    finally:
+        listener.close()

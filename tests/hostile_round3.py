@@ -13,18 +13,17 @@ integration tests named in its ``tests`` entry; this runs the cases end to end.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
 import shutil
 import socket
 import subprocess
 import sys
 import tempfile
-import threading
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from tests.fakes import greeting_server
 
 REPO = Path(__file__).resolve().parents[1]
 ARM2 = REPO / "ssp" / "arm2.ssp"
@@ -100,29 +99,6 @@ def run_case(case: Case, work: Path) -> Outcome:
 
 def _sweep(*options: str) -> list[str]:
     return ["sweep", str(ARM2), "-o", "out", *options]
-
-
-@contextlib.contextmanager
-def _server(greeting: bytes | None) -> Iterator[int]:
-    """A TCP server on a free port that greets with ``greeting`` (None: says nothing)."""
-    listener = socket.create_server(("127.0.0.1", 0))
-
-    def serve() -> None:
-        while True:
-            try:
-                conn, _ = listener.accept()
-            except OSError:
-                return
-            with conn, contextlib.suppress(OSError):
-                if greeting is not None:
-                    conn.sendall(greeting)
-                conn.recv(1)
-
-    threading.Thread(target=serve, daemon=True).start()
-    try:
-        yield listener.getsockname()[1]
-    finally:
-        listener.close()
 
 
 def _plugin_site(broken: str) -> dict[str, bytes]:
@@ -365,7 +341,7 @@ def _scheduler_outcomes(base: Path) -> list[Outcome]:
                                       f"tcp://127.0.0.1:{port}"), says=says)
             outcomes.append(run_case(case, work))
             continue
-        with _server(greeting) as port:
+        with greeting_server(greeting) as port:
             case = Case(label, _sweep("--grid", "planner.order=3,5", "--scheduler",
                                       f"tcp://127.0.0.1:{port}"), says=says, timeout=60)
             outcomes.append(run_case(case, work))

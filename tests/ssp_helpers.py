@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import importlib.util
+import sys
 from pathlib import Path
+from types import ModuleType
 
 from fmus.build import FmuSource, build_fmu
 
@@ -101,3 +104,13 @@ def inline_values(values: dict[str, tuple[str, str, str | None]]) -> str:
             f'<ssv:ParameterSet version="1.0" name="inline"><ssv:Parameters>{params}'
             "</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues>"
             "</ssd:ParameterBinding></ssd:ParameterBindings>")
+
+
+def load_script(name: str, path: Path) -> ModuleType:
+    """A standalone script of the repository (a reference generator) as a module."""
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None, path
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault(spec.name, module)
+    spec.loader.exec_module(module)
+    return module

@@ -15,8 +15,7 @@ import orchestrator
 from orchestrator import slave
 from orchestrator.api import flag_argument, path_argument, paths_argument, seconds_argument
 from orchestrator.errors import UsageError
-from tests.ssp_helpers import component, connection, inline_parameters, write_ssd
-from tests.summary_system import build_fmus, system_folder
+from tests.summary_system import gain_chain
 
 pytestmark = pytest.mark.integration
 THREADS = int(os.environ.get("THREADS", 4))
@@ -25,14 +24,7 @@ THREADS = int(os.environ.get("THREADS", 4))
 @pytest.fixture(scope="module")
 def chain(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """ramp -> gain (k = 2) -> integrator, stop time 1 s, step 0.1 s."""
-    root = tmp_path_factory.mktemp("api_arguments")
-    folder = system_folder(root, build_fmus(root / "fmus"))
-    write_ssd(folder, [component("ramp", "CoRamp"),
-                       component("gain", "CoGain", bindings=inline_parameters({"k": 2.0})),
-                       component("integrator", "CoIntegrator")],
-              [connection("ramp.y", "gain.u"), connection("gain.y", "integrator.u")],
-              step_size=0.1)
-    return folder
+    return gain_chain(tmp_path_factory.mktemp("api_arguments"), 0.1, stop_time=1.0)
 
 
 @pytest.mark.parametrize(("arguments", "message"), [

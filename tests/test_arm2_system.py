@@ -9,9 +9,7 @@ it) and once with the cubic plan (``planner.order=3``). Every tolerance is at mo
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +18,7 @@ from fmpy.util import read_csv
 
 from orchestrator.observers import Recorder
 from orchestrator.run import RunSettings, simulate
+from tests.ssp_helpers import load_script
 
 pytestmark = pytest.mark.integration
 
@@ -218,12 +217,7 @@ def reference() -> np.ndarray:
 @pytest.fixture(scope="module")
 def reference_model():
     """The reference script as a module (it is a standalone script, not a package)."""
-    spec = importlib.util.spec_from_file_location(
-        "make_arm2_reference", REFERENCE_DIR / "make_arm2_reference.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault(spec.name, module)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("make_arm2_reference", REFERENCE_DIR / "make_arm2_reference.py")
 
 
 def at_times(result: np.ndarray, times: np.ndarray) -> np.ndarray:

@@ -6,9 +6,7 @@ with identical physics; above the floor the band stays 5-10x the measured error.
 
 from __future__ import annotations
 
-import importlib.util
 import re
-import sys
 from pathlib import Path
 from types import ModuleType
 
@@ -17,6 +15,7 @@ import pytest
 
 from fmus.sidecar import BAND_FLOOR, read_sidecar, tolerance_for
 from orchestrator.comparison import read_table
+from tests.ssp_helpers import load_script
 
 REPO = Path(__file__).resolve().parents[1]
 ARM2_REF = REPO / "ssp" / "reference" / "arm2_ref.csv"
@@ -27,12 +26,8 @@ DOCUMENTED_FLOOR = 1e-9
 
 @pytest.fixture(scope="module")
 def arm2_model() -> ModuleType:
-    spec = importlib.util.spec_from_file_location(
-        "make_arm2_reference_floors", REPO / "ssp" / "reference" / "make_arm2_reference.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault(spec.name, module)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("make_arm2_reference_floors",
+                       REPO / "ssp" / "reference" / "make_arm2_reference.py")
 
 
 def test_every_shipped_band_is_at_least_its_floor(arm2_model: ModuleType) -> None:

@@ -15,10 +15,8 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-import sys
 from decimal import Decimal, localcontext
 from pathlib import Path
 
@@ -49,16 +47,8 @@ DATA = Path(__file__).resolve().parent / "data" / "first_order_arm2.json"
 
 # The motors of the host-time tests: arm2's rotation and stretch drives, a stiff one and
 # one without back-EMF.
+from tests.ssp_helpers import load_script  # noqa: E402
 from tests.test_host_time import MOTORS, NO_EMF, ROTATION, STIFF, STRETCH, TC  # noqa: E402,F401
-
-
-def load_script(name: str, path: Path):
-    """A standalone script of the repository as a module."""
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault(spec.name, module)
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,6 @@ most 10 times its measured error, or the column's band floor where that is large
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import subprocess
 import sys
@@ -20,6 +19,7 @@ from fmus.joint_motor import make_reference as motor_ref
 from fmus.quintic_planner import make_reference as planner_ref
 from fmus.sidecar import band_floor, format_value, read_sidecar, tolerance_for, write_sidecar
 from orchestrator.comparison import compare, read_table
+from tests.ssp_helpers import load_script
 
 from . import reference_files, reference_runs
 
@@ -216,12 +216,8 @@ def test_tolerance_rule() -> None:
 
 @pytest.fixture(scope="module")
 def arm2_model():
-    spec = importlib.util.spec_from_file_location(
-        "make_arm2_reference_sidecar", REPO / "ssp" / "reference" / "make_arm2_reference.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault(spec.name, module)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("make_arm2_reference_sidecar",
+                       REPO / "ssp" / "reference" / "make_arm2_reference.py")
 
 
 def _arm2_rows() -> np.ndarray:

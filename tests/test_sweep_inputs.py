@@ -7,7 +7,6 @@ import contextlib
 import json
 import re
 import socket
-import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -23,6 +22,7 @@ from orchestrator.sweeps import (
     read_table,
     scheduler_address,
 )
+from tests.fakes import greeting_server
 
 GOOD = {"case": [0, 1], "case_id": ["a" * 16, "b" * 16], "status": ["completed"] * 2,
         "verdict": ["passed"] * 2}
@@ -118,33 +118,13 @@ def test_a_huge_scheduler_file_is_refused(tmp_path: Path) -> None:
 
 @pytest.fixture
 def server() -> Iterator[Callable[..., str]]:
-    """A TCP server on a free port that sends ``greeting`` (None: nothing) to each
-    connection and holds it open until the client leaves (``hold=False``: closes it)."""
-    sockets: list[socket.socket] = []
+    """Starts :func:`tests.fakes.greeting_server`s; ``tcp://`` addresses, closed at the end."""
+    with contextlib.ExitStack() as stack:
+        def start(greeting: bytes | None, hold: bool = True) -> str:
+            port = stack.enter_context(greeting_server(greeting, hold))
+            return f"tcp://127.0.0.1:{port}"
 
-    def start(greeting: bytes | None, hold: bool = True) -> str:
-        listener = socket.create_server(("127.0.0.1", 0))
-        sockets.append(listener)
-
-        def serve() -> None:
-            while True:
-                try:
-                    conn, _ = listener.accept()
-                except OSError:
-                    return
-                with conn:
-                    if greeting is not None:
-                        conn.sendall(greeting)
-                    with contextlib.suppress(OSError):
-                        if hold:
-                            conn.recv(1)  # until the client closes
-
-        threading.Thread(target=serve, daemon=True).start()
-        return f"tcp://127.0.0.1:{listener.getsockname()[1]}"
-
-    yield start
-    for listener in sockets:
-        listener.close()
+        yield start
 
 
 def test_a_silent_server_is_no_scheduler(server: Callable[..., str]) -> None:
