@@ -80,7 +80,11 @@ def private_tempdir(prefix: str) -> Path:
 
 def private_tempfile(prefix: str, suffix: str) -> Path:
     """A new private, empty temporary file whose path is plain ASCII (where
-    :func:`private_tempdir` would put a folder). The caller removes it."""
+    :func:`private_tempdir` would put a folder). The caller removes it.
+
+    Its name names its owner (:func:`orchestrator.scratch.owned_prefix`), so a file
+    left by a process that was killed is reaped by the next start like a folder."""
+    prefix = scratch.owned_prefix(prefix)
     for base in _plain_bases():
         try:
             handle, name = tempfile.mkstemp(suffix=suffix, prefix=prefix, dir=base)

@@ -33,12 +33,21 @@ The folder is then renamed (atomically, in its base) to ``orchestrate_reaping_*`
 emptied with its marker last and removed; a reaper that dies midway leaves a folder
 that still holds its marker (or is empty), which the next reaper finishes. Nothing of
 this can fail a run: every error leaves the folder for a later reaper.
+
+A temporary *file* (:func:`orchestrator.archive.private_tempfile`, such as the
+``modelDescription.xml`` read for validation) cannot hold a marker, so its name
+carries its owner instead (:func:`owned_prefix`): ``orchestrate_md_o4242.1234567.
+3fa85f64_<random>.xml`` is pid, start time and the first 8 hex digits of the SHA-256 of
+host and pid namespace. Such a file is removed when it is a regular file of this user
+(not a symbolic link), its signature is this process's (same host and namespace; any
+other is kept) and its owner has ended; two reapers removing it at once is harmless.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
 import stat
 import time
 from collections.abc import Iterable, Iterator
@@ -68,6 +77,9 @@ REAP_INTERVAL = 60.0
 MARKER_BYTES = 4096
 """Bytes [B] of a marker read at most (a marker is about 150)."""
 SCHEMA = 1
+
+_OWNED_FILE = re.compile(r"orchestrate_[a-z]+_o([0-9]+)\.([0-9]+|x)\.([0-9a-f]{8})_")
+"""A temporary file's name that names its owner (:func:`owned_prefix`)."""
 
 _STAT_STATE = 0  # fields of /proc/<pid>/stat after the command name: state ...
 _STAT_START = 19  # ... and starttime (field 22 of the whole line) [clock ticks]
@@ -207,6 +219,23 @@ def owner_alive(owner: Owner) -> bool:
     return True
 
 
+def _signature(owner: Owner) -> str:
+    """8 hex digits of the SHA-256 of the owner's host and pid namespace."""
+    import hashlib
+
+    seen = f"{owner.host}\n{owner.pidns}".encode("utf-8", "surrogateescape")
+    return hashlib.sha256(seen).hexdigest()[:8]
+
+
+def owned_prefix(prefix: str, owner: Owner | None = None) -> str:
+    """``prefix`` (``orchestrate_<word>_``) with the owner's tag appended, for a
+    temporary file: ``orchestrate_md_o4242.1234567.3fa85f64_`` (pid, start time or
+    ``x``, signature; see the module's description)."""
+    who = owner or this_process()
+    start = "x" if who.start is None else str(who.start)
+    return f"{prefix}o{who.pid}.{start}.{_signature(who)}_"
+
+
 def mark(folder: Path | str, owner: Owner | None = None) -> None:
     """Write the marker naming ``owner`` (default: this process) into new folder
     ``folder``. A marker that cannot be written leaves the folder unmarked (never
@@ -303,11 +332,32 @@ def _reap_base(base: str, limit: int) -> list[Path]:
         if len(removed) >= limit:
             break
         try:
-            if _reap_one(base, name):
+            owned = _OWNED_FILE.match(name)
+            if owned is not None:
+                if _reap_file(base, name, owned):
+                    removed.append(Path(base, name))
+            elif _reap_one(base, name):
                 removed.append(Path(base, name))
         except OSError:
             continue  # gone, renamed or locked meanwhile, or not removable: left alone
     return removed
+
+
+def _reap_file(base: str, name: str, owned: re.Match[str]) -> bool:
+    """Remove temporary file ``base/name`` (its name matched as ``owned``) if it is
+    this user's regular file and its owner, seen from here, has ended."""
+    path = os.path.join(base, name)
+    found = os.lstat(path)
+    if not stat.S_ISREG(found.st_mode) or found.st_uid != os.getuid():
+        return False
+    me = this_process()
+    if owned[3] != _signature(me):
+        return False  # another host or pid namespace: not ours to judge
+    start = None if owned[2] == "x" else int(owned[2])
+    if owner_alive(me._replace(pid=int(owned[1]), start=start, boot=None)):
+        return False
+    os.unlink(path)  # a name is unlinked, never followed
+    return True
 
 
 def _reap_one(base: str, name: str) -> bool:

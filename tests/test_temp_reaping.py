@@ -202,6 +202,41 @@ def test_the_first_temporary_folder_of_a_process_reaps_and_then_waits(
     assert scratch._LAST_REAP[0] == pid and scratch._LAST_REAP[1] > at  # type: ignore[index]
 
 
+def _owned_file(base: Path, owner: scratch.Owner, name: str = "md") -> Path:
+    """A temporary file as :func:`archive.private_tempfile` names it for ``owner``."""
+    path = base / f"{scratch.owned_prefix(f'orchestrate_{name}_', owner)}abc123.xml"
+    path.write_text("<fmiModelDescription/>")
+    return path
+
+
+def test_a_temporary_file_names_its_owner_and_is_reaped_once_that_ended(base: Path,
+                                                                         ended) -> None:
+    """A killed process leaves its modelDescription.xml copy: the name says whose it is,
+    the next start removes it; files of live owners, of other hosts or namespaces, links
+    and files named otherwise stay."""
+    made = archive.private_tempfile("orchestrate_md_", ".xml")
+    me = scratch.this_process()
+    assert made.name.startswith(f"orchestrate_md_o{me.pid}.{me.start}.")
+    dead = _owned_file(base, ended)
+    dead_no_start = _owned_file(base, ended._replace(start=None), "x")
+    reused = _owned_file(base, me._replace(start=me.start - 1), "reused")  # type: ignore[operator]
+    far = _owned_file(base, ended._replace(host=me.host + "x"), "far")
+    ns = _owned_file(base, ended._replace(pidns="pid:[1]"), "ns")
+    link = base / f"{scratch.owned_prefix('orchestrate_ln_', ended)}abc.xml"
+    link.symlink_to(far)
+    other = base / "orchestrate_md_q1.2.3_abc.xml"
+    other.write_text("")
+    removed = scratch.reap([str(base)])
+    assert sorted(removed) == sorted([dead, dead_no_start, reused])
+    assert names(base) == sorted(p.name for p in (made, far, ns, link, other))
+
+
+def test_the_owner_tag_of_a_file_without_start_time(ended) -> None:
+    tag = scratch.owned_prefix("orchestrate_md_", ended._replace(start=None))
+    assert tag.startswith(f"orchestrate_md_o{ended.pid}.x.") and tag.endswith("_")
+    assert scratch._OWNED_FILE.match(tag + "abc.xml")
+
+
 def test_a_folder_whose_owner_runs_is_kept(base: Path, ended) -> None:
     proc = subprocess.Popen(["sleep", "60"])
     try:
