@@ -281,6 +281,15 @@ def read_record(path: Path) -> dict[str, Any]:
         return {}
 
 
+def _conditions_argument(fail_if: Any) -> tuple[str, ...]:
+    """``fail_if``: one condition or a sequence of them, each text."""
+    items = [fail_if] if isinstance(fail_if, str) else fail_if
+    if not isinstance(items, Sequence) or not all(isinstance(c, str) for c in items):
+        raise UsageError(f"fail_if: {fail_if!r} is not a condition or a list of them "
+                         "(text, such as 'max(x.y) > 1')")
+    return tuple(items)
+
+
 def simulate(path: Path | str, *, stop_time: float | None = None,
              step_size: float | None = None, algorithm: str | None = None,
              parameters: Mapping[str, Any] | None = None,
@@ -289,7 +298,8 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
              event_times: Sequence[float] = (),
              output: Path | str | None = None, strict: bool = False,
              tolerance: float | None = None, min_step: float | None = None,
-             max_step: float | None = None) -> SimulationResult:
+             max_step: float | None = None,
+             fail_if: Sequence[str] | str = ()) -> SimulationResult:
     """Run an SSP system and return its results.
 
     Parameters
@@ -327,6 +337,10 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
     min_step, max_step : float, optional
         Step limits [s] with ``tolerance`` (default: initial step / 1000 and
         (stop - start) / 10); an estimate above TOL at ``min_step`` fails the run.
+    fail_if : sequence of str
+        Conditions (docs/metrics.md, "User verdicts") that make the verdict ``failed``
+        when they hold on the run, e.g. ``"max(abs(rotation.U_applied)) >= 24[V]"``;
+        the result's ``verdict`` and ``summary.verdict_reasons`` say which held.
 
     Returns
     -------
@@ -359,7 +373,8 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
         variables=variables_argument(variables),
         event_times=seconds_argument("event_times", event_times),
         strict=flag_argument("strict", strict), tolerance=seconds("tolerance", tolerance),
-        min_step=seconds("min_step", min_step), max_step=seconds("max_step", max_step))
+        min_step=seconds("min_step", min_step), max_step=seconds("max_step", max_step),
+        fail_if=_conditions_argument(fail_if))
     if algorithm is not None and not isinstance(algorithm, str):
         raise UsageError(f"algorithm: {algorithm!r} is not 'gauss-seidel' or 'jacobi'")
     ensure_built(path)  # raises BuildFailedError (an InputError) if its sources do not build

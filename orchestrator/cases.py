@@ -4,8 +4,11 @@ A *case* is a set of ``INSTANCE.VARIABLE=TEXT`` overrides applied after the swee
 common ``--set`` values, exactly like ``--set`` (the text is parsed by the variable's
 FMI type, units and declared ranges are checked by the same code). Cases come from
 
-* grids (:func:`parse_grid`): ``--grid NAME=v1,v2,...`` or ``--grid NAME=start:stop:count``
-  (``count`` evenly spaced values, both ends included), repeatable, full factorial;
+* grids (:func:`parse_axis`): ``--grid NAME=v1,v2,...`` or ``--grid NAME=start:stop:count``
+  (``count`` evenly spaced values, both ends included), repeatable, full factorial. One
+  ``--grid`` is one axis: ``--grid A,B=v1,v2`` sets A and B to the same value (linked
+  drives), ``--grid 'A=1,2; B=3,4'`` steps A and B together (zipped: A=1 with B=3, A=2
+  with B=4);
 * a case file (:func:`read_cases`): a CSV with one case a row and the variable names as
   its header;
 * a random sample (:func:`sample`): ``N`` cases drawn from one distribution per variable
@@ -15,6 +18,13 @@ FMI type, units and declared ranges are checked by the same code). Cases come fr
 When several sources are given their cases are combined as a product (each case-file
 row with each grid point with each sample), so a grid over plan orders and a sample
 over uncertain parameters give every sample for every order.
+
+A name without a dot (``T``, ``label``) is a *case value* of the sweep's own: a column of
+the case table, set on no variable. Derived values (:func:`parse_derivation`,
+``--derive NAME=TEMPLATE`` or a ``#derive`` line of a case file) compute a variable's
+text from a case's values: ``--grid T=1:4:7 --derive 'planner.via_times=0 {T}'`` sweeps
+a segment duration, ``{...}`` holding arithmetic (``+ - * /``, parentheses, numbers) on
+case values and the case's ``INSTANCE.VARIABLE`` values.
 
 A case's identity (:func:`case_id`) is a SHA-256 digest of what resolves its run: the
 system file's digest, the parameter-set files' digests, every override as text in
@@ -30,6 +40,7 @@ within :data:`MAX_CASE_FILE_BYTES`.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -42,7 +53,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import UsageError, one_line
+from .errors import UsageError, did_you_mean, one_line
 from .values import parse_decimal, read_text_within
 
 CASE_ID_LENGTH = 16
@@ -53,6 +64,11 @@ second each on 2 workers, and a few hundred MB of case table and run records."""
 MAX_CASE_FILE_BYTES = 64 << 20
 """Bytes [B] a case file may hold (64 MiB: far more rows than :data:`MAX_CASES`)."""
 _NAME = re.compile(r"[^\s=.][^\s=]*\.[^\s=]+")
+_LABEL = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+DERIVED_DIGITS = 15
+"""Significant digits of a derived number written into its text (``{T/3}`` with T = 1
+gives ``0.333333333333333``): enough for any physical parameter, without the noise
+digits of binary rounding (``0.1 + 0.2``)."""
 _RANGE = re.compile(r"^\s*([^:]+):([^:]+):([^:]+)\s*$")
 
 
@@ -65,29 +81,57 @@ class Case:
     index : int
         Position in the sweep, from 0.
     overrides : tuple of (name, text)
-        ``INSTANCE.VARIABLE`` and its value as ``--set`` would take it.
+        ``INSTANCE.VARIABLE`` and its value as ``--set`` would take it (derived values
+        last).
     origin : str
         Where the case comes from, for messages (``grid``, ``cases.csv:4``, ``sample``).
+    labels : tuple of (name, text)
+        The case's own values (names without a dot): table columns, set on nothing.
     """
 
     index: int
     overrides: tuple[tuple[str, str], ...]
     origin: str = "grid"
+    labels: tuple[tuple[str, str], ...] = ()
 
     @property
     def values(self) -> dict[str, str]:
-        return dict(self.overrides)
+        """Every value of the case by name: its overrides and its own case values."""
+        return dict(self.overrides) | dict(self.labels)
 
     def label(self) -> str:
         """``case 3 (cases.csv:5)`` for messages."""
         return f"case {self.index} ({self.origin})"
 
 
-def _check_name(name: str, where: str) -> str:
+def _check_name(name: str, where: str, labels: bool = False) -> str:
+    """``name`` stripped; INSTANCE.VARIABLE, or (``labels``) a case value's name."""
     name = name.strip()
+    if labels and _LABEL.fullmatch(name):
+        return name
     if not _NAME.fullmatch(name):
-        raise UsageError(f"{where}: {name!r} is not INSTANCE.VARIABLE")
+        also = " or a case value's name (letters, digits, '_')" if labels else ""
+        raise UsageError(f"{where}: {name!r} is not INSTANCE.VARIABLE{also}")
     return name
+
+
+def is_label(name: str) -> bool:
+    """Whether ``name`` is a case value of the sweep's own (no dot), not a variable."""
+    return "." not in name
+
+
+def _split_names(text: str) -> list[str]:
+    """``A,B`` -> [A, B]; a comma inside brackets (``x[1,2]``) belongs to its name."""
+    names, depth, start = [], 0, 0
+    for index, char in enumerate(text):
+        if char == "[":
+            depth += 1
+        elif char == "]":
+            depth = max(depth - 1, 0)
+        elif char == "," and depth == 0:
+            names.append(text[start:index])
+            start = index + 1
+    return [*names, text[start:]]
 
 
 def value_text(value: Any) -> str:
@@ -116,8 +160,8 @@ def _too_many(count: int, limit: int, what: str) -> UsageError:
                       "(--max-cases N raises the limit)")
 
 
-def parse_grid(spec: str, where: str = "--grid", limit: int = MAX_CASES
-               ) -> tuple[str, list[str]]:
+def parse_grid(spec: str, where: str = "--grid", limit: int = MAX_CASES,
+               labels: bool = False) -> tuple[str, list[str]]:
     """``NAME=v1,v2,...`` or ``NAME=start:stop:count`` -> (name, value texts).
 
     A range gives ``count`` values evenly spaced from ``start`` to ``stop``, both
@@ -129,7 +173,7 @@ def parse_grid(spec: str, where: str = "--grid", limit: int = MAX_CASES
     if not sep:
         raise UsageError(f"{where} {spec!r}: expected INSTANCE.VARIABLE=v1,v2,... or "
                          "INSTANCE.VARIABLE=start:stop:count")
-    name = _check_name(name, f"{where} {spec!r}")
+    name = _check_name(name, f"{where} {spec!r}", labels)
     here = f"{where} {name}"
     match = _RANGE.match(rest)
     if match:
@@ -157,32 +201,85 @@ def parse_grid(spec: str, where: str = "--grid", limit: int = MAX_CASES
     return name, values
 
 
+def parse_axis(spec: str, where: str = "--grid", limit: int = MAX_CASES
+               ) -> list[dict[str, str]]:
+    """One grid axis -> its points (name -> value text), in order.
+
+    ``NAME=VALUES`` as :func:`parse_grid`; ``A,B=VALUES`` gives A and B the same value
+    at every point (linked); ``A=VALUES; B=VALUES`` steps A and B together (zipped: the
+    parts need the same number of values). Names are INSTANCE.VARIABLE or case values
+    (:func:`is_label`).
+    """
+    points: list[dict[str, str]] | None = None
+    seen: set[str] = set()
+    for part in spec.split(";"):
+        left, sep, rest = part.partition("=")
+        if not sep:
+            raise UsageError(f"{where} {spec!r}: expected INSTANCE.VARIABLE=v1,v2,... or "
+                             "INSTANCE.VARIABLE=start:stop:count")
+        names = [_check_name(n, f"{where} {spec!r}", labels=True)
+                 for n in _split_names(left)]
+        for name in names:
+            if name in seen:
+                raise UsageError(f"{where} {name}: the variable is given twice in {spec!r}")
+            seen.add(name)
+        _, values = parse_grid(f"{names[0]}={rest}", where, limit, labels=True)
+        if points is None:
+            points = [{} for _ in values]
+        elif len(values) != len(points):
+            raise UsageError(f"{where} {spec!r}: zipped parts need as many values each "
+                             f"({len(points)} for the first, {len(values)} for "
+                             f"{', '.join(names)})")
+        for point, value in zip(points, values):
+            point.update(dict.fromkeys(names, value))
+    assert points is not None  # str.split gives at least one part
+    return points
+
+
 def grid_cases(specs: Sequence[str], limit: int = MAX_CASES) -> list[dict[str, str]]:
-    """The full-factorial product of ``--grid`` specs, the last varying fastest; more
-    than ``limit`` points are refused before the product is built."""
-    axes: list[tuple[str, list[str]]] = []
+    """The full-factorial product of ``--grid`` axes (:func:`parse_axis`), the last
+    varying fastest; more than ``limit`` points are refused before the product is
+    built."""
+    axes: list[list[dict[str, str]]] = []
     for spec in specs:
-        name, values = parse_grid(spec, limit=limit)
-        if any(name == other for other, _ in axes):
-            raise UsageError(f"--grid {name}: the variable is given twice")
-        axes.append((name, values))
+        points = parse_axis(spec, limit=limit)
+        for name in points[0]:
+            if any(name in other[0] for other in axes):
+                raise UsageError(f"--grid {name}: the variable is given twice")
+        axes.append(points)
     if not axes:
         return [{}]
-    count = math.prod(len(values) for _, values in axes)
+    count = math.prod(len(points) for points in axes)
     if count > limit:
-        sizes = " x ".join(str(len(values)) for _, values in axes)
+        sizes = " x ".join(str(len(points)) for points in axes)
         raise _too_many(count, limit, f"--grid ({sizes} values)")
-    names = [name for name, _ in axes]
-    return [dict(zip(names, combo)) for combo in itertools.product(*(v for _, v in axes))]
+    return [{k: v for point in combo for k, v in point.items()}
+            for combo in itertools.product(*axes)]
 
 
 def read_cases(path: Path | str, limit: int = MAX_CASES
                ) -> list[tuple[str, dict[str, str]]]:
-    """A case file: CSV, header of ``INSTANCE.VARIABLE`` names, one case a row.
+    """The rows of a case file (:func:`read_case_file`), (``FILE:LINE``, values) each."""
+    return read_case_file(path, limit)[0]
 
-    Returns (``FILE:LINE``, values) per row; blank lines are skipped. A malformed row,
-    an empty cell or a bad header name is a one-line UsageError naming ``FILE:LINE``;
-    so are a file of more than :data:`MAX_CASE_FILE_BYTES` and more than ``limit`` rows.
+
+def read_case_file(path: Path | str, limit: int = MAX_CASES
+                   ) -> tuple[list[tuple[str, dict[str, str]]], list[Derivation]]:
+    """A case file: CSV, header of ``INSTANCE.VARIABLE`` names (or case values' names,
+    :func:`is_label`), one case a row.
+
+    A line starting with ``#`` is a comment, except ``#derive NAME = TEMPLATE``, which
+    declares a derived value (:func:`parse_derivation`) for every row. Blank lines are
+    skipped. A malformed row, an empty cell or a bad header name is a one-line
+    UsageError naming ``FILE:LINE``; so are a file of more than
+    :data:`MAX_CASE_FILE_BYTES` and more than ``limit`` rows.
+
+    Returns
+    -------
+    rows : list of (str, dict)
+        (``FILE:LINE``, name -> value text) per case.
+    derivations : list of Derivation
+        The file's ``#derive`` lines, in order.
     """
     path = Path(path)
     try:
@@ -193,7 +290,16 @@ def read_cases(path: Path | str, limit: int = MAX_CASES
         raise UsageError(f"--cases {path}: cannot be read: {one_line(err)}") from None
     except ValueError as err:  # larger than the limit
         raise UsageError(str(err)) from None
-    reader = csv.reader(text.splitlines())
+    lines = text.splitlines()
+    derivations: list[Derivation] = []
+    for number, line in enumerate(lines, start=1):
+        if line.startswith("#"):
+            directive = line[1:].strip()
+            if directive.split(None, 1)[:1] == ["derive"]:
+                derivations.append(parse_derivation(directive[len("derive"):].strip(),
+                                                    f"{path}:{number}"))
+            lines[number - 1] = ""  # a comment: the line stays, so line numbers do
+    reader = csv.reader(lines)
     header: list[str] | None = None
     cases: list[tuple[str, dict[str, str]]] = []
     try:
@@ -203,7 +309,7 @@ def read_cases(path: Path | str, limit: int = MAX_CASES
                 continue
             where = f"{path}:{line}"
             if header is None:
-                header = [_check_name(cell, where) for cell in row]
+                header = [_check_name(cell, where, labels=True) for cell in row]
                 if len(set(header)) != len(header):
                     raise UsageError(f"{where}: a variable is named twice in the header")
                 continue
@@ -224,7 +330,142 @@ def read_cases(path: Path | str, limit: int = MAX_CASES
                          "INSTANCE.VARIABLE names)")
     if not cases:
         raise UsageError(f"--cases {path}: a header but no case")
-    return cases
+    return cases, derivations
+
+
+# -- derived values ---------------------------------------------------------------------
+
+_PLACEHOLDER = re.compile(r"\{\{|\}\}|\{([^{}]*)\}|[{}]")
+
+
+@dataclass(frozen=True)
+class Derivation:
+    """A derived value: variable ``name`` gets ``template`` with each ``{EXPR}``
+    replaced by the expression's value on the case (``{{`` and ``}}`` are braces).
+
+    Attributes
+    ----------
+    name : str
+        The ``INSTANCE.VARIABLE`` set.
+    template : str
+        Its text, e.g. ``0 {T} {T + 5}``.
+    source : str
+        Where it was declared (``--derive``, ``cases.csv:1``), for messages.
+    """
+
+    name: str
+    template: str
+    source: str = "--derive"
+    parts: tuple[Any, ...] = field(default=(), compare=False, repr=False)
+
+    def reads(self) -> list[str]:
+        """The names the template's expressions read, in order of appearance."""
+        from .metrics import arithmetic_names
+
+        found: list[str] = []
+        for part in self.parts:
+            if not isinstance(part, str):
+                found += [n for n in arithmetic_names(part[1]) if n not in found]
+        return found
+
+    def text(self, values: Mapping[str, str], case: str) -> str:
+        """The value text on a case whose values (name -> text) are ``values``."""
+        from .metrics import arithmetic_value
+
+        numbers: dict[str, float] = {}
+        for name in self.reads():
+            if name not in values:
+                raise UsageError(f"{self.source} {self.name}: {case} has no value "
+                                 f"'{name}'{did_you_mean(name, values)}")
+            try:
+                numbers[name] = parse_decimal(values[name])
+            except ValueError:
+                raise UsageError(f"{self.source} {self.name}: '{name}' of {case} is "
+                                 f"{values[name]!r}, not a number") from None
+        out = []
+        for part in self.parts:
+            if isinstance(part, str):
+                out.append(part)
+                continue
+            value = arithmetic_value(part[1], numbers)
+            if not math.isfinite(value):
+                raise UsageError(f"{self.source} {self.name}: {{{part[0]}}} is {value!r} "
+                                 f"on {case}")
+            out.append(format(value, f".{DERIVED_DIGITS}g"))
+        return "".join(out)
+
+
+def parse_derivation(spec: str, where: str = "--derive") -> Derivation:
+    """``INSTANCE.VARIABLE=TEMPLATE`` -> :class:`Derivation` (see the module docstring).
+
+    Raises
+    ------
+    UsageError
+        Not ``NAME=TEMPLATE``, a name that is no ``INSTANCE.VARIABLE``, an unbalanced
+        brace, an empty or non-arithmetic ``{...}``: one line naming ``where``.
+    """
+    from .metrics import parse_arithmetic
+
+    name, sep, template = spec.partition("=")
+    if not sep:
+        raise UsageError(f"{where} {spec!r}: expected INSTANCE.VARIABLE=TEMPLATE, e.g. "
+                         "'planner.via_times=0 {T}'")
+    name = _check_name(name, f"{where} {spec!r}")
+    template = template.strip()
+    here = f"{where} {name}"
+    parts: list[Any] = []
+    position = 0
+    for match in _PLACEHOLDER.finditer(template):
+        parts.append(template[position:match.start()])
+        position = match.end()
+        token = match[0]
+        if token in ("{{", "}}"):
+            parts.append(token[0])
+        elif match[1] is None:
+            raise UsageError(f"{here}: unbalanced '{token}' at character "
+                             f"{match.start() + 1} of {template!r} (a brace is written "
+                             "{{ or }})")
+        else:
+            expression = match[1].strip()
+            tree = parse_arithmetic(expression, lambda problem, e=expression: UsageError(
+                f"{here}: {{{e}}}: {problem}"))
+            parts.append((expression, tree))
+    parts.append(template[position:])
+    if not any(not isinstance(p, str) for p in parts):
+        raise UsageError(f"{here}: {template!r} has no {{...}}: a fixed value is "
+                         "given with --set")
+    return Derivation(name, template, where, tuple(p for p in parts if p != ""))
+
+
+def derive(cases: Sequence[Case], derivations: Sequence[Derivation],
+           common: Sequence[tuple[str, str]] = ()) -> list[Case]:
+    """``cases`` with the derived values appended to their overrides, in the order of
+    ``derivations`` (a derivation may read an earlier one). A derived variable that a
+    source varies or ``--set`` sets, or one derived twice, is refused."""
+    if not derivations:
+        return list(cases)
+    common_names = {name for name, _ in common}
+    seen: set[str] = set()
+    for derivation in derivations:
+        if derivation.name in seen:
+            raise UsageError(f"{derivation.source} {derivation.name}: derived twice")
+        if derivation.name in common_names:
+            raise UsageError(f"{derivation.source} {derivation.name}: also set by --set")
+        seen.add(derivation.name)
+    out = []
+    for case in cases:
+        values = dict(common) | case.values
+        for derivation in derivations:
+            if derivation.name in case.values:
+                raise UsageError(f"{derivation.source} {derivation.name}: the variable is "
+                                 "also varied by the sweep")
+        added: list[tuple[str, str]] = []
+        for derivation in derivations:
+            text = derivation.text(values, case.label())
+            added.append((derivation.name, text))
+            values[derivation.name] = text
+        out.append(dataclasses.replace(case, overrides=(*case.overrides, *added)))
+    return out
 
 
 # -- random samples ---------------------------------------------------------------------
@@ -371,12 +612,15 @@ def combine(sources: Sequence[Sequence[tuple[str, dict[str, str]]]],
     cases: list[Case] = []
     for index, combo in enumerate(itertools.product(*sources) if sources else [()]):
         overrides: list[tuple[str, str]] = list(common)
+        labels: list[tuple[str, str]] = []
         origins = []
         for origin, values in combo:
-            overrides += values.items()
+            for item in values.items():
+                (labels if is_label(item[0]) else overrides).append(item)
             if origin not in origins:
                 origins.append(origin)
-        cases.append(Case(index, tuple(overrides), ", ".join(origins) or "common"))
+        cases.append(Case(index, tuple(overrides), ", ".join(origins) or "common",
+                          tuple(labels)))
     return cases
 
 
@@ -385,15 +629,21 @@ def build_cases(*, grid: Sequence[str] = (), cases_file: Path | str | None = Non
                 sample_count: int | None = None, distributions: Sequence[str] = (),
                 seed: int | None = None, lhs: bool = False,
                 common: Sequence[tuple[str, str]] = (),
+                derivations: Sequence[str | Derivation] = (),
                 max_cases: int = MAX_CASES) -> list[Case]:
     """Every case of a sweep from the command-line forms (see the module docstring);
-    more than ``max_cases`` in all are refused before the product is built."""
+    more than ``max_cases`` in all are refused before the product is built.
+    ``derivations`` (``--derive`` specs) apply after a case file's ``#derive`` lines."""
     if isinstance(max_cases, bool) or not isinstance(max_cases, (int, np.integer)) \
             or max_cases < 1:
         raise UsageError(f"--max-cases {max_cases!r}: must be a whole number of at least 1")
     sources: list[list[tuple[str, dict[str, str]]]] = []
+    declared: list[Derivation] = []
     if cases_file is not None:
-        sources.append(read_cases(cases_file, max_cases))
+        rows, declared = read_case_file(cases_file, max_cases)
+        sources.append(rows)
+    declared += [d if isinstance(d, Derivation) else parse_derivation(d)
+                 for d in derivations]
     if case_rows is not None:
         sources.append(list(case_rows))
     if grid:
@@ -414,7 +664,18 @@ def build_cases(*, grid: Sequence[str] = (), cases_file: Path | str | None = Non
     if count > max_cases:
         sizes = " x ".join(str(len(source)) for source in sources)
         raise _too_many(count, max_cases, f"the sweep ({sizes} cases of its sources)")
-    return combine(sources, common)
+    cases = derive(combine(sources, common), declared, common)
+    read = {name for d in declared for name in d.reads()}
+    for spec in grid:
+        names = [n.strip() for part in spec.split(";")
+                 for n in _split_names(part.partition("=")[0])]
+        for name in names:
+            if _LABEL.fullmatch(name) and name not in read:
+                # A name without a dot that nothing reads is a typo far more often
+                # than a wish for repeated runs.
+                raise UsageError(f"--grid {name}: not INSTANCE.VARIABLE, and no --derive "
+                                 f"reads it as a case value{did_you_mean(name, read)}")
+    return cases
 
 
 def check_cases(cases: Sequence[Case], system: Any) -> None:
@@ -443,10 +704,16 @@ def check_cases(cases: Sequence[Case], system: Any) -> None:
                 raise UsageError(f"{case.label()}: {checked[key]}")
 
 
-def case_id(inputs: Mapping[str, Any], overrides: Iterable[tuple[str, str]]) -> str:
+def case_id(inputs: Mapping[str, Any], overrides: Iterable[tuple[str, str]],
+            labels: Iterable[tuple[str, str]] = ()) -> str:
     """The case's identity: SHA-256 (first :data:`CASE_ID_LENGTH` hex digits) of the
     resolved inputs (``inputs``: file digests, stop time, step size, algorithm, ...)
-    and every override as text, in the order applied."""
-    text = json.dumps({"inputs": dict(inputs), "overrides": [list(p) for p in overrides]},
-                      sort_keys=True, separators=(",", ":"))
+    and every override as text, in the order applied, and the case's own values
+    (``labels``; a case without any has the identity it had before they existed)."""
+    content: dict[str, Any] = {"inputs": dict(inputs),
+                               "overrides": [list(p) for p in overrides]}
+    labels = [list(p) for p in labels]
+    if labels:
+        content["labels"] = labels
+    text = json.dumps(content, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:CASE_ID_LENGTH]

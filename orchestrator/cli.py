@@ -150,6 +150,10 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--plot", type=Path, metavar="FILE.png", help="also plot the results")
     run.add_argument("--strict", action="store_true",
                      help="any FMU warning fails the run's verdict (exit 1, rows kept)")
+    run.add_argument("--fail-if", dest="fail_if", action="append", default=[],
+                     metavar="EXPR", help="fail the run's verdict (exit 1, rows kept) when "
+                     "this condition holds, e.g. 'max(abs(rotation.U_applied)) >= 24[V]' "
+                     "(docs/metrics.md; repeatable)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
     run.add_argument("--allow-outside-sources", action="store_true",
                      help="accept SSD sources (FMUs, .ssv) outside the archive or SSP folder")
@@ -285,6 +289,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                            algorithm=args.algorithm, overrides=tuple(args.overrides),
                            parameter_sets=tuple(args.parameter_sets), variables=variables,
                            event_times=tuple(args.event_times), strict=args.strict,
+                           fail_if=tuple(args.fail_if),
                            tolerance=args.tolerance, min_step=args.min_step,
                            max_step=args.max_step,
                            allow_outside_sources=args.allow_outside_sources)

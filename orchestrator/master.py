@@ -356,6 +356,9 @@ class Master:
         Any FMU warning makes the verdict ``failed`` (the run itself completes).
     provenance : mapping, optional
         Handed to observers in ``RunInfo.provenance``.
+    judges : sequence, optional
+        User verdicts (:class:`orchestrator.judges.FailIf`): observers whose
+        ``verdict_reasons(summary)`` fail the verdict of a completed run.
     """
 
     def __init__(self, system: System, slaves: dict[str, Port],
@@ -364,7 +367,8 @@ class Master:
                  step_size_origin: str = "", event_times: Sequence[float] = (),
                  observers: Sequence[Observer] = (), algorithm_origin: str = "",
                  summary_values: Sequence[SummaryValue] = (), strict: bool = False,
-                 provenance: Mapping[str, Any] | None = None) -> None:
+                 provenance: Mapping[str, Any] | None = None,
+                 judges: Sequence[Any] = ()) -> None:
         for what, value in (("step size", step_size), ("start time", start_time),
                             ("stop time", stop_time), *(("event time", t) for t in event_times)):
             # The tick grid is exact integers; beyond MAX_TIME a float time has no
@@ -383,7 +387,10 @@ class Master:
         # A policy choosing its own step lands only on events and the stop time.
         self._uses_grid = getattr(policy, "uses_grid", True)
         self._advance = getattr(policy, "advance", None)
-        self.observers = list(observers)
+        # Judges watch first, so that their reasons are in the verdict every observer's
+        # finish sees.
+        self.judges = list(judges)
+        self.observers = [*self.judges, *observers]
         self.exchange = Exchange(system, slaves)
         #: Components whose outputs a Jacobi step reads (the rest settle re-reads first).
         reread = reread_by_settle(system)
@@ -637,6 +644,10 @@ class Master:
         if statistics is not None:
             summary.adaptive = statistics()
         summary.verdict, summary.verdict_reasons = verdict(summary)
+        judged = [reason for judge in self.judges for reason in judge.verdict_reasons(summary)]
+        if judged:
+            summary.verdict = "failed"
+            summary.verdict_reasons = [*judged, *summary.verdict_reasons]  # the user's first
 
 
 def verdict(summary: RunSummary) -> tuple[str, list[str]]:

@@ -25,7 +25,7 @@ import contextlib
 import dataclasses
 import math
 import re
-from collections.abc import Collection, Iterator, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -134,6 +134,11 @@ class _Number(_Node):
 @dataclass(frozen=True)
 class _Column(_Node):
     name: str  # "time" for the time column
+
+
+@dataclass(frozen=True)
+class _Name(_Node):
+    name: str  # a case value of a sweep (derived values only)
 
 
 @dataclass(frozen=True)
@@ -338,9 +343,11 @@ class _Parser:
         args       := expr ("," expr)* ["," "window" "=" [NUMBER] ":" [NUMBER]]
     """
 
-    def __init__(self, expression: str, fail) -> None:
+    def __init__(self, expression: str, fail,
+                 names: Callable[[str], _Node | None] | None = None) -> None:
         self.expression = expression
         self.fail = fail
+        self.names = names  # a bare name -> its node (None: not a name of this context)
         self.tokens = _tokenize(expression, fail)
         self.index = 0
         self.depth = 0
@@ -518,6 +525,11 @@ class _Parser:
                 return self.call()
             if token.text in ("and", "or", "not", "window"):
                 raise self.error(token, f"'{token.text}' is misplaced")
+            node = self.names(token.text) if self.names is not None else None
+            if node is not None:
+                self.advance()
+                self.reject_postfix()
+                return node
             raise self.error(token, f"unknown name '{token.text}' (a column is written "
                              "INSTANCE.VARIABLE, a function as NAME(...))")
         if self.accept("("):
@@ -624,7 +636,7 @@ class _Parser:
 def _kind(node: _Node) -> str:
     if isinstance(node, (_Compare, _Logic)):
         return CONDITION
-    if isinstance(node, _Number):
+    if isinstance(node, (_Number, _Name)):
         return SCALAR
     if isinstance(node, _Column):
         return SIGNAL
@@ -732,6 +744,8 @@ def _quantity(metric: Metric, node: _Node, units: Mapping[str, str | None]) -> _
     """Unit of ``node`` given the column units; incompatible units raise UsageError."""
     if isinstance(node, _Number):
         return _Quantity(node.unit or (), adapts=node.unit is None)
+    if isinstance(node, _Name):
+        return _Quantity((), adapts=True)
     if isinstance(node, _Column):
         return _Quantity(_SECOND if node.name == "time" else _parse_unit(units.get(node.name)))
     if isinstance(node, _Negate):
@@ -1104,3 +1118,167 @@ def evaluate(metrics: Sequence[Metric], time: np.ndarray, columns: Mapping[str, 
             value = math.nan
         results[metric.name] = (float(value), unit)
     return results
+
+
+# --------------------------------------------------------------------------- case values
+def parse_arithmetic(expression: str, fail: Callable[[str], UsageError]) -> _Node:
+    """An arithmetic expression on a sweep case's values (derived values): numbers,
+    case values' names (``T``), ``INSTANCE.VARIABLE`` values of the case, ``+ - * /``
+    and parentheses. Reductions, conditions and ``time`` are refused (there is no
+    time series yet); ``fail(problem)`` makes the error to raise."""
+    if not expression.strip():
+        raise fail("the expression is empty")
+    if len(expression) > MAX_LENGTH:
+        raise fail(f"the expression is longer than {MAX_LENGTH} characters")
+    tree = _Parser(expression, fail, lambda name: _Name(name, name)).parse()
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, (_Call, _Compare, _Logic)) or (
+                isinstance(node, _Column) and node.name == "time"):
+            raise fail(f"'{node.text}' is not arithmetic on the case's values "
+                       "(numbers, names, + - * / and parentheses)")
+        if isinstance(node, _Number) and node.unit is not None:
+            raise fail(f"'{node.text}': a derived value is written in the variable's "
+                       "own unit, without [unit]")
+        stack.extend(_children(node))
+    return tree
+
+
+def arithmetic_names(tree: _Node) -> list[str]:
+    """The case values a :func:`parse_arithmetic` tree reads, in order of appearance."""
+    found: list[str] = []
+    stack = [tree]
+    while stack:
+        node = stack.pop(0)
+        if isinstance(node, (_Name, _Column)) and node.name not in found:
+            found.append(node.name)
+        stack[:0] = list(_children(node))
+    return found
+
+
+def arithmetic_value(tree: _Node, values: Mapping[str, float]) -> float:
+    """The value of a :func:`parse_arithmetic` tree given every name it reads."""
+    if isinstance(tree, _Number):
+        return tree.value
+    if isinstance(tree, (_Name, _Column)):
+        return float(values[tree.name])
+    if isinstance(tree, _Negate):
+        return -arithmetic_value(tree.operand, values)
+    assert isinstance(tree, _Arithmetic)
+    left = arithmetic_value(tree.left, values)
+    right = arithmetic_value(tree.right, values)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if tree.operator == "+":
+            return left + right
+        if tree.operator == "-":
+            return left - right
+        if tree.operator == "*":
+            return left * right
+        return float(np.divide(left, right))
+
+
+
+# --------------------------------------------------------------------------- conditions
+def parse_condition(expression: str, where: str = "--fail-if",
+                    definitions: Sequence[Metric] = ()) -> Metric:
+    """A user verdict: a condition on one run that, when it holds, fails the run.
+
+    ``expression`` is a condition of the metric language whose comparisons compare
+    numbers (reductions, constants, the ``definitions``' names), e.g.
+    ``max(abs(rotation.U_applied)) >= 24[V]`` or ``saturation_rotation > 0`` with
+    ``saturation_rotation`` a metric of ``definitions`` (its expression stands in for
+    its name). Returned as a :class:`Metric` named after the expression.
+
+    Raises
+    ------
+    UsageError
+        Bad syntax, not a condition, or a comparison of signals over time (say which
+        value of the signal: ``max(x) > 1``, ``duration(x > 1) > 0``).
+    """
+    expression = one_line(expression).strip()
+    metric = Metric(expression, expression, where)
+
+    def fail(problem: str) -> UsageError:
+        return UsageError(f"{where} '{expression}': {problem}")
+
+    if not expression:
+        raise fail("the condition is empty")
+    if len(expression) > MAX_LENGTH:
+        raise fail(f"the condition is longer than {MAX_LENGTH} characters")
+    known = {m.name: m for m in definitions}
+    unknown: list[str] = []
+
+    def name(text: str) -> _Node | None:
+        found = known.get(text)
+        if found is None or found.tree is None:
+            unknown.append(text)
+            return None
+        return dataclasses.replace(found.tree, text=text)  # shown by its name
+
+    try:
+        tree = _Parser(expression, fail, name).parse()
+    except UsageError as err:
+        hint = did_you_mean(unknown[-1], known) if unknown else ""
+        raise UsageError(f"{err}{hint}") from None
+    if _kind(tree) != CONDITION:
+        raise fail(f"'{expression}' is a {_kind(tree)}, not a condition: compare it, "
+                   "e.g. max(x) > 1")
+    comparisons: list[_Compare] = []
+    _comparisons(tree, comparisons)
+    for comparison in comparisons:
+        for side in (comparison.left, comparison.right):
+            if _kind(side) != SCALAR:
+                raise fail(f"'{side.text}' in '{comparison.text}' is a signal over time: "
+                           "say which of its values, e.g. max(...), final(...) or "
+                           "duration(... > ...) > 0")
+    return dataclasses.replace(metric, tree=tree)
+
+
+def _decide(data: _Data, node: _Node, shown: list[str], units: Mapping[str, str | None]
+            ) -> bool | None:
+    """Whether condition ``node`` holds on the run (None: a value is NaN); the values
+    compared are appended to ``shown`` as ``TEXT = VALUE UNIT``."""
+    if isinstance(node, _Compare):
+        sides = []
+        for side in (node.left, node.right):
+            value = float(_signal(data, side))
+            sides.append(value)
+            if not isinstance(side, _Number):
+                unit = _render_unit(_quantity(Metric("", ""), side, units).unit)
+                shown.append(f"{side.text} = {value:.6g}{' ' + unit if unit else ''}")
+        left, right = sides
+        if math.isnan(left) or math.isnan(right):
+            return None
+        return {"<": left < right, "<=": left <= right, ">": left > right,
+                ">=": left >= right}[node.operator]
+    assert isinstance(node, _Logic)
+    parts = [_decide(data, operand, shown, units) for operand in node.operands]
+    if any(part is None for part in parts):
+        return None
+    if node.operator == "not":
+        return not parts[0]
+    return all(parts) if node.operator == "and" else any(parts)
+
+
+def judge(conditions: Sequence[Metric], time: np.ndarray, columns: Mapping[str, np.ndarray],
+          units: Mapping[str, str | None]) -> list[str]:
+    """The reasons a run fails its user verdict: one line per condition of
+    ``conditions`` (:func:`parse_condition`) that holds on the run, or that cannot be
+    decided (a NaN: the run ended early, a window it does not cover, ``first_time`` of a
+    condition that never holds); empty when the run passes every condition."""
+    data = _Data(time, columns)
+    reasons = []
+    for condition in conditions:
+        shown: list[str] = []
+        try:
+            holds = _decide(data, condition.tree, shown, units)
+        except _NotCovered as exc:
+            holds, shown = None, [str(exc)]
+        values = f" ({'; '.join(shown)})" if shown else ""
+        if holds is None:
+            reasons.append(f"{condition.source} '{condition.expression}' cannot be decided"
+                           f" (a value is NaN){values}")
+        elif holds:
+            reasons.append(f"{condition.source} '{condition.expression}' holds{values}")
+    return reasons

@@ -17,6 +17,7 @@ import shutil
 from collections.abc import Callable, Collection, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from . import interrupts
 from .archive import extract_fmu, private_tempdir
@@ -61,6 +62,10 @@ class RunSettings:
     tolerance: float | None = None
     min_step: float | None = None
     max_step: float | None = None
+    # User verdicts (orchestrator.judges): conditions (text or parsed) that fail the run,
+    # and the metrics whose names they may use.
+    fail_if: tuple[Any, ...] = ()
+    fail_if_metrics: tuple[Any, ...] = ()
 
 
 def check(path: Path | str, settings: RunSettings = RunSettings(),
@@ -389,6 +394,34 @@ def _policy(system: System, base: SteppingPolicy, settings: RunSettings, step: f
     return ErrorControlled(base, tolerance, limits)
 
 
+def user_verdicts(system: System, columns: Sequence[tuple[str, str]],
+                  settings: RunSettings, start: float, stop: float) -> list[Any]:
+    """The judges of ``settings.fail_if`` (:class:`orchestrator.judges.FailIf`),
+    checked against the recorded ``columns``: unknown, unrecorded or text columns,
+    incompatible units and windows outside [start, stop] are refused before the run."""
+    if not settings.fail_if:
+        return []
+    from .judges import FailIf
+    from .metrics import Metric, check_metrics, parse_condition
+    from .system import unit_name
+
+    conditions = [c if isinstance(c, Metric) else
+                  parse_condition(str(c), definitions=settings.fail_if_metrics)
+                  for c in settings.fail_if]
+    recorded = {f"{c}.{v}": unit_name(system.components[c].variables[v]) for c, v in columns}
+    outputs = {f"{c}.{v}" for c, v in system.columns()}
+    text = {f"{c}.{v}" for c, v in columns
+            if system.components[c].variables[v].type == "String"}
+    for condition in conditions:
+        for column in sorted(condition.columns()):
+            if column in outputs and column not in recorded:
+                raise UsageError(f"{condition.source} '{condition.expression}': column "
+                                 f"'{column}' is not recorded (add it to --variables)")
+    check_metrics(conditions, recorded, start_time=start, stop_time=stop,
+                  text_columns=text)
+    return [FailIf(conditions)]
+
+
 class SlaveSource:
     """Where the FMU instances of a run come from, and where they go after it.
 
@@ -475,6 +508,9 @@ def run_system(desc: SystemDescription, settings: RunSettings, observers: Sequen
         extra += system.columns()       # --variables records
     read, write = io_sets(system, columns, extra)
     record = provenance(source, desc, system, settings.parameter_sets)
+    judges = user_verdicts(system, columns, settings, start, stop)
+    if judges:
+        record["fail_if"] = [c.expression for c in judges[0].conditions]
     slaves: dict[str, FmuSlave] = {}
     failed = True
     with slaves_from.session(system):
@@ -485,7 +521,8 @@ def run_system(desc: SystemDescription, settings: RunSettings, observers: Sequen
                 _initial_inputs(system, slaves[name])
             master = Master(system, slaves, columns, policy, start, stop,
                             step, origin, [*desc.event_times, *settings.event_times],
-                            observers, algorithm_origin, values, settings.strict, record)
+                            observers, algorithm_origin, values, settings.strict, record,
+                            judges)
 
             def prepare() -> None:
                 for name in system.order:

@@ -37,9 +37,17 @@ def add_sweep_parser(sub: argparse._SubParsersAction, number: Callable[[str], fl
     cases = sweep.add_argument_group("cases (combined as a product when several are given)")
     cases.add_argument("--grid", action="append", default=[],
                        metavar="INSTANCE.VAR=v1,v2,...|start:stop:count",
-                       help="values of one variable (repeatable: full factorial)")
+                       help="one axis (repeatable: full factorial). 'A,B=...' sets A and "
+                            "B alike (linked); 'A=...; B=...' steps them together "
+                            "(zipped); a name without a dot (T=1:4:7) is a value of the "
+                            "case that --derive can use")
     cases.add_argument("--cases", type=Path, metavar="FILE.csv",
-                       help="one case a row, header of INSTANCE.VAR names")
+                       help="one case a row, header of INSTANCE.VAR names (and case "
+                            "values without a dot; '#derive NAME=TEMPLATE' lines)")
+    cases.add_argument("--derive", action="append", default=[],
+                       metavar="INSTANCE.VAR=TEMPLATE",
+                       help="a value computed from the case's: 'planner.via_times=0 {T}' "
+                            "(+ - * / in braces; repeatable)")
     cases.add_argument("--sample", type=int, metavar="N",
                        help="draw N cases from the --dist distributions")
     cases.add_argument("--dist", action="append", default=[],
@@ -59,6 +67,10 @@ def add_sweep_parser(sub: argparse._SubParsersAction, number: Callable[[str], fl
                          metavar="NAME=EXPR", help="a summary value of each case (repeatable)")
     metrics.add_argument("--metrics", dest="metric_files", action="append", default=[],
                          type=Path, metavar="FILE", help="a file of NAME=EXPR lines")
+    metrics.add_argument("--fail-if", dest="fail_if", action="append", default=[],
+                         metavar="EXPR", help="fail a case's verdict when this condition "
+                         "holds, e.g. 'saturation_rotation > 0' (metric names allowed; "
+                         "repeatable)")
     run = sweep.add_argument_group("run options (common to every case)")
     run.add_argument("--set", dest="overrides", type=assignment, action="append",
                      default=[], metavar="INSTANCE.VAR=VALUE",
@@ -142,7 +154,8 @@ def _sweep_counted(args: argparse.Namespace, sweep: Callable[..., Any],
                   workers=args.workers, scheduler=args.scheduler, output_dir=args.output,
                   resume=args.resume, keep_results=args.keep_results,
                   variables=args.variables, progress=False if args.quiet else None,
-                  on_case=finished, dry_run=args.dry_run,
+                  on_case=finished, dry_run=args.dry_run, derive=args.derive,
+                  fail_if=args.fail_if,
                   **({} if args.max_cases is None else {"max_cases": args.max_cases}))
 
 

@@ -100,6 +100,7 @@ class SweepSpec:
     input_record: dict[str, Any]  # the run record's "input" of the client
     reuse: bool = True  # False: a fresh fmi2Instantiate per case (for comparison)
     plugin: str = ""  # name of the worker plugin that carries the system's bytes
+    fail_if: tuple[Any, ...] = ()  # user verdicts (orchestrator.metrics conditions)
 
 
 class _ReusedSlave(FmuSlave):
@@ -368,7 +369,8 @@ def run_case(spec: SweepSpec, identifier: str, overrides: tuple[tuple[str, str],
                            algorithm=spec.algorithm, overrides=overrides,
                            parameter_sets=tuple(kept.parameter_sets),
                            variables=spec.variables, event_times=spec.event_times,
-                           strict=spec.strict)
+                           strict=spec.strict, fail_if=spec.fail_if,
+                           fail_if_metrics=spec.metrics)
     recorder = Recorder()
     record_file = kept.folder / f"{identifier}.run.json"
     error: str | None = None

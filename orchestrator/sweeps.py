@@ -179,6 +179,34 @@ def _metrics(metrics: Iterable[Any], metric_files: Iterable[Path | str]) -> list
     return found
 
 
+def _conditions(fail_if: Sequence[str] | str, metrics: Sequence[Metric]) -> list[Metric]:
+    """``--fail-if`` conditions, parsed; they may name ``metrics``."""
+    from .metrics import parse_condition
+
+    if isinstance(fail_if, str):
+        fail_if = [fail_if]
+    return [parse_condition(str(text), definitions=metrics) for text in fail_if]
+
+
+def _label_kinds(cases: Sequence[Case], labels: Sequence[str]
+                 ) -> dict[str, tuple[str, str | None]]:
+    """Per case value of the sweep's own (no variable): ``Real`` when every value is a
+    number, else ``String``; no unit."""
+    from .values import parse_decimal
+
+    kinds: dict[str, tuple[str, str | None]] = {}
+    for label in labels:
+        texts = [dict(c.labels).get(label) for c in cases]
+        try:
+            for text in texts:
+                if text is not None:
+                    parse_decimal(text)
+            kinds[label] = ("Real", None)
+        except ValueError:
+            kinds[label] = ("String", None)
+    return kinds
+
+
 def _parameter_kinds(system: Any, names: Iterable[str]) -> dict[str, tuple[str, str | None]]:
     """Per varied variable: (FMI type, unit) for the table's column types."""
     from .system import split_instance_name, unit_name
@@ -617,7 +645,9 @@ def sweep(path: Path | str, cases: Any = None, *,
           keep_results: bool = False, variables: str | Sequence[str] | None = None,
           progress: bool | None = None,
           on_case: Any = None, reuse: bool = True,
-          max_cases: int = MAX_CASES, dry_run: bool = False) -> pandas.DataFrame:
+          max_cases: int = MAX_CASES, dry_run: bool = False,
+          derive: Mapping[str, str] | Sequence[str] = (),
+          fail_if: Sequence[str] = ()) -> pandas.DataFrame:
     """Run one SSP system over many cases on dask.distributed; one row per case.
 
     Parameters
@@ -681,6 +711,14 @@ def sweep(path: Path | str, cases: Any = None, *,
     dry_run : bool
         Check everything and return the cases (``case``, ``case_id`` and the varied
         values) without running one or writing anything.
+    derive : mapping or sequence of str
+        Derived values, ``{"planner.via_times": "0 {T}"}`` or
+        ``["planner.via_times=0 {T}"]`` (:func:`orchestrator.cases.parse_derivation`):
+        each case's variable computed from its values (a grid or case-file column
+        without a dot, such as ``T``, is a value of the case that no variable takes).
+    fail_if : sequence of str
+        Conditions (docs/metrics.md) that fail a case's verdict when they hold; they may
+        name the sweep's metrics (``"saturation_rotation > 0"``).
 
     Returns
     -------
@@ -744,11 +782,23 @@ def sweep(path: Path | str, cases: Any = None, *,
         dist_specs = [f"{n}={d}" for n, d in distributions.items()]
     else:
         dist_specs = list(distributions or ())
+    if isinstance(derive, Mapping):
+        derive_specs = [f"{n}={t}" for n, t in derive.items()]
+    elif isinstance(derive, str):
+        derive_specs = [derive]
+    else:
+        derive_specs = [str(d) for d in derive]
+    conditions = _conditions(fail_if, metric_list)
     case_file, case_rows = _case_source(cases)
     case_list = build_cases(grid=_grid_specs(grid), cases_file=case_file,
                             case_rows=case_rows, sample_count=sample,
                             distributions=dist_specs, seed=seed, lhs=lhs, common=common,
-                            max_cases=max_cases)
+                            derivations=derive_specs, max_cases=max_cases)
+    labels = list(dict.fromkeys(n for c in case_list for n, _ in c.labels))
+    for label in labels:
+        if label in RESERVED or label in {m.name for m in metric_list}:
+            raise UsageError(f"case value '{label}': a column of the table already has "
+                             "this name (choose another)")
     ensure_built(path)
     settings = RunSettings(stop_time=stop_time, step_size=step_size, algorithm=algorithm,
                            overrides=common, parameter_sets=sets, strict=bool(strict))
@@ -764,13 +814,14 @@ def sweep(path: Path | str, cases: Any = None, *,
         kept = [f"{c}.{v}" for c, v in result_columns(system, chosen)] if chosen else None
         text_outputs = {f"{c}.{v}" for c, v in system.columns()
                         if system.components[c].variables[v].type == "String"}
-        check_metrics(metric_list, outputs, start_time=start, stop_time=stop,
-                      text_columns=text_outputs)
+        check_metrics([*metric_list, *conditions], outputs, start_time=start,
+                      stop_time=stop, text_columns=text_outputs)
         metric_units = result_units(metric_list, outputs)
         varied = [n for c in case_list for n, _ in c.overrides[len(common):]]
         varied = list(dict.fromkeys(varied))
-        kinds = _parameter_kinds(system, varied)
-    needed = sorted({c for m in metric_list for c in m.columns()})
+        kinds = _parameter_kinds(system, varied) | _label_kinds(case_list, labels)
+        varied = [*labels, *varied]
+    needed = sorted({c for m in [*metric_list, *conditions] for c in m.columns()})
     run_variables = None  # every output: what a case keeps without --variables
     if kept is not None:
         run_variables = tuple(dict.fromkeys([*kept, *needed]))
@@ -794,8 +845,9 @@ def sweep(path: Path | str, cases: Any = None, *,
                      keep=(tuple(kept) if kept else tuple(outputs)) if keep_results else None,
                      step_timeout=step_timeout, input_record=input_record,
                      reuse=bool(reuse),
-                     plugin=f"orchestrate-system-{digest[:16]}-{os.urandom(4).hex()}")
-    ids = [case_id(inputs, c.overrides) for c in case_list]
+                     plugin=f"orchestrate-system-{digest[:16]}-{os.urandom(4).hex()}",
+                     fail_if=tuple(conditions))
+    ids = [case_id(inputs, c.overrides, c.labels) for c in case_list]
     units = {n: kinds[n][1] for n in varied} | dict(metric_units)
     if flag_argument("dry_run", dry_run):
         return _planned(case_list, ids, varied, len(common), units)
@@ -807,6 +859,8 @@ def sweep(path: Path | str, cases: Any = None, *,
                 "metrics": [{"name": m.name, "expression": m.expression}
                             for m in metric_list],
                 "variables": list(kept) if kept else None, "cases": len(case_list),
+                **({"fail_if": [c.expression for c in conditions]} if conditions else {}),
+                **({"derive": derive_specs} if derive_specs else {}),
                 "seed": seed, "lhs": bool(lhs)}
     with contextlib.ExitStack() as stack:
         done: set[str] = set()
@@ -827,7 +881,8 @@ def _planned(case_list: Sequence[Case], ids: Sequence[str], varied: Sequence[str
     """The cases of a dry run: number, id and the value text of each varied variable."""
     import pandas as pd
 
-    rows = [{"case": case.index, "case_id": identifier, **dict(case.overrides[common:])}
+    rows = [{"case": case.index, "case_id": identifier, **dict(case.labels),
+             **dict(case.overrides[common:])}
             for case, identifier in zip(case_list, ids, strict=True)]
     frame = pd.DataFrame(rows, columns=["case", "case_id", *varied])
     frame.attrs["units"] = {name: units.get(name) for name in varied}

@@ -80,7 +80,9 @@ def test_case_file_rows_and_lines(tmp_path: Path) -> None:
 @pytest.mark.parametrize(("text", "message"), [
     ("gain.k,b.y\n1,2\n3\n", r"cases.csv:3: 1 values for the 2 columns of the header"),
     ("gain.k,b.y\n1,\n", r"cases.csv:2: no value for 'b.y'"),
-    ("gain.k,k\n1,2\n", r"cases.csv:1: 'k' is not INSTANCE.VARIABLE"),
+    ("gain.k,2k\n1,2\n", r"cases.csv:1: '2k' is not INSTANCE.VARIABLE or a case value's"),
+    ("gain.k,k x\n1,2\n", r"cases.csv:1: 'k x' is not INSTANCE.VARIABLE or a case value's"),
+    ("#derive gain.k = 1\ngain.j\n1\n", r"cases.csv:1 gain.k: '1' has no \{...\}"),
     ("gain.k,gain.k\n1,2\n", r"cases.csv:1: a variable is named twice"),
     ("\n\n", r"cases.csv: empty file"),
     ("gain.k\n", r"cases.csv: a header but no case"),
