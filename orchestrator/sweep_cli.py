@@ -162,10 +162,13 @@ def _sweep_counted(args: argparse.Namespace, sweep: Callable[..., Any],
 def _report(args: argparse.Namespace, table: Any, failed: Any, ran: int) -> int:
     """The summary lines of a finished sweep (``ran`` cases run now) and its exit code."""
     if not args.quiet:
-        completed = int((table["status"] == "completed").sum())
+        done = table["status"] == "completed"
+        completed = int(done.sum())
         warned = int((table["verdict"] == "warnings").sum())
+        judged = int((done & (table["verdict"] == "failed")).sum())
+        verdicts = f", {judged} with the verdict failed" if judged else ""
         print(f"sweep: {len(table)} cases ({ran} run, {len(table) - ran} already in the "
-              f"table): {completed} completed ({warned} with warnings), "
+              f"table): {completed} completed ({warned} with warnings{verdicts}), "
               f"{len(table) - completed} failed")
         print(f"table: {args.output / 'cases.parquet'}, {args.output / 'cases.csv'}")
     for row in failed.head(FAILED_SHOWN).to_dict("records"):
