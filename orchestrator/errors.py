@@ -75,9 +75,10 @@ class UnsupportedError(InputError):
 class SystemCheckError(InputError):
     """The system is inconsistent; ``problems`` holds every problem found.
 
-    When every problem is a value outside its declared range, the structure is sound:
-    ``system`` then holds the system without those values and ``rejected`` the
-    components they belong to, so that a checker can still initialize the others.
+    When every problem is one of a value (an unknown or unsettable name, a wrong type or
+    unit, a value outside its declared range), the structure is sound: ``system`` then
+    holds the system without those values and ``rejected`` the components they belong
+    to, so that a checker can still initialize the others.
     """
 
     def __init__(self, problems: list[str], system: object | None = None,

@@ -98,8 +98,8 @@ def check(path: Path | str, settings: RunSettings = RunSettings(),
         except SystemCheckError as err:
             if not initialize or not isinstance(err.system, System):
                 raise
-            # Only values out of range: initialize the other components too, so that
-            # validate lists their problems in the same report.
+            # Only problems of values (a typo, a range): initialize the other components
+            # too, so that validate lists their problems in the same report.
             found = initialize_all(err.system, *time_span(desc, settings)[:2],
                                    skip=err.rejected)
             raise SystemCheckError(err.problems + [message for _, message in found]) from None

@@ -428,23 +428,29 @@ def load_component(name: str, fmu: Path, problems: list[str], origin: str) -> Co
 
 def bind_values(system_desc: SystemDescription, components: dict[str, Component],
                  bindings: list[tuple[str | None, ParameterBindingDecl]],
-                 problems: list[str], out_of_range: dict[str, int] | None = None
+                 problems: list[str], value_problems: dict[str, int] | None = None
                  ) -> list[Assignment]:
     """Resolve parameter values; later entries override earlier ones.
 
     Every value is checked for its type and unit where it is bound; the declared range
     (min/max, Enumeration items) is checked on the value that is finally applied, so a
-    later binding (``--set``) can replace an out-of-range value of a file. Range
-    problems are counted per component in ``out_of_range``.
+    later binding (``--set``) can replace an out-of-range value of a file. Every
+    problem of a value (an unknown or unsettable name, a wrong type or unit, a range) is
+    counted in ``value_problems`` under the component it belongs to (``""``: a name that
+    names no component), so a caller can tell them from problems of the structure.
     """
     resolved: dict[tuple[str, str], tuple[Assignment, str]] = {}
     for scope, binding in bindings:
         for value in binding.values:
+            before = len(problems)
             target = _resolve_name(scope, value, components, system_desc.components, problems)
             if target is None:
+                _count(value_problems, _owner(scope, value, system_desc.components),
+                       len(problems) - before)
                 continue
             comp, var = target
             assignment = _assignment(comp, var, value, binding, system_desc, problems)
+            _count(value_problems, comp.name, len(problems) - before)
             if assignment is not None:
                 where = f"{value.origin} -> {comp.name}.{var.name}"
                 # Re-insert so that problems come in the order of the values applied.
@@ -458,11 +464,23 @@ def bind_values(system_desc: SystemDescription, components: dict[str, Component]
         found = _range_problems(assignment.value, var, unit.name if unit else None, where)
         if found:
             problems += found
-            if out_of_range is not None:
-                out_of_range[comp_name] = out_of_range.get(comp_name, 0) + len(found)
+            _count(value_problems, comp_name, len(found))
         else:
             checked.append(assignment)
     return checked
+
+
+def _owner(scope: str | None, value: ParameterValue, declared: Iterable[str]) -> str:
+    """The component a value is meant for (``""`` when its name names none)."""
+    if scope is not None:
+        return scope
+    split = split_instance_name(value.name, declared)
+    return split[0] if split is not None else ""
+
+
+def _count(counts: dict[str, int] | None, component: str, found: int) -> None:
+    if counts is not None and found:
+        counts[component] = counts.get(component, 0) + found
 
 
 def _settable_names(components: dict[str, Component]) -> list[str]:
@@ -767,8 +785,8 @@ def assemble(desc: SystemDescription,
         cli_values.append(ParameterValue(name, "text", text, None, f"--set {name}={text}"))
     if cli_values:
         bindings.append((None, ParameterBindingDecl("--set", cli_values)))
-    out_of_range: dict[str, int] = {}
-    assignments = bind_values(desc, components, bindings, problems, out_of_range)
+    value_problems: dict[str, int] = {}
+    assignments = bind_values(desc, components, bindings, problems, value_problems)
 
     names = [n for n in desc.components if n in components]
     edges: dict[str, set[str]] = {n: set() for n in names}
@@ -788,7 +806,7 @@ def assemble(desc: SystemDescription,
         loop = " -> ".join(f"{c}.{v}" for c, v in cycle)
         problems.append(f"algebraic loop (direct feedthrough cycle): {loop}; declare the "
                         "real output dependencies in the FMUs' ModelStructure or break the loop")
-    if len(problems) > sum(out_of_range.values()):
+    if len(problems) > sum(value_problems.values()):
         raise SystemCheckError(problems)
 
     order = [n for group in _strongly_connected(names, edges) for n in group]
@@ -801,6 +819,6 @@ def assemble(desc: SystemDescription,
             if not settle or settle[-1] != comp_name:
                 settle.append(comp_name)
     system = System(desc, components, connections, assignments, order, settle, warnings)
-    if problems:  # values out of range only: the structure is sound (see SystemCheckError)
-        raise SystemCheckError(problems, system, frozenset(out_of_range))
+    if problems:  # problems of values only: the structure is sound (see SystemCheckError)
+        raise SystemCheckError(problems, system, frozenset(value_problems) - {""})
     return system

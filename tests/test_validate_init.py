@@ -214,3 +214,41 @@ def test_a_run_with_a_value_out_of_range_is_refused_before_any_fmu_runs(
     assert main([str(arm2_ssp), "-q", "-o", str(out), "--set", "rotation.mode=2"]) == 2
     assert "rotation.mode: value 2 is above the maximum 1" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_typo_does_not_hide_the_next_problem(arm2_ssp: Path,
+                                                capsys: pytest.CaptureFixture) -> None:
+    """Unknown names and unparsable values are problems of values, like a range: the
+    structure is sound, so validate still initializes the components they do not
+    concern and lists an FMU's own refusal in the same report."""
+    code = main(["validate", str(arm2_ssp), "--set", "rotation.PP=2",
+                 "--set", "body.K_body=abc", "--set", "nobody.x=1",
+                 "--set", "planner.order=4"])
+    err = [line.removeprefix(f"{arm2_ssp}: ")
+           for line in capsys.readouterr().err.strip().splitlines()]
+    assert code == 2
+    assert err[0] == ("--set rotation.PP=2: component 'rotation' has no variable 'PP' "
+                      "(did you mean 'rotation.P'?)")
+    assert err[1].startswith("--set body.K_body=abc -> body.K_body: ")
+    assert err[2].startswith("--set nobody.x=1: 'nobody.x' names no component of the system")
+    assert err[3:] == [
+        "component 'planner' failed to initialize: fmi2ExitInitializationMode returned "
+        "fatal: [error] invalid parameter: order = 4 must be 3 (cubic) or 5 (quintic)",
+        "4 problem(s)"]
+
+
+def test_components_with_a_mistyped_value_are_not_instantiated(
+        arm2_ssp: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    instantiated: list[str] = []
+    original = slave_module.FmuSlave.instantiate
+
+    def spy(self, start: float, stop: float) -> None:
+        instantiated.append(self.name)
+        original(self, start, stop)
+
+    monkeypatch.setattr(slave_module.FmuSlave, "instantiate", spy)
+    with pytest.raises(SystemCheckError) as caught:
+        check(arm2_ssp, RunSettings(overrides=(("rotation.PP", "2"), ("nobody.x", "1"))),
+              initialize=True)
+    assert len(caught.value.problems) == 2
+    assert sorted(instantiated) == ["body", "lateral", "planner", "stretch", "vertical"]
