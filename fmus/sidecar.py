@@ -40,14 +40,23 @@ moved by one ulp); :data:`BAND_FLOOR` is 1e-9, 22 times that, and far below any
 physical effect: 2e-10 m of the lateral joint's 0.19 m, 2e-8 degrees of the
 inclinometer's 10-degree reading (its resolution is 0.01 degrees).
 
-Lines starting with ``#`` and blank lines are comments. Only the standard library is
-used; nothing here runs a model.
+Lines starting with ``#`` and blank lines are comments.
+
+A reference of a whole system (``ssp/reference/arm2_ref.csv``) also has a parameter
+record ``<name>.parameters.json`` (:func:`write_parameter_record`): every parameter
+value the reference computation reads or assumes, named ``INSTANCE.VARIABLE`` as in the
+run record of ``orchestrate run``, with its origin, and the settings ``start_time`` and
+``stop_time`` [s]. ``orchestrate compare`` lists the values in which a result's run
+record differs from it (docs/compare.md, "Parameters"). It is JSON, not ``.opt`` lines,
+so that the ``.opt`` holds nothing an FMI cross-check reader refuses (a non-numeric
+``StartValue.*``). Only the standard library is used; nothing here runs a model.
 """
 
 from __future__ import annotations
 
+import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 #: Relative size of one unit in the last place of a double.
@@ -188,3 +197,39 @@ def read_sidecar(path: Path) -> dict[str, str]:
             raise ValueError(f"{path}: line {number}: {line!r} is not 'key, value'")
         entries[key.strip()] = value.strip()
     return entries
+
+
+def write_parameter_record(path: Path, parameters: Sequence[Mapping[str, object]], *,
+                           reference: str, written_by: str,
+                           settings: Mapping[str, object] | None = None) -> Path:
+    """Write the parameter record ``<name>.parameters.json`` of a reference.
+
+    Parameters
+    ----------
+    path : Path
+        The file to write, beside the reference CSV.
+    parameters : sequence of mapping
+        ``{"name": "INSTANCE.VARIABLE", "value": ..., "origin": "..."}`` per value the
+        reference computation reads or assumes, in the parameter's own unit (SI, as the
+        parameter sets give it) and type (number, Boolean or text).
+    reference : str
+        The reference CSV's file name.
+    written_by : str
+        The script that writes the reference, relative to the repository.
+    settings : mapping, optional
+        ``start_time`` and ``stop_time`` [s] of the reference.
+
+    Returns
+    -------
+    Path
+        ``path``. The text is deterministic: one parameter per line, floats in their
+        shortest round-trip form, a newline at the end.
+    """
+    head = {"schema": 1, "reference": reference, "written_by": written_by,
+            "settings": dict(settings or {})}
+    lines = ["{"] + [f" {json.dumps(key)}: {json.dumps(value)}," for key, value in head.items()]
+    entries = [f"  {json.dumps(dict(entry))}" for entry in parameters]
+    lines += [' "parameters": [', ",\n".join(entries), " ]", "}"]
+    path = Path(path)
+    path.write_text("\n".join(lines) + "\n", encoding="ascii", newline="\n")
+    return path

@@ -26,6 +26,15 @@ tolerance file, ``--rtol``/``--atol``/``--range-tol``, ``RelTol``/``AbsTol``/``R
 of the file, then the defaults (numpy's ``isclose``: rtol 1e-5, atol 1e-8, range 0).
 The tolerance file uses the FMI cross-check ``.opt`` form (``key, value`` lines); when
 none is given, ``<reference stem>.opt`` beside the reference is used if it exists.
+
+A failed comparison is summed up by its worst columns in the engineer's measure: the
+largest |result - reference| of a column relative to the reference's range
+(max - min over the compared rows), with the band ratio beside it. A column whose
+range is below :data:`RANGE_FLOOR` of its largest magnitude (constant but for
+rounding) is measured against that magnitude instead; one that is zero throughout has
+no measure and is ranked after the others, by its band ratio. The parameters and
+settings the two files were computed with are compared too, where both carry a record
+(:mod:`orchestrator.parameter_records`).
 """
 
 from __future__ import annotations
@@ -41,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError, UsageError
+from .parameter_records import ParameterDiff, parameter_diff_of
 from .values import parse_decimal
 
 DEFAULT_RTOL = 1e-5
@@ -52,6 +62,12 @@ TIME_MATCH = 1e-9
 TOLERANCE_KEYS = {"reltol": "rtol", "abstol": "atol", "rangetol": "range_tol"}
 KEY_SPELLING = {"rtol": "RelTol", "atol": "AbsTol", "range_tol": "RangeTol"}
 _PATTERN_CHARS = "*?["
+#: A reference column whose range (max - min) is below RANGE_FLOOR times its largest
+#: magnitude is constant but for rounding: its deviation is measured against that
+#: magnitude, not against the range.
+RANGE_FLOOR = 1e-9
+#: Columns a failed comparison's summary lists.
+WORST_SHOWN = 5
 
 
 # -- tables ----------------------------------------------------------------------------
@@ -484,6 +500,9 @@ class ColumnComparison:
     time, reference, result, deviation, band : ndarray
         The compared points (for plots and further analysis).
     unit : str or None
+    reference_range, reference_magnitude : float
+        max - min and max |value| of the reference over the compared rows [column unit]
+        (the range is the one ``range_tol`` multiplies).
     """
 
     name: str
@@ -502,6 +521,40 @@ class ColumnComparison:
     deviation: np.ndarray = field(repr=False)
     band: np.ndarray = field(repr=False)
     unit: str | None = None
+    reference_range: float = math.nan
+    reference_magnitude: float = math.nan
+
+    @property
+    def max_deviation(self) -> float:
+        """The signed result - reference [column unit] where |deviation| is largest
+        (at ``max_abs_time``)."""
+        if not self.deviation.size:
+            return 0.0
+        return float(self.deviation[int(np.argmax(np.abs(self.deviation)))])
+
+    @property
+    def scale(self) -> tuple[float, str]:
+        """What the largest deviation is measured against [column unit], and its name.
+
+        ``(range, "range")``: the reference's max - min, unless that is below
+        :data:`RANGE_FLOOR` times its largest magnitude; then
+        ``(magnitude, "|reference|")``; ``(0.0, "zero")`` for a reference that is 0
+        throughout.
+        """
+        if self.reference_range > RANGE_FLOOR * self.reference_magnitude:
+            return self.reference_range, "range"
+        if self.reference_magnitude > 0:
+            return self.reference_magnitude, "|reference|"
+        return 0.0, "zero"
+
+    @property
+    def relative_deviation(self) -> float:
+        """``max_abs_deviation`` / :attr:`scale` (a fraction, not %); inf for a
+        deviation from a reference that is 0 throughout, 0 for none."""
+        scale, _ = self.scale
+        if scale > 0:
+            return self.max_abs_deviation / scale
+        return math.inf if self.max_abs_deviation > 0 else 0.0
 
 
 @dataclass(frozen=True)
@@ -527,6 +580,9 @@ class Comparison:
         One line per global option (``--rtol``, ``--atol``, ``--range-tol``) that a
         tolerance file's per-column entries overrule, with the count; the report prints
         them, so a file never beats a number on the command line silently.
+    parameters : ParameterDiff or None
+        How the parameters and settings recorded for the result differ from those of
+        the reference (:mod:`orchestrator.parameter_records`); None when not looked for.
     reference_rows : int
         Rows of the reference.
     compared_rows : int
@@ -554,6 +610,7 @@ class Comparison:
     unread_tolerance_file: Path | None = None
     overruled: tuple[str, ...] = ()
     not_numeric: list[str] = field(default_factory=list)
+    parameters: ParameterDiff | None = None
 
     @property
     def uncovered_rows(self) -> int:
@@ -563,6 +620,14 @@ class Comparison:
     @property
     def failed_columns(self) -> list[ColumnComparison]:
         return [c for c in self.columns if not c.passed]
+
+    @property
+    def worst_columns(self) -> list[ColumnComparison]:
+        """The failed columns, the largest deviation relative to the reference's range
+        first (:attr:`ColumnComparison.relative_deviation`); columns whose reference is
+        0 throughout last, by band ratio; ties in the reference's order."""
+        return sorted(self.failed_columns, key=lambda col: (
+            (1, -col.worst_ratio) if col.scale[1] == "zero" else (0, -col.relative_deviation)))
 
     @property
     def passed(self) -> bool:
@@ -703,7 +768,9 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
     Returns
     -------
     Comparison
-        ``.passed``, ``.exit_code``, per column ``.columns``, ``.report()``.
+        ``.passed``, ``.exit_code``, per column ``.columns``, the failed ones ranked
+        ``.worst_columns``, the parameter diff ``.parameters`` (from the records beside
+        CSV paths, or a SimulationResult's run record), ``.report()``.
 
     Raises
     ------
@@ -792,6 +859,7 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
         deviation = value - reference_column
         compared = roles != 3
         span = float(np.ptp(reference_column)) if reference_column.size else 0.0
+        magnitude = float(np.max(np.abs(reference_column))) if reference_column.size else 0.0
         band = chosen[name].band(reference_column, span)
         ratio = _ratio(deviation, band)
         # A jump of the reference that the result does not resolve: its one value is
@@ -807,8 +875,8 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
         inside = np.abs(deviation) <= band
         check_ratio = np.where(compared, ratio, -1.0)
         worst = int(np.argmax(check_ratio))
-        magnitude = np.where(compared, np.abs(deviation), -1.0)
-        largest = int(np.argmax(magnitude))
+        size = np.where(compared, np.abs(deviation), -1.0)
+        largest = int(np.argmax(size))
         comparisons.append(ColumnComparison(
             name=name, tolerance=chosen[name], passed=bool(np.all(inside[compared])),
             worst_time=float(times[worst]), worst_deviation=float(deviation[worst]),
@@ -819,7 +887,8 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
             time=times[compared], reference=reference_column[compared],
             result=value[compared], deviation=deviation[compared],
             band=band[compared],
-            unit=reference_table.units.get(name) or result_table.units.get(name)))
+            unit=reference_table.units.get(name) or result_table.units.get(name),
+            reference_range=span, reference_magnitude=magnitude))
     return Comparison(
         result_source=result_table.source, reference_source=reference_table.source,
         columns=comparisons, ignored=ignored, not_selected=not_selected,
@@ -830,7 +899,7 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
         result_rows=len(res_time), partial_allowed=allow_partial,
         result_table=result_table, reference_table=reference_table,
         unread_tolerance_file=Path(beside) if tolerances is False and beside else None,
-        overruled=overruled)
+        overruled=overruled, parameters=parameter_diff_of(result, reference))
 
 
 # -- the report -------------------------------------------------------------------------
@@ -888,28 +957,79 @@ def format_comparison(comparison: Comparison) -> str:
         row += f"  {col.unit or '':<5}" + ("" if col.passed else
                                            f"  FAIL ({col.outside} point(s) outside)")
         lines.append(row.rstrip())
+    if c.parameters is not None:
+        lines.extend(c.parameters.lines())
+    lines.extend(worst_lines(c))
     lines.append(verdict(c))
     return "\n".join(lines)
 
 
+def _percent(fraction: float) -> str:
+    """A fraction as a percentage, 3 significant digits (``5.37``, ``1234``, ``inf``)."""
+    value = 100.0 * fraction
+    if math.isinf(value):
+        return "inf"
+    return f"{value:.0f}" if 1e3 <= value < 1e6 else f"{value:.3g}"
+
+
+def _relative(col: ColumnComparison) -> str:
+    """``5.37 % of range``, ``0.2 % of |reference|`` or ``reference 0 throughout``."""
+    _, basis = col.scale
+    if basis == "zero":
+        return "reference 0 throughout"
+    return f"{_percent(col.relative_deviation)} % of {basis}"
+
+
+def _times_band(col: ColumnComparison) -> str:
+    return "band 0" if math.isinf(col.worst_ratio) else f"{_g(col.worst_ratio)}x band"
+
+
+def _deviation(col: ColumnComparison) -> str:
+    """The largest deviation with its sign and unit: ``+0.169 rad``."""
+    return f"{col.max_deviation:+.3g}" + (f" {col.unit}" if col.unit else "")
+
+
+def worst_lines(comparison: Comparison) -> list[str]:
+    """The summary of a failed comparison: up to :data:`WORST_SHOWN` failed columns,
+    largest deviation relative to the reference's range first
+    (:attr:`Comparison.worst_columns`), each with its largest deviation (signed, with
+    unit), the time of it, the deviation relative to the range and the worst band
+    ratio (that point may lie elsewhere, see the table). No lines when none failed."""
+    ranked = comparison.worst_columns
+    if not ranked:
+        return []
+    shown = ranked[:WORST_SHOWN]
+    cells = [(col.name, _deviation(col), f"at t = {col.max_abs_time:.6g} s", _relative(col),
+              _times_band(col)) for col in shown]
+    widths = [max(len(row[k]) for row in cells) for k in range(4)]
+    lines = ["worst columns, by the largest |result - reference| relative to the "
+             "reference's range (max - min):"]
+    for row in cells:
+        lines.append("  " + "  ".join(f"{cell:<{w}}" for cell, w in zip(row, widths))
+                     + f"  {row[4]}")
+    if len(ranked) > WORST_SHOWN:
+        lines.append(f"  ... and {len(ranked) - WORST_SHOWN} more failed column(s) in the "
+                     "table above")
+    return lines
+
+
 def verdict(comparison: Comparison) -> str:
-    """The final line: PASS or FAIL, with the worst column."""
+    """The final line: PASS with the column nearest its band, or FAIL with the column
+    farthest off relative to its range (:attr:`Comparison.worst_columns`)."""
     c = comparison
     if not c.columns:
         return "FAIL: no column compared"
-    worst = max(c.columns, key=lambda col: col.worst_ratio)
-    where = (f"{worst.name}, {_g(worst.worst_ratio)} of its band at t = "
-             f"{worst.worst_time:.6g} s")
     if c.passed:
-        return f"PASS: {len(c.columns)} column(s) within tolerance (worst: {where})"
-    failed = c.failed_columns
+        worst = max(c.columns, key=lambda col: col.worst_ratio)
+        return (f"PASS: {len(c.columns)} column(s) within tolerance (worst: {worst.name}, "
+                f"{_g(worst.worst_ratio)} of its band at t = {worst.worst_time:.6g} s)")
+    failed = c.worst_columns
     parts = []
     if failed:
-        shown = ", ".join(f"{col.name} ({_g(col.worst_ratio)}x at t = {col.worst_time:.6g} s)"
-                          for col in sorted(failed, key=lambda col: -col.worst_ratio)[:5])
-        more = f" and {len(failed) - 5} more" if len(failed) > 5 else ""
-        parts.append(f"{len(failed)} of {len(c.columns)} column(s) outside tolerance: "
-                     f"{shown}{more}")
+        top = failed[0]
+        parts.append(f"{len(failed)} of {len(c.columns)} column(s) outside tolerance, worst "
+                     f"{top.name}: {_deviation(top)} at t = {top.max_abs_time:.6g} s "
+                     f"({_relative(top)}, {_times_band(top)})")
     if c.uncovered_rows and not c.partial_allowed:
         parts.append(f"the result covers {c.result_range[0]:.9g} .. {c.result_range[1]:.9g} s "
                      f"of the reference's {c.reference_range[0]:.9g} .. "

@@ -345,7 +345,9 @@ def test_cli_report_and_exit_codes(tmp_path: Path, linear: Path,
     assert "1 result column(s) not in the reference ignored" in "\n".join(lines)
     assert main(["compare", str(result), str(linear), "--tolerance", "a=0,0.25"]) == 1
     lines = capsys.readouterr().out.strip().splitlines()
-    assert lines[-1] == ("FAIL: 1 of 1 column(s) outside tolerance: a (2x at t = 1 s)")
+    # the reference a = t over 0 .. 3 s: the deviation 0.5 is 16.7 % of its range 3
+    assert lines[-1] == ("FAIL: 1 of 1 column(s) outside tolerance, worst a: +0.5 at "
+                         "t = 1 s (16.7 % of range, 2x band)")
     assert "FAIL (1 point(s) outside)" in "\n".join(lines)
 
 
@@ -511,8 +513,11 @@ def test_report_of_a_failing_partial_comparison(partial: tuple[Path, Path]) -> N
         "a           2.500e-01           1        0.5      0.5        0      0.5  m",
         "long_name   2.000e+00           2        0.5        4        0      0.5         "
         "FAIL (1 point(s) outside)",
-        "FAIL: 1 of 2 column(s) outside tolerance: long_name (4x at t = 2 s); the result "
-        "covers 1 .. 2.5 s of the reference's 0.5 .. 3 s",
+        "worst columns, by the largest |result - reference| relative to the reference's "
+        "range (max - min):",
+        "  long_name  +2  at t = 2 s  reference 0 throughout  4x band",
+        "FAIL: 1 of 2 column(s) outside tolerance, worst long_name: +2 at t = 2 s (reference "
+        "0 throughout, 4x band); the result covers 1 .. 2.5 s of the reference's 0.5 .. 3 s",
     ]
 
 
@@ -536,11 +541,12 @@ def test_report_with_a_range_band_and_partial_coverage_allowed(
 
 
 @pytest.mark.parametrize(("count", "tail"), [
-    (5, ", c1 (1.11x at t = 1 s)"),
-    (6, " and 1 more"),
+    (5, ["  c1  +1.11  at t = 1 s  reference 0 throughout  1.11x band"]),
+    (6, ["  ... and 1 more failed column(s) in the table above"]),
 ])
-def test_verdict_names_the_five_worst_columns(count: int, tail: str) -> None:
-    """Column ck is 1.11111 k off where the band is 1: ratio 1.11111 k, shown to 3 digits."""
+def test_summary_names_the_five_worst_columns(count: int, tail: list[str]) -> None:
+    """Column ck is 1.11111 k off a reference that is 0 throughout (no range to measure
+    it by), where the band is 1: ranked by band ratio 1.11111 k, shown to 3 digits."""
     from orchestrator.comparison import Table
 
     names = [f"c{k}" for k in range(1, count + 1)]
@@ -548,20 +554,26 @@ def test_verdict_names_the_five_worst_columns(count: int, tail: str) -> None:
     result = Table.from_arrays("res", [0.0, 1.0], {n: [0.0, 1.11111 * k]
                                                    for k, n in enumerate(names, start=1)})
     comparison = compare(result, reference, rtol=0, atol=1)
-    shown = ", ".join(f"c{k} ({text}x at t = 1 s)" for k, text in
-                      [(6, "6.67"), (5, "5.56"), (4, "4.44"), (3, "3.33"), (2, "2.22")]
-                      if k <= count)
-    assert comparison.report().splitlines()[-1] == (
-        f"FAIL: {count} of {count} column(s) outside tolerance: {shown}{tail}")
+    shown = [f"  c{k}  +{text}  at t = 1 s  reference 0 throughout  {text}x band"
+             for k, text in [(6, "6.67"), (5, "5.56"), (4, "4.44"), (3, "3.33"), (2, "2.22")]
+             if k <= count]
+    worst = shown[0].split()[1]  # +6.67 or +5.56
+    expected = [
+        "worst columns, by the largest |result - reference| relative to the reference's "
+        "range (max - min):", *shown, *tail,
+        f"FAIL: {count} of {count} column(s) outside tolerance, worst c{count}: {worst} at "
+        f"t = 1 s (reference 0 throughout, {worst[1:]}x band)"]
+    assert comparison.report().splitlines()[-len(expected):] == expected
 
 
-def test_verdict_of_a_zero_band_says_inf() -> None:
+def test_verdict_of_a_zero_band_says_band_0() -> None:
     from orchestrator.comparison import Table
 
     reference = Table.from_arrays("ref", [0.0, 1.0], {"a": [0.0, 0.0]})
     result = Table.from_arrays("res", [0.0, 1.0], {"a": [0.0, 1e-300]})
     assert compare(result, reference, rtol=0, atol=0).report().splitlines()[-1] == (
-        "FAIL: 1 of 1 column(s) outside tolerance: a (infx at t = 1 s)")
+        "FAIL: 1 of 1 column(s) outside tolerance, worst a: +1e-300 at t = 1 s (reference 0 "
+        "throughout, band 0)")
 
 
 def test_comparison_lookup_by_name() -> None:

@@ -19,6 +19,7 @@ from fmus.joint_motor import make_reference as motor_ref
 from fmus.quintic_planner import make_reference as planner_ref
 from fmus.sidecar import band_floor, format_value, read_sidecar, tolerance_for, write_sidecar
 from orchestrator.comparison import compare, read_table
+from orchestrator.parameter_records import record_beside
 from tests.ssp_helpers import load_script
 
 from . import reference_files, reference_runs
@@ -233,6 +234,42 @@ def test_arm2_sidecar_is_what_the_reference_script_writes(arm2_model, tmp_path: 
     assert arm2_model.tolerance_for is tolerance_for  # one rule for every sidecar
 
 
+def test_arm2_parameter_record_is_what_the_reference_script_writes(arm2_model,
+                                                                   tmp_path: Path) -> None:
+    written = arm2_model.write_parameters(tmp_path / "arm2_ref.parameters.json")
+    assert written.read_text() == ARM2_REF.with_suffix(".parameters.json").read_text()
+
+
+def test_arm2_parameter_record_holds_every_value_the_model_reads(arm2_model) -> None:
+    """The record, as ``orchestrate compare`` reads it, is every value build_model reads
+    from the parameter sets or assumes, and nothing else: the record alone builds the
+    same drives, body and plan. Its experiment is the .opt's."""
+    record, why = record_beside(ARM2_REF)
+    assert record is not None, why
+    assert record.source == str(ARM2_REF.with_suffix(".parameters.json"))
+    used: dict[str, object] = {}
+    model = arm2_model.build_model(arm2_model.load_parameters(), used)
+    assert dict(record.values) == {**used, "start_time": arm2_model.START,
+                                   "stop_time": arm2_model.STOP}
+    parameters = {n: v for n, v in record.values.items() if "." in n}
+    assert arm2_model.build_model(parameters) == model
+    assert record.values["planner.order"] == 5
+    assert record.origins["planner.order"] == "ssp/arm2/parameters/table1.ssv"
+    assert record.origins["rotation.friction_viscous"] == "assumed: no friction"
+    entries = read_sidecar(ARM2_REF.with_suffix(".opt"))
+    assert float(entries["StartTime"]) == record.values["start_time"]
+    assert float(entries["StopTime"]) == record.values["stop_time"]
+
+
+@pytest.mark.parametrize("name", ["planner.profile", "rotation.friction_viscous",
+                                  "vertical.screw_efficiency", "lateral.controller_R"])
+def test_arm2_reference_refuses_another_value_of_what_it_assumes(arm2_model,
+                                                                 name: str) -> None:
+    values = {**arm2_model.load_parameters(), name: 0.5}
+    with pytest.raises(ValueError, match=f"{name} must be .* for this reference"):
+        arm2_model.build_model(values)
+
+
 def test_default_arm2_run_passes_orchestrate_compare(arm2_ssp: Path, arm2_model,
                                                      tmp_path: Path) -> None:
     """The CI check of the README: a default run of the archive against arm2_ref.csv."""
@@ -244,6 +281,11 @@ def test_default_arm2_run_passes_orchestrate_compare(arm2_ssp: Path, arm2_model,
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
     assert done.stdout.strip().splitlines()[-1].startswith("PASS: 39 column(s)")
+    # every value the reference records is in the run record, by the same name, equal
+    (parameters,) = [line for line in done.stdout.splitlines()
+                     if line.startswith("parameters:")]
+    assert parameters.startswith("parameters: 0 differ, "), parameters
+    assert "for the reference only" not in parameters, parameters
     entries = read_sidecar(ARM2_REF.with_suffix(".opt"))
     measured = compare(result, ARM2_REF, rtol=0.0, atol=0.0, tolerances=False)
     scales, floors = arm2_model.band_scales(_arm2_rows())

@@ -2,11 +2,11 @@
 
 The whole system of ``ssp/arm2`` is written here as ONE model and integrated without
 co-simulation coupling. Nothing is imported from the FMUs (``fmus/*/``) or from the
-orchestrator (only the comparison bands' rule of ``fmus/sidecar.py``, which runs no
-model): the equations are recoded from their documentation (the readmes and
-docstrings of the FMUs; the paper's model with the decisions of docs/errata.md), and
-every number is read from the SSP parameter sets that ``ssp/arm2/SystemStructure.ssd``
-binds to its components
+orchestrator (only the comparison bands' rule and the parameter record's writer of
+``fmus/sidecar.py``, which run no model): the equations are recoded from their
+documentation (the readmes and docstrings of the FMUs; the paper's model with the
+decisions of docs/errata.md), and every number is read from the SSP parameter sets
+that ``ssp/arm2/SystemStructure.ssd`` binds to its components
 (``parameters/table1.ssv`` to ``planner``, ``parameters/physical/<name>.ssv`` to
 ``rotation``, ``stretch``, ``lateral``, ``vertical`` and ``body``). A set bound to a
 component holds that component's bare variable names; they are read here as
@@ -116,15 +116,25 @@ reproduces the FMU co-simulation to round-off (second order at 10 ms: 6e-15 rad,
 1e-12 deg, 4e-10 V), so the two implementations agree and the reference's difference
 to the co-simulation is the coupling error alone.
 
+Parameters the model has no term for (friction, sensor quantization and noise, a
+controller model other than the plant, a counterbalance, lead-screw losses, the
+planner's S-curve profile) are assumed at the values under which the FMUs reduce to
+this model (:data:`ASSUMED`); a parameter set giving another value is refused, as
+is any value of ``mode``, ``start_at_reference`` and ``alpha_R`` this model does not
+cover.
+
 Output (deterministic; shortest round-trip float format), next to this script:
 ``arm2_ref.csv`` (FMI cross-check style, quoted header, ``time`` first, 0.01-s grid
-0-15 s, columns named like the orchestrator's ``instance.variable``) and
-``arm2_ref.opt``. ``<joint>.U_applied`` at time t is the voltage held over the
-sample interval that ends at t (at t = 0: the holding voltage).
+0-15 s, columns named like the orchestrator's ``instance.variable``),
+``arm2_ref.opt`` and ``arm2_ref.parameters.json``: every parameter value the model
+reads or assumes (:func:`reference_parameters`), named ``instance.variable`` as in
+a run record, with its origin, for ``orchestrate compare``'s parameter diff.
+``<joint>.U_applied`` at time t is the voltage held over the sample interval that ends
+at t (at t = 0: the holding voltage).
 
 Usage::
 
-    python ssp/reference/make_arm2_reference.py            # writes the two files
+    python ssp/reference/make_arm2_reference.py            # writes the three files
     python ssp/reference/make_arm2_reference.py --check    # + tolerance study
 """
 
@@ -142,7 +152,7 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from fmus.sidecar import band_floor, tolerance_for
+from fmus.sidecar import band_floor, tolerance_for, write_parameter_record
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
@@ -161,6 +171,27 @@ ATOL = np.array([1e-12, 1e-12, 1e-12] * 4 + [1e-16, 1e-16, 1e-14] + [1e-12] * 12
                 + [1e-12] * 4)
 ENERGY = 15  # index of the first energy state
 THERMAL = 27  # index of the first winding temperature
+
+#: Per drive: parameters of the JointMotor FMUs that this model has no term for, with
+#: the value under which the FMU has none either (its default) and what it means.
+DRIVE_ASSUMED: dict[str, tuple[object, str]] = {
+    "friction_viscous": (0.0, "no friction"),
+    "friction_coulomb": (0.0, "no friction"),
+    "friction_mu": (0.0, "no friction"),
+    "counterbalance": (0.0, "no counterbalance"),
+    "encoder_resolution": (0.0, "exact sensors"),
+    "current_noise": (0.0, "exact sensors"),
+    **{f"controller_{n}": (0.0, "the controller knows the plant")
+       for n in ("P", "K_M", "K_a", "R", "L")},
+}
+#: Every assumed parameter, ``instance.variable`` -> (value, meaning): see the module
+#: docstring. A parameter set that gives another value is refused.
+ASSUMED: dict[str, tuple[object, str]] = {
+    "planner.profile": (0, "the polynomial plan of planner.order"),
+    **{f"{joint}.{name}": assumption for joint in JOINTS
+       for name, assumption in DRIVE_ASSUMED.items()},
+    **{f"{joint}.screw_efficiency": (1.0, "a lossless lead screw") for joint in JOINTS[1:]},
+}
 
 
 # -- parameters --------------------------------------------------------------------------
@@ -210,11 +241,22 @@ def parameter_bindings(ssd: Path = SSD) -> list[tuple[str, Path]]:
     return bindings
 
 
-def load_parameters(ssd: Path = SSD) -> dict[str, object]:
-    """Every bound parameter set, names qualified by component; a later binding wins."""
+def load_parameters(ssd: Path = SSD, origins: dict[str, str] | None = None
+                    ) -> dict[str, object]:
+    """Every bound parameter set, names qualified by component; a later binding wins.
+
+    ``origins``, if given, receives the parameter file of each name (relative to the
+    repository when inside it).
+    """
     merged: dict[str, object] = {}
     for prefix, path in parameter_bindings(ssd):
-        merged.update({prefix + name: value for name, value in read_ssv(path).items()})
+        values = read_ssv(path)
+        merged.update({prefix + name: value for name, value in values.items()})
+        if origins is not None:
+            resolved = path.resolve()
+            shown = (resolved.relative_to(REPO).as_posix() if resolved.is_relative_to(REPO)
+                     else str(path))
+            origins.update({prefix + name: shown for name in values})
     return merged
 
 
@@ -320,20 +362,32 @@ class Plan:
         return out
 
 
-def build_model(values: dict[str, object]) -> tuple[list[Drive], Body, Plan]:
-    """Drives, body and plan from the merged parameter values (all must be present)."""
-    def get(name: str) -> object:
-        if name not in values:
+_REQUIRED = object()
+
+
+def build_model(values: dict[str, object], used: dict[str, object] | None = None
+                ) -> tuple[list[Drive], Body, Plan]:
+    """Drives, body and plan from the merged parameter values (all must be present).
+
+    ``used``, if given, receives every value the model reads, by name, in the order
+    read: the parameters of the sets and the :data:`ASSUMED` ones (and the defaults of
+    ``start_at_reference`` and ``alpha_R``) with the value taken, set or not.
+    """
+    def get(name: str, default: object = _REQUIRED) -> object:
+        if name not in values and default is _REQUIRED:
             raise KeyError(f"parameter {name} is not set by the parameter sets of {SSD}")
-        return values[name]
+        value = values.get(name, default)
+        if used is not None:
+            used[name] = value
+        return value
 
     drives = []
     for joint in JOINTS:
         if int(get(f"{joint}.mode")) != 1:
             raise ValueError(f"{joint}.mode must be 1 (servo) for this reference")
-        if not bool(values.get(f"{joint}.start_at_reference", True)):
+        if not bool(get(f"{joint}.start_at_reference", True)):
             raise ValueError(f"{joint}.start_at_reference must be true for this reference")
-        if float(values.get(f"{joint}.alpha_R", 0.0)) != 0.0:
+        if float(get(f"{joint}.alpha_R", 0.0)) != 0.0:
             raise ValueError(f"{joint}.alpha_R must be 0 for this reference (R constant)")
         drives.append(Drive(*(float(get(f"{joint}.{n}")) for n in (
             "P", "Q", "K_M", "K_a", "R", "L", "k", "U_max", "bandwidth", "control_period")),
@@ -352,6 +406,10 @@ def build_model(values: dict[str, object]) -> tuple[list[Drive], Body, Plan]:
     # the start time (start_at_reference = true, the FMU's default).
     start = plan.at(START)
     drives = [dataclasses.replace(d, q0=start[j][0]) for j, d in enumerate(drives)]
+    for name, (value, meaning) in ASSUMED.items():
+        if get(name, value) != value:
+            raise ValueError(f"{name} must be {value!r} for this reference ({meaning}), "
+                             f"not {values[name]!r}")
     return drives, body, plan
 
 
@@ -745,6 +803,35 @@ def write_opt(path: Path, step: float, data: np.ndarray) -> None:
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
+def reference_parameters(ssd: Path = SSD) -> list[dict[str, object]]:
+    """Every value the model reads or assumes, as ``arm2_ref.parameters.json`` lists it:
+    ``{"name", "value", "origin"}``, in the order :func:`build_model` reads them; the
+    origin is the parameter file, or ``assumed: <meaning>`` (``default of the model``
+    for a default of ``start_at_reference`` or ``alpha_R``) for a value no set gives."""
+    origins: dict[str, str] = {}
+    values = load_parameters(ssd, origins)
+    used: dict[str, object] = {}
+    build_model(values, used)
+    entries = []
+    for name, value in used.items():
+        if name in origins:
+            origin = origins[name]
+        elif name in ASSUMED:
+            origin = f"assumed: {ASSUMED[name][1]}"
+        else:
+            origin = "default of the model"
+        entries.append({"name": name, "value": value, "origin": origin})
+    return entries
+
+
+def write_parameters(path: Path) -> Path:
+    """``arm2_ref.parameters.json``: :func:`reference_parameters` and the experiment."""
+    return write_parameter_record(
+        path, reference_parameters(), reference="arm2_ref.csv",
+        written_by="ssp/reference/make_arm2_reference.py",
+        settings={"start_time": START, "stop_time": STOP})
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true",
@@ -758,6 +845,7 @@ def main(argv: list[str] | None = None) -> int:
     args.output_dir.mkdir(parents=True, exist_ok=True)
     write_csv(args.output_dir / "arm2_ref.csv", data)
     write_opt(args.output_dir / "arm2_ref.opt", OUTPUT_STEP, data)
+    write_parameters(args.output_dir / "arm2_ref.parameters.json")
     print(f"wrote {args.output_dir / 'arm2_ref.csv'} ({len(data)} rows) in {seconds:.1f} s")
     if args.check:
         # DOP853 takes one step per 1-ms interval at rtol 1e-10 (|λ|·Tc ≈ 0.1, so
