@@ -147,7 +147,10 @@ def _parser() -> argparse.ArgumentParser:
                      "such as 'integrator.*' (default: every output of every component)")
     run.add_argument("--event-time", dest="event_times", type=_float, action="append",
                      default=[], metavar="T", help="extra communication point [s] (repeatable)")
-    run.add_argument("--plot", type=Path, metavar="FILE.png", help="also plot the results")
+    run.add_argument("--plot", type=Path, metavar="FILE.png",
+                     help="also plot the results, a page per component: FILE.COMPONENT.png "
+                          "beside FILE.png (any format matplotlib writes), or one "
+                          "multi-page FILE.pdf")
     run.add_argument("--strict", action="store_true",
                      help="any FMU warning fails the run's verdict (exit 1, rows kept)")
     run.add_argument("--fail-if", dest="fail_if", action="append", default=[],
@@ -322,7 +325,8 @@ def _run_locked(args: argparse.Namespace, settings: RunSettings) -> int:
         print(f"built {args.path} from its sources")
     # The record first: it replaces any earlier one before the CSV is truncated.
     csv = CsvWriter(args.output)
-    observers: list = [RunRecordWriter.for_results(args.output), csv]
+    record = RunRecordWriter.for_results(args.output)
+    observers: list = [record, csv]
     recorder = Recorder() if args.plot else None
     if recorder is not None:
         observers.append(recorder)
@@ -337,13 +341,17 @@ def _run_locked(args: argparse.Namespace, settings: RunSettings) -> int:
             summary = simulate(args.path, settings, observers)
     finally:
         csv.close()  # the rows land under -o even if an observer before it failed
+        plots: list[Path] = []
         if recorder is not None and recorder.rows:
-            from .plotting import plot_results
+            from .plotting import plot_results, written_files
 
-            plot_results(recorder, args.plot)
+            plots = written_files(plot_results(recorder, args.plot))
+            record.add_plots(plots)  # the record names the files the plot went to
     if not args.quiet:
         print(format_summary(summary))
-        print(f"results: {args.output}" + (f", plot: {args.plot}" if args.plot else ""))
+        print(f"results: {args.output}")
+        if plots:
+            print(f"plot: {', '.join(str(p) for p in plots)}")
     if summary.verdict == "failed":
         if args.quiet:
             print(f"orchestrate: verdict failed: {'; '.join(summary.verdict_reasons)}",

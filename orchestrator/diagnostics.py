@@ -4,7 +4,10 @@
   worse, per component, with the simulation time (bounded, the overflow counted);
 * :class:`SummarySpec` / :func:`summary_specs`: the run-summary values an FMU declares
   in its ``modelDescription.xml`` vendor annotation :data:`SUMMARY_TOOL`, and
-  :class:`SummaryValue`, their reduction over a run.
+  :class:`SummaryValue`, their reduction over a run;
+* :class:`LimitSpec` / :func:`limit_specs`: the bounds of its variables an FMU declares
+  in the vendor annotation :data:`LIMITS_TOOL` (a parameter of the FMU, such as a supply
+  voltage, that bounds an output), drawn by ``--plot``.
 
 fmpy does not read ``VendorAnnotations``, so the annotation is read here from the FMU
 archive itself. The orchestrator knows no model: it states what the FMUs declare.
@@ -12,6 +15,7 @@ archive itself. The orchestrator knows no model: it states what the FMUs declare
 
 from __future__ import annotations
 
+import math
 import zipfile
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -22,6 +26,8 @@ from xml.etree import ElementTree
 from .errors import InputError
 
 SUMMARY_TOOL = "org.arm2-cosim.summary"
+LIMITS_TOOL = "org.arm2-cosim.limits"
+LIMIT_SIDES = ("min", "max")
 REDUCTIONS = ("final", "max", "min", "any")
 # Warnings kept per component; further ones are only counted (a chatty FMU logging at
 # every step must not grow the run record without bound).
@@ -146,14 +152,18 @@ def _local(tag: str) -> str:
     return tag.rsplit("}", 1)[-1]
 
 
-@lru_cache(maxsize=64)
-def _summary_specs_cached(fmu: Path, mtime_ns: int, size: int) -> tuple[SummarySpec, ...]:
+def _model_description(fmu: Path) -> ElementTree.Element:
     try:
         with zipfile.ZipFile(fmu) as archive:
             data = archive.read("modelDescription.xml")
-        root = ElementTree.fromstring(data)
+        return ElementTree.fromstring(data)
     except (OSError, KeyError, zipfile.BadZipFile, ElementTree.ParseError) as err:
         raise InputError(f"{fmu.name}: cannot read modelDescription.xml: {err}") from None
+
+
+@lru_cache(maxsize=64)
+def _summary_specs_cached(fmu: Path, mtime_ns: int, size: int) -> tuple[SummarySpec, ...]:
+    root = _model_description(fmu)
     specs: list[SummarySpec] = []
     for vendor in (c for c in root if _local(c.tag) == "VendorAnnotations"):
         for tool in vendor:
@@ -185,3 +195,98 @@ def summary_specs(fmu: Path) -> tuple[SummarySpec, ...]:
     fmu = Path(fmu)
     stat = fmu.stat()
     return _summary_specs_cached(fmu.resolve(), stat.st_mtime_ns, stat.st_size)
+
+
+@dataclass(frozen=True)
+class LimitSpec:
+    """One bound of a variable: a fixed value, or a parameter of the same FMU (times
+    ``sign``) whose value in the run is the bound.
+
+    Attributes
+    ----------
+    variable : str
+        The bounded variable (an output).
+    side : {"min", "max"}
+        Lower or upper bound.
+    value : float or None
+        A fixed bound, in the variable's unit (the variable's FMI ``min``/``max``, or a
+        number in the annotation); None when ``parameter`` gives it.
+    parameter : str or None
+        The parameter whose value bounds the variable, in the variable's unit.
+    sign : float
+        +1, or -1 for ``min="-U_max"``: the bound is ``sign * parameter``.
+    """
+
+    variable: str
+    side: str
+    value: float | None = None
+    parameter: str | None = None
+    sign: float = 1.0
+
+    @property
+    def text(self) -> str:
+        """How the bound was declared: ``U_max``, ``-U_max``, or the number."""
+        if self.parameter is None:
+            return f"{self.value:g}"
+        return ("-" if self.sign < 0 else "") + self.parameter
+
+
+def _limit_bound(fmu: Path, variable: str, side: str, text: str) -> LimitSpec:
+    text = text.strip()
+    try:
+        value = float(text)
+    except ValueError:
+        value = None
+    if value is not None:
+        if not math.isfinite(value):
+            raise InputError(f"{fmu.name}: VendorAnnotations {LIMITS_TOOL}: Limit "
+                             f"variable={variable!r} {side}={text!r}: not a finite number")
+        return LimitSpec(variable, side, value=value)
+    sign = -1.0 if text.startswith("-") else 1.0
+    name = text[1:] if sign < 0 else text
+    if not name or any(c.isspace() for c in name):
+        raise InputError(f"{fmu.name}: VendorAnnotations {LIMITS_TOOL}: Limit "
+                         f"variable={variable!r} {side}={text!r}: needs a number or a "
+                         "parameter name (optionally with a leading '-')")
+    return LimitSpec(variable, side, parameter=name, sign=sign)
+
+
+@lru_cache(maxsize=64)
+def _limit_specs_cached(fmu: Path, mtime_ns: int, size: int) -> tuple[LimitSpec, ...]:
+    root = _model_description(fmu)
+    specs: list[LimitSpec] = []
+    for vendor in (c for c in root if _local(c.tag) == "VendorAnnotations"):
+        for tool in vendor:
+            if _local(tool.tag) != "Tool" or tool.get("name") != LIMITS_TOOL:
+                continue
+            for item in tool.iter():  # directly inside, or inside one wrapper element
+                if not isinstance(item.tag, str) or _local(item.tag) != "Limit":
+                    continue
+                variable = item.get("variable") or ""
+                sides = [(side, item.get(side)) for side in LIMIT_SIDES
+                         if item.get(side) is not None]
+                if not variable or not sides:
+                    raise InputError(
+                        f"{fmu.name}: VendorAnnotations {LIMITS_TOOL}: Limit "
+                        f"variable={variable!r}: needs a variable and a min or max")
+                specs += [_limit_bound(fmu, variable, side, text) for side, text in sides]
+    return tuple(specs)
+
+
+def limit_specs(fmu: Path) -> tuple[LimitSpec, ...]:
+    """The bounds FMU ``fmu`` declares in its vendor annotation :data:`LIMITS_TOOL`
+    (empty when it declares none), in document order, ``min`` before ``max``.
+
+    ``<Limit variable="U_applied" min="-U_max" max="U_max"/>``: each of ``min`` and
+    ``max`` is a number in the variable's unit or the name of a parameter of the same
+    FMU, optionally with a leading ``-`` (the bound is then minus its value).
+
+    Raises
+    ------
+    InputError
+        The archive cannot be read, or an entry lacks a variable or both bounds, or a
+        bound is neither a finite number nor a parameter name.
+    """
+    fmu = Path(fmu)
+    stat = fmu.stat()
+    return _limit_specs_cached(fmu.resolve(), stat.st_mtime_ns, stat.st_size)

@@ -40,10 +40,10 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from . import interrupts
-from .diagnostics import LogEntry, SummaryValue, WarningLog
+from .diagnostics import LimitSpec, LogEntry, SummaryValue, WarningLog, limit_specs
 from .errors import Interrupted, NonFiniteError, TerminationRequest, UsageError
 from .ssp import MAX_TIME
-from .system import EVENT_OUTPUT, System, is_event_output
+from .system import EVENT_OUTPUT, Component, System, _bounds, is_event_output
 
 TICKS_PER_SECOND = 1_000_000_000
 DEFAULT_STEP_SIZE = 1e-3
@@ -117,6 +117,11 @@ class ColumnInfo:
         The variable's unit (its own or its declared type's); None when it has none.
     display_unit : str or None
         The FMU's preferred display unit, if it declares one (values stay in ``unit``).
+    limits : tuple of LimitSpec
+        The bounds the FMU declares for the variable, in ``unit``: its FMI ``min`` and
+        ``max`` (Real and Integer), then those of the vendor annotation
+        :data:`~orchestrator.diagnostics.LIMITS_TOOL` (a parameter's value in the run).
+        ``--plot`` draws them; the run record's ``columns`` do not list them.
     """
 
     name: str
@@ -125,6 +130,7 @@ class ColumnInfo:
     type: str
     unit: str | None = None
     display_unit: str | None = None
+    limits: tuple[LimitSpec, ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
         return {"name": self.name, "component": self.component, "variable": self.variable,
@@ -683,4 +689,22 @@ def column_info(system: System, component: str, variable: str) -> ColumnInfo:
     unit = var.unit or (declared.unit if declared is not None else None) or None
     display = var.displayUnit or (declared.displayUnit if declared is not None else None)
     return ColumnInfo(f"{component}.{variable}", component, variable, var.type, unit,
-                      display or None)
+                      display or None, declared_limits(comp, variable))
+
+
+def declared_limits(comp: Component, variable: str) -> tuple[LimitSpec, ...]:
+    """The bounds of ``variable`` its FMU declares: the FMI ``min``/``max`` of a Real or
+    Integer variable (its own or its declaredType's), then the entries of the vendor
+    annotation :data:`~orchestrator.diagnostics.LIMITS_TOOL` for it (checked by
+    :func:`orchestrator.run.check_limits`); none of the annotation for a component
+    without an FMU file (a test double)."""
+    var = comp.variables[variable]
+    found: list[LimitSpec] = []
+    if var.type in ("Real", "Integer"):
+        for side, value in zip(("min", "max"), _bounds(var), strict=True):
+            if value is not None and math.isfinite(value):
+                found.append(LimitSpec(variable, side, value=value))
+    fmu = getattr(comp, "fmu", None)
+    if fmu is not None and fmu.is_file():
+        found += [spec for spec in limit_specs(fmu) if spec.variable == variable]
+    return tuple(found)

@@ -80,6 +80,7 @@ class RunRecordWriter:
         self.results = Path(results) if results is not None else None
         self.columns: list[str] = []
         self.info: RunInfo | None = None
+        self._record: dict[str, Any] | None = None
 
     @staticmethod
     def for_results(csv: Path) -> RunRecordWriter:
@@ -109,6 +110,13 @@ class RunRecordWriter:
 
     def _write(self, record: dict[str, Any]) -> None:
         write_atomically(self.path, (json.dumps(record, indent=1, default=str) + "\n").encode())
+        self._record = record
+
+    def add_plots(self, paths: Sequence[Path]) -> None:
+        """Rewrite the record last written with ``plots``: the absolute paths of the
+        ``--plot`` files written after the run (nothing when no record was written)."""
+        if self._record is not None:
+            self._write(self._record | {"plots": [str(Path(p).resolve()) for p in paths]})
 
     def _final(self, summary: RunSummary) -> None:
         record = self._base(summary.info)

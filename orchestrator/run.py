@@ -21,7 +21,7 @@ from typing import Any
 
 from . import interrupts
 from .archive import extract_fmu, private_tempdir
-from .diagnostics import SummaryValue, summary_specs
+from .diagnostics import LIMITS_TOOL, SummaryValue, limit_specs, summary_specs
 from .errors import (
     InitializationError,
     InputError,
@@ -42,7 +42,7 @@ from .master import (
 from .provenance import provenance
 from .slave import FmuSlave
 from .ssp import ParameterBindingDecl, SystemDescription, open_ssp, read_ssv
-from .system import Component, System, assemble, split_instance_name
+from .system import Component, System, assemble, split_instance_name, unit_name
 
 
 @dataclass(frozen=True)
@@ -161,6 +161,43 @@ def summary_values(system: System) -> list[SummaryValue]:
             found.append(SummaryValue(name, spec.variable, spec.reduce, spec.label,
                                       unit or None))
     return found
+
+
+def check_limits(system: System) -> None:
+    """Check the bounds every component's FMU declares (vendor annotation
+    ``org.arm2-cosim.limits``) against its variables: each bounds a Real or Integer
+    output or local, and a bound that names a parameter names a Real or Integer
+    parameter of the same FMU (whose value in the run is the bound).
+
+    Raises
+    ------
+    InputError
+        A declared variable or parameter does not exist or is of the wrong kind.
+    """
+    for name in (n for n in system.description.components if n in system.components):
+        comp = system.components[name]
+        for spec in limit_specs(comp.fmu):
+            var = comp.variables.get(spec.variable)
+            where = f"{comp.fmu.name}: component '{name}': {LIMITS_TOOL}"
+            if var is None or var.causality not in ("output", "local") or var.type not in (
+                    "Real", "Integer"):
+                what = "is not a variable" if var is None else (
+                    f"is a {var.type} {var.causality}, not a Real or Integer output")
+                raise InputError(f"{where}: limit variable '{spec.variable}' {what}")
+            if spec.parameter is None:
+                continue
+            bound = comp.variables.get(spec.parameter)
+            if bound is None or bound.causality != "parameter" or bound.type not in (
+                    "Real", "Integer"):
+                what = "is not a variable" if bound is None else (
+                    f"is a {bound.type} {bound.causality}, not a Real or Integer parameter")
+                raise InputError(f"{where}: {spec.side} of '{spec.variable}' names "
+                                 f"'{spec.parameter}', which {what}")
+            if unit_name(bound) != unit_name(var):
+                raise InputError(f"{where}: {spec.side} of '{spec.variable}' names "
+                                 f"'{spec.parameter}' [{unit_name(bound) or 'no unit'}], "
+                                 f"not in the variable's unit "
+                                 f"[{unit_name(var) or 'no unit'}]")
 
 
 def _parameter_sets(settings: RunSettings) -> list[ParameterBindingDecl]:
@@ -403,7 +440,6 @@ def user_verdicts(system: System, columns: Sequence[tuple[str, str]],
         return []
     from .judges import FailIf
     from .metrics import Metric, check_metrics, parse_condition
-    from .system import unit_name
 
     conditions = [c if isinstance(c, Metric) else
                   parse_condition(str(c), definitions=settings.fail_if_metrics)
@@ -503,6 +539,7 @@ def run_system(desc: SystemDescription, settings: RunSettings, observers: Sequen
         step, origin = policy.limits.initial, f"{origin}, initial step"  # type: ignore[attr-defined]
     columns = result_columns(system, settings.variables)
     values = summary_values(system)
+    check_limits(system)
     extra = [(v.component, v.variable) for v in values]
     if settings.tolerance is not None:  # the estimate compares every output, whatever
         extra += system.columns()       # --variables records

@@ -178,8 +178,9 @@ def test_readme_plot_draws_every_recorded_column(arm2_ssp: Path, tmp_path: Path)
     assert "`--plot FILE.png` draws every recorded column" in _flat(REPO / "README.md")
     recorder = Recorder()
     simulate(arm2_ssp, RunSettings(stop_time=0.01), [recorder])
-    figure = plot_results(recorder, tmp_path / "plot.png")
-    drawn = [line.get_label() for axis in figure.axes for line in axis.get_lines()]
+    pages = plot_results(recorder, tmp_path / "plot.png")
+    drawn = [line.get_label() for page in pages for axis in page.figure.axes
+             for line in axis.get_lines() if line.get_gid() != "limit"]
     columns = [c for c in recorder.columns if c != "time"]
     assert "rotation.U_applied" in columns
     assert len(drawn) == len(columns)  # one line per column (panels per component)

@@ -353,7 +353,8 @@ def test_cli_run_writes_csv_and_summary(ssp_dir: Path, tmp_path: Path) -> None:
     assert {"ramp.y", "gain.y", "integrator.x", "integrator.steps"} <= set(data.dtype.names)
     # measured relative 2.5e-16 (the CSV holds every digit); 10x
     assert np.allclose(data["gain.y"], 3 * data["time"], rtol=2.4e-15, atol=0)
-    assert (tmp_path / "p.png").stat().st_size > 1000
+    assert (tmp_path / "p.integrator.png").stat().st_size > 1000  # a file per component
+    assert f"plot: {tmp_path / 'p.ramp.png'}, " in proc.stdout
 
 
 @pytest.mark.parametrize("args", [

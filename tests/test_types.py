@@ -162,12 +162,13 @@ def test_plot_skips_string_columns_with_a_note(folder: Path, tmp_path: Path) -> 
     simulate(folder, observers=[recorder])
     strings = [f"{c}.{v}" for c in ("src", "dst") for v in ("y_String", "e_String", "label")]
     assert sorted(not_plotted(recorder)) == sorted(strings)
-    figure = plot_results(recorder, tmp_path / "plot.png")
-    drawn = {line.get_label() for axis in figure.axes for line in axis.get_lines()}
+    pages = plot_results(recorder, tmp_path / "plot.png")
+    drawn = {line.get_label() for page in pages for axis in page.figure.axes
+             for line in axis.get_lines()}
     assert "odd" in drawn and "e_Enumeration" in drawn and "label" not in drawn
-    note = " ".join(text.get_text() for text in figure.texts)
+    note = " ".join(text.get_text() for page in pages for text in page.figure.texts)
     assert note.startswith("not plotted (String): src.y_String, src.e_String, src.label")
-    assert (tmp_path / "plot.png").stat().st_size > 0
+    assert all(page.path.stat().st_size > 0 for page in pages)
 
 
 def test_compare_names_string_columns_and_compares_the_rest(folder: Path,

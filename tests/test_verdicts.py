@@ -219,22 +219,22 @@ def test_columns_carry_unit_type_and_source(folder: Path, tmp_path: Path) -> Non
     assert [c["unit"] for c in record["columns"]] == ["m", "m", None, "s", "m"]
 
 
-def _drawn(figure) -> dict[tuple[str, str], set[str]]:
-    """(panel title, y label) -> labels of the lines drawn in it."""
+def _drawn(pages) -> dict[tuple[str, str], set[str]]:  # type: ignore[no-untyped-def]
+    """(panel title, y label) -> labels of the lines drawn in it, over every page."""
     return {(axis.get_title(loc="left"), axis.get_ylabel()):
             {line.get_label() for line in axis.get_lines()}
-            for axis in figure.axes if axis.get_visible()}
+            for page in pages for axis in page.figure.axes if axis.get_visible()}
 
 
 def test_plot_draws_every_column_on_an_axis_per_unit(folder: Path, tmp_path: Path) -> None:
     write_probe_system(folder, probe())
     recorder = Recorder()
     simulate(folder, RunSettings(step_size=H), [recorder])
-    figure = plot_results(recorder, tmp_path / "p.png")
-    assert _drawn(figure) == {("probe [m]", "m"): {"ramp", "dip", "bad"},
-                              ("probe [s]", "s"): {"elapsed"},
-                              (f"probe ({NO_UNIT})", NO_UNIT): {"over"}}
-    assert (tmp_path / "p.png").stat().st_size > 1000
+    pages = plot_results(recorder, tmp_path / "p.png")
+    assert _drawn(pages) == {("probe [m]", "m"): {"ramp", "dip", "bad"},
+                             ("probe [s]", "s"): {"elapsed"},
+                             (f"probe ({NO_UNIT})", NO_UNIT): {"over"}}
+    assert (tmp_path / "p.probe.png").stat().st_size > 1000
 
 
 def test_plot_keeps_more_than_eight_columns_of_one_component(tmp_path: Path) -> None:
@@ -246,10 +246,10 @@ def test_plot_keeps_more_than_eight_columns_of_one_component(tmp_path: Path) -> 
         ColumnInfo(f"drive.{n}", "drive", n, "Real", u) for n, u in zip(names, units,
                                                                         strict=True)))
     recorder.start([f"drive.{n}" for n in names], info)
-    for t in (0.0, 0.5, 1.0):
-        recorder.record(t, [t * (i + 1) for i in range(len(names))])
-    figure = plot_results(recorder, tmp_path / "many.png")
-    assert _drawn(figure) == {("drive [V]", "V"): set(names[:11]),
+    for t in (0.0, 0.5, 1.0):  # magnitudes 10 to 22: one panel per unit
+        recorder.record(t, [t * (i + 10) for i in range(len(names))])
+    pages = plot_results(recorder, tmp_path / "many.png")
+    assert _drawn(pages) == {("drive [V]", "V"): set(names[:11]),
                               ("drive [A]", "A"): {"a0", "a1"}}
 
 

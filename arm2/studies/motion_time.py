@@ -429,45 +429,75 @@ def write_report(assessed: Any, segment_list: Sequence[dict[str, Any]], out: Pat
     return path
 
 
-def plot_margins(assessed: Any, segment_list: Sequence[dict[str, Any]], path: Path) -> Path:
-    """Normalised margins (voltage, following, tilt) versus T on the λ 50, L 100 mH
-    drive, one panel per segment, one line style per plan."""
+#: The figure's style of each plan: a colour, a line style and a marker of its own.
+PLAN_STYLES: dict[str, dict[str, str]] = {
+    "cubic": {"color": "tab:blue", "linestyle": ":", "marker": "o"},
+    "quintic": {"color": "tab:orange", "linestyle": "-", "marker": "s"},
+    "jerk-limited": {"color": "tab:green", "linestyle": "--", "marker": "^"},
+}
+#: The margins the figure shows, one row of panels each: (margin, row label).
+FIGURE_MARGINS = (("voltage", "voltage margin"), ("following", "following margin"),
+                  ("tilt", "tilt margin"))
+
+
+def draw_margins(assessed: Any, segment_list: Sequence[dict[str, Any]]) -> Any:
+    """The figure of :func:`plot_margins`: a row of panels per margin (voltage,
+    following, tilt; 1 free, 0 at the limit, clipped at -1) and a column per segment,
+    versus the segment duration T [s] on the λ 50, L 100 mH drive; each plan in its own
+    colour, line style and marker (:data:`PLAN_STYLES`), its shortest feasible T a
+    vertical line in the same style; one legend. Returns the open matplotlib figure."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
 
-    fig, axes = plt.subplots(1, len(segment_list), figsize=(5 * len(segment_list), 4),
-                             squeeze=False)
-    colours = {"voltage": "tab:blue", "following": "tab:orange", "tilt": "tab:green"}
-    styles = {"cubic": ":", "quintic": "-", "jerk-limited": "--"}
+    fig, axes = plt.subplots(len(FIGURE_MARGINS), len(segment_list),
+                             figsize=(4.6 * len(segment_list), 2.4 * len(FIGURE_MARGINS) + 0.7),
+                             squeeze=False, sharex="col", sharey=True)
     variant = "λ 50, L 100 mH"
     found = brackets(assessed) if len(assessed) else {}
-    for axis, segment in zip(axes[0], segment_list):
-        for plan, style in styles.items():
-            shortest = found.get((segment["segment"], plan, variant), {}).get("shortest")
-            if shortest is not None:
-                axis.axvline(shortest, color="grey", linestyle=style, linewidth=0.8)
-            group = assessed[(assessed["segment"] == segment["segment"])
-                             & (assessed["plan"] == plan)
-                             & (assessed["variant"] == variant)].sort_values("duration")
-            for name, colour in colours.items():
-                axis.plot(group["duration"], group[f"margin_{name}"].clip(lower=-1.0), style,
-                          color=colour, marker=".", label=f"{name} ({plan})")
-        axis.axhline(0.0, color="black", linewidth=0.8)
-        if (assessed["segment"] == segment["segment"]).any():
-            from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
+    for column, segment in enumerate(segment_list):
+        moved = (assessed["segment"] == segment["segment"]).any()
+        for row, (name, label) in enumerate(FIGURE_MARGINS):
+            axis = axes[row][column]
+            for plan, style in PLAN_STYLES.items():
+                shortest = found.get((segment["segment"], plan, variant), {}).get("shortest")
+                if shortest is not None:
+                    axis.axvline(shortest, color=style["color"], linestyle=style["linestyle"],
+                                 linewidth=0.8, alpha=0.7)
+                group = assessed[(assessed["segment"] == segment["segment"])
+                                 & (assessed["plan"] == plan)
+                                 & (assessed["variant"] == variant)].sort_values("duration")
+                axis.plot(group["duration"], group[f"margin_{name}"].clip(lower=-1.0),
+                          markersize=3.5, linewidth=1.2, label=plan, **style)
+            axis.axhline(0.0, color="black", linewidth=0.8)
+            if moved:
+                axis.set_xscale("log")
+                axis.xaxis.set_major_locator(FixedLocator([0.5, 1, 2, 4, 8]))
+                axis.xaxis.set_major_formatter(ScalarFormatter())
+                axis.xaxis.set_minor_formatter(NullFormatter())
+            axis.set_ylim(-1.05, 1.05)
+            axis.grid(alpha=0.3)
+            if row == 0:
+                axis.set_title(segment["label"])
+            if column == 0:
+                axis.set_ylabel(label)
+        axes[-1][column].set_xlabel("segment duration T [s]")
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=len(PLAN_STYLES), fontsize=8,
+               title="plan (vertical line: its shortest feasible T; margin 1 free, 0 at "
+                     "the limit, clipped at -1)", title_fontsize=8)
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.6 / fig.get_figheight()))
+    return fig
 
-            axis.set_xscale("log")
-            axis.xaxis.set_major_locator(FixedLocator([0.5, 1, 2, 4, 8]))
-            axis.xaxis.set_major_formatter(ScalarFormatter())
-            axis.xaxis.set_minor_formatter(NullFormatter())
-        axis.set_ylim(-1.05, 1.05)
-        axis.set_title(segment["label"])
-        axis.set_xlabel("segment duration T [s]")
-    axes[0][0].set_ylabel("margin (1 free, 0 at the limit; clipped at -1)")
-    axes[0][-1].legend(fontsize=6, loc="lower right")
-    fig.tight_layout()
+
+def plot_margins(assessed: Any, segment_list: Sequence[dict[str, Any]], path: Path) -> Path:
+    """Normalised margins (voltage, following, tilt) versus T on the λ 50, L 100 mH
+    drive (:func:`draw_margins`), written to ``path`` (PNG, 110 dpi)."""
+    import matplotlib.pyplot as plt
+
+    fig = draw_margins(assessed, segment_list)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)

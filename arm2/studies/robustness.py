@@ -331,22 +331,63 @@ def write_report(table: Any, action_list: Sequence[dict[str, Any]], out: Path, *
     return path
 
 
-def plot_ranges(pairs: Any, action_list: Sequence[dict[str, Any]], path: Path) -> Path:
-    """Box plots of each action's tilt range, cubic beside quintic."""
+#: The figure's style of each plan: a colour, a box edge style and a hatch of its own.
+PLAN_STYLES: dict[str, dict[str, str]] = {
+    "cubic": {"color": "tab:blue", "linestyle": ":", "hatch": "//"},
+    "quintic": {"color": "tab:orange", "linestyle": "-", "hatch": ""},
+}
+
+
+def draw_ranges(pairs: Any, action_list: Sequence[dict[str, Any]]) -> Any:
+    """The figure of :func:`plot_ranges`: per action a panel with a box plot of the tilt
+    range [deg] (whiskers 5-95 %) of each plan, cubic beside quintic, each plan in its
+    own colour, edge line style and hatch (:data:`PLAN_STYLES`); one legend. Returns the
+    open matplotlib figure."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.colors import to_rgba
+    from matplotlib.patches import Patch
 
-    fig, axes = plt.subplots(1, len(action_list), figsize=(3.2 * len(action_list), 3.6),
+    fig, axes = plt.subplots(1, len(action_list), figsize=(3.2 * len(action_list), 4.0),
                              squeeze=False)
+    plans = list(PLAN_STYLES)
     for axis, action in zip(axes[0], action_list):
         name = action["action"]
-        axis.boxplot([pairs[f"{name}_cubic"], pairs[f"{name}_quintic"]], whis=(5, 95))
-        axis.set_xticks([1, 2], ["cubic", "quintic"])
+        boxes = axis.boxplot([pairs[f"{name}_{plan}"] for plan in plans], whis=(5, 95),
+                             patch_artist=True)
+        for index, plan in enumerate(plans):
+            style = PLAN_STYLES[plan]
+            box = boxes["boxes"][index]
+            box.set(facecolor=to_rgba(style["color"], 0.35),
+                    edgecolor=style["color"], linestyle=style["linestyle"],
+                    hatch=style["hatch"], linewidth=1.2)
+            box.set_label(plan)
+            for part in ("whiskers", "caps"):
+                for line in boxes[part][2 * index:2 * index + 2]:
+                    line.set(color=style["color"], linestyle=style["linestyle"])
+            boxes["medians"][index].set(color="black", linewidth=1.5)
+            boxes["fliers"][index].set(markeredgecolor=style["color"], markersize=4)
+        axis.set_xticks(range(1, len(plans) + 1), plans)
         axis.set_title(f"{name} ({action['window'][0]:g}–{action['window'][1]:g} s)")
+        axis.grid(axis="y", alpha=0.3)
     axes[0][0].set_ylabel("tilt range [deg] (whiskers 5–95 %)")
-    fig.tight_layout()
+    handles = [Patch(facecolor=to_rgba(s["color"], 0.35),
+                     edgecolor=s["color"], linestyle=s["linestyle"], hatch=s["hatch"],
+                     label=plan) for plan, s in PLAN_STYLES.items()]
+    fig.legend(handles=handles, loc="upper center", ncol=len(handles), fontsize=8,
+               title="plan (black line: median)", title_fontsize=8)
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.55 / fig.get_figheight()))
+    return fig
+
+
+def plot_ranges(pairs: Any, action_list: Sequence[dict[str, Any]], path: Path) -> Path:
+    """Box plots of each action's tilt range, cubic beside quintic (:func:`draw_ranges`),
+    written to ``path`` (PNG, 110 dpi)."""
+    import matplotlib.pyplot as plt
+
+    fig = draw_ranges(pairs, action_list)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
