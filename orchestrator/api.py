@@ -339,7 +339,7 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
         (stop - start) / 10); an estimate above TOL at ``min_step`` fails the run.
     fail_if : sequence of str
         Conditions (docs/metrics.md, "User verdicts") that make the verdict ``failed``
-        when they hold on the run, e.g. ``"max(abs(rotation.U_applied)) >= 24[V]"``;
+        when they hold on the run, e.g. ``"max(abs(drive.U)) >= 24[V]"``;
         the result's ``verdict`` and ``summary.verdict_reasons`` say which held.
 
     Returns

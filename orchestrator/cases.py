@@ -22,7 +22,7 @@ over uncertain parameters give every sample for every order.
 A name without a dot (``T``, ``label``) is a *case value* of the sweep's own: a column of
 the case table, set on no variable. Derived values (:func:`parse_derivation`,
 ``--derive NAME=TEMPLATE`` or a ``#derive`` line of a case file) compute a variable's
-text from a case's values: ``--grid T=1:4:7 --derive 'planner.via_times=0 {T}'`` sweeps
+text from a case's values: ``--grid T=1:4:7 --derive 'plan.times=0 {T}'`` sweeps
 a segment duration, ``{...}`` holding arithmetic (``+ - * /``, parentheses, numbers) on
 case values and the case's ``INSTANCE.VARIABLE`` values.
 
@@ -409,7 +409,7 @@ def parse_derivation(spec: str, where: str = "--derive") -> Derivation:
     name, sep, template = spec.partition("=")
     if not sep:
         raise UsageError(f"{where} {spec!r}: expected INSTANCE.VARIABLE=TEMPLATE, e.g. "
-                         "'planner.via_times=0 {T}'")
+                         "'plan.times=0 {T}'")
     name = _check_name(name, f"{where} {spec!r}")
     template = template.strip()
     here = f"{where} {name}"

@@ -155,7 +155,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="any FMU warning fails the run's verdict (exit 1, rows kept)")
     run.add_argument("--fail-if", dest="fail_if", action="append", default=[],
                      metavar="EXPR", help="fail the run's verdict (exit 1, rows kept) when "
-                     "this condition holds, e.g. 'max(abs(rotation.U_applied)) >= 24[V]' "
+                     "this condition holds, e.g. 'max(abs(drive.U)) >= 24[V]' "
                      "(docs/metrics.md; repeatable)")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary")
     run.add_argument("--allow-outside-sources", action="store_true",

@@ -214,7 +214,7 @@ class LimitSpec:
     parameter : str or None
         The parameter whose value bounds the variable, in the variable's unit.
     sign : float
-        +1, or -1 for ``min="-U_max"``: the bound is ``sign * parameter``.
+        +1, or -1 for ``min="-y_max"``: the bound is ``sign * parameter``.
     """
 
     variable: str
@@ -225,7 +225,7 @@ class LimitSpec:
 
     @property
     def text(self) -> str:
-        """How the bound was declared: ``U_max``, ``-U_max``, or the number."""
+        """How the bound was declared: ``y_max``, ``-y_max``, or the number."""
         if self.parameter is None:
             return f"{self.value:g}"
         return ("-" if self.sign < 0 else "") + self.parameter
@@ -277,7 +277,7 @@ def limit_specs(fmu: Path) -> tuple[LimitSpec, ...]:
     """The bounds FMU ``fmu`` declares in its vendor annotation :data:`LIMITS_TOOL`
     (empty when it declares none), in document order, ``min`` before ``max``.
 
-    ``<Limit variable="U_applied" min="-U_max" max="U_max"/>``: each of ``min`` and
+    ``<Limit variable="y" min="-y_max" max="y_max"/>``: each of ``min`` and
     ``max`` is a number in the variable's unit or the name of a parameter of the same
     FMU, optionally with a leading ``-`` (the bound is then minus its value).
 
@@ -290,3 +290,52 @@ def limit_specs(fmu: Path) -> tuple[LimitSpec, ...]:
     fmu = Path(fmu)
     stat = fmu.stat()
     return _limit_specs_cached(fmu.resolve(), stat.st_mtime_ns, stat.st_size)
+
+
+VALUES_TOOL = "org.arm2-cosim.values"
+"""Vendor annotation under which an FMU lists the only values an Integer parameter may
+take: ``<Variable name="n" values="3 5"/>`` (FMI 2.0 declares a range, not a set)."""
+
+
+@lru_cache(maxsize=64)
+def _allowed_values_cached(fmu: Path, mtime_ns: int, size: int
+                           ) -> dict[str, tuple[int, ...]]:
+    root = _model_description(fmu)
+    found: dict[str, tuple[int, ...]] = {}
+    for vendor in (c for c in root if _local(c.tag) == "VendorAnnotations"):
+        for tool in vendor:
+            if _local(tool.tag) != "Tool" or tool.get("name") != VALUES_TOOL:
+                continue
+            for item in tool.iter():  # directly inside, or inside one wrapper element
+                if not isinstance(item.tag, str) or _local(item.tag) != "Variable":
+                    continue
+                name, text = item.get("name") or "", item.get("values") or ""
+                try:
+                    values = tuple(int(v) for v in text.split())
+                except ValueError:
+                    values = ()
+                if not name or not values:
+                    raise InputError(f"{fmu.name}: VendorAnnotations {VALUES_TOOL}: Variable "
+                                     f"name={name!r} values={text!r}: needs a name and "
+                                     "whole numbers")
+                found[name] = values
+    return found
+
+
+def allowed_values(fmu: Path) -> dict[str, tuple[int, ...]]:
+    """Variable -> the only values FMU ``fmu`` accepts for it (vendor annotation
+    :data:`VALUES_TOOL`; empty when it declares none, or ``fmu`` is no file).
+
+    Raises
+    ------
+    InputError
+        The archive cannot be read, or an entry lacks a name or whole-number values.
+    """
+    fmu = Path(fmu)
+    try:
+        stat = fmu.stat()
+    except OSError:  # a test double has no archive
+        return {}
+    if not fmu.is_file():
+        return {}
+    return _allowed_values_cached(fmu.resolve(), stat.st_mtime_ns, stat.st_size)

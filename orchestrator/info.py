@@ -33,7 +33,8 @@ class VariableInfo:
     type: str
     value: str  # as text, "" when there is none (an output without a start value)
     unit: str
-    range: str  # "[min, max]" in the variable's unit, "" when neither is declared
+    range: str  # "[min, max]" in the variable's unit, "{3, 5}" for the only values an
+    # FMU accepts, "" when neither is declared
     origin: str  # the binding's origin, "FMU start value", "connected from X.Y" or ""
     description: str
 
@@ -48,7 +49,9 @@ def _text(value: Any) -> str:
     return str(value)
 
 
-def _range(var: Any, declared: Any) -> str:
+def _range(var: Any, declared: Any, allowed: tuple[int, ...] = ()) -> str:
+    if allowed:  # the FMU accepts these values only (within its min/max)
+        return "{" + ", ".join(str(v) for v in allowed) + "}"
     low = var.min if var.min is not None else getattr(declared, "min", None)
     high = var.max if var.max is not None else getattr(declared, "max", None)
     if low is None and high is None:
@@ -77,7 +80,10 @@ def variables(system: Any) -> list[VariableInfo]:
                 value = _text(var.start)
                 origin = "FMU start value" if var.start is not None else ""
             rows.append(VariableInfo(f"{name}.{var.name}", var.causality, var.variability,
-                                     var.type, value, unit, _range(var, declared), origin,
+                                     var.type, value, unit,
+                                     _range(var, declared,
+                                            getattr(comp, "allowed", {}).get(var.name, ())),
+                                     origin,
                                      var.description or ""))
     return rows
 

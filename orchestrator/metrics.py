@@ -1186,8 +1186,8 @@ def parse_condition(expression: str, where: str = "--fail-if",
 
     ``expression`` is a condition of the metric language whose comparisons compare
     numbers (reductions, constants, the ``definitions``' names), e.g.
-    ``max(abs(rotation.U_applied)) >= 24[V]`` or ``saturation_rotation > 0`` with
-    ``saturation_rotation`` a metric of ``definitions`` (its expression stands in for
+    ``max(abs(drive.U)) >= 24[V]`` or ``clipped > 0`` with
+    ``clipped`` a metric of ``definitions`` (its expression stands in for
     its name). Returned as a :class:`Metric` named after the expression.
 
     Raises

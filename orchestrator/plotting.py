@@ -5,9 +5,9 @@ Every recorded numeric column is drawn (Real, Integer, Enumeration; Boolean as 0
 
 * **pages**: one page per component (:func:`page_paths`): a multi-page PDF for a
   ``.pdf`` file, else one file per component beside the one asked for
-  (``out.png`` -> ``out.rotation.png``, ``out.body.png``, ...). A page holds at most
+  (``out.png`` -> ``out.drive.png``, ``out.gain.png``, ...). A page holds at most
   :data:`PANELS_PER_ROW` x :data:`ROWS_PER_PAGE` panels (a larger component continues
-  on ``out.rotation.page2.png``), so that at :data:`DPI` no image is larger than
+  on ``out.drive.page2.png``), so that at :data:`DPI` no image is larger than
   1512 x 1368 pixels;
 * **panels**: the columns of one component are grouped by unit, and within a unit by
   magnitude (:func:`magnitude_groups`): in one panel the largest typical magnitude
@@ -16,7 +16,7 @@ Every recorded numeric column is drawn (Real, Integer, Enumeration; Boolean as 0
 * **limits**: horizontal dashed lines at the bounds the FMUs declare
   (:func:`resolve_limits`): a variable's FMI ``min``/``max``, and the bounds of the
   vendor annotation :data:`~orchestrator.diagnostics.LIMITS_TOOL` that name a
-  parameter (``U_applied`` within ``±U_max``), at the parameter's value in the run;
+  parameter (``y`` within ``±y_max``), at the parameter's value in the run;
   a limit so far from the values that they would fill less than 1/:data:`MAGNITUDE_FACTOR`
   of the axis is named in the panel ("off scale") instead.
 
@@ -53,7 +53,8 @@ DPI = 90  # dots per inch of a raster page: 4 x 4.2 in = 1512 px, 7 x 2.1 + 0.5 
 #: of at most 10 every line of a panel reaches at least a tenth of the largest one, about
 #: 12 px on an axis from 0 (6 px on one from -M to M), enough to see its shape. At 30 it
 #: would be about 4 px (seen, but not its shape), at 100 one pixel: a flat line at zero,
-#: what the one-figure plot showed. On arm2's default run a factor of 10 makes 96 panels,
+#: what the one-figure plot showed. On the shipped robot arm's default run (6 components)
+#: a factor of 10 makes 96 panels,
 #: 30 would make 93 and 100 91: the finer split costs little.
 MAGNITUDE_FACTOR = 10.0
 LIMIT_STYLE = {"color": "black", "linestyle": "--", "linewidth": 0.9}
@@ -209,7 +210,7 @@ class Panel:
 
     @property
     def title(self) -> str:
-        """``rotation [rad]``; ``rotation [rad] (2/2)`` for the second of two parts."""
+        """``drive [rad]``; ``drive [rad] (2/2)`` for the second of two parts."""
         title = (f"{self.component} [{self.unit}]" if self.unit != NO_UNIT
                  else f"{self.component} ({NO_UNIT})")
         return title + (f" ({self.part}/{self.parts})" if self.parts > 1 else "")
@@ -245,7 +246,7 @@ class Limit:
     value : float
         Where, in the column's unit.
     label : str
-        What the legend calls it, e.g. ``U_max = 24 V``.
+        What the legend calls it, e.g. ``y_max = 24 V``.
     """
 
     value: float
@@ -265,7 +266,7 @@ def resolve_limits(info: RunInfo | None) -> dict[str, list[Limit]]:
     variable's FMI ``min``/``max``) as it is, labelled ``q max = 1.5 rad``; a bound
     naming a parameter at that parameter's value in the run (the run's ``parameters``
     in ``info.provenance``: the value set, else the FMU's start value), times its sign,
-    labelled ``U_max = 24 V`` or ``-U_max = -24 V``. A parameter without a finite value
+    labelled ``y_max = 24 V`` or ``-y_max = -24 V``. A parameter without a finite value
     (``I_max = inf``: no limit) draws nothing.
 
     Parameters
@@ -334,7 +335,7 @@ class Page:
     Attributes
     ----------
     title : str
-        The component (``rotation``; ``rotation (2/3)`` when it continues).
+        The component (``drive``; ``drive (2/3)`` when it continues).
     path : Path
         The file holding the page (the PDF for every page of a ``.pdf``).
     figure : matplotlib Figure
@@ -357,7 +358,7 @@ def _slug(name: str) -> str:
 def page_paths(path: Path | str, names: Sequence[str]) -> list[Path]:
     """The file of each page: ``path`` itself for every page of a ``.pdf`` (one
     multi-page file); else ``NAME.SLUG.EXT`` beside ``path`` per page (``out.png`` ->
-    ``out.rotation.png``), SLUG the page's name with every run of characters other
+    ``out.drive.png``), SLUG the page's name with every run of characters other
     than letters, digits, ``.``, ``_`` and ``-`` replaced by ``_`` (and no leading or
     trailing ``.`` or ``_``), made unique with ``-2``, ``-3``."""
     path = Path(path)

@@ -46,7 +46,7 @@ def add_sweep_parser(sub: argparse._SubParsersAction, number: Callable[[str], fl
                             "values without a dot; '#derive NAME=TEMPLATE' lines)")
     cases.add_argument("--derive", action="append", default=[],
                        metavar="INSTANCE.VAR=TEMPLATE",
-                       help="a value computed from the case's: 'planner.via_times=0 {T}' "
+                       help="a value computed from the case's: 'plan.times=0 {T}' "
                             "(+ - * / in braces; repeatable)")
     cases.add_argument("--sample", type=int, metavar="N",
                        help="draw N cases from the --dist distributions")
@@ -69,7 +69,7 @@ def add_sweep_parser(sub: argparse._SubParsersAction, number: Callable[[str], fl
                          type=Path, metavar="FILE", help="a file of NAME=EXPR lines")
     metrics.add_argument("--fail-if", dest="fail_if", action="append", default=[],
                          metavar="EXPR", help="fail a case's verdict when this condition "
-                         "holds, e.g. 'saturation_rotation > 0' (metric names allowed; "
+                         "holds, e.g. 'clipped > 0' (metric names allowed; "
                          "repeatable)")
     run = sweep.add_argument_group("run options (common to every case)")
     run.add_argument("--set", dest="overrides", type=assignment, action="append",

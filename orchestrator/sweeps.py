@@ -712,13 +712,13 @@ def sweep(path: Path | str, cases: Any = None, *,
         Check everything and return the cases (``case``, ``case_id`` and the varied
         values) without running one or writing anything.
     derive : mapping or sequence of str
-        Derived values, ``{"planner.via_times": "0 {T}"}`` or
-        ``["planner.via_times=0 {T}"]`` (:func:`orchestrator.cases.parse_derivation`):
+        Derived values, ``{"plan.times": "0 {T}"}`` or
+        ``["plan.times=0 {T}"]`` (:func:`orchestrator.cases.parse_derivation`):
         each case's variable computed from its values (a grid or case-file column
         without a dot, such as ``T``, is a value of the case that no variable takes).
     fail_if : sequence of str
         Conditions (docs/metrics.md) that fail a case's verdict when they hold; they may
-        name the sweep's metrics (``"saturation_rotation > 0"``).
+        name the sweep's metrics (``"clipped > 0"``).
 
     Returns
     -------

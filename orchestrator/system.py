@@ -29,7 +29,8 @@ import fmpy
 from fmpy.model_description import ModelDescription, ModelVariable
 
 from .archive import read_fmu_description
-from .errors import SystemCheckError, did_you_mean
+from .diagnostics import VALUES_TOOL, allowed_values
+from .errors import InputError, SystemCheckError, did_you_mean
 from .ssp import ParameterBindingDecl, ParameterValue, SystemDescription
 from .units import Unit, definition_problem, from_fmpy
 from .values import parse_decimal
@@ -66,6 +67,9 @@ class Component:
         Name -> fmpy ``ModelVariable``.
     feedthrough : dict
         Output name -> names of the inputs it depends on directly.
+    allowed : dict
+        Variable name -> the only values the FMU accepts for it (its vendor annotation
+        :data:`orchestrator.diagnostics.VALUES_TOOL`), checked like a range.
     """
 
     name: str
@@ -74,6 +78,7 @@ class Component:
     variables: dict[str, ModelVariable]
     units: dict[str, Unit]
     feedthrough: dict[str, list[str]] = field(default_factory=dict)
+    allowed: dict[str, tuple[int, ...]] = field(default_factory=dict)
 
     @property
     def outputs(self) -> list[ModelVariable]:
@@ -172,9 +177,11 @@ def _bounds(variable: ModelVariable) -> tuple[float | None, float | None]:
     return bounds[0], bounds[1]
 
 
-def _range_problems(value: Any, var: ModelVariable, unit: str | None, where: str) -> list[str]:
-    """Every declared bound ``value`` violates (min/max, Enumeration items), one line
-    each; ``value`` is already in the variable's unit."""
+def _range_problems(value: Any, var: ModelVariable, unit: str | None, where: str,
+                    allowed: tuple[int, ...] = ()) -> list[str]:
+    """Every declared bound ``value`` violates (min/max, Enumeration items, the values
+    ``allowed`` by the FMU's annotation), one line each; ``value`` is already in the
+    variable's unit."""
     found: list[str] = []
     if var.type not in ("Real", "Integer", "Enumeration") or value is None:
         return found
@@ -184,6 +191,10 @@ def _range_problems(value: Any, var: ModelVariable, unit: str | None, where: str
         found.append(f"{where}: value {value!r}{suffix} is below the minimum {low:g}{suffix}")
     if high is not None and value > high:
         found.append(f"{where}: value {value!r}{suffix} is above the maximum {high:g}{suffix}")
+    if allowed and not found and value not in allowed:  # within min/max, not in the set
+        values = ", ".join(str(v) for v in allowed)
+        found.append(f"{where}: value {value!r} is not one of the values the FMU accepts "
+                     f"({values})")
     declared = var.declaredType
     if var.type == "Enumeration" and declared is not None and declared.items:
         allowed = {int(item.value): item.name for item in declared.items}
@@ -414,6 +425,18 @@ def load_component(name: str, fmu: Path, problems: list[str], origin: str) -> Co
             continue
         units[unit.name] = unit
     component = Component(name, fmu, model, {v.name: v for v in model.modelVariables}, units)
+    try:
+        component.allowed = allowed_values(fmu)
+    except InputError as err:
+        problems.append(f"{origin}: component '{name}': {err}")
+        return None
+    for variable in component.allowed:
+        var = component.variables.get(variable)
+        if var is None or var.type not in ("Integer", "Enumeration"):
+            what = "is not a variable" if var is None else f"is a {var.type}"
+            problems.append(f"{origin}: component '{name}': FMU '{fmu.name}' "
+                            f"{VALUES_TOOL} lists '{variable}', which {what}, not an Integer")
+            return None
     inputs = [v.name for v in model.modelVariables if v.causality == "input"]
     declared = {u.variable.name: u for u in model.outputs}
     for output in component.outputs:
@@ -461,7 +484,8 @@ def bind_values(system_desc: SystemDescription, components: dict[str, Component]
         comp = components[comp_name]
         var = comp.variables[var_name]
         unit = _unit_of(comp, var)
-        found = _range_problems(assignment.value, var, unit.name if unit else None, where)
+        found = _range_problems(assignment.value, var, unit.name if unit else None, where,
+                                comp.allowed.get(var_name, ()))
         if found:
             problems += found
             _count(value_problems, comp_name, len(found))

@@ -39,7 +39,7 @@ def test_values_units_ranges_and_origins(arm2_rows: list[VariableInfo]) -> None:
     rows = by_name(arm2_rows)
     order = rows["planner.order"]
     assert (order.causality, order.type, order.value, order.range) == (
-        "parameter", "Integer", "5", "[3, 5]")
+        "parameter", "Integer", "5", "{3, 5}")  # the values the FMU accepts
     assert order.origin.startswith("arm2.ssp:parameters/table1.ssv:")
     u_max = rows["rotation.U_max"]
     assert (u_max.value, u_max.unit, u_max.range) == ("24.0", "V", "[0, inf]")

@@ -108,7 +108,8 @@ def test_the_summary_counts_cases_and_names_the_failed_ones(
     out, err = capsys.readouterr()
     assert out.splitlines() == [
         "sweep: 5 cases (3 run, 2 already in the table): 4 completed (1 with warnings, "
-        "1 with the verdict failed), 1 failed", f"table: {Path('study') / 'cases.parquet'}, {Path('study') / 'cases.csv'}"]
+        "1 with the verdict failed), 1 failed",
+        f"table: {Path('study') / 'cases.parquet'}, {Path('study') / 'cases.csv'}"]
     assert err.splitlines() == [
         "orchestrate: case 2 (id2): failed, verdict failed: it broke",
         "orchestrate: case 3 (id3): completed, verdict failed: too slow"]

@@ -56,6 +56,19 @@ def test_zipped_parts_step_together_and_the_product_is_over_axes() -> None:
 
 def test_a_comma_inside_brackets_belongs_to_the_name() -> None:
     assert parse_axis("m.x[1,2],m.y=4") == [{"m.x[1,2]": "4", "m.y": "4"}]
+    assert parse_axis("m.x[[1],2],m.y=4") == [{"m.x[[1],2]": "4", "m.y": "4"}]  # nested
+
+
+def test_a_value_may_hold_an_equals_sign() -> None:
+    assert parse_axis("a.s=k=1,k=2") == [{"a.s": "k=1"}, {"a.s": "k=2"}]
+    assert parse_derivation("a.s=k={T}").text({"T": "2"}, "case 0") == "k=2"
+    assert grid_cases(["a.x=1,2", "b.y=3"], limit=2) == [{"a.x": "1", "b.y": "3"},
+                                                           {"a.x": "2", "b.y": "3"}]
+    with pytest.raises(UsageError, match=r"^--grid \(2 x 2 values\): 4 cases, more than "
+                                         r"the 3 a sweep may have"):
+        grid_cases(["a.x=1,2", "b.y=3,4"], limit=3)
+    with pytest.raises(UsageError, match=r"^--grid a.x: 3 cases, more than the 2"):
+        grid_cases(["a.x=1:3:3"], limit=2)
 
 
 @pytest.mark.parametrize(("specs", "message"), [
@@ -65,7 +78,13 @@ def test_a_comma_inside_brackets_belongs_to_the_name() -> None:
     (["a.x=1; a.x=2"], r"the variable is given twice"),
     (["a.x,b.y=1", "b.y=2"], r"--grid b.y: the variable is given twice"),
     (["a.x=1; b.y"], r"expected INSTANCE.VARIABLE=v1,v2"),
-    (["a.x,2b=1"], r"'2b' is not INSTANCE.VARIABLE or a case value's name"),
+    (["a.x,2b=1"], r"^--grid 'a.x,2b=1': '2b' is not INSTANCE.VARIABLE or a case value's "
+                   r"name \(letters, digits, '_'\)$"),
+    (["a.x=1,2; b.y=1"], r"^--grid 'a.x=1,2; b.y=1': zipped parts need as many values each "
+                         r"\(2 for the first, 1 for b.y\)$"),
+    (["a.x=1; b.y"], r"^--grid 'a.x=1; b.y': expected INSTANCE.VARIABLE=v1,v2,... or "
+                     r"INSTANCE.VARIABLE=start:stop:count$"),
+    (["a.x,b.y=1,"], r"^--grid a.x: empty value in '1,'$"),
 ])
 def test_bad_axes_are_refused_in_one_line(specs: list[str], message: str) -> None:
     with pytest.raises(UsageError, match=message) as caught:
@@ -95,10 +114,12 @@ def test_derived_numbers_carry_fifteen_digits_and_braces_can_be_written() -> Non
 
 
 @pytest.mark.parametrize(("spec", "message"), [
-    ("x.s", r"expected INSTANCE.VARIABLE=TEMPLATE"),
-    ("T=0 {T}", r"'T' is not INSTANCE.VARIABLE"),
+    ("x.s", r"^--derive 'x.s': expected INSTANCE.VARIABLE=TEMPLATE, e.g. "
+            r"'plan.times=0 \{T\}'$"),
+    ("T=0 {T}", r"^--derive 'T=0 \{T\}': 'T' is not INSTANCE.VARIABLE$"),
     ("x.s=0 1", r"'0 1' has no \{...\}: a fixed value is given with --set"),
-    ("x.s=0 {T", r"unbalanced '\{' at character 3"),
+    ("x.s=0 {T", r"^--derive x.s: unbalanced '\{' at character 3 of '0 \{T' \(a brace "
+                 r"is written \{\{ or \}\}\)$"),
     ("x.s=0 T}", r"unbalanced '\}' at character 4"),
     ("x.s={}", r"\{\}: the expression is empty"),
     ("x.s={max(T)}", r"'max\(T\)' is not arithmetic on the case's values"),
@@ -300,3 +321,26 @@ def test_a_case_value_named_like_a_table_column_is_refused(chain: Path) -> None:
     with pytest.raises(UsageError, match="case value 'status': a column of the table"):
         orchestrator.sweep(chain, grid=["status=1"], derive=["gain.k={status}"],
                            dry_run=True)
+
+
+def test_a_judge_given_a_run_without_its_columns_says_which() -> None:
+    from orchestrator.judges import FailIf
+    from orchestrator.master import ColumnInfo, RunInfo
+
+    judge_ = FailIf([parse_condition("max(d.U) > 1"), parse_condition("max(d.I) > 1")])
+    info = RunInfo(0.0, 1.0, 0.1, "", "jacobi", columns=(ColumnInfo("d.U", "d", "U", "Real",
+                                                                    "V"),))
+    with pytest.raises(UsageError, match=r"^--fail-if: column 'd.I' is not recorded "
+                                         r"\(add it to --variables\)$"):
+        judge_.start(["d.U"], info)
+    judge_ = FailIf([parse_condition("max(d.U) > 1[V]")])
+    judge_.start(["d.X", "d.U"], info)  # the needed column wherever it is
+    for t, u in ((0.0, 0.5), (0.5, 2.0), (1.0, 0.0)):
+        judge_.record(t, [9.0, u])
+    from orchestrator.master import RunSummary
+
+    assert judge_.verdict_reasons(RunSummary(info)) == [
+        "--fail-if 'max(d.U) > 1[V]' holds (max(d.U) = 2 V)"]
+    failed = RunSummary(info, error="it broke")
+    assert judge_.verdict_reasons(failed) == []  # a failed run is not judged
+

@@ -223,7 +223,7 @@ def test_a_typo_does_not_hide_the_next_problem(arm2_ssp: Path,
     concern and lists an FMU's own refusal in the same report."""
     code = main(["validate", str(arm2_ssp), "--set", "rotation.PP=2",
                  "--set", "body.K_body=abc", "--set", "nobody.x=1",
-                 "--set", "planner.order=4"])
+                 "--set", "planner.via_times=0 1 5"])
     err = [line.removeprefix(f"{arm2_ssp}: ")
            for line in capsys.readouterr().err.strip().splitlines()]
     assert code == 2
@@ -233,7 +233,7 @@ def test_a_typo_does_not_hide_the_next_problem(arm2_ssp: Path,
     assert err[2].startswith("--set nobody.x=1: 'nobody.x' names no component of the system")
     assert err[3:] == [
         "component 'planner' failed to initialize: fmi2ExitInitializationMode returned "
-        "fatal: [error] invalid parameter: order = 4 must be 3 (cubic) or 5 (quintic)",
+        "fatal: [error] invalid parameter: rotation.via has 4 value(s) but via_times has 3",
         "4 problem(s)"]
 
 

@@ -101,6 +101,15 @@ SUMMARY_TOOL = "org.arm2-cosim.summary"
 #: The one element inside that Tool; it holds one ``Summary`` element per variable.
 SUMMARY_WRAPPER = "Summaries"
 SUMMARY_REDUCTIONS = ("final", "max", "min", "any")
+# Vendor annotation tool under which an FMU lists the bounds of its outputs that a
+# parameter sets (a supply voltage bounding the applied voltage), for plots.
+LIMITS_TOOL = "org.arm2-cosim.limits"
+LIMITS_WRAPPER = "Limits"
+# Vendor annotation tool under which an FMU lists the only values an Integer parameter
+# may take (FMI 2.0 declares a range, not a set: order 3 or 5, not 4), so that a master
+# refuses another before the run instead of the FMU at initialization.
+VALUES_TOOL = "org.arm2-cosim.values"
+VALUES_WRAPPER = "AllowedValues"
 # Units that are not their base units: factor (and offset) to SI.
 UNIT_FACTORS: dict[str, float] = {"deg": math.pi / 180.0}
 
@@ -118,7 +127,8 @@ STATE_PICKLE_PROTOCOL = 4
 NOT_STATE = frozenset({
     "vars", "log_queue", "instance_name", "resources", "visible", "guid", "author",
     "license", "version", "copyright", "modelName", "description", "default_experiment",
-    "_meta", "_summary", "_state_identity", "_real_getters", "_real_setters",
+    "_meta", "_summary", "_limits", "_allowed", "_state_identity", "_real_getters",
+    "_real_setters",
     "_entered_initialization",
 })
 
@@ -406,6 +416,10 @@ class Arm2Slave(Fmi2Slave):
                                     tuple[str, ...] | None]] = {}
         # name -> (reduction, label) of outputs listed for the master's run summary
         self._summary: dict[str, tuple[str, str]] = {}
+        # name -> {"min": bound, "max": bound} (a number or [-]PARAMETER) of outputs
+        self._limits: dict[str, dict[str, str]] = {}
+        # name -> the only values an Integer parameter may take
+        self._allowed: dict[str, tuple[int, ...]] = {}
         # value reference -> getter / setter of each Real variable (get_real, set_real)
         self._real_getters: dict[int, Callable[[], Any]] = {}
         self._real_setters: dict[int, Callable[[Any], None]] = {}
@@ -431,6 +445,8 @@ class Arm2Slave(Fmi2Slave):
         setter: Callable[[Any], None] | None = None,
         summary: str | None = None,
         summary_label: str = "",
+        limits: dict[str, str] | None = None,
+        allowed: Iterable[int] | None = None,
     ) -> None:
         """Register one variable.
 
@@ -455,6 +471,14 @@ class Arm2Slave(Fmi2Slave):
             summary (reduced over the run as named) without knowing the model.
         summary_label : str
             Short human label for that summary line (default: the name).
+        limits : dict, optional
+            For outputs: ``{"min": "-U_max", "max": "U_max"}``, bounds that a parameter
+            of this FMU (optionally negated) or a number sets, listed in the vendor
+            annotation :data:`LIMITS_TOOL` (a master draws them in plots).
+        allowed : iterable of int, optional
+            For Integer parameters: the only values the FMU accepts, listed in the
+            vendor annotation :data:`VALUES_TOOL` (a master refuses others before the
+            run; the FMU still refuses them at initialization).
         """
         if unit is not None and unit not in UNITS:
             raise KeyError(f"unknown unit {unit!r} for {name}")
@@ -495,6 +519,17 @@ class Arm2Slave(Fmi2Slave):
                 raise ValueError(f"summary={summary!r} for {name}: outputs only, one of "
                                  f"{SUMMARY_REDUCTIONS}")
             self._summary[name] = (summary, summary_label or name)
+        if limits is not None:
+            if causality != "output" or not limits or set(limits) - {"min", "max"}:
+                raise ValueError(f"limits={limits!r} for {name}: outputs only, keys min "
+                                 "and max")
+            self._limits[name] = dict(limits)
+        if allowed is not None:
+            values = tuple(int(v) for v in allowed)
+            if causality != "parameter" or kind != "Integer" or not values:
+                raise ValueError(f"allowed={allowed!r} for {name}: Integer parameters "
+                                 "only, at least one value")
+            self._allowed[name] = values
 
     # -- values (pythonfmu's C wrapper calls these once per fmi2Get/Set<Type>) ----------
     def _refuse_get(self, call: str) -> None:
@@ -712,16 +747,29 @@ class Arm2Slave(Fmi2Slave):
             position = next(i for i, c in enumerate(children) if c.tag == "CoSimulation")
             root.insert(position + 1, unit_defs)
 
-        if self._summary:
+        if self._summary or self._limits or self._allowed:
             # FMI 2.0 order: ... LogCategories, DefaultExperiment, VendorAnnotations,
             # ModelVariables. The schema allows at most one element inside a Tool, and
-            # a Tool name must be unique in VendorAnnotations: one Tool, one wrapper
-            # element, the Summary entries inside it (its content is not constrained).
+            # a Tool name must be unique in VendorAnnotations: one Tool per annotation,
+            # one wrapper element, the entries inside it (its content is not constrained).
             annotations = Element("VendorAnnotations")
-            tool = SubElement(annotations, "Tool", name=SUMMARY_TOOL)
-            summaries = SubElement(tool, SUMMARY_WRAPPER)
-            for name, (reduction, label) in self._summary.items():
-                SubElement(summaries, "Summary", variable=name, reduce=reduction, label=label)
+            if self._summary:
+                tool = SubElement(annotations, "Tool", name=SUMMARY_TOOL)
+                summaries = SubElement(tool, SUMMARY_WRAPPER)
+                for name, (reduction, label) in self._summary.items():
+                    SubElement(summaries, "Summary", variable=name, reduce=reduction,
+                               label=label)
+            if self._limits:
+                tool = SubElement(annotations, "Tool", name=LIMITS_TOOL)
+                limits = SubElement(tool, LIMITS_WRAPPER)
+                for name, bounds in self._limits.items():
+                    SubElement(limits, "Limit", variable=name, **bounds)
+            if self._allowed:
+                tool = SubElement(annotations, "Tool", name=VALUES_TOOL)
+                allowed = SubElement(tool, VALUES_WRAPPER)
+                for name, values in self._allowed.items():
+                    SubElement(allowed, "Variable", name=name,
+                               values=" ".join(str(v) for v in values))
             children = list(root)
             position = next(i for i, c in enumerate(children) if c.tag == "ModelVariables")
             root.insert(position, annotations)

@@ -260,7 +260,8 @@ class JointMotorSlave(Arm2Slave):
                      getter=self._theta, description="Motor angle")
         self.declare("omega", out, unit="rad/s", depends_on=state,
                      getter=self._omega, description="Motor speed")
-        self.declare("i", out, unit="A", depends_on=state,
+        self.declare("i", out, unit="A", depends_on=state, limits={"min": "-I_max",
+                                                                   "max": "I_max"},
                      getter=self._current, description="Armature current")
         self.declare("q", out, unit=joint, depends_on=state, getter=self._q,
                      description="Joint position")
@@ -278,7 +279,7 @@ class JointMotorSlave(Arm2Slave):
         self.declare("force", out, unit=units["force"], depends_on=state,
                      getter=self._force, description="Joint-side drive load K_M*i/k")
         self.declare("U_applied", out, unit="V", depends_on=state,
-                     getter=self._u_applied,
+                     limits={"min": "-U_max", "max": "U_max"}, getter=self._u_applied,
                      description="Armature voltage applied over the last hold")
         self.declare("saturated", out, kind="Boolean", depends_on=state,
                      getter=self._saturated,
@@ -307,7 +308,7 @@ class JointMotorSlave(Arm2Slave):
                      depends_on=state, getter=self._of_drive(JointDrive.overcurrent_time),
                      description="Cumulative time |i| was beyond I_max at the samples "
                                  "(only while the voltage cannot hold it)")
-        self.declare("T_winding", out, unit="K", depends_on=state,
+        self.declare("T_winding", out, unit="K", depends_on=state, limits={"max": "T_max"},
                      getter=self._temperature, summary="final",
                      summary_label="winding temperature",
                      description="Winding temperature (first-order thermal model)")
@@ -316,11 +317,11 @@ class JointMotorSlave(Arm2Slave):
                      description="Continuous current the winding carries at T_max, "
                                  "sqrt((T_max - T_ambient)/(R_th*R(T_max)))")
         self.declare("peak_U", out, variability=account, unit="V", depends_on=state,
-                     getter=self._of_drive(lambda d: d.peak_voltage),
+                     limits={"max": "U_max"}, getter=self._of_drive(lambda d: d.peak_voltage),
                      summary="final", summary_label="peak |U|",
                      description="Largest |applied voltage| so far, over every hold")
         self.declare("peak_i", out, variability=account, unit="A", depends_on=state,
-                     getter=self._of_drive(lambda d: d.peak_current),
+                     limits={"max": "I_max"}, getter=self._of_drive(lambda d: d.peak_current),
                      summary="final", summary_label="peak |i|",
                      description="Largest |armature current| so far, at every sample "
                                  "instant and step end")

@@ -78,7 +78,7 @@ class QuinticPlanner(Arm2Slave):
         self._next_event = 0.0
 
         par = "parameter"
-        self.declare("order", par, kind="Integer", min=3, max=5,
+        self.declare("order", par, kind="Integer", min=3, max=5, allowed=(3, 5),
                      description="Polynomial order: 5 = quintic (eq. (24)/(28)), "
                                  "3 = cubic (comparison baseline)")
         self.declare("profile", par, kind="Integer", min=0, max=1,
