@@ -41,6 +41,11 @@ SYMBOL = {"rotation": "θ2", "stretch": "d3", "lateral": "d1", "vertical": "d4"}
 UNITS = {"rotation": ("rad", "rad/s", "rad/s²"), "stretch": ("m", "m/s", "m/s²"),
          "lateral": ("m", "m/s", "m/s²"), "vertical": ("m", "m/s", "m/s²")}
 FORCE_UNIT = {"rotation": "N·m", "stretch": "N", "lateral": "N", "vertical": "N"}
+#: The two readings of which joint moves along the line (body.along_line_joint).
+ALONG_LINE = {4: "d4 along the line", 1: "d1 along the line"}
+#: What the runs of the inclinometer comparison record.
+TILT_VARIABLES = ("body.tilt", "body.tilt_cross", "rotation.q", "stretch.q", "lateral.q",
+                  "vertical.q")
 
 #: The paper's numbers (quoted for comparison, never used as results). SI unless named.
 PAPER: dict[str, Any] = {
@@ -496,32 +501,41 @@ def _fig_end_effector(run: Run, times: list[float], path: Path) -> None:
     _save(fig, path)
 
 
-def _fig_tilt(quintic: Run, cubic: Run, times: list[float], seq: tuple[Run, Run] | None,
-              seq_times: list[float], path: Path) -> None:
+def _fig_tilt(quintic: Run, cubic: Run, times: list[float], alt: tuple[Run, Run],
+              path: Path) -> None:
+    """Top: the along-line reading body.tilt for both readings of which joint moves
+    along the line; bottom: the cross-line reading body.tilt_cross (the roll) of the
+    shipped reading with the static roll of the pose."""
     plt = _plt()
-    rows = 2 if seq else 1
-    fig, axes = plt.subplots(rows, 1, figsize=(11, 3.6 * rows), squeeze=False)
-    panels = [(axes[0, 0], quintic, cubic, times, "Table 1 plan (rotation + stretch together)")]
-    if seq:
-        panels.append((axes[1, 0], seq[0], seq[1], seq_times,
-                       "sequential variant (one joint at a time)"))
-    for ax, q, c, tv, title in panels:
-        ax.plot(c.t, c.col("body.tilt"), "--", color="C1", label="cubic")
-        ax.plot(q.t, q.col("body.tilt"), color="C0", label="quintic")
-        pose = _pose(q)
-        static = _static_tilt(q.params, pose, tuple(c[0] for c in pose))
-        ax.plot(q.t, static, ":", color="k", lw=1,
-                label="static tilt of the pose (body formula), quintic")
-        for k in range(len(tv) - 1):
+    fig, axes = plt.subplots(2, 1, figsize=(11, 7.2), squeeze=False)
+    shipped = int(quintic.params["body.along_line_joint"])
+    top, bottom = axes[0, 0], axes[1, 0]
+    for (q, c), colour, reading in (((quintic, cubic), "C0", shipped),
+                                    (alt, "C2", 5 - shipped)):
+        top.plot(c.t, c.col("body.tilt"), "--", color=colour, lw=1,
+                 label=f"cubic, {ALONG_LINE[reading]}")
+        top.plot(q.t, q.col("body.tilt"), color=colour, label=f"quintic, {ALONG_LINE[reading]}")
+    bottom.plot(cubic.t, cubic.col("body.tilt_cross"), "--", color="C1", label="cubic")
+    bottom.plot(quintic.t, quintic.col("body.tilt_cross"), color="C0", label="quintic")
+    pose = _pose(quintic)
+    static = _static_tilt(quintic.params, pose, tuple(c[0] for c in pose)) \
+        - quintic.params["body.slope_deg"]
+    bottom.plot(quintic.t, static, ":", color="k", lw=1,
+                label="static roll of the pose (body formula), quintic")
+    for ax, label, title in ((top, "along-line reading [deg]",
+                              "body.tilt: slope + pitch (the paper's axis, Table 2)"),
+                             (bottom, "cross-line reading [deg]",
+                              f"body.tilt_cross: the roll, {ALONG_LINE[shipped]}")):
+        for k in range(len(times) - 1):
             if k % 2 == 0:
-                ax.axvspan(tv[k], tv[k + 1], color="0.93")
-        ax.set_ylabel("inclinometer [deg]")
+                ax.axvspan(times[k], times[k + 1], color="0.93")
+        ax.set_ylabel(label)
         ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="center right")
     axes[-1, 0].set_xlabel("time [s]")
-    fig.suptitle("Inclinometer body.tilt on the 10° line slope (cf. Table 2, Fig. 5)",
-                 fontsize=11)
+    fig.suptitle("Dual-axis inclinometer on the 10° line slope (cf. Table 2, Fig. 5), "
+                 "Table 1 plan", fontsize=11)
     fig.tight_layout()
     _save(fig, path)
 
@@ -562,12 +576,24 @@ def write_report(ssp_path: Path, out: Path, *, quick: bool = False) -> Path:
     cubic = _simulate(ssp_path, "cubic", stop_time=stop, overrides=(("planner.order", "3"),))
     seq: tuple[Run, Run] | None = None
     seq_overrides, seq_times = sequential_overrides(times, via)
+    # The other reading of which joint moves along the line (body.along_line_joint).
+    other = 5 - int(base["body.along_line_joint"])
+    other_set = ("body.along_line_joint", str(other))
+    alt: tuple[Run, Run] = tuple(  # type: ignore[assignment]
+        _simulate(ssp_path, f"{name}, {ALONG_LINE[other]}", stop_time=stop,
+                  overrides=(("planner.order", order), other_set), variables=TILT_VARIABLES)
+        for name, order in (("quintic", "5"), ("cubic", "3")))
+    alt_seq: tuple[Run, Run] | None = None
     if not quick:
         seq = tuple(_simulate(ssp_path, f"sequential {name}", stop_time=seq_times[-1],
                               overrides=[*seq_overrides, ("planner.order", order)],
-                              variables=("body.tilt", "rotation.q", "stretch.q",
-                                         "lateral.q", "vertical.q"))
+                              variables=TILT_VARIABLES)
                     for name, order in (("quintic", "5"), ("cubic", "3")))  # type: ignore
+        alt_seq = tuple(_simulate(ssp_path, f"sequential {name}, {ALONG_LINE[other]}",
+                                  stop_time=seq_times[-1],
+                                  overrides=[*seq_overrides, ("planner.order", order),
+                                             other_set], variables=TILT_VARIABLES)
+                        for name, order in (("quintic", "5"), ("cubic", "3")))  # type: ignore
     with _parameter_folder(ssp_path) as folder:
         paper_set = folder / "paper_openloop.ssv"
         open_loop, analysis = _run_open_loop(ssp_path, paper_set, quick)
@@ -581,7 +607,7 @@ def write_report(ssp_path: Path, out: Path, *, quick: bool = False) -> Path:
     _fig_trajectories(quintic, cubic, figures / FIGURES[1])
     _fig_loads(quintic, cubic, figures / FIGURES[2])
     _fig_end_effector(quintic, times, figures / FIGURES[3])
-    _fig_tilt(quintic, cubic, times, seq, seq_times, figures / FIGURES[4])
+    _fig_tilt(quintic, cubic, times, alt, figures / FIGURES[4])
 
     lines = _header(ssp_path, quintic, cubic, seq, open_loop, quick)
     lines += _section_open_loop(open_loop, analysis, paper_set.name)
@@ -589,7 +615,7 @@ def write_report(ssp_path: Path, out: Path, *, quick: bool = False) -> Path:
     loads = _section_loads(quintic, cubic, adams, times)
     lines += loads[0]
     lines += _section_end_effector(quintic, times, via)
-    table2 = _section_tilt(quintic, cubic, seq, times, via, seq_times)
+    table2 = _section_tilt(quintic, cubic, seq, times, via, seq_times, alt, alt_seq)
     lines += table2[0]
     lines += _section_discussion(quintic, cubic, analysis, loads[1], table2[1])
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -961,31 +987,63 @@ def _section_end_effector(run: Run, times: list[float], via: dict[str, list[floa
     return lines
 
 
-def _tilt_range(run: Run, t0: float, t1: float) -> tuple[float, float]:
+def _tilt_range(run: Run, t0: float, t1: float, column: str = "body.tilt"
+                ) -> tuple[float, float]:
     m = _window(run.t, t0, t1)
-    tilt = run.col("body.tilt")[m]
+    tilt = run.col(column)[m]
     return float(tilt.min()), float(tilt.max())
 
 
+def _span(low: float, high: float, decimals: int = 3) -> str:
+    return f"{_f(low, decimals)} … {_f(high, decimals)} ({_g(high - low, 3)})"
+
+
+#: The paper's words behind each reading of which joint moves along the line.
+READING_TEXT = {
+    4: ("the hand joint d4 (纵移, \"longitudinal move\") moves along the line: Fig. 4 "
+        "names Y 纵向 (longitudinal) and Z 横向 (lateral), Y changing with the 纵移 joint "
+        "in 10–15 s and Z with the 横移 joint in 5–10 s, and §1.1 says the lateral joint "
+        "moves \"可沿机体横向移动\" (across the body); the longitudinal direction of a "
+        "robot that walks on the line is the line. The arm's plane (rotation, stretch, "
+        "lateral) is then across the line: it rolls the body, and only the hand's travel "
+        "pitches it"),
+    1: ("the lateral joint d1 moves along the line: Table 2 calls its move "
+        "\"横移(前移)\" (lateral, *forward*), §1.1 says the insulator string is pushed "
+        "out and in \"由横移关节的前后运动\" (by the lateral joint's *forward–backward* "
+        "motion), and §4.3 has the robot \"前进行定位到悬垂线夹后横移前移至绝缘子夹持末端"
+        "与绝缘子钢帽对齐\" (walk forward to the suspension clamp, then move the lateral "
+        "joint forward until the gripper is aligned with the insulator cap); forward for a "
+        "robot on a line is along the line, and the hand's \"纵移内移\" (move inward) is "
+        "then across it. The arm's plane then contains the line: rotation, stretch and "
+        "lateral pitch the body, and the hand's travel rolls it"),
+}
+
+
 def _section_tilt(quintic: Run, cubic: Run, seq: tuple[Run, Run] | None, times: list[float],
-                  via: dict[str, list[float]], seq_times: list[float]
+                  via: dict[str, list[float]], seq_times: list[float],
+                  alt: tuple[Run, Run], alt_seq: tuple[Run, Run] | None
                   ) -> tuple[list[str], dict[str, Any]]:
     lines = [SECTIONS[4], ""]
-    slope = quintic.params["body.slope_deg"]
+    p = quintic.params
+    slope = p["body.slope_deg"]
+    shipped = int(p["body.along_line_joint"])
+    other = 5 - shipped
     lines.append(
-        f"`body.tilt` is the inclinometer: slope ({_g(slope)}°) + the body's roll about "
-        f"the line, through a "
-        f"{_g(quintic.params['body.T_sensor'])} s sensor lag. Table 1 moves the rotation and "
-        "the stretch together in the first segment, while the paper's Table 2 lists them "
-        "as separate actions. We therefore give (i) the ranges per Table-1 segment, the "
-        "first segment attributed to *rotation + stretch* jointly, and (ii) a sequential "
-        "variant of the same poses (each joint alone for one segment, in the order the "
-        "paper's field test describes: rotate back, then extend, then lateral, then "
-        "vertical), which attributes the rotation and the stretch separately. A range "
-        "is max − min of the tilt over the action's segment, so it includes the ring-down "
-        "of the action before. The paper's Table 2 is a field measurement quoted to 1°.")
+        f"The body rolls (φ, about the line) and pitches (ψ, about the horizontal axis "
+        f"across it); its dual-axis inclinometer reads `body.tilt` = slope "
+        f"({_g(slope)}°) + ψ along the line and `body.tilt_cross` = φ across it, each "
+        f"through a {_g(p['body.T_sensor'])} s lag (resolution "
+        f"{_g(p['body.sensor_resolution'])}°, noise {_g(p['body.sensor_noise'])}° in the "
+        "shipped set: exact). The paper's inclinometer reads about 10° on its 10° slope, so "
+        "it is the along-line axis: Table 2 is compared with `body.tilt`. Which joint moves "
+        "along the line is a body parameter, `body.along_line_joint`, because the paper's "
+        "wording allows two readings:")
     lines.append("")
-    facts: dict[str, Any] = {"combined": [], "sequential": []}
+    for reading in (shipped, other):
+        mark = " (shipped)" if reading == shipped else ""
+        lines.append(f"- `{reading}`, {ALONG_LINE[reading]}{mark}: {READING_TEXT[reading]}.")
+    lines.append("")
+    facts: dict[str, Any] = {"combined": [], "sequential": [], "along": {}}
     paper = {row[0].split()[0]: row for row in PAPER["table2"]}
 
     def paper_for(joints: list[str]) -> tuple[str, str]:
@@ -993,98 +1051,151 @@ def _section_tilt(quintic: Run, cubic: Run, seq: tuple[Run, Run] | None, times: 
         qui = "; ".join(f"{j}: {paper[j][2]}" for j in joints)
         return cub, qui
 
+    readings = ((shipped, (quintic, cubic), seq), (other, alt, alt_seq))
+    header = ["segment", "action", "paper: cubic", "paper: quintic"]
+    for reading, _, _ in readings:
+        header += [f"{ALONG_LINE[reading]}: cubic", f"{ALONG_LINE[reading]}: quintic",
+                   "quintic smaller"]
+    rows = []
+    for k in range(len(times) - 1):
+        moving = _moving(via, k)
+        row = [f"{times[k]:g}–{times[k + 1]:g} s", " + ".join(moving), *paper_for(moving)]
+        for reading, (q, c), _ in readings:
+            qmin, qmax = _tilt_range(q, times[k], times[k + 1])
+            cmin, cmax = _tilt_range(c, times[k], times[k + 1])
+            facts["along"].setdefault(reading, []).append(
+                (moving, qmax - qmin, cmax - cmin, (qmin, qmax), (cmin, cmax)))
+            row += [_span(cmin, cmax), _span(qmin, qmax),
+                    "yes" if qmax - qmin < cmax - cmin else "**no**"]
+        rows.append(row)
+    lines.append(
+        "Table 2 side by side, the along-line reading `body.tilt` min … max (range) in "
+        "degrees per Table-1 segment (Table 1 moves the rotation and the stretch together "
+        "in the first segment, Table 2 lists them apart). A range is max − min over the "
+        "action's segment, so it includes the ring-down of the action before. The paper's "
+        "values are a field measurement quoted to 1°:")
+    lines.append("")
+    lines += _table(header, rows)
+    if seq is not None and alt_seq is not None:
+        rows = []
+        for k, joint in enumerate(JOINTS):
+            t0, t1 = seq_times[k], seq_times[k + 1]
+            row = [f"{t0:g}–{t1:g} s", joint, paper[joint][1], paper[joint][2]]
+            for _, _, runs in readings:
+                qmin, qmax = _tilt_range(runs[0], t0, t1)
+                cmin, cmax = _tilt_range(runs[1], t0, t1)
+                row += [_span(cmin, cmax), _span(qmin, qmax),
+                        "yes" if qmax - qmin < cmax - cmin else "**no**"]
+            rows.append(row)
+        lines.append(
+            "The same for a sequential variant of the same poses (each joint alone for "
+            "one segment, in the order the paper's field test describes: rotate back, then "
+            "extend, then lateral, then vertical), which attributes the rotation and the "
+            "stretch separately:")
+        lines.append("")
+        lines += _table(header, rows)
+    else:
+        lines += ["Sequential variant: *skipped (quick mode)*.", ""]
+    pitch = math.sqrt((p["body.K_pitch"] or p["body.m_body"] * p["body.g"] * p["body.l_body"]
+                       + p["body.k_pitch_wheels"])
+                      / (p["body.I_pitch"] or p["body.m_body"]
+                         * (p["body.l_body"] ** 2 + p["body.r_gyration_pitch"] ** 2)))
+    lines.append(
+        f"The along-line reading stays within hundredths of a degree of the slope in both "
+        f"readings: the wheel base holds the pitch (`k_pitch_wheels` = "
+        f"{_g(p['body.k_pitch_wheels'])} N·m/rad beyond gravity, the body alone at "
+        f"{_g(pitch / (2 * math.pi), 3)} Hz; docs/parameters.md), so at the paper's 1° "
+        "resolution every row would read 10, as the paper's stretch, lateral and vertical "
+        "rows do; the paper's rotation rows (7 ~ 12, 9 ~ 11) need a pitch support about as "
+        "soft as gravity alone (`k_pitch_wheels` = 0, a body pivoting on one wheel) with "
+        "d1 along the line. "
+        f"The paper's row \"{PAPER['table2'][2][0]}\" ({PAPER['table2'][2][1]} vs "
+        f"{PAPER['table2'][2][2]}) is an impact of the walking wheels on the line hardware, "
+        "not an arm motion; it is outside the model.")
+    lines.append("")
+
+    # The cross-line reading (the roll) of the shipped reading, with the static roll.
     pose0 = _via_pose(via, 0)
-    static_all = _static_tilt(quintic.params, _pose(quintic), pose0)
+
+    def static_roll(run: Run) -> Any:
+        return _static_tilt(run.params, _pose(run), pose0) - slope
+
+    static_all = static_roll(quintic)
 
     def static_range(t0: float, t1: float) -> tuple[float, float]:
         m = _window(quintic.t, t0, t1)
         return float(np.min(static_all[m])), float(np.max(static_all[m]))
 
     rows = []
+    cross = "body.tilt_cross"
     for k in range(len(times) - 1):
         moving = _moving(via, k)
-        qmin, qmax = _tilt_range(quintic, times[k], times[k + 1])
-        cmin, cmax = _tilt_range(cubic, times[k], times[k + 1])
+        qmin, qmax = _tilt_range(quintic, times[k], times[k + 1], cross)
+        cmin, cmax = _tilt_range(cubic, times[k], times[k + 1], cross)
         smin, smax = static_range(times[k], times[k + 1])
-        pc, pq = paper_for(moving)
         facts["combined"].append((moving, qmax - qmin, cmax - cmin, smax - smin,
                                   (qmin, qmax), (cmin, cmax)))
-        rows.append([f"{times[k]:g}–{times[k + 1]:g} s", " + ".join(moving), pc,
-                     f"{_f(cmin)} … {_f(cmax)} ({_g(cmax - cmin, 3)})", pq,
-                     f"{_f(qmin)} … {_f(qmax)} ({_g(qmax - qmin, 3)})",
-                     "yes" if qmax - qmin < cmax - cmin else "**no**",
-                     f"{_f(smin)} … {_f(smax)} ({_g(smax - smin, 3)})"])
+        rows.append([f"{times[k]:g}–{times[k + 1]:g} s", " + ".join(moving),
+                     _span(cmin, cmax), _span(qmin, qmax),
+                     "yes" if qmax - qmin < cmax - cmin else "**no**", _span(smin, smax)])
     if quintic.stop_time > times[-1]:
-        qmin, qmax = _tilt_range(quintic, times[-1], quintic.stop_time)
-        cmin, cmax = _tilt_range(cubic, times[-1], cubic.stop_time)
+        qmin, qmax = _tilt_range(quintic, times[-1], quintic.stop_time, cross)
+        cmin, cmax = _tilt_range(cubic, times[-1], cubic.stop_time, cross)
         smin, smax = static_range(times[-1], quintic.stop_time)
-        rows.append([f"{times[-1]:g}–{quintic.stop_time:g} s", "(rest, ring-down)", "–",
-                     f"{_f(cmin)} … {_f(cmax)} ({_g(cmax - cmin, 3)})", "–",
-                     f"{_f(qmin)} … {_f(qmax)} ({_g(qmax - qmin, 3)})",
-                     "yes" if qmax - qmin < cmax - cmin else "no",
-                     f"{_f(smin)} … {_f(smax)} ({_g(smax - smin, 3)})"])
+        rows.append([f"{times[-1]:g}–{quintic.stop_time:g} s", "(rest, ring-down)",
+                     _span(cmin, cmax), _span(qmin, qmax),
+                     "yes" if qmax - qmin < cmax - cmin else "no", _span(smin, smax)])
     lines.append(
-        "(i) Table 1 plan; tilt min … max (range) in degrees. The last column is the "
-        "static tilt of the pose the drives pass through (formula below, quintic run): "
-        "both plans pass through the same poses, only at different times, so this "
+        f"The cross-line reading `body.tilt_cross` (the roll, {ALONG_LINE[shipped]}), "
+        "min … max (range) in degrees, which no row of Table 2 reports. The last column "
+        "is the static roll of the pose the drives pass through (formula below, quintic "
+        "run): both plans pass through the same poses, only at different times, so this "
         "quasi-static part is the same for both and only the rest of the range depends "
         "on the plan's order:")
     lines.append("")
-    lines += _table(["segment", "action", "paper: cubic", "ours: cubic", "paper: quintic",
-                     "ours: quintic", "ours: quintic range smaller",
-                     "ours: static tilt of the pose"], rows)
+    lines += _table(["segment", "action", "ours: cubic", "ours: quintic",
+                     "ours: quintic range smaller", "ours: static roll of the pose"], rows)
     if seq is not None:
         rows = []
-        seq_static = _static_tilt(seq[0].params, _pose(seq[0]), pose0)
+        seq_static = static_roll(seq[0])
         for k, joint in enumerate(JOINTS):
             t0, t1 = seq_times[k], seq_times[k + 1]
-            qmin, qmax = _tilt_range(seq[0], t0, t1)
-            cmin, cmax = _tilt_range(seq[1], t0, t1)
+            qmin, qmax = _tilt_range(seq[0], t0, t1, cross)
+            cmin, cmax = _tilt_range(seq[1], t0, t1, cross)
             m = _window(seq[0].t, t0, t1)
             smin, smax = float(np.min(seq_static[m])), float(np.max(seq_static[m]))
-            pc, pq = paper[joint][1], paper[joint][2]
             facts["sequential"].append((joint, qmax - qmin, cmax - cmin, smax - smin))
-            rows.append([f"{t0:g}–{t1:g} s", joint, pc,
-                         f"{_f(cmin)} … {_f(cmax)} ({_g(cmax - cmin, 3)})", pq,
-                         f"{_f(qmin)} … {_f(qmax)} ({_g(qmax - qmin, 3)})",
+            rows.append([f"{t0:g}–{t1:g} s", joint, _span(cmin, cmax), _span(qmin, qmax),
                          "yes" if qmax - qmin < cmax - cmin else "**no**",
-                         f"{_f(smin)} … {_f(smax)} ({_g(smax - smin, 3)})"])
-        lines.append("(ii) Sequential variant (same poses, one joint per segment):")
+                         _span(smin, smax)])
+        lines.append("The cross-line reading in the sequential variant:")
         lines.append("")
-        lines += _table(["segment", "action", "paper: cubic", "ours: cubic",
-                         "paper: quintic", "ours: quintic", "ours: quintic range smaller",
-                         "ours: static tilt of the pose"], rows)
-    else:
-        lines += ["(ii) Sequential variant: *skipped (quick mode)*.", ""]
-    lines.append(
-        f"The paper's row \"{PAPER['table2'][2][0]}\" ({PAPER['table2'][2][1]} vs "
-        f"{PAPER['table2'][2][2]}) is an impact of the walking wheels on the line hardware, "
-        "not an arm motion; it is outside the model.")
-    lines.append("")
+        lines += _table(["segment", "action", "ours: cubic", "ours: quintic",
+                         "ours: quintic range smaller", "ours: static roll of the pose"],
+                        rows)
     rows = []
     facts["static"] = []
     rest_times = times[1:] + ([quintic.stop_time] if quintic.stop_time > times[-1] else [])
     for tv in rest_times:
         k = min(len(times) - 1, max(i for i, t in enumerate(times) if t <= tv + 1e-9))
-        expect = _static_tilt(quintic.params, _via_pose(via, k), pose0)
-        facts["static"].append((tv, expect - slope))
+        expect = _static_tilt(p, _via_pose(via, k), pose0) - slope
+        facts["static"].append((tv, expect))
         rows.append([f"{tv:g} s", f"{_f(via['rotation'][k], 4)}, {_f(via['stretch'][k], 4)}, "
                      f"{_f(via['lateral'][k], 4)}", _f(expect, 4),
-                     _f(quintic.at("body.tilt", tv), 4), _f(cubic.at("body.tilt", tv), 4)])
+                     _f(quintic.at(cross, tv), 4), _f(cubic.at(cross, tv), 4)])
     lines.append(
-        "Tilt at the rest points against the static value of the body model (BodyTilt "
-        "readme): at rest only gravity acts, ΣM = −g Σ m z with z = z_base + d1 + r cos θ2 "
-        "(r = d3 − l_arm/2 for the arm's centre of mass, d3 for the hand), and the static "
-        "roll is φ = (ΣM(pose) − ΣM(initial pose))/(K + K_arm), K the hanging body's roll "
-        "stiffness and K_arm that of the masses' weight at their depth. With the arm "
-        "vertical (θ2 = ±π/2, "
-        "every Table-1 via point) only the lateral joint d1 moves the masses across the line, "
-        "so only the lateral travel leaves a lasting shift; the vertical joint moves the hand "
-        "along the line, the roll axis, and does not enter. The rows at the end of a "
-        "segment still contain the ring-down of its motion. At 0 s both read "
-        f"{_f(quintic.at('body.tilt', 0.0), 4)}° (the body is trimmed in the initial pose):")
+        "Cross-line reading at the rest points against the static roll of the body model "
+        "(BodyTilt readme): at rest only gravity acts, M = −g Σ m z with z = z_base + d1 + "
+        "r cos θ2 (r = d3 − l_arm/2 for the arm's centre of mass, d3 for the hand), and "
+        "the static roll is φ = (M(pose) − M(initial pose))/(K + K_arm), K the hanging "
+        "body's roll stiffness and K_arm that of the masses' weight at their depth. With "
+        "the arm vertical (θ2 = ±π/2, every Table-1 via point) only the lateral joint d1 "
+        "moves the masses across the line, so only the lateral travel leaves a lasting "
+        "roll. The rows at the end of a segment still contain the ring-down of its "
+        f"motion. At 0 s both read {_f(quintic.at(cross, 0.0), 4)}° (the body is trimmed "
+        "in the initial pose):")
     lines.append("")
-    lines += _table(["t", "Table-1 pose θ2, d3, d1", "static formula [deg]",
+    lines += _table(["t", "Table-1 pose θ2, d3, d1", "static roll [deg]",
                      "ours: quintic", "ours: cubic"], rows)
     rows = []
     finish: dict[str, list[float]] = {"quintic": [], "cubic": []}
@@ -1236,7 +1347,6 @@ def _segment_of(comb: list[Any], joint: str) -> Any:
 def _discussion_tilt(quintic: Run, tilt: dict[str, Any]) -> list[str]:
     """The tilt paragraphs of §6: magnitudes, lasting shift, quintic vs cubic."""
     p = quintic.params
-    slope = p["body.slope_deg"]
     comb = tilt["combined"]
     paper = {row[0].split()[0]: row for row in PAPER["table2"]}
     rot, lat, ver = (_segment_of(comb, j) for j in ("rotation", "lateral", "vertical"))
@@ -1252,44 +1362,52 @@ def _discussion_tilt(quintic: Run, tilt: dict[str, Any]) -> list[str]:
         lo, hi = c[k]
         return f"{_f(lo, 2)}–{_f(hi, 2)}°"
 
+    along = tilt["along"]
+    shipped = int(p["body.along_line_joint"])
     text = "**Tilt magnitudes (§5).** "
+    widest = {r: max(along[r], key=lambda c: c[2]) for r in along}
+    text += (
+        "The paper's inclinometer is the along-line axis (it reads the 10° slope). Ours "
+        "along the line, `body.tilt`, moves by at most "
+        + " and ".join(f"{_g(widest[r][2], 2)}° ({ALONG_LINE[r]}, {' + '.join(widest[r][0])}, "
+                       "cubic)" for r in along)
+        + f", against the paper's {paper['rotation'][1]}° and {paper['rotation'][2]}° for "
+        "the rotation: the shipped wheel base holds the pitch, so at the paper's 1° "
+        "resolution all our rows read 10 — as the paper's stretch, lateral and vertical "
+        "rows do, but not its rotation rows. ")
     if rot is not None:
-        qlo, qhi = rot[4]
         k_rot = comb.index(rot)
         times = _plan(p)[0]
         reach = float(np.max(np.abs(quintic.col("body.end.z")[
             _window(quintic.t, times[k_rot], times[k_rot + 1])])))
         text += (
-            f"Our inclinometer swings by degrees, as the paper's does: in the rotation "
-            f"segment it reads {span(rot, 5)} (cubic) and {span(rot, 4)} (quintic), "
-            f"against the paper's {paper['rotation'][1]}° and {paper['rotation'][2]}°")
+            f"Our roll, the cross-line reading `body.tilt_cross` ({ALONG_LINE[shipped]}), "
+            f"swings by degrees: in the rotation segment {span(rot, 5)} (cubic) and "
+            f"{span(rot, 4)} (quintic)")
         if lat is not None:
-            text += (f"; in the lateral segment {span(lat, 5)} and {span(lat, 4)}, against "
-                     f"{paper['lateral'][1]}° and {paper['lateral'][2]}°")
+            text += f", in the lateral segment {span(lat, 5)} and {span(lat, 4)}"
         text += (
-            ". The size of the swing agrees in order of magnitude — arm and hand "
+            " — arm and hand "
             f"({_g(p['body.m_arm'] + p['body.m_hand'])} kg) swinging out to the side, the "
             f"hand up to {_g(reach, 2)} m to the side of its base, roll the body "
-            f"(K = {_g(_body_stiffness(p))} N·m/rad) by {_g(rot[3], 2)}° — but not in shape: "
-            f"{_g(rot[3], 3)}° of our {_g(rot[1], 3)}° rotation range (quintic) is the "
-            "quasi-static lever of the masses across the line (the static tilt of the pose, "
-            "table (i)), which the body follows on one side of the slope only, whereas the "
-            "paper's ranges reach on both sides of 10°. Which side the body rolls to depends "
-            "on conventions the paper does not give (the side of the line the arm swings "
-            "to, the inclinometer's sign); mirrored, our quintic rotation range would read "
-            f"{_f(2 * slope - qhi, 2)}–{_f(2 * slope - qlo, 2)}°. ")
+            f"(K = {_g(_body_stiffness(p))} N·m/rad); {_g(rot[3], 3)}° of the "
+            f"{_g(rot[1], 3)}° rotation range (quintic) is the quasi-static lever of the "
+            "masses across the line. A body that pitched as much would need a pitch support "
+            "about as soft as gravity (`k_pitch_wheels` = 0, pivoting on one wheel) with "
+            "d1 along the line, where the arm's plane contains the line. ")
     text += (
-        "The paper gives no model of the robot body; ours is the documented 1-DOF "
-        "pendulum of the BodyTilt FMU rolling about the line: a body of "
+        "The paper gives no model of the robot body; ours is the documented 2-DOF "
+        "pendulum of the BodyTilt FMU: a body of "
         f"{_g(p['body.m_body'])} kg hanging with its centre of mass "
-        f"{_g(p['body.l_body'])} m below the line (I = {_g(_body_inertia(p))} kg·m², "
-        f"K = {_g(_body_stiffness(p))} N·m/rad), with arm and hand turning with it "
-        f"(in the start pose {_g(inertia, 3)} kg·m² and {_g(stiffness, 4)} N·m/rad in all): "
-        f"{_g(freq, 2)} Hz, damping ratio {_g(zeta, 2)}; arm base "
+        f"{_g(p['body.l_body'])} m below the line, rolling (I = {_g(_body_inertia(p))} kg·m², "
+        f"K = {_g(_body_stiffness(p))} N·m/rad; with arm and hand turning with it "
+        f"{_g(inertia, 3)} kg·m² and {_g(stiffness, 4)} N·m/rad in the start pose: "
+        f"{_g(freq, 2)} Hz, damping ratio {_g(zeta, 2)}) and pitching against gravity and "
+        f"the wheel base ({_g(p['body.k_pitch_wheels'])} N·m/rad); arm base "
         f"{_g(p['body.h_base'])} m below the line"
         + (" and right under it" if p["body.z_base"] == 0 else
            f" and {_g(p['body.z_base'])} m to its side")
-        + "). All body parameters are in "
+        + ". All body parameters are in "
         "`parameters/physical/body.ssv` for studies.")
     lines += [text, ""]
 
@@ -1303,32 +1421,34 @@ def _discussion_tilt(quintic: Run, tilt: dict[str, Any]) -> list[str]:
         t_last = static[-1][0]
         lines += [
             "**The lateral move's lasting shift.** At rest with the arm vertical only the "
-            "lateral joint moves the masses across the line, so the lateral travel of "
-            f"Table 1 leaves a static roll of {_f(shift, 3)}° (formula in §5); ours reads "
-            f"{_f(quintic.at('body.tilt', t_end), 3)}° at {t_end:g} s and "
-            f"{_f(quintic.at('body.tilt', t_last), 3)}° at {t_last:g} s. The body is trimmed "
-            "in the initial pose and nothing re-balances it. The paper's lateral row "
-            f"({paper['lateral'][1]}° / {paper['lateral'][2]}°) stays at the slope, so either "
-            "the real robot is re-balanced during the lateral move (a counterweight, the "
-            "other arm, the clamp taking load) or its inclinometer does not see the roll "
-            "(our single reading is slope + roll, see the BodyTilt readme); the paper does "
-            "not say. This lasting "
-            f"{_f(abs(shift), 1)}° is a clear difference from Table 2 "
-            f"({_g(p['body.m_arm'] + p['body.m_hand'])} kg moved {_g(travel, 3)} m across "
-            "the line).", ""]
+            f"lateral joint moves the masses sideways; with {ALONG_LINE[shipped]} the lateral "
+            f"travel of Table 1 ({_g(p['body.m_arm'] + p['body.m_hand'])} kg moved "
+            f"{_g(travel, 3)} m) leaves a static roll of {_f(shift, 3)}° (formula in §5); "
+            f"the cross-line reading is {_f(quintic.at('body.tilt_cross', t_end), 3)}° at "
+            f"{t_end:g} s and {_f(quintic.at('body.tilt_cross', t_last), 3)}° at "
+            f"{t_last:g} s. The body is trimmed in the initial pose and nothing re-balances "
+            "it. The along-line reading does not see it "
+            f"({_f(quintic.at('body.tilt', t_end), 3)}° at {t_end:g} s), which agrees with "
+            f"the paper's lateral row ({paper['lateral'][1]}° / {paper['lateral'][2]}°) "
+            "staying at the slope.", ""]
     if ver is not None:
+        k_ver = comb.index(ver)
+        own = along[shipped][k_ver]
         lines += [
-            "**Vertical joint.** It moves the hand along the line, the roll axis, so it "
-            f"does not roll the body: its segment's range ({_g(ver[2], 2)}° cubic, "
-            f"{_g(ver[1], 2)}° quintic) is only the ring-down of the lateral move. The "
-            f"paper measured {paper['vertical'][1]}° and {paper['vertical'][2]}°, which "
-            "needs a pitch along the line (held by the wheel base in our model) or a "
-            "coupling that we do not model.", ""]
+            "**Vertical joint.** "
+            + ("It moves the hand along the line and pitches the body: "
+               if shipped == 4 else "It moves the hand across the line and rolls the body; ")
+            + f"its along-line range is {_g(own[2], 2)}° cubic, {_g(own[1], 2)}° quintic. The "
+            f"paper measured {paper['vertical'][1]}° and {paper['vertical'][2]}°: at its 1° "
+            "resolution a reading that crosses 10.5° shows 10 ~ 11.", ""]
 
     smaller = [c for c in comb if c[1] < c[2]]
     text = ("**Quintic vs cubic (§5).** The paper's qualitative claim is a smaller tilt "
-            "range with the quintic plan for every arm action. ")
-    text += (f"Ours agrees in {len(smaller)} of {len(comb)} Table-1 segments: "
+            "range with the quintic plan for every arm action. Along the line ours agrees in "
+            + " and ".join(f"{sum(c[1] < c[2] for c in along[r])} of {len(along[r])} "
+                           f"Table-1 segments ({ALONG_LINE[r]})" for r in along)
+            + ", with ranges of hundredths of a degree. Across the line (the roll) ")
+    text += (f"it agrees in {len(smaller)} of {len(comb)} Table-1 segments: "
              + "; ".join(f"{' + '.join(c[0])} {_g(c[1], 4 if c[1] > 1 else 2)}° quintic "
                          f"vs {_g(c[2], 4 if c[2] > 1 else 2)}° cubic" for c in comb) + ". ")
     text += (

@@ -100,7 +100,9 @@ SYSTEM_TOLERANCE = {
     "vertical.qd": (6.38e-15, 6.4e-14),
     "vertical.i": (2.48e-13, 2.5e-12),
     "vertical.U_applied": (6.32e-12, 6.4e-11),
-    "body.tilt": (2.5e-05, 0.00013),
+    "body.tilt": (7.67e-07, 3.9e-06),  # the along-line reading (pitch), d4 along the line
+    "body.tilt_cross": (1.55e-05, 7.8e-05),  # the cross-line reading (roll)
+    "body.psi": (1.87e-08, 9.4e-08),
     "body.phi": (5.11e-07, 2.6e-06),
     "body.end.x": (5.84e-12, 3e-11),
     "body.end.y": (1.67e-16, 1.7e-15),
@@ -145,7 +147,7 @@ SAMPLED_TOLERANCE = {
     "vertical.qd": 6.4e-14,           # measured 6.38e-15
     "vertical.i": 2.5e-12,            # measured 2.48e-13
     "vertical.U_applied": 6.4e-11,    # measured 6.32e-12
-    "body.tilt": 1.1e-11,             # measured 1.02e-12
+    "body.tilt": 1.8e-13,             # measured 1.78e-14 (along the line: the pitch)
     "body.phi": 3.6e-13,              # measured 3.57e-14
     "body.end.x": 1.3e-14,            # measured 1.22e-15
     "body.end.y": 1.7e-15,            # measured 1.67e-16
@@ -168,6 +170,8 @@ SAMPLED_TOLERANCE = {
     "stretch.T_winding": 1.2e-09,     # measured 1.16e-10
     "lateral.T_winding": 2.5e-11,     # measured 2.5e-12
     "vertical.T_winding": 3e-11,      # measured 2.9e-12
+    "body.tilt_cross": 8.2e-12,       # measured 8.13e-13 (the roll)
+    "body.psi": 6.9e-15,              # measured 6.85e-16
 }
 
 

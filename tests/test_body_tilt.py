@@ -38,7 +38,11 @@ DIRECT = ("end.x", "end.y", "end.z", "load.rotation", "load.stretch", "tau_load.
 # 2.7e-4 for tilt, 7.6e-4 for phi_dot; it halves with h, see the convergence test).
 # The error is deterministic; the tolerances leave a margin of about 3. For tilt,
 # 1e-3 of its 2.49 deg range is 0.0025 deg, well below the cubic/quintic difference.
-STATE_TOLERANCE = {"phi": 1e-3, "tilt": 1e-3, "phi_dot": 2.5e-3}
+# The pitch and the along-line reading (d4 along the line: driven by the hand's travel
+# in 10-15 s and, weakly, by the rotation at the hand's offset d4) measured at h = 0.01 s:
+# 1.5e-4 (tilt), 2.2e-4 (tilt_cross), 1.5e-4 (psi), 1.4e-3 (psi_dot) of their ranges.
+STATE_TOLERANCE = {"phi": 1e-3, "tilt_cross": 1e-3, "phi_dot": 2.5e-3, "tilt": 1e-3,
+                   "psi": 1e-3, "psi_dot": 5e-3}
 
 
 def pose(theta2: float, d3: float, d1: float = 0.0, d4: float = 0.0) -> ArmInputs:
@@ -138,7 +142,7 @@ def test_a_body_at_the_edge_of_existing_exists() -> None:
     # a small inertia given alone.
     edge = dataclasses.replace(P, m_body=1.0, l_body=0.5, g=8.0, I_body=0.25, K_body=4.0)
     assert edge.impossibility() is None
-    assert dataclasses.replace(P, m_body=0.0, I_body=0.5).impossibility() is None
+    assert dataclasses.replace(P, m_body=0.0, I_body=0.5, I_pitch=0.5).impossibility() is None
 
 
 def test_arm_share_is_the_point_masses_turning_with_the_body():
@@ -228,10 +232,10 @@ def test_roll_equilibrium_at_rest(target):
                                                                  0.0085)) / (P.stiffness + arm[2])
     assert phi_eq == pytest.approx(expected, rel=1e-12)
     # The equilibrium state is a fixed point of the ODE ...
-    equilibrium = (phi_eq, 0.0, P.slope_deg + math.degrees(phi_eq))
+    equilibrium = (phi_eq, 0.0, 0.0, 0.0, P.slope_deg, math.degrees(phi_eq))
     moment = trim_moment(P, target) - model.m_trim
-    assert derivatives(P, equilibrium, moment, arm) == pytest.approx((0.0, 0.0, 0.0),
-                                                                    abs=1e-12)
+    assert derivatives(P, equilibrium, (moment, 0.0), arm) == pytest.approx((0.0,) * 6,
+                                                                           abs=1e-12)
     # ... and the damped body settles there (decay e^{-c t / 2(I + J)}, at least
     # e^{-0.37 t}: after 80 s the transient is below e^{-29} ≈ 2.5e-13 of the deviation).
     for _ in range(800):
@@ -239,8 +243,7 @@ def test_roll_equilibrium_at_rest(target):
     deviation = abs(math.degrees(phi_eq))
     assert model.phi == pytest.approx(phi_eq, rel=1e-9)
     assert model.phi_dot == pytest.approx(0.0, abs=1e-11)
-    assert model.tilt == pytest.approx(P.slope_deg + math.degrees(phi_eq),
-                                       abs=1e-9 * deviation)
+    assert model.tilt_cross == pytest.approx(math.degrees(phi_eq), abs=1e-9 * deviation)
 
 
 def test_table1_lateral_shift_rolls_the_body_by_about_2_degrees():
@@ -277,12 +280,10 @@ def test_step_response_matches_the_analytic_solution():
 def test_trim_keeps_tilt_at_the_slope_at_rest():
     for arm in (TABLE1_T0, pose(0.4, 0.42, 0.1, 0.05)):
         model = BodyTiltModel.trimmed(P, arm, 1e-3)
-        assert model.state == (0.0, 0.0, P.slope_deg)
+        assert model.state == (0.0, 0.0, 0.0, 0.0, P.slope_deg, 0.0)
         for _ in range(100):
             model.advance(0.01, arm)
-        assert model.phi == 0.0
-        assert model.phi_dot == 0.0
-        assert model.tilt == P.slope_deg
+        assert model.state == (0.0, 0.0, 0.0, 0.0, P.slope_deg, 0.0)
 
 
 def test_inputs_are_extrapolated_with_constant_acceleration():
@@ -324,36 +325,44 @@ def test_one_long_step_equals_short_steps_fed_the_extrapolated_motion():
 
 
 def test_rk4_is_fourth_order_in_the_substep():
-    """Arm moving, body swinging and sensor off its equilibrium, over 0.4 s: halving the
-    substep from 10 ms to 5 ms divides the error of every state by about 2^4 (measured
-    16.0, 23.5, 15.0 for φ, φ', tilt; a lower-order stage or a moment sampled at the
-    wrong instant gives 2 to 8). Errors against 0.1-ms substeps; measured at 10 ms:
-    3.4e-9 rad, 1.8e-9 rad/s, 7.3e-8 deg."""
+    """Arm moving, body swinging in roll and pitch and sensor off its equilibrium, over
+    0.4 s: halving the substep from 10 ms to 5 ms divides the error of every state by
+    about 2^4 (measured 15.5, 16.2, 17.7, 15.4, 15.9, 16.9 for φ, φ', ψ, ψ', tilt,
+    tilt_cross; a lower-order stage or a moment sampled at the wrong instant gives 2 to
+    8). Errors against 0.1-ms substeps; measured at 10 ms: 2.6e-10 rad, 2.1e-9 rad/s,
+    4.7e-8 rad, 1.1e-6 rad/s, 2.3e-6 deg, 4.8e-8 deg; bounds 10x these."""
     start = MOVING.at_rest()
 
-    def run(max_step: float) -> tuple[float, float, float]:
+    def run(max_step: float) -> tuple[float, ...]:
         model = BodyTiltModel.trimmed(P, start, max_step)
-        model.phi_dot, model.tilt = 0.05, 9.0
+        model.phi_dot, model.tilt, model.psi_dot, model.tilt_cross = 0.05, 9.0, 0.05, -1.0
         model.advance(0.4, MOVING)
         return model.state
 
     fine = run(1e-4)
     coarse = [abs(a - b) for a, b in zip(run(1e-2), fine)]
     finer = [abs(a - b) for a, b in zip(run(5e-3), fine)]
-    assert coarse <= [3.4e-8, 1.8e-8, 7.3e-7]
+    assert all(e <= bound for e, bound in
+               zip(coarse, [2.6e-9, 2.1e-8, 4.7e-7, 1.1e-5, 2.3e-5, 4.8e-7], strict=True))
     for error, smaller in zip(coarse, finer):
         assert error / smaller > 12.0
 
 
 @pytest.mark.parametrize(("changes", "expected"), [
     # roll rate c/I + sqrt(K/I) = 2 + 3 = 5 1/s beats the sensor's 1 1/s: 0.5/5
-    ({"I_body": 2.0, "c_body": 4.0, "K_body": 18.0, "T_sensor": 1.0}, 0.1),
+    # (the pitch the same)
+    ({"I_body": 2.0, "c_body": 4.0, "K_body": 18.0, "T_sensor": 1.0, "I_pitch": 2.0,
+      "c_pitch": 4.0, "K_pitch": 18.0}, 0.1),
+    # the pitch faster: 5/2 + sqrt(50/2) = 7.5 1/s: 0.5/7.5
+    ({"I_body": 2.0, "c_body": 4.0, "K_body": 18.0, "T_sensor": 1.0, "I_pitch": 2.0,
+      "c_pitch": 5.0, "K_pitch": 50.0}, 0.5 / 7.5),
     # a slow body (massless but for its inertia): rate 0.5/2 + 0 = 0.25 1/s beats the
     # sensor's 1/8: 0.5/0.25 = 2 s
-    ({"m_body": 0.0, "I_body": 2.0, "c_body": 0.5, "K_body": 0.0, "T_sensor": 8.0}, 2.0),
+    ({"m_body": 0.0, "I_body": 2.0, "c_body": 0.5, "K_body": 0.0, "T_sensor": 8.0,
+      "I_pitch": 2.0, "c_pitch": 0.5, "k_pitch_wheels": 0.0}, 2.0),
     # nothing moves by itself: no bound
-    ({"m_body": 0.0, "I_body": 2.0, "c_body": 0.0, "K_body": 0.0, "T_sensor": math.inf},
-     math.inf),
+    ({"m_body": 0.0, "I_body": 2.0, "c_body": 0.0, "K_body": 0.0, "T_sensor": math.inf,
+      "I_pitch": 2.0, "c_pitch": 0.0, "k_pitch_wheels": 0.0}, math.inf),
 ])
 def test_max_stable_step_bounds_the_fastest_rate(changes, expected):
     assert dataclasses.replace(P, **changes).max_stable_step() == expected
@@ -393,7 +402,8 @@ def test_reference_cubic_is_the_textbook_polynomial():
 
 
 def run_model(order: int, step: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
-    """The model in-process with the exact plan of ``order`` set at every point."""
+    """The model in-process with the exact plan of ``order`` set at every point: the
+    cross-line (roll) reading ``tilt_cross`` [deg]."""
     count = int(round(15.0 / step))
     times = np.arange(count + 1) * step
     m = make_reference.motion(times, order)
@@ -401,15 +411,16 @@ def run_model(order: int, step: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
                for k in range(count + 1)]
     model = BodyTiltModel.trimmed(P, samples[0].at_rest(), 1e-3)
     tilt = np.empty(count + 1)
-    tilt[0] = model.tilt
+    tilt[0] = model.tilt_cross
     for k in range(count):
         model.advance(step, samples[k])
-        tilt[k + 1] = model.tilt
+        tilt[k + 1] = model.tilt_cross
     return times, tilt
 
 
 def test_tilt_ranges_of_the_two_plans():
-    """Paper claim: with the cubic plan the tilt range of a moving segment is larger.
+    """Paper claim: with the cubic plan the tilt range of a moving segment is larger;
+    here of the cross-line (roll) reading, d4 along the line.
 
     Measured with the reference (solve_ivp): 0-5 s quintic 2.5710 deg, cubic 2.5498;
     5-10 s quintic 2.1787, cubic 2.2641. The claim holds for the lateral move (by
@@ -422,7 +433,8 @@ def test_tilt_ranges_of_the_two_plans():
         times, tilt = run_model(order)
         ranges[order] = [span for _, _, span in make_reference.tilt_ranges(times, tilt)]
     ref = read("BodyTilt_ref.csv")
-    quintic_ref = [span for _, _, span in make_reference.tilt_ranges(ref["time"], ref["tilt"])]
+    quintic_ref = [span for _, _, span in make_reference.tilt_ranges(ref["time"],
+                                                                     ref["tilt_cross"])]
     assert ranges[5] == pytest.approx(quintic_ref, abs=2e-3)
     assert ranges[5][:2] == pytest.approx([2.5710, 2.1787], abs=2e-3)
     assert ranges[3][:2] == pytest.approx([2.5498, 2.2641], abs=2e-3)
@@ -504,9 +516,10 @@ def test_integrate_is_advance_without_objects():
     one, two = (BodyTiltModel.trimmed(P, MOVING.at_rest(), 1e-3) for _ in range(2))
     one.advance(0.0123, MOVING)
     th, stv, la = MOVING.rotation, MOVING.stretch, MOVING.lateral
+    ve = MOVING.vertical
     two.integrate(0.0123, (th.q, th.qd, th.qdd), (stv.q, stv.qd, stv.qdd),
-                  (la.q, la.qd, la.qdd))
-    assert one.state == two.state and one.phi != 0.0
+                  (la.q, la.qd, la.qdd), vertical=(ve.q, ve.qd, ve.qdd))
+    assert one.state == two.state and one.phi != 0.0 and one.psi != 0.0
     two.integrate(0.0, (1.0, 1.0, 1.0), (1.0, 1.0, 1.0), (1.0, 1.0, 1.0))
     assert one.state == two.state
 
@@ -529,7 +542,8 @@ def test_invalid_parameters_are_named(slave, name, value):
 
 
 @pytest.mark.parametrize(("changes", "step"), [
-    ({"m_body": 0.0, "I_body": 1e-300}, "4.17e-302 s"),   # would take for ever
+    ({"m_body": 0.0, "I_body": 1e-300, "I_pitch": 1.0, "k_pitch_wheels": 0.0},
+     "4.17e-302 s"),   # would take for ever
     ({"T_sensor": 1e-7}, "5e-08 s"),
 ])
 def test_a_body_too_fast_to_integrate_is_refused(slave, changes, step):
@@ -540,11 +554,12 @@ def test_a_body_too_fast_to_integrate_is_refused(slave, changes, step):
 
     for name, value in changes.items():
         setattr(slave, name, value)
-    with pytest.raises(ParameterError, match=rf"^I_body/K_body/c_body/T_sensor: .* needs "
-                                             rf"internal steps of {step}, shorter than the "
-                                             rf"1e-06 s"):
+    with pytest.raises(ParameterError, match=rf"^I_body/K_body/c_body/I_pitch/K_pitch/"
+                                             rf"c_pitch/T_sensor: .* needs internal steps "
+                                             rf"of {step}, shorter than the 1e-06 s"):
         slave.check_parameters()
     slave.T_sensor, slave.m_body, slave.I_body = 1e-5, 60.0, 0.0  # 5e-6 s: accepted
+    slave.I_pitch, slave.k_pitch_wheels = 0.0, 5000.0
     slave.check_parameters()
 
 
@@ -552,6 +567,7 @@ def test_valid_edge_parameters_are_accepted(slave):
     slave.K_body = 0.0
     slave.m_body = 0.0
     slave.I_body = 2.0
+    slave.I_pitch = 2.0
     slave.c_body = 0.0
     slave.g = 0.0
     slave.slope_deg = -89.9
@@ -594,7 +610,8 @@ def test_fmu_interface_and_dependencies(body_fmu):
     velocities = {"rotation.qd", "stretch.qd"}
     accelerations = {"rotation.qdd", "stretch.qdd"}
     assert deps == {
-        "tilt": set(), "phi": set(), "phi_dot": set(),
+        "tilt": set(), "tilt_cross": set(), "phi": set(), "phi_dot": set(), "psi": set(),
+        "psi_dot": set(),
         "end.x": pose, "end.y": {"vertical.q"}, "end.z": pose | {"lateral.q"},
         "load.rotation": pose, "load.stretch": {"rotation.q"},
         "tau_load.rotation": pose, "tau_load.stretch": {"rotation.q"},
@@ -611,7 +628,12 @@ def test_fmu_interface_and_dependencies(body_fmu):
     assert units["tilt"] == "deg" and units["tau_load.stretch"] == "N.m"
     assert units["k_stretch"] == "m/rad" and units["k_rotation"] is None
     assert units["z_base"] == "m" and variables["z_base"].causality == "parameter"
-    assert variables["z_base"].start == "0.0" and "y_base" not in variables
+    assert variables["z_base"].start == "0.0" and variables["y_base"].start == "0.0"
+    assert units["tilt_cross"] == "deg" and units["psi"] == "rad"
+    assert units["k_pitch_wheels"] == "N.m/rad" and units["sensor_resolution"] == "deg"
+    assert variables["along_line_joint"].type == "Integer"
+    assert variables["along_line_joint"].start == "4"
+    assert variables["sensor_seed"].type == "Integer"
     assert (md.defaultExperiment.startTime, md.defaultExperiment.stopTime,
             md.defaultExperiment.stepSize) == ("0.0", "15.0", "0.001")
     with zipfile.ZipFile(body_fmu) as archive:
@@ -651,7 +673,7 @@ def run_exact_inputs(fmu: Path, step: float, stop: float = 15.0):
     vr = {v.name: v.valueReference for v in md.modelVariables}
     names = [f"{j}.{s}" for j in make_reference.JOINTS for s in ("q", "qd", "qdd")]
     in_refs = [vr[n] for n in names]
-    out_refs = [vr["phi"], vr["tilt"]]
+    out_refs = [vr["phi"], vr["tilt_cross"]]
     unzipped = extract(str(fmu))
     slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bt")
@@ -685,9 +707,9 @@ def test_state_error_is_first_order_in_the_input_sample_interval(body_fmu):
         _, result = run_exact_inputs(body_fmu, step)
         sampled = result[::stride]
         errors.append([np.max(np.abs(sampled[:, i] - ref[n])) / np.ptp(ref[n])
-                       for i, n in enumerate(("phi", "tilt"))])
+                       for i, n in enumerate(("phi", "tilt_cross"))])
     coarse, fine = np.array(errors[0]), np.array(errors[1])
-    assert np.all(coarse <= np.array([STATE_TOLERANCE["phi"], STATE_TOLERANCE["tilt"]]))
+    assert np.all(coarse <= np.array([STATE_TOLERANCE["phi"], STATE_TOLERANCE["tilt_cross"]]))
     assert np.all(fine / coarse == pytest.approx(0.5, abs=0.1))
 
 

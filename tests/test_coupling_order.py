@@ -315,7 +315,8 @@ def test_the_slave_publishes_the_rates_of_its_inputs(slave_modules) -> None:
 
 def test_body_step_with_jerks_follows_the_constant_jerk_motion(reference_model) -> None:
     """One 5-ms step with jerk inputs against solve_ivp of the roll ODE driven by the
-    constant-jerk motion, written with the reference's reaction moment."""
+    constant-jerk motion, written with the reference's reaction moment (the hand in the
+    arm's plane, d4 = y_base = 0: no pitch)."""
     body = body_of(reference_model)
     params = BodyParameters()
     start = {"rotation": (-0.4, 1.1, 0.6, -2.5), "stretch": (0.38, 0.05, -0.02, 0.3),
@@ -324,7 +325,7 @@ def test_body_step_with_jerks_follows_the_constant_jerk_motion(reference_model) 
         (start["lateral"][0], 0.0, 0.0)
     m_trim = reference_model.reaction_moment(body, rest[0][0], 0, 0, rest[1][0], 0, 0,
                                              rest[2][0], 0)
-    model = BodyTiltModel(params, 1e-3, m_trim, 0.001, -0.002, 10.05)
+    model = BodyTiltModel(params, 1e-3, m_trim, 0.001, -0.002, 10.0, tilt_cross=0.05)
 
     def motion(joint: str, s: float) -> tuple[float, float, float]:
         q, v, a, j = start[joint]
@@ -336,18 +337,19 @@ def test_body_step_with_jerks_follows_the_constant_jerk_motion(reference_model) 
         inertia, rate, stiffness = reference_model.arm_share(body, r, rd, e, ed, w, wd)
         return [y[1], (moment - (body.c_body + rate) * y[1]
                        - (body.stiffness + stiffness) * y[0]) / (body.inertia + inertia),
-                (body.slope_deg + math.degrees(y[0]) - y[2]) / body.T_sensor]
+                (math.degrees(y[0]) - y[2]) / body.T_sensor]
 
     reaction_moment = reference_model.reaction_moment
     h = 5e-3
-    exact = solve_ivp(rhs, (0.0, h), [0.001, -0.002, 10.05], method="DOP853", rtol=1e-13,
+    exact = solve_ivp(rhs, (0.0, h), [0.001, -0.002, 0.05], method="DOP853", rtol=1e-13,
                       atol=1e-16).y[:, -1]
     jerks = tuple(start[j][3] for j in start)
     model.integrate(h, *(start[j][:3] for j in start), jerks)
-    # RK4 with 1-ms substeps: measured 1.0e-15 rad, 6.2e-15 rad/s, 1.7e-13 deg.
-    error = np.abs(np.array(model.state) - exact)
-    assert np.all(error <= [1.0e-14, 6.2e-14, 1.7e-12]), error
-    held = BodyTiltModel(params, 1e-3, m_trim, 0.001, -0.002, 10.05)
+    # RK4 with 1-ms substeps: measured 1.8e-16 rad, 4.5e-16 rad/s, 9.9e-14 deg.
+    error = np.abs(np.array([model.phi, model.phi_dot, model.tilt_cross]) - exact)
+    assert np.all(error <= [1.8e-15, 4.5e-15, 9.9e-13]), error
+    assert (model.psi, model.psi_dot, model.tilt) == (0.0, 0.0, 10.0)
+    held = BodyTiltModel(params, 1e-3, m_trim, 0.001, -0.002, 10.0, tilt_cross=0.05)
     held.integrate(h, *(start[j][:3] for j in start))
     assert abs(held.phi_dot - exact[1]) > 100 * abs(model.phi_dot - exact[1])
 
@@ -367,7 +369,7 @@ def recorded(ssp: Path, **settings) -> np.ndarray:
 
 
 #: Columns of the stored runs that the body's present physics no longer reproduces.
-BODY_COLUMNS = ("body.tilt", "body.phi")
+BODY_COLUMNS = ("body.tilt", "body.phi", "body.tilt_cross", "body.psi")
 #: The motor constants the stored runs were made with (the paper's pair in every joint,
 #: before the physical set became passive, errata E6).
 STORED_MOTORS = {f"{joint}.{name}": value for joint in ("rotation", "stretch", "lateral",
@@ -416,7 +418,9 @@ def test_reference_model_with_first_order_coupling_is_the_old_cosimulation(refer
 
 # -- the system: the goal at the SSD's step ------------------------------------------
 #: The first-order coupling's errors at 1 ms (docs/convergence.md), the goal's bounds.
-GOAL = {"body.tilt": 3.39e-4, "rotation.q": 2.17e-7, "stretch.q": 9.63e-9}
+# body.tilt_cross: the cross-line (roll) reading, which the goal and the orders below
+# were set on (it was body.tilt before the body pitched; d4 along the line).
+GOAL = {"body.tilt_cross": 3.39e-4, "rotation.q": 2.17e-7, "stretch.q": 9.63e-9}
 
 
 def errors_against_reference(ssp: Path, step: float) -> dict[str, float]:
@@ -454,7 +458,7 @@ def test_at_5_and_10_ms_the_errors_meet_the_goal_at_second_order(arm2_ssp: Path)
     orders = {name: math.log2(ten[name] / five[name]) for name in five}
     for name in ("rotation.q", "stretch.q"):
         assert 1.7 <= orders[name] <= 2.6, (name, orders[name])
-    assert 1.2 <= orders["body.tilt"] <= 2.6, orders["body.tilt"]
+    assert 1.2 <= orders["body.tilt_cross"] <= 2.6, orders["body.tilt_cross"]
     assert orders["rotation.i"] >= 2.7
 
 

@@ -92,7 +92,8 @@ def _static_tilt(params: dict, pose: tuple, pose0: tuple):
     trimmed in pose0, K = m_body g l_body + k_clamp the hanging body's stiffness and
     K_arm = g Σ m (h_base − r sin θ2) that of the masses' weight at their depth. A pose
     is (θ2, d3, d1), floats or arrays; d4 moves the hand along the roll axis and does
-    not enter."""
+    not enter. Returns the static roll in degrees, what the cross-line reading
+    body.tilt_cross settles at (d4 along the line, the shipped reading)."""
     g, z_base = params["body.g"], params["body.z_base"]
     masses = ((params["body.m_arm"], -params["body.l_arm"] / 2), (params["body.m_hand"], 0.0))
 
@@ -106,7 +107,7 @@ def _static_tilt(params: dict, pose: tuple, pose0: tuple):
     arm = g * sum(m * (params["body.h_base"] - (d3 + offset) * np.sin(theta2))
                   for m, offset in masses)
     phi_eq = (moment(*pose) - moment(*pose0)) / (stiffness + arm)
-    return params["body.slope_deg"] + np.degrees(phi_eq)
+    return np.degrees(phi_eq)
 
 
 def _table1_pose(params: dict, k: int) -> tuple[float, float, float]:
@@ -129,7 +130,7 @@ def test_tilt_reads_exactly_the_slope_at_the_start(runs, params, order):
     data = runs[order]
     assert data["time"][0] == 0.0
     assert data["body.tilt"][0] == params["body.slope_deg"] == 10.0
-    assert data["body.phi"][0] == 0.0
+    assert data["body.tilt_cross"][0] == data["body.phi"][0] == data["body.psi"][0] == 0.0
 
 
 @pytest.mark.parametrize("order", ORDERS)
@@ -143,7 +144,7 @@ def test_tilt_at_rest_is_slope_plus_static_shift(runs, params, order, t):
     data = runs[order]
     pose = tuple(_at(data, f"{j}.q", t) for j in ("rotation", "stretch", "lateral"))
     expected = _static_tilt(params, pose, _table1_pose(params, 0))
-    assert _at(data, "body.tilt", t) == pytest.approx(expected, abs=REST_TILT[order, t])
+    assert _at(data, "body.tilt_cross", t) == pytest.approx(expected, abs=REST_TILT[order, t])
 
 
 def test_static_shift_of_the_lateral_travel_is_significant(runs, params):
@@ -152,14 +153,15 @@ def test_static_shift_of_the_lateral_travel_is_significant(runs, params):
     Table 1: the body's 235.2 N·m/rad and 1.10 of the arm's weight with the arm vertical),
     while the rotation and stretch alone, which end with the arm vertical again, leave
     none."""
-    shift = _static_tilt(params, _table1_pose(params, 3), _table1_pose(params, 0)) - 10.0
+    shift = _static_tilt(params, _table1_pose(params, 3), _table1_pose(params, 0))
     arm = 9.8 * (4 * (0.3 - (0.4655 - 0.235)) + 1 * (0.3 - 0.4655))
     # measured 4.4e-16; 10x
     assert shift == pytest.approx(math.degrees(-5 * 9.8 * 0.178 / (235.2 + arm)), abs=4.4e-15)
     assert shift == pytest.approx(-2.115, abs=1e-3)  # measured 4e-4: the quoted rounding
     after_rotation = _static_tilt(params, _table1_pose(params, 1), _table1_pose(params, 0))
-    assert after_rotation == 10.0  # measured: exact
-    assert _at(runs["quintic"], "body.tilt", 20.0) - 10.0 < -2.0
+    # measured 9.4e-17 deg (round-off of cos(±π/2)); 10x
+    assert after_rotation == pytest.approx(0.0, abs=9.4e-16)
+    assert _at(runs["quintic"], "body.tilt_cross", 20.0) < -2.0
 
 
 @pytest.mark.parametrize("order", ORDERS)
@@ -174,11 +176,11 @@ def test_tilt_follows_the_static_lever_of_the_arm_during_the_rotation(runs, para
                         _table1_pose(params, 0))
     assert float(np.min(static)) == pytest.approx(float(np.min(plan)),
                                                   abs=STATIC_OF_DRIVES[order])
-    assert float(np.min(plan)) == pytest.approx(7.64, abs=0.005)  # readme; measured 1.2e-3
+    assert float(np.min(plan)) == pytest.approx(-2.36, abs=0.005)  # readme; measured 1.2e-3
     # The dynamic part: measured 0.137 deg (quintic), 0.082 deg (cubic); the claim is
     # "within 0.15 deg" (1.1x, 1.8x): the body that can hang (0.64 Hz) lags its
     # quasi-static roll more than the former 1-Hz one did (0.013, 0.008 deg).
-    assert float(np.min(data["body.tilt"][first])) == pytest.approx(float(np.min(static)),
+    assert float(np.min(data["body.tilt_cross"][first])) == pytest.approx(float(np.min(static)),
                                                                    abs=0.15)
 
 
@@ -211,8 +213,8 @@ def test_the_quintic_tilt_range_against_the_cubic(runs, window, holds):
     not roll the body) and rest hold; rotation + stretch do not (quintic 2.571° against
     cubic 2.550°, measured: the body that can hang, 0.64 Hz, follows the quasi-static
     lever of both plans, and the quintic's faster middle swings it a little further)."""
-    quintic = _range(runs["quintic"], "body.tilt", *window)
-    cubic = _range(runs["cubic"], "body.tilt", *window)
+    quintic = _range(runs["quintic"], "body.tilt_cross", *window)
+    cubic = _range(runs["cubic"], "body.tilt_cross", *window)
     assert (quintic < cubic) == holds, (quintic, cubic)
 
 
@@ -224,9 +226,10 @@ def test_tilt_ranges_match_the_body_readme(runs, window, quintic, quintic_tol, c
     """The BodyTilt readme's ranges (FMU alone driven by the exact plan, 0.01-s grid)
     hold for the co-simulation with the drives in the loop (10x the measured error,
     which includes the rounding of the quoted 4 decimals)."""
-    assert _range(runs["quintic"], "body.tilt", *window) == pytest.approx(quintic,
-                                                                         abs=quintic_tol)
-    assert _range(runs["cubic"], "body.tilt", *window) == pytest.approx(cubic, abs=cubic_tol)
+    assert _range(runs["quintic"], "body.tilt_cross", *window) == pytest.approx(
+        quintic, abs=quintic_tol)
+    assert _range(runs["cubic"], "body.tilt_cross", *window) == pytest.approx(cubic,
+                                                                           abs=cubic_tol)
 
 
 # -- gravity torque of the rotation (section 4.1) -------------------------------------------

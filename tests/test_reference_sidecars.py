@@ -280,7 +280,7 @@ def test_default_arm2_run_passes_orchestrate_compare(arm2_ssp: Path, arm2_model,
     done = subprocess.run([str(orchestrate), "compare", str(result), str(ARM2_REF)],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
-    assert done.stdout.strip().splitlines()[-1].startswith("PASS: 39 column(s)")
+    assert done.stdout.strip().splitlines()[-1].startswith("PASS: 41 column(s)")
     # every value the reference records is in the run record, by the same name, equal
     (parameters,) = [line for line in done.stdout.splitlines()
                      if line.startswith("parameters:")]

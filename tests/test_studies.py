@@ -67,6 +67,21 @@ def _assessed(rows: list[dict]) -> pd.DataFrame:
     return motion_time.assess(table, slope=10.0, u_max=24.0, tilt_limit=3.0)
 
 
+def test_the_cross_line_reading_counts_in_the_tilt_band() -> None:
+    """Both axes of the inclinometer: a roll of 3.2 deg across the line fails the band
+    although the along-line reading stays at the slope; one of 2 deg decides the margin
+    when it is the larger deviation."""
+    rows = [{**_row(0, "quintic", 2.0, tilt=(9.9, 10.1)), "tilt_cross_min": -3.2,
+             "tilt_cross_max": 0.5},
+            {**_row(0, "quintic", 2.5, tilt=(9.9, 10.1)), "tilt_cross_min": -0.3,
+             "tilt_cross_max": 2.0}]
+    frame = _assessed(rows)
+    assert list(frame["tilt_deviation"]) == pytest.approx([3.2, 2.0], rel=1e-12)
+    assert list(frame["feasible"]) == [False, True]
+    assert frame.iloc[0]["binding"] == "tilt"
+    assert "tilt_cross_max=max(body.tilt_cross)" in motion_time.metrics()
+
+
 def test_margins_and_feasibility_by_hand() -> None:
     frame = _assessed([
         _row(0, "quintic", 2.0, peak=18.0, rot_err=5e-4, tilt=(7.5, 10.2)),  # all inside
@@ -228,9 +243,14 @@ def test_sequential_plan_moves_one_joint_per_segment() -> None:
     parameters, stop = robustness.plan_parameters()
     assert stop == 20.0 and parameters["planner.via_times"] == "0.0 5.0 10.0 15.0 20.0"
     assert parameters["planner.stretch.via"] == "0.3155 0.3155 0.4655 0.4655 0.4655"
-    assert [(a["action"], a["window"]) for a in robustness.actions()] == [
-        ("rotation", (0.0, 5.0)), ("stretch", (5.0, 10.0)), ("lateral", (10.0, 15.0)),
-        ("vertical", (15.0, 20.0))]
+    windows = [(0.0, 5.0), (5.0, 10.0), (10.0, 15.0), (15.0, 20.0)]
+    joints = ["rotation", "stretch", "lateral", "vertical"]
+    assert [(a["action"], a["column"], a["window"]) for a in robustness.actions()] == [
+        *[(j, "body.tilt", w) for j, w in zip(joints, windows)],
+        *[(f"{j}_cross", "body.tilt_cross", w) for j, w in zip(joints, windows)]]
+    assert robustness.actions()[4]["label"] == "rotation, across the line"
+    assert robustness.metrics(robustness.actions())[4] == \
+        "tilt_range_rotation_cross=range(body.tilt_cross, window=0:5)"
 
 
 def test_paired_analysis_by_hand() -> None:
@@ -258,7 +278,8 @@ def test_paired_analysis_by_hand() -> None:
     # against the 0.01-deg resolution: the quintic smaller by more in 3, the cubic in 1
     assert (result["quintic_better"], result["cubic_better"]) == (3, 1)
     (line,) = robustness.conclusion([result])
-    assert line == ("* rotation (0–5 s): the quintic's range is the smaller in 3 of 4 "
+    assert line == ("* rotation, along the line (0–5 s): the quintic's range is the "
+                    "smaller in 3 of 4 "
                     "samples (75 %, 95 % interval 30–95 %), beyond the 0.01° resolution the "
                     "quintic is the smaller in 3 (75 %) and the cubic in 1 (25 %); median "
                     "difference cubic − quintic 0.3°.")

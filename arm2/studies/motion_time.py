@@ -15,7 +15,9 @@ duration is *feasible* when it respects the physical limits:
 * no winding passes its ``T_max``;
 * every joint stays within its following-error window (the drive's own monitor:
   1e-3 rad, 1e-4 m);
-* the inclinometer stays within ``slope ± TILT_LIMIT`` (3°) for the whole run;
+* both readings of the dual-axis inclinometer stay within ``TILT_LIMIT`` (3°) of rest for
+  the whole run: the along-line one within ``slope ± TILT_LIMIT``, the cross-line one
+  (the roll) within ``± TILT_LIMIT``;
 
 and, for the jerk-limited plan, T is at least what its own limits allow (else the
 planner refuses the plan: "plan limits").
@@ -113,7 +115,9 @@ def metrics() -> list[str]:
                   f"copper_{joint}=final({joint}.E_copper)",
                   f"jerk_{joint}=max(abs({joint}.qddd))",
                   f"track_err_{joint}=max(abs(planner.{joint}.q - {joint}.q))"]
-    return found + ["tilt_max=max(body.tilt)", "tilt_min=min(body.tilt)"]
+    return found + ["tilt_max=max(body.tilt)", "tilt_min=min(body.tilt)",
+                    "tilt_cross_max=max(body.tilt_cross)",
+                    "tilt_cross_min=min(body.tilt_cross)"]
 
 
 Key = tuple[int, str, str]
@@ -164,7 +168,8 @@ def assess(table: Any, *, slope: float, u_max: float, tilt_limit: float = TILT_L
     clipped longer than the allowance), current 0 when the current limit was reached
     (else 1), thermal 1 − (T − T_a)/(T_max − T_a), following 1 − the largest tracking
     error over its window (< 0 when the drive's monitor saw it beyond), tilt
-    1 − |tilt − slope|/limit; ``feasible``; ``binding`` (the first criterion that
+    1 − the larger of |tilt − slope| (along the line) and |tilt_cross| (across it, where
+    the table has it) over the limit; ``feasible``; ``binding`` (the first criterion that
     fails, ``plan limits`` when the planner refused the duration, or the smallest margin
     of a feasible case); and ``copper`` [J] (all drives) at the case.
     """
@@ -179,7 +184,12 @@ def assess(table: Any, *, slope: float, u_max: float, tilt_limit: float = TILT_L
                               for j in JOINTS]).max(axis=1)
     frame["voltage_margin"] = u_max - peaks
     frame["tracking_ratio"] = ratios
+    # Both axes of the dual-axis inclinometer: the along-line reading about the slope,
+    # the cross-line reading (the roll) about 0.
     frame["tilt_deviation"] = np.maximum(frame["tilt_max"] - slope, slope - frame["tilt_min"])
+    if "tilt_cross_max" in frame:
+        cross = np.maximum(frame["tilt_cross_max"], -frame["tilt_cross_min"])
+        frame["tilt_deviation"] = np.maximum(frame["tilt_deviation"], cross)
     frame["copper"] = frame[[f"copper_{j}" for j in JOINTS]].sum(axis=1, min_count=len(JOINTS))
     frame["margin_voltage"] = np.where(clipped > CLIP_ALLOWANCE, -1.0, 1.0 - peaks / u_max)
     frame["margin_current"] = np.where(limited > 0.0, -1.0, 1.0)
@@ -388,7 +398,7 @@ def write_report(assessed: Any, segment_list: Sequence[dict[str, Any]], out: Pat
              "shortest T; peak jerk: the moving joints' as their drives make it.", "",
              "| segment | drive | plan | shortest feasible T [s] | infeasible at [s] | "
              "limited by (below) | copper loss at T [J] | peak jerk at T | voltage margin "
-             "at T [V] | max \\|tilt − slope\\| at T [°] |",
+             "at T [V] | inclinometer's largest deviation at T [°] |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
         jerk = ", ".join(f"{j} {_fmt(v)} {JOINT_UNIT[j]}/s³"

@@ -126,12 +126,26 @@ def nominal_body() -> dict[str, float]:
             "vertical.friction_mu": 0.0}
 
 
+#: The dual-axis inclinometer's readings: name -> (result column, label). The
+#: along-line one is the paper's (about 10° on its 10° slope); the cross-line one reads
+#: the roll the arm's motion across the line causes.
+READINGS: dict[str, tuple[str, str]] = {
+    "along": ("body.tilt", "along the line"),
+    "cross": ("body.tilt_cross", "across the line"),
+}
+
+
 def actions(plan: Plan | None = None) -> list[dict[str, Any]]:
-    """The sequential plan's actions: joint and window [s]; and the plan's overrides."""
+    """The sequential plan's actions, once per reading of the inclinometer (along the
+    line first): name (the joint, ``<joint>_cross`` for the cross-line reading), joint,
+    reading, result column, label and window [s]."""
     plan = table1() if plan is None else plan
     _, times = sequential_overrides(list(plan.times), {j: list(v) for j, v in plan.via.items()})
-    return [{"action": joint, "window": (times[k], times[k + 1])}
-            for k, joint in enumerate(JOINTS)]
+    return [{"action": joint if reading == "along" else f"{joint}_{reading}",
+             "joint": joint, "reading": reading, "column": READINGS[reading][0],
+             "label": f"{joint}, {READINGS[reading][1]}",
+             "window": (times[k], times[k + 1])}
+            for reading in READINGS for k, joint in enumerate(JOINTS)]
 
 
 def plan_parameters(plan: Plan | None = None) -> tuple[dict[str, str], float]:
@@ -144,8 +158,8 @@ def plan_parameters(plan: Plan | None = None) -> tuple[dict[str, str], float]:
 
 def metrics(action_list: Sequence[dict[str, Any]]) -> list[str]:
     """The tilt range of each action's window and the largest saturation time."""
-    found = [f"tilt_range_{a['action']}=range(body.tilt, window={a['window'][0]:g}:"
-             f"{a['window'][1]:g})" for a in action_list]
+    found = [f"tilt_range_{a['action']}=range({a.get('column', 'body.tilt')}, "
+             f"window={a['window'][0]:g}:{a['window'][1]:g})" for a in action_list]
     return found + [f"saturation_{j}=final({j}.saturation_time)" for j in JOINTS]
 
 
@@ -191,7 +205,8 @@ def analyse(pairs: Any, action_list: Sequence[dict[str, Any]]) -> list[dict[str,
         smaller = int(np.sum(quintic < cubic))
         low, high = wilson_interval(smaller, len(cubic))
         difference = cubic - quintic
-        rows.append({"action": name, "window": action["window"], "bodies": len(cubic),
+        rows.append({"action": name, "label": action.get("label", name),
+                     "window": action["window"], "bodies": len(cubic),
                      "quintic_smaller": smaller,
                      "quintic_better": int(np.sum(difference > RESOLUTION)),
                      "cubic_better": int(np.sum(difference < -RESOLUTION)),
@@ -255,7 +270,8 @@ def conclusion(rows: Sequence[dict[str, Any]]) -> list[str]:
             verdict = (f"beyond the {RESOLUTION:g}° resolution the quintic is the smaller in "
                        f"{better} ({100 * better / n:.0f} %) and the cubic in {worse} "
                        f"({100 * worse / n:.0f} %)")
-        lines.append(f"* {row['action']} ({row['window'][0]:g}–{row['window'][1]:g} s): "
+        lines.append(f"* {row.get('label', row['action'])} "
+                     f"({row['window'][0]:g}–{row['window'][1]:g} s): "
                      f"{share}, {verdict}; median difference cubic − quintic "
                      f"{row['median_difference']:.3g}°.")
     return lines
@@ -286,10 +302,11 @@ def write_report(table: Any, action_list: Sequence[dict[str, Any]], out: Path, *
     for row in rows:
         for plan in ("cubic", "quintic"):
             cells = " | ".join(f"{v:.4g}" for v in row[plan])
-            lines.append(f"| {row['action']} ({row['window'][0]:g}–{row['window'][1]:g} s) "
+            lines.append(f"| {row['label']} ({row['window'][0]:g}–{row['window'][1]:g} s) "
                          f"| {plan} | {cells} |")
-    lines += ["", "Tilt range [°] of each action (max − min of the inclinometer in its "
-              "window).", "",
+    lines += ["", "Tilt range [°] of each action (max − min of each reading of the "
+              "dual-axis inclinometer in the action's window: along the line, the paper's "
+              "axis, and across it, the roll).", "",
               "| action | P(quintic range < cubic range) | 95 % interval (Wilson) | quintic "
               f"smaller by > {RESOLUTION:g}° | cubic smaller by > {RESOLUTION:g}° | median "
               "cubic − quintic [°] | shipped system: cubic / quintic [°] |",
@@ -299,7 +316,7 @@ def write_report(table: Any, action_list: Sequence[dict[str, Any]], out: Path, *
         reference = (f"{float(shipped.iloc[0][row['action'] + '_cubic']):.4g} / "
                      f"{float(shipped.iloc[0][row['action'] + '_quintic']):.4g}"
                      if len(shipped) else "–")
-        lines.append(f"| {row['action']} | {row['quintic_smaller']}/{row['bodies']} = "
+        lines.append(f"| {row['label']} | {row['quintic_smaller']}/{row['bodies']} = "
                      f"{row['probability']:.3f} | {row['interval'][0]:.3f}–"
                      f"{row['interval'][1]:.3f} | {row['quintic_better']} | "
                      f"{row['cubic_better']} | {row['median_difference']:.3g} | "
@@ -350,10 +367,20 @@ def draw_ranges(pairs: Any, action_list: Sequence[dict[str, Any]]) -> Any:
     from matplotlib.colors import to_rgba
     from matplotlib.patches import Patch
 
-    fig, axes = plt.subplots(1, len(action_list), figsize=(3.2 * len(action_list), 4.0),
-                             squeeze=False)
+    readings = list(dict.fromkeys(a.get("reading", "along") for a in action_list))
+    per_row = max(sum(a.get("reading", "along") == r for a in action_list) for r in readings)
+    fig, axes = plt.subplots(len(readings), per_row,
+                             figsize=(3.2 * per_row, 3.6 * len(readings)), squeeze=False)
     plans = list(PLAN_STYLES)
-    for axis, action in zip(axes[0], action_list):
+    slots = []
+    for row, reading in enumerate(readings):
+        mine = [a for a in action_list if a.get("reading", "along") == reading]
+        slots += list(zip(axes[row], mine))
+        for axis in axes[row][len(mine):]:
+            axis.set_visible(False)
+        axes[row][0].set_ylabel(f"tilt range [deg], {READINGS.get(reading, ('', reading))[1]}"
+                                "\n(whiskers 5–95 %)")
+    for axis, action in slots:
         name = action["action"]
         boxes = axis.boxplot([pairs[f"{name}_{plan}"] for plan in plans], whis=(5, 95),
                              patch_artist=True)
@@ -370,9 +397,9 @@ def draw_ranges(pairs: Any, action_list: Sequence[dict[str, Any]]) -> Any:
             boxes["medians"][index].set(color="black", linewidth=1.5)
             boxes["fliers"][index].set(markeredgecolor=style["color"], markersize=4)
         axis.set_xticks(range(1, len(plans) + 1), plans)
-        axis.set_title(f"{name} ({action['window'][0]:g}–{action['window'][1]:g} s)")
+        axis.set_title(f"{action.get('label', name)} "
+                       f"({action['window'][0]:g}–{action['window'][1]:g} s)", fontsize=9)
         axis.grid(axis="y", alpha=0.3)
-    axes[0][0].set_ylabel("tilt range [deg] (whiskers 5–95 %)")
     handles = [Patch(facecolor=to_rgba(s["color"], 0.35),
                      edgecolor=s["color"], linestyle=s["linestyle"], hatch=s["hatch"],
                      label=plan) for plan, s in PLAN_STYLES.items()]

@@ -10,10 +10,12 @@ from typing import Any
 
 from arm2_fmi import Arm2Slave, ParameterError
 from body_tilt_model import (
+    ALONG_LINE_JOINTS,
     MIN_INTERNAL_STEP,
     ArmInputs,
     BodyParameters,
     BodyTiltModel,
+    Inclinometer,
     JointSample,
     end_effector,
     gravity_load_derivatives,
@@ -29,11 +31,13 @@ JOINT_UNITS = {
     "lateral": ("m", "m/s", "m/s2"),
     "vertical": ("m", "m/s", "m/s2"),
 }
-# Attributes of BodyTiltModel behind the outputs phi, phi_dot, tilt.
-STATE_NAMES = ("phi", "phi_dot", "tilt")
+# Attributes of BodyTiltModel behind the state outputs phi, phi_dot, psi, psi_dot (the
+# inclinometer readings tilt, tilt_cross go through the Inclinometer).
+STATE_NAMES = ("phi", "phi_dot", "psi", "psi_dot")
 # Attribute names of each joint's (q, qd, qdd) inputs, in JOINTS order.
 MOTION_NAMES = tuple((f"{j}_q", f"{j}_qd", f"{j}_qdd") for j in JOINTS)
-# Joints whose jerk input enters the roll (the vertical joint moves along the roll axis).
+# Joints with a jerk input (the vertical joint, which moves only the hand, is extrapolated
+# with constant acceleration).
 JERK_JOINTS = ("rotation", "stretch", "lateral")
 JERK_UNITS = {"rotation": "rad/s3", "stretch": "m/s3", "lateral": "m/s3"}
 JOINT_SYMBOLS = {"rotation": "theta2", "stretch": "d3", "lateral": "d1", "vertical": "d4"}
@@ -62,20 +66,45 @@ PARAMETERS: dict[str, tuple[str | None, float | None, float | None, str]] = {
     "K_body": ("N.m/rad", 0.0, None, "Override of the body's roll stiffness; 0: "
                                      "m_body*g*l_body + k_clamp"),
     "c_body": ("N.m.s/rad", 0.0, None, "Body roll damping"),
-    "T_sensor": ("s", 0.0, None, "Inclinometer time constant (first-order lag)"),
+    "T_sensor": ("s", 0.0, None, "Inclinometer time constant, both axes (first-order lag)"),
+    "y_base": ("m", None, None, "Offset of the arm base from the suspension point along Y "
+                                "(the hand joint's direction); the hand is at y_base + d4"),
+    "r_gyration_pitch": ("m", 0.0, None, "Pitch radius of gyration of the body about its "
+                                         "centre of mass"),
+    "k_pitch_wheels": ("N.m/rad", 0.0, None, "Pitch stiffness of the wheel base on the line "
+                                             "beyond gravity (about line tension x wheel "
+                                             "spacing; 0: pivoting on one wheel)"),
+    "I_pitch": ("kg.m2", 0.0, None, "Override of the body's pitch inertia about the "
+                                    "suspension; 0: m_body*(l_body^2 + r_gyration_pitch^2)"),
+    "K_pitch": ("N.m/rad", 0.0, None, "Override of the body's pitch stiffness; 0: "
+                                      "m_body*g*l_body + k_pitch_wheels"),
+    "c_pitch": ("N.m.s/rad", 0.0, None, "Body pitch damping"),
+    "sensor_resolution": ("deg", 0.0, None, "Quantization step of both inclinometer "
+                                            "readings (0: exact)"),
+    "sensor_noise": ("deg", 0.0, None, "Standard deviation of the inclinometer's white noise, "
+                                       "one sample per axis per communication step (0: none)"),
     "max_internal_step": ("s", 0.0, None, "Largest internal RK4 substep"),
+}
+# Integer parameters: name -> (min, max, description).
+INTEGER_PARAMETERS: dict[str, tuple[int | None, int | None, str]] = {
+    "along_line_joint": (1, 4, "Joint whose travel is along the line: 4 = the hand joint d4 "
+                               "(Y along the line, the arm's plane across it), 1 = the "
+                               "lateral joint d1 (Z and the arm's plane along the line)"),
+    "sensor_seed": (None, None, "Seed of the inclinometer's noise (reproducible)"),
 }
 POSITIVE = ("m_arm", "m_hand", "l_arm", "T_sensor", "max_internal_step")
 NON_NEGATIVE = ("m_body", "l_body", "r_gyration", "k_clamp", "I_body", "K_body", "c_body",
-                "g")
+                "g", "r_gyration_pitch", "k_pitch_wheels", "I_pitch", "K_pitch", "c_pitch",
+                "sensor_resolution", "sensor_noise")
 
 
 class BodyTilt(Arm2Slave):
-    """Arm-2 kinematics, gravity loads on the drives, body roll and inclinometer."""
+    """Arm-2 kinematics, gravity loads on the drives, body roll and pitch, dual-axis
+    inclinometer."""
 
     description = ("Body of the arm2 live-line robot on the line: arm-2 kinematics, "
-                   "gravity loads of the rotation and stretch drives, 1-DOF body roll "
-                   "and inclinometer")
+                   "gravity loads of the rotation and stretch drives, body roll and pitch "
+                   "(2 DOF) and dual-axis inclinometer")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=15.0, step_size=1e-3)
 
     def __init__(self, **kwargs: Any) -> None:
@@ -84,7 +113,10 @@ class BodyTilt(Arm2Slave):
         for name in PARAMETERS:
             if name != "max_internal_step":
                 setattr(self, name, getattr(defaults, name))
+        for name in INTEGER_PARAMETERS:
+            setattr(self, name, getattr(defaults, name))
         self.max_internal_step = 1e-3
+        self.sensor: Inclinometer | None = None
         for joint in JOINTS:
             setattr(self, f"{joint}_q", INITIAL_POSE[joint])
             setattr(self, f"{joint}_qd", 0.0)
@@ -105,6 +137,10 @@ class BodyTilt(Arm2Slave):
 
         for name, (unit, low, high, text) in PARAMETERS.items():
             self.declare(name, "parameter", unit=unit, min=low, max=high, description=text)
+        for name, (low, high, text) in INTEGER_PARAMETERS.items():
+            self.declare(name, "parameter", kind="Integer", min=low, max=high,
+                         description=text,
+                         allowed=ALONG_LINE_JOINTS if name == "along_line_joint" else None)
 
         for joint in JOINTS:
             units = JOINT_UNITS[joint]
@@ -129,13 +165,26 @@ class BodyTilt(Arm2Slave):
         state = ()
         pose = ("rotation.q", "stretch.q")
         self.declare("tilt", out, unit="deg", depends_on=state,
-                     getter=lambda: self._state(2),
-                     description="Inclinometer reading: slope + body roll, lagged")
+                     getter=lambda: self._reading(0),
+                     description="Inclinometer, along-line axis: slope + body pitch psi, "
+                                 "lagged, quantized, with noise")
+        self.declare("tilt_cross", out, unit="deg", depends_on=state,
+                     getter=lambda: self._reading(1),
+                     description="Inclinometer, cross-line axis: body roll phi, lagged, "
+                                 "quantized, with noise")
         self.declare("phi", out, unit="rad", depends_on=state,
                      getter=lambda: self._state(0),
-                     description="Body roll deviation about the line (Y axis)")
+                     description="Body roll about the line (positive: the body's +Z side "
+                                 "rises, +Y if along_line_joint = 1)")
         self.declare("phi_dot", out, unit="rad/s", depends_on=state,
                      getter=lambda: self._state(1), description="Body roll rate")
+        self.declare("psi", out, unit="rad", depends_on=state,
+                     getter=lambda: self._state(2),
+                     description="Body pitch about the horizontal axis across the line "
+                                 "(positive: the body's +Y end rises, +Z if "
+                                 "along_line_joint = 1)")
+        self.declare("psi_dot", out, unit="rad/s", depends_on=state,
+                     getter=lambda: self._state(3), description="Body pitch rate")
         self.declare("end.x", out, unit="m", depends_on=pose,
                      getter=lambda: self._pose(0),
                      description="End effector X (vertical) = d3 sin(theta2)")
@@ -191,7 +240,9 @@ class BodyTilt(Arm2Slave):
         if self.model is not None:
             return self.model.params
         return BodyParameters(**{name: getattr(self, name) for name in PARAMETERS
-                                 if name != "max_internal_step"})
+                                 if name != "max_internal_step"},
+                              **{name: int(getattr(self, name))
+                                 for name in INTEGER_PARAMETERS})
 
     def _inputs(self) -> ArmInputs:
         return ArmInputs(*(JointSample(getattr(self, f"{j}_q"), getattr(self, f"{j}_qd"),
@@ -199,8 +250,14 @@ class BodyTilt(Arm2Slave):
 
     def _state(self, index: int) -> float:
         if self.model is None:
-            return (0.0, 0.0, float(self.slope_deg))[index]
+            return 0.0
         return getattr(self.model, STATE_NAMES[index])
+
+    def _reading(self, index: int) -> float:
+        """Inclinometer reading ``index`` (0: along the line, 1: across it) [deg]."""
+        if self.model is None or self.sensor is None:
+            return (float(self.slope_deg), 0.0)[index]
+        return self.sensor.read(self.model.tilt, self.model.tilt_cross)[index]
 
     def _set_pose(self, attr: str, value: float) -> None:
         setattr(self, attr, value)
@@ -276,6 +333,10 @@ class BodyTilt(Arm2Slave):
         if abs(float(self.slope_deg)) >= 90.0:
             raise ParameterError(f"slope_deg = {self.slope_deg!r} must satisfy "
                                  "|slope_deg| < 90")
+        for name in INTEGER_PARAMETERS:
+            value = getattr(self, name)
+            if int(value) != value:
+                raise ParameterError(f"{name} = {value!r} must be an integer")
         params = self._params()
         why = params.impossibility()
         if why is not None:
@@ -283,15 +344,19 @@ class BodyTilt(Arm2Slave):
         step = params.max_stable_step()
         if step < MIN_INTERNAL_STEP:
             raise ParameterError(
-                f"I_body/K_body/c_body/T_sensor: the body's roll (inertia "
-                f"{params.inertia:.6g} kg.m2, stiffness {params.stiffness:.6g} N.m/rad, "
-                f"damping {params.c_body:.6g} N.m.s/rad) or its sensor lag "
+                f"I_body/K_body/c_body/I_pitch/K_pitch/c_pitch/T_sensor: the body's roll "
+                f"(inertia {params.inertia:.6g} kg.m2, stiffness {params.stiffness:.6g} "
+                f"N.m/rad, damping {params.c_body:.6g} N.m.s/rad), its pitch (inertia "
+                f"{params.pitch_inertia:.6g} kg.m2, stiffness {params.pitch_stiffness:.6g} "
+                f"N.m/rad, damping {params.c_pitch:.6g} N.m.s/rad) or its sensor lag "
                 f"({params.T_sensor:.6g} s) needs internal steps of {step:.3g} s, shorter "
                 f"than the {MIN_INTERNAL_STEP:g} s that bound an FMU step's work")
 
     def initialize(self) -> None:
         params = BodyParameters(**{name: float(getattr(self, name)) for name in PARAMETERS
-                                   if name != "max_internal_step"})
+                                   if name != "max_internal_step"},
+                                **{name: int(getattr(self, name))
+                                   for name in INTEGER_PARAMETERS})
         for joint in JOINTS:
             for suffix in ("q", "qd", "qdd"):
                 value = getattr(self, f"{joint}_{suffix}")
@@ -300,6 +365,9 @@ class BodyTilt(Arm2Slave):
                                          "initialization (the inputs set the trim)")
         arm = self._inputs()
         self.model = BodyTiltModel.trimmed(params, arm, float(self.max_internal_step))
+        # The inclinometer's first sample (its noise) is that of the initial state.
+        self.sensor = Inclinometer(params)
+        self.sensor.sample()
         self._pose_outputs = None
         self._rate_outputs = None
         self._prediction = None
@@ -317,12 +385,15 @@ class BodyTilt(Arm2Slave):
                      f"{self._inputs()}, jerks (rotation, stretch, lateral) {jerks}")
             return False
         before = self.model.state
-        self.model.integrate(step_size, rotation, stretch, lateral, jerks)
+        self.model.integrate(step_size, rotation, stretch, lateral, jerks,
+                             (self.vertical_q, self.vertical_qd, self.vertical_qdd))
         if not all(math.isfinite(v) for v in self.model.state):
             # Keep the last finite state so that no output ever reads NaN.
-            self.model.phi, self.model.phi_dot, self.model.tilt = before
+            self.model.state = before
             self.log(f"body state diverged in the step from t = {current_time!r} s")
             return False
+        if self.sensor is not None:
+            self.sensor.sample()
         if jerks[0] or jerks[1] or jerks[2]:
             self._predict(step_size, jerks)
         return True

@@ -1,33 +1,46 @@
 """Robot body of the arm2 live-line robot hanging on the line: equations only, no FMI.
 
-Axes are those of the paper's Fig. 4: X vertical (up), Y longitudinal (along the
-line), Z lateral. Joints: θ2 = rotation [rad], d3 = stretch [m], d1 = lateral [m],
-d4 = vertical (the hand's travel along Y) [m].
+Axes are those of the paper's Fig. 4, fixed to the body: X vertical (up), Y
+longitudinal, Z lateral. Joints: θ2 = rotation [rad], d3 = stretch [m], d1 = lateral
+[m], d4 = vertical (the hand's travel along Y) [m]. The arm turns and stretches in the
+X–Z plane, which d1 shifts along Z; d4 moves the hand along Y, across that plane.
 
 * Kinematics:  X = d3 sin θ2,  Y = d4,  Z = d1 + d3 cos θ2.
 * Gravity loads on the drives (positive = opposes positive motion):
   rotation  g cos θ2 (m_arm r_a + m_hand d3) [N·m], r_a = d3 − l_arm/2;
   stretch   (m_arm + m_hand) g sin θ2 [N]; at the motor shafts multiplied by
   k_rotation [-] and k_stretch [m/rad].
-* Body roll φ about the line (the Y axis) through the suspension point (1 DOF, small
-  angle): the body hangs on the line and swings about it like a pendulum. The arm
-  moves in the X–Z plane, perpendicular to the line; two point masses (arm centre of
-  mass, hand) drive the roll::
+* Body on the line, 2 DOF, small angles: roll φ about the line and pitch ψ about the
+  horizontal axis across the line, both through the suspension point. Which body axis
+  lies along the line is the parameter ``along_line_joint``: 4 (the default) puts Y,
+  the hand joint d4, along the line, so the arm's X–Z plane is across it; 1 puts Z, the
+  lateral joint d1 and the arm's plane, along the line. Two point masses (arm centre of
+  mass, hand) at p = (x, y, z) = (x_b + r sin θ2, y_b + δ d4, z_b + d1 + r cos θ2)
+  (x_b = −h_base, y_b = y_base, z_b = z_base; r = r_a, δ = 0 for the arm, r = d3,
+  δ = 1 for the hand) act on the body with the moments::
 
-      (I + J) φ'' + (c_body + J') φ' + (K + K_arm) φ = ΣM − M_trim
-      M = m [ x_p z_p'' − z_p (x_p'' + g) ]      (one point mass)
+      M_Y = Σ m [ x z'' − z (x'' + g) ]    (about Y: driven by the arm's plane)
+      M_Z = Σ m [ x y'' − y (x'' + g) ]    (about Z: driven by d4, and x'' at y ≠ 0)
 
-  with the body's roll inertia about the line I = m_body (l_body² + r_gyration²)
-  (parallel axis) and stiffness K = m_body g l_body + k_clamp (pendulum plus clamps),
-  or the overrides I_body, K_body (a body with I < m_body l_body² or K < m_body g
-  l_body cannot exist and is refused), and the arm's share J, J', K_arm
-  (:func:`arm_function`: the point masses turn with the body, adding their inertia
-  about the line, its rate and their weight's restoring moment); the arm base at
-  (x_b, z_b) = (−h_base, z_base) from the suspension point and the point masses at
-  (x_b + r sin θ2, z_b + d1 + r cos θ2): r = r_a (arm), r = d3 (hand). The vertical
-  joint d4 moves the hand along the roll axis and does not enter. M_trim is ΣM in the
-  initial pose at rest.
-* Inclinometer, first-order lag: T_sensor tilt' = slope_deg + φ·180/π − tilt.
+  and each axis is a damped pendulum with the masses turning with it::
+
+      (I + J) φ'' + (c + J') φ' + (K + K_arm) φ = M_roll − M_roll,trim
+      (I_p + J_p) ψ'' + (c_p + J_p') ψ' + (K_p + K_arm) ψ = M_pitch − M_pitch,trim
+
+  with (M_roll, J) = (M_Y, Σ m (x² + z²)) and (M_pitch, J_p) = (M_Z, Σ m (x² + y²)) when
+  d4 is along the line, swapped when d1 is; J' and J_p' their rates and
+  K_arm = −Σ m g x for both. Roll: I = m_body (l_body² + r_gyration²), K = m_body g l_body
+  + k_clamp (overrides I_body, K_body); pitch: I_p = m_body (l_body² +
+  r_gyration_pitch²), K_p = m_body g l_body + k_pitch_wheels (overrides I_pitch,
+  K_pitch). A body with I < m_body l_body² or K < m_body g l_body (either axis) cannot
+  exist and is refused. The trims are the moments in the initial pose at rest.
+* Dual-axis inclinometer, first-order lag per axis::
+
+      T_sensor tilt'       = slope_deg + ψ·180/π − tilt         (along the line)
+      T_sensor tilt_cross' = φ·180/π − tilt_cross               (across the line)
+
+  read through a quantizer of step ``sensor_resolution`` and with seeded white noise
+  of standard deviation ``sensor_noise`` (:class:`Inclinometer`).
 
 * Normal forces of the joints' bearing and guides (:func:`normal_forces`), for the
   drives' Coulomb friction.
@@ -37,7 +50,8 @@ d4 = vertical (the hand's travel along Y) [m].
 
 Inside a communication step the joint inputs are extrapolated from their values at
 the communication point with constant jerk (constant acceleration when the jerks are
-0); the states [φ, φ', tilt] are integrated with classical RK4 on equal substeps.
+0; the vertical joint always with constant acceleration); the states
+[φ, φ', ψ, ψ', tilt, tilt_cross] are integrated with classical RK4 on equal substeps.
 
 Only the standard library is used: the FMU must load without numpy/scipy.
 """
@@ -45,11 +59,14 @@ Only the standard library is used: the FMU must load without numpy/scipy.
 from __future__ import annotations
 
 import math
+import random
 from collections.abc import Callable
 from dataclasses import dataclass
 
-State = tuple[float, float, float]
-"""Body state (φ [rad], φ' [rad/s], tilt [deg])."""
+State = tuple[float, float, float, float, float, float]
+"""Body state (φ [rad], φ' [rad/s], ψ [rad], ψ' [rad/s], tilt [deg], tilt_cross [deg]):
+roll, its rate, pitch, its rate, and the lagged (exact) along-line and cross-line
+inclinometer readings."""
 
 # |λ|·dt bound of the RK4 substep used to guard against user parameters whose time
 # constants are shorter than max_internal_step (RK4 is stable up to |λ|·dt ≈ 2.8).
@@ -58,6 +75,8 @@ RK4_STEP_BOUND = 0.5
 # A body faster than that (a roll inertia of 1e-300 kg·m²) would take for ever; it is
 # refused at initialization instead, naming its parameters.
 MIN_INTERNAL_STEP = 1e-6
+#: Values of ``along_line_joint``: the joint whose travel is along the line.
+ALONG_LINE_JOINTS = (4, 1)
 
 
 @dataclass(frozen=True)
@@ -67,7 +86,7 @@ class BodyParameters:
     Attributes
     ----------
     slope_deg : float
-        Line slope read by the inclinometer with the body at rest [deg].
+        Line slope read by the along-line inclinometer axis with the body at rest [deg].
     g : float
         Gravitational acceleration [m/s²].
     m_arm : float
@@ -83,7 +102,8 @@ class BodyParameters:
     h_base : float
         Depth of the arm base below the suspension point [m].
     z_base : float
-        Lateral offset of the arm base from the line [m].
+        Offset of the arm base from the suspension point along Z (the lateral joint's
+        direction) [m].
     m_body : float
         Mass of the robot body without arm 2 and hand 2 [kg].
     l_body : float
@@ -103,7 +123,33 @@ class BodyParameters:
     c_body : float
         Roll damping [N·m·s/rad].
     T_sensor : float
-        Inclinometer time constant [s].
+        Inclinometer time constant, both axes [s].
+    y_base : float
+        Offset of the arm base from the suspension point along Y (the hand joint's
+        direction) [m]; the hand is at y_base + d4.
+    r_gyration_pitch : float
+        Radius of gyration of the body about its centre of mass, for pitch [m].
+    k_pitch_wheels : float
+        Pitch stiffness of the wheel base on the line beyond gravity [N·m/rad]
+        (two wheels a distance b apart on a line of tension T: about T·b; 0: the body
+        pivots on one wheel).
+    I_pitch : float
+        Override of the body's pitch inertia about the suspension [kg·m²]; 0: derived,
+        m_body (l_body² + r_gyration_pitch²).
+    K_pitch : float
+        Override of the body's pitch stiffness [N·m/rad]; 0: derived,
+        m_body g l_body + k_pitch_wheels.
+    c_pitch : float
+        Pitch damping [N·m·s/rad].
+    along_line_joint : int
+        The joint whose travel is along the line: 4 (d4, the hand joint: Y along the
+        line) or 1 (d1, the lateral joint: Z along the line).
+    sensor_resolution : float
+        Quantization step of both inclinometer readings [deg]; 0: exact.
+    sensor_noise : float
+        Standard deviation of the white noise on each reading [deg]; 0: none.
+    sensor_seed : int
+        Seed of the noise (reproducible).
     """
 
     slope_deg: float = 10.0
@@ -123,6 +169,16 @@ class BodyParameters:
     K_body: float = 0.0
     c_body: float = 12.0
     T_sensor: float = 0.1
+    y_base: float = 0.0
+    r_gyration_pitch: float = 0.35
+    k_pitch_wheels: float = 5000.0
+    I_pitch: float = 0.0
+    K_pitch: float = 0.0
+    c_pitch: float = 60.0
+    along_line_joint: int = 4
+    sensor_resolution: float = 0.0
+    sensor_noise: float = 0.0
+    sensor_seed: int = 0
 
     @property
     def inertia(self) -> float:
@@ -140,40 +196,82 @@ class BodyParameters:
             return self.K_body
         return self.m_body * self.g * self.l_body + self.k_clamp
 
+    @property
+    def pitch_inertia(self) -> float:
+        """The body's pitch inertia about the suspension [kg·m²]: ``I_pitch`` if given,
+        else m_body (l_body² + r_gyration_pitch²)."""
+        if self.I_pitch > 0.0:
+            return self.I_pitch
+        return self.m_body * (self.l_body * self.l_body
+                              + self.r_gyration_pitch * self.r_gyration_pitch)
+
+    @property
+    def pitch_stiffness(self) -> float:
+        """The body's pitch stiffness [N·m/rad]: ``K_pitch`` if given, else
+        m_body g l_body + k_pitch_wheels."""
+        if self.K_pitch > 0.0:
+            return self.K_pitch
+        return self.m_body * self.g * self.l_body + self.k_pitch_wheels
+
+    @property
+    def d4_along_line(self) -> bool:
+        """True if the hand joint d4 (body axis Y) is along the line, False if the
+        lateral joint d1 (body axis Z) is."""
+        return int(self.along_line_joint) == 4
+
     def impossibility(self) -> str | None:
         """Why this body cannot exist, or None.
 
         A body of mass m whose centre of mass hangs l below the line has at least the
-        roll inertia m·l² of a point mass there, and at least the gravity stiffness
-        m·g·l (less would need clamps of negative stiffness); and it needs some roll
-        inertia.
+        inertia m·l² of a point mass there about any horizontal axis through the
+        suspension, roll or pitch, and at least the gravity stiffness m·g·l about each
+        (less would need clamps or wheels of negative stiffness); and it needs some
+        inertia about both.
         """
+        if int(self.along_line_joint) not in ALONG_LINE_JOINTS:
+            return (f"along_line_joint = {self.along_line_joint!r} must be 4 (the hand "
+                    "joint d4 along the line) or 1 (the lateral joint d1 along the line)")
         hanging = self.m_body * self.l_body * self.l_body
-        if self.I_body > 0.0 and self.I_body < hanging:
-            return (f"I_body = {self.I_body!r} kg.m2 is below m_body*l_body^2 = {hanging:.6g}"
-                    f" kg.m2: a body of m_body = {self.m_body!r} kg whose centre of mass "
-                    f"hangs l_body = {self.l_body!r} m below the line has at least that "
-                    "roll inertia (set r_gyration instead, or I_body >= m_body*l_body^2)")
         gravity = self.m_body * self.g * self.l_body
-        if self.K_body > 0.0 and self.K_body < gravity:
-            return (f"K_body = {self.K_body!r} N.m/rad is below m_body*g*l_body = "
-                    f"{gravity:.6g} N.m/rad, the gravity stiffness of the hanging body "
-                    "(k_clamp cannot be negative: set k_clamp instead, or K_body >= "
-                    "m_body*g*l_body)")
+        for axis, inertia, stiffness, gyration, spring in (
+                ("roll", ("I_body", self.I_body), ("K_body", self.K_body), "r_gyration",
+                 "k_clamp"),
+                ("pitch", ("I_pitch", self.I_pitch), ("K_pitch", self.K_pitch),
+                 "r_gyration_pitch", "k_pitch_wheels")):
+            name, value = inertia
+            if value > 0.0 and value < hanging:
+                return (f"{name} = {value!r} kg.m2 is below m_body*l_body^2 = "
+                        f"{hanging:.6g} kg.m2: a body of m_body = {self.m_body!r} kg whose "
+                        f"centre of mass hangs l_body = {self.l_body!r} m below the line has "
+                        f"at least that {axis} inertia (set {gyration} instead, or {name} "
+                        ">= m_body*l_body^2)")
+            name, value = stiffness
+            if value > 0.0 and value < gravity:
+                return (f"{name} = {value!r} N.m/rad is below m_body*g*l_body = "
+                        f"{gravity:.6g} N.m/rad, the gravity stiffness of the hanging body"
+                        f"{'' if axis == 'roll' else ' in pitch'} ({spring} cannot be "
+                        f"negative: set {spring} instead, or {name} >= m_body*g*l_body)")
         if not self.inertia > 0.0:
             return (f"m_body = {self.m_body!r} kg, l_body = {self.l_body!r} m, r_gyration = "
                     f"{self.r_gyration!r} m and no I_body: the body has no roll inertia")
+        if not self.pitch_inertia > 0.0:
+            return (f"m_body = {self.m_body!r} kg, l_body = {self.l_body!r} m, "
+                    f"r_gyration_pitch = {self.r_gyration_pitch!r} m and no I_pitch: the "
+                    "body has no pitch inertia")
         return None
 
     def max_stable_step(self) -> float:
         """Largest RK4 substep [s] that keeps |λ|·dt ≤ :data:`RK4_STEP_BOUND`.
 
-        |λ| of the roll oscillator is bounded by c/I + sqrt(K/I), that of the
-        sensor is 1/T_sensor.
+        |λ| of each oscillator is bounded by c/I + sqrt(K/I) (roll and pitch), that
+        of the sensor is 1/T_sensor.
         """
-        inertia = self.inertia
-        rate = max(self.c_body / inertia + math.sqrt(self.stiffness / inertia),
-                   1.0 / self.T_sensor)
+        rate = 1.0 / self.T_sensor
+        for inertia, damping, stiffness in (
+                (self.inertia, self.c_body, self.stiffness),
+                (self.pitch_inertia, self.c_pitch, self.pitch_stiffness)):
+            if inertia > 0.0:  # (none: refused by impossibility())
+                rate = max(rate, damping / inertia + math.sqrt(stiffness / inertia))
         return RK4_STEP_BOUND / rate if rate > 0.0 else math.inf
 
 
@@ -342,9 +440,11 @@ def shaft_torques(params: BodyParameters, theta2: float, d3: float) -> tuple[flo
     return params.k_rotation * rotation, params.k_stretch * stretch
 
 
-# -- body roll ----------------------------------------------------------------------
+# -- body roll and pitch ------------------------------------------------------------
 def body_moment(params: BodyParameters, arm: ArmInputs) -> float:
-    """Total moment ΣM [N·m] of arm and hand on the body for the joint motion ``arm``."""
+    """Moment M_Y [N·m] of arm and hand on the body about Y (the axis across the arm's
+    plane) for the joint motion ``arm``: the roll moment when d4 is along the line, the
+    pitch moment when d1 is (:func:`body_moments`)."""
     theta, stretch, lateral = arm.rotation, arm.stretch, arm.lateral
     return joint_moment(params, theta.q, theta.qd, theta.qdd, stretch.q, stretch.qd,
                         stretch.qdd, lateral.q, lateral.qdd)
@@ -352,9 +452,10 @@ def body_moment(params: BodyParameters, arm: ArmInputs) -> float:
 
 def joint_moment(params: BodyParameters, theta2: float, theta2_d: float, theta2_dd: float,
                  d3: float, d3_d: float, d3_dd: float, d1: float, d1_dd: float) -> float:
-    """ΣM [N·m] from the joint values (θ2 [rad, rad/s, rad/s²], d3, d1 [m, m/s, m/s²]).
+    """M_Y [N·m] from the joint values (θ2 [rad, rad/s, rad/s²], d3, d1 [m, m/s, m/s²]).
 
-    The vertical joint d4 moves the hand along the roll axis and does not enter.
+    The vertical joint d4 moves the hand along Y, the axis of this moment, and does
+    not enter.
     """
     return moment_function(params)(theta2, theta2_d, theta2_dd, d3, d3_d, d3_dd, d1, d1_dd)
 
@@ -367,7 +468,7 @@ def moment_function(params: BodyParameters) -> Callable[..., float]:
     Arm and hand are point masses on the body; a mass m at (x, z) relative to the
     suspension point (X up, Z lateral) needs the force m (p'' − g⃗), g⃗ = (−g, 0), from
     the body, which feels the opposite force, of moment m [x z'' − z (x'' + g)] about
-    the roll axis (+Y).
+    the axis +Y (it turns Z toward X).
     """
     m_arm, m_hand, g = params.m_arm, params.m_hand, params.g
     x_base, z_base, half_arm = -params.h_base, params.z_base, 0.5 * params.l_arm
@@ -395,14 +496,16 @@ def moment_function(params: BodyParameters) -> Callable[..., float]:
 
 
 def arm_function(params: BodyParameters) -> Callable[..., tuple[float, float, float]]:
-    """The arm's share of the roll equation for fixed ``params``: ``f(θ2, θ2', d3, d3',
-    d1, d1')`` -> (J [kg·m²], J' [kg·m²/s], K_arm [N·m/rad]).
+    """The masses' share of a rotation about Y for fixed ``params``: ``f(θ2, θ2', d3,
+    d3', d1, d1')`` -> (J [kg·m²], J' [kg·m²/s], K_arm [N·m/rad]) (the roll's when d4
+    is along the line, the pitch's when d1 is).
 
     Arm and hand are point masses at (x, z) on the body (as :func:`moment_function`);
-    as the body rolls by φ they turn with it, so they add their inertia about the line,
-    J = Σ m (x² + z²), to the body's, its rate J' = 2 Σ m (x x' + z z') damps the roll
-    (the angular momentum J φ' changes with the pose), and their weight restores it like
-    the body's own, K_arm = Σ m g (−x) for masses below the line (small φ).
+    as the body turns by φ about Y they turn with it, so they add their inertia about
+    Y, J = Σ m (x² + z²), to the body's, its rate J' = 2 Σ m (x x' + z z') damps the
+    motion (the angular momentum J φ' changes with the pose), and their weight restores
+    it like the body's own, K_arm = Σ m g (−x) for masses below the line (small φ; the
+    same K_arm about Z).
     """
     m_arm, m_hand, g = params.m_arm, params.m_hand, params.g
     x_base, z_base, half_arm = -params.h_base, params.z_base, 0.5 * params.l_arm
@@ -424,14 +527,82 @@ def arm_function(params: BodyParameters) -> Callable[..., tuple[float, float, fl
     return terms
 
 
+def cross_function(params: BodyParameters) -> Callable[..., tuple[float, float, float]]:
+    """The moment about Z and the masses' share of a rotation about Z, for fixed
+    ``params``: ``f(θ2, θ2', θ2'', d3, d3', d3'', d4, d4', d4'')`` -> (M_Z [N·m],
+    J_Z [kg·m²], J_Z' [kg·m²/s]).
+
+    Z is the body axis in the arm's plane, horizontal (the lateral joint's direction).
+    A point mass at (x, y) in the body's X–Y plane (y = y_base for the arm's centre of
+    mass, y_base + d4 for the hand) needs the force m (p'' − g⃗) from the body, which
+    feels the opposite force, of moment m [x y'' − y (x'' + g)] about +Z (it turns Y
+    toward X). The arm's own motion enters through x'' of the masses off the plane
+    y = 0; the hand joint d4 through y''. J_Z = Σ m (x² + y²) and J_Z' = 2 Σ m (x x' +
+    y y') are the masses' inertia about Z and its rate.
+    """
+    m_arm, m_hand, g = params.m_arm, params.m_hand, params.g
+    x_base, y_base, half_arm = -params.h_base, params.y_base, 0.5 * params.l_arm
+    sin, cos = math.sin, math.cos
+
+    def terms(theta2: float, theta2_d: float, theta2_dd: float, d3: float, d3_d: float,
+              d3_dd: float, d4: float, d4_d: float, d4_dd: float
+              ) -> tuple[float, float, float]:
+        s, c = sin(theta2), cos(theta2)
+        x_common = d3_dd * s + 2.0 * d3_d * theta2_d * c
+        x_angular = theta2_dd * c - theta2_d * theta2_d * s
+        moment = inertia = rate = 0.0
+        for mass, r, y, y_d, y_dd in ((m_arm, d3 - half_arm, y_base, 0.0, 0.0),
+                                      (m_hand, d3, y_base + d4, d4_d, d4_dd)):
+            x = x_base + r * s
+            x_d = d3_d * s + r * theta2_d * c
+            x_dd = x_common + r * x_angular
+            moment += mass * (x * y_dd - y * (x_dd + g))
+            inertia += mass * (x * x + y * y)
+            rate += 2.0 * mass * (x * x_d + y * y_d)
+        return moment, inertia, rate
+
+    return terms
+
+
+def body_moments(params: BodyParameters, arm: ArmInputs) -> tuple[float, float]:
+    """(M_roll, M_pitch) [N·m] of arm and hand on the body for the joint motion ``arm``:
+    (M_Y, M_Z) of :func:`joint_moment` and :func:`cross_function` when d4 is along the
+    line, (M_Z, M_Y) when d1 is."""
+    theta, stretch, vertical = arm.rotation, arm.stretch, arm.vertical
+    in_plane = body_moment(params, arm)
+    across, _, _ = cross_function(params)(theta.q, theta.qd, theta.qdd, stretch.q,
+                                          stretch.qd, stretch.qdd, vertical.q, vertical.qd,
+                                          vertical.qdd)
+    return (in_plane, across) if params.d4_along_line else (across, in_plane)
+
+
 def trim_moment(params: BodyParameters, arm: ArmInputs) -> float:
-    """M_trim [N·m]: ΣM in the pose of ``arm`` at rest (velocities and accelerations 0)."""
-    return body_moment(params, arm.at_rest())
+    """M_roll,trim [N·m]: the roll moment in the pose of ``arm`` at rest (velocities and
+    accelerations 0)."""
+    return body_moments(params, arm.at_rest())[0]
+
+
+def trim_moments(params: BodyParameters, arm: ArmInputs) -> tuple[float, float]:
+    """(M_roll,trim, M_pitch,trim) [N·m]: the moments in the pose of ``arm`` at rest."""
+    return body_moments(params, arm.at_rest())
+
+
+def arm_shares(params: BodyParameters, arm: ArmInputs
+               ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """The masses' share (J, J', K_arm) of the roll and of the pitch for the joint
+    motion ``arm`` (:func:`arm_function` about Y, :func:`cross_function` about Z; K_arm
+    = −Σ m g x for both)."""
+    th, st, la, ve = arm.rotation, arm.stretch, arm.lateral, arm.vertical
+    j_y, rate_y, stiffness = arm_function(params)(th.q, th.qd, st.q, st.qd, la.q, la.qd)
+    _, j_z, rate_z = cross_function(params)(th.q, th.qd, th.qdd, st.q, st.qd, st.qdd,
+                                            ve.q, ve.qd, ve.qdd)
+    about_y, about_z = (j_y, rate_y, stiffness), (j_z, rate_z, stiffness)
+    return (about_y, about_z) if params.d4_along_line else (about_z, about_y)
 
 
 def equilibrium_phi(params: BodyParameters, arm: ArmInputs, m_trim: float) -> float:
-    """Static roll φ [rad] = (ΣM − M_trim)/(K + K_arm) with the arm at rest in ``arm``'s
-    pose (K = :attr:`BodyParameters.stiffness`, K_arm of :func:`arm_function`).
+    """Static roll φ [rad] = (M_roll − M_roll,trim)/(K + K_arm) with the arm at rest in
+    ``arm``'s pose (K = :attr:`BodyParameters.stiffness`, K_arm of :func:`arm_shares`).
 
     Raises
     ------
@@ -439,28 +610,88 @@ def equilibrium_phi(params: BodyParameters, arm: ArmInputs, m_trim: float) -> fl
         If K + K_arm = 0 (no restoring moment, no equilibrium).
     """
     pose = arm.at_rest()
-    _, _, arm_stiffness = arm_function(params)(pose.rotation.q, 0.0, pose.stretch.q, 0.0,
-                                               pose.lateral.q, 0.0)
-    return (trim_moment(params, arm) - m_trim) / (params.stiffness + arm_stiffness)
+    stiffness = arm_shares(params, pose)[0][2]
+    return (trim_moment(params, arm) - m_trim) / (params.stiffness + stiffness)
 
 
-def derivatives(params: BodyParameters, state: State, moment: float,
-                arm: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> State:
-    """Time derivative of the state for the net moment ``moment`` = ΣM − M_trim [N·m]
-    and the arm's share ``arm`` = (J, J', K_arm) of :func:`arm_function`:
-    (I + J) φ'' = moment − (c + J') φ' − (K + K_arm) φ."""
-    phi, phi_dot, tilt = state
-    inertia, rate, stiffness = arm
-    phi_ddot = ((moment - (params.c_body + rate) * phi_dot
+def equilibrium_psi(params: BodyParameters, arm: ArmInputs, m_trim_pitch: float) -> float:
+    """Static pitch ψ [rad] = (M_pitch − M_pitch,trim)/(K_p + K_arm) with the arm at rest
+    in ``arm``'s pose (K_p = :attr:`BodyParameters.pitch_stiffness`).
+
+    Raises
+    ------
+    ZeroDivisionError
+        If K_p + K_arm = 0 (no restoring moment, no equilibrium).
+    """
+    pose = arm.at_rest()
+    stiffness = arm_shares(params, pose)[1][2]
+    return ((trim_moments(params, arm)[1] - m_trim_pitch)
+            / (params.pitch_stiffness + stiffness))
+
+
+def derivatives(params: BodyParameters, state: State, moments: tuple[float, float],
+                roll_arm: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                pitch_arm: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> State:
+    """Time derivative of the state for the net moments ``moments`` = (M_roll −
+    M_roll,trim, M_pitch − M_pitch,trim) [N·m] and the masses' shares (J, J', K_arm) of
+    :func:`arm_shares`: (I + J) φ'' = M − (c + J') φ' − (K + K_arm) φ, the same for ψ
+    with the pitch parameters, and the two sensor lags."""
+    phi, phi_dot, psi, psi_dot, tilt, tilt_cross = state
+    inertia, rate, stiffness = roll_arm
+    phi_ddot = ((moments[0] - (params.c_body + rate) * phi_dot
                  - (params.stiffness + stiffness) * phi) / (params.inertia + inertia))
-    tilt_dot = (params.slope_deg + math.degrees(phi) - tilt) / params.T_sensor
-    return phi_dot, phi_ddot, tilt_dot
+    inertia, rate, stiffness = pitch_arm
+    psi_ddot = ((moments[1] - (params.c_pitch + rate) * psi_dot
+                 - (params.pitch_stiffness + stiffness) * psi)
+                / (params.pitch_inertia + inertia))
+    tilt_dot = (params.slope_deg + math.degrees(psi) - tilt) / params.T_sensor
+    cross_dot = (math.degrees(phi) - tilt_cross) / params.T_sensor
+    return phi_dot, phi_ddot, psi_dot, psi_ddot, tilt_dot, cross_dot
 
 
 def substeps(h: float, max_step: float) -> tuple[int, float]:
     """Number and length [s] of equal RK4 substeps of at most ``max_step`` covering h."""
     count = max(1, math.ceil(h / max_step - 1e-9))
     return count, h / count
+
+
+def quantize(value: float, step: float) -> float:
+    """``value`` rounded to the nearest multiple of ``step`` (halves away from −∞:
+    step·floor(value/step + 1/2)); ``step`` = 0: ``value`` itself."""
+    if step <= 0.0:
+        return value
+    return step * math.floor(value / step + 0.5)
+
+
+class Inclinometer:
+    """What the dual-axis inclinometer reports from its lagged readings.
+
+    Each reading is the lagged value plus a white-noise sample (normal, standard
+    deviation ``sensor_noise`` [deg]; one sample per axis per :meth:`sample`, along
+    first, from ``random.Random(sensor_seed)``: the same seed gives the same sequence),
+    then quantized to ``sensor_resolution`` [deg] (:func:`quantize`). The along-line
+    reading is quantized as the absolute angle (slope included). With both parameters
+    0 the readings are the lagged values exactly.
+    """
+
+    def __init__(self, params: BodyParameters) -> None:
+        self.resolution = float(params.sensor_resolution)
+        self.noise_std = float(params.sensor_noise)
+        self.random = random.Random(int(params.sensor_seed)) if self.noise_std > 0.0 else None
+        self.noise = (0.0, 0.0)
+
+    def sample(self) -> None:
+        """Draw the noise of the next sample of both axes (no effect without noise)."""
+        if self.random is not None:
+            gauss, std = self.random.gauss, self.noise_std
+            self.noise = (gauss(0.0, std), gauss(0.0, std))
+
+    def read(self, tilt: float, tilt_cross: float) -> tuple[float, float]:
+        """(along-line, cross-line) readings [deg] of the lagged values."""
+        if self.random is None and self.resolution <= 0.0:
+            return tilt, tilt_cross
+        return (quantize(tilt + self.noise[0], self.resolution),
+                quantize(tilt_cross + self.noise[1], self.resolution))
 
 
 @dataclass
@@ -474,9 +705,18 @@ class BodyTiltModel:
         Upper bound of the RK4 substep [s]; the substep is further bounded by
         :meth:`BodyParameters.max_stable_step`.
     m_trim : float
-        Trim moment [N·m] (see :func:`trim_moment`).
-    phi, phi_dot, tilt : float
-        Body deviation [rad], its rate [rad/s], inclinometer reading [deg].
+        Roll trim moment [N·m] (see :func:`trim_moments`).
+    phi, phi_dot : float
+        Roll [rad] and its rate [rad/s].
+    tilt : float
+        Lagged along-line inclinometer reading, slope + pitch [deg] (before
+        quantization and noise).
+    m_trim_pitch : float
+        Pitch trim moment [N·m].
+    psi, psi_dot : float
+        Pitch [rad] and its rate [rad/s].
+    tilt_cross : float
+        Lagged cross-line inclinometer reading, the roll [deg].
     """
 
     params: BodyParameters
@@ -485,18 +725,28 @@ class BodyTiltModel:
     phi: float = 0.0
     phi_dot: float = 0.0
     tilt: float = 0.0
+    m_trim_pitch: float = 0.0
+    psi: float = 0.0
+    psi_dot: float = 0.0
+    tilt_cross: float = 0.0
 
     @classmethod
     def trimmed(cls, params: BodyParameters, arm: ArmInputs,
                 max_internal_step: float) -> BodyTiltModel:
-        """Model at rest, trimmed for the pose of ``arm``: φ = 0, tilt = slope_deg."""
-        return cls(params, max_internal_step, trim_moment(params, arm),
-                   0.0, 0.0, params.slope_deg)
+        """Model at rest, trimmed for the pose of ``arm``: φ = ψ = 0, tilt = slope_deg,
+        tilt_cross = 0."""
+        roll, pitch = trim_moments(params, arm)
+        return cls(params, max_internal_step, roll, 0.0, 0.0, params.slope_deg, pitch)
 
     @property
     def state(self) -> State:
-        """(φ [rad], φ' [rad/s], tilt [deg])."""
-        return self.phi, self.phi_dot, self.tilt
+        """(φ [rad], φ' [rad/s], ψ [rad], ψ' [rad/s], tilt [deg], tilt_cross [deg])."""
+        return self.phi, self.phi_dot, self.psi, self.psi_dot, self.tilt, self.tilt_cross
+
+    @state.setter
+    def state(self, value: State) -> None:
+        (self.phi, self.phi_dot, self.psi, self.psi_dot, self.tilt,
+         self.tilt_cross) = value
 
     def __post_init__(self) -> None:
         self._step_length = min(self.max_internal_step, self.params.max_stable_step())
@@ -511,78 +761,111 @@ class BodyTiltModel:
         ``arm`` holds the joint values at the start of the step; inside it,
         q(τ) = q + qd τ + qdd τ²/2 and qd(τ) = qd + qdd τ.
         """
-        th, st, la = arm.rotation, arm.stretch, arm.lateral
+        th, st, la, ve = arm.rotation, arm.stretch, arm.lateral, arm.vertical
         self.integrate(h, (th.q, th.qd, th.qdd), (st.q, st.qd, st.qdd),
-                       (la.q, la.qd, la.qdd))
+                       (la.q, la.qd, la.qdd), vertical=(ve.q, ve.qd, ve.qdd))
 
     def integrate(self, h: float, rotation: tuple[float, float, float],
                   stretch: tuple[float, float, float],
                   lateral: tuple[float, float, float],
-                  jerks: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+                  jerks: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                  vertical: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         """:meth:`advance` with the joints as (q, qd, qdd) tuples (no objects built).
 
-        The vertical joint does not enter the roll, so it is not an argument.
         ``jerks`` (rotation, stretch, lateral) [/s³] extrapolate the joints with
         constant jerk instead: q(τ) = q + qd τ + qdd τ²/2 + qddd τ³/6,
         qd(τ) = qd + qdd τ + qddd τ²/2, qdd(τ) = qdd + qddd τ. All zero (the default):
-        constant acceleration, computed exactly as without them.
+        constant acceleration, computed exactly as without them. ``vertical`` (d4 [m,
+        m/s, m/s²]) is extrapolated with constant acceleration; it enters the moments
+        about Z (the hand's position along Y).
         """
         if h <= 0.0:
             return
         p = self.params
         count, dt = substeps(h, self.step_length())
-        y = self.phi, self.phi_dot, self.tilt
         th_q, th_qd, th_qdd = rotation
         st_q, st_qd, st_qdd = stretch
         la_q, la_qd, la_qdd = lateral
+        ve_q, ve_qd, ve_qdd = vertical
         th_j, st_j, la_j = jerks
 
         moment = moment_function(p)
         arm_terms = arm_function(p)
-        m_trim = self.m_trim
+        cross = cross_function(p)
+        d4_along = p.d4_along_line
+        m_trim, m_trim_pitch = self.m_trim, self.m_trim_pitch
         c_body, k_body, i_body = p.c_body, p.stiffness, p.inertia
+        c_pitch, k_pitch, i_pitch = p.c_pitch, p.pitch_stiffness, p.pitch_inertia
 
-        def stage(tau: float) -> tuple[float, float, float, float]:
-            """(ΣM − M_trim, I + J, c + J', K + K_arm) with the joint motion
-            extrapolated to τ with constant jerk (all zero: constant acceleration)."""
+        def stage(tau: float) -> tuple[float, ...]:
+            """(M_roll − trim, I + J, c + J', K + K_arm, then the same for the pitch)
+            with the joint motion extrapolated to τ with constant jerk (all zero:
+            constant acceleration)."""
             th = th_q + tau * (th_qd + tau * (0.5 * th_qdd + tau * th_j / 6.0))
             th_d = th_qd + tau * (th_qdd + 0.5 * tau * th_j)
+            th_dd = th_qdd + tau * th_j
             st = st_q + tau * (st_qd + tau * (0.5 * st_qdd + tau * st_j / 6.0))
             st_d = st_qd + tau * (st_qdd + 0.5 * tau * st_j)
+            st_dd = st_qdd + tau * st_j
             la = la_q + tau * (la_qd + tau * (0.5 * la_qdd + tau * la_j / 6.0))
             la_d = la_qd + tau * (la_qdd + 0.5 * tau * la_j)
+            ve = ve_q + tau * (ve_qd + 0.5 * tau * ve_qdd)
+            ve_d = ve_qd + tau * ve_qdd
             inertia, rate, stiffness = arm_terms(th, th_d, st, st_d, la, la_d)
-            net = moment(th, th_d, th_qdd + tau * th_j, st, st_d, st_qdd + tau * st_j, la,
-                         la_qdd + tau * la_j) - m_trim
-            return net, i_body + inertia, c_body + rate, k_body + stiffness
+            in_plane = moment(th, th_d, th_dd, st, st_d, st_dd, la, la_qdd + tau * la_j)
+            across, inertia_z, rate_z = cross(th, th_d, th_dd, st, st_d, st_dd, ve, ve_d,
+                                              ve_qdd)
+            if d4_along:
+                return (in_plane - m_trim, i_body + inertia, c_body + rate,
+                        k_body + stiffness, across - m_trim_pitch, i_pitch + inertia_z,
+                        c_pitch + rate_z, k_pitch + stiffness)
+            return (across - m_trim, i_body + inertia_z, c_body + rate_z, k_body + stiffness,
+                    in_plane - m_trim_pitch, i_pitch + inertia, c_pitch + rate,
+                    k_pitch + stiffness)
 
-        # derivatives() inlined (4 evaluations per substep), the same operations in the
-        # same order: φ'' = (M − c φ' − K φ)/I with the arm's share in I, c and K,
-        # tilt' = (slope + deg(φ) − tilt)/T.
+        # derivatives() inlined (4 evaluations per substep): φ'' = (M − c φ' − K φ)/I
+        # with the masses' share in I, c and K, the same for ψ, and the sensor lags
+        # tilt' = (slope + deg(ψ) − tilt)/T, tilt_cross' = (deg(φ) − tilt_cross)/T.
         slope, t_sensor, degrees = p.slope_deg, p.T_sensor, math.degrees
-        phi, phi_dot, tilt = y
+        phi, phi_dot, psi, psi_dot, tilt, cross_tilt = self.state
         half, w = 0.5 * dt, dt / 6.0
         start = stage(0.0)
         for k in range(count):
             tau = k * dt
             mid, end = stage(tau + half), stage(tau + dt)
-            m0, i0, c0, k0 = start
-            m1, i1, c1, k1 = mid
-            m2, i2, c2, k2 = end
+            m0, i0, c0, k0, n0, j0, e0, s0 = start
+            m1, i1, c1, k1, n1, j1, e1, s1 = mid
+            m2, i2, c2, k2, n2, j2, e2, s2 = end
             a1 = (m0 - c0 * phi_dot - k0 * phi) / i0
-            b1 = (slope + degrees(phi) - tilt) / t_sensor
-            phi2, rate2, tilt2 = phi + half * phi_dot, phi_dot + half * a1, tilt + half * b1
+            p1 = (n0 - e0 * psi_dot - s0 * psi) / j0
+            b1 = (slope + degrees(psi) - tilt) / t_sensor
+            x1 = (degrees(phi) - cross_tilt) / t_sensor
+            phi2, rate2, psi2, prate2 = (phi + half * phi_dot, phi_dot + half * a1,
+                                         psi + half * psi_dot, psi_dot + half * p1)
+            tilt2, cross2 = tilt + half * b1, cross_tilt + half * x1
             a2 = (m1 - c1 * rate2 - k1 * phi2) / i1
-            b2 = (slope + degrees(phi2) - tilt2) / t_sensor
-            phi3, rate3, tilt3 = phi + half * rate2, phi_dot + half * a2, tilt + half * b2
+            p2 = (n1 - e1 * prate2 - s1 * psi2) / j1
+            b2 = (slope + degrees(psi2) - tilt2) / t_sensor
+            x2 = (degrees(phi2) - cross2) / t_sensor
+            phi3, rate3, psi3, prate3 = (phi + half * rate2, phi_dot + half * a2,
+                                         psi + half * prate2, psi_dot + half * p2)
+            tilt3, cross3 = tilt + half * b2, cross_tilt + half * x2
             a3 = (m1 - c1 * rate3 - k1 * phi3) / i1
-            b3 = (slope + degrees(phi3) - tilt3) / t_sensor
-            phi4, rate4, tilt4 = phi + dt * rate3, phi_dot + dt * a3, tilt + dt * b3
+            p3 = (n1 - e1 * prate3 - s1 * psi3) / j1
+            b3 = (slope + degrees(psi3) - tilt3) / t_sensor
+            x3 = (degrees(phi3) - cross3) / t_sensor
+            phi4, rate4, psi4, prate4 = (phi + dt * rate3, phi_dot + dt * a3,
+                                         psi + dt * prate3, psi_dot + dt * p3)
+            tilt4, cross4 = tilt + dt * b3, cross_tilt + dt * x3
             a4 = (m2 - c2 * rate4 - k2 * phi4) / i2
-            b4 = (slope + degrees(phi4) - tilt4) / t_sensor
-            phi, phi_dot, tilt = (phi + w * (phi_dot + 2.0 * (rate2 + rate3) + rate4),
-                                  phi_dot + w * (a1 + 2.0 * (a2 + a3) + a4),
-                                  tilt + w * (b1 + 2.0 * (b2 + b3) + b4))
+            p4 = (n2 - e2 * prate4 - s2 * psi4) / j2
+            b4 = (slope + degrees(psi4) - tilt4) / t_sensor
+            x4 = (degrees(phi4) - cross4) / t_sensor
+            phi, phi_dot = (phi + w * (phi_dot + 2.0 * (rate2 + rate3) + rate4),
+                            phi_dot + w * (a1 + 2.0 * (a2 + a3) + a4))
+            psi, psi_dot = (psi + w * (psi_dot + 2.0 * (prate2 + prate3) + prate4),
+                            psi_dot + w * (p1 + 2.0 * (p2 + p3) + p4))
+            tilt, cross_tilt = (tilt + w * (b1 + 2.0 * (b2 + b3) + b4),
+                                cross_tilt + w * (x1 + 2.0 * (x2 + x3) + x4))
             start = end
-        y = phi, phi_dot, tilt
-        self.phi, self.phi_dot, self.tilt = y
+        self.state = phi, phi_dot, psi, psi_dot, tilt, cross_tilt

@@ -46,7 +46,8 @@ RUN_STEP = 0.001
 # (outputs recorded before the inputs of the same time are set: one step of lag),
 # first order in RUN_STEP.
 MEASURED: dict[str, float] = {
-    "tilt": 5.55e-05, "phi": 1.01e-06, "phi_dot": 3.38e-06, "end.x": 0.000469,
+    "tilt": 2.59e-07, "tilt_cross": 5.55e-05, "phi": 1.01e-06, "phi_dot": 3.38e-06,
+    "psi": 4.57e-09, "psi_dot": 1.82e-08, "end.x": 0.000469,
     "end.y": 5.91e-05, "end.z": 0.000301, "load.rotation": 0.00808, "load.stretch": 0.0577,
     "tau_load.rotation": 0.00808, "tau_load.stretch": 0.000144,
 }
@@ -66,15 +67,23 @@ PARAMETERS = {
     "slope_deg": 10.0, "g": 9.8, "m_arm": 4.0, "m_hand": 1.0, "l_arm": 0.47,
     "k_rotation": 1.0, "k_stretch": 0.0025, "h_base": 0.30, "z_base": 0.0,
     "m_body": 60.0, "l_body": 0.4, "r_gyration": 0.3, "k_clamp": 0.0, "I_body": 0.0,
-    "K_body": 0.0, "c_body": 12.0, "T_sensor": 0.1,
+    "K_body": 0.0, "c_body": 12.0, "T_sensor": 0.1, "y_base": 0.0,
+    "r_gyration_pitch": 0.35, "k_pitch_wheels": 5000.0, "I_pitch": 0.0, "K_pitch": 0.0,
+    "c_pitch": 60.0, "along_line_joint": 4, "sensor_resolution": 0.0, "sensor_noise": 0.0,
+    "sensor_seed": 0,
 }
 # The body's own roll inertia about the line (parallel axis) and stiffness (gravity of
 # the hanging body plus the clamps), as the FMU derives them with no override.
 BODY_INERTIA = PARAMETERS["m_body"] * (PARAMETERS["l_body"] ** 2 + PARAMETERS["r_gyration"] ** 2)
 BODY_STIFFNESS = (PARAMETERS["m_body"] * PARAMETERS["g"] * PARAMETERS["l_body"]
                   + PARAMETERS["k_clamp"])
-OUTPUTS = ("tilt", "phi", "phi_dot", "end.x", "end.y", "end.z", "load.rotation",
-           "load.stretch", "tau_load.rotation", "tau_load.stretch")
+# The same for the pitch: its own radius of gyration, gravity plus the wheel base.
+PITCH_INERTIA = PARAMETERS["m_body"] * (PARAMETERS["l_body"] ** 2
+                                        + PARAMETERS["r_gyration_pitch"] ** 2)
+PITCH_STIFFNESS = (PARAMETERS["m_body"] * PARAMETERS["g"] * PARAMETERS["l_body"]
+                   + PARAMETERS["k_pitch_wheels"])
+OUTPUTS = ("tilt", "tilt_cross", "phi", "phi_dot", "psi", "psi_dot", "end.x", "end.y",
+           "end.z", "load.rotation", "load.stretch", "tau_load.rotation", "tau_load.stretch")
 
 
 # -- trajectory ------------------------------------------------------------------------
@@ -154,47 +163,69 @@ def closed_form(m: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     }
 
 
-# -- body roll ----------------------------------------------------------------------
+# -- body roll and pitch ------------------------------------------------------------
+# Unit vectors of the body axes in (X up, Y, Z) coordinates; the line is along Y when
+# along_line_joint = 4 (the hand joint d4), along Z when it is 1 (the lateral joint d1).
+E_X, E_Y, E_Z = np.eye(3)
+
+
+def body_axes() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(line, across, roll axis, pitch axis) as unit vectors.
+
+    Roll φ turns the body about the line, positive when its +across side rises (the
+    rotation turning ``across`` toward +X); pitch ψ turns it about the horizontal axis
+    across the line, positive when its +line end rises (``line`` toward +X). A rotation
+    about a unit vector a turns b toward c when a = b × c, so the roll axis is
+    across × X and the pitch axis line × X.
+    """
+    d4_along = PARAMETERS["along_line_joint"] == 4
+    line, across = (E_Y, E_Z) if d4_along else (E_Z, E_Y)
+    return line, across, np.cross(across, E_X), np.cross(line, E_X)
+
+
 def point_masses(m: dict[str, np.ndarray]
                  ) -> list[tuple[float, np.ndarray, np.ndarray, np.ndarray]]:
-    """(mass, position, velocity, acceleration) of arm CoM and hand in the X-Z plane.
+    """(mass, position, velocity, acceleration) of arm CoM and hand in 3-D.
 
-    Arrays of shape (2, n): rows X (up), Z (lateral), relative to the suspension point
-    on the line. The arm lies in the X-Z plane: p = b + d1 e_Z + r u(θ) with
-    u = (sin θ, cos θ); p' = d1' e_Z + r' u + r θ' u';
-    p'' = d1'' e_Z + r'' u + 2 r' θ' u' + r (θ'' u' + θ'^2 u''), u'' = −u.
-    The vertical joint d4 moves the hand along Y (out of this plane) and is absent.
+    Arrays of shape (3, n): rows X (up), Y, Z, relative to the suspension point on the
+    line. The arm lies in a plane parallel to X–Z: p = b + d1 e_Z + r u(θ) (+ d4 e_Y for
+    the hand) with u = (sin θ, 0, cos θ); p' = d1' e_Z + r' u + r θ' u' (+ d4' e_Y);
+    p'' = d1'' e_Z + r'' u + 2 r' θ' u' + r (θ'' u' + θ'^2 u'') (+ d4'' e_Y), u'' = −u.
     """
     p = PARAMETERS
     th, thd, thdd = m["rotation"]
     d3, d3d, d3dd = m["stretch"]
     d1, d1d, d1dd = m["lateral"]
-    u = np.array([np.sin(th), np.cos(th)])
-    du = np.array([np.cos(th), -np.sin(th)])
+    d4, d4d, d4dd = m["vertical"]
+    zero = np.zeros_like(th)
+    u = np.array([np.sin(th), zero, np.cos(th)])
+    du = np.array([np.cos(th), zero, -np.sin(th)])
     ddu = -u
-    base = np.array([[-p["h_base"]], [p["z_base"]]])
-    e_z = np.array([[0.0], [1.0]])
+    base = np.array([[-p["h_base"]], [p["y_base"]], [p["z_base"]]])
+    e_y, e_z = E_Y[:, None], E_Z[:, None]
     masses = []
-    for mass, r in ((p["m_arm"], d3 - p["l_arm"] / 2), (p["m_hand"], d3)):
-        pos = base + d1 * e_z + r * u
-        vel = d1d * e_z + d3d * u + r * thd * du
-        acc = d1dd * e_z + d3dd * u + 2 * d3d * thd * du + r * (thdd * du + thd**2 * ddu)
+    for mass, r, hand in ((p["m_arm"], d3 - p["l_arm"] / 2, 0.0), (p["m_hand"], d3, 1.0)):
+        pos = base + d1 * e_z + r * u + hand * d4 * e_y
+        vel = d1d * e_z + d3d * u + r * thd * du + hand * d4d * e_y
+        acc = (d1dd * e_z + d3dd * u + 2 * d3d * thd * du + r * (thdd * du + thd**2 * ddu)
+               + hand * d4dd * e_y)
         masses.append((mass, pos, vel, acc))
     return masses
 
 
-def moment_on_body(m: dict[str, np.ndarray]) -> np.ndarray:
-    """ΣM [N·m]: moment about the line (+Y) of the forces the masses exert.
+def moments_on_body(m: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """(M_roll, M_pitch) [N·m]: moments about the roll and pitch axes of the forces the
+    masses exert on the body.
 
-    A mass needs the force F = m (p'' − g⃗), g⃗ = (−g, 0), from the body; the body
-    feels −F, whose moment about +Y is −(p × F)_Y = −(z F_X − x F_Z).
+    A mass needs the force F = m (p'' − g⃗), g⃗ = (−g, 0, 0), from the body; the body
+    feels −F, whose moment about the unit axis a is a · (p × (−F)).
     """
-    g_vec = np.array([[-PARAMETERS["g"]], [0.0]])
-    total = 0.0
+    _, _, roll_axis, pitch_axis = body_axes()
+    g_vec = np.array([[-PARAMETERS["g"]], [0.0], [0.0]])
+    total = np.zeros((3, m["rotation"].shape[1]))
     for mass, pos, _, acc in point_masses(m):
-        force = mass * (acc - g_vec)
-        total = total - (pos[1] * force[0] - pos[0] * force[1])
-    return total
+        total -= np.cross(pos, mass * (acc - g_vec), axis=0)
+    return roll_axis @ total, pitch_axis @ total
 
 
 def check_accelerations(order: int) -> None:
@@ -211,42 +242,54 @@ def check_accelerations(order: int) -> None:
         assert np.max(np.abs(numeric - acc)) < 1e-5, "point-mass acceleration mismatch"
 
 
-def arm_share(m: dict[str, np.ndarray]) -> tuple[float, float, float]:
-    """What the point masses add to the rolling body (they turn with it, small φ): the
-    inertia J = Σ m |p|² about the line, its rate J' = 2 Σ m p·p' and the restoring
-    stiffness of their weight −Σ m g X (X < 0 below the line)."""
+def arm_share(m: dict[str, np.ndarray], axis: np.ndarray) -> tuple[float, float, float]:
+    """What the point masses add to the body turning about the horizontal unit ``axis``
+    (they turn with it, small angle): their inertia J = Σ m (|p|² − (a·p)²) about it,
+    its rate J' = 2 Σ m (p·p' − (a·p)(a·p')) and the restoring stiffness of their
+    weight −Σ m g X (X < 0 below the line)."""
     inertia = rate = stiffness = 0.0
     for mass, pos, vel, _ in point_masses(m):
-        inertia += mass * float(np.sum(pos * pos))
-        rate += 2.0 * mass * float(np.sum(pos * vel))
-        stiffness -= mass * PARAMETERS["g"] * float(pos[0, 0])
+        pos, vel = pos[:, 0], vel[:, 0]
+        inertia += mass * float(pos @ pos - (axis @ pos) ** 2)
+        rate += 2.0 * mass * float(pos @ vel - (axis @ pos) * (axis @ vel))
+        stiffness -= mass * PARAMETERS["g"] * float(pos[0])
     return inertia, rate, stiffness
 
 
 def body_response(t_eval: np.ndarray, order: int = 5) -> dict[str, np.ndarray]:
-    """phi, phi_dot, tilt at ``t_eval`` driven by the exact plan of ``order``."""
+    """phi, phi_dot, psi, psi_dot, tilt, tilt_cross at ``t_eval`` driven by the exact
+    plan of ``order``."""
     p = PARAMETERS
-    # Trim: ΣM in the Table-1 pose at t = 0 with the arm at rest.
+    _, _, roll_axis, pitch_axis = body_axes()
+    # Trim: the moments in the Table-1 pose at t = 0 with the arm at rest.
     rest0 = {j: np.array([[v[0]], [0.0], [0.0]]) for j, v in VIA_VALUES.items()}
-    m_trim = float(moment_on_body(rest0)[0])
+    trim = np.array([float(v[0]) for v in moments_on_body(rest0)])
+    t_lag = p["T_sensor"]
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
-        # (I + J) φ'' + (c + J') φ' + (K + K_arm) φ = ΣM − M_trim: linear in y with
-        # coefficients that follow the pose.
+        # Per axis (I + J) a'' + (c + J') a' + (K + K_arm) a = M − M_trim: linear in y
+        # with coefficients that follow the pose; the two sensor lags.
         now = motion(np.array([t]), order)
-        moment = float(moment_on_body(now)[0]) - m_trim
-        inertia, rate, stiffness = arm_share(now)
-        total = BODY_INERTIA + inertia
-        a = np.array([
-            [0.0, 1.0, 0.0],
-            [-(BODY_STIFFNESS + stiffness) / total, -(p["c_body"] + rate) / total, 0.0],
-            [180.0 / np.pi / p["T_sensor"], 0.0, -1.0 / p["T_sensor"]],
-        ])
-        b = np.array([0.0, moment / total, p["slope_deg"] / p["T_sensor"]])
+        moment = np.array([float(v[0]) for v in moments_on_body(now)]) - trim
+        a = np.zeros((6, 6))
+        b = np.zeros(6)
+        for k, (axis, inertia, damping, stiffness) in enumerate((
+                (roll_axis, BODY_INERTIA, p["c_body"], BODY_STIFFNESS),
+                (pitch_axis, PITCH_INERTIA, p["c_pitch"], PITCH_STIFFNESS))):
+            j, rate, k_arm = arm_share(now, axis)
+            total = inertia + j
+            a[2 * k, 2 * k + 1] = 1.0
+            a[2 * k + 1, 2 * k] = -(stiffness + k_arm) / total
+            a[2 * k + 1, 2 * k + 1] = -(damping + rate) / total
+            b[2 * k + 1] = moment[k] / total
+        # tilt (along the line) follows slope + ψ, tilt_cross follows φ.
+        a[4, 2], a[4, 4] = 180.0 / np.pi / t_lag, -1.0 / t_lag
+        a[5, 0], a[5, 5] = 180.0 / np.pi / t_lag, -1.0 / t_lag
+        b[4] = p["slope_deg"] / t_lag
         return a @ y + b
 
-    y = np.array([0.0, 0.0, p["slope_deg"]])
-    result = np.empty((3, t_eval.size))
+    y = np.array([0.0, 0.0, 0.0, 0.0, p["slope_deg"], 0.0])
+    result = np.empty((6, t_eval.size))
     result[:, 0] = y
     # Integrate segment by segment: the jerk (the cubic's acceleration) jumps at the
     # via points.
@@ -258,7 +301,8 @@ def body_response(t_eval: np.ndarray, order: int = 5) -> dict[str, np.ndarray]:
         assert sol.success, sol.message
         result[:, mask] = sol.y
         y = sol.y[:, -1]
-    return {"phi": result[0], "phi_dot": result[1], "tilt": result[2]}
+    return dict(zip(("phi", "phi_dot", "psi", "psi_dot", "tilt", "tilt_cross"), result,
+                    strict=True))
 
 
 def tilt_ranges(t: np.ndarray, tilt: np.ndarray) -> list[tuple[float, float, float]]:
@@ -310,14 +354,16 @@ def main() -> None:
                   output_interval=RUN_STEP, fmu="BodyTilt.fmu", input_file="BodyTilt_in.csv",
                   start_values=PARAMETERS, measured=MEASURED,
                   scales={name: float(np.max(np.abs(outputs[name]))) for name in OUTPUTS})
-    tilts = {5: values["tilt"], 3: body_response(t, order=3)["tilt"]}
-    print(f"tilt [deg] per segment, sampled every {STEP:g} s")
-    for k in range(len(VIA_TIMES) - 1):
-        line = f"  {VIA_TIMES[k]:g}-{VIA_TIMES[k + 1]:g} s:"
-        for order, name in ((5, "quintic"), (3, "cubic")):
-            low, high, span = tilt_ranges(t, tilts[order])[k]
-            line += f"  {name} {low:.4f} .. {high:.4f} (range {span:.4f})"
-        print(line)
+    cubic = body_response(t, order=3)
+    for name in ("tilt", "tilt_cross"):
+        tilts = {5: values[name], 3: cubic[name]}
+        print(f"{name} [deg] per segment, sampled every {STEP:g} s")
+        for k in range(len(VIA_TIMES) - 1):
+            line = f"  {VIA_TIMES[k]:g}-{VIA_TIMES[k + 1]:g} s:"
+            for order, label in ((5, "quintic"), (3, "cubic")):
+                low, high, span = tilt_ranges(t, tilts[order])[k]
+                line += f"  {label} {low:.4f} .. {high:.4f} (range {span:.4f})"
+            print(line)
 
 
 if __name__ == "__main__":

@@ -16,14 +16,15 @@ Model
 -----
 State: per joint j in (rotation, stretch, lateral, vertical) the motor
 angle θ_j [rad], speed ω_j [rad/s] and current i_j [A] (joint position q_j = k_j θ_j);
-then the body roll φ [rad], its rate φ' [rad/s] and the inclinometer reading
-``tilt`` [deg]; then per joint three energy integrals (quadrature states that feed
+then the body roll φ [rad], its rate φ' [rad/s] and the along-line inclinometer
+reading ``tilt`` [deg]; then per joint three energy integrals (quadrature states that feed
 nothing back): the electrical energy drawn ∫ U_j i_j dt, the copper loss
 ∫ R_j i_j² dt and the mechanical work on the load ∫ (Q_j + τ_j) ω_j dt [J]; then per
 joint the winding temperature T_j [K] of the first-order thermal model
 C_j T_j' = R_j i_j² − (T_j − T_ambient)/R_th,j, C_j = tau_th,j / R_th,j, from ambient
 (the resistance is constant: the physical set's alpha_R is 0, and this reference refuses
-any other). 31 numbers in all.
+any other); then the body pitch ψ [rad], its rate ψ' [rad/s] and the cross-line
+inclinometer reading ``tilt_cross`` [deg]. 34 numbers in all.
 
 * Motors, continuous time (the paper's eq. (10)-(12) with a load torque)::
 
@@ -39,27 +40,34 @@ any other). 31 numbers in all.
 
   (k_rot, k_str: the body's transmission parameters); lateral and vertical carry no
   load (τ = 0).
-* Body: 1-DOF roll φ about the line (the Y axis through the suspension point),
-  driven by the reaction of the two point masses (arm centre of mass at
-  r_a = d3 − l_arm/2 on the arm axis, hand at r = d3), evaluated *continuously*
-  from the joint positions, velocities and accelerations (q_j'' = k_j ω_j' from the
-  motor equations above)::
+* Body: 2 DOF, roll φ about the line and pitch ψ about the horizontal axis across
+  it, both through the suspension point (small angles), driven by the reaction of the
+  two point masses (arm centre of mass at r_a = d3 − l_arm/2 on the arm axis, hand at
+  r = d3), evaluated *continuously* from the joint positions, velocities and
+  accelerations (q_j'' = k_j ω_j' from the motor equations above). A point mass at
+  p = (x, y, z) (X up, Y the hand joint's direction, Z the lateral joint's) with
+  F = −m (p'' − g_vec), g_vec = (−g, 0, 0), turns the body by
 
-      (I + J) φ'' + (c + J') φ' + (K + K_arm) φ = Σ τ_y − M_trim,
-      τ_y = (p × F)_y = z F_x − x F_z
-      F = −m (p'' − g_vec),  g_vec = (−g, 0) in (X, Z)
-      T_sensor tilt' = slope_deg + φ·180/π − tilt
+      τ_y = (p × F)_y = z F_x − x F_z          about +Y (Z toward X)
+      τ_z' = −(p × F)_z = y F_x − x F_y        about −Z (Y toward X)
 
-  with p = (x, z) the point mass in the body's X (up) – Z (lateral) plane, the arm
-  base at (x_b, z_b) = (−h_base, z_base): x = x_b + r sin θ2,
-  z = z_b + d1 + r cos θ2 (r = r_a or d3; d1 = q_lateral). The vertical joint d4
-  moves the hand along the roll axis and does not enter. M_trim is Σ τ_y in the
-  initial pose at rest, so φ = 0 and tilt = slope at t = 0. The body's own roll
-  inertia about the line is I = m_body (l_body² + r_gyration²) (parallel axis) and
-  its stiffness K = m_body g l_body + k_clamp, unless ``I_body`` / ``K_body`` override
-  them; the point masses turn with the body (small φ), adding J = Σ m |p|², the rate
-  J' = 2 Σ m p·p' (the change of their angular momentum J φ') and the restoring moment
-  of their weight K_arm = −Σ m g x.
+  With ``body.along_line_joint`` = 4 the line is along Y: roll = the rotation about Y
+  (driven by τ_y), pitch = the one about −Z (τ_z'); with 1 the line is along Z and the
+  two swap. Per axis::
+
+      (I + J) a'' + (c + J') a' + (K + K_arm) a = Σ τ − M_trim
+      T_sensor tilt'       = slope_deg + ψ·180/π − tilt
+      T_sensor tilt_cross' = φ·180/π − tilt_cross
+
+  with x = −h_base + r sin θ2, z = z_base + d1 + r cos θ2 (r = r_a or d3; d1 =
+  q_lateral), y = y_base for the arm and y_base + d4 for the hand (d4 = q_vertical).
+  M_trim is Σ τ in the initial pose at rest, so φ = ψ = 0 and tilt = slope at t = 0.
+  Roll: I = m_body (l_body² + r_gyration²), K = m_body g l_body + k_clamp, c = c_body
+  (overrides ``I_body`` / ``K_body``); pitch: I = m_body (l_body² + r_gyration_pitch²),
+  K = m_body g l_body + k_pitch_wheels, c = c_pitch (overrides ``I_pitch`` /
+  ``K_pitch``). The point masses turn with the body: about the unit axis a they add
+  J = Σ m (|p|² − (a·p)²), its rate J', and the restoring moment of their weight
+  K_arm = −Σ m g x (both axes).
 * Drives, discrete time: at every sample instant t_n = n·Tc each drive evaluates the
   exact planned motion (rest-to-rest quintic or cubic segments through the Table-1
   via points, right-continuous at a via time) and the gravity load at t_n, and
@@ -166,11 +174,14 @@ START, STOP, OUTPUT_STEP = 0.0, 15.0, 0.01
 RTOL = 1e-10
 # Absolute tolerances per state: θ [rad], ω [rad/s], i [A] per joint; φ [rad],
 # φ' [rad/s], tilt [deg]. φ is O(1e-3) rad, so its atol is far smaller.
-# Energies [J] (up to ~200 J) last.
+# Energies [J] (up to ~200 J), winding temperatures [K], then ψ [rad], ψ' [rad/s],
+# tilt_cross [deg] (ψ is O(1e-4) rad with the shipped wheel base).
 ATOL = np.array([1e-12, 1e-12, 1e-12] * 4 + [1e-16, 1e-16, 1e-14] + [1e-12] * 12
-                + [1e-12] * 4)
+                + [1e-12] * 4 + [1e-17, 1e-17, 1e-14])
 ENERGY = 15  # index of the first energy state
 THERMAL = 27  # index of the first winding temperature
+PITCH = 31  # index of ψ (then ψ', tilt_cross)
+N_STATES = 34
 
 #: Per drive: parameters of the JointMotor FMUs that this model has no term for, with
 #: the value under which the FMU has none either (its default) and what it means.
@@ -191,6 +202,8 @@ ASSUMED: dict[str, tuple[object, str]] = {
     **{f"{joint}.{name}": assumption for joint in JOINTS
        for name, assumption in DRIVE_ASSUMED.items()},
     **{f"{joint}.screw_efficiency": (1.0, "a lossless lead screw") for joint in JOINTS[1:]},
+    "body.sensor_resolution": (0.0, "an exact inclinometer"),
+    "body.sensor_noise": (0.0, "an exact inclinometer"),
 }
 
 
@@ -314,6 +327,25 @@ class Body:
     K_body: float
     c_body: float
     T_sensor: float
+    y_base: float = 0.0
+    r_gyration_pitch: float = 0.0
+    k_pitch_wheels: float = 0.0
+    I_pitch: float = 0.0  # overrides (0: derived, see pitch_inertia and pitch_stiffness)
+    K_pitch: float = 0.0
+    c_pitch: float = 0.0
+    along_line_joint: int = 4
+
+    @property
+    def pitch_inertia(self) -> float:
+        """Pitch inertia about the suspension [kg m^2]: the override, else m (l^2 +
+        r_p^2) with the pitch radius of gyration r_p."""
+        return self.I_pitch or self.m_body * (self.l_body**2 + self.r_gyration_pitch**2)
+
+    @property
+    def pitch_stiffness(self) -> float:
+        """Pitch stiffness [N m/rad]: the override, else gravity m g l plus the wheel
+        base on the line."""
+        return self.K_pitch or self.m_body * self.g * self.l_body + self.k_pitch_wheels
 
     @property
     def inertia(self) -> float:
@@ -398,7 +430,10 @@ def build_model(values: dict[str, object], used: dict[str, object] | None = None
     body = Body(*(float(get(f"body.{n}")) for n in (
         "slope_deg", "g", "m_arm", "m_hand", "l_arm", "k_rotation", "k_stretch", "h_base",
         "z_base", "m_body", "l_body", "r_gyration", "k_clamp", "I_body", "K_body", "c_body",
-        "T_sensor")))
+        "T_sensor", "y_base", "r_gyration_pitch", "k_pitch_wheels", "I_pitch", "K_pitch",
+        "c_pitch")), along_line_joint=int(get("body.along_line_joint")))
+    if body.along_line_joint not in (1, 4):
+        raise ValueError(f"body.along_line_joint = {body.along_line_joint} is not 1 or 4")
     times = tuple(numbers(str(get("planner.via_times"))))
     plan = Plan(times, tuple(tuple(numbers(str(get(f"planner.{j}.via")))) for j in JOINTS),
                 int(get("planner.order")))
@@ -504,6 +539,50 @@ def arm_share(body: Body, th: float, th_d: float, r3: float, r3_d: float, d1: fl
     return inertia, rate, stiffness
 
 
+def off_plane_terms(body: Body, th: float, th_d: float, th_dd: float, r3: float,
+                    r3_d: float, r3_dd: float, d4: float, d4_d: float, d4_dd: float
+                    ) -> tuple[float, float, float]:
+    """The moment about −Z and the masses' share of a rotation about Z: (Σ τ_z' [N·m],
+    J_z [kg m^2], J_z' [kg m^2/s]).
+
+    τ_z' = −(p × F)_z = y F_x − x F_y, F = −m (p'' − g_vec), for the arm's centre of
+    mass at y = y_base and the hand at y = y_base + d4 (the hand joint moves only the
+    hand, along Y); x and x'' as in :func:`reaction_moment`. About Z the masses have
+    the inertia J_z = Σ m (x² + y²) and J_z' = 2 Σ m (x x' + y y').
+    """
+    s, c = math.sin(th), math.cos(th)
+    moment = inertia = rate = 0.0
+    for mass, radius, y, vy, ay in ((body.m_arm, r3 - 0.5 * body.l_arm, body.y_base, 0.0,
+                                     0.0),
+                                    (body.m_hand, r3, body.y_base + d4, d4_d, d4_dd)):
+        px = -body.h_base + radius * s
+        vx = r3_d * s + radius * th_d * c
+        ax = r3_dd * s + 2.0 * r3_d * th_d * c + radius * (th_dd * c - th_d * th_d * s)
+        fx = -mass * (ax + body.g)
+        fy = -mass * ay
+        moment += y * fx - px * fy
+        inertia += mass * (px * px + y * y)
+        rate += 2.0 * mass * (px * vx + y * vy)
+    return moment, inertia, rate
+
+
+def body_terms(body: Body, th: float, th_d: float, th_dd: float, r3: float, r3_d: float,
+               r3_dd: float, d1: float, d1_d: float, d1_dd: float, d4: float, d4_d: float,
+               d4_dd: float) -> tuple[tuple[float, float, float], tuple[float, float, float],
+                                      float]:
+    """((M, J, J') of the roll, (M, J, J') of the pitch, K_arm) for the joint motion:
+    about Y (:func:`reaction_moment`, :func:`arm_share`) and about −Z
+    (:func:`off_plane_terms`), assigned by ``body.along_line_joint`` (4: the line along
+    Y, so the roll is about Y; 1: along Z, so the pitch is about Y)."""
+    about_y = reaction_moment(body, th, th_d, th_dd, r3, r3_d, r3_dd, d1, d1_dd)
+    j_y, rate_y, k_arm = arm_share(body, th, th_d, r3, r3_d, d1, d1_d)
+    about_z = off_plane_terms(body, th, th_d, th_dd, r3, r3_d, r3_dd, d4, d4_d, d4_dd)
+    y_terms = (about_y, j_y, rate_y)
+    if body.along_line_joint == 4:
+        return y_terms, about_z, k_arm
+    return about_z, y_terms, k_arm
+
+
 class System:
     """The monolithic model: right-hand side, sampled drive law, outputs."""
 
@@ -519,9 +598,11 @@ class System:
                              for d, i in zip(drives, currents)]
         self.y0 = np.array([v for j in range(4) for v in (theta0[j], 0.0, currents[j])]
                            + [0.0, 0.0, body.slope_deg] + [0.0] * 12
-                           + [d.T_ambient for d in drives])
+                           + [d.T_ambient for d in drives] + [0.0, 0.0, 0.0])
         q0 = [d.q0 for d in drives]
-        self.m_trim = reaction_moment(body, q0[ROT], 0.0, 0.0, q0[STR], 0.0, 0.0, q0[LAT], 0.0)
+        roll, pitch, _ = body_terms(body, q0[ROT], 0.0, 0.0, q0[STR], 0.0, 0.0, q0[LAT], 0.0,
+                                    0.0, q0[3], 0.0, 0.0)
+        self.m_trim, self.m_trim_pitch = roll[0], pitch[0]
 
     def loads(self, y: np.ndarray) -> tuple[float, float, float, float]:
         d = self.drives
@@ -542,7 +623,7 @@ class System:
         d, b = self.drives, self.body
         yl = y.tolist()
         taus = self.loads(y) if held is None else self.held_loads(held, t)
-        dy = [0.0] * 31
+        dy = [0.0] * N_STATES
         qd = [0.0] * 4
         qdd = [0.0] * 4
         for j in range(4):
@@ -562,24 +643,29 @@ class System:
             qd[j] = m.k * omega
             qdd[j] = m.k * alpha
         if held is None:
-            moment = reaction_moment(b, d[ROT].k * yl[0], qd[ROT], qdd[ROT], d[STR].k * yl[3],
-                                     qd[STR], qdd[STR], d[LAT].k * yl[6], qdd[LAT])
-            share = arm_share(b, d[ROT].k * yl[0], qd[ROT], d[STR].k * yl[3], qd[STR],
-                              d[LAT].k * yl[6], qd[LAT])
+            roll, pitch, arm_stiffness = body_terms(
+                b, d[ROT].k * yl[0], qd[ROT], qdd[ROT], d[STR].k * yl[3], qd[STR], qdd[STR],
+                d[LAT].k * yl[6], qd[LAT], qdd[LAT], d[3].k * yl[9], qd[3], qdd[3])
         else:
             s = t - held[0]
-            (r, rd, rdd), (e, ed, edd), (w, wd, wdd) = (
+            (r, rd, rdd), (e, ed, edd), (w, wd, wdd), (v4, v4d, v4dd) = (
                 (q + s * v + s * s / 2.0 * a + s**3 / 6.0 * jk, v + s * a + s * s / 2.0 * jk,
                  a + s * jk) for q, v, a, jk in held[3])
-            moment = reaction_moment(b, r, rd, rdd, e, ed, edd, w, wdd)
-            share = arm_share(b, r, rd, e, ed, w, wd)
-        moment -= self.m_trim
+            roll, pitch, arm_stiffness = body_terms(b, r, rd, rdd, e, ed, edd, w, wd, wdd, v4,
+                                                    v4d, v4dd)
         phi, phi_d, tilt = yl[12:15]
+        psi, psi_d, tilt_cross = yl[PITCH:PITCH + 3]
+        moment, arm_inertia, arm_rate = roll
         dy[12] = phi_d
-        arm_inertia, arm_rate, arm_stiffness = share
-        dy[13] = ((moment - (b.c_body + arm_rate) * phi_d - (b.stiffness + arm_stiffness) * phi)
-                  / (b.inertia + arm_inertia))
-        dy[14] = (b.slope_deg + math.degrees(phi) - tilt) / b.T_sensor
+        dy[13] = ((moment - self.m_trim - (b.c_body + arm_rate) * phi_d
+                   - (b.stiffness + arm_stiffness) * phi) / (b.inertia + arm_inertia))
+        moment, arm_inertia, arm_rate = pitch
+        dy[PITCH] = psi_d
+        dy[PITCH + 1] = ((moment - self.m_trim_pitch - (b.c_pitch + arm_rate) * psi_d
+                          - (b.pitch_stiffness + arm_stiffness) * psi)
+                         / (b.pitch_inertia + arm_inertia))
+        dy[14] = (b.slope_deg + math.degrees(psi) - tilt) / b.T_sensor
+        dy[PITCH + 2] = (math.degrees(phi) - tilt_cross) / b.T_sensor
         return dy
 
     @staticmethod
@@ -616,12 +702,12 @@ class System:
                 self.body, d[ROT].k * y[0], d[ROT].k * y[1], joint_acc[0], d[STR].k * y[3],
                 d[STR].k * y[4], joint_acc[1])
         motion = []
-        for j in (ROT, STR, LAT):
+        for j in (ROT, STR, LAT, 3):
             m = d[j]
             theta, omega, current = (float(v) for v in y[3 * j: 3 * j + 3])
             alpha = (m.K_M * current - m.Q - taus[j]) / m.P
             jerk = 0.0
-            if second_order:
+            if second_order and j != 3:  # the body extrapolates d4 with constant qdd
                 if previous is None:
                     di_dt = (voltages[j] - m.R * current - m.K_a * omega) / m.L
                 else:
@@ -679,6 +765,7 @@ class System:
         out += [y[14], y[12], d3 * math.sin(th), d4, d1 + d3 * math.cos(th),
                 load_rotation, load_stretch]
         out += list(y[ENERGY:ENERGY + 12]) + list(y[THERMAL:THERMAL + 4])
+        out += [y[PITCH + 2], y[PITCH]]
         return [float(v) for v in out]
 
 
@@ -687,7 +774,7 @@ COLUMNS = (["time"] + [f"{j}.{v}" for j in JOINTS for v in ("q", "qd", "i", "U_a
            + ["body.tilt", "body.phi", "body.end.x", "body.end.y", "body.end.z",
               "body.load.rotation", "body.load.stretch"]
            + [f"{j}.{v}" for j in JOINTS for v in ENERGY_OUTPUTS]
-           + [f"{j}.T_winding" for j in JOINTS])
+           + [f"{j}.T_winding" for j in JOINTS] + ["body.tilt_cross", "body.psi"])
 
 
 def simulate(system: System, rtol: float = RTOL, atol: np.ndarray = ATOL,
@@ -761,7 +848,7 @@ COSIMULATION_MEASURED = {
     "stretch.i": 3.81e-08, "stretch.U_applied": 1e-06, "lateral.q": 3.61e-16,
     "lateral.qd": 1.87e-14, "lateral.i": 3.11e-13, "lateral.U_applied": 7.88e-12,
     "vertical.q": 1.67e-16, "vertical.qd": 6.38e-15, "vertical.i": 2.48e-13,
-    "vertical.U_applied": 6.32e-12, "body.tilt": 1.55e-05, "body.phi": 2.94e-07,
+    "vertical.U_applied": 6.32e-12, "body.tilt": 7.67e-07, "body.phi": 2.94e-07,
     "body.end.x": 5.84e-12, "body.end.y": 1.67e-16, "body.end.z": 3e-11,
     "body.load.rotation": 8.78e-10, "body.load.stretch": 6.96e-10,
     "rotation.E_electrical": 1.43e-05, "rotation.E_copper": 1.33e-05,
@@ -772,6 +859,7 @@ COSIMULATION_MEASURED = {
     "vertical.E_copper": 4.55e-16, "vertical.E_mechanical": 0.0,
     "rotation.T_winding": 3.25e-07, "stretch.T_winding": 2.32e-09,
     "lateral.T_winding": 2.5e-12, "vertical.T_winding": 2.9e-12,
+    "body.tilt_cross": 1.55e-05, "body.psi": 1.87e-08,
 }
 
 
