@@ -913,7 +913,7 @@ def test_arm2_default_metrics_on_the_table1_run(arm2_run):
     check_metrics(metrics, units, start_time=0.0, stop_time=15.0)
     got = evaluate(metrics, frame["time"].to_numpy(),
                    {name: frame[name].to_numpy() for name in frame.columns}, units)
-    assert len(got) == len(metrics) == 32
+    assert len(got) == len(metrics) == 35
     t = frame["time"].to_numpy()
     for drive in DRIVES:
         joint_unit = "rad" if drive == "rotation" else "m"
@@ -947,14 +947,20 @@ def test_arm2_default_metrics_on_the_table1_run(arm2_run):
     # 5 and 10 s are result times (the planner's events), so the windows need no
     # interpolation: numpy's peak-to-peak of the samples in each closed window.
     tilt = frame["body.tilt"].to_numpy()
+    cross = frame["body.tilt_cross"].to_numpy()
     for start, end in ((0, 5), (5, 10), (10, 15)):
         inside = (t >= start) & (t <= end)
         assert got[f"tilt_range_{start}_{end}"] == (np.ptp(tilt[inside]), "deg")
-    # The rotation and lateral moves tilt the body by degrees; the vertical one not at
-    # all (it moves along the roll axis): what is left is the lateral move's ring-down
-    # (measured 0.0268 deg).
-    assert got["tilt_range_0_5"][0] > 1.0 and got["tilt_range_5_10"][0] > 1.0
-    assert got["tilt_range_10_15"][0] < 0.05
+        assert got[f"tilt_cross_range_{start}_{end}"] == (np.ptp(cross[inside]), "deg")
+    # Across the line the rotation and lateral moves roll the body by degrees; the
+    # vertical one not at all (it moves along the roll axis): what is left is the
+    # lateral move's ring-down (measured 0.0268 deg).
+    assert got["tilt_cross_range_0_5"][0] > 1.0 and got["tilt_cross_range_5_10"][0] > 1.0
+    assert got["tilt_cross_range_10_15"][0] < 0.05
+    # Along the line the wheel base holds the body: hundredths of a degree at most, the
+    # vertical move (the hand along the line) the largest (measured 0.0169 deg).
+    assert max(got[f"tilt_range_{w}"][0] for w in ("0_5", "5_10", "10_15")) < 0.05
+    assert got["tilt_range_10_15"][0] > got["tilt_range_0_5"][0] > got["tilt_range_5_10"][0]
     # Rest: all four joints below their threshold from then on = the latest of the four.
     rest = max(_settle(t, np.abs(frame[f"{d}.qd"].to_numpy()), REST_SPEED[d]) for d in DRIVES)
     assert got["rest_time"] == (pytest.approx(rest, abs=1e-12), "s")  # measured 0
