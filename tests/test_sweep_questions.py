@@ -344,3 +344,29 @@ def test_a_judge_given_a_run_without_its_columns_says_which() -> None:
     failed = RunSummary(info, error="it broke")
     assert judge_.verdict_reasons(failed) == []  # a failed run is not judged
 
+
+
+def test_arithmetic_negates_and_bounds_its_length() -> None:
+    assert parse_derivation("x.s={-T * 2} {-(T - 5)}").text({"T": "1.5"}, "c") == "-3 3.5"
+    long = "T" * 4001  # one name of 4001 characters
+    with pytest.raises(UsageError, match="longer than 4000 characters"):
+        parse_derivation(f"x.s={{{long}}}")
+    parse_derivation(f"x.s={{{long[:-1]}}}")  # 4000: accepted
+    with pytest.raises(UsageError, match=r"^--fail-if '.*': the condition is longer than "
+                                         r"4000 characters$"):
+        parse_condition("max(a." + "x" * 3990 + ") > 0")  # 4001 characters
+    with pytest.raises(UsageError, match="unknown name"):  # 4000: parsed, then refused
+        parse_condition("max(a." + "x" * 3989 + ") > q")
+
+
+def test_a_condition_is_named_by_its_text_and_constants_show_no_values() -> None:
+    condition = parse_condition("  1 > 0 ")
+    assert (condition.name, condition.expression, condition.source) == ("1 > 0", "1 > 0",
+                                                                        "--fail-if")
+    assert judge([condition], TIME, COLUMNS, UNITS) == ["--fail-if '1 > 0' holds"]
+    with pytest.raises(UsageError, match=r"^--fail-if 'max\(d.U\)': 'max\(d.U\)' is a "
+                                         r"number, not a condition: compare it, e.g. "
+                                         r"max\(x\) > 1$"):
+        parse_condition("max(d.U)")
+    with pytest.raises(UsageError, match=r"unknown name 'q'.*character 1 of 'q > 1'\)?$"):
+        parse_condition("q > 1")  # nothing close: no suggestion
