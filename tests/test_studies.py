@@ -188,10 +188,12 @@ def test_body_sample_is_seeded_in_range_and_stratified() -> None:
     assert bodies == robustness.sample_bodies(50, seed=7)
     assert bodies != robustness.sample_bodies(50, seed=8)
     column = {"resistance": "rotation.R", "motor_constant": "stretch.K_M",
-              "guide_friction": "lateral.friction_mu"}
+              "guide_friction": "lateral.friction_mu",
+              "bearing_friction": "rotation.friction_mu", "bandwidth": "vertical.bandwidth"}
     nominal = robustness.nominal_body()
     for name in ("m_body", "l_body", "r_gyration", "h_base", "z_base", "resistance",
-                 "motor_constant", "guide_friction"):
+                 "motor_constant", "guide_friction", "bearing_friction", "bandwidth",
+                 "r_gyration_pitch", "k_pitch_wheels", "k_clamp"):
         _, low, high, _, _ = robustness.RANGES[name]
         key = column.get(name, f"body.{name}")
         scale = nominal[key] if name in ("resistance", "motor_constant") else 1.0
@@ -206,18 +208,29 @@ def test_body_sample_is_seeded_in_range_and_stratified() -> None:
     g = robustness.body_parameters()["g"]
     inertia = [b["body.m_body"] * (b["body.l_body"] ** 2 + b["body.r_gyration"] ** 2)
                for b in bodies]
-    stiffness = [b["body.m_body"] * g * b["body.l_body"] for b in bodies]
+    stiffness = [b["body.m_body"] * g * b["body.l_body"] + b["body.k_clamp"] for b in bodies]
     assert all(i >= b["body.m_body"] * b["body.l_body"] ** 2 for i, b in zip(inertia, bodies))
     zeta = [b["body.c_body"] / (2 * math.sqrt(k * i))
             for b, k, i in zip(bodies, stiffness, inertia)]
     assert 0.03 <= min(zeta) and max(zeta) <= 0.30
+    # The pitch from the same mass layout and the wheel base: a body that can exist
+    # (I_p >= m l^2, K_p >= m g l), its damping ratio in range.
+    for b in bodies:
+        mass, depth = b["body.m_body"], b["body.l_body"]
+        pitch_inertia = mass * (depth ** 2 + b["body.r_gyration_pitch"] ** 2)
+        pitch_stiffness = mass * g * depth + b["body.k_pitch_wheels"]
+        ratio = b["body.c_pitch"] / (2 * math.sqrt(pitch_stiffness * pitch_inertia))
+        assert 0.03 <= ratio <= 0.30 and b["body.k_pitch_wheels"] >= 0.0
     assert all(type(v) is float for b in bodies for v in b.values())
     # Every motor stays passive (K_M = K_a), all drives share one resistance factor, the
     # two guides one friction.
     for b in bodies:
         assert all(b[f"{j}.K_M"] == b[f"{j}.K_a"] for j in common.JOINTS)
         assert b["rotation.R"] == b["vertical.R"]
-        assert b["lateral.friction_mu"] == b["vertical.friction_mu"]
+        assert b["lateral.friction_mu"] == b["vertical.friction_mu"] == \
+            b["stretch.friction_mu"]
+        assert b["rotation.friction_radius"] == robustness.BEARING_RADIUS
+        assert len({b[f"{j}.bandwidth"] for j in common.JOINTS}) == 1
 
 
 def test_nominal_body_and_paired_cases() -> None:
@@ -225,8 +238,12 @@ def test_nominal_body_and_paired_cases() -> None:
     motors = {f"{j}.{n}": (1.0 if n == "R" or j == "rotation" else 0.5)
               for j in common.JOINTS for n in ("R", "K_M", "K_a")}
     assert nominal == {"body.m_body": 60.0, "body.l_body": 0.4, "body.r_gyration": 0.3,
-                       "body.c_body": 12.0, "body.h_base": 0.3, "body.z_base": 0.0,
-                       **motors, "lateral.friction_mu": 0.0, "vertical.friction_mu": 0.0}
+                       "body.c_body": 12.0, "body.k_clamp": 0.0, "body.h_base": 0.3,
+                       "body.z_base": 0.0, "body.r_gyration_pitch": 0.35,
+                       "body.k_pitch_wheels": 5000.0, "body.c_pitch": 60.0, **motors,
+                       **{f"{j}.friction_mu": 0.0 for j in common.JOINTS},
+                       "rotation.friction_radius": 0.0,
+                       **{f"{j}.bandwidth": 50.0 for j in common.JOINTS}}
     # the shipped damping ratio (of the body alone: I = 15, K = 235.2) is in the range
     assert 0.03 < 12.0 / (2 * math.sqrt(60 * 9.8 * 0.4 * 60 * (0.4**2 + 0.3**2))) < 0.30
     cases = robustness.cases([nominal])

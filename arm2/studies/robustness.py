@@ -2,12 +2,13 @@
 the friction, the controller's knowledge of the plant.
 
 A Latin-hypercube sample of the body (its mass, the depth of its centre of mass below
-the line, its radius of gyration, the damping ratio, the arm-base offset below and
-beside the line; inertia and stiffness follow from them, so every sampled body can
-exist as a hanging pendulum) and of the drives (winding resistance ±20 % with
-temperature, torque constant ±5 %, the lateral and vertical guides' friction), the
-controllers keeping their nominal motor (a controller–plant mismatch; ranges and
-reasons in ``README.md``) is run with
+the line, its radii of gyration for roll and pitch, the wheel base's pitch stiffness,
+the damping ratios, the arm-base offset below and beside the line; inertias and
+stiffnesses follow from them, so every sampled body can exist as a hanging pendulum)
+and of the drives (winding resistance ±20 % with temperature, torque constant ±5 %,
+the stretch, lateral and vertical guides' friction, the rotation bearing's friction,
+the servo bandwidth as a controller gain), the controllers keeping their nominal motor
+(a controller–plant mismatch; ranges and reasons in ``README.md``) is run with
 both plans on the *sequential* plan: Table 1's start and end poses moved one joint at
 a time, each in its own 5-s segment (rotation, stretch, lateral, vertical), so that
 the tilt of each action in Table 2 is measured apart (Table 1 moves the rotation and
@@ -32,7 +33,8 @@ SAMPLES = 200
 SEED = 2026
 #: name -> (distribution, low, high, unit, reason); ``zeta`` is the damping ratio of
 #: the body alone, turned into ``c_body = 2 zeta sqrt(K I)`` with its own roll inertia
-#: I = m_body (l_body² + r_gyration²) and stiffness K = m_body g l_body.
+#: I = m_body (l_body² + r_gyration²) and stiffness K = m_body g l_body + k_clamp (and
+#: ``zeta_pitch`` the same of the pitch, with the wheel base for the clamps).
 RANGES: dict[str, tuple[str, float, float, str, str]] = {
     "m_body": ("loguniform", 30.0, 120.0, "kg",
                "body mass without arm 2: the nominal 60 kg within a factor of 2 either way"),
@@ -55,15 +57,39 @@ RANGES: dict[str, tuple[str, float, float, str, str]] = {
                        "torque = back-EMF constant of every drive over its nominal: a motor "
                        "series' tolerance"),
     "guide_friction": ("uniform", 0.0, 0.1, "-",
-                       "Coulomb coefficient of the lateral and vertical guides (of their "
-                       "normal forces): from none to a plain guide"),
+                       "Coulomb coefficient of the stretch, lateral and vertical guides (of "
+                       "their normal forces): from none to a plain guide"),
+    "bearing_friction": ("uniform", 0.0, 0.005, "-",
+                         "Coulomb coefficient of the rotation's rolling bearing at its "
+                         "BEARING_RADIUS: from none to a loaded ball bearing's 0.005"),
+    "bandwidth": ("loguniform", 25.0, 100.0, "1/s",
+                  "the servo's closed-loop bandwidth of every drive, a controller gain: "
+                  "half to twice the shipped 50 1/s, log-uniform (a ratio)"),
+    "r_gyration_pitch": ("uniform", 0.2, 0.5, "m",
+                         "pitch radius of gyration about the centre of mass: the nominal "
+                         "0.35 m +- 0.15 m"),
+    "k_pitch_wheels": ("uniform", 0.0, 10000.0, "N.m/rad",
+                       "pitch stiffness of the wheel base beyond gravity (line tension x "
+                       "wheel spacing): from pivoting on one wheel to twice the nominal "
+                       "5000"),
+    "zeta_pitch": ("uniform", 0.03, 0.30, "-",
+                   "damping ratio of the pitch, as the roll's"),
+    "k_clamp": ("uniform", 0.0, 235.2, "N.m/rad",
+                "roll stiffness of the clamps beyond gravity: from hanging freely to as "
+                "stiff again as the nominal body's gravity (m g l = 235.2 N.m/rad)"),
 }
+BEARING_RADIUS = 0.02
+"""Friction radius of the rotation's bearing [m]: a 40-mm bore (the torque is
+friction_mu x normal force x radius)."""
 BODY_COLUMNS = ("body.m_body", "body.l_body", "body.r_gyration", "body.c_body",
-                "body.h_base", "body.z_base")
+                "body.k_clamp", "body.h_base", "body.z_base", "body.r_gyration_pitch",
+                "body.k_pitch_wheels", "body.c_pitch")
 #: The drives' plant parameters a sample varies, and the controller's model of them,
-#: which stays at the nominal motor.
+#: which stays at the nominal motor; the controllers' bandwidth (a gain) is varied.
 DRIVE_COLUMNS = tuple(f"{j}.{name}" for j in JOINTS for name in ("R", "K_M", "K_a")) + (
-    "lateral.friction_mu", "vertical.friction_mu")
+    "stretch.friction_mu", "lateral.friction_mu", "vertical.friction_mu",
+    "rotation.friction_mu", "rotation.friction_radius") + tuple(
+    f"{j}.bandwidth" for j in JOINTS)
 CONTROLLER_COLUMNS = tuple(f"{j}.controller_{name}" for j in JOINTS
                            for name in ("R", "K_M", "K_a"))
 CASE_COLUMNS = BODY_COLUMNS + DRIVE_COLUMNS
@@ -105,25 +131,45 @@ def _drive_nominal() -> dict[str, float]:
 
 def _body(drawn: dict[str, float]) -> dict[str, float]:
     mass, depth, gyration = drawn["m_body"], drawn["l_body"], drawn["r_gyration"]
+    g = body_parameters()["g"]
     inertia = mass * (depth * depth + gyration * gyration)
-    stiffness = mass * body_parameters()["g"] * depth
+    gravity = mass * g * depth
+    stiffness = gravity + drawn["k_clamp"]  # the clamps stiffen the roll
     damping = 2.0 * drawn["zeta"] * math.sqrt(stiffness * inertia)
+    # The pitch from the same mass layout (parallel axis) and the wheel base.
+    pitch_gyration, wheels = drawn["r_gyration_pitch"], drawn["k_pitch_wheels"]
+    pitch_inertia = mass * (depth * depth + pitch_gyration * pitch_gyration)
+    pitch_stiffness = gravity + wheels
     case = {"body.m_body": mass, "body.l_body": depth, "body.r_gyration": gyration,
-            "body.c_body": damping, "body.h_base": drawn["h_base"],
-            "body.z_base": drawn["z_base"]}
+            "body.c_body": damping, "body.k_clamp": drawn["k_clamp"],
+            "body.h_base": drawn["h_base"],
+            "body.z_base": drawn["z_base"], "body.r_gyration_pitch": pitch_gyration,
+            "body.k_pitch_wheels": wheels,
+            "body.c_pitch": 2.0 * drawn["zeta_pitch"] * math.sqrt(pitch_stiffness
+                                                                   * pitch_inertia)}
     for name, value in _drive_nominal().items():
         factor = drawn["resistance"] if name.endswith(".R") else drawn["motor_constant"]
         case[name] = value * factor
-    case["lateral.friction_mu"] = case["vertical.friction_mu"] = drawn["guide_friction"]
+    for joint in ("stretch", "lateral", "vertical"):
+        case[f"{joint}.friction_mu"] = drawn["guide_friction"]
+    case["rotation.friction_mu"] = drawn["bearing_friction"]
+    case["rotation.friction_radius"] = BEARING_RADIUS
+    for joint in JOINTS:
+        case[f"{joint}.bandwidth"] = drawn["bandwidth"]
     return case
 
 
 def nominal_body() -> dict[str, float]:
-    """The shipped body and drives (``physical/*.ssv``), no guide friction."""
+    """The shipped body and drives (``physical/*.ssv``), no friction."""
+    from .common import drive_parameters
+
     values = body_parameters()
     case = {name: values[name.split(".", 1)[1]] for name in BODY_COLUMNS}
-    return {**case, **_drive_nominal(), "lateral.friction_mu": 0.0,
-            "vertical.friction_mu": 0.0}
+    return {**case, **_drive_nominal(),
+            **{f"{j}.friction_mu": 0.0 for j in ("stretch", "lateral", "vertical",
+                                                  "rotation")},
+            "rotation.friction_radius": 0.0,
+            **{f"{j}.bandwidth": drive_parameters(j)["bandwidth"] for j in JOINTS}}
 
 
 #: The dual-axis inclinometer's readings: name -> (result column, label). The
@@ -292,9 +338,10 @@ def write_report(table: Any, action_list: Sequence[dict[str, Any]], out: Path, *
     plot_ranges(sampled, action_list, out / "figures" / "robustness_tilt_range.png")
     lines = ["# Robustness of Table 2 to the unknown body, motors and friction", "",
              "Design and ranges: `arm2/studies/README.md`.", "",
-             f"{len(sampled)} samples (Latin hypercube, seed {seed}, {samples} drawn: body, "
-             "winding resistance, torque constant, guide friction; every controller keeps "
-             "the nominal motor) and the shipped system, each with the cubic and the "
+             f"{len(sampled)} samples (Latin hypercube, seed {seed}, {samples} drawn: body "
+             "roll and pitch, winding resistance, torque constant, guide and bearing "
+             "friction, servo bandwidth; every controller keeps the nominal motor) and the "
+             "shipped system, each with the cubic and the "
              "quintic plan on the sequential plan (one joint at a time, 5 s each); "
              f"{failed} run(s) failed, {saturated} run(s) saturated a drive.", "",
              "| action (window) | plan | min | 5 % | 25 % | median | 75 % | 95 % | max |",
@@ -325,8 +372,8 @@ def write_report(table: Any, action_list: Sequence[dict[str, Any]], out: Path, *
               f"inclinometer's {RESOLUTION:g}° resolution):", "", *conclusion(rows), "",
               "What they depend on: the sampled ranges (README), the sequential plan's 5-s "
               "segments, the inclinometer's resolution as the threshold and its lag "
-              "(held at the shipped 0.1 s), the drives' controller (shipped bandwidth, "
-              "nominal model).", "",
+              "(held at the shipped 0.1 s), the drives' controller (its bandwidth sampled "
+              "25–100 1/s, its model the nominal motor).", "",
               "![tilt range per action](figures/robustness_tilt_range.png)", "",
               "The table as CSV: `robustness.csv`."]
     out.mkdir(parents=True, exist_ok=True)
