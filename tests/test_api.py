@@ -214,7 +214,7 @@ def test_example_script(tmp_path: Path) -> None:
     assert lines["final body.tilt"] == f"{data['body.tilt'][-1]:.10g} deg"
     peak = np.max(np.abs(data["rotation.U_applied"]))
     assert lines["peak |rotation.U_applied|"] == f"{peak:.10g} V"
-    assert lines["compare with ssp/reference/arm2_ref.csv"].startswith("PASS: 39 column(s)")
+    assert lines["compare with ssp/reference/arm2_ref.csv"].startswith("PASS: 41 column(s)")
 
 
 def test_output_that_is_an_input_is_refused(chain: Path) -> None:

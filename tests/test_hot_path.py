@@ -30,6 +30,7 @@ from fmus.body_tilt.body_tilt_model import (
     BodyTiltModel,
     JointSample,
     arm_function,
+    cross_function,
     derivatives,
     joint_moment,
     substeps,
@@ -187,42 +188,44 @@ def test_drive_loop_without_load_rate_is_the_plain_loop() -> None:
 BODY = BodyParameters()  # the defaults: arm2's body
 
 
-def plain_integrate(model: BodyTiltModel, h: float, joints: tuple, jerks: tuple) -> tuple:
+def plain_integrate(model: BodyTiltModel, h: float, joints: tuple, jerks: tuple,
+                    vertical: tuple = (0.0, 0.0, 0.0)) -> tuple:
     """Textbook RK4 over ``derivatives`` with the joints extrapolated with constant jerk
-    (the arm's share of inertia, its rate and stiffness from ``arm_function`` along the
-    same motion)."""
+    (the arm's share of inertia, its rate and stiffness from ``arm_function`` about the
+    line and ``cross_function`` across it, along the same motion; the vertical joint
+    with constant acceleration, as ``integrate`` extrapolates it)."""
     (th, thd, thdd), (st, std, stdd), (la, lad, ladd) = joints
+    ve, ved, vedd = vertical
     jt, js, jl = jerks
     count, dt = substeps(h, model.step_length())
-    terms = arm_function(BODY)
+    terms, across = arm_function(BODY), cross_function(BODY)
 
-    def arm(tau: float) -> tuple[float, float, float]:
-        return terms(th + tau * (thd + tau * (0.5 * thdd + tau * jt / 6.0)),
-                     thd + tau * (thdd + 0.5 * tau * jt),
-                     st + tau * (std + tau * (0.5 * stdd + tau * js / 6.0)),
-                     std + tau * (stdd + 0.5 * tau * js),
-                     la + tau * (lad + tau * (0.5 * ladd + tau * jl / 6.0)),
-                     lad + tau * (ladd + 0.5 * tau * jl))
+    def motion(tau: float) -> tuple[float, ...]:
+        return (th + tau * (thd + tau * (0.5 * thdd + tau * jt / 6.0)),
+                thd + tau * (thdd + 0.5 * tau * jt), thdd + tau * jt,
+                st + tau * (std + tau * (0.5 * stdd + tau * js / 6.0)),
+                std + tau * (stdd + 0.5 * tau * js), stdd + tau * js,
+                la + tau * (lad + tau * (0.5 * ladd + tau * jl / 6.0)),
+                lad + tau * (ladd + 0.5 * tau * jl), ladd + tau * jl)
 
-    def net(tau: float) -> float:
-        return joint_moment(
-            BODY, th + tau * (thd + tau * (0.5 * thdd + tau * jt / 6.0)),
-            thd + tau * (thdd + 0.5 * tau * jt), thdd + tau * jt,
-            st + tau * (std + tau * (0.5 * stdd + tau * js / 6.0)),
-            std + tau * (stdd + 0.5 * tau * js), stdd + tau * js,
-            la + tau * (lad + tau * (0.5 * ladd + tau * jl / 6.0)), ladd + tau * jl) - model.m_trim
+    def rates(y: tuple, tau: float) -> tuple:
+        q, qd, qdd, s, sd, sdd, lq, lqd, lqdd = motion(tau)
+        roll = terms(q, qd, s, sd, lq, lqd)
+        pitch_moment, pitch_inertia, pitch_rate = across(
+            q, qd, qdd, s, sd, sdd, ve + tau * (ved + 0.5 * tau * vedd), ved + tau * vedd,
+            vedd)
+        moments = (joint_moment(BODY, q, qd, qdd, s, sd, sdd, lq, lqdd) - model.m_trim,
+                   pitch_moment - model.m_trim_pitch)
+        return derivatives(BODY, y, moments, roll, (pitch_inertia, pitch_rate, roll[2]))
 
-    y = (model.phi, model.phi_dot, model.tilt)
+    y = model.state
     for k in range(count):
         tau = k * dt
         mid = tau + 0.5 * dt
-        k1 = derivatives(BODY, y, net(tau), arm(tau))
-        k2 = derivatives(BODY, tuple(a + 0.5 * dt * b for a, b in zip(y, k1)), net(mid),
-                         arm(mid))
-        k3 = derivatives(BODY, tuple(a + 0.5 * dt * b for a, b in zip(y, k2)), net(mid),
-                         arm(mid))
-        k4 = derivatives(BODY, tuple(a + dt * b for a, b in zip(y, k3)), net(tau + dt),
-                         arm(tau + dt))
+        k1 = rates(y, tau)
+        k2 = rates(tuple(a + 0.5 * dt * b for a, b in zip(y, k1)), mid)
+        k3 = rates(tuple(a + 0.5 * dt * b for a, b in zip(y, k2)), mid)
+        k4 = rates(tuple(a + dt * b for a, b in zip(y, k3)), tau + dt)
         y = tuple(a + dt / 6.0 * (b1 + 2.0 * (b2 + b3) + b4)
                   for a, b1, b2, b3, b4 in zip(y, k1, k2, k3, k4))
     return y
@@ -236,11 +239,12 @@ def test_body_integration_is_textbook_rk4(jerks: tuple) -> None:
     reference = copy.deepcopy(model)
     for k in range(40):
         joints = ((0.3 + 0.01 * k, 0.5, -0.2), (0.4 - 0.002 * k, -0.1, 0.3), (0.01, 0.02, 0.1))
-        expected = plain_integrate(reference, 0.01, joints, jerks)
-        reference.phi, reference.phi_dot, reference.tilt = expected
-        model.integrate(0.01, *joints, jerks=jerks)
+        vertical = (-0.1 + 0.001 * k, 0.1, 0.05)  # the hand moving along the line
+        expected = plain_integrate(reference, 0.01, joints, jerks, vertical)
+        reference.state = expected
+        model.integrate(0.01, *joints, jerks=jerks, vertical=vertical)
         assert model.state == expected
-    assert model.phi != 0.0  # the arm's motion did move the body
+    assert model.phi != 0.0 and model.psi != 0.0  # the arm's motion moved the body
 
 
 # == the FMU base's Real accessors ======================================================

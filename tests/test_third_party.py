@@ -188,7 +188,7 @@ def test_body_driven_by_the_drives(chain, physical, reference):
                            ("end.z", d1 + d3 * np.cos(theta))):
         # measured: bit-identical
         assert np.array_equal(_row_for_inputs_of_t(by_drives[name]), expected), name
-    # at rest (20 s) the tilt is the slope plus the static roll of the pose (readme: only
+    # at rest (20 s) the cross-line reading is the static roll of the pose (readme: only
     # the gravity moment -m g z is left, z = z_base + d1 + r cos θ2; d4 does not enter)
     def gravity_moment(k: int) -> float:
         z_arm = p["z_base"] + d1[k] + (d3[k] - p["l_arm"] / 2) * math.cos(theta[k])
@@ -205,8 +205,7 @@ def test_body_driven_by_the_drives(chain, physical, reference):
     assert math.degrees(shift) == pytest.approx(-2.115, abs=1e-3)
     # measured 1.2e-4 deg (ring-down left at 20 s: the body's roll decays as
     # e^(-c t / 2 (I + J)), about e^(-0.37 t)); 10x
-    assert by_drives["tilt"][-1] == pytest.approx(p["slope_deg"] + math.degrees(shift),
-                                                  abs=1.2e-3)
+    assert by_drives["tilt_cross"][-1] == pytest.approx(math.degrees(shift), abs=1.2e-3)
 
 
 # -- fmpy's command line ----------------------------------------------------------------------

@@ -313,7 +313,7 @@ def report(result: dict) -> str:
         f" ({old[1.0]['stretch.q'] / new[10.0]['stretch.q']:.0f}×),",
         f"  rotation.i {new[10.0]['rotation.i']:.2e} A"
         f" ({old[1.0]['rotation.i'] / new[10.0]['rotation.i']:.0f}×); the other",
-        "  columns too (`ssp/reference/readme.md`: all 39 columns of a default run).",
+        "  columns too (`ssp/reference/readme.md`: all 41 columns of a default run).",
         f"  At 20 ms the tilt error is {new[20.0]['body.tilt']:.2e} deg, still below it;",
         "  10 ms is the SSD's step because it is the largest one whose results land on",
         "  the reference's 0.01-s grid (a 20-ms result would have to be interpolated to",
