@@ -252,3 +252,38 @@ def test_components_with_a_mistyped_value_are_not_instantiated(
               initialize=True)
     assert len(caught.value.problems) == 2
     assert sorted(instantiated) == ["body", "lateral", "planner", "stretch", "vertical"]
+
+
+def test_a_structural_problem_beside_a_typo_stops_before_any_instance(
+        folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A missing FMU is a problem of the structure: with it, even the components whose
+    values are fine get no call, although a typo is counted among the value problems."""
+    write_probe_system(folder, probe(), probe("fine"), component("ghost", "NoSuchFmu"))
+    instantiated: list[str] = []
+    original = slave_module.FmuSlave.instantiate
+
+    def spy(self, start: float, stop: float) -> None:
+        instantiated.append(self.name)
+        original(self, start, stop)
+
+    monkeypatch.setattr(slave_module.FmuSlave, "instantiate", spy)
+    with pytest.raises(SystemCheckError) as caught:
+        check(folder, RunSettings(overrides=(("probe.nothing", "1"),)), initialize=True)
+    assert len(caught.value.problems) == 2
+    assert instantiated == []  # not even "fine"
+
+
+def test_a_value_of_the_wrong_type_keeps_its_component_from_initializing(
+        arm2_ssp: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    instantiated: list[str] = []
+    original = slave_module.FmuSlave.instantiate
+
+    def spy(self, start: float, stop: float) -> None:
+        instantiated.append(self.name)
+        original(self, start, stop)
+
+    monkeypatch.setattr(slave_module.FmuSlave, "instantiate", spy)
+    with pytest.raises(SystemCheckError) as caught:
+        check(arm2_ssp, RunSettings(overrides=(("rotation.U_max", "abc"),)), initialize=True)
+    assert len(caught.value.problems) == 1 and "rotation.U_max" in caught.value.problems[0]
+    assert sorted(instantiated) == ["body", "lateral", "planner", "stretch", "vertical"]
