@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import zipfile
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -152,6 +153,19 @@ def _local(tag: str) -> str:
     return tag.rsplit("}", 1)[-1]
 
 
+def _entries(root: ElementTree.Element, tool: str, element: str
+             ) -> Iterator[ElementTree.Element]:
+    """The ``element`` entries of vendor annotation ``tool`` in a model description,
+    directly inside the ``Tool`` or inside one wrapper element, in document order."""
+    for vendor in (c for c in root if _local(c.tag) == "VendorAnnotations"):
+        for found in vendor:
+            if _local(found.tag) != "Tool" or found.get("name") != tool:
+                continue
+            for item in found.iter():
+                if isinstance(item.tag, str) and _local(item.tag) == element:
+                    yield item
+
+
 def _model_description(fmu: Path) -> ElementTree.Element:
     try:
         with zipfile.ZipFile(fmu) as archive:
@@ -165,21 +179,15 @@ def _model_description(fmu: Path) -> ElementTree.Element:
 def _summary_specs_cached(fmu: Path, mtime_ns: int, size: int) -> tuple[SummarySpec, ...]:
     root = _model_description(fmu)
     specs: list[SummarySpec] = []
-    for vendor in (c for c in root if _local(c.tag) == "VendorAnnotations"):
-        for tool in vendor:
-            if _local(tool.tag) != "Tool" or tool.get("name") != SUMMARY_TOOL:
-                continue
-            for item in tool.iter():  # directly inside, or inside one wrapper element
-                if not isinstance(item.tag, str) or _local(item.tag) != "Summary":
-                    continue
-                variable = item.get("variable") or ""
-                reduce = item.get("reduce") or ""
-                if not variable or reduce not in REDUCTIONS:
-                    raise InputError(
-                        f"{fmu.name}: VendorAnnotations {SUMMARY_TOOL}: Summary "
-                        f"variable={variable!r} reduce={reduce!r}: needs a variable and "
-                        f"reduce one of {', '.join(REDUCTIONS)}")
-                specs.append(SummarySpec(variable, reduce, item.get("label") or variable))
+    for item in _entries(root, SUMMARY_TOOL, "Summary"):
+        variable = item.get("variable") or ""
+        reduce = item.get("reduce") or ""
+        if not variable or reduce not in REDUCTIONS:
+            raise InputError(
+                f"{fmu.name}: VendorAnnotations {SUMMARY_TOOL}: Summary "
+                f"variable={variable!r} reduce={reduce!r}: needs a variable and "
+                f"reduce one of {', '.join(REDUCTIONS)}")
+        specs.append(SummarySpec(variable, reduce, item.get("label") or variable))
     return tuple(specs)
 
 
@@ -255,21 +263,15 @@ def _limit_bound(fmu: Path, variable: str, side: str, text: str) -> LimitSpec:
 def _limit_specs_cached(fmu: Path, mtime_ns: int, size: int) -> tuple[LimitSpec, ...]:
     root = _model_description(fmu)
     specs: list[LimitSpec] = []
-    for vendor in (c for c in root if _local(c.tag) == "VendorAnnotations"):
-        for tool in vendor:
-            if _local(tool.tag) != "Tool" or tool.get("name") != LIMITS_TOOL:
-                continue
-            for item in tool.iter():  # directly inside, or inside one wrapper element
-                if not isinstance(item.tag, str) or _local(item.tag) != "Limit":
-                    continue
-                variable = item.get("variable") or ""
-                sides = [(side, item.get(side)) for side in LIMIT_SIDES
-                         if item.get(side) is not None]
-                if not variable or not sides:
-                    raise InputError(
-                        f"{fmu.name}: VendorAnnotations {LIMITS_TOOL}: Limit "
-                        f"variable={variable!r}: needs a variable and a min or max")
-                specs += [_limit_bound(fmu, variable, side, text) for side, text in sides]
+    for item in _entries(root, LIMITS_TOOL, "Limit"):
+        variable = item.get("variable") or ""
+        sides = [(side, item.get(side)) for side in LIMIT_SIDES
+                 if item.get(side) is not None]
+        if not variable or not sides:
+            raise InputError(
+                f"{fmu.name}: VendorAnnotations {LIMITS_TOOL}: Limit "
+                f"variable={variable!r}: needs a variable and a min or max")
+        specs += [_limit_bound(fmu, variable, side, text) for side, text in sides]
     return tuple(specs)
 
 
@@ -302,23 +304,17 @@ def _allowed_values_cached(fmu: Path, mtime_ns: int, size: int
                            ) -> dict[str, tuple[int, ...]]:
     root = _model_description(fmu)
     found: dict[str, tuple[int, ...]] = {}
-    for vendor in (c for c in root if _local(c.tag) == "VendorAnnotations"):
-        for tool in vendor:
-            if _local(tool.tag) != "Tool" or tool.get("name") != VALUES_TOOL:
-                continue
-            for item in tool.iter():  # directly inside, or inside one wrapper element
-                if not isinstance(item.tag, str) or _local(item.tag) != "Variable":
-                    continue
-                name, text = item.get("name") or "", item.get("values") or ""
-                try:
-                    values = tuple(int(v) for v in text.split())
-                except ValueError:
-                    values = ()
-                if not name or not values:
-                    raise InputError(f"{fmu.name}: VendorAnnotations {VALUES_TOOL}: Variable "
-                                     f"name={name!r} values={text!r}: needs a name and "
-                                     "whole numbers")
-                found[name] = values
+    for item in _entries(root, VALUES_TOOL, "Variable"):
+        name, text = item.get("name") or "", item.get("values") or ""
+        try:
+            values = tuple(int(v) for v in text.split())
+        except ValueError:
+            values = ()
+        if not name or not values:
+            raise InputError(f"{fmu.name}: VendorAnnotations {VALUES_TOOL}: Variable "
+                             f"name={name!r} values={text!r}: needs a name and "
+                             "whole numbers")
+        found[name] = values
     return found
 
 

@@ -910,7 +910,7 @@ def _signal(data: _Data, node: _Node) -> np.ndarray | float:
     """Value of an elementwise expression: an array on the time grid, or one float."""
     if isinstance(node, _Number):
         return node.value
-    if isinstance(node, _Column):
+    if isinstance(node, (_Column, _Name)):
         return data.column(node.name)
     if isinstance(node, _Negate):
         return -_signal(data, node.operand)
@@ -1158,25 +1158,9 @@ def arithmetic_names(tree: _Node) -> list[str]:
 
 
 def arithmetic_value(tree: _Node, values: Mapping[str, float]) -> float:
-    """The value of a :func:`parse_arithmetic` tree given every name it reads."""
-    if isinstance(tree, _Number):
-        return tree.value
-    if isinstance(tree, (_Name, _Column)):
-        return float(values[tree.name])
-    if isinstance(tree, _Negate):
-        return -arithmetic_value(tree.operand, values)
-    assert isinstance(tree, _Arithmetic)
-    left = arithmetic_value(tree.left, values)
-    right = arithmetic_value(tree.right, values)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        if tree.operator == "+":
-            return left + right
-        if tree.operator == "-":
-            return left - right
-        if tree.operator == "*":
-            return left * right
-        return float(np.divide(left, right))
-
+    """The value of a :func:`parse_arithmetic` tree given every name it reads (the
+    metrics' own arithmetic, IEEE division included, on one value per name)."""
+    return float(_signal(_Data(np.zeros(0), values), tree))
 
 
 # --------------------------------------------------------------------------- conditions

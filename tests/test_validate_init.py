@@ -31,6 +31,21 @@ def folder(tmp_path: Path, fmus: dict[str, Path]) -> Path:
     return system_folder(tmp_path, fmus)
 
 
+@pytest.fixture
+def instantiated(monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """The names of the components instantiated in the test, in order (the real
+    ``FmuSlave.instantiate`` still runs)."""
+    names: list[str] = []
+    original = slave_module.FmuSlave.instantiate
+
+    def spy(self, start: float, stop: float) -> None:
+        names.append(self.name)
+        original(self, start, stop)
+
+    monkeypatch.setattr(slave_module.FmuSlave, "instantiate", spy)
+    return names
+
+
 def three_bad(folder: Path) -> Path:
     """Two instances of one FMU and one of another refuse their parameters; one is fine."""
     return write_probe_system(
@@ -95,16 +110,8 @@ def test_validate_reports_a_non_finite_initial_output(folder: Path,
 
 
 def test_static_problems_come_first_and_nothing_is_instantiated(
-        folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        folder: Path, instantiated: list[str]) -> None:
     write_probe_system(folder, probe(limit=-1.0))
-    instantiated: list[str] = []
-    original = slave_module.FmuSlave.instantiate
-
-    def spy(self, start: float, stop: float) -> None:
-        instantiated.append(self.name)
-        original(self, start, stop)
-
-    monkeypatch.setattr(slave_module.FmuSlave, "instantiate", spy)
     with pytest.raises(SystemCheckError):
         check(folder, RunSettings(overrides=(("probe.nothing", "1"),)), initialize=True)
     assert instantiated == []
@@ -193,15 +200,7 @@ def test_values_out_of_range_and_an_fmu_refusal_are_listed_together(
 
 
 def test_out_of_range_components_are_not_instantiated(
-        arm2_ssp: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    instantiated: list[str] = []
-    original = slave_module.FmuSlave.instantiate
-
-    def spy(self, start: float, stop: float) -> None:
-        instantiated.append(self.name)
-        original(self, start, stop)
-
-    monkeypatch.setattr(slave_module.FmuSlave, "instantiate", spy)
+        arm2_ssp: Path, instantiated: list[str]) -> None:
     with pytest.raises(SystemCheckError) as caught:
         check(arm2_ssp, RunSettings(overrides=(("body.K_body", "-5"),)), initialize=True)
     assert len(caught.value.problems) == 1
@@ -238,15 +237,7 @@ def test_a_typo_does_not_hide_the_next_problem(arm2_ssp: Path,
 
 
 def test_components_with_a_mistyped_value_are_not_instantiated(
-        arm2_ssp: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    instantiated: list[str] = []
-    original = slave_module.FmuSlave.instantiate
-
-    def spy(self, start: float, stop: float) -> None:
-        instantiated.append(self.name)
-        original(self, start, stop)
-
-    monkeypatch.setattr(slave_module.FmuSlave, "instantiate", spy)
+        arm2_ssp: Path, instantiated: list[str]) -> None:
     with pytest.raises(SystemCheckError) as caught:
         check(arm2_ssp, RunSettings(overrides=(("rotation.PP", "2"), ("nobody.x", "1"))),
               initialize=True)
@@ -255,18 +246,10 @@ def test_components_with_a_mistyped_value_are_not_instantiated(
 
 
 def test_a_structural_problem_beside_a_typo_stops_before_any_instance(
-        folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        folder: Path, instantiated: list[str]) -> None:
     """A missing FMU is a problem of the structure: with it, even the components whose
     values are fine get no call, although a typo is counted among the value problems."""
     write_probe_system(folder, probe(), probe("fine"), component("ghost", "NoSuchFmu"))
-    instantiated: list[str] = []
-    original = slave_module.FmuSlave.instantiate
-
-    def spy(self, start: float, stop: float) -> None:
-        instantiated.append(self.name)
-        original(self, start, stop)
-
-    monkeypatch.setattr(slave_module.FmuSlave, "instantiate", spy)
     with pytest.raises(SystemCheckError) as caught:
         check(folder, RunSettings(overrides=(("probe.nothing", "1"),)), initialize=True)
     assert len(caught.value.problems) == 2
@@ -274,15 +257,7 @@ def test_a_structural_problem_beside_a_typo_stops_before_any_instance(
 
 
 def test_a_value_of_the_wrong_type_keeps_its_component_from_initializing(
-        arm2_ssp: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    instantiated: list[str] = []
-    original = slave_module.FmuSlave.instantiate
-
-    def spy(self, start: float, stop: float) -> None:
-        instantiated.append(self.name)
-        original(self, start, stop)
-
-    monkeypatch.setattr(slave_module.FmuSlave, "instantiate", spy)
+        arm2_ssp: Path, instantiated: list[str]) -> None:
     with pytest.raises(SystemCheckError) as caught:
         check(arm2_ssp, RunSettings(overrides=(("rotation.U_max", "abc"),)), initialize=True)
     assert len(caught.value.problems) == 1 and "rotation.U_max" in caught.value.problems[0]
