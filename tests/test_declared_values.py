@@ -138,3 +138,26 @@ def test_a_check_with_order_4_lists_it_with_the_other_problems(arm2_ssp: Path) -
     assert [p.split(" -> ")[1].split(":")[0] for p in caught.value.problems] == [
         "planner.order", "rotation.U_max"]
     assert isinstance(caught.value, InputError)
+
+
+def test_a_rebuilt_fmu_is_read_again(tmp_path: Path) -> None:
+    """The cache is keyed by the file's time and size: an FMU rebuilt in place (another
+    size, or the same size at another time) gives its new values."""
+    import os
+
+    fmu = tmp_path / "m.fmu"
+
+    def write(values: str, mtime_ns: int) -> None:
+        with zipfile.ZipFile(fmu, "w") as archive:
+            archive.writestr("modelDescription.xml", (
+                '<fmiModelDescription><VendorAnnotations><Tool name="org.arm2-cosim.values">'
+                f'<AllowedValues><Variable name="n" values="{values}"/></AllowedValues>'
+                "</Tool></VendorAnnotations></fmiModelDescription>"))
+        os.utime(fmu, ns=(mtime_ns, mtime_ns))
+
+    write("3 5", 1_000_000_000)
+    assert allowed_values(fmu) == {"n": (3, 5)}
+    write("3 5 7", 1_000_000_000)  # another size, the same time
+    assert allowed_values(fmu) == {"n": (3, 5, 7)}
+    write("3 5 8", 2_000_000_000)  # the same size, another time
+    assert allowed_values(fmu) == {"n": (3, 5, 8)}
