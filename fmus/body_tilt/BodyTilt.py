@@ -11,16 +11,19 @@ from typing import Any
 from arm2_fmi import Arm2Slave, ParameterError
 from body_tilt_model import (
     ALONG_LINE_JOINTS,
+    DYNAMIC_LOADS,
     MIN_INTERNAL_STEP,
+    POSE_LOADS,
     ArmInputs,
     BodyParameters,
     BodyTiltModel,
     Inclinometer,
     JointSample,
     end_effector,
-    gravity_load_derivatives,
     gravity_loads,
     normal_forces,
+    rotation_inertia,
+    rotation_inertia_rate,
 )
 from pythonfmu import DefaultExperiment
 
@@ -53,6 +56,8 @@ PARAMETERS: dict[str, tuple[str | None, float | None, float | None, str]] = {
     "l_arm": ("m", 0.0, None, "Length of arm 2; its CoM is at d3 - l_arm/2 (paper)"),
     "k_rotation": (None, None, None, "Rotation shaft torque per joint torque (direct drive)"),
     "k_stretch": ("m/rad", None, None, "Stretch travel per motor angle (paper k, mm/rad)"),
+    "k_lateral": ("m/rad", None, None, "Lateral travel per motor angle"),
+    "k_vertical": ("m/rad", None, None, "Vertical travel per motor angle"),
     "h_base": ("m", None, None, "Depth of the arm base below the suspension point"),
     "z_base": ("m", None, None, "Lateral offset of the arm base from the line (along Z)"),
     "m_body": ("kg", 0.0, None, "Mass of the robot body without arm 2 and hand 2"),
@@ -91,7 +96,15 @@ INTEGER_PARAMETERS: dict[str, tuple[int | None, int | None, str]] = {
                                "(Y along the line, the arm's plane across it), 1 = the "
                                "lateral joint d1 (Z and the arm's plane along the line)"),
     "sensor_seed": (None, None, "Seed of the inclinometer's noise (reproducible)"),
+    "load_model": (0, 1, "Loads of the drives: 1 = the whole arm on the moving body "
+                         "(gravity, centrifugal, Coriolis and reaction forces, the body's "
+                         "motion) and the rotation's load inertia J_load; 0 = the gravity "
+                         "loads of the pose on rotation and stretch alone (the paper's "
+                         "model; J_load = 0)"),
 }
+# The only values an Integer parameter takes (the vendor annotation of allowed values).
+ALLOWED_INTEGERS = {"along_line_joint": ALONG_LINE_JOINTS,
+                    "load_model": (DYNAMIC_LOADS, POSE_LOADS)}
 POSITIVE = ("m_arm", "m_hand", "l_arm", "T_sensor", "max_internal_step")
 NON_NEGATIVE = ("m_body", "l_body", "r_gyration", "k_clamp", "I_body", "K_body", "c_body",
                 "g", "r_gyration_pitch", "k_pitch_wheels", "I_pitch", "K_pitch", "c_pitch",
@@ -103,8 +116,8 @@ class BodyTilt(Arm2Slave):
     inclinometer."""
 
     description = ("Body of the arm2 live-line robot on the line: arm-2 kinematics, "
-                   "gravity loads of the rotation and stretch drives, body roll and pitch "
-                   "(2 DOF) and dual-axis inclinometer")
+                   "the loads and the rotation's load inertia of the four drives, body roll "
+                   "and pitch (2 DOF) and dual-axis inclinometer")
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=15.0, step_size=1e-3)
 
     def __init__(self, **kwargs: Any) -> None:
@@ -127,8 +140,17 @@ class BodyTilt(Arm2Slave):
         # The direct outputs (end, loads, shaft torques) of the present pose, computed
         # once after the pose inputs change; None: not yet computed.
         self._pose_outputs: tuple[float, ...] | None = None
-        # The load rates and accelerations of the present joint motion, kept the same way.
-        self._rate_outputs: tuple[float, float, float, float] | None = None
+        # The drives' loads (at the shafts), their rates and accelerations, and the
+        # rotation's load inertia and its rate for the present joint motion and body
+        # state, kept the same way.
+        self._load_outputs: tuple[float, ...] | None = None
+        # The joints' accelerations and jerks [/s², /s³] the loads use: those the last
+        # step ended with (q'' + h q''' of its inputs; the vertical joint with constant
+        # acceleration), at initialization the inputs'. Not the present q'' inputs: each
+        # drive's q'' depends on its load, so a load read from them would close an
+        # algebraic loop.
+        self._accelerations: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+        self._jerks: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
         # After a step with jerk inputs: the joint motion continued to the step's end
         # (input attribute name -> value), which the direct outputs use until the host
         # sets a position (or a rotation or stretch velocity or acceleration) input
@@ -140,7 +162,7 @@ class BodyTilt(Arm2Slave):
         for name, (low, high, text) in INTEGER_PARAMETERS.items():
             self.declare(name, "parameter", kind="Integer", min=low, max=high,
                          description=text,
-                         allowed=ALONG_LINE_JOINTS if name == "along_line_joint" else None)
+                         allowed=ALLOWED_INTEGERS.get(name))
 
         for joint in JOINTS:
             units = JOINT_UNITS[joint]
@@ -150,7 +172,7 @@ class BodyTilt(Arm2Slave):
                 setter = None
                 if suffix == "q":
                     setter = (lambda value, attr=f"{joint}_q": self._set_pose(attr, value))
-                elif joint in ("rotation", "stretch"):
+                elif suffix == "qd":
                     setter = (lambda value, attr=f"{joint}_{suffix}":
                               self._set_rate(attr, value))
                 self.declare(f"{joint}.{suffix}", "input", unit=unit, setter=setter,
@@ -202,38 +224,39 @@ class BodyTilt(Arm2Slave):
         self.declare("load.stretch", out, unit="N", depends_on=("rotation.q",),
                      getter=lambda: self._pose(4),
                      description="Gravity force on the stretch joint (opposes extension)")
-        self.declare("tau_load.rotation", out, unit="N.m", depends_on=pose,
-                     getter=lambda: self._pose(5),
-                     description="Gravity load torque at the rotation motor shaft")
-        self.declare("tau_load.stretch", out, unit="N.m", depends_on=("rotation.q",),
-                     getter=lambda: self._pose(6),
-                     description="Gravity load torque at the stretch motor shaft")
         across = {"rotation": "the rotation bearing (the weight of arm and hand)",
                   "stretch": "the stretch guide ((m_arm + m_hand) g |cos(theta2)|)",
                   "lateral": "the lateral guide (the weight of arm and hand)",
                   "vertical": "the vertical joint's guide (the hand's weight)"}
-        for index, (joint, what) in enumerate(across.items(), start=7):
+        for index, (joint, what) in enumerate(across.items(), start=5):
             self.declare(f"normal_force.{joint}", out, unit="N",
                          depends_on=("rotation.q",) if joint == "stretch" else (),
                          getter=lambda index=index: self._pose(index),
                          description=f"Normal force on {what}, for its Coulomb friction")
-        rates = ("rotation.q", "rotation.qd", "stretch.q", "stretch.qd")
-        self.declare("tau_load_rate.rotation", out, unit="N.m/s", depends_on=rates,
-                     getter=lambda: self._rates(0),
-                     description="Time derivative of tau_load.rotation for the joint motion")
-        self.declare("tau_load_rate.stretch", out, unit="N.m/s",
-                     depends_on=("rotation.q", "rotation.qd"), getter=lambda: self._rates(1),
-                     description="Time derivative of tau_load.stretch for the joint motion")
-        accelerations = (*rates, "rotation.qdd", "stretch.qdd")
-        self.declare("tau_load_acc.rotation", out, unit="N.m/s2", depends_on=accelerations,
-                     getter=lambda: self._rates(2),
-                     description="Second time derivative of tau_load.rotation for the joint "
-                                 "motion")
-        self.declare("tau_load_acc.stretch", out, unit="N.m/s2",
-                     depends_on=("rotation.q", "rotation.qd", "rotation.qdd"),
-                     getter=lambda: self._rates(3),
-                     description="Second time derivative of tau_load.stretch for the joint "
-                                 "motion")
+        # The drives' loads read the joints' positions and velocities and the body's
+        # state; their accelerations come from the last step (see _accelerations).
+        motion = tuple(f"{j}.{suffix}" for j in JOINTS for suffix in ("q", "qd"))
+        for index, joint in enumerate(JOINTS):
+            self.declare(f"tau_load.{joint}", out, unit="N.m", depends_on=motion,
+                         getter=lambda index=index: self._loads(index),
+                         description=f"Load torque at the {joint} motor shaft: gravity, the "
+                                     "arm's centrifugal, Coriolis and reaction forces and the "
+                                     "body's motion, beyond the inertia the drive models")
+            self.declare(f"tau_load_rate.{joint}", out, unit="N.m/s", depends_on=motion,
+                         getter=lambda index=index: self._loads(4 + index),
+                         description=f"Time derivative of tau_load.{joint} along the "
+                                     "extrapolated motion")
+            self.declare(f"tau_load_acc.{joint}", out, unit="N.m/s2", depends_on=motion,
+                         getter=lambda index=index: self._loads(8 + index),
+                         description=f"Second time derivative of tau_load.{joint} along the "
+                                     "extrapolated motion")
+        self.declare("J_load.rotation", out, unit="kg.m2", depends_on=("stretch.q",),
+                     getter=lambda: self._loads(12),
+                     description="Load inertia of the rotation joint about its axis: "
+                                 "m_arm ((d3 - l_arm/2)^2 + l_arm^2/12) + m_hand d3^2")
+        self.declare("J_load_rate.rotation", out, unit="kg.m2/s",
+                     depends_on=("stretch.q", "stretch.qd"), getter=lambda: self._loads(13),
+                     description="Time derivative of J_load.rotation")
 
     # -- values ------------------------------------------------------------------
     def _params(self) -> BodyParameters:
@@ -262,13 +285,13 @@ class BodyTilt(Arm2Slave):
     def _set_pose(self, attr: str, value: float) -> None:
         setattr(self, attr, value)
         self._pose_outputs = None
-        self._rate_outputs = None
+        self._load_outputs = None
         if self._prediction is not None:
             self._end_prediction()
 
     def _set_rate(self, attr: str, value: float) -> None:
         setattr(self, attr, value)
-        self._rate_outputs = None
+        self._load_outputs = None
         if self._prediction is not None:
             self._end_prediction()
 
@@ -276,34 +299,41 @@ class BodyTilt(Arm2Slave):
         """The host sets joint inputs again: the direct outputs follow the inputs."""
         self._prediction = None
         self._pose_outputs = None
-        self._rate_outputs = None
+        self._load_outputs = None
 
     def _motion(self) -> dict[str, Any]:
         """Where the direct outputs read the joint motion: the prediction, or the inputs
         (the instance's attributes)."""
         return vars(self) if self._prediction is None else self._prediction
 
-    def _rates(self, index: int) -> float:
-        """Output ``index`` of (tau_load_rate.rotation, tau_load_rate.stretch [N·m/s],
-        tau_load_acc.rotation, tau_load_acc.stretch [N·m/s²]), computed once per joint
-        motion (before initialization ends: every read)."""
-        values = self._rate_outputs
+    def _loads(self, index: int) -> float:
+        """Output ``index`` of (tau_load.<joint> [N·m], tau_load_rate.<joint> [N·m/s],
+        tau_load_acc.<joint> [N·m/s²], each for the four joints, J_load.rotation
+        [kg·m²], J_load_rate.rotation [kg·m²/s]), computed once per joint motion and
+        body state (before initialization ends: every read)."""
+        values = self._load_outputs
         if values is None:
             params = self._params()
             m = self._motion()
-            rate, rate_s, acc, acc_s = gravity_load_derivatives(
-                params, m["rotation_q"], m["rotation_qd"], m["rotation_qdd"], m["stretch_q"],
-                m["stretch_qd"], m["stretch_qdd"])
-            k_rotation, k_stretch = params.k_rotation, params.k_stretch
-            values = (k_rotation * rate, k_stretch * rate_s, k_rotation * acc, k_stretch * acc_s)
+            arm = ArmInputs(*(JointSample(m[f"{j}_q"], m[f"{j}_qd"], acc)
+                              for j, acc in zip(JOINTS, self._accelerations)))
+            model = self.model
+            if model is None:  # not initialized: the body at rest, trimmed for ``arm``
+                model = BodyTiltModel.trimmed(params, arm, 1.0)
+            loads, rates, accelerations = model.drive_loads(arm, self._jerks)
+            d3, d3_d = m["stretch_q"], m["stretch_qd"]
+            inertia = (rotation_inertia(params, d3), rotation_inertia_rate(params, d3, d3_d))
+            if int(params.load_model) == POSE_LOADS:
+                inertia = (0.0, 0.0)  # the drive's P holds the arm
+            values = (*loads, *rates, *accelerations, *inertia)
             if self.model is not None:
-                self._rate_outputs = values
+                self._load_outputs = values
         return values[index]
 
     def _pose(self, index: int) -> float:
         """Direct output ``index`` of (end.x, end.y, end.z, load.rotation, load.stretch,
-        tau_load.rotation, tau_load.stretch, normal_force.rotation, .stretch, .lateral,
-        .vertical), all computed once per pose.
+        normal_force.rotation, .stretch, .lateral, .vertical), all computed once per
+        pose.
 
         Before initialization ends the parameters may still change: nothing is kept.
         """
@@ -312,12 +342,8 @@ class BodyTilt(Arm2Slave):
             params = self._params()
             source = self._motion()
             theta2, d3 = source["rotation_q"], source["stretch_q"]
-            loads = gravity_loads(params, theta2, d3)
-            # shaft_torques(params, theta2, d3), without computing the loads again.
             values = (*end_effector(theta2, d3, source["lateral_q"], source["vertical_q"]),
-                      *loads,
-                      params.k_rotation * loads[0], params.k_stretch * loads[1],
-                      *normal_forces(params, theta2))
+                      *gravity_loads(params, theta2, d3), *normal_forces(params, theta2))
             if self.model is not None:
                 self._pose_outputs = values
         return values[index]
@@ -368,8 +394,10 @@ class BodyTilt(Arm2Slave):
         # The inclinometer's first sample (its noise) is that of the initial state.
         self.sensor = Inclinometer(params)
         self.sensor.sample()
+        self._accelerations = tuple(getattr(self, f"{j}_qdd") for j in JOINTS)
+        self._jerks = (*(float(getattr(self, f"{j}_qddd")) for j in JERK_JOINTS), 0.0)
         self._pose_outputs = None
-        self._rate_outputs = None
+        self._load_outputs = None
         self._prediction = None
 
     def do_step(self, current_time: float, step_size: float) -> bool:
@@ -394,6 +422,11 @@ class BodyTilt(Arm2Slave):
             return False
         if self.sensor is not None:
             self.sensor.sample()
+        h = step_size
+        self._accelerations = (rotation[2] + h * jerks[0], stretch[2] + h * jerks[1],
+                               lateral[2] + h * jerks[2], self.vertical_qdd)
+        self._jerks = (*jerks, 0.0)
+        self._load_outputs = None  # the body moved
         if jerks[0] or jerks[1] or jerks[2]:
             self._predict(step_size, jerks)
         return True
@@ -412,4 +445,4 @@ class BodyTilt(Arm2Slave):
             prediction[name_qdd] = qdd + h * jerk
         self._prediction = prediction
         self._pose_outputs = None
-        self._rate_outputs = None
+        self._load_outputs = None

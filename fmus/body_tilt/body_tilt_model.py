@@ -77,6 +77,8 @@ RK4_STEP_BOUND = 0.5
 MIN_INTERNAL_STEP = 1e-6
 #: Values of ``along_line_joint``: the joint whose travel is along the line.
 ALONG_LINE_JOINTS = (4, 1)
+#: Values of ``load_model``: the gravity loads of the pose alone, or the whole arm.
+POSE_LOADS, DYNAMIC_LOADS = 0, 1
 
 
 @dataclass(frozen=True)
@@ -150,6 +152,16 @@ class BodyParameters:
         Standard deviation of the white noise on each reading [deg]; 0: none.
     sensor_seed : int
         Seed of the noise (reproducible).
+    k_lateral : float
+        Lateral transmission: joint travel per motor angle [m/rad].
+    k_vertical : float
+        Vertical transmission: joint travel per motor angle [m/rad].
+    load_model : int
+        The loads the drives get: 1 (:data:`DYNAMIC_LOADS`, the default) the whole arm
+        on the moving body (:func:`load_function`) and the rotation's load inertia as a
+        signal; 0 (:data:`POSE_LOADS`) the gravity loads of the pose alone on the
+        rotation and stretch drives (:func:`gravity_loads`), the paper's model, whose
+        rotation drive holds the arm's inertia in its own ``P``.
     """
 
     slope_deg: float = 10.0
@@ -179,6 +191,9 @@ class BodyParameters:
     sensor_resolution: float = 0.0
     sensor_noise: float = 0.0
     sensor_seed: int = 0
+    k_lateral: float = 0.0025
+    k_vertical: float = 0.0025
+    load_model: int = 1
 
     @property
     def inertia(self) -> float:
@@ -214,6 +229,12 @@ class BodyParameters:
         return self.m_body * self.g * self.l_body + self.k_pitch_wheels
 
     @property
+    def transmissions(self) -> tuple[float, float, float, float]:
+        """Shaft torque per joint torque or force of rotation [-], stretch, lateral and
+        vertical [m/rad]: a joint load times it is the load at the motor shaft [N·m]."""
+        return self.k_rotation, self.k_stretch, self.k_lateral, self.k_vertical
+
+    @property
     def d4_along_line(self) -> bool:
         """True if the hand joint d4 (body axis Y) is along the line, False if the
         lateral joint d1 (body axis Z) is."""
@@ -228,6 +249,9 @@ class BodyParameters:
         (less would need clamps or wheels of negative stiffness); and it needs some
         inertia about both.
         """
+        if int(self.load_model) not in (POSE_LOADS, DYNAMIC_LOADS):
+            return (f"load_model = {self.load_model!r} must be {DYNAMIC_LOADS} (the whole "
+                    f"arm on the moving body) or {POSE_LOADS} (the gravity loads of the pose)")
         if int(self.along_line_joint) not in ALONG_LINE_JOINTS:
             return (f"along_line_joint = {self.along_line_joint!r} must be 4 (the hand "
                     "joint d4 along the line) or 1 (the lateral joint d1 along the line)")
@@ -359,6 +383,150 @@ def arm_com_radius(params: BodyParameters, d3: float) -> float:
     return d3 - 0.5 * params.l_arm
 
 
+def rod_inertia(params: BodyParameters) -> float:
+    """Inertia of arm 2, a uniform rod of mass m_arm and length l_arm, about its centre
+    of mass across the rod: m_arm l_arm²/12 [kg·m²]."""
+    return params.m_arm * params.l_arm * params.l_arm / 12.0
+
+
+def rotation_inertia(params: BodyParameters, d3: float) -> float:
+    """Load inertia of the rotation joint about its axis [kg·m²]: the rod (its centre
+    at r_a = d3 − l_arm/2 from the axis) and the hand at d3,
+    m_arm (r_a² + l_arm²/12) + m_hand d3² (parallel axis)."""
+    r_arm = arm_com_radius(params, d3)
+    return params.m_arm * r_arm * r_arm + rod_inertia(params) + params.m_hand * d3 * d3
+
+
+def rotation_inertia_rate(params: BodyParameters, d3: float, d3_d: float) -> float:
+    """Time derivative of :func:`rotation_inertia` [kg·m²/s]:
+    2 (m_arm r_a + m_hand d3) d3' (r_a' = d3')."""
+    lever = params.m_arm * arm_com_radius(params, d3) + params.m_hand * d3
+    return 2.0 * lever * d3_d
+
+
+def own_masses(params: BodyParameters) -> tuple[float, float, float]:
+    """The masses the stretch, lateral and vertical drives move themselves [kg] (their
+    ``P`` holds them as m·k²): arm and hand, arm and hand, the hand alone."""
+    total = params.m_arm + params.m_hand
+    return total, total, params.m_hand
+
+
+def body_axes(params: BodyParameters, phi: float, psi: float) -> tuple[float, float]:
+    """(β, γ) [rad or its derivatives]: the body's rotation about +Y (turning Z toward
+    X) and about −Z (turning Y toward X) for the roll ``phi`` and pitch ``psi`` (or
+    their rates or accelerations): (φ, ψ) when d4 is along the line, (ψ, φ) when d1
+    is."""
+    return (phi, psi) if params.d4_along_line else (psi, phi)
+
+
+def load_function(params: BodyParameters) -> Callable[..., tuple[float, float, float, float]]:
+    """The loads on the four joints for fixed ``params``: ``f(θ2, θ2', θ2'', d3, d3',
+    d3'', d1, d1', d1'', d4, d4', d4'', β, β', β'', γ, γ', γ'')`` -> (rotation [N·m],
+    stretch, lateral, vertical [N]), positive opposing positive motion.
+
+    Each joint carries what it moves beyond the inertia its drive models itself (the
+    rotation drive its load inertia :func:`rotation_inertia`, given as a signal; the
+    screw drives the masses of :func:`own_masses`): the generalized force
+    Q_j = Σ m A·∂p/∂q_j of the two point masses (arm centre of mass, hand; positions p
+    as in :func:`moment_function`, δ = 0 for the arm and 1 for the hand along Y) with
+
+        A = p'' + α × p + 2 ω × p' − g_b,
+
+    in body axes: the body turning by β about +Y and γ about −Z (:func:`body_axes`)
+    with ω = (0, β', −γ') and α = (0, β'', −γ''), gravity g_b = (−g, −γ g, −β g)
+    (first order in the small body angles; ω × (ω × p) is of second order and left
+    out), and, for the rotation, the rod's own m_arm l_arm²/12 (θ2'' + β''). Less the
+    drives' own terms this is, beside gravity: the centrifugal pull on the stretch
+    −(m_arm r_a + m_hand d3) θ2'², the Coriolis torque 2 (m_arm r_a + m_hand d3) d3' θ2'
+    on the rotation, the reactions between the joints (d1'' on the rotation and the
+    stretch, the arm's motion on the lateral joint), and the body's motion.
+    """
+    m_arm, m_hand, g = params.m_arm, params.m_hand, params.g
+    x_base, y_base, z_base = -params.h_base, params.y_base, params.z_base
+    half_arm, rod = 0.5 * params.l_arm, rod_inertia(params)
+    m_stretch, m_lateral, m_vertical = own_masses(params)
+    sin, cos = math.sin, math.cos
+
+    def loads(theta2: float, theta2_d: float, theta2_dd: float, d3: float, d3_d: float,
+              d3_dd: float, d1: float, d1_d: float, d1_dd: float, d4: float, d4_d: float,
+              d4_dd: float, beta: float, beta_d: float, beta_dd: float, gamma: float,
+              gamma_d: float, gamma_dd: float) -> tuple[float, float, float, float]:
+        s, c = sin(theta2), cos(theta2)
+        theta_sq = theta2_d * theta2_d
+        # The parts of x'' and z'' common to both masses (r' = d3', r'' = d3'') and
+        # those per unit radius, without θ2'' (the rotation drive models J θ2'').
+        x_common = d3_dd * s + 2.0 * d3_d * theta2_d * c
+        z_common = d1_dd + d3_dd * c - 2.0 * d3_d * theta2_d * s
+        x_turn, z_turn = theta2_dd * c, -theta2_dd * s
+        rotation, stretch, lateral, vertical = rod * beta_dd, 0.0, 0.0, 0.0
+        for mass, r, y, y_d, y_dd, on_d4 in ((m_arm, d3 - half_arm, y_base, 0.0, 0.0, False),
+                                             (m_hand, d3, y_base + d4, d4_d, d4_dd, True)):
+            x, z = x_base + r * s, z_base + d1 + r * c
+            v_x = d3_d * s + r * theta2_d * c
+            v_z = d1_d + d3_d * c - r * theta2_d * s
+            # A without the θ2'' terms, which only the other joints see.
+            a_x = (x_common - r * theta_sq * s + beta_dd * z + gamma_dd * y
+                   + 2.0 * (beta_d * v_z + gamma_d * y_d) + g)
+            a_z = z_common - r * theta_sq * c - beta_dd * x - 2.0 * beta_d * v_x + beta * g
+            a_y = y_dd - gamma_dd * x - 2.0 * gamma_d * v_x + gamma * g
+            rotation += mass * r * (a_x * c - a_z * s)
+            full_x, full_z = a_x + r * x_turn, a_z + r * z_turn
+            stretch += mass * (full_x * s + full_z * c)
+            lateral += mass * full_z
+            if on_d4:  # ∂p/∂d4 = (0, 1, 0) for the hand only
+                vertical += mass * a_y
+        return (rotation, stretch - m_stretch * d3_dd, lateral - m_lateral * d1_dd,
+                vertical - m_vertical * d4_dd)
+
+    return loads
+
+
+#: Time offset [s] of the symmetric stencil that gives the loads' first and second time
+#: derivatives along the extrapolated motion (:func:`load_terms`). The loads are smooth
+#: in time over it: the stencil's truncation, of order 1e-7 of the derivatives, and its
+#: rounding (about 1e-9 N·m/s² on the second derivative) are far below what the drives
+#: feel from extrapolating them over a step.
+LOAD_STENCIL = 1e-3
+
+
+def load_terms(params: BodyParameters) -> Callable[..., tuple[tuple[float, ...], ...]]:
+    """The joint loads with their first and second time derivatives, for fixed
+    ``params``: ``f(joints, body)`` -> (loads, rates, accelerations), four each (joint
+    units: N·m, N and per second, per second squared).
+
+    ``joints`` holds (q, q', q'', q''') of rotation, stretch, lateral and vertical,
+    ``body`` (β, β', β'', γ, γ', γ'') (:func:`body_axes`). Along the motion
+    extrapolated from them (the joints with constant jerk, the body with constant
+    acceleration) :func:`load_function` is evaluated at −δ, 0 and +δ
+    (:data:`LOAD_STENCIL`): rate = (L₊ − L₋)/2δ, acceleration = (L₊ − 2L₀ + L₋)/δ².
+    """
+    loads = load_function(params)
+    delta = LOAD_STENCIL
+
+    def at(joints: tuple[tuple[float, float, float, float], ...],
+           body: tuple[float, ...], tau: float) -> tuple[float, float, float, float]:
+        values: list[float] = []
+        for q, qd, qdd, jerk in joints:
+            values += (q + tau * (qd + tau * (0.5 * qdd + tau * jerk / 6.0)),
+                       qd + tau * (qdd + 0.5 * tau * jerk), qdd + tau * jerk)
+        beta, beta_d, beta_dd, gamma, gamma_d, gamma_dd = body
+        values += (beta + tau * (beta_d + 0.5 * tau * beta_dd), beta_d + tau * beta_dd,
+                   beta_dd, gamma + tau * (gamma_d + 0.5 * tau * gamma_dd),
+                   gamma_d + tau * gamma_dd, gamma_dd)
+        return loads(*values)
+
+    def terms(joints: tuple[tuple[float, float, float, float], ...],
+              body: tuple[float, ...]) -> tuple[tuple[float, ...], ...]:
+        before, now, after = at(joints, body, -delta), at(joints, body, 0.0), \
+            at(joints, body, delta)
+        rates = tuple((a - b) / (2.0 * delta) for a, b in zip(after, before))
+        accelerations = tuple((a - 2.0 * n + b) / (delta * delta)
+                              for a, n, b in zip(after, now, before))
+        return now, rates, accelerations
+
+    return terms
+
+
 def gravity_loads(params: BodyParameters, theta2: float, d3: float) -> tuple[float, float]:
     """Gravity loads on the rotation [N·m] and stretch [N] joints.
 
@@ -425,6 +593,22 @@ def gravity_load_derivatives(params: BodyParameters, theta2: float, theta2_d: fl
             mass * g * (c * theta2_dd - s * theta2_d * theta2_d))
 
 
+def pose_loads(params: BodyParameters, arm: ArmInputs
+               ) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    """The shaft loads [N·m], their rates [N·m/s] and accelerations [N·m/s²] of
+    :data:`POSE_LOADS`: the gravity loads of the pose on the rotation and stretch drives
+    (:func:`gravity_loads`, :func:`gravity_load_derivatives` along ``arm``'s motion),
+    none on the lateral and vertical drives."""
+    th, st = arm.rotation, arm.stretch
+    rotation, stretch = gravity_loads(params, th.q, st.q)
+    rate, rate_s, acc, acc_s = gravity_load_derivatives(params, th.q, th.qd, th.qdd, st.q,
+                                                        st.qd, st.qdd)
+    k_rotation, k_stretch = params.k_rotation, params.k_stretch
+    return ((k_rotation * rotation, k_stretch * stretch, 0.0, 0.0),
+            (k_rotation * rate, k_stretch * rate_s, 0.0, 0.0),
+            (k_rotation * acc, k_stretch * acc_s, 0.0, 0.0))
+
+
 def gravity_load_rates(params: BodyParameters, theta2: float, theta2_d: float, d3: float,
                        d3_d: float) -> tuple[float, float]:
     """Time derivatives of :func:`gravity_loads` [N·m/s, N/s] for the joint motion
@@ -468,10 +652,13 @@ def moment_function(params: BodyParameters) -> Callable[..., float]:
     Arm and hand are point masses on the body; a mass m at (x, z) relative to the
     suspension point (X up, Z lateral) needs the force m (p'' − g⃗), g⃗ = (−g, 0), from
     the body, which feels the opposite force, of moment m [x z'' − z (x'' + g)] about
-    the axis +Y (it turns Z toward X).
+    the axis +Y (it turns Z toward X). The arm is a uniform rod: turning, its own
+    inertia about its centre of mass (:func:`rod_inertia`) needs the moment
+    m_arm l_arm²/12 · θ2'' from the body, which feels the opposite.
     """
     m_arm, m_hand, g = params.m_arm, params.m_hand, params.g
     x_base, z_base, half_arm = -params.h_base, params.z_base, 0.5 * params.l_arm
+    rod = rod_inertia(params)
     sin, cos = math.sin, math.cos
 
     def moment(theta2: float, theta2_d: float, theta2_dd: float, d3: float, d3_d: float,
@@ -490,7 +677,7 @@ def moment_function(params: BodyParameters) -> Callable[..., float]:
         moment_arm = m_arm * (x * zdd - z * (xdd + g))
         x, z = x_base + d3 * s, z_slide + d3 * c
         xdd, zdd = x_common + d3 * x_angular, z_common + d3 * z_angular
-        return moment_arm + m_hand * (x * zdd - z * (xdd + g))
+        return moment_arm + m_hand * (x * zdd - z * (xdd + g)) - rod * theta2_dd
 
     return moment
 
@@ -505,16 +692,18 @@ def arm_function(params: BodyParameters) -> Callable[..., tuple[float, float, fl
     Y, J = Σ m (x² + z²), to the body's, its rate J' = 2 Σ m (x x' + z z') damps the
     motion (the angular momentum J φ' changes with the pose), and their weight restores
     it like the body's own, K_arm = Σ m g (−x) for masses below the line (small φ; the
-    same K_arm about Z).
+    same K_arm about Z). The arm's rod inertia about its centre (:func:`rod_inertia`)
+    adds to J, the same in every pose (the rod turns about an axis along Y).
     """
     m_arm, m_hand, g = params.m_arm, params.m_hand, params.g
     x_base, z_base, half_arm = -params.h_base, params.z_base, 0.5 * params.l_arm
+    rod = rod_inertia(params)
     sin, cos = math.sin, math.cos
 
     def terms(theta2: float, theta2_d: float, d3: float, d3_d: float, d1: float,
               d1_d: float) -> tuple[float, float, float]:
         s, c = sin(theta2), cos(theta2)
-        inertia = rate = stiffness = 0.0
+        inertia, rate, stiffness = rod, 0.0, 0.0
         for mass, r in ((m_arm, d3 - half_arm), (m_hand, d3)):
             x, z = x_base + r * s, z_base + d1 + r * c
             x_d = d3_d * s + r * theta2_d * c
@@ -538,10 +727,12 @@ def cross_function(params: BodyParameters) -> Callable[..., tuple[float, float, 
     feels the opposite force, of moment m [x y'' − y (x'' + g)] about +Z (it turns Y
     toward X). The arm's own motion enters through x'' of the masses off the plane
     y = 0; the hand joint d4 through y''. J_Z = Σ m (x² + y²) and J_Z' = 2 Σ m (x x' +
-    y y') are the masses' inertia about Z and its rate.
+    y y') are the masses' inertia about Z and its rate; the rod along (sin θ2, 0,
+    cos θ2) adds m_arm l_arm²/12 · sin²θ2 to J_Z (:func:`rod_inertia`).
     """
     m_arm, m_hand, g = params.m_arm, params.m_hand, params.g
     x_base, y_base, half_arm = -params.h_base, params.y_base, 0.5 * params.l_arm
+    rod = rod_inertia(params)
     sin, cos = math.sin, math.cos
 
     def terms(theta2: float, theta2_d: float, theta2_dd: float, d3: float, d3_d: float,
@@ -550,7 +741,7 @@ def cross_function(params: BodyParameters) -> Callable[..., tuple[float, float, 
         s, c = sin(theta2), cos(theta2)
         x_common = d3_dd * s + 2.0 * d3_d * theta2_d * c
         x_angular = theta2_dd * c - theta2_d * theta2_d * s
-        moment = inertia = rate = 0.0
+        moment, inertia, rate = 0.0, rod * s * s, 2.0 * rod * s * c * theta2_d
         for mass, r, y, y_d, y_dd in ((m_arm, d3 - half_arm, y_base, 0.0, 0.0),
                                       (m_hand, d3, y_base + d4, d4_d, d4_dd)):
             x = x_base + r * s
@@ -754,6 +945,36 @@ class BodyTiltModel:
     def step_length(self) -> float:
         """Substep bound [s]: max_internal_step, tightened for fast parameters."""
         return self._step_length
+
+    def body_accelerations(self, arm: ArmInputs) -> tuple[float, float]:
+        """(φ'', ψ'') [rad/s²] of the present state for the joint motion ``arm``."""
+        p = self.params
+        roll, pitch = body_moments(p, arm)
+        roll_arm, pitch_arm = arm_shares(p, arm)
+        rates = derivatives(p, self.state, (roll - self.m_trim, pitch - self.m_trim_pitch),
+                            roll_arm, pitch_arm)
+        return rates[1], rates[3]
+
+    def drive_loads(self, arm: ArmInputs, jerks: tuple[float, float, float, float]
+                    ) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+        """The loads at the four motor shafts [N·m], their rates [N·m/s] and
+        accelerations [N·m/s²] (:func:`load_terms` times the transmissions) for the
+        joint motion ``arm`` with the joints' ``jerks`` and the body's present state and
+        accelerations (:meth:`body_accelerations` for ``arm``)."""
+        p = self.params
+        if int(p.load_model) == POSE_LOADS:
+            return pose_loads(p, arm)
+        phi_dd, psi_dd = self.body_accelerations(arm)
+        beta, gamma = body_axes(p, self.phi, self.psi)
+        beta_d, gamma_d = body_axes(p, self.phi_dot, self.psi_dot)
+        beta_dd, gamma_dd = body_axes(p, phi_dd, psi_dd)
+        joints = tuple((j.q, j.qd, j.qdd, jerk) for j, jerk in zip(
+            (arm.rotation, arm.stretch, arm.lateral, arm.vertical), jerks))
+        loads, rates, accelerations = load_terms(p)(
+            joints, (beta, beta_d, beta_dd, gamma, gamma_d, gamma_dd))
+        k = p.transmissions
+        return (tuple(a * b for a, b in zip(k, loads)), tuple(a * b for a, b in zip(k, rates)),
+                tuple(a * b for a, b in zip(k, accelerations)))
 
     def advance(self, h: float, arm: ArmInputs) -> None:
         """Integrate over ``h`` [s] with the joints extrapolated from ``arm``.

@@ -68,6 +68,8 @@ UNITS: dict[str, dict[str, int]] = {
     "m/s5": {"m": 1, "s": -5},
     "kg": {"kg": 1},
     "kg.m2": {"kg": 1, "m": 2},
+    "kg/s": {"kg": 1, "s": -1},
+    "kg.m2/s": {"kg": 1, "m": 2, "s": -1},
     "rad": {"rad": 1},
     "rad/s": {"rad": 1, "s": -1},
     "rad/s2": {"rad": 1, "s": -2},

@@ -153,6 +153,10 @@ class JointDrive:
     stored_start: float = 0.0
     temperature: float = math.nan  # winding temperature [K] (ambient at the start)
     resistance_updates: int = 0
+    # The load inertia the drive carries at its shaft beyond params.P [kg·m²] (k² times
+    # the joint's load inertia, an input; carry()), and how often it changed.
+    load_inertia: float = 0.0
+    inertia_updates: int = 0
 
     # The governor hands back to the external reference when doing so changes the
     # voltage by at most this fraction of U_max (a bumpless transfer).
@@ -160,6 +164,10 @@ class JointDrive:
     # The plant's resistance follows the winding temperature in steps of this fraction
     # (1e-3 is 0.25 K of copper): each step costs the holds anew (about 1 ms).
     RESISTANCE_STEP = 1e-3
+    # carry() takes a new load inertia when it differs from the one carried by more than
+    # this fraction of the shaft's inertia (1e-6: 2e-7 N.m at the arm2 rotation's 0.36
+    # rad/s2), so that a servo's position noise on the pose (1e-7 m) recomputes nothing.
+    INERTIA_STEP = 1e-6
 
     def __post_init__(self) -> None:
         if self.strategy not in law.STRATEGIES:
@@ -173,34 +181,24 @@ class JointDrive:
         active = self.coulomb is not None and self.coulomb.active
         self.stick = friction.StickSlip(self.coulomb) if active else None
         self.frictional = active or self.params.B > 0.0
+        # The motor's own inertia, to which carry() adds the load's.
+        self.motor_inertia = self.params.P
+        self.load_inertia = 0.0
         self._make_steppers()
         # The controller's model of the motor: its design and its virtual motor. It
         # models no friction.
         model = self.params if self.controller is None else self.controller
         if model.B:
             model = dataclasses.replace(model, B=0.0)
-        self.model = model
-        self.model_stepper = self.stepper if model == self.params else \
-            plant.ExactStepper(model, self.grid)
-        self.gains = law.DriveGains.pole_placement(model, self.bandwidth)
+        self.model_motor_inertia = model.P
         self.governor = law.Governor(
             law.GovernorDesign.for_drive(model, self.bandwidth, self.u_max, self.i_max),
             model)
-        # The law as a current loop (equivalent to it): U = Ki (i_c − i) + R i_c + K_a ω
-        # + L P j/K_M with the current command i_c = i_ff + (Kθ eθ + (Kω + K_a) eω
-        # + KI z)/(Ki + R). The current limit bounds i_c (no loop gain, no limit).
-        g = self.gains
-        self.loop_gain = g.k_current + model.R  # [V/A]
-        self.speed_gain = g.k_omega + model.K_a  # [V·s/rad]
-        self.limits_current = self.i_max < math.inf and self.loop_gain > 0.0
+        self._design(model)
         # Sensors: the encoder's quantum and the current sensor's noise.
         self.perfect_sensors = self.encoder_resolution == 0.0 and self.current_noise == 0.0
         self.noise = random.Random(self.noise_seed) if self.current_noise > 0.0 else None
         self.measured = (self.theta0, 0.0)  # (θ [rad], i [A]) as read at the last sample
-        # Back-calculation: the integrator state moves by (clipped − requested)/KI per
-        # tracking time 1/bandwidth (the loop's own time scale); no KI, no tracking.
-        k_integral = self.gains.k_integral
-        self.back_gain = self.bandwidth / k_integral if k_integral > 0.0 else 0.0
         self.monitor = limits.SaturationMonitor()  # the applied voltage at ±U_max
         self.regeneration = limits.SaturationMonitor()  # the governor in charge
         self.following = limits.SaturationMonitor()  # |q_ref − q| beyond the window
@@ -220,14 +218,67 @@ class JointDrive:
         self._thermal_coefficients = (1.0, 0.0)
         self.hot = limits.SaturationMonitor()  # the winding beyond T_max
 
+    def _design(self, model: plant.MotorParameters) -> None:
+        """The controller designed on ``model``, the motor as it believes it to be:
+        gains, the law's loop gains, its virtual motor's stepper and model."""
+        self.model = model
+        self.model_stepper = self.stepper if model == self.params else \
+            plant.ExactStepper(model, self.grid)
+        self.gains = law.DriveGains.pole_placement(model, self.bandwidth)
+        self.governor.params = model
+        # The law as a current loop (equivalent to it): U = Ki (i_c − i) + R i_c + K_a ω
+        # + L P j/K_M with the current command i_c = i_ff + (Kθ eθ + (Kω + K_a) eω
+        # + KI z)/(Ki + R). The current limit bounds i_c (no loop gain, no limit).
+        g = self.gains
+        self.loop_gain = g.k_current + model.R  # [V/A]
+        self.speed_gain = g.k_omega + model.K_a  # [V·s/rad]
+        self.limits_current = self.i_max < math.inf and self.loop_gain > 0.0
+        # Back-calculation: the integrator state moves by (clipped − requested)/KI per
+        # tracking time 1/bandwidth (the loop's own time scale); no KI, no tracking.
+        k_integral = g.k_integral
+        self.back_gain = self.bandwidth / k_integral if k_integral > 0.0 else 0.0
+
+    def carry(self, load_inertia: float) -> None:
+        """Carry the load inertia ``load_inertia`` [kg·m²] at the shaft from now on:
+        the plant's inertia becomes the motor's own plus it, and so does the
+        controller's model (a drive that knows its load's pose: the gains, feedforward
+        and virtual motor are designed on the inertia it carries).
+
+        The speed is kept, so the stored energy ½Pω² changes by ½ΔP ω² at the instant:
+        booked as work on the load (taken from ``energy_load``), the continuous balance
+        d(½Pω²)/dt = (K_M i − load)ω − ½P'ω² of a varying inertia, whose −½P'ω² the
+        load's Coriolis torque P'ω (in ``load``) makes up. An unchanged value costs
+        nothing (within :data:`INERTIA_STEP`); a changed one computes the holds anew
+        (about 0.4 ms, whole periods in closed form from then on).
+        """
+        if abs(load_inertia - self.load_inertia) <= self.INERTIA_STEP * self.params.P:
+            return
+        total = self.motor_inertia + load_inertia
+        omega = self.x[1]
+        self.energy_load -= 0.5 * (total - self.params.P) * omega * omega
+        believed = self.model_motor_inertia + load_inertia
+        model_is_plant = self.model == dataclasses.replace(self.params, B=0.0)
+        self.params = dataclasses.replace(self.params, P=total)
+        self.load_inertia = load_inertia
+        self.inertia_updates += 1
+        self._make_steppers()
+        model = dataclasses.replace(self.model, P=believed)
+        if model_is_plant and self.params.B == 0.0:
+            model = self.params  # the same object: the virtual motor shares the holds
+        self._design(model)
+
     def _make_steppers(self) -> None:
         """The exact steppers of the motor and, with Coulomb friction, of the motor held
         by stiction (ω = 0, a fixed angle: the winding alone, i.e. K_M = 0 and no
-        load)."""
-        self.stepper = plant.ExactStepper(self.params, self.grid, energy.energy_forms)
+        load). Once the load inertia has changed, whole periods are stepped in closed
+        form too (:class:`joint_motor_plant.ExactStepper`)."""
+        closed = self.inertia_updates > 0
+        self.stepper = plant.ExactStepper(self.params, self.grid, energy.energy_forms,
+                                          closed_periods=closed)
         if self.stick is not None:
             held = dataclasses.replace(self.params, K_M=0.0, B=0.0)
-            self.held_stepper = plant.ExactStepper(held, self.grid, energy.energy_forms)
+            self.held_stepper = plant.ExactStepper(held, self.grid, energy.energy_forms,
+                                                   closed_periods=closed)
 
     def balanced(self, tau_load: float) -> float:
         """The load τ_load [N·m] as the motor sees it, the balancer's part taken off:
@@ -275,18 +326,20 @@ class JointDrive:
         self.stored_start = self.stored_energy()
 
     # -- outputs -----------------------------------------------------------------
-    def acceleration(self, tau_load: float) -> float:
+    def acceleration(self, tau_load: float, inertia: float | None = None) -> float:
         """Motor acceleration dω/dt [rad/s²] for the current state (0 while stiction
-        holds the joint)."""
+        holds the joint), with the shaft inertia ``inertia`` [kg·m²] (default: the one
+        carried over the last hold)."""
         p = self.params
         resisting = p.Q + self.balanced(tau_load)
         if self.frictional:
             if self.stick is not None and self.stick.stuck:
                 return 0.0
             resisting += p.B * self.x[1] + (self.stick.torque if self.stick else 0.0)
-        return (p.K_M * self.x[2] - resisting) / p.P
+        return (p.K_M * self.x[2] - resisting) / (p.P if inertia is None else inertia)
 
-    def jerk(self, tau_rate: float, tau_load: float = 0.0) -> float:
+    def jerk(self, tau_rate: float, tau_load: float = 0.0, inertia: float | None = None,
+             inertia_rate: float = 0.0) -> float:
         """Motor jerk dα/dt [rad/s³] at the present state, for a model that extrapolates
         the motion over the next communication step.
 
@@ -300,7 +353,8 @@ class JointDrive:
         communication point on the grid, the slope of the acceleration without its
         ripple (lagging by Tc/2). Before the first sample: the instantaneous value with
         the holding voltage. With viscous friction the load ``tau_load`` [N·m] enters
-        through d(B·ω)/dt = B·α.
+        through d(B·ω)/dt = B·α. With a varying shaft inertia P(t) (``inertia``, default
+        the one carried, and ``inertia_rate`` [kg·m²/s]) dα/dt gains −P'α/P.
         """
         p = self.params
         if self.stick is not None and self.stick.stuck:
@@ -312,8 +366,10 @@ class JointDrive:
             di_dt = (self.x[2] - self.sample_current) / elapsed
         else:
             di_dt = (self.u_applied - p.R * self.x[2] - p.K_a * self.x[1]) / p.L
-        viscous = p.B * self.acceleration(tau_load) if p.B else 0.0  # d(B ω)/dt
-        return (p.K_M * di_dt - tau_rate - viscous) / p.P
+        total = p.P if inertia is None else inertia
+        alpha = self.acceleration(tau_load, total) if p.B or inertia_rate else 0.0
+        viscous = p.B * alpha  # d(B ω)/dt
+        return (p.K_M * di_dt - tau_rate - viscous - inertia_rate * alpha) / total
 
     def stored_energy(self) -> float:
         """Energy stored in the inductance and the moving inertia, ½L i² + ½P ω² [J]."""

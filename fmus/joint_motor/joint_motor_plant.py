@@ -367,13 +367,20 @@ class ExactStepper:
     forms : callable, optional
         ``forms(params, h)``: the energy integrals of a hold of ``h`` s
         (:func:`joint_motor_energy.energy_forms`), kept by :meth:`energy` like the holds.
+    closed_periods : bool
+        Whole periods in closed form too (6 µs against 1.4 ms for the exponential, the
+        same to 1.1e-16): for a motor whose parameters change every few steps (a
+        varying load inertia), whose period holds do not recur long enough to repay
+        the exponential.
     """
 
     def __init__(self, params: MotorParameters, grid: SampleGrid,
-                 forms: Callable[[MotorParameters, float], Any] | None = None) -> None:
+                 forms: Callable[[MotorParameters, float], Any] | None = None,
+                 closed_periods: bool = False) -> None:
         self.params = params
         self.grid = grid
         self.forms = forms
+        self.closed_periods = closed_periods
         self.exponentials = 0
         self.closed_forms = 0
         self.ramps = 0
@@ -463,7 +470,7 @@ class ExactStepper:
         return self.forms(self.params, h)
 
     def _hold(self, h: float, whole: bool) -> Hold:
-        if whole:
+        if whole and not self.closed_periods:
             return self._exponential(h)
         self.closed_forms += 1
         return hold_matrices(self.params, h)

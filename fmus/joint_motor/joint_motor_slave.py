@@ -25,9 +25,11 @@ from pythonfmu import DefaultExperiment
 # transmission k (joint unit per motor rad), joint-side force.
 JOINT_UNITS: dict[str, dict[str, str | None]] = {
     "revolute": {"q": "rad", "qd": "rad/s", "qdd": "rad/s2", "qddd": "rad/s3",
-                 "qdddd": "rad/s4", "qddddd": "rad/s5", "k": None, "force": "N.m"},
+                 "qdddd": "rad/s4", "qddddd": "rad/s5", "k": None, "force": "N.m",
+                 "inertia": "kg.m2", "inertia_rate": "kg.m2/s"},
     "prismatic": {"q": "m", "qd": "m/s", "qdd": "m/s2", "qddd": "m/s3",
-                  "qdddd": "m/s4", "qddddd": "m/s5", "k": "m/rad", "force": "N"},
+                  "qdddd": "m/s4", "qddddd": "m/s5", "k": "m/rad", "force": "N",
+                  "inertia": "kg", "inertia_rate": "kg/s"},
 }
 # An explicit q0 further than this from q_ref [joint unit] is a start-pose mismatch.
 START_POSE_TOLERANCE = 1e-9
@@ -60,7 +62,8 @@ CONTROLLER_MODEL: dict[str, tuple[str, str]] = {
 
 #: The inputs a step uses, in the order do_step checks them (a non-finite one fails it).
 STEP_INPUTS = ("U", "q_ref", "qd_ref", "qdd_ref", "qddd_ref", "qdddd_ref", "qddddd_ref",
-               "tau_load", "tau_load_rate", "tau_load_acc", "normal_force")
+               "tau_load", "tau_load_rate", "tau_load_acc", "normal_force", "J_load",
+               "J_load_rate")
 # Friction parameters per joint kind beyond the common ones: the lever of mu*N at a
 # revolute joint (a bearing's friction radius [m]) and the lead screw's forward
 # efficiency of a prismatic one.
@@ -115,6 +118,11 @@ class JointMotorSlave(Arm2Slave):
         # tau_load_rate) again; None: they use the inputs.
         self._load_end: float | None = None
         self._rate_end: float | None = None
+        # The joint's load inertia (joint units: kg.m2 or kg) and its rate, inputs; after
+        # a step, the inertia continued to its end, as _load_end.
+        self.J_load = 0.0
+        self.J_load_rate = 0.0
+        self._inertia_end: float | None = None
         self.saturation_strategy = REGENERATION
         self.following_error_window = DEFAULT_WINDOW[self.joint_kind]
         self.I_max = DEFAULT_CURRENT_LIMIT[self.joint_kind]
@@ -245,6 +253,13 @@ class JointMotorSlave(Arm2Slave):
         self.declare("tau_load_acc", "input", unit="N.m/s2",
                      description="Second time derivative of tau_load at the communication "
                                  "point (0: the load is extrapolated linearly)")
+        self.declare("J_load", "input", unit=units["inertia"], setter=self._set_inertia,
+                     description="Load inertia of the joint beyond P, in joint units (the "
+                                 "shaft sees k^2 times it): the pose-dependent inertia of "
+                                 "what the joint moves; 0: P alone")
+        self.declare("J_load_rate", "input", unit=units["inertia_rate"],
+                     description="Time derivative of J_load; a step carries the inertia of "
+                                 "its midpoint, J_load + J_load_rate*h/2")
         self.declare("normal_force", "input", unit="N",
                      description="Normal force the joint's guide or bearing carries (its "
                                  "Coulomb friction is friction_mu times it); held over a "
@@ -382,6 +397,18 @@ class JointMotorSlave(Arm2Slave):
         self.tau_load_rate = value
         self._rate_end = None
 
+    def _set_inertia(self, value: float) -> None:
+        self.J_load = value
+        self._inertia_end = None
+
+    def _shaft_inertia(self) -> tuple[float, float]:
+        """(P + k² J_load [kg·m²], k² J_load_rate [kg·m²/s]): the inertia at the shaft now
+        and its rate, for qdd and qddd (after a step until the host sets J_load: the
+        inertia continued to the step's end)."""
+        load = self.J_load if self._inertia_end is None else self._inertia_end
+        k2 = self.k * self.k
+        return self.P + k2 * load, k2 * self.J_load_rate
+
     def _set_q0(self, value: float) -> None:
         # A host that writes every start value writes q0 = 0.0: only another value
         # counts as asking for an explicit start position.
@@ -421,14 +448,14 @@ class JointMotorSlave(Arm2Slave):
         if self.drive is None:
             return 0.0
         load = self.tau_load if self._load_end is None else self._load_end
-        return self.k * self.drive.acceleration(load)
+        return self.k * self.drive.acceleration(load, self._shaft_inertia()[0])
 
     def _qddd(self) -> float:
         if self.drive is None:
             return 0.0
         rate = self.tau_load_rate if self._rate_end is None else self._rate_end
         load = self.tau_load if self._load_end is None else self._load_end
-        return self.k * self.drive.jerk(rate, load)
+        return self.k * self.drive.jerk(rate, load, *self._shaft_inertia())
 
     def _tau(self) -> float:
         return self.K_M * self._x(2)
@@ -583,6 +610,10 @@ class JointMotorSlave(Arm2Slave):
                                 counterbalance=float(self.counterbalance),
                                 normal_force=float(self.normal_force))
         self.reports = self._reports(unit, voltage_mode=not servo)
+        if not math.isfinite(self.J_load) or self.J_load < 0.0:
+            raise ParameterError(f"J_load = {self.J_load!r} at initialization must be finite "
+                                 "and >= 0")
+        self.drive.carry(self.k * self.k * self.J_load)
         if servo:
             self.drive.hold_at_rest(self.tau_load)
 
@@ -591,7 +622,7 @@ class JointMotorSlave(Arm2Slave):
             return False
         inputs = (self.U, self.q_ref, self.qd_ref, self.qdd_ref, self.qddd_ref,
                   self.qdddd_ref, self.qddddd_ref, self.tau_load, self.tau_load_rate,
-                  self.tau_load_acc, self.normal_force)
+                  self.tau_load_acc, self.normal_force, self.J_load, self.J_load_rate)
         if not all(map(math.isfinite, inputs)):
             for name, value in zip(STEP_INPUTS, inputs):
                 if not math.isfinite(value):
@@ -603,7 +634,17 @@ class JointMotorSlave(Arm2Slave):
                         self.qdddd_ref, self.qddddd_ref)
         rate, acc = self.tau_load_rate, self.tau_load_acc
         self.drive.normal_force = self.normal_force
+        inertia, inertia_rate = self.J_load, self.J_load_rate
+        # The step carries the inertia of its midpoint (second order in the step).
+        middle = inertia + 0.5 * step_size * inertia_rate
+        if middle < 0.0:
+            self.log(f"J_load = {inertia!r} with J_load_rate = {inertia_rate!r} is "
+                     f"negative at the middle of the step from t = {current_time!r} s")
+            return False
+        self.drive.carry(self.k * self.k * middle)
         self.drive.advance(current_time, step_size, self.U, ref, self.tau_load, rate, acc)
+        if inertia_rate:
+            self._inertia_end = inertia + step_size * inertia_rate
         if rate or acc:
             # For a host that reads qdd, qddd right after doStep, before it sets the
             # inputs of the new time: the load as this step continued it.

@@ -334,6 +334,21 @@ class Body:
     K_pitch: float = 0.0
     c_pitch: float = 0.0
     along_line_joint: int = 4
+    k_lateral: float = 0.0025
+    k_vertical: float = 0.0025
+    load_model: int = 1  # 1: the whole arm on the moving body; 0: the pose's gravity
+
+    @property
+    def rod(self) -> float:
+        """Inertia of arm 2, a uniform rod, about its centre of mass [kg m^2]:
+        m_arm l_arm^2 / 12."""
+        return self.m_arm * self.l_arm**2 / 12.0
+
+    @property
+    def dynamic(self) -> bool:
+        """True for the whole arm's loads (``load_model`` 1), False for the pose's
+        gravity loads alone (0)."""
+        return self.load_model == 1
 
     @property
     def pitch_inertia(self) -> float:
@@ -431,9 +446,13 @@ def build_model(values: dict[str, object], used: dict[str, object] | None = None
         "slope_deg", "g", "m_arm", "m_hand", "l_arm", "k_rotation", "k_stretch", "h_base",
         "z_base", "m_body", "l_body", "r_gyration", "k_clamp", "I_body", "K_body", "c_body",
         "T_sensor", "y_base", "r_gyration_pitch", "k_pitch_wheels", "I_pitch", "K_pitch",
-        "c_pitch")), along_line_joint=int(get("body.along_line_joint")))
+        "c_pitch")), along_line_joint=int(get("body.along_line_joint")),
+        k_lateral=float(get("body.k_lateral")), k_vertical=float(get("body.k_vertical")),
+        load_model=int(get("body.load_model", 1)))
     if body.along_line_joint not in (1, 4):
         raise ValueError(f"body.along_line_joint = {body.along_line_joint} is not 1 or 4")
+    if body.load_model not in (0, 1):
+        raise ValueError(f"body.load_model = {body.load_model} is not 0 or 1")
     times = tuple(numbers(str(get("planner.via_times"))))
     plan = Plan(times, tuple(tuple(numbers(str(get(f"planner.{j}.via")))) for j in JOINTS),
                 int(get("planner.order")))
@@ -495,6 +514,84 @@ def joint_loads(body: Body, theta2: float, d3: float) -> tuple[float, float]:
             (body.m_arm + body.m_hand) * body.g * math.sin(theta2))
 
 
+def rotation_inertia(body: Body, d3: float) -> tuple[float, float]:
+    """The arm's inertia about the rotation axis [kg m^2] and its derivative by d3
+    [kg m]: the rod (centre at d3 − l_arm/2) by the parallel-axis theorem and the hand
+    at d3, J = m_arm ((d3 − l_arm/2)^2 + l_arm^2/12) + m_hand d3^2."""
+    r_arm = d3 - 0.5 * body.l_arm
+    return (body.m_arm * r_arm * r_arm + body.rod + body.m_hand * d3 * d3,
+            2.0 * (body.m_arm * r_arm + body.m_hand * d3))
+
+
+def _cross(a: tuple[float, float, float], b: tuple[float, float, float]
+           ) -> tuple[float, float, float]:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _dot(a: tuple[float, float, float], b: tuple[float, float, float]) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def body_angles(body: Body, roll: float, pitch: float) -> tuple[float, float]:
+    """(turn about +Y, turn about −Z) of the body for its roll and pitch (or their
+    rates or accelerations): the line along Y (``along_line_joint`` 4) makes the roll
+    the turn about Y; along Z (1), the pitch."""
+    return (roll, pitch) if body.along_line_joint == 4 else (pitch, roll)
+
+
+def joint_forces(body: Body, q: tuple[float, ...], qd: tuple[float, ...],
+                 qdd: tuple[float, ...], turn: tuple[float, float, float],
+                 tilt_turn: tuple[float, float, float]) -> tuple[float, float, float, float]:
+    """The generalized forces [N m, N, N, N] the four joints exert on what they move
+    (rotation, stretch, lateral, vertical; positive opposing positive motion),
+    inertia included, for the joint motion (q, q', q'') and the body turning by
+    ``turn`` = (β, β', β'') about +Y and ``tilt_turn`` = (γ, γ', γ'') about −Z.
+
+    Vector form, body axes (X up, Y the hand joint, Z the lateral joint), polar unit
+    vectors of the arm e_r = (sin θ2, 0, cos θ2), e_θ = (cos θ2, 0, −sin θ2). A point
+    of the arm at radius r (the rod's centre r = d3 − l_arm/2, the hand r = d3, which
+    alone rides d4 along Y) is at p = b + d1 Z + r e_r (+ d4 Y), b = (−h_base, y_base,
+    z_base), with
+
+        p'  = d1' Z + d3' e_r + r θ2' e_θ (+ d4' Y)
+        p'' = d1'' Z + (d3'' − r θ2'^2) e_r + (2 d3' θ2' + r θ2'') e_θ (+ d4'' Y)
+
+    (polar kinematics). The body turns with ω = (0, β', −γ'), α = (0, β'', −γ'');
+    to first order in its small angles a point of it accelerates by α × p + 2 ω × p'
+    more, and gravity in body axes is g_b = (−g, −γ g, −β g). The force on the point
+    mass is m (p'' + α × p + 2 ω × p' − g_b); a joint's generalized force is its dot
+    product with ∂p/∂q_j (r e_θ, e_r, Z, Y for the hand), summed over both masses, and
+    the rotation adds the rod's own inertia times its angular acceleration about Y,
+    m_arm l_arm^2/12 (θ2'' + β'').
+    """
+    th, d3, d1, d4 = q
+    th_d, d3_d, d1_d, d4_d = qd
+    th_dd, d3_dd, d1_dd, d4_dd = qdd
+    beta, beta_d, beta_dd = turn
+    gamma, gamma_d, gamma_dd = tilt_turn
+    s, c = math.sin(th), math.cos(th)
+    e_r, e_t = (s, 0.0, c), (c, 0.0, -s)
+    y_axis, z_axis = (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
+    omega, alpha = (0.0, beta_d, -gamma_d), (0.0, beta_dd, -gamma_dd)
+    gravity = (-body.g, -gamma * body.g, -beta * body.g)
+    forces = [body.rod * (th_dd + beta_dd), 0.0, 0.0, 0.0]
+    for mass, r, hand in ((body.m_arm, d3 - 0.5 * body.l_arm, False), (body.m_hand, d3, True)):
+        ride = 1.0 if hand else 0.0
+        p = tuple(base + d1 * zc + r * er + ride * d4 * yc for base, zc, er, yc in
+                  zip((-body.h_base, body.y_base, body.z_base), z_axis, e_r, y_axis))
+        v = tuple(d1_d * zc + d3_d * er + r * th_d * et + ride * d4_d * yc
+                  for zc, er, et, yc in zip(z_axis, e_r, e_t, y_axis))
+        a = tuple(d1_dd * zc + (d3_dd - r * th_d**2) * er + (2 * d3_d * th_d + r * th_dd) * et
+                  + ride * d4_dd * yc for zc, er, et, yc in zip(z_axis, e_r, e_t, y_axis))
+        turning, coriolis = _cross(alpha, p), _cross(omega, v)
+        force = tuple(mass * (ai + ti + 2.0 * ci - gi)
+                      for ai, ti, ci, gi in zip(a, turning, coriolis, gravity))
+        columns = (tuple(r * x for x in e_t), e_r, z_axis, y_axis if hand else (0.0, 0.0, 0.0))
+        for j, column in enumerate(columns):
+            forces[j] += _dot(force, column)
+    return forces[0], forces[1], forces[2], forces[3]
+
+
 def reaction_moment(body: Body, th: float, th_d: float, th_dd: float, r3: float, r3_d: float,
                     r3_dd: float, d1: float, d1_dd: float) -> float:
     """Σ (p × F)_y, F = −m (p'' − g_vec), of the arm's centre of mass and the hand [N·m].
@@ -517,7 +614,9 @@ def reaction_moment(body: Body, th: float, th_d: float, th_dd: float, r3: float,
         fx = -mass * (ax + body.g)   # −m (x'' − (−g))
         fz = -mass * az
         total += pz * fx - px * fz
-    return total
+    # The rod's own angular acceleration about Y, th_dd, takes the moment rod·th_dd from
+    # the body.
+    return total - body.rod * th_dd
 
 
 def arm_share(body: Body, th: float, th_d: float, r3: float, r3_d: float, d1: float,
@@ -527,7 +626,7 @@ def arm_share(body: Body, th: float, th_d: float, r3: float, r3_d: float, d1: fl
     restoring stiffness of their weight K_arm = −Σ m g x [N m/rad] (x < 0 below the
     line), with p = (x, z) as in :func:`reaction_moment` and p' its time derivative."""
     s, c = math.sin(th), math.cos(th)
-    inertia = rate = stiffness = 0.0
+    inertia, rate, stiffness = body.rod, 0.0, 0.0  # the rod about its centre, across Y
     for mass, radius in ((body.m_arm, r3 - 0.5 * body.l_arm), (body.m_hand, r3)):
         px = -body.h_base + radius * s
         pz = body.z_base + d1 + radius * c
@@ -551,7 +650,8 @@ def off_plane_terms(body: Body, th: float, th_d: float, th_dd: float, r3: float,
     the inertia J_z = Σ m (x² + y²) and J_z' = 2 Σ m (x x' + y y').
     """
     s, c = math.sin(th), math.cos(th)
-    moment = inertia = rate = 0.0
+    # The rod along (sin th, 0, cos th) about Z: rod (1 − cos² th) = rod sin² th.
+    moment, inertia, rate = 0.0, body.rod * s * s, 2.0 * body.rod * s * c * th_d
     for mass, radius, y, vy, ay in ((body.m_arm, r3 - 0.5 * body.l_arm, body.y_base, 0.0,
                                      0.0),
                                     (body.m_hand, r3, body.y_base + d4, d4_d, d4_dd)):
@@ -583,69 +683,174 @@ def body_terms(body: Body, th: float, th_d: float, th_dd: float, r3: float, r3_d
     return about_z, y_terms, k_arm
 
 
+#: Time offset [s] of the symmetric stencil by which the body FMU gives the loads' first
+#: and second derivatives along its extrapolated motion (the sampled coupling mirrors it).
+LOAD_STENCIL = 1e-3
+#: A drive takes a new load inertia when it moves by more than this fraction of the
+#: shaft inertia it carries (the drive FMU's rule; the sampled coupling mirrors it).
+INERTIA_STEP = 1e-6
+
+
 class System:
     """The monolithic model: right-hand side, sampled drive law, outputs."""
 
     def __init__(self, drives: list[Drive], body: Body, plan: Plan) -> None:
         self.drives, self.body, self.plan = drives, body, plan
         self.Tc = drives[0].Tc
-        self.gains = [d.gains for d in drives]
+        self.shaft = (body.k_rotation, body.k_stretch, body.k_lateral, body.k_vertical)
+        total = body.m_arm + body.m_hand
+        # The masses the screw drives' P already holds (P = J_m + m k^2).
+        self.own_mass = (0.0, total, total, body.m_hand)
         theta0 = [d.q0 / d.k for d in drives]
-        load0 = shaft_loads(body, drives[ROT].k * theta0[ROT], drives[STR].k * theta0[STR])
-        loads = (load0[0], load0[1], 0.0, 0.0)
+        q0 = [d.q0 for d in drives]
+        roll, pitch, _ = body_terms(body, q0[ROT], 0.0, 0.0, q0[STR], 0.0, 0.0, q0[LAT], 0.0,
+                                    0.0, q0[3], 0.0, 0.0)
+        self.m_trim, self.m_trim_pitch = roll[0], pitch[0]
+        # At rest in the start pose, body trimmed: the static loads (no acceleration).
+        loads = self._total_loads(tuple(q0), (0.0,) * 4, (0.0,) * 4, (0.0, 0.0, 0.0),
+                                  (0.0, 0.0, 0.0))
         currents = [(d.Q + tau) / d.K_M for d, tau in zip(drives, loads)]
         self.hold_voltage = [min(max(d.R * i, -d.U_max), d.U_max)
                              for d, i in zip(drives, currents)]
         self.y0 = np.array([v for j in range(4) for v in (theta0[j], 0.0, currents[j])]
                            + [0.0, 0.0, body.slope_deg] + [0.0] * 12
                            + [d.T_ambient for d in drives] + [0.0, 0.0, 0.0])
-        q0 = [d.q0 for d in drives]
-        roll, pitch, _ = body_terms(body, q0[ROT], 0.0, 0.0, q0[STR], 0.0, 0.0, q0[LAT], 0.0,
-                                    0.0, q0[3], 0.0, 0.0)
-        self.m_trim, self.m_trim_pitch = roll[0], pitch[0]
 
-    def loads(self, y: np.ndarray) -> tuple[float, float, float, float]:
+    # -- the inertia the rotation drive carries ---------------------------------------
+    def inertia(self, j: int, d3: float) -> float:
+        """The inertia at drive ``j``'s shaft with the arm's stretch at ``d3`` [kg m^2]:
+        its P, and for the rotation of the whole-arm model the arm about its axis
+        through the transmissions (k k_rot J(d3))."""
+        m = self.drives[j]
+        if j != ROT or not self.body.dynamic:
+            return m.P
+        return m.P + m.k * self.shaft[ROT] * rotation_inertia(self.body, d3)[0]
+
+    def inertia_rate(self, j: int, d3: float, d3_d: float) -> float:
+        """d/dt of :meth:`inertia` [kg m^2/s]."""
+        if j != ROT or not self.body.dynamic:
+            return 0.0
+        return self.drives[j].k * self.shaft[ROT] * rotation_inertia(self.body, d3)[1] * d3_d
+
+    # -- the continuous model ------------------------------------------------------
+    def _residual(self, y: list[float], u: tuple[float, ...]) -> list[float]:
+        """The six equations of motion, left minus right, for the accelerations ``u``
+        (the four motors' ω' [rad/s^2], the roll and pitch [rad/s^2]): linear in ``u``."""
+        d, b = self.drives, self.body
+        q = tuple(d[j].k * y[3 * j] for j in range(4))
+        qd = tuple(d[j].k * y[3 * j + 1] for j in range(4))
+        qdd = tuple(d[j].k * u[j] for j in range(4))
+        roll, roll_d = y[12], y[13]
+        pitch, pitch_d = y[PITCH], y[PITCH + 1]
+        taus = self._total_loads(q, qd, qdd, (roll, roll_d, u[4]), (pitch, pitch_d, u[5]))
+        out = []
+        for j in range(4):
+            m = d[j]
+            out.append(m.P * u[j] - (m.K_M * y[3 * j + 2] - m.Q - taus[j]))
+        about_roll, about_pitch, arm_stiffness = body_terms(
+            b, q[ROT], qd[ROT], qdd[ROT], q[STR], qd[STR], qdd[STR], q[LAT], qd[LAT], qdd[LAT],
+            q[3], qd[3], qdd[3])
+        moment, arm_inertia, arm_rate = about_roll
+        out.append((b.inertia + arm_inertia) * u[4] + (b.c_body + arm_rate) * roll_d
+                   + (b.stiffness + arm_stiffness) * roll - (moment - self.m_trim))
+        moment, arm_inertia, arm_rate = about_pitch
+        out.append((b.pitch_inertia + arm_inertia) * u[5] + (b.c_pitch + arm_rate) * pitch_d
+                   + (b.pitch_stiffness + arm_stiffness) * pitch
+                   - (moment - self.m_trim_pitch))
+        return out
+
+    def _total_loads(self, q: tuple[float, ...], qd: tuple[float, ...],
+                     qdd: tuple[float, ...], roll: tuple[float, float, float],
+                     pitch: tuple[float, float, float]) -> list[float]:
+        """The shaft torques [N m] the motors must give their joints beyond their own P:
+        whole-arm model, the joint forces (inertia included) less the masses already in
+        the screw drives' P; pose model, the pose's gravity loads."""
+        b = self.body
+        if not b.dynamic:
+            rot, stretch = shaft_loads(b, q[ROT], q[STR])
+            return [rot, stretch, 0.0, 0.0]
+        turns = [body_angles(b, r, p) for r, p in zip(roll, pitch)]
+        turn = tuple(t[0] for t in turns)
+        tilt_turn = tuple(t[1] for t in turns)
+        forces = joint_forces(b, q, qd, qdd, turn, tilt_turn)
+        return [k * (f - own * a) for k, f, own, a in zip(self.shaft, forces, self.own_mass,
+                                                             qdd)]
+
+    def accelerations(self, y: np.ndarray) -> tuple[list[float], tuple[float, float],
+                                                     list[float]]:
+        """(the motors' ω' [rad/s^2], (roll'', pitch'') [rad/s^2], the loads the drive
+        FMUs get [N m]) of state ``y``: the equations of motion, linear in the six
+        accelerations, solved (a matrix from seven evaluations of the residual). The
+        loads are the shaft torques beyond the inertia each drive carries (the
+        rotation's arm inertia taken off)."""
+        yl = y.tolist() if isinstance(y, np.ndarray) else list(y)
+        zero = self._residual(yl, (0.0,) * 6)
+        columns = []
+        for n in range(6):
+            unit = tuple(1.0 if i == n else 0.0 for i in range(6))
+            columns.append([a - z for a, z in zip(self._residual(yl, unit), zero)])
+        u = np.linalg.solve(np.array(columns).T, -np.array(zero)).tolist()
         d = self.drives
-        rot, stretch = shaft_loads(self.body, d[ROT].k * y[0], d[STR].k * y[3])
-        return rot, stretch, 0.0, 0.0
+        q = tuple(d[j].k * yl[3 * j] for j in range(4))
+        qd = tuple(d[j].k * yl[3 * j + 1] for j in range(4))
+        qdd = tuple(d[j].k * u[j] for j in range(4))
+        taus = self._total_loads(q, qd, qdd, (yl[12], yl[13], u[4]),
+                                 (yl[PITCH], yl[PITCH + 1], u[5]))
+        taus[ROT] -= (self.inertia(ROT, q[STR]) - d[ROT].P) * u[ROT]
+        return u[:4], (u[4], u[5]), taus
+
+    def loads(self, y: np.ndarray) -> list[float]:
+        """The loads the drives get at state ``y`` [N m] (:meth:`accelerations`)."""
+        return self.accelerations(y)[2]
 
     def rhs(self, t: float, y: np.ndarray, voltages: tuple[float, ...],
             held: tuple | None = None) -> list[float]:
         """dy/dt with the drive voltages held at ``voltages``.
 
         ``held`` (verification only, see :func:`simulate`): ``(t_c, loads, rates, motion,
-        load accelerations)`` of a communication point t_c replaces the continuous
-        gravity loads by their extrapolation (:meth:`held_loads`) and drives the body
-        with ``motion`` = (q, q', q'', jerk) of rotation, stretch and lateral at t_c,
-        extrapolated with constant jerk (the derivatives beyond the motion's
-        acceleration are zero for the first-order coupling).
+        load accelerations, inertias)`` of a communication point t_c replaces the
+        continuous loads by their extrapolation (:meth:`held_loads`), the drives' inertias
+        by those carried over the step, and drives the body with ``motion`` = (q, q', q'',
+        jerk) of the joints at t_c, extrapolated with constant jerk (the derivatives
+        beyond the motion's acceleration are zero for the first-order coupling).
         """
         d, b = self.drives, self.body
         yl = y.tolist()
-        taus = self.loads(y) if held is None else self.held_loads(held, t)
         dy = [0.0] * N_STATES
         qd = [0.0] * 4
         qdd = [0.0] * 4
+        if held is None:
+            alphas, (roll_dd, pitch_dd), taus = self.accelerations(yl)
+            inertias = [self.inertia(j, d[STR].k * yl[3]) for j in range(4)]
+        else:
+            taus = self.held_loads(held, t)
+            inertias = held[5]
+            alphas = [(m.K_M * yl[3 * j + 2] - m.Q - taus[j]) / inertias[j]
+                      for j, m in enumerate(d)]
         for j in range(4):
             m = d[j]
             theta, omega, current = yl[3 * j: 3 * j + 3]
-            alpha = (m.K_M * current - m.Q - taus[j]) / m.P
+            alpha = alphas[j]
             dy[3 * j] = omega
             dy[3 * j + 1] = alpha
             dy[3 * j + 2] = (voltages[j] - m.R * current - m.K_a * omega) / m.L
             dy[ENERGY + 3 * j] = voltages[j] * current
             dy[ENERGY + 3 * j + 1] = m.R * current * current
-            dy[ENERGY + 3 * j + 2] = (m.Q + taus[j]) * omega
+            # The work on the load: (Q + tau) omega, less (1/2) P' omega^2 where the
+            # inertia varies (the drive's stored energy is (1/2) P omega^2).
+            varying = 0.0 if held is not None else self.inertia_rate(
+                j, d[STR].k * yl[3], d[STR].k * yl[4])
+            dy[ENERGY + 3 * j + 2] = (m.Q + taus[j]) * omega - 0.5 * varying * omega * omega
             if m.tau_th > 0.0:  # C T' = R i² − (T − T_a)/R_th, C = tau_th/R_th
                 dy[THERMAL + j] = (m.R * current * current
                                    - (yl[THERMAL + j] - m.T_ambient) / m.R_th) \
                     * m.R_th / m.tau_th
             qd[j] = m.k * omega
             qdd[j] = m.k * alpha
+        phi, phi_d, tilt = yl[12:15]
+        psi, psi_d, tilt_cross = yl[PITCH:PITCH + 3]
         if held is None:
-            roll, pitch, arm_stiffness = body_terms(
-                b, d[ROT].k * yl[0], qd[ROT], qdd[ROT], d[STR].k * yl[3], qd[STR], qdd[STR],
-                d[LAT].k * yl[6], qd[LAT], qdd[LAT], d[3].k * yl[9], qd[3], qdd[3])
+            dy[13], dy[PITCH + 1] = roll_dd, pitch_dd
         else:
             s = t - held[0]
             (r, rd, rdd), (e, ed, edd), (w, wd, wdd), (v4, v4d, v4dd) = (
@@ -653,21 +858,20 @@ class System:
                  a + s * jk) for q, v, a, jk in held[3])
             roll, pitch, arm_stiffness = body_terms(b, r, rd, rdd, e, ed, edd, w, wd, wdd, v4,
                                                     v4d, v4dd)
-        phi, phi_d, tilt = yl[12:15]
-        psi, psi_d, tilt_cross = yl[PITCH:PITCH + 3]
-        moment, arm_inertia, arm_rate = roll
+            moment, arm_inertia, arm_rate = roll
+            dy[13] = ((moment - self.m_trim - (b.c_body + arm_rate) * phi_d
+                       - (b.stiffness + arm_stiffness) * phi) / (b.inertia + arm_inertia))
+            moment, arm_inertia, arm_rate = pitch
+            dy[PITCH + 1] = ((moment - self.m_trim_pitch - (b.c_pitch + arm_rate) * psi_d
+                              - (b.pitch_stiffness + arm_stiffness) * psi)
+                             / (b.pitch_inertia + arm_inertia))
         dy[12] = phi_d
-        dy[13] = ((moment - self.m_trim - (b.c_body + arm_rate) * phi_d
-                   - (b.stiffness + arm_stiffness) * phi) / (b.inertia + arm_inertia))
-        moment, arm_inertia, arm_rate = pitch
         dy[PITCH] = psi_d
-        dy[PITCH + 1] = ((moment - self.m_trim_pitch - (b.c_pitch + arm_rate) * psi_d
-                          - (b.pitch_stiffness + arm_stiffness) * psi)
-                         / (b.pitch_inertia + arm_inertia))
         dy[14] = (b.slope_deg + math.degrees(psi) - tilt) / b.T_sensor
         dy[PITCH + 2] = (math.degrees(phi) - tilt_cross) / b.T_sensor
         return dy
 
+    # -- the sampled coupling (verification) ------------------------------------------
     @staticmethod
     def held_loads(held: tuple, t: float) -> tuple[float, ...]:
         """The loads of a sampled coupling at ``t``: extrapolated from t_c with their
@@ -676,55 +880,130 @@ class System:
         return tuple(tau + s * (rate + 0.5 * s * acc)
                      for tau, rate, acc in zip(held[1], held[2], held[4]))
 
-    def held(self, t: float, y: np.ndarray, voltages: list[float],
-             second_order: bool = False, previous: np.ndarray | None = None) -> tuple:
-        """(t, loads, rates, motion, load accelerations) of a sampled coupling at ``t``,
-        see :meth:`rhs` and :meth:`held_loads`.
+    def _sampled_loads(self, y: list[float], motion: list[tuple[float, float, float, float]],
+                       second_order: bool) -> tuple[list[float], list[float], list[float]]:
+        """The loads the body FMU gives at a communication point, their rates and
+        accelerations [N m, /s, /s^2]: from the joints' positions and speeds in ``y``,
+        the accelerations and jerks of ``motion`` (what the last step ended with) and
+        the body's state, its accelerations from its equations with those; the
+        derivatives by the stencil of :data:`LOAD_STENCIL` along the motion
+        extrapolated with constant jerk (the body with constant acceleration); zero at
+        first order."""
+        b = self.body
+        if not b.dynamic:
+            (r, rd, rdd, _), (e, ed, edd, _) = motion[ROT], motion[STR]
+            loads = list(shaft_loads(b, r, e)) + [0.0, 0.0]
+            if not second_order:
+                return loads, [0.0] * 4, [0.0] * 4
+            rates = list(shaft_load_rates(b, r, rd, e, ed)) + [0.0, 0.0]
+            accs = list(shaft_load_accelerations(b, r, rd, rdd, e, ed, edd)) + [0.0, 0.0]
+            return loads, rates, accs
+        (r, rd, rdd, _), (e, ed, edd, _), (w, wd, wdd, _), (v4, v4d, v4dd, _) = motion
+        roll, pitch, arm_stiffness = body_terms(b, r, rd, rdd, e, ed, edd, w, wd, wdd, v4,
+                                                v4d, v4dd)
+        phi, phi_d, psi, psi_d = y[12], y[13], y[PITCH], y[PITCH + 1]
+        moment, arm_inertia, arm_rate = roll
+        phi_dd = ((moment - self.m_trim - (b.c_body + arm_rate) * phi_d
+                   - (b.stiffness + arm_stiffness) * phi) / (b.inertia + arm_inertia))
+        moment, arm_inertia, arm_rate = pitch
+        psi_dd = ((moment - self.m_trim_pitch - (b.c_pitch + arm_rate) * psi_d
+                   - (b.pitch_stiffness + arm_stiffness) * psi) / (b.pitch_inertia + arm_inertia))
 
-        The first-order coupling holds the loads and the joints' accelerations (rates,
-        load accelerations and jerks 0). The second-order one adds the loads' first and
-        second derivatives for the joints' motion at ``t`` (accelerations from the motor
-        equations) and each joint's jerk as the drive gives it: jerk = k (K_M i' − τ')/P with
-        i' the mean slope of the current over the control period that ends at ``t``,
-        (i(t) − i(t − Tc))/Tc from ``previous`` (the state at t − Tc); without it (the
-        first instant) i' = (U − R i − K_a ω)/L with ``voltages``.
+        def at(s: float) -> list[float]:
+            q, qd, qdd = [], [], []
+            for p0, v, a, jk in motion:
+                q.append(p0 + s * (v + s * (0.5 * a + s * jk / 6.0)))
+                qd.append(v + s * (a + 0.5 * s * jk))
+                qdd.append(a + s * jk)
+            roll_s = (phi + s * (phi_d + 0.5 * s * phi_dd), phi_d + s * phi_dd, phi_dd)
+            pitch_s = (psi + s * (psi_d + 0.5 * s * psi_dd), psi_d + s * psi_dd, psi_dd)
+            taus = self._total_loads(tuple(q), tuple(qd), tuple(qdd), roll_s, pitch_s)
+            taus[ROT] -= self.shaft[ROT] * rotation_inertia(b, q[STR])[0] * qdd[ROT]
+            return taus
+
+        now = at(0.0)
+        if not second_order:
+            return now, [0.0] * 4, [0.0] * 4
+        delta = LOAD_STENCIL
+        before, after = at(-delta), at(delta)
+        rates = [(a - c) / (2.0 * delta) for a, c in zip(after, before)]
+        accs = [(a - 2.0 * n + c) / (delta * delta) for a, n, c in zip(after, now, before)]
+        return now, rates, accs
+
+    def held(self, t: float, y: np.ndarray, voltages: list[float],
+             second_order: bool = False, previous: np.ndarray | None = None,
+             last: tuple | None = None, step: float = 0.0,
+             carried: list[float] | None = None) -> tuple:
+        """(t, loads, rates, motion, load accelerations, inertias) of a sampled
+        coupling at ``t``, see :meth:`rhs` and :meth:`held_loads`.
+
+        The loads are what the body FMU computes (:meth:`_sampled_loads`) with the
+        joints' accelerations and jerks that the last communication point ``last``
+        (None: the start, at rest) continued over its step of ``step`` s (the vertical
+        joint without jerk). The first-order coupling holds the loads and the joints'
+        accelerations (rates, load accelerations and jerks 0). The second-order one
+        adds the loads' first and second derivatives and each joint's jerk as the drive
+        gives it: jerk = k (K_M i' − τ' − P' α)/P with i' the mean slope of the current
+        over the control period that ends at ``t``, (i(t) − i(t − Tc))/Tc from
+        ``previous`` (the state at t − Tc); without it (the first instant)
+        i' = (U − R i − K_a ω)/L with ``voltages``. P and P' are the shaft inertia now
+        and its rate (the load inertia the body gives at ``t``), α = (K_M i − Q − τ)/P.
+
+        ``carried`` (the inertia each drive carried over the last step, updated in
+        place) gives the inertias of the step from ``t``: the rotation drive takes the
+        inertia of the step's middle (second order; first order: of ``t``) when it
+        differs by more than :data:`INERTIA_STEP` of the carried one.
         """
         d = self.drives
-        taus = self.loads(y)
-        rates = [0.0] * 4
-        accelerations = [0.0] * 4
-        if second_order:
-            rates[ROT], rates[STR] = shaft_load_rates(
-                self.body, d[ROT].k * y[0], d[ROT].k * y[1], d[STR].k * y[3], d[STR].k * y[4])
-            joint_acc = [d[j].k * (d[j].K_M * y[3 * j + 2] - d[j].Q - taus[j]) / d[j].P
-                         for j in (ROT, STR)]
-            accelerations[ROT], accelerations[STR] = shaft_load_accelerations(
-                self.body, d[ROT].k * y[0], d[ROT].k * y[1], joint_acc[0], d[STR].k * y[3],
-                d[STR].k * y[4], joint_acc[1])
+        yl = [float(v) for v in y]
+        if last is None:
+            predicted = [(d[j].k * yl[3 * j], d[j].k * yl[3 * j + 1], 0.0, 0.0)
+                         for j in range(4)]
+        else:
+            predicted = [(d[j].k * yl[3 * j], d[j].k * yl[3 * j + 1], a + step * jk, jk)
+                         for j, (_, _, a, jk) in enumerate(last[3])]
+        taus, rates, accelerations = self._sampled_loads(yl, predicted, second_order)
+        d3, d3_d = d[STR].k * yl[3], d[STR].k * yl[4]
         motion = []
         for j in (ROT, STR, LAT, 3):
             m = d[j]
-            theta, omega, current = (float(v) for v in y[3 * j: 3 * j + 3])
-            alpha = (m.K_M * current - m.Q - taus[j]) / m.P
+            theta, omega, current = yl[3 * j: 3 * j + 3]
+            inertia = self.inertia(j, d3)
+            alpha = (m.K_M * current - m.Q - taus[j]) / inertia
             jerk = 0.0
             if second_order and j != 3:  # the body extrapolates d4 with constant qdd
                 if previous is None:
                     di_dt = (voltages[j] - m.R * current - m.K_a * omega) / m.L
                 else:
                     di_dt = (current - float(previous[3 * j + 2])) / self.Tc
-                jerk = (m.K_M * di_dt - rates[j]) / m.P
+                varying = self.inertia_rate(j, d3, d3_d)
+                jerk = (m.K_M * di_dt - rates[j] - varying * alpha) / inertia
             motion.append((m.k * theta, m.k * omega, m.k * alpha, m.k * jerk))
-        return t, taus, tuple(rates), tuple(motion), tuple(accelerations)
+        if carried is None:
+            carried = [self.inertia(j, d3) for j in range(4)]
+        if self.body.dynamic:
+            motor = d[ROT].P
+            # J(t) + J'(t) h/2, the step's middle as the drive extrapolates it.
+            target = self.inertia(ROT, d3) - motor
+            if second_order:
+                target += 0.5 * step * self.inertia_rate(ROT, d3, d3_d)
+            if abs(target - (carried[ROT] - motor)) > INERTIA_STEP * carried[ROT]:
+                carried[ROT] = motor + target
+        return t, tuple(taus), tuple(rates), tuple(motion), tuple(accelerations), \
+            tuple(carried)
 
     def control(self, t: float, y: np.ndarray, integral: list[float],
                 taus: tuple[float, ...] | None = None,
-                origin: float | None = None) -> list[float]:
+                origin: float | None = None,
+                inertias: tuple[float, ...] | None = None) -> list[float]:
         """Drive voltages at sample time ``t``; updates the integrators in place.
 
         ``taus``: the loads the drives use (default: the continuous ones at ``t``).
         ``origin``: the drives extrapolate the plan from this instant with its jerk
         held, as a drive given (q, q', q'', jerk) at a communication point does
-        (default: the exact plan at ``t``).
+        (default: the exact plan at ``t``). ``inertias``: the shaft inertias the drives
+        design their law on (default: those of the pose at ``t``; a drive knows its
+        load inertia).
         """
         if origin is None:
             reference = self.plan.at(t)
@@ -735,12 +1014,17 @@ class System:
                          for q, v, a, jk in self.plan.at(origin)]
         if taus is None:
             taus = self.loads(y)
+        if inertias is None:
+            d3 = self.drives[STR].k * float(y[3])
+            inertias = tuple(self.inertia(j, d3) for j in range(4))
         voltages = []
-        for j, (m, (k_th, k_om, k_i, k_int)) in enumerate(zip(self.drives, self.gains)):
+        for j, m in enumerate(self.drives):
+            inertia = inertias[j]
+            k_th, k_om, k_i, k_int = dataclasses.replace(m, P=inertia).gains
             q_r, qd_r, qdd_r, qddd_r = (v / m.k for v in reference[j])
             theta, omega, current = y[3 * j: 3 * j + 3]
-            i_ff = (m.P * qdd_r + m.Q + taus[j]) / m.K_M
-            u_ff = m.R * i_ff + m.L * m.P * qddd_r / m.K_M + m.K_a * qd_r
+            i_ff = (inertia * qdd_r + m.Q + taus[j]) / m.K_M
+            u_ff = m.R * i_ff + m.L * inertia * qddd_r / m.K_M + m.K_a * qd_r
             error = q_r - theta
             u = (u_ff + k_th * error + k_om * (qd_r - omega) + k_i * (i_ff - current)
                  + k_int * integral[j])
@@ -811,15 +1095,26 @@ def simulate(system: System, rtol: float = RTOL, atol: np.ndarray = ATOL,
     voltages = list(system.hold_voltage)
     rows = [system.row(START, y, voltages)]
     held = previous = None
+    carried: list[float] | None = None
     for n in range(n_samples):
         t0 = START + n * tc
         t1 = START + (n + 1) * tc
         if sampled_coupling and n % per_step == 0:
-            held = system.held(t0, y, voltages, second_order, previous)
+            before = None if carried is None else list(carried)
+            held = system.held(t0, y, voltages, second_order, previous, held, step, carried)
+            carried = list(held[5])
+            if before is not None:
+                # A drive that takes a new inertia keeps its speed: its stored energy
+                # moves by (1/2) dP omega^2, booked as work on the load.
+                y = y.copy()
+                for j in range(4):
+                    omega = float(y[3 * j + 1])
+                    y[ENERGY + 3 * j + 2] -= 0.5 * (carried[j] - before[j]) * omega * omega
         previous = y
         voltages = system.control(
             t0, y, integral, None if held is None else system.held_loads(held, t0),
-            held[0] if held is not None and not second_order and per_step > 1 else None)
+            held[0] if held is not None and not second_order and per_step > 1 else None,
+            None if held is None else held[5])
         sol = solve_ivp(system.rhs, (t0, t1), y, method=method, rtol=rtol, atol=atol,
                         max_step=max_step, args=(tuple(voltages), held))
         if not sol.success:
