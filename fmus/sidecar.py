@@ -1,37 +1,49 @@
-"""The ``.opt`` sidecar of a reference CSV: how to reproduce it and how closely to compare.
+"""The sidecar of a reference CSV: how to reproduce it and how closely to compare.
 
-Every reference ``<name>_ref.csv`` of the project has ``<name>_ref.opt`` beside it, in
-the ``key, value`` line form of the FMI cross-check ``.opt`` files (the value is the
-rest of the line after the first comma, so it may hold spaces), written by the same
-script that writes the CSV. Keys:
+Every reference ``<name>_ref.csv`` of the project has beside it, written by the same
+script that writes the CSV:
 
-``StartTime``, ``StopTime``, ``StepSize``
-    The experiment [s], as in the FMI cross-check: ``StepSize`` is the spacing of the
-    reference's time column.
-``OutputInterval``
-    [s] ``fmpy simulate --output-interval`` of the run that reproduces the reference
-    and that the tolerances were measured with (fmpy steps a co-simulation FMU with
-    its output interval); it may be finer than ``StepSize``: the comparison is made
-    on the reference's times.
-``FMU``
-    The FMU file the reference is for (``JointMotor.fmu``, ...), when it is one FMU.
-``InputFile``
-    The input CSV (relative to the ``.opt``), when the FMU has inputs.
-``StartValue.<variable>``
-    Every parameter and start value the reference assumes, in the FMU's own type
-    (``0`` for an Integer, ``0 5 10 15`` for a String).
-``RelTol``, ``AbsTol``, ``RelTol.<column>``, ``AbsTol.<column>``
-    The comparison band ``|result - reference| <= AbsTol + RelTol * |reference|`` used
-    by ``orchestrate compare``; per-column entries win over the global ones.
-``MeasuredError.<column>``
-    Max |result - reference| measured when the tolerance was set, with the run the
-    other keys describe. ``AbsTol.<column>`` is :func:`tolerance_for` of it: 10 times
-    the measured error rounded down to one digit (5 to 10 times it), but never below
-    the column's band floor (:func:`band_floor`): :data:`BAND_FLOOR` times the column's
-    largest magnitude, rounded up to one digit. So a band is at most 10 times the
-    measured error except where the floor applies: where the run matched to about
-    1e-10 of the column (to within rounding, or nearly), and a platform that rounds
-    differently must pass too.
+``<name>_ref.opt``
+    The experiment and the comparison band, in the form of the FMI cross-check
+    ``_ref.opt`` files: one ``key, value`` line each, every value a number, so that the
+    cross-check readers take it (fmpy's ``fmpy.util.read_ref_opt_file`` splits a line
+    at every comma and reads the value as a float; a line it cannot read as a number
+    fails the whole file). Keys:
+
+    ``StartTime``, ``StopTime``, ``StepSize``
+        The experiment [s], as in the FMI cross-check: ``StepSize`` is the spacing of
+        the reference's time column.
+    ``OutputInterval``
+        [s] ``fmpy simulate --output-interval`` of the run that reproduces the
+        reference and that the tolerances were measured with (fmpy steps a
+        co-simulation FMU with its output interval); it may be finer than
+        ``StepSize``: the comparison is made on the reference's times. Only for the
+        reference of one FMU.
+    ``RelTol``, ``AbsTol``, ``AbsTol.<column>``
+        The comparison band ``|result - reference| <= AbsTol + RelTol * |reference|``
+        used by ``orchestrate compare``; per-column entries win over the global ones
+        (``RelTol, 0.0`` and ``AbsTol, 0.0``: every compared column has its own).
+    ``MeasuredError.<column>``
+        Max |result - reference| measured when the tolerance was set, with the run the
+        sidecar describes. ``AbsTol.<column>`` is :func:`tolerance_for` of it: 10 times
+        the measured error rounded down to one digit (5 to 10 times it), but never
+        below the column's band floor (:func:`band_floor`): :data:`BAND_FLOOR` times
+        the column's largest magnitude, rounded up to one digit. So a band is at most
+        10 times the measured error except where the floor applies: where the run
+        matched to about 1e-10 of the column (to within rounding, or nearly), and a
+        platform that rounds differently must pass too.
+
+``<name>_ref.setup.json`` (:class:`ReferenceSetup`, the reference of one FMU)
+    What the run that reproduces it is given, which is no number of the cross-check
+    form: ``fmu`` (the FMU file, ``JointMotorRevolute.fmu``), ``input_file`` (the
+    input CSV, relative to the sidecar, when the FMU has inputs) and ``start_values``
+    (every parameter and start value the reference assumes, in the FMU's own type: a
+    JSON number for a Real or an Integer, ``true``/``false`` for a Boolean, text for a
+    String such as ``"0.0 5.0 10.0 15.0"``).
+
+:func:`read_sidecar` reads both as one ``key -> text`` mapping, the setup's entries
+under the keys ``FMU``, ``InputFile`` and ``StartValue.<variable>`` (the value as
+:func:`format_value` writes it).
 
 Band floors (docs/compare.md, "Band floors"): a CPU, libm or numpy that rounds
 differently moves a reference run by at most 4.6e-11 of a column's largest magnitude
@@ -40,7 +52,8 @@ moved by one ulp); :data:`BAND_FLOOR` is 1e-9, 22 times that, and far below any
 physical effect: 2e-10 m of the lateral joint's 0.19 m, 2e-8 degrees of the
 inclinometer's 10-degree reading (its resolution is 0.01 degrees).
 
-Lines starting with ``#`` and blank lines are comments.
+The readers here skip blank lines and lines starting with ``#``; the writers write
+none (a comment holding a comma is a line the cross-check reader cannot read).
 
 A reference of a whole system (``ssp/reference/arm2_ref.csv``) also has a parameter
 record ``<name>.parameters.json`` (:func:`write_parameter_record`): every parameter
@@ -57,6 +70,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 #: Relative size of one unit in the last place of a double.
@@ -134,53 +148,187 @@ def format_value(value: object) -> str:
     return str(value)
 
 
+SETUP_SUFFIX = ".setup.json"
+#: The ``.opt`` keys under which :func:`read_sidecar` gives the setup's entries.
+FMU_KEY, INPUT_KEY, START_PREFIX = "FMU", "InputFile", "StartValue."
+
+
+def setup_path(opt: Path) -> Path:
+    """The setup file beside the ``.opt`` sidecar ``opt``: ``X_ref.opt`` ->
+    ``X_ref.setup.json``."""
+    return Path(opt).with_suffix(SETUP_SUFFIX)
+
+
+def _json_value(name: str, value: object) -> bool | int | float | str:
+    """A start value as the setup file holds it: a bool, an int, a float (no negative
+    zero) or text."""
+    if isinstance(value, bool | str):
+        return value
+    if isinstance(value, int):
+        return int(value)
+    if isinstance(value, float) and math.isfinite(value):
+        return float(value) + 0.0
+    raise TypeError(f"start value {name} = {value!r}: not a bool, int, finite float or str")
+
+
+@dataclass(frozen=True)
+class ReferenceSetup:
+    """What the run that reproduces a reference of one FMU is given
+    (``<name>_ref.setup.json``, see the module docstring).
+
+    Attributes
+    ----------
+    fmu : str or None
+        The FMU file, e.g. ``BodyTilt.fmu``.
+    input_file : str or None
+        The input CSV, relative to the sidecar.
+    start_values : mapping
+        Variable -> value, in the FMU's own type (bool, int, float or str).
+    """
+
+    fmu: str | None = None
+    input_file: str | None = None
+    start_values: Mapping[str, object] = field(default_factory=dict)
+
+    @property
+    def empty(self) -> bool:
+        return self.fmu is None and self.input_file is None and not self.start_values
+
+    def entries(self) -> dict[str, str]:
+        """The setup as :func:`read_sidecar` gives it: ``FMU``, ``InputFile``,
+        ``StartValue.<variable>`` -> text."""
+        found = {} if self.fmu is None else {FMU_KEY: self.fmu}
+        if self.input_file is not None:
+            found[INPUT_KEY] = self.input_file
+        for name, value in self.start_values.items():
+            found[f"{START_PREFIX}{name}"] = format_value(value)
+        return found
+
+    def text(self) -> str:
+        """The file's text: deterministic, one start value a line, ASCII."""
+        data: dict[str, object] = {"schema": 1}
+        if self.fmu is not None:
+            data["fmu"] = self.fmu
+        if self.input_file is not None:
+            data["input_file"] = self.input_file
+        data["start_values"] = {str(name): _json_value(str(name), value)
+                                for name, value in self.start_values.items()}
+        return json.dumps(data, indent=1) + "\n"
+
+    @classmethod
+    def read(cls, path: Path) -> ReferenceSetup:
+        """The setup in the file ``path``.
+
+        Raises
+        ------
+        ValueError
+            Not JSON, or not an object of the keys above, naming the file.
+        """
+        try:
+            data = json.loads(Path(path).read_text(encoding="utf-8"))
+        except ValueError as err:
+            raise ValueError(f"{path}: not JSON: {err}") from None
+        values = data.get("start_values", {}) if isinstance(data, dict) else None
+        if not isinstance(values, dict) or not all(
+                isinstance(data.get(key), str | None) for key in ("fmu", "input_file")):
+            raise ValueError(f"{path}: not a reference setup (an object of fmu, "
+                             "input_file and start_values)")
+        return cls(data.get("fmu"), data.get("input_file"),
+                   {name: _json_value(name, value) for name, value in values.items()})
+
+
+def opt_text(*, start: float, stop: float, step: float, bands: Mapping[str, float],
+             measured: Mapping[str, float], output_interval: float | None = None) -> str:
+    """The ``.opt`` sidecar's text: the experiment [s], ``RelTol, 0.0``, ``AbsTol, 0.0``,
+    then ``AbsTol.<column>`` of ``bands`` and ``MeasuredError.<column>`` of
+    ``measured`` [column unit], each value a number (the cross-check form).
+
+    Raises
+    ------
+    ValueError
+        An experiment the cross-check form refuses (StartTime < StopTime, 0 <= StepSize
+        <= StopTime - StartTime), or a column name holding a comma (it would split the
+        line).
+    """
+    start, stop, step = float(start), float(stop), float(step)
+    if not start < stop or not 0.0 <= step <= stop - start:
+        raise ValueError(f"experiment {start!r} to {stop!r} s, step {step!r} s: the "
+                         "cross-check form needs StartTime < StopTime and 0 <= StepSize "
+                         "<= StopTime - StartTime")
+    for column in [*bands, *measured]:
+        if "," in column:
+            raise ValueError(f"column {column!r}: a comma would split its .opt line")
+    lines = [f"StartTime, {format_value(start)}", f"StopTime, {format_value(stop)}",
+             f"StepSize, {format_value(step)}"]
+    if output_interval is not None:
+        lines.append(f"OutputInterval, {format_value(float(output_interval))}")
+    lines += ["RelTol, 0.0", "AbsTol, 0.0"]
+    lines += [f"AbsTol.{column}, {format_value(float(band))}" for column, band in bands.items()]
+    lines += [f"MeasuredError.{column}, {format_value(float(error))}"
+              for column, error in measured.items()]
+    return "\n".join(lines) + "\n"
+
+
+def write_setup(opt: Path, setup: ReferenceSetup) -> Path | None:
+    """Write the setup beside the sidecar ``opt`` (:func:`setup_path`); an empty setup
+    removes a stale file instead (the sidecar is then the ``.opt`` alone). Returns the
+    file written, or None."""
+    path = setup_path(opt)
+    if setup.empty:
+        path.unlink(missing_ok=True)
+        return None
+    path.write_text(setup.text(), encoding="ascii", newline="\n")
+    return path
+
+
 def write_sidecar(path: Path, *, start: float, stop: float, step: float,
-                  output_interval: float, fmu: str | None = None,
-                  input_file: str | None = None,
+                  measured: Mapping[str, float], output_interval: float | None = None,
+                  fmu: str | None = None, input_file: str | None = None,
                   start_values: Mapping[str, object] | None = None,
-                  measured: Mapping[str, float] | None = None,
                   scales: Mapping[str, float] | None = None,
                   floors: Mapping[str, float] | None = None) -> Path:
-    """Write the ``.opt`` sidecar of one reference (see the module docstring).
+    """Write the sidecar of one reference (see the module docstring): the ``.opt`` at
+    ``path`` and, for the reference of one FMU, its setup beside it.
 
     Parameters
     ----------
-    measured : mapping, optional
+    path : Path
+        The ``.opt`` file, beside the reference CSV.
+    start, stop, step : float
+        The experiment [s]: the reference's first and last time, its time spacing.
+    measured : mapping
         Column -> max |error| measured [column unit]; each gives ``AbsTol.<column>``
-        (:func:`tolerance_for`) and ``MeasuredError.<column>``. The global band is then
-        ``RelTol, 0`` and ``AbsTol, 0``: every compared column has its own entry.
+        (:func:`tolerance_for`) and ``MeasuredError.<column>``.
+    output_interval : float, optional
+        [s] The output interval of the fmpy run that reproduces the reference.
+    fmu, input_file, start_values : optional
+        The setup (:class:`ReferenceSetup`): the FMU file, the input CSV relative to
+        ``path``, every start value in the FMU's type.
     scales : mapping, optional
         Column -> largest |value| of the reference [column unit], for the band floor
         (:func:`band_floor`).
     floors : mapping, optional
         Column -> absolute band floor [column unit], for a column that is zero or nearly
         everywhere.
+
+    Returns
+    -------
+    Path
+        ``path``.
     """
-    lines = [f"StartTime, {format_value(float(start))}",
-             f"StopTime, {format_value(float(stop))}",
-             f"StepSize, {format_value(float(step))}",
-             f"OutputInterval, {format_value(float(output_interval))}"]
-    if fmu is not None:
-        lines.append(f"FMU, {fmu}")
-    if input_file is not None:
-        lines.append(f"InputFile, {input_file}")
-    for name, value in (start_values or {}).items():
-        lines.append(f"StartValue.{name}, {format_value(value)}")
-    if measured:
-        lines += ["RelTol, 0.0", "AbsTol, 0.0"]
-        for column, error in measured.items():
-            band = tolerance_for(error, (scales or {}).get(column, 0.0),
-                                 (floors or {}).get(column, 0.0))
-            lines.append(f"AbsTol.{column}, {format_value(band)}")
-        for column, error in measured.items():
-            lines.append(f"MeasuredError.{column}, {format_value(float(error))}")
+    bands = {column: tolerance_for(error, (scales or {}).get(column, 0.0),
+                                   (floors or {}).get(column, 0.0))
+             for column, error in measured.items()}
     path = Path(path)
-    path.write_text("\n".join(lines) + "\n", encoding="ascii", newline="\n")
+    path.write_text(opt_text(start=start, stop=stop, step=step, bands=bands,
+                             measured=measured, output_interval=output_interval),
+                    encoding="ascii", newline="\n")
+    write_setup(path, ReferenceSetup(fmu, input_file, dict(start_values or {})))
     return path
 
 
-def read_sidecar(path: Path) -> dict[str, str]:
-    """The ``key -> value`` text of a sidecar (comments and blank lines skipped).
+def read_opt(path: Path) -> dict[str, str]:
+    """The ``key -> value`` text of an ``.opt`` file (comments and blank lines skipped).
 
     Raises
     ------
@@ -196,6 +344,32 @@ def read_sidecar(path: Path) -> dict[str, str]:
         if not sep or not key.strip():
             raise ValueError(f"{path}: line {number}: {line!r} is not 'key, value'")
         entries[key.strip()] = value.strip()
+    return entries
+
+
+def read_setup(opt: Path) -> ReferenceSetup | None:
+    """The setup beside the sidecar ``opt``; None when it has none (a system's
+    reference)."""
+    path = setup_path(opt)
+    return ReferenceSetup.read(path) if path.is_file() else None
+
+
+def read_sidecar(path: Path) -> dict[str, str]:
+    """The whole sidecar of the ``.opt`` file ``path`` as ``key -> text``: the
+    ``.opt``'s entries, then the setup's (:meth:`ReferenceSetup.entries`).
+
+    Raises
+    ------
+    ValueError
+        A line that is not ``key, value``, a setup that is not one, or a key that both
+        files give, naming the file.
+    """
+    entries = read_opt(path)
+    setup = read_setup(path)
+    for key, value in (setup.entries() if setup is not None else {}).items():
+        if key in entries:
+            raise ValueError(f"{path}: {key} is given in {setup_path(path).name} too")
+        entries[key] = value
     return entries
 
 

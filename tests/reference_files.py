@@ -6,8 +6,8 @@ were written with older numpy/scipy, and other versions round differently in the
 digits (``scipy.linalg.expm``, ``numpy.linalg.solve``, the matrix products), so a
 regenerated file is compared with the committed one by number: the same header, the
 same time column (exactly: measured equal), every other column within a bound relative
-to the column's range, and in an ``.opt`` sidecar the same keys with the same text or
-numbers within the same bound.
+to the column's range, and in a sidecar (its ``.opt`` and its ``.setup.json``) the same
+keys with the same text or numbers within the same bound.
 
 ``python -m tests.reference_files`` regenerates the files into a temporary folder and
 prints, per file, the worst |fresh - committed| / range over its columns: the figures
@@ -25,7 +25,7 @@ import numpy as np
 
 from fmus.joint_motor import make_reference as motor_ref
 from fmus.quintic_planner import make_reference as planner_ref
-from fmus.sidecar import EPS, read_sidecar
+from fmus.sidecar import EPS, SETUP_SUFFIX, read_sidecar, setup_path
 
 #: File -> worst |fresh - committed| / range of the column over its value columns,
 #: measured with numpy 2.4.6 / scipy 1.17.1 against the committed files (the column in
@@ -48,10 +48,11 @@ MEASURED: dict[str, float] = {
     "JointMotor_friction_in.csv": 0.0,
     "JointMotor_friction_ref.csv": 0.0,
 }
-#: The ``.opt`` sidecars were measured identical (their numbers are the scripts' tables
-#: and ``tolerance_for`` of them); a number may still move by the rounding of its file.
-SIDECAR_OF = {f"{name.removesuffix('.csv')}.opt": name for name in MEASURED
-              if name.endswith("_ref.csv")}
+#: The sidecars (``.opt`` and ``.setup.json``) were measured identical (their numbers
+#: are the scripts' tables and ``tolerance_for`` of them); a number may still move by
+#: the rounding of its file.
+SIDECAR_OF = {f"{name.removesuffix('.csv')}{suffix}": name for name in MEASURED
+              if name.endswith("_ref.csv") for suffix in (".opt", SETUP_SUFFIX)}
 
 
 def bound(name: str) -> float:
@@ -115,6 +116,10 @@ def assert_same_file(fresh: Path, committed: Path) -> None:
     """:func:`assert_same_csv` or :func:`assert_same_sidecar` by the file's suffix."""
     if fresh.suffix == ".csv":
         assert_same_csv(fresh, committed)
+    elif fresh.name.endswith(SETUP_SUFFIX):  # read with its .opt, whose keys it adds
+        assert_same_sidecar(fresh.with_name(fresh.name.removesuffix(SETUP_SUFFIX) + ".opt"),
+                            committed.with_name(
+                                committed.name.removesuffix(SETUP_SUFFIX) + ".opt"))
     else:
         assert fresh.suffix == ".opt", fresh.name
         assert_same_sidecar(fresh, committed)
@@ -123,7 +128,9 @@ def assert_same_file(fresh: Path, committed: Path) -> None:
 def regenerate(dest: Path) -> list[tuple[Path, Path]]:
     """Run the planner and motor reference scripts into ``dest``; returns the pairs
     (written file, committed file), in a fixed order."""
-    pairs = [(path, planner_ref.HERE / path.name) for path in planner_ref.main(dest / "planner")]
+    written = planner_ref.main(dest / "planner")
+    written += [setup_path(path) for path in written if setup_path(path).is_file()]
+    pairs = [(path, planner_ref.HERE / path.name) for path in written]
     motor_dest, here = dest / "joint_motor", motor_ref.HERE
     motor_dest.mkdir(parents=True)
     motor_ref.HERE = motor_dest  # the script writes beside itself

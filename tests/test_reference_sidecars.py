@@ -17,7 +17,14 @@ import pytest
 from fmus.body_tilt import make_reference as body_ref
 from fmus.joint_motor import make_reference as motor_ref
 from fmus.quintic_planner import make_reference as planner_ref
-from fmus.sidecar import band_floor, format_value, read_sidecar, tolerance_for, write_sidecar
+from fmus.sidecar import (
+    band_floor,
+    format_value,
+    read_sidecar,
+    setup_path,
+    tolerance_for,
+    write_sidecar,
+)
 from orchestrator.comparison import compare, read_table
 from orchestrator.parameter_records import record_beside
 from tests.ssp_helpers import load_script
@@ -172,6 +179,7 @@ def test_the_comparison_with_the_committed_files_catches_a_stale_one(tmp_path: P
             reference_files.assert_same_file(stale, committed)
     opt = planner_ref.HERE / "QuinticPlanner_ref.opt"
     text = opt.read_text()
+    setup_path(tmp_path / opt.name).write_text(setup_path(opt).read_text())  # the same setup
     key = "MeasuredError.rotation.q, "
     value = float(read_sidecar(opt)[key.removesuffix(", ")])
     for scale, passes in ((1 + 1e-15, True), (1.01, False)):
@@ -203,6 +211,7 @@ def test_body_sidecar_holds_the_values_the_reference_used(tmp_path: Path) -> Non
         measured=body_ref.MEASURED,
         scales={n: float(np.max(np.abs(reference.column(n)))) for n in body_ref.OUTPUTS})
     assert rewritten.read_text() == opt.read_text()
+    assert setup_path(rewritten).read_text() == setup_path(opt).read_text()
 
 
 def test_tolerance_rule() -> None:
@@ -231,7 +240,7 @@ def test_arm2_sidecar_is_what_the_reference_script_writes(arm2_model, tmp_path: 
     assert list(read_table(ARM2_REF).names) == arm2_model.COLUMNS[1:]
     arm2_model.write_opt(tmp_path / "arm2_ref.opt", arm2_model.OUTPUT_STEP, _arm2_rows())
     assert (tmp_path / "arm2_ref.opt").read_text() == ARM2_REF.with_suffix(".opt").read_text()
-    assert arm2_model.tolerance_for is tolerance_for  # one rule for every sidecar
+    assert arm2_model.write_sidecar is write_sidecar  # one writer for every sidecar
 
 
 def test_arm2_parameter_record_is_what_the_reference_script_writes(arm2_model,

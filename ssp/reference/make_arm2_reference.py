@@ -160,7 +160,7 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from fmus.sidecar import band_floor, tolerance_for, write_parameter_record
+from fmus.sidecar import band_floor, write_parameter_record, write_sidecar
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
@@ -883,12 +883,10 @@ def write_opt(path: Path, step: float, data: np.ndarray) -> None:
     (:func:`fmus.sidecar.tolerance_for` of the measured error, with the band floor of
     the column in ``data``, the reference's rows)."""
     scales, floors = band_scales(data)
-    lines = [f"StartTime, {START!r}", f"StopTime, {STOP!r}", f"StepSize, {step!r}",
-             "RelTol, 0.0", "AbsTol, 0.0"]
-    lines += [f"AbsTol.{name}, {tolerance_for(error, scales[name], floors.get(name, 0.0))!r}"
-              for name, error in COSIMULATION_MEASURED.items()]
-    lines += [f"MeasuredError.{name}, {error!r}" for name, error in COSIMULATION_MEASURED.items()]
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    # the writer of every reference's sidecar: the FMI cross-check form (no setup file:
+    # the system's parameters are in arm2_ref.parameters.json)
+    write_sidecar(path, start=START, stop=STOP, step=step, measured=COSIMULATION_MEASURED,
+                  scales=scales, floors=floors)
 
 
 def reference_parameters(ssd: Path = SSD) -> list[dict[str, object]]:
