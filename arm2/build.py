@@ -54,7 +54,10 @@ def _settings() -> dict[str, object]:
 
 PRODUCT = Product(name="arm2", archive=SSP_ARCHIVE, sources=SSP_SOURCES,
                   build_fmus=_build_fmus, inputs=_inputs, write_zip=fmu_build.write_zip,
-                  settings=_settings)
+                  settings=_settings,
+                  # the drives' peaks, tracking errors, tilt ranges ... of every case of a
+                  # sweep of ssp/arm2.ssp given no metrics (docs/metrics.md)
+                  default_metrics=SSP_SOURCES / "default.metrics")
 
 
 def build_ssp(archive: Path = SSP_ARCHIVE) -> Path:

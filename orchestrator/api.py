@@ -158,6 +158,19 @@ class SimulationResult:
         text = {name: tuple(column) for name, column in self.text.items()}
         return dataclasses.replace(table, text=text) if text else table
 
+    def save_report(self, path: Path | str) -> Path:
+        """Write the interactive HTML report of this run (docs/reports.md) to ``path``,
+        an ``.html`` file; returns it."""
+        from .reports import check_report_path, write_run_report
+
+        return write_run_report(self, check_report_path(path_argument("path", path), "path"))
+
+    def _repr_html_(self) -> str:
+        """A notebook shows the run's report (docs/reports.md)."""
+        from .reports import inline_frame, run_report_html
+
+        return inline_frame(run_report_html(self))
+
 
 def _parameter_text(name: str, value: Any) -> str:
     """A ``parameters`` value as the text ``--set`` would take."""
@@ -281,6 +294,15 @@ def read_record(path: Path) -> dict[str, Any]:
         return {}
 
 
+def _report_argument(report: Any) -> Path | None:
+    """``report``: None, or the path of an HTML report, checked before anything runs."""
+    if report is None:
+        return None
+    from .reports import check_report_path
+
+    return check_report_path(path_argument("report", report), "report")
+
+
 def _conditions_argument(fail_if: Any) -> tuple[str, ...]:
     """``fail_if``: one condition or a sequence of them, each text."""
     items = [fail_if] if isinstance(fail_if, str) else fail_if
@@ -299,7 +321,8 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
              output: Path | str | None = None, strict: bool = False,
              tolerance: float | None = None, min_step: float | None = None,
              max_step: float | None = None,
-             fail_if: Sequence[str] | str = ()) -> SimulationResult:
+             fail_if: Sequence[str] | str = (),
+             report: Path | str | None = None) -> SimulationResult:
     """Run an SSP system and return its results.
 
     Parameters
@@ -341,6 +364,9 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
         Conditions (docs/metrics.md, "User verdicts") that make the verdict ``failed``
         when they hold on the run, e.g. ``"max(abs(drive.U)) >= 24[V]"``;
         the result's ``verdict`` and ``summary.verdict_reasons`` say which held.
+    report : Path or str, optional
+        Also write the run's interactive HTML report there (``--report``,
+        docs/reports.md), for a failed run too (the rows computed so far).
 
     Returns
     -------
@@ -365,6 +391,7 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
     # path_argument), and the run itself must not depend on the working folder.
     path = path_argument("path", path)
     output_path = path_argument("output", output) if output is not None else None
+    report_path = _report_argument(report)
     seconds = number_argument
     settings = RunSettings(
         stop_time=seconds("stop_time", stop_time), step_size=seconds("step_size", step_size),
@@ -384,9 +411,14 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
             from .outputs import OutputLock, check_outputs, input_files
 
             check_outputs([("output", output_path),
-                           ("run record", RunRecordWriter.for_results(output_path).path)],
+                           ("run record", RunRecordWriter.for_results(output_path).path),
+                           *([("report", report_path)] if report_path else [])],
                           input_files(path, settings.parameter_sets))
             stack.enter_context(OutputLock(output_path))
+        elif report_path is not None:  # never over an input of the run
+            from .outputs import check_outputs, input_files
+
+            check_outputs([("report", report_path)], input_files(path, settings.parameter_sets))
         tmp = stack.enter_context(temporary_folder("orchestrate_api_"))  # marked, reaped
         if output_path is not None:
             writer = RunRecordWriter.for_results(output_path)
@@ -401,8 +433,12 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
             if recorder.summary is not None and recorder.rows:
                 partial = result_from(recorder, read_record(writer.path), output_path)
             err.result = partial  # type: ignore[attr-defined]
+            if partial is not None and report_path is not None:
+                partial.save_report(report_path)
             raise
         result = result_from(recorder, read_record(writer.path), output_path)
+    if report_path is not None:
+        result.save_report(report_path)
     if strict and result.verdict == "failed":
         first = min(((name, entry) for name, entries in result.summary.warnings.items()
                      for entry in entries), key=lambda item: item[1].time, default=None)

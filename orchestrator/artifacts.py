@@ -74,6 +74,10 @@ class Product:
     settings : callable
         ``settings() -> {key: JSON value}``: what else decides the bytes (tool
         versions, ``SOURCE_DATE_EPOCH``); stored in the manifest beside ``files``.
+    default_metrics : Path, optional
+        A metric file (docs/metrics.md) that a sweep of ``archive`` computes when it is
+        given no metrics of its own (:func:`orchestrator.plugins.product_default_metrics`);
+        usually a file of ``sources``, so that the archive carries it too.
     """
 
     name: str
@@ -83,6 +87,7 @@ class Product:
     inputs: Callable[[], Mapping[str, Path]]
     write_zip: Callable[[Path, list[tuple[str, bytes]]], Path]
     settings: Callable[[], Mapping[str, Any]] = field(default=dict)
+    default_metrics: Path | None = None
 
     @property
     def buildable(self) -> bool:

@@ -2,6 +2,7 @@
 
     orchestrate PATH [options]        run an SSP system (same as ``orchestrate run``)
     orchestrate validate PATH         list every problem of a system, run nothing
+    orchestrate export PATH -o F.fmu  the whole system as one FMI 2.0 co-simulation FMU
     orchestrate build [--dest DIR]    build every registered product (FMUs, archive)
     orchestrate NAME ...              a subcommand that an installed package registers
                                       (:mod:`orchestrator.plugins`), e.g. ``report``
@@ -42,7 +43,8 @@ from .scratch import reap_at_start
 if TYPE_CHECKING:
     from .run import RunSettings
 
-COMMANDS = ("run", "validate", "info", "build", "compare", "sweep")  # built in; plugins add more
+# built in; plugins add more
+COMMANDS = ("run", "validate", "info", "export", "build", "compare", "sweep")
 
 
 def _float(text: str) -> float:
@@ -151,6 +153,10 @@ def _parser() -> argparse.ArgumentParser:
                      help="also plot the results, a page per component: FILE.COMPONENT.png "
                           "beside FILE.png (any format matplotlib writes), or one "
                           "multi-page FILE.pdf")
+    run.add_argument("--report", type=Path, metavar="FILE.html",
+                     help="also write an interactive HTML report of the run: every column "
+                          "by component and unit, events and warnings marked, the run "
+                          "record's summary (self-contained; docs/reports.md)")
     run.add_argument("--strict", action="store_true",
                      help="any FMU warning fails the run's verdict (exit 1, rows kept)")
     run.add_argument("--fail-if", dest="fail_if", action="append", default=[],
@@ -200,6 +206,8 @@ def _parser() -> argparse.ArgumentParser:
     info.add_argument("--parameter-set", dest="parameter_sets", type=Path, action="append",
                       default=[], metavar="FILE.ssv")
     info.add_argument("--json", action="store_true", help="one JSON document instead")
+
+    _add_export_parser(sub)
 
     build = sub.add_parser("build", help="build the registered products from source: "
                            "their FMUs into --dest, their archives in place")
@@ -302,6 +310,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     outputs = [("-o", args.output), ("run record", record_path)]
     if args.plot is not None:
         outputs.append(("--plot", args.plot))
+    if args.report is not None:
+        from .reports import check_report_path
+
+        outputs.append(("--report", check_report_path(args.report)))
     check_outputs(outputs, input_files(args.path, args.parameter_sets))
     args.step_timeout = step_timeout_argument(args.step_timeout)
     from .interrupts import guarded
@@ -327,7 +339,7 @@ def _run_locked(args: argparse.Namespace, settings: RunSettings) -> int:
     csv = CsvWriter(args.output)
     record = RunRecordWriter.for_results(args.output)
     observers: list = [record, csv]
-    recorder = Recorder() if args.plot else None
+    recorder = Recorder() if args.plot or args.report else None
     if recorder is not None:
         observers.append(recorder)
     if not args.quiet:
@@ -342,16 +354,24 @@ def _run_locked(args: argparse.Namespace, settings: RunSettings) -> int:
     finally:
         csv.close()  # the rows land under -o even if an observer before it failed
         plots: list[Path] = []
-        if recorder is not None and recorder.rows:
+        if recorder is not None and recorder.rows and args.plot is not None:
             from .plotting import plot_results, written_files
 
             plots = written_files(plot_results(recorder, args.plot))
             record.add_plots(plots)  # the record names the files the plot went to
+        report = None
+        if (args.report is not None and recorder is not None and recorder.rows
+                and recorder.summary is not None):  # a failed run's rows are reported too
+            from .reports import write_recorded_report
+
+            report = write_recorded_report(recorder, record.path, args.output, args.report)
     if not args.quiet:
         print(format_summary(summary))
         print(f"results: {args.output}")
         if plots:
             print(f"plot: {', '.join(str(p) for p in plots)}")
+        if report is not None:
+            print(f"report: {report}")
     if summary.verdict == "failed":
         if args.quiet:
             print(f"orchestrate: verdict failed: {'; '.join(summary.verdict_reasons)}",
@@ -413,6 +433,67 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_export_parser(sub: argparse._SubParsersAction) -> None:
+    export = sub.add_parser(
+        "export", help="export a system as one FMI 2.0 co-simulation FMU",
+        description="Write one FMI 2.0 co-simulation FMU holding the system's component "
+        "FMUs, coupled as a run couples them (algorithm, step, events, bindings, unit "
+        "conversions, initialization); its outputs are every component output as "
+        "INSTANCE.VAR. See docs/export.md.")
+    export.add_argument("path", type=Path, help=".ssp archive, SSP folder or .ssd file")
+    export.add_argument("-o", "--output", type=Path, required=True, metavar="FILE.fmu",
+                        help="the FMU to write")
+    export.add_argument("--parameter", dest="parameters", action="append", default=None,
+                        metavar="INSTANCE.VAR",
+                        help="expose this component parameter (or shell pattern, "
+                             "'motor.*') as a parameter of the FMU (repeatable; default: "
+                             "every parameter a binding of the system sets)")
+    export.add_argument("--step-size", type=_float,
+                        help="communication step [s] inside the FMU (default: SSD "
+                             "annotation, else 1e-3)")
+    export.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"),
+                        help="coupling algorithm (default: SSD annotation, else "
+                             "gauss-seidel)")
+    export.add_argument("--stop-time", type=_float,
+                        help="stop time [s] of the FMU's DefaultExperiment (default: the "
+                             "SSD's)")
+    export.add_argument("--event-time", dest="event_times", type=_float, action="append",
+                        default=[], metavar="T",
+                        help="extra communication point [s] (repeatable)")
+    export.add_argument("--set", dest="overrides", type=_assignment, action="append",
+                        default=[], metavar="INSTANCE.VAR=VALUE",
+                        help="bind a parameter or start value (repeatable, applied last)")
+    export.add_argument("--parameter-set", dest="parameter_sets", type=Path,
+                        action="append", default=[], metavar="FILE.ssv",
+                        help="apply a system-level .ssv (names INSTANCE.VAR; repeatable)")
+    export.add_argument("--allow-outside-sources", action="store_true",
+                        help="accept SSD sources outside the archive or SSP folder")
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from .artifacts import ensure_built
+    from .export import export_fmu
+    from .outputs import check_outputs, input_files
+    from .run import RunSettings
+
+    settings = RunSettings(stop_time=args.stop_time, step_size=args.step_size,
+                           algorithm=args.algorithm, overrides=tuple(args.overrides),
+                           parameter_sets=tuple(args.parameter_sets),
+                           event_times=tuple(args.event_times),
+                           allow_outside_sources=args.allow_outside_sources)
+    check_outputs([("-o", args.output)], input_files(args.path, args.parameter_sets))
+    ensure_built(args.path)
+    try:
+        result = export_fmu(args.path, args.output, args.parameters, settings)
+    except SystemCheckError as err:
+        for problem in err.problems:
+            print(f"{args.path}: {problem}", file=sys.stderr)
+        print(f"{args.path}: {len(err.problems)} problem(s)", file=sys.stderr)
+        return err.exit_code
+    print(result.summary())
+    return 0
+
+
 def _cmd_build(args: argparse.Namespace) -> int:
     from .artifacts import build_product, registered_products
     from .plugins import PRODUCTS_GROUP
@@ -458,6 +539,10 @@ def _add_compare_parser(sub: argparse._SubParsersAction) -> None:
                          "patterns such as 'integrator.*' (default: every reference column)")
     compare.add_argument("--allow-partial", action="store_true",
                          help="accept a result covering only part of the reference's time")
+    compare.add_argument("--report", type=Path, metavar="FILE.html",
+                         help="also write an interactive HTML report: result, reference "
+                              "and band per column, the failing ones first "
+                              "(docs/reports.md)")
     compare.add_argument("--plot", type=Path, metavar="FILE.png",
                          help="plot result, reference and deviation with its band")
 
@@ -473,13 +558,19 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         from .plotting import check_plot_path
 
         check_plot_path(args.plot)
+    if args.report:
+        from .reports import check_report_path
+
+        check_report_path(args.report)
     result = compare(args.result, args.reference, rtol=args.rtol, atol=args.atol,
                      range_tol=args.range_tol, tolerance=overrides,
                      tolerances=args.tolerances, variables=variables,
-                     allow_partial=args.allow_partial)
+                     allow_partial=args.allow_partial, report=args.report)
     print(result.report())
     if args.plot:
         print(f"plot: {plot_comparison(result, args.plot)}")
+    if args.report:
+        print(f"report: {args.report}")
     return result.exit_code
 
 
@@ -511,7 +602,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     args.argv = list(argv)  # as given (after the default 'run'): for a --resume hint
     handlers = {"run": _cmd_run, "validate": _cmd_validate, "info": _cmd_info,
-                "build": _cmd_build,
+                "export": _cmd_export, "build": _cmd_build,
                 "compare": _cmd_compare, "sweep": _cmd_sweep}
     try:
         reap_at_start()  # folders left by orchestrate processes that ended (scratch.py)

@@ -650,6 +650,21 @@ class Comparison:
         """The text ``orchestrate compare`` prints."""
         return format_comparison(self)
 
+    def save_report(self, path: Path | str) -> Path:
+        """Write the interactive HTML report of this comparison (docs/reports.md) to
+        ``path``, an ``.html`` file; returns it."""
+        from .api import path_argument
+        from .reports import check_report_path, write_comparison_report
+
+        return write_comparison_report(
+            self, check_report_path(path_argument("path", path), "path"))
+
+    def _repr_html_(self) -> str:
+        """A notebook shows the comparison's report (docs/reports.md)."""
+        from .reports import comparison_report_html, inline_frame
+
+        return inline_frame(comparison_report_html(self))
+
 
 def _side_values(result_time: np.ndarray, result_values: np.ndarray, times: np.ndarray,
                  match: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -742,7 +757,7 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
                 tuple[str, float, float | None]] | None = None,
             tolerances: Path | str | bool | None = None,
             variables: Sequence[str] | None = None,
-            allow_partial: bool = False) -> Comparison:
+            allow_partial: bool = False, report: Path | str | None = None) -> Comparison:
     """Compare a result with a reference, column by column, on the reference's grid.
 
     Parameters
@@ -764,6 +779,9 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
     allow_partial : bool
         Accept a result that covers only part of the reference's time range (the rows
         outside it are not compared); by default that fails the comparison.
+    report : Path or str, optional
+        Also write the comparison's interactive HTML report there (``--report``,
+        docs/reports.md).
 
     Returns
     -------
@@ -779,6 +797,7 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
         that do not overlap, a non-numeric, NaN or infinite value in a compared
         column, a tolerance naming no reference column.
     """
+    report_path = _report_argument(report, result, reference)
     result_table = _as_table(result, "result")
     reference_table = _as_table(reference, "reference")
     tolerance_file: ToleranceFile | None = None
@@ -889,7 +908,7 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
             band=band[compared],
             unit=reference_table.units.get(name) or result_table.units.get(name),
             reference_range=span, reference_magnitude=magnitude))
-    return Comparison(
+    comparison = Comparison(
         result_source=result_table.source, reference_source=reference_table.source,
         columns=comparisons, ignored=ignored, not_selected=not_selected,
         not_numeric=not_numeric,
@@ -900,6 +919,23 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
         result_table=result_table, reference_table=reference_table,
         unread_tolerance_file=Path(beside) if tolerances is False and beside else None,
         overruled=overruled, parameters=parameter_diff_of(result, reference))
+    if report_path is not None:
+        comparison.save_report(report_path)
+    return comparison
+
+
+def _report_argument(report: Any, *inputs: Any) -> Path | None:
+    """``report``: None, or the path of an HTML report, refused before anything is read
+    when it cannot be written or names an input file."""
+    if report is None:
+        return None
+    from .api import path_argument
+    from .outputs import check_outputs
+    from .reports import check_report_path
+
+    path = check_report_path(path_argument("report", report), "report")
+    check_outputs([("report", path)], [Path(p) for p in inputs if isinstance(p, (str, Path))])
+    return path
 
 
 # -- the report -------------------------------------------------------------------------

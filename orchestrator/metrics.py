@@ -36,7 +36,8 @@ from .values import read_text_within
 
 __all__ = [
     "Metric", "parse_metric", "parse_metrics", "read_metric_file", "evaluate",
-    "check_metrics", "result_units", "FUNCTIONS",
+    "check_metrics", "result_units", "FUNCTIONS", "MetricSet", "choose_metric_set",
+    "fit_to_run", "outside_run",
 ]
 
 #: Deepest nesting of parentheses and calls accepted (a guard against recursion limits).
@@ -820,15 +821,24 @@ def check_metrics(metrics: Sequence[Metric], available_columns: Mapping[str, str
                 raise metric._fail(f"column '{column}' holds text (an FMI String output); "
                                    "a metric computes with numbers")
         _quantity(metric, metric.tree, available_columns)
-        for low, high in metric.windows():
-            for bound in (low, high):
-                outside = bound is not None and (
+        bound = outside_run(metric, start_time, stop_time)
+        if bound is not None:
+            raise metric._fail(f"time {bound:g} s is outside the run "
+                               f"({_fmt(start_time)} to {_fmt(stop_time)} s)")
+
+
+def outside_run(metric: Metric, start_time: float | None, stop_time: float | None
+                ) -> float | None:
+    """The first window bound or ``at`` time [s] of ``metric`` outside the run's span
+    ``start_time`` to ``stop_time`` [s] (either None: unbounded on that side); None when
+    the run covers every time the metric reads."""
+    for low, high in metric.windows():
+        for bound in (low, high):
+            if bound is not None and (
                     (start_time is not None and bound < start_time - _slack(start_time))
-                    or (stop_time is not None and bound > stop_time + _slack(stop_time)))
-                if outside:
-                    raise metric._fail(
-                        f"time {bound:g} s is outside the run "
-                        f"({_fmt(start_time)} to {_fmt(stop_time)} s)")
+                    or (stop_time is not None and bound > stop_time + _slack(stop_time))):
+                return bound
+    return None
 
 
 def _fmt(value: float | None) -> str:
@@ -1266,3 +1276,125 @@ def judge(conditions: Sequence[Metric], time: np.ndarray, columns: Mapping[str, 
         elif holds:
             reasons.append(f"{condition.source} '{condition.expression}' holds{values}")
     return reasons
+
+
+# --------------------------------------------------------------------------- metric sets
+NO_METRICS = "none"
+"""The word that, given as the metric file (``--metrics none``), applies no metric file,
+not even a product's default set."""
+
+
+@dataclass(frozen=True)
+class MetricSet:
+    """Which metrics a sweep computes and where they come from (``metric_set`` in its
+    ``sweep.json`` and in its table's ``attrs``).
+
+    Attributes
+    ----------
+    applied : {"given", "default", "none"}
+        The user's own metrics (``--metric``, ``--metrics FILE``); the default set of
+        the product whose archive is swept; or none at all.
+    reason : str
+        Where the metrics come from, or why there are none (one line).
+    files : tuple of str
+        The metric files read, as absolute paths.
+    product : str or None
+        The product whose default set was applied.
+    dropped : tuple of str
+        Metrics of the default set left out because the run does not cover a time
+        they read (a sweep with a shorter stop time than the set was written for).
+    """
+
+    applied: str
+    reason: str
+    files: tuple[str, ...] = ()
+    product: str | None = None
+    dropped: tuple[str, ...] = ()
+
+    def as_dict(self) -> dict[str, object]:
+        return {"applied": self.applied, "reason": self.reason, "files": list(self.files),
+                "product": self.product, "dropped": list(self.dropped)}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, object]) -> MetricSet:
+        """The set :meth:`as_dict` gave (other keys ignored)."""
+        return cls(str(data["applied"]), str(data["reason"]),
+                   tuple(data.get("files") or ()),  # type: ignore[arg-type]
+                   data.get("product"),  # type: ignore[arg-type]
+                   tuple(data.get("dropped") or ()))  # type: ignore[arg-type]
+
+    def text(self, count: int) -> str:
+        """One line for the sweep's summary, ``count`` the metrics computed."""
+        if self.applied == "none":
+            return f"metrics: none ({self.reason})"
+        line = f"metrics: {count} {self.reason}"
+        if self.applied == "default":
+            line = (f"metrics: {count} from {self.reason} ({', '.join(self.files)}; "
+                    f"--metrics {NO_METRICS} turns it off)")
+        if self.dropped:
+            line += (f"; {len(self.dropped)} left out, the run does not cover a time they "
+                     f"read: {', '.join(self.dropped)}")
+        return line
+
+
+def choose_metric_set(given: bool, files: Sequence[Path], default: tuple[str, Path] | None,
+                      use_default: bool, resumed: Mapping[str, object] | None = None
+                      ) -> MetricSet:
+    """The metric set of a sweep.
+
+    Parameters
+    ----------
+    given : bool
+        The user gave metrics (expressions or files): they are the set, alone.
+    files : sequence of Path
+        The user's metric files.
+    default : (str, Path) or None
+        The product name and default metric file of the system swept, if it has one
+        (:func:`orchestrator.plugins.product_default_metrics`).
+    use_default : bool
+        False for ``--metrics none`` (``default_metrics=False``).
+    resumed : mapping, optional
+        The ``sweep.json`` of the sweep that ``--resume`` continues: without metrics of
+        the user's, its cases still to run get the default set only if its finished
+        ones did. One written before sweeps recorded their metric set holds no
+        ``metric_set``: its rows were computed without a default set.
+
+    Raises
+    ------
+    UsageError
+        The default metric file does not exist (an installed product without its
+        sources): one line naming it and the ways out.
+    """
+    if given:
+        return MetricSet("given", "given with --metric/--metrics",
+                         tuple(str(Path(f).resolve()) for f in files))
+    if not use_default:
+        return MetricSet("none", f"--metrics {NO_METRICS}")
+    if resumed is not None:
+        before = resumed.get("metric_set")
+        if not isinstance(before, Mapping):
+            return MetricSet("none", "--resume of a sweep whose sweep.json predates "
+                                     "default metric sets")
+        if before.get("applied") != "default":
+            return MetricSet("none", "--resume of a sweep computed without a default set")
+    if default is None:
+        return MetricSet("none", "none given, and the system has no default metric set")
+    product, path = default
+    if not Path(path).is_file():
+        raise UsageError(f"{path}: the default metric file of product '{product}' does not "
+                         f"exist (give --metric, --metrics FILE or --metrics {NO_METRICS})")
+    return MetricSet("default", f"the default set of product '{product}'",
+                     (str(Path(path).resolve()),), product)
+
+
+def fit_to_run(metric_set: MetricSet, metrics: Sequence[Metric], start_time: float,
+               stop_time: float) -> tuple[list[Metric], MetricSet]:
+    """A default set without the metrics whose windows or ``at`` times the run [s] does
+    not cover (they are named in ``dropped``); any other set unchanged, so that the
+    user's own metrics are refused by :func:`check_metrics` instead."""
+    if metric_set.applied != "default":
+        return list(metrics), metric_set
+    kept = [m for m in metrics if outside_run(m, start_time, stop_time) is None]
+    names = {m.name for m in kept}
+    dropped = tuple(m.name for m in metrics if m.name not in names)
+    return kept, dataclasses.replace(metric_set, dropped=dropped)

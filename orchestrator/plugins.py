@@ -11,10 +11,12 @@ change to the orchestrator, through two entry-point groups in its ``pyproject.to
 
 The entry point's name is the product's or the subcommand's name. A *product* is an
 SSP archive built from sources: ``orchestrate build`` builds it and a run of that
-archive rebuilds it first when it is stale (:mod:`orchestrator.artifacts`). A
-*command* is an extra subcommand (``orchestrate myreport ...``), listed by
-``orchestrate --help``. Entry points are read from the installed distributions
-(:func:`importlib.metadata.entry_points`; an editable install counts, and a change
+archive rebuilds it first when it is stale (:mod:`orchestrator.artifacts`); a product
+may also name the metric file a sweep of that archive computes by default
+(:func:`product_default_metrics`). A *command* is an extra subcommand
+(``orchestrate myreport ...``), listed by ``orchestrate --help``. Entry points are
+read from the installed distributions (:func:`importlib.metadata.entry_points`; an
+editable install counts, and a change
 of the entry points takes effect when the package is installed again), once per
 process and group.
 
@@ -35,6 +37,7 @@ import sys
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from importlib.metadata import Distribution, EntryPoint, distributions, entry_points
+from pathlib import Path
 from typing import TypeVar
 
 from .errors import PluginError
@@ -158,3 +161,28 @@ def load(group: str, name: str, kind: type[T]) -> T:
 def load_group(group: str, kind: type[T]) -> dict[str, T]:
     """Every entry point of ``group``, loaded and checked (see :func:`load`)."""
     return {name: load(group, name, kind) for name in entry_point_names(group)}
+
+
+def product_default_metrics(path: Path | str) -> tuple[str, Path] | None:
+    """(product name, metric file) of the registered product whose archive is ``path``
+    and that names a :attr:`~orchestrator.artifacts.Product.default_metrics` file; None
+    for any other system (another archive, a folder, a copy of the archive elsewhere).
+
+    The set is tied to the archive the product builds, as a rebuild is: its metrics are
+    written for that system's instances and variables.
+
+    Raises
+    ------
+    PluginError
+        A product that cannot be loaded (as for every run).
+    """
+    from . import artifacts  # imported late: it imports this module
+
+    path = Path(path)
+    if path.suffix.lower() != ".ssp":
+        return None
+    for name, product in artifacts.registered_products().items():
+        if product.default_metrics is not None and \
+                path.resolve() == Path(product.archive).resolve():
+            return name, Path(product.default_metrics)
+    return None

@@ -66,7 +66,10 @@ def add_sweep_parser(sub: argparse._SubParsersAction, number: Callable[[str], fl
     metrics.add_argument("--metric", dest="metrics", action="append", default=[],
                          metavar="NAME=EXPR", help="a summary value of each case (repeatable)")
     metrics.add_argument("--metrics", dest="metric_files", action="append", default=[],
-                         type=Path, metavar="FILE", help="a file of NAME=EXPR lines")
+                         type=_metric_file, metavar="FILE",
+                         help="a file of NAME=EXPR lines; without --metric/--metrics a "
+                              "product's archive computes its default set, 'none' "
+                              "computes none")
     metrics.add_argument("--fail-if", dest="fail_if", action="append", default=[],
                          metavar="EXPR", help="fail a case's verdict when this condition "
                          "holds, e.g. 'clipped > 0' (metric names allowed; "
@@ -102,8 +105,19 @@ def add_sweep_parser(sub: argparse._SubParsersAction, number: Callable[[str], fl
                             "varied values) and run none; DIR is not written")
     sweep.add_argument("--resume", action="store_true",
                        help="skip the cases already in DIR's table (same case id)")
+    report = sweep.add_mutually_exclusive_group()
+    report.add_argument("--report", type=Path, metavar="FILE.html",
+                        help="write the interactive HTML report there (default: "
+                             "DIR/report.html; docs/reports.md)")
+    report.add_argument("--no-report", dest="report", action="store_false",
+                        help="write no HTML report")
     sweep.add_argument("-q", "--quiet", action="store_true",
                        help="no progress bar, no summary")
+
+
+def _metric_file(text: str) -> Path | None:
+    """``--metrics FILE``; None for ``--metrics none`` (no metric set at all)."""
+    return None if text == "none" else Path(text)
 
 
 def run_sweep(args: argparse.Namespace) -> int:
@@ -144,7 +158,9 @@ def _sweep_counted(args: argparse.Namespace, sweep: Callable[..., Any],
                    finished: Callable[[dict[str, Any]], None]) -> Any:
     return sweep(args.path, args.cases, grid=args.grid, sample=args.sample,
                   distributions=args.dist, lhs=args.lhs, seed=args.seed,
-                  metrics=args.metrics, metric_files=args.metric_files,
+                  metrics=args.metrics,
+                  metric_files=[f for f in args.metric_files if f is not None],
+                  default_metrics=None not in args.metric_files,
                   parameters=list(args.overrides), parameter_sets=args.parameter_sets,
                   stop_time=args.stop_time, step_size=args.step_size,
                   algorithm=args.algorithm, event_times=args.event_times,
@@ -155,8 +171,29 @@ def _sweep_counted(args: argparse.Namespace, sweep: Callable[..., Any],
                   resume=args.resume, keep_results=args.keep_results,
                   variables=args.variables, progress=False if args.quiet else None,
                   on_case=finished, dry_run=args.dry_run, derive=args.derive,
-                  fail_if=args.fail_if,
+                  fail_if=args.fail_if, report=_report_path(args),
                   **({} if args.max_cases is None else {"max_cases": args.max_cases}))
+
+
+def _report_path(args: argparse.Namespace) -> Path | bool:
+    """``--report FILE``, ``--no-report`` (False) or, by default, DIR/report.html."""
+    chosen = getattr(args, "report", None)
+    if chosen is None:
+        return True  # sweep() puts it in the output folder
+    if chosen is not False:
+        from .reports import check_report_path
+
+        check_report_path(chosen)  # named as the command line names it
+    return chosen
+
+
+def _print_metric_set(table: Any) -> None:
+    """Which metrics the table holds and where they come from (one line)."""
+    from .metrics import MetricSet
+
+    found = table.attrs.get("metric_set")
+    if isinstance(found, dict):
+        print(MetricSet.from_dict(found).text(int(found.get("count", 0))))
 
 
 def _report(args: argparse.Namespace, table: Any, failed: Any, ran: int) -> int:
@@ -171,6 +208,12 @@ def _report(args: argparse.Namespace, table: Any, failed: Any, ran: int) -> int:
               f"table): {completed} completed ({warned} with warnings{verdicts}), "
               f"{len(table) - completed} failed")
         print(f"table: {args.output / 'cases.parquet'}, {args.output / 'cases.csv'}")
+        report = _report_path(args)
+        if report is not False:
+            from .reports import REPORT_NAME
+
+            print(f"report: {args.output / REPORT_NAME if report is True else report}")
+        _print_metric_set(table)
     for row in failed.head(FAILED_SHOWN).to_dict("records"):
         why = row["error"] or row["verdict_reasons"]
         print(f"orchestrate: case {row['case']} ({row['case_id']}): {row['status']}, "

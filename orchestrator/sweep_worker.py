@@ -15,6 +15,9 @@ instances come from the previous case through ``fmi2Terminate`` + ``fmi2Reset`` 
 than ``fmi2Instantiate``. Why (memory that stays flat, cost) and the evidence that a
 reset instance gives bit-identical results are in docs/sweeps.md.
 
+Each case's row also holds the values its FMUs declare for the run summary, one column
+each (:class:`SummaryColumn`), as the master reduced them at every communication point.
+
 A case that fails in any way frees the instances (none is reset after an error); after
 ``fmi2Fatal`` the instances sharing the failed library are abandoned and their FMU is
 extracted again, to a new folder, for the next case (no call is ever made to a library
@@ -33,7 +36,7 @@ import sys
 import threading
 import time
 import weakref
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -101,6 +104,115 @@ class SweepSpec:
     reuse: bool = True  # False: a fresh fmi2Instantiate per case (for comparison)
     plugin: str = ""  # name of the worker plugin that carries the system's bytes
     fail_if: tuple[Any, ...] = ()  # user verdicts (orchestrator.metrics conditions)
+    summary: tuple[str, ...] = ()  # the table's columns of FMU-declared summary values
+
+
+# -- the values the FMUs declare for the run summary, as columns of the table ----------
+# Both sides use these: the client names and types the columns, the worker fills them.
+
+@dataclass(frozen=True)
+class SummaryColumn:
+    """A run-summary value an FMU declares (:mod:`orchestrator.diagnostics`), as a column
+    of the sweep's table.
+
+    Attributes
+    ----------
+    name : str
+        :func:`summary_column_name`: ``INSTANCE.VARIABLE`` for the value at the end of
+        the run (``final``), ``max(INSTANCE.VARIABLE)``, ``min(...)`` or ``any(...)``
+        for the other reductions.
+    component, variable, reduce : str
+        The declaration.
+    kind : {"Real", "Integer", "Boolean", "String"}
+        The column's type: the variable's (an Enumeration is its number), Boolean for
+        ``any``.
+    unit : str or None
+        The variable's unit; None for ``any`` (a truth value).
+    label : str
+        The FMU's label of the value (the run summary's).
+    """
+
+    name: str
+    component: str
+    variable: str
+    reduce: str
+    kind: str
+    unit: str | None
+    label: str
+
+
+def summary_column_name(component: str, variable: str, reduce: str) -> str:
+    """The column of a declared summary value: ``gain.y`` (final), ``max(gain.y)``."""
+    column = f"{component}.{variable}"
+    return column if reduce == "final" else f"{reduce}({column})"
+
+
+def summary_columns(system: Any) -> list[SummaryColumn]:
+    """The summary columns of an assembled system, in the run summary's order.
+
+    Raises
+    ------
+    InputError
+        A declaration names no numeric output (:func:`orchestrator.run.summary_values`).
+    """
+    from .run import summary_values
+
+    found = []
+    for value in summary_values(system):
+        var_type = system.components[value.component].variables[value.variable].type
+        kind = "Boolean" if value.reduce == "any" else (
+            "Integer" if var_type == "Enumeration" else var_type)
+        found.append(SummaryColumn(
+            summary_column_name(value.component, value.variable, value.reduce),
+            value.component, value.variable, value.reduce, kind,
+            None if value.reduce == "any" else value.unit, value.label))
+    return found
+
+
+def summary_row(values: Any) -> dict[str, Any]:
+    """Column -> reduced value of a run's summary values (``RunSummary.values``, or the
+    ``summary_values`` dicts of a run record); None where the run reached no
+    communication point."""
+    row = {}
+    for value in values:
+        item = value if isinstance(value, dict) else value.as_dict()
+        row[summary_column_name(item["component"], item["variable"], item["reduce"])] = \
+            item.get("value")
+    return row
+
+
+def recorded_summary(folder: Path, record: Any, names: Sequence[str]) -> dict[str, Any]:
+    """The summary values ``names`` of a finished case from its run record
+    (``record``: its path relative to the sweep's ``folder``); None for each that the
+    record does not hold (no record, an unreadable one, a value it does not list)."""
+    import json
+
+    values: dict[str, Any] = {}
+    if isinstance(record, str) and record:
+        try:
+            data = json.loads((folder / record).read_text(encoding="utf-8"))
+            values = summary_row(data.get("summary_values") or [])
+        except (OSError, ValueError, AttributeError, KeyError, TypeError):
+            values = {}
+    return {name: values.get(name) for name in names}
+
+
+def typed_summary(column: Any, kind: str) -> Any:
+    """A summary column of the table (a pandas Series) in its type: float (NaN where
+    missing), nullable Int64 or boolean (NA), or text (None)."""
+    import pandas as pd
+
+    missing = column.isna()
+    if kind == "Real":
+        return pd.to_numeric(column, errors="coerce").astype(float)
+    if kind == "Integer":
+        return pd.to_numeric(column, errors="coerce").astype("Int64")
+    if kind == "Boolean":
+        values = [pd.NA if gone else bool(v) for v, gone in zip(column, missing, strict=True)]
+        return pd.Series(pd.array(values, dtype="boolean"), index=column.index)
+    return pd.Series([None if gone else str(v) for v, gone in zip(column, missing,
+                                                                  strict=True)],
+                     index=column.index, dtype=object)
 
 
 class _ReusedSlave(FmuSlave):
@@ -448,6 +560,10 @@ def _outcome(spec: SweepSpec, identifier: str, overrides: tuple[tuple[str, str],
             units.update({name: result.units.get(name) for name in results})
     for metric in spec.metrics:
         row.setdefault(metric.name, math.nan)
+    if summary is not None:  # what the master reduced at every communication point
+        row.update(summary_row(summary.values))
+    for name in spec.summary:
+        row.setdefault(name, None)
     if summary is None:  # refused before the master started (e.g. an FMU failed to load)
         status, verdict, reasons, warnings, first = "failed", "failed", [], 0, ""
         end_time, steps, run_seconds = math.nan, 0, math.nan

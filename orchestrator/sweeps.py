@@ -27,6 +27,11 @@ run record and, with ``keep_results``, the chosen columns. The client writes, as
 * ``DIR/results/<case_id>.parquet`` with ``keep_results``: the case's time series;
 * ``DIR/sweep.json``: what the sweep was (input, common settings, metrics).
 
+A row holds the case's values, its metrics (the user's; without any, the default set
+of the product whose archive is swept, :func:`orchestrator.plugins.product_default_metrics`),
+a column per run-summary value the FMUs declare (:mod:`orchestrator.sweep_worker`), its
+status, verdict and timings.
+
 Why instances are reset rather than instantiated again, and the evidence that a reset
 instance gives bit-identical results, are in docs/sweeps.md.
 """
@@ -55,7 +60,14 @@ from .cases import MAX_CASES, Case, build_cases, case_id, check_cases, value_tex
 from .errors import Interrupted, UsageError, one_line
 from .interrupts import DEFAULT_STEP_TIMEOUT, step_timeout_argument
 from .scratch import dask_scratch
-from .sweep_worker import SweepSpec, SystemPlugin, run_case
+from .sweep_worker import (
+    SweepSpec,
+    SystemPlugin,
+    recorded_summary,
+    run_case,
+    summary_columns,
+    typed_summary,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas
@@ -239,11 +251,13 @@ class _Table:
 
     def __init__(self, folder: Path | None, parameters: Sequence[str],
                  kinds: Mapping[str, tuple[str, str | None]], metrics: Sequence[str],
-                 units: dict[str, str | None]) -> None:
+                 units: dict[str, str | None], summary: Mapping[str, str] | None = None
+                 ) -> None:
         self.folder = folder
         self.parameters = list(parameters)
         self.kinds = dict(kinds)
         self.metrics = list(metrics)
+        self.summary = dict(summary or {})  # FMU-declared summary column -> its type
         self.units = units
         self.rows: list[dict[str, Any]] = []
         self.written_at = 0.0
@@ -256,7 +270,8 @@ class _Table:
     def frame(self) -> pandas.DataFrame:
         import pandas as pd
 
-        columns = ["case", "case_id", *self.parameters, *self.metrics, *STATUS_COLUMNS]
+        columns = ["case", "case_id", *self.parameters, *self.metrics, *self.summary,
+                   *STATUS_COLUMNS]
         for row in self.rows:
             for name in row:
                 if name not in columns:
@@ -271,10 +286,14 @@ class _Table:
                 frame[name] = frame[name].astype("Int64")
         for name in self.metrics:
             frame[name] = frame[name].astype(float)
+        for name, kind in self.summary.items():
+            frame[name] = typed_summary(frame[name], kind)
         frame = frame.reset_index(drop=True)
         frame.attrs["units"] = {name: self.units.get(name) for name in frame.columns
                                 if name in self.units}
-        return frame
+        from .reports.sweep import SweepTable  # a DataFrame that a notebook shows as a report
+
+        return SweepTable.of(frame, [*self.metrics, *self.summary], parameters=self.parameters)
 
     def write(self, force: bool = False) -> None:
         if self.folder is None or not (self.dirty or force):
@@ -344,7 +363,9 @@ def read_table(folder: Path | str) -> pandas.DataFrame:
         raise UsageError(f"{path}: damaged metadata: 'orchestrator.units' is not a JSON "
                          "object of column units")
     frame.attrs["units"] = units
-    return frame
+    from .reports.sweep import SweepTable  # a DataFrame that a notebook shows as a report
+
+    return SweepTable.of(frame, folder=folder)
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
@@ -647,7 +668,8 @@ def sweep(path: Path | str, cases: Any = None, *,
           on_case: Any = None, reuse: bool = True,
           max_cases: int = MAX_CASES, dry_run: bool = False,
           derive: Mapping[str, str] | Sequence[str] = (),
-          fail_if: Sequence[str] = ()) -> pandas.DataFrame:
+          fail_if: Sequence[str] = (), default_metrics: bool = True,
+          report: Path | str | bool | None = None) -> pandas.DataFrame:
     """Run one SSP system over many cases on dask.distributed; one row per case.
 
     Parameters
@@ -719,6 +741,14 @@ def sweep(path: Path | str, cases: Any = None, *,
     fail_if : sequence of str
         Conditions (docs/metrics.md) that fail a case's verdict when they hold; they may
         name the sweep's metrics (``"clipped > 0"``).
+    default_metrics : bool
+        Without ``metrics`` and ``metric_files``, compute the default metric set of the
+        product whose archive ``path`` is (:func:`orchestrator.plugins.product_default_metrics`;
+        default True); False: no metrics (``--metrics none``).
+    report : Path, str or bool, optional
+        Also write the sweep's interactive HTML report (docs/reports.md) there when the
+        sweep ends; True: ``output_dir/report.html``. Default None: none (the command
+        line writes ``DIR/report.html`` unless ``--no-report``).
 
     Returns
     -------
@@ -726,7 +756,10 @@ def sweep(path: Path | str, cases: Any = None, *,
         One row per case, ordered by ``case``: ``case``, ``case_id``, the varied
         parameters, the metrics, ``status`` (completed/failed), ``verdict``, ``error``,
         ``warnings``, timings, ``worker`` and ``run_record`` (relative to
-        ``output_dir``). ``df.attrs["units"]`` maps parameters and metrics to units.
+        ``output_dir``), and a column per run-summary value the FMUs declare
+        (``INSTANCE.VARIABLE``, ``max(INSTANCE.VARIABLE)``, ...).
+        ``df.attrs["units"]`` maps parameters, metrics and those columns to units,
+        ``df.attrs["metric_set"]`` says which metrics were computed and from where.
 
     Raises
     ------
@@ -745,9 +778,10 @@ def sweep(path: Path | str, cases: Any = None, *,
     )
     from .artifacts import ensure_built
     from .master import DEFAULT_STEP_SIZE
-    from .metrics import check_metrics, result_units
+    from .metrics import check_metrics, choose_metric_set, fit_to_run, result_units
+    from .plugins import product_default_metrics
     from .provenance import sha256_file
-    from .run import RunSettings, assemble_checked, result_columns, summary_values, time_span
+    from .run import RunSettings, assemble_checked, result_columns, time_span
     from .ssp import open_ssp
     from .system import unit_name
 
@@ -777,7 +811,13 @@ def sweep(path: Path | str, cases: Any = None, *,
         if not ssv.is_file():
             raise UsageError(f"--parameter-set {ssv}: no such file")
     chosen = variables_argument(variables)
-    metric_list = _metrics(metrics, metric_paths)
+    resumed = (_read_manifest(output_dir) if resume and output_dir is not None
+               and output_dir.is_dir() else None)
+    metric_set = choose_metric_set(
+        bool(metrics) or bool(metric_paths), metric_paths, product_default_metrics(path),
+        flag_argument("default_metrics", default_metrics), resumed)
+    metric_list = _metrics(metrics, metric_paths if metric_set.applied == "given"
+                           else [Path(f) for f in metric_set.files])
     if isinstance(distributions, Mapping):
         dist_specs = [f"{n}={d}" for n, d in distributions.items()]
     else:
@@ -804,9 +844,10 @@ def sweep(path: Path | str, cases: Any = None, *,
                            overrides=common, parameter_sets=sets, strict=bool(strict))
     with open_ssp(path) as desc:
         system = assemble_checked(desc, settings)  # the common values: refused here if bad
-        summary_values(system)
+        summary = summary_columns(system)
         check_cases(case_list, system)
         start, stop = time_span(desc, settings)
+        metric_list, metric_set = fit_to_run(metric_set, metric_list, start, stop)
         step = step_size if step_size is not None else (desc.step_size or DEFAULT_STEP_SIZE)
         chosen_algorithm = algorithm or desc.algorithm or "gauss-seidel"
         outputs = {f"{c}.{v}": unit_name(system.components[c].variables[v])
@@ -846,18 +887,23 @@ def sweep(path: Path | str, cases: Any = None, *,
                      step_timeout=step_timeout, input_record=input_record,
                      reuse=bool(reuse),
                      plugin=f"orchestrate-system-{digest[:16]}-{os.urandom(4).hex()}",
-                     fail_if=tuple(conditions))
+                     fail_if=tuple(conditions), summary=tuple(c.name for c in summary))
     ids = [case_id(inputs, c.overrides, c.labels) for c in case_list]
-    units = {n: kinds[n][1] for n in varied} | dict(metric_units)
+    units = {n: kinds[n][1] for n in varied} | dict(metric_units) | {
+        c.name: c.unit for c in summary}
     if flag_argument("dry_run", dry_run):
         return _planned(case_list, ids, varied, len(common), units)
     folder = Path(output_dir) if output_dir is not None else None
-    table = _Table(folder, varied, kinds, [m.name for m in metric_list], units)
+    report_path = _report_argument(report, folder, path, sets)
+    table = _Table(folder, varied, kinds, [m.name for m in metric_list], units,
+                   {c.name: c.kind for c in summary})
     manifest = {"schema": 1, "input": input_record["input"], "inputs": inputs,
                 "common": [list(p) for p in common],
                 "parameter_sets": [str(p.resolve()) for p in sets],
                 "metrics": [{"name": m.name, "expression": m.expression}
                             for m in metric_list],
+                "metric_set": metric_set.as_dict(),
+                "summary_columns": [c.name for c in summary],
                 "variables": list(kept) if kept else None, "cases": len(case_list),
                 **({"fail_if": [c.expression for c in conditions]} if conditions else {}),
                 **({"derive": derive_specs} if derive_specs else {}),
@@ -873,7 +919,31 @@ def sweep(path: Path | str, cases: Any = None, *,
         if todo:
             _execute(todo, data, spec, table, workers, scheduler, progress, on_case, stack)
         table.write(force=True)
-        return table.frame()
+        frame = table.frame()
+        frame.attrs["metric_set"] = {**metric_set.as_dict(), "count": len(metric_list)}
+        if report_path is not None:
+            frame.save_report(report_path)
+        return frame
+
+
+def _report_argument(report: Path | str | bool | None, folder: Path | None, path: Path,
+                     sets: Sequence[Path]) -> Path | None:
+    """``report``: where the sweep's HTML report goes (None: nowhere), checked before a
+    case runs."""
+    if report is None or report is False:
+        return None
+    from .api import path_argument
+    from .outputs import check_outputs, input_files
+    from .reports import REPORT_NAME, check_report_path
+
+    if report is True:
+        if folder is None:
+            raise UsageError("report=True: writes output_dir/report.html; give output_dir "
+                             "or a path")
+        report = folder / REPORT_NAME
+    chosen = check_report_path(path_argument("report", report), "report")
+    check_outputs([("report", chosen)], input_files(path, sets))
+    return chosen
 
 
 def _planned(case_list: Sequence[Case], ids: Sequence[str], varied: Sequence[str],
@@ -909,9 +979,15 @@ def _prepare_folder(folder: Path, manifest: dict[str, Any], table: _Table, resum
                              "to continue it or choose another folder")
         old = _read_manifest(folder)
         if old is not None and old.get("metrics") != manifest["metrics"]:
+            was = old.get("metric_set")
+            was = f" (its metric set: {was['reason']})" if isinstance(was, dict) else ""
             raise UsageError(f"--resume {folder}: the metrics differ from the sweep's in "
-                             f"{MANIFEST}; resume with the same metrics")
+                             f"{MANIFEST}; resume with the same metrics{was}")
+        # A table from before summary columns: its rows' run records hold the values.
+        missing = [name for name in table.summary if name not in previous.columns]
         for row in previous.to_dict("records"):
+            if missing:
+                row.update(recorded_summary(folder, row.get("run_record"), missing))
             table.rows.append(row)
             done.add(str(row["case_id"]))
         table.units = {**previous.attrs.get("units", {}), **table.units}

@@ -89,9 +89,12 @@ def test_local_cluster_cases_equal_the_same_cases_run_alone(arm2_ssp: Path, clus
     per_worker = Counter(table["worker"])
     assert max(per_worker.values()) >= 2  # a worker ran a case after another one
     reset = []
-    assert table.attrs["units"] == {"planner.order": None, "rotation.P": "kg.m2",
-                                    "peak_U": "V", "q_end": "rad", "tilt_range": "deg",
-                                    "i_int": "A.s"}
+    # the drives' declared summary values are columns too (their values: below)
+    summary = json.loads((out / "sweep.json").read_text())["summary_columns"]
+    assert len(summary) == 40 and "rotation.peak_U" in summary
+    assert {n: u for n, u in table.attrs["units"].items() if n not in summary} == {
+        "planner.order": None, "rotation.P": "kg.m2", "peak_U": "V", "q_end": "rad",
+        "tilt_range": "deg", "i_int": "A.s"}
     for row in table.to_dict("records"):
         overrides = {"planner.order": str(row["planner.order"]),
                      "rotation.P": repr(row["rotation.P"])}
@@ -110,6 +113,8 @@ def test_local_cluster_cases_equal_the_same_cases_run_alone(arm2_ssp: Path, clus
         # Trapezoid sums in another order: measured relative difference 0 to 2e-16.
         assert row["i_int"] == pytest.approx(np.trapezoid(alone["rotation.i"],
                                                           alone["time"]), rel=2e-15)
+        for name in summary:  # each declared "final": the lone run's last value
+            assert row[name] == alone[name][-1], name
         record = json.loads((out / row["run_record"]).read_text())
         assert record["status"] == "completed"
         assert record["sweep"]["case_id"] == row["case_id"]
@@ -295,8 +300,8 @@ def test_command_line_end_to_end(chain: Path, cluster: str, tmp_path: Path) -> N
                                            "table): 2 completed (2 with warnings), 0 failed")
     table = read_table(out)
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["cases.csv", "cases.parquet", "cases.units.json", "results", "runs",
-                     "sweep.json"]
+    assert names == ["cases.csv", "cases.parquet", "cases.units.json", "report.html",
+                     "results", "runs", "sweep.json"]
     assert sorted(p.name for p in (out / "runs").iterdir()) == sorted(
         f"{i}.run.json" for i in table["case_id"])
     assert sorted(p.name for p in (out / "results").iterdir()) == sorted(

@@ -86,7 +86,8 @@ def test_every_option_reaches_the_sweep(fake_sweep: dict[str, Any]) -> None:
         "step_timeout": 3.0, "workers": 2, "scheduler": "tcp://127.0.0.1:8786",
         "output_dir": Path("study"), "resume": True, "keep_results": True,
         "variables": "a.x", "progress": False, "dry_run": False, "max_cases": 7,
-        "derive": ["a.e={T}"], "fail_if": ["m > 1", "m < 0"]}
+        "derive": ["a.e={T}"], "fail_if": ["m > 1", "m < 0"], "default_metrics": True,
+            "report": True}
     assert run_sweep(_args()) == 0
     assert fake_sweep["kwargs"]["progress"] is None  # a bar when stderr is a terminal
     assert fake_sweep["kwargs"]["step_timeout"] == 600.0  # the default, not "no limit"
@@ -109,7 +110,8 @@ def test_the_summary_counts_cases_and_names_the_failed_ones(
     assert out.splitlines() == [
         "sweep: 5 cases (3 run, 2 already in the table): 4 completed (1 with warnings, "
         "1 with the verdict failed), 1 failed",
-        f"table: {Path('study') / 'cases.parquet'}, {Path('study') / 'cases.csv'}"]
+        f"table: {Path('study') / 'cases.parquet'}, {Path('study') / 'cases.csv'}",
+        f"report: {Path('study') / 'report.html'}"]
     assert err.splitlines() == [
         "orchestrate: case 2 (id2): failed, verdict failed: it broke",
         "orchestrate: case 3 (id3): completed, verdict failed: too slow"]

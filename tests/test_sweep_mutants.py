@@ -88,7 +88,9 @@ def test_the_manifest_says_what_the_sweep_was(chain: Path, tmp_path: Path,
                    "algorithm": "gauss-seidel", "event_times": [], "strict": False},
         "common": [["integrator.x0", "0.0"]], "parameter_sets": [str(ssv.resolve())],
         "metrics": [{"name": "x_end", "expression": "final(integrator.x)"}],
-        "variables": None, "cases": 2, "seed": None, "lhs": False}
+        "metric_set": {"applied": "given", "reason": "given with --metric/--metrics",
+                       "files": [], "product": None, "dropped": []},
+        "summary_columns": [], "variables": None, "cases": 2, "seed": None, "lhs": False}
     record = json.loads((out / table["run_record"].iloc[0]).read_text())
     assert record["sweep"]["overrides"] == [["integrator.x0", "0.0"], ["ramp.slope", "1"]]
 
