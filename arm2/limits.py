@@ -20,9 +20,14 @@ shared by the three terms of the motion:
   current slewing at 0.25 · U_free / L.
 
 The three shares add up to 1, so even where a plan's speed, acceleration and jerk all
-reach their limits at once the feedforward voltage stays within 0.9 U_max. Each limit
-is rounded down to three significant digits. The shares are our drive-design decisions
-(``docs/parameters.md``).
+reach their limits at once the feedforward voltage stays within 0.9 U_max. With the
+whole arm's loads (``body.load_model`` 1) the lateral joint's acceleration loads the
+rotation too, by the arm's first moment M = m_arm r_a + m_hand d3 (the arm upright in
+a segment of Table 1; M at full stretch): the lateral's limits also keep that reaction
+within the rotation's remaining 0.1 U_max, half of it IR drop and half inductive slew,
+``a ≤ 0.05 U_max K_M,rot / (R_rot M)``, ``j ≤ 0.05 U_max K_M,rot / (L_rot M)``. Each
+limit is rounded down to three significant digits. The shares are our drive-design
+decisions (``docs/parameters.md``).
 """
 
 from __future__ import annotations
@@ -72,9 +77,41 @@ def gravity_loads(parameters: Path = PARAMETERS) -> dict[str, float]:
             "lateral": 0.0, "vertical": 0.0}
 
 
+def largest_load_inertias(parameters: Path = PARAMETERS) -> dict[str, float]:
+    """The largest load inertia each drive gets from the body beyond its own P, over
+    the arm's travel [kg·m²]: the rotation's at full stretch (the rod about the axis by
+    the parallel-axis theorem and the hand, BodyTilt's J_load.rotation), none when the
+    body gives the pose's loads only (``load_model`` 0: the drive's P holds the arm)."""
+    body = _numbers(parameters / "physical" / "body.ssv")
+    if int(body.get("load_model", 1)) == 0:
+        return {}
+    m_arm, m_hand, length = body["m_arm"], body["m_hand"], body["l_arm"]
+    r_arm = STRETCH_MAX - 0.5 * length
+    return {"rotation": m_arm * (r_arm * r_arm + length * length / 12.0)
+            + m_hand * STRETCH_MAX * STRETCH_MAX}
+
+
+def reaction_limits(parameters: Path = PARAMETERS) -> tuple[float, float]:
+    """(a, j) [m/s², m/s³]: the lateral joint's acceleration and jerk whose reaction on
+    the rotation (M a at the arm's largest first moment M) takes at most half the
+    rotation's unused supply share each as IR drop and as inductive slew; infinite with
+    the pose's loads (``load_model`` 0), which have no such reaction."""
+    body = _numbers(parameters / "physical" / "body.ssv")
+    if int(body.get("load_model", 1)) == 0:
+        return math.inf, math.inf
+    rotation = _numbers(parameters / "physical" / "rotation.ssv")
+    moment = (body["m_arm"] * (STRETCH_MAX - 0.5 * body["l_arm"])
+              + body["m_hand"] * STRETCH_MAX) * body["k_rotation"]
+    budget = 0.5 * (1.0 - VOLTAGE_SHARE) * rotation["U_max"] * rotation["K_M"]  # [V·N·m/A]
+    acceleration = budget / (rotation["R"] * moment) if rotation["R"] > 0.0 else math.inf
+    jerk = budget / (rotation["L"] * moment)
+    return acceleration, jerk
+
+
 def derive(parameters: Path = PARAMETERS) -> dict[str, tuple[float, float, float]]:
     """(v_max, a_max, j_max) per joint [joint unit / s, / s², / s³]."""
     loads = gravity_loads(parameters)
+    load_inertias = largest_load_inertias(parameters)
     limits = {}
     for joint in JOINTS:
         d = _numbers(parameters / "physical" / f"{joint}.ssv")
@@ -87,8 +124,12 @@ def derive(parameters: Path = PARAMETERS) -> dict[str, tuple[float, float, float
         speed = k * SPEED_SHARE * free / d["K_a"]
         current = min(ACCELERATION_SHARE * free / d["R"] if d["R"] > 0.0 else math.inf,
                       CURRENT_SHARE * d["I_max"] - holding)
-        acceleration = k * d["K_M"] * current / d["P"]
-        jerk = k * d["K_M"] * (JERK_SHARE * free / d["L"]) / d["P"]
+        inertia = d["P"] + k * k * load_inertias.get(joint, 0.0)
+        acceleration = k * d["K_M"] * current / inertia
+        jerk = k * d["K_M"] * (JERK_SHARE * free / d["L"]) / inertia
+        if joint == "lateral":  # its reaction on the rotation (whole-arm loads)
+            most_a, most_j = reaction_limits(parameters)
+            acceleration, jerk = min(acceleration, most_a), min(jerk, most_j)
         limits[joint] = (round_down(speed), round_down(acceleration), round_down(jerk))
     return limits
 

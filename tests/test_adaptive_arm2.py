@@ -1,6 +1,12 @@
 """``--tolerance`` on arm2 sees the body's roll: the compared signals include the
 body's unconnected state outputs, and the tilt follows the tolerance.
 
+Run with the paper's loads (``body.load_model=0``, ``rotation.P=1.105``): with the
+whole arm's loads the drives' jerk outputs, the mean slope of their current over the
+last 1-ms control period, feed the loads' rates, and below the control period the
+step-doubling estimate of a jerk does not shrink with the step (it jumps at every
+sample), so error control stops at its minimum step (docs/orchestrator.md).
+
 The body's connected outputs (gravity loads and their derivatives) depend only on the
 joint pose, which the drives follow exactly whatever the step; when only those were
 compared, the step-doubling estimate stayed far below 1 at the 1.5-s step limit and
@@ -38,7 +44,8 @@ def test_tilt_error_follows_the_tolerance(arm2_ssp: Path,
 
     monkeypatch.setattr(adaptive.ErrorControlled, "_bind", recording_bind)
     recorder = Recorder()
-    simulate(arm2_ssp, RunSettings(stop_time=15.0, tolerance=1e-4,
+    paper_loads = (("body.load_model", "0"), ("rotation.P", "1.105"))
+    simulate(arm2_ssp, RunSettings(stop_time=15.0, tolerance=1e-4, overrides=paper_loads,
                                    variables=("body.tilt",)), [recorder])
     for output in ("tilt", "phi", "phi_dot"):
         assert ("body", output) in compared
@@ -46,7 +53,7 @@ def test_tilt_error_follows_the_tolerance(arm2_ssp: Path,
     reference = read_csv(str(REFERENCE_CSV))
     tilt = CubicSpline(reference["time"], reference["body.tilt"])
     error = float(np.max(np.abs(result["body.tilt"] - tilt(result["time"]))))
-    # measured 7.03e-4 deg (276 steps accepted; the drives' accounts, declared discrete,
-    # are not in the estimate: as continuous signals they diluted it to 5.3e-3 deg in 253
-    # steps); with the body's state left out of the estimate: 3.63e-2 deg
-    assert error < 2e-3
+    # measured 1.48e-4 deg in 97 steps (the along-line reading; against the whole-arm
+    # reference, which the paper's loads leave within that); with the body's state left
+    # out of the estimate the roll went unseen (3.63e-2 deg of the former roll-only tilt)
+    assert error < 1.4e-3

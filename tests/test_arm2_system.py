@@ -42,14 +42,14 @@ PLANS = ("quintic", "cubic")
 # The requirement (tracking within 1e-3 rad / 1e-4 m) is far looser: these catch drift.
 # Tracking max |q - planned q| over 0-15 s, rotation [rad] and prismatic joints [m].
 TRACKING = {
-    "quintic": {"rotation": 2.2e-5,   # measured 2.21e-6
-                "stretch": 1.1e-6,    # measured 1.17e-7
-                "lateral": 5.7e-7,    # measured 5.71e-8
-                "vertical": 5.2e-7},  # measured 5.25e-8
-    "cubic": {"rotation": 3.5e-4,     # measured 3.59e-5
-              "stretch": 1.7e-5,      # measured 1.79e-6
-              "lateral": 2.1e-5,      # measured 2.13e-6
-              "vertical": 1.8e-5},    # measured 1.89e-6
+    "quintic": {"rotation": 7.4e-05,  # measured 7.37e-06
+               "stretch": 1.1e-06,  # measured 1.04e-07
+               "lateral": 5.7e-07,  # measured 5.65e-08
+               "vertical": 2.7e-07},  # measured 2.63e-08
+    "cubic": {"rotation": 0.00035,  # measured 3.42e-05
+             "stretch": 1.8e-05,    # measured 1.72e-06
+             "lateral": 2.1e-05,    # measured 2.04e-06
+             "vertical": 1.9e-05},  # measured 1.81e-06
 }
 # The planner's output against the closed form of Table 1's quintic: round-off.
 PLANNER_ROUNDOFF = {"rotation": 5.3e-14,   # measured 5.33e-15
@@ -58,120 +58,119 @@ PLANNER_ROUNDOFF = {"rotation": 5.3e-14,   # measured 5.33e-15
                     "vertical": 2.5e-15}   # measured 2.50e-16
 # At rest at 5, 10, 15 s: max |q - Table 1| and max |qd| (rad, rad/s or m, m/s).
 REST_POSITION = {
-    "quintic": {"rotation": 2.2e-6,   # measured 2.24e-7
-                "stretch": 4.7e-7,    # measured 4.77e-8
-                "lateral": 5.6e-7,    # measured 5.66e-8
-                "vertical": 5.2e-7},  # measured 5.25e-8
-    "cubic": {"rotation": 1.4e-5,     # measured 1.44e-6
-              "stretch": 1.1e-7,      # measured 1.11e-8
-              "lateral": 1.2e-7,      # measured 1.25e-8
-              "vertical": 1.1e-7},    # measured 1.16e-8
+    "quintic": {"rotation": 5.4e-06,  # measured 5.38e-07
+               "stretch": 2.4e-07,  # measured 2.38e-08
+               "lateral": 2.9e-07,  # measured 2.87e-08
+               "vertical": 2.7e-07},  # measured 2.63e-08
+    "cubic": {"rotation": 3.5e-05,  # measured 3.42e-06
+             "stretch": 8.9e-08,    # measured 8.84e-09
+             "lateral": 6e-08,      # measured 5.94e-09
+             "vertical": 5.8e-08},  # measured 5.78e-09
 }
 REST_SPEED = {
-    "quintic": {"rotation": 2.7e-5,   # measured 2.70e-6
-                "stretch": 6.1e-7,    # measured 6.13e-8
-                "lateral": 7.2e-7,    # measured 7.24e-8
-                "vertical": 6.7e-7},  # measured 6.72e-8
-    "cubic": {"rotation": 6.8e-6,     # measured 6.84e-7
-              "stretch": 1.1e-7,      # measured 1.17e-8
-              "lateral": 6.4e-11,     # measured 6.48e-12
-              "vertical": 6.0e-11},   # measured 6.02e-12
+    "quintic": {"rotation": 6.5e-05,  # measured 6.46e-06
+               "stretch": 3.4e-07,  # measured 3.31e-08
+               "lateral": 3.7e-07,  # measured 3.63e-08
+               "vertical": 3.4e-07},  # measured 3.36e-08
+    "cubic": {"rotation": 1.6e-05,  # measured 1.53e-06
+             "stretch": 9.7e-08,    # measured 9.63e-09
+             "lateral": 8.7e-09,    # measured 8.63e-10
+             "vertical": 1.9e-11},  # measured 1.88e-12
 }
 
 # Co-simulation (defaults) vs monolithic reference: column -> (measured max |error|
-# over the 1501 instants of the 0.01-s grid, tolerance). Tolerance = 4.5-10x the
-# measured error; the lateral and vertical joints carry no load and are coupled one way
-# only (planner -> drive, exact for the quintic with the planner's snap and crackle):
-# their error is round-off of two different integrators (10x).
+# over the 1501 instants of the 0.01-s grid, tolerance). Tolerance = 5x the measured
+# error, which is the coupling error of the whole arm's loads (largest just after the
+# via times, where a joint's jerk jumps and the loads see it one step late).
 SYSTEM_TOLERANCE = {
-    "rotation.q": (6.45e-11, 3.3e-10),
-    "rotation.qd": (3.09e-09, 1.6e-08),
-    "rotation.i": (1.65e-06, 8.3e-06),
-    "rotation.U_applied": (4.44e-05, 0.00023),
-    "stretch.q": (6.76e-13, 3.4e-12),
-    "stretch.qd": (1.82e-10, 9.1e-10),
-    "stretch.i": (3.81e-08, 2e-07),
-    "stretch.U_applied": (1e-06, 5e-06),
-    "lateral.q": (3.61e-16, 3.7e-15),
-    "lateral.qd": (1.87e-14, 1.9e-13),
-    "lateral.i": (3.11e-13, 3.2e-12),
-    "lateral.U_applied": (7.88e-12, 7.9e-11),
-    "vertical.q": (1.67e-16, 1.7e-15),
-    "vertical.qd": (6.38e-15, 6.4e-14),
-    "vertical.i": (2.48e-13, 2.5e-12),
-    "vertical.U_applied": (6.32e-12, 6.4e-11),
-    "body.tilt": (7.67e-07, 3.9e-06),  # the along-line reading (pitch), d4 along the line
-    "body.tilt_cross": (1.55e-05, 7.8e-05),  # the cross-line reading (roll)
+    "rotation.q": (3.59e-08, 1.8e-07),
+    "rotation.qd": (6.35e-06, 3.2e-05),
+    "rotation.i": (0.000777, 0.0039),
+    "rotation.U_applied": (0.0135, 0.068),
+    "stretch.q": (8.28e-11, 4.2e-10),
+    "stretch.qd": (1.42e-08, 7.1e-08),
+    "stretch.i": (5.11e-06, 2.6e-05),
+    "stretch.U_applied": (6.26e-05, 0.00032),
+    "lateral.q": (3.53e-09, 1.8e-08),
+    "lateral.qd": (6.2e-07, 3.2e-06),
+    "lateral.i": (6.46e-05, 0.00033),
+    "lateral.U_applied": (0.00104, 0.0053),
+    "vertical.q": (1.46e-12, 7.4e-12),
+    "vertical.qd": (1.26e-10, 6.3e-10),
+    "vertical.i": (1.4e-08, 7.1e-08),
+    "vertical.U_applied": (1.93e-07, 9.7e-07),
+    "body.tilt": (7.68e-07, 3.9e-06),
+    "body.phi": (2.31e-06, 1.2e-05),
+    "body.end.x": (3.75e-09, 1.9e-08),
+    "body.end.y": (1.46e-12, 7.4e-12),
+    "body.end.z": (1.68e-08, 8.4e-08),
+    "body.load.rotation": (4.88e-07, 2.5e-06),
+    "body.load.stretch": (4.59e-07, 2.3e-06),
+    "rotation.E_electrical": (0.00298, 0.015),
+    "rotation.E_copper": (0.00283, 0.015),
+    "rotation.E_mechanical": (0.000253, 0.0013),
+    "stretch.E_electrical": (3.15e-05, 0.00016),
+    "stretch.E_copper": (1.12e-06, 5.6e-06),
+    "stretch.E_mechanical": (3.18e-05, 0.00016),
+    "lateral.E_electrical": (1.91e-06, 9.6e-06),
+    "lateral.E_copper": (1.52e-07, 7.6e-07),
+    "lateral.E_mechanical": (2.06e-06, 1.1e-05),
+    "vertical.E_electrical": (4.01e-08, 2.1e-07),
+    "vertical.E_copper": (3.43e-11, 1.8e-10),
+    "vertical.E_mechanical": (4.02e-08, 2.1e-07),
+    "rotation.T_winding": (7e-05, 0.00036),
+    "stretch.T_winding": (5.29e-07, 2.7e-06),
+    "lateral.T_winding": (7.13e-08, 3.6e-07),
+    "vertical.T_winding": (1.71e-11, 8.6e-11),
+    "body.tilt_cross": (0.00013, 0.00065),
     "body.psi": (1.87e-08, 9.4e-08),
-    "body.phi": (5.11e-07, 2.6e-06),
-    "body.end.x": (5.84e-12, 3e-11),
-    "body.end.y": (1.67e-16, 1.7e-15),
-    "body.end.z": (3e-11, 1.5e-10),
-    "body.load.rotation": (8.78e-10, 4.4e-09),
-    "body.load.stretch": (6.96e-10, 3.5e-09),
-    "rotation.E_electrical": (1.43e-05, 7.2e-05),
-    "rotation.E_copper": (1.33e-05, 6.7e-05),
-    "rotation.E_mechanical": (9.06e-07, 4.6e-06),
-    "stretch.E_electrical": (1.8e-07, 9e-07),
-    "stretch.E_copper": (4.74e-09, 2.4e-08),
-    "stretch.E_mechanical": (1.75e-07, 8.8e-07),
-    "lateral.E_electrical": (1.82e-13, 1.9e-12),
-    "lateral.E_copper": (5.11e-16, 5.2e-15),
-    "lateral.E_mechanical": (0, 0.0),
-    "vertical.E_electrical": (4.81e-13, 4.9e-12),
-    "vertical.E_copper": (4.55e-16, 4.6e-15),
-    "vertical.E_mechanical": (0, 0.0),
-    "rotation.T_winding": (3.25e-07, 1.7e-06),
-    "stretch.T_winding": (2.32e-09, 1.2e-08),
-    "lateral.T_winding": (2.5e-12, 2.5e-11),
-    "vertical.T_winding": (2.9e-12, 3e-11),
 }
 
 # The reference model with the sampled coupling of the SSD (second order, h = 10 ms) vs
 # the co-simulation, max |error| over the 1501 rows of the 0.01-s grid: round-off of
 # the same equations (10x measured).
 SAMPLED_TOLERANCE = {
-    "rotation.q": 4.5e-14,            # measured 4.44e-15
-    "rotation.qd": 2.1e-12,           # measured 2.09e-13
-    "rotation.i": 1.5e-10,            # measured 1.4e-11
-    "rotation.U_applied": 4e-09,      # measured 3.93e-10
-    "stretch.q": 1.1e-14,             # measured 1.05e-15
-    "stretch.qd": 8e-13,              # measured 7.98e-14
-    "stretch.i": 7.8e-12,             # measured 7.71e-13
-    "stretch.U_applied": 1.7e-10,     # measured 1.65e-11
-    "lateral.q": 3.7e-15,             # measured 3.61e-16
-    "lateral.qd": 1.9e-13,            # measured 1.87e-14
-    "lateral.i": 3.2e-12,             # measured 3.11e-13
-    "lateral.U_applied": 7.9e-11,     # measured 7.88e-12
-    "vertical.q": 1.7e-15,            # measured 1.67e-16
-    "vertical.qd": 6.4e-14,           # measured 6.38e-15
-    "vertical.i": 2.5e-12,            # measured 2.48e-13
-    "vertical.U_applied": 6.4e-11,    # measured 6.32e-12
-    "body.tilt": 1.8e-13,             # measured 1.78e-14 (along the line: the pitch)
-    "body.phi": 3.6e-13,              # measured 3.57e-14
-    "body.end.x": 1.3e-14,            # measured 1.22e-15
-    "body.end.y": 1.7e-15,            # measured 1.67e-16
-    "body.end.z": 2.1e-14,            # measured 2.09e-15
-    "body.load.rotation": 6.2e-13,    # measured 6.12e-14
-    "body.load.stretch": 9.3e-13,     # measured 9.24e-14
-    "rotation.E_electrical": 9.3e-11, # measured 9.29e-12
-    "rotation.E_copper": 5.7e-11,     # measured 5.66e-12
-    "rotation.E_mechanical": 1.3e-12, # measured 1.24e-13
-    "stretch.E_electrical": 3.4e-10,  # measured 3.32e-11
-    "stretch.E_copper": 2.1e-13,      # measured 2.1e-14
-    "stretch.E_mechanical": 3.4e-10,  # measured 3.31e-11
-    "lateral.E_electrical": 1.9e-12,  # measured 1.82e-13
-    "lateral.E_copper": 5.2e-15,      # measured 5.11e-16
-    "lateral.E_mechanical": 0.0,      # measured 0
-    "vertical.E_electrical": 4.9e-12, # measured 4.81e-13
-    "vertical.E_copper": 4.6e-15,     # measured 4.55e-16
-    "vertical.E_mechanical": 0.0,     # measured 0
-    "rotation.T_winding": 3.5e-08,    # measured 3.49e-09
-    "stretch.T_winding": 1.2e-09,     # measured 1.16e-10
-    "lateral.T_winding": 2.5e-11,     # measured 2.5e-12
-    "vertical.T_winding": 3e-11,      # measured 2.9e-12
-    "body.tilt_cross": 8.2e-12,       # measured 8.13e-13 (the roll)
-    "body.psi": 6.9e-15,              # measured 6.85e-16
+    "rotation.q": 6.6e-14,            # measured 6.55e-15
+    "rotation.qd": 2.3e-12,           # measured 2.26e-13
+    "rotation.i": 6.7e-11,            # measured 6.63e-12
+    "rotation.U_applied": 1.8e-09,    # measured 1.8e-10
+    "stretch.q": 1.4e-14,             # measured 1.39e-15
+    "stretch.qd": 5e-13,              # measured 4.94e-14
+    "stretch.i": 8.3e-12,             # measured 8.23e-13
+    "stretch.U_applied": 1.2e-10,     # measured 1.14e-11
+    "lateral.q": 9.5e-15,             # measured 9.44e-16
+    "lateral.qd": 3.4e-13,            # measured 3.35e-14
+    "lateral.i": 6.4e-12,             # measured 6.35e-13
+    "lateral.U_applied": 1.1e-10,     # measured 1.08e-11
+    "vertical.q": 4.2e-15,            # measured 4.16e-16
+    "vertical.qd": 1.4e-13,           # measured 1.39e-14
+    "vertical.i": 2.7e-12,            # measured 2.64e-13
+    "vertical.U_applied": 6.4e-11,    # measured 6.33e-12
+    "body.tilt": 2e-13,               # measured 1.95e-14
+    "body.phi": 2e-13,                # measured 1.99e-14
+    "body.end.x": 2.5e-14,            # measured 2.43e-15
+    "body.end.y": 4.2e-15,            # measured 4.16e-16
+    "body.end.z": 2.5e-14,            # measured 2.48e-15
+    "body.load.rotation": 7.3e-13,    # measured 7.28e-14
+    "body.load.stretch": 3.1e-12,     # measured 3.07e-13
+    "rotation.E_electrical": 8.6e-11, # measured 8.58e-12
+    "rotation.E_copper": 7.1e-11,     # measured 7.02e-12
+    "rotation.E_mechanical": 1.2e-12, # measured 1.14e-13
+    "stretch.E_electrical": 2e-11,    # measured 1.91e-12
+    "stretch.E_copper": 7.4e-13,      # measured 7.34e-14
+    "stretch.E_mechanical": 2e-11,    # measured 1.96e-12
+    "lateral.E_electrical": 2.1e-12,  # measured 2.1e-13
+    "lateral.E_copper": 7e-15,        # measured 6.94e-16
+    "lateral.E_mechanical": 1.7e-13,  # measured 1.68e-14
+    "vertical.E_electrical": 4.9e-12, # measured 4.8e-13
+    "vertical.E_copper": 4.8e-15,     # measured 4.71e-16
+    "vertical.E_mechanical": 6e-15,   # measured 5.92e-16
+    "rotation.T_winding": 3.8e-08,    # measured 3.73e-09
+    "stretch.T_winding": 1.2e-09,     # measured 1.18e-10
+    "lateral.T_winding": 3.3e-11,     # measured 3.24e-12
+    "vertical.T_winding": 1.4e-11,    # measured 1.36e-12
+    "body.tilt_cross": 7.9e-12,       # measured 7.89e-13
+    "body.psi": 7e-15,                # measured 6.91e-16
 }
 
 

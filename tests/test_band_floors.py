@@ -58,14 +58,22 @@ def test_every_shipped_band_is_at_least_its_floor(arm2_model: ModuleType) -> Non
 
 def test_arm2_work_of_an_unloaded_joint_has_the_floor_of_its_electrical_energy(
         arm2_model: ModuleType) -> None:
-    """The two columns that are zero throughout get 1e-9 of the joint's 0.19 J and
-    0.14 J of electrical energy, rounded up: 2e-10 J; no other column gets one."""
+    """A mechanical work that is zero throughout gets 1e-9 of the joint's electrical
+    energy, rounded up. In the whole-arm reference every joint carries a load (the
+    lateral and vertical drives the arm's reactions and the body's tilt), so no column
+    is zero throughout and none gets a sibling's floor; the rule itself, on a column of
+    zeros beside a joint's 0.19 J: 2e-10 J."""
     table = read_table(ARM2_REF)
-    floors = arm2_model.band_scales(np.column_stack([table.time, table.values]))[1]
-    assert floors == {"lateral.E_mechanical": 2e-10, "vertical.E_mechanical": 2e-10}
-    entries = read_sidecar(ARM2_REF.with_suffix(".opt"))
-    for name, floor in floors.items():
-        assert float(entries[f"AbsTol.{name}"]) == tolerance_for(0.0, 0.0, floor) == 2e-10
+    data = np.column_stack([table.time, table.values])
+    assert arm2_model.band_scales(data)[1] == {}
+    column = arm2_model.COLUMNS.index("lateral.E_mechanical")
+    electrical = arm2_model.COLUMNS.index("lateral.E_electrical")
+    zeroed = data.copy()
+    zeroed[:, column] = 0.0
+    zeroed[:, electrical] = np.linspace(0.0, 0.19, len(zeroed))
+    floors = arm2_model.band_scales(zeroed)[1]
+    assert floors == {"lateral.E_mechanical": 2e-10}
+    assert tolerance_for(0.0, 0.0, floors["lateral.E_mechanical"]) == 2e-10
 
 
 @pytest.mark.parametrize(("measured", "scale", "floor", "above", "band_above"), [

@@ -44,8 +44,8 @@ def test_the_shipped_pitch_follows_from_measurable_quantities() -> None:
     (j, _, k_arm), (j_p, _, k_arm_p) = arm_shares(P, TABLE1_T0)
     roll = math.sqrt((P.stiffness + k_arm) / (P.inertia + j)) / (2 * math.pi)
     pitch = math.sqrt((P.pitch_stiffness + k_arm_p) / (P.pitch_inertia + j_p)) / (2 * math.pi)
-    assert roll == pytest.approx(0.6376, abs=1e-4)
-    assert pitch == pytest.approx(2.7247, abs=1e-4)
+    assert roll == pytest.approx(0.6362, abs=1e-4)
+    assert pitch == pytest.approx(2.7192, abs=1e-4)
     overridden = dataclasses.replace(P, I_pitch=20.0, K_pitch=300.0)
     assert (overridden.pitch_inertia, overridden.pitch_stiffness) == (20.0, 300.0)
 
@@ -121,10 +121,13 @@ def test_static_pitch_under_a_known_moment(along: int, target: ArmInputs,
 
 def test_the_roll_is_unchanged_when_nothing_moves_along_the_line() -> None:
     """d4 along the line: the roll does not see the pitch's parameters nor the hand's
-    travel along the line, bit for bit, and is the roll of the former 1-DOF body (the
-    numbers at 5 s of the Table-1 quintic fed every 0.01 s were measured with it before
-    the pitch existed). With the hand in the arm's plane (y_base = d4 = 0) nothing
-    pitches: ψ and the along-line reading stay exactly at 0 and the slope."""
+    travel along the line, bit for bit. The numbers at 5 s of the Table-1 quintic fed
+    every 0.01 s pin the roll (measured first with the former 1-DOF body before the
+    pitch existed; re-measured with arm 2 a uniform rod, its own inertia m_arm l_arm²/12
+    in the roll's inertia and moment, errata D4: φ 4.594e-4 -> 5.300e-4 rad; the
+    solve_ivp reference gives 5.280e-4 there). With the hand in the arm's plane (y_base =
+    d4 = 0) nothing pitches: ψ and the along-line reading stay exactly at 0 and the
+    slope."""
     t = np.arange(501) * 0.01
     m = make_reference.motion(t, 5)
 
@@ -138,8 +141,8 @@ def test_the_roll_is_unchanged_when_nothing_moves_along_the_line() -> None:
         return model
 
     shipped = run(P)
-    assert shipped.phi == 0.00045936509843246817
-    assert shipped.phi_dot == -0.0050812268741826615
+    assert shipped.phi == 0.0005299923307991421
+    assert shipped.phi_dot == -0.005530904549563979
     other_pitch = run(dataclasses.replace(P, k_pitch_wheels=0.0, c_pitch=1.0,
                                           r_gyration_pitch=0.9, y_base=0.2), d4=False)
     assert (other_pitch.phi, other_pitch.phi_dot) == (shipped.phi, shipped.phi_dot)

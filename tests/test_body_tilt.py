@@ -30,19 +30,36 @@ FOLDER = Path(__file__).resolve().parents[1] / "fmus" / "body_tilt"
 P = BodyParameters()
 TABLE1_T0 = ArmInputs(JointSample(-math.pi / 2), JointSample(0.3155), JointSample(0.0085),
                       JointSample(-0.1585))
-DIRECT = ("end.x", "end.y", "end.z", "load.rotation", "load.stretch", "tau_load.rotation",
-          "tau_load.stretch")
+# The direct outputs of the pose alone (the gravity loads of the pose, load_model 0's
+# drive loads).
+DIRECT = ("end.x", "end.y", "end.z", "load.rotation", "load.stretch")
+# The drives' loads of the whole arm (load_model 1): they read every joint's position
+# and velocity, the body's state and the accelerations the last step ended with.
+LOADS = (*(f"{kind}.{joint}" for kind in ("tau_load", "tau_load_rate", "tau_load_acc")
+           for joint in ("rotation", "stretch", "lateral", "vertical")),
+         "J_load.rotation", "J_load_rate.rotation")
 # Tolerances on the states, relative to the signal's range over 0-15 s. The FMU sees
 # the inputs only every 0.01 s and holds qdd over the step; the moment of the arm's
-# acceleration is therefore first-order in h (measured at h = 0.01 s: 3.0e-4 for phi,
-# 2.7e-4 for tilt, 7.6e-4 for phi_dot; it halves with h, see the convergence test).
-# The error is deterministic; the tolerances leave a margin of about 3. For tilt,
-# 1e-3 of its 2.49 deg range is 0.0025 deg, well below the cubic/quintic difference.
-# The pitch and the along-line reading (d4 along the line: driven by the hand's travel
-# in 10-15 s and, weakly, by the rotation at the hand's offset d4) measured at h = 0.01 s:
-# 1.5e-4 (tilt), 2.2e-4 (tilt_cross), 1.5e-4 (psi), 1.4e-3 (psi_dot) of their ranges.
+# acceleration is therefore first-order in h (measured at h = 0.01 s, arm 2 a uniform
+# rod: 2.8e-4 for phi, 2.7e-4 for tilt_cross, 5.5e-4 for phi_dot; it halves with h, see
+# the convergence test). The error is deterministic; the tolerances leave a margin of
+# about 3-5. For tilt_cross, 1e-3 of its 2.58 deg range is 0.0026 deg, well below the
+# cubic/quintic difference. The pitch and the along-line reading (d4 along the line:
+# driven by the hand's travel in 10-15 s and, weakly, by the rotation at the hand's
+# offset d4) measured at h = 0.01 s: 1.5e-4 (tilt), 1.5e-4 (psi), 1.4e-3 (psi_dot) of
+# their ranges.
 STATE_TOLERANCE = {"phi": 1e-3, "tilt_cross": 1e-3, "phi_dot": 2.5e-3, "tilt": 1e-3,
                    "psi": 1e-3, "psi_dot": 5e-3}
+# Tolerances on the drives' loads, relative to their ranges over 0-15 s. Recorded one
+# step late like the direct outputs (see test_fmu_against_reference), they also read
+# the body's state, which in row k is already that of t[k] (one 0.01-s step ahead of
+# the joints'; about a third of the error) and has its own error (STATE_TOLERANCE),
+# with the body's acceleration of that state and the joints of t[k - 1]: measured
+# 5.2e-4 (rotation), 7.9e-5 (stretch), 4.2e-3 (lateral) and 2.3e-2 (vertical, of a
+# range of only 7.5e-6 N.m, mostly the body's motion) of their ranges; the tolerances
+# leave a margin of about 3.
+LOAD_TOLERANCE = {"tau_load.rotation": 1.5e-3, "tau_load.stretch": 2.5e-4,
+                  "tau_load.lateral": 1.2e-2, "tau_load.vertical": 6e-2}
 
 
 def pose(theta2: float, d3: float, d1: float = 0.0, d4: float = 0.0) -> ArmInputs:
@@ -92,9 +109,11 @@ def static_moment(params: BodyParameters, theta2: float, d3: float, d1: float) -
 
 def arm_at_rest(params: BodyParameters, theta2: float, d3: float,
                 d1: float) -> tuple[float, float, float]:
-    """The arm's share (J, J', K_arm) at rest written out: J = Σ m (x² + z²), J' = 0,
+    """The arm's share (J, J', K_arm) at rest written out: J = Σ m (x² + z²) + m_arm
+    l_arm²/12 (arm 2 a uniform rod, its own inertia about its centre), J' = 0,
     K_arm = g Σ m (h_base − r sin θ2) (the masses' depth below the line)."""
-    inertia = stiffness = 0.0
+    inertia = params.m_arm * params.l_arm**2 / 12.0
+    stiffness = 0.0
     for mass, r in ((params.m_arm, d3 - params.l_arm / 2), (params.m_hand, d3)):
         x = -params.h_base + r * math.sin(theta2)
         z = params.z_base + d1 + r * math.cos(theta2)
@@ -112,7 +131,7 @@ def test_the_body_can_hang_and_its_inertia_and_stiffness_follow_from_it():
     assert P.impossibility() is None
     j, _, k_arm = arm_at_rest(P, -math.pi / 2, 0.3155, 0.0085)
     frequency = math.sqrt((P.stiffness + k_arm) / (P.inertia + j)) / (2 * math.pi)
-    assert frequency == pytest.approx(0.6376, abs=1e-4)
+    assert frequency == pytest.approx(0.6362, abs=1e-4)
     assert frequency < math.sqrt(P.g / P.l_body) / (2 * math.pi)
     clamped = dataclasses.replace(P, k_clamp=100.0)
     assert clamped.stiffness == pytest.approx(335.2)
@@ -192,7 +211,8 @@ def test_vertical_joint_does_not_enter_the_roll():
 
 
 def test_dynamic_moment_matches_finite_differences_of_the_mass_positions():
-    """ΣM of a moving arm = Σ m [x z'' − z (x'' + g)] with x'', z'' by differences."""
+    """ΣM of a moving arm = Σ m [x z'' − z (x'' + g)] with x'', z'' by differences, less
+    the rod's own m_arm l_arm²/12 θ2'' (arm 2 a uniform rod turning)."""
     params = dataclasses.replace(P, z_base=0.07)
 
     def joints(t):
@@ -215,6 +235,7 @@ def test_dynamic_moment_matches_finite_differences_of_the_mass_positions():
         xdd = (after[0] - 2 * now[0] + before[0]) / h**2
         zdd = (after[1] - 2 * now[1] + before[1]) / h**2
         expected += mass * (now[0] * zdd - now[1] * (xdd + params.g))
+    expected -= params.m_arm * params.l_arm**2 / 12.0 * 0.8  # θ2'' = 0.8 rad/s²
     assert body_moment(params, arm) == pytest.approx(expected, rel=1e-6)
 
 
@@ -422,11 +443,12 @@ def test_tilt_ranges_of_the_two_plans():
     """Paper claim: with the cubic plan the tilt range of a moving segment is larger;
     here of the cross-line (roll) reading, d4 along the line.
 
-    Measured with the reference (solve_ivp): 0-5 s quintic 2.5710 deg, cubic 2.5498;
-    5-10 s quintic 2.1787, cubic 2.2641. The claim holds for the lateral move (by
-    0.085 deg) and not for the rotation and stretch (the quintic's range is 0.021 deg
+    Measured with the reference (solve_ivp): 0-5 s quintic 2.5812 deg, cubic 2.5629;
+    5-10 s quintic 2.1843, cubic 2.2759. The claim holds for the lateral move (by
+    0.092 deg) and not for the rotation and stretch (the quintic's range is 0.018 deg
     larger): the differences are more than ten times the model's own tilt error (7e-4
-    deg at h = 0.01 s, inputs sampled exactly), so the ranges are checked to 2e-3 deg.
+    deg at h = 0.01 s, inputs sampled exactly; its ranges differ from the reference's by
+    at most 3.6e-4 deg), so the ranges are checked to 2e-3 deg.
     """
     ranges = {}
     for order in (5, 3):
@@ -436,8 +458,8 @@ def test_tilt_ranges_of_the_two_plans():
     quintic_ref = [span for _, _, span in make_reference.tilt_ranges(ref["time"],
                                                                      ref["tilt_cross"])]
     assert ranges[5] == pytest.approx(quintic_ref, abs=2e-3)
-    assert ranges[5][:2] == pytest.approx([2.5710, 2.1787], abs=2e-3)
-    assert ranges[3][:2] == pytest.approx([2.5498, 2.2641], abs=2e-3)
+    assert ranges[5][:2] == pytest.approx([2.5812, 2.1843], abs=2e-3)
+    assert ranges[3][:2] == pytest.approx([2.5629, 2.2759], abs=2e-3)
     assert ranges[5][0] > ranges[3][0] + 0.01
     assert ranges[3][1] > ranges[5][1] + 0.05
 
@@ -469,9 +491,9 @@ def test_direct_outputs_follow_the_inputs_before_any_step(slave):
 
 
 def test_direct_outputs_are_computed_once_per_pose(slave, monkeypatch):
-    """After initialization all seven direct outputs come from one evaluation of the
-    kinematics and loads per pose, recomputed only when a position input is set; the
-    values are those of the model functions, to the bit."""
+    """After initialization the five direct outputs of the pose come from one evaluation
+    of the kinematics and gravity loads per pose, recomputed only when a position input
+    is set; the values are those of the model functions, to the bit."""
     import BodyTilt as module
 
     calls = []
@@ -488,7 +510,7 @@ def test_direct_outputs_are_computed_once_per_pose(slave, monkeypatch):
     slave.enter_initialization_mode()
     slave.get_real(refs)
     slave.get_real(refs)
-    assert len(calls) == 14  # in initialization mode: parameters may still change
+    assert len(calls) == 10  # in initialization mode: parameters may still change
     slave.exit_initialization_mode()
     calls.clear()
     first = slave.get_real(refs)
@@ -506,9 +528,55 @@ def test_direct_outputs_are_computed_once_per_pose(slave, monkeypatch):
         assert len(calls) == before + 1
     assert calls[1:] == [(0.3, 0.3155), (0.3, 0.4), (0.3, 0.4), (0.3, 0.4)]
     rotation, stretch = gravity_loads(P, 0.3, 0.4)
-    assert slave.get_real(refs) == [*end_effector(0.3, 0.4, 0.05, -0.1), rotation, stretch,
-                                    *shaft_torques(P, 0.3, 0.4)]
+    assert slave.get_real(refs) == [*end_effector(0.3, 0.4, 0.05, -0.1), rotation, stretch]
     assert len(calls) == 5
+
+
+def test_drive_loads_are_computed_once_per_motion_and_body_state(slave, monkeypatch):
+    """The fourteen load outputs (tau_load, its rate and acceleration of four joints, the
+    rotation's J_load and its rate) come from one evaluation per joint motion and body
+    state: recomputed lazily after a joint input (position, velocity, acceleration,
+    jerk) is set or a step moved the body, with the present inputs; the values are the
+    model's, to the bit."""
+    import BodyTilt as module
+    from body_tilt_model import rotation_inertia, rotation_inertia_rate
+
+    calls = []
+    real = module.BodyTiltModel.drive_loads
+
+    def counted(self, arm, jerks):
+        calls.append((arm, jerks))
+        return real(self, arm, jerks)
+
+    monkeypatch.setattr(module.BodyTiltModel, "drive_loads", counted)
+    vr = {var.name: ref for ref, var in slave.vars.items()}
+    refs = [vr[name] for name in LOADS]
+    slave.setup_experiment(0.0, None, None)
+    slave.enter_initialization_mode()
+    slave.get_real(refs)
+    assert len(calls) == len(LOADS)  # in initialization mode: every read
+    slave.exit_initialization_mode()
+    calls.clear()
+    first = slave.get_real(refs)
+    assert slave.get_real(refs) == first and len(calls) == 1
+    for name, value in (("rotation.qd", 0.5), ("lateral.qdd", 0.2), ("rotation.qddd", 3.0),
+                        ("vertical.q", -0.1)):
+        before = len(calls)
+        slave.set_real([vr[name]], [value])
+        assert len(calls) == before  # lazily: nothing computed on a set
+        changed = slave.get_real(refs)
+        assert len(calls) == before + 1 and changed != first, name
+        first = changed
+    slave.do_step(0.0, 1e-3)  # the body moved
+    slave.set_real([vr["stretch.q"], vr["stretch.qd"]], [0.4, 0.05])  # ends the prediction
+    values = slave.get_real(refs)
+    assert slave.get_real(refs) == values and len(calls) == 6
+    arm, jerks = calls[-1]
+    assert (arm.rotation.qd, arm.lateral.qdd, arm.vertical.q) == (0.5, 0.2, -0.1)
+    assert (arm.stretch.q, arm.stretch.qd, jerks) == (0.4, 0.05, (3.0, 0.0, 0.0, 0.0))
+    loads, rates, accelerations = real(slave.model, arm, jerks)
+    assert values == [*loads, *rates, *accelerations, rotation_inertia(P, 0.4),
+                      rotation_inertia_rate(P, 0.4, 0.05)]
 
 
 def test_integrate_is_advance_without_objects():
@@ -607,18 +675,31 @@ def test_fmu_interface_and_dependencies(body_fmu):
         f"{j}.qddd" for j in ("rotation", "stretch", "lateral")}  # the vertical: no roll
     deps = {o.variable.name: {d.name for d in o.dependencies} for o in md.outputs}
     pose = {"rotation.q", "stretch.q"}
-    velocities = {"rotation.qd", "stretch.qd"}
-    accelerations = {"rotation.qdd", "stretch.qdd"}
+    # The drives' loads read every joint's position, velocity and acceleration, their
+    # rates and accelerations the jerks too (the motion they are the derivatives along),
+    # except that the lateral load (along Z) does not see the hand's travel along Y,
+    # nor the vertical load (along Y) the lateral joint, and the lateral's rates not its
+    # own jerk (its own mass cancels the lateral jerk from them). These are the sets the model's
+    # values change with (tests/test_fmu_dependencies.py perturbs them).
+    joints = ("rotation", "stretch", "lateral", "vertical")
+    motion = {f"{j}.{s}" for j in joints for s in ("q", "qd", "qdd")}
+    jerks = {f"{j}.qddd" for j in ("rotation", "stretch", "lateral")}
+    seen = {"rotation": motion, "stretch": motion,
+            "lateral": {n for n in motion if not n.startswith("vertical.")},
+            "vertical": {n for n in motion if not n.startswith("lateral.")}}
+    seen_jerks = {"rotation": jerks, "stretch": jerks,
+                  "lateral": jerks - {"lateral.qddd"}, "vertical": jerks - {"lateral.qddd"}}
+    loads = {}
+    for name in LOADS[:12]:
+        kind, joint = name.split(".")
+        loads[name] = seen[joint] | (seen_jerks[joint] if kind != "tau_load" else set())
     assert deps == {
         "tilt": set(), "tilt_cross": set(), "phi": set(), "phi_dot": set(), "psi": set(),
         "psi_dot": set(),
         "end.x": pose, "end.y": {"vertical.q"}, "end.z": pose | {"lateral.q"},
         "load.rotation": pose, "load.stretch": {"rotation.q"},
-        "tau_load.rotation": pose, "tau_load.stretch": {"rotation.q"},
-        "tau_load_rate.rotation": pose | velocities,
-        "tau_load_rate.stretch": {"rotation.q", "rotation.qd"},
-        "tau_load_acc.rotation": pose | velocities | accelerations,
-        "tau_load_acc.stretch": {"rotation.q", "rotation.qd", "rotation.qdd"},
+        **loads,
+        "J_load.rotation": {"stretch.q"}, "J_load_rate.rotation": {"stretch.q", "stretch.qd"},
         "normal_force.rotation": set(), "normal_force.stretch": {"rotation.q"},
         "normal_force.lateral": set(), "normal_force.vertical": set(),
     }
@@ -626,7 +707,11 @@ def test_fmu_interface_and_dependencies(body_fmu):
     assert units["tau_load_rate.rotation"] == "N.m/s"
     assert units["tau_load_acc.stretch"] == "N.m/s2" and units["lateral.qddd"] == "m/s3"
     assert units["tilt"] == "deg" and units["tau_load.stretch"] == "N.m"
+    assert units["tau_load.lateral"] == "N.m" and units["tau_load_acc.vertical"] == "N.m/s2"
+    assert units["J_load.rotation"] == "kg.m2" and units["J_load_rate.rotation"] == "kg.m2/s"
     assert units["k_stretch"] == "m/rad" and units["k_rotation"] is None
+    assert units["k_lateral"] == "m/rad" and units["k_vertical"] == "m/rad"
+    assert variables["load_model"].type == "Integer" and variables["load_model"].start == "1"
     assert units["z_base"] == "m" and variables["z_base"].causality == "parameter"
     assert variables["z_base"].start == "0.0" and variables["y_base"].start == "0.0"
     assert units["tilt_cross"] == "deg" and units["psi"] == "rad"
@@ -650,7 +735,7 @@ def test_fmu_against_reference(body_fmu):
                           output_interval=0.01, input=inputs, output=outputs)
     assert len(result) == len(ref)
     assert np.max(np.abs(result["time"] - ref["time"])) < 1e-9
-    for name in DIRECT:
+    for name in (*DIRECT, "J_load.rotation"):
         # fmpy records the outputs after doStep(t - h, h) and before it sets the inputs
         # of time t: a direct-feedthrough output in row k is that of the inputs at
         # t[k - 1]. Row 0 is sampled after initialization with the inputs of t = 0.
@@ -658,6 +743,12 @@ def test_fmu_against_reference(body_fmu):
         assert abs(result[name][0] - ref[name][0]) <= 1e-12 * span, name
         error = np.max(np.abs(result[name][1:] - ref[name][:-1]))
         assert error <= 1e-12 * span, (name, error / span)
+    for name, tolerance in LOAD_TOLERANCE.items():
+        # The same lag; the loads read the body's state too, already at t[k].
+        span = np.ptp(ref[name])
+        assert abs(result[name][0] - ref[name][0]) <= 1e-12 * span, name
+        error = np.max(np.abs(result[name][1:] - ref[name][:-1]))
+        assert error <= tolerance * span, (name, error / span)
     for name, tolerance in STATE_TOLERANCE.items():
         error = np.max(np.abs(result[name] - ref[name]))
         assert error <= tolerance * np.ptp(ref[name]), (name, error / np.ptp(ref[name]))

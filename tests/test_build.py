@@ -179,8 +179,9 @@ def test_arm2_archive_is_reproducible_and_valid(arm2_ssp: Path, tmp_path: Path) 
     system = check(arm2_ssp)
     assert set(system.components) == {"planner", "rotation", "stretch", "lateral",
                                       "vertical", "body"}
-    # 30 + 15 derivative signals (second order) + 4 normal forces (friction)
-    assert len(system.connections) == 49
+    # 32 + 19 derivative signals (second order) + 4 normal forces (friction) + the
+    # rotation's load inertia and its rate
+    assert len(system.connections) == 57
     # every parameter of every component that the physical set names is bound
     bound = {(a.component, a.variable) for a in system.assignments}
     for joint in ("rotation", "stretch", "lateral", "vertical"):

@@ -293,8 +293,8 @@ def test_cubic_run_against_the_quintic_reference_names_the_order(arm2_ssp: Path,
     assert done.returncode == 1, done.stdout + done.stderr
     lines = done.stdout.splitlines()
     start = next(k for k, line in enumerate(lines) if line.startswith("parameters:"))
-    assert lines[start].startswith("parameters: 1 differ, 145 equal ")
+    assert lines[start].startswith("parameters: 1 differ, 148 equal ")
     assert lines[start + 1] == ("  planner.order  result 3 (--set planner.order=3), "
                                 "reference 5 (ssp/arm2/parameters/table1.ssv)")
     assert lines[start + 2] == HEADER
-    assert lines[-1].startswith("FAIL: 39 of 41 column(s) outside tolerance, worst ")
+    assert lines[-1].startswith("FAIL: 41 of 41 column(s) outside tolerance, worst ")

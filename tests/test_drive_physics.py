@@ -299,9 +299,16 @@ def test_defaults_are_the_physical_joints(fmu_dir: Path) -> None:
         assert variables["E_stored"].variability == "continuous"
 
 
+#: The paper's lumped arm (errata D4): the body's pose loads only and the rotation's P of
+#: 1.105 kg·m², bit for bit the drives of before the whole arm. On it a cubic first
+#: segment of 4.0-4.2 s asks the rotation for its supply at the acceleration jumps; the
+#: whole arm's rotation, 0.2-0.5 kg·m² over the stretch travel, asks 11.6 V there.
+LUMPED_ARM = (("body.load_model", "0"), ("rotation.P", "1.105"))
+
+
 def segment_run(archive: Path, step: float, duration: float = 4.2,
                 stop: float = 5.0, **extra: str) -> np.ndarray:
-    overrides = [("planner.order", "3"),
+    overrides = [*LUMPED_ARM, ("planner.order", "3"),
                  ("planner.via_times", f"0 {duration!r} {duration + 5!r} {duration + 10!r}")]
     overrides += list(extra.items())
     recorder = Recorder()

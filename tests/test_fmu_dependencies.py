@@ -101,13 +101,23 @@ def test_declared_dependencies_match_perturbations(fmu_dir: Path, name: str) -> 
 
 
 def test_a_special_operating_point_hides_a_dependency(fmu_dir: Path) -> None:
-    """Why the generic point: at theta2 = 0 end.x does not show its stretch.q dependency."""
+    """Why the generic point: at theta2 = 0 end.x does not show its stretch.q dependency.
+    Why the second point after steps: with the body at rest (after initialization) the
+    Coriolis forces of its turning (2 omega x p') vanish, and the stretch load does not
+    show the lateral and vertical joints' velocities, which it does once the body moves."""
     with open_slaves(fmu_dir / "BodyTilt.fmu") as (slave,):
         slave.start()
         slave.set("rotation.q", 0.0)
         horizontal = _observed(slave)
         _generic_point(slave)
         generic = _observed(slave)
+        slave.run(0, 50)
+        _generic_point(slave)
+        moving = _observed(slave)
     assert horizontal["end.x"] == {"rotation.q"}
     assert generic["end.x"] == {"rotation.q", "stretch.q"}
-    assert generic["load.stretch"] == generic["tau_load.stretch"] == {"rotation.q"}
+    assert generic["load.stretch"] == {"rotation.q"}
+    motion = {f"{j}.{s}" for j in ("rotation", "stretch", "lateral", "vertical")
+              for s in ("q", "qd", "qdd")}
+    assert generic["tau_load.stretch"] == motion - {"lateral.qd", "vertical.qd"}
+    assert moving["tau_load.stretch"] == motion

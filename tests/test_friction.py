@@ -327,13 +327,18 @@ def test_the_adams_set_reproduces_the_papers_adams_loads(arm2_ssp: Path) -> None
     t = result["time"]
     peaks = {j: float(np.max(np.abs(result[f"{j}.force"][(t > a) & (t <= b)])))
              for j, (a, b) in MOVE.items()}
-    # Measured: lateral −0.26 %, vertical +0.95 %, stretch +0.04 %; the bar is 20 %.
+    # Measured: lateral −0.31 %, vertical +0.99 %, stretch +0.06 %; the bar is 20 %.
     for joint, band in (("lateral", 0.03), ("vertical", 0.1), ("stretch", 0.01)):
         assert abs(peaks[joint] / ADAMS_PEAK[joint] - 1.0) <= band, (joint, peaks)
-    # Fully balanced, the rotation's peak is its inertia torque P·max|α| of the quintic
-    # (π rad in 5 s: 5.7735·π/25 rad/s²), 1.86 times ADAMS's.
-    assert peaks["rotation"] == pytest.approx(1.105 * 5.773502691896258 * math.pi / 25,
-                                              rel=2e-3)
+    # Fully balanced, the rotation's peak is its inertia torque max|(P + J(d3)) α| of the
+    # quintic (π rad in 5 s while the stretch extends 0.15 m; J the rod and the hand
+    # about the axis): 0.3474 N·m at 4.03 s, 0.80 times ADAMS's (measured 2.2e-4 apart).
+    t = np.linspace(0.0, 5.0, 500001)
+    s = t / 5.0
+    d3 = 0.3155 + 0.15 * s**3 * (10 - 15 * s + 6 * s**2)
+    alpha = math.pi * (60 * s - 180 * s**2 + 120 * s**3) / 25
+    inertia = 5e-4 + 4.0 * ((d3 - 0.235) ** 2 + 0.47**2 / 12) + 1.0 * d3**2
+    assert peaks["rotation"] == pytest.approx(np.max(np.abs(inertia * alpha)), rel=2e-3)
     assert result["lateral.E_friction"][-1] > 5.0
 
 

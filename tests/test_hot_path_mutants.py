@@ -246,7 +246,8 @@ def complex_moment(params: BodyParameters, theta2: float, theta2_d: float, theta
                    d3: float, d3_d: float, d3_dd: float, d1: float, d1_dd: float) -> float:
     """ΣM from the positions written as one complex number per mass, z + i x =
     (z_base + d1 − i h_base) + r e^{iθ}, differentiated as such:
-    (z + i x)'' = d1'' + (r'' + 2 i r' θ' + i r θ'' − r θ'²) e^{iθ}."""
+    (z + i x)'' = d1'' + (r'' + 2 i r' θ' + i r θ'' − r θ'²) e^{iθ}; less the moment
+    m_arm l_arm²/12 θ2'' that arm 2, a uniform rod, takes to turn about its centre."""
     turn = complex(math.cos(theta2), math.sin(theta2))
     total = 0.0
     for mass, r in ((params.m_arm, d3 - 0.5 * params.l_arm), (params.m_hand, d3)):
@@ -254,7 +255,7 @@ def complex_moment(params: BodyParameters, theta2: float, theta2_d: float, theta
         pdd = d1_dd + complex(d3_dd - r * theta2_d**2, 2 * d3_d * theta2_d + r * theta2_dd) * turn
         x, z, xdd, zdd = p.imag, p.real, pdd.imag, pdd.real
         total += mass * (x * zdd - z * (xdd + params.g))
-    return total
+    return total - params.m_arm * params.l_arm**2 / 12.0 * theta2_dd
 
 
 @pytest.mark.parametrize("params", [

@@ -96,7 +96,7 @@ def test_the_command_prints_components_then_variables(arm2_ssp: Path,
                                                       ) -> None:
     assert cli.main(["info", str(arm2_ssp), "*.U_max", "--causality", "parameter"]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert out[0] == f"{arm2_ssp}: 6 components, 49 connections, 102 parameter values"
+    assert out[0] == f"{arm2_ssp}: 6 components, 57 connections, 105 parameter values"
     assert out[1].startswith("  planner: QuinticPlanner.fmu (QuinticPlanner, FMI 2.0 "
                              "co-simulation, ")
     assert out[8].split()[:3] == ["variable", "causality", "type"]

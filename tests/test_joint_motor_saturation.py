@@ -135,10 +135,13 @@ def test_recovers_from_an_infeasible_reference(fmu_dir: Path, case: str) -> None
 def test_rotation_segment_of_one_second_in_arm2(arm2_ssp: Path) -> None:
     """The plan moves the rotation joint by pi in 1 s (planner.via_times 0 1 5 10):
     both loaded drives clip, leave the window, regenerate, recover after the plan stops
-    and warn about each limit, once each way."""
+    and warn about each limit, once each way. On the paper's lumped arm (errata D4: the
+    body's pose loads only, the rotation's P 1.105 kg·m², bit for bit the drives of
+    before the whole arm), where the rotation's clipping is a few tens of ms."""
     recorder = Recorder()
     summary = simulate(arm2_ssp, RunSettings(
-        stop_time=4.0, overrides=(("planner.via_times", "0 1 5 10"),)), [recorder])
+        stop_time=4.0, overrides=(("body.load_model", "0"), ("rotation.P", "1.105"),
+                                  ("planner.via_times", "0 1 5 10"))), [recorder])
     result = recorder.array()
     measured = {}
     for joint, target, bound in (("rotation", math.pi / 2, 1e-3), ("stretch", 0.4655, 1e-4)):

@@ -932,15 +932,24 @@ def test_arm2_default_metrics_on_the_table1_run(arm2_run):
         hottest = frame[f"{drive}.T_winding"].max()
         assert got[f"T_winding_{drive}"] == (hottest, "K")
         assert 298.15 < hottest < 302.0  # warmed by its copper loss, far from T_max
-        # Every drive draws energy and loses some in its winding; its account closes
-        # (measured |energy_balance| <= 2.0e-12 J, the rotation's, of 167 J).
-        assert energy > 0.0 and frame[f"{drive}.E_copper"].iloc[-1] > 0.0
+        # Every drive loses some energy in its winding; its account closes (measured
+        # |energy_balance| <= 1.8e-12 J, the rotation's, of 176 J). Every drive but the
+        # lateral draws energy: the lateral carries the arm downhill across the body its
+        # move rolls (-2.1 deg), so the arm's weight does more work on it (measured 0.156
+        # J) than its winding loses (0.0021 J), and it returns 0.154 J to the supply.
+        copper = frame[f"{drive}.E_copper"].iloc[-1]
+        assert copper > 0.0
+        if drive == "lateral":
+            assert energy < 0.0 and frame[f"{drive}.E_mechanical"].iloc[-1] < -copper
+        else:
+            assert energy > 0.0
         assert np.abs(frame[f"{drive}.energy_balance"]).max() <= 2e-11
         error = np.abs(frame[f"planner.{drive}.q"] - frame[f"{drive}.q"]).max()
         assert got[f"track_err_{drive}"] == (error, joint_unit)
         # Within the drive's normal tracking bound (1e-3 rad / 1e-4 m), and close to the
         # drive's own peak, which it measures at its samples against its extrapolated
-        # reference (measured: equal for three drives, 0.13 % apart for vertical).
+        # reference (measured: within 0.012 % for three drives, 0.13 % apart for
+        # vertical).
         assert error < (1e-3 if drive == "rotation" else 1e-4)
         assert error == pytest.approx(frame[f"{drive}.peak_tracking_error"].iloc[-1],
                                       rel=1e-2)
@@ -954,7 +963,7 @@ def test_arm2_default_metrics_on_the_table1_run(arm2_run):
         assert got[f"tilt_cross_range_{start}_{end}"] == (np.ptp(cross[inside]), "deg")
     # Across the line the rotation and lateral moves roll the body by degrees; the
     # vertical one not at all (it moves along the roll axis): what is left is the
-    # lateral move's ring-down (measured 0.0268 deg).
+    # lateral move's ring-down (measured 0.0263 deg).
     assert got["tilt_cross_range_0_5"][0] > 1.0 and got["tilt_cross_range_5_10"][0] > 1.0
     assert got["tilt_cross_range_10_15"][0] < 0.05
     # Along the line the wheel base holds the body: hundredths of a degree at most, the

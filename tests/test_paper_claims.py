@@ -32,11 +32,17 @@ REST_TILT = {("quintic", 15.0): 2.1e-2,   # measured 2.03e-3
 LOAD_AT_REST = {"quintic": 3.0e-5,   # measured 3.04e-6
                 "cubic": 1.9e-4}     # measured 1.96e-5
 #: Largest step back of end.z during the lateral motion [m] (monotone up to this).
-LATERAL_BACKSTEP = {"quintic": 0.0,   # measured 0 (monotone at the 10-ms points)
-                    "cubic": 0.0}     # measured 0 (monotone)
+#: The quintic's: the rotation's servo error still decaying at 5 s (the arm upright,
+#: d3 cos θ2 moves by 0.47 m per rad of it) as the lateral starts.
+LATERAL_BACKSTEP = {"quintic": 1.6e-7,   # measured 1.61e-8 at 5.01 s
+                    "cubic": 0.0}        # measured 0 (monotone at the 10-ms points)
 #: |end.z rise over 5-10 s - lateral travel| [m].
 LATERAL_RISE = {"quintic": 1.6e-6,   # measured 1.61e-7
                 "cubic": 6.5e-6}     # measured 6.58e-7
+#: Range of end.y over 0-10 s [m], the vertical joint at rest: its drive holds the
+#: whole arm's loads from the moving body (no longer exactly still).
+END_Y_STILL = {"quintic": 1.3e-10,   # measured 1.33e-11
+               "cubic": 2.3e-9}      # measured 2.36e-10
 #: |end.y step over 10-15 s - vertical travel| [m] and its range over 15-20 s.
 VERTICAL_STEP = {"quintic": 5.2e-7,   # measured 5.25e-8
                  "cubic": 1.1e-7}     # measured 1.16e-8
@@ -210,8 +216,8 @@ def _planned_pose(params: dict, t: np.ndarray, order: str) -> tuple:
 def test_the_quintic_tilt_range_against_the_cubic(runs, window, holds):
     """The paper's qualitative claim, the quintic's range smaller for every action:
     lateral, vertical (only the ring-down of the lateral move: the vertical joint does
-    not roll the body) and rest hold; rotation + stretch do not (quintic 2.571° against
-    cubic 2.550°, measured: the body that can hang, 0.64 Hz, follows the quasi-static
+    not roll the body) and rest hold; rotation + stretch do not (quintic 2.581° against
+    cubic 2.563°, measured: the body that can hang, 0.64 Hz, follows the quasi-static
     lever of both plans, and the quintic's faster middle swings it a little further)."""
     quintic = _range(runs["quintic"], "body.tilt_cross", *window)
     cubic = _range(runs["cubic"], "body.tilt_cross", *window)
@@ -219,8 +225,8 @@ def test_the_quintic_tilt_range_against_the_cubic(runs, window, holds):
 
 
 @pytest.mark.parametrize("window, quintic, quintic_tol, cubic, cubic_tol", [
-    ((0.0, 5.0), 2.5710, 3.0e-4, 2.5498, 5.0e-3),    # measured 2.96e-5, 5.01e-4
-    ((5.0, 10.0), 2.1787, 4.0e-4, 2.2641, 1.1e-3)])  # measured 4.02e-5, 1.14e-4
+    ((0.0, 5.0), 2.5812, 8.0e-4, 2.5629, 5.9e-3),    # measured 8.04e-5, 5.87e-4
+    ((5.0, 10.0), 2.1843, 1.0e-4, 2.2759, 2.9e-3)])  # measured 1.03e-5, 2.87e-4
 def test_tilt_ranges_match_the_body_readme(runs, window, quintic, quintic_tol, cubic,
                                            cubic_tol):
     """The BodyTilt readme's ranges (FMU alone driven by the exact plan, 0.01-s grid)
@@ -283,7 +289,7 @@ def test_end_z_rises_during_lateral(runs, params, order):
 def test_end_y_changes_during_vertical_only(runs, params, order):
     data = runs[order]
     via = _floats(params["planner.vertical.via"])
-    assert _range(data, "body.end.y", 0.0, 10.0) == 0.0  # measured: exact
+    assert _range(data, "body.end.y", 0.0, 10.0) <= END_Y_STILL[order]
     assert _range(data, "body.end.y", 15.0, STOP) <= END_Y_SETTLE[order]
     assert _at(data, "body.end.y", 15.0) - _at(data, "body.end.y", 10.0) == pytest.approx(
         via[3] - via[2], abs=VERTICAL_STEP[order])

@@ -129,13 +129,14 @@ def test_the_events_are_the_via_times_and_every_jerk_switch() -> None:
 def test_shortest_timing_and_a_table_too_short_for_the_limits() -> None:
     limits = [arm2_limits.derive()[name] for name in NAMES]
     plan = ViaPlan.jerk_limited(TABLE1_TIMES, TABLE1, limits, shortest=True, names=NAMES)
-    # Measured: Table 1 in 11.88 s (4.04, 4.16, 3.68 s): the stretch's speed and the
-    # rotation's acceleration both bind in the first segment, longer than either alone.
+    # Measured: Table 1 in 11.76 s (3.82, 4.26, 3.68 s): the stretch's speed and the
+    # rotation's acceleration both bind in the first segment, longer than either alone
+    # (3.55 s the stretch alone, 1.77 s the rotation alone on the inertia at full stretch).
     durations = np.diff(plan.times)
-    assert plan.times[-1] == pytest.approx(11.884028, abs=1e-5)
-    assert durations == pytest.approx([4.044893, 4.157257, 3.681878], abs=1e-5)
+    assert plan.times[-1] == pytest.approx(11.764188, abs=1e-5)
+    assert durations == pytest.approx([3.820517, 4.261792, 3.681878], abs=1e-5)
     with pytest.raises(ValueError, match=r"segment 1 \(0-2 s\) lasts 2 s, shorter than "
-                                         r"the 4.04489 s its limits allow \(stretch needs"):
+                                         r"the 3.82052 s its limits allow \(stretch needs"):
         ViaPlan.jerk_limited((0.0, 2.0, 10.0, 15.0), TABLE1, limits, names=NAMES)
     with pytest.raises(ValueError, match="rotation.a_max = 0.0 must be finite and > 0"):
         ViaPlan.jerk_limited(TABLE1_TIMES, TABLE1, [(1.0, 0.0, 1.0)] + limits[1:],
@@ -151,17 +152,56 @@ def test_a_segment_where_nothing_moves_keeps_its_duration() -> None:
 
 def test_the_limits_follow_from_the_drives() -> None:
     """Rotation: the arm's largest gravity moment 9.8 (4·0.2305 + 0.4655) = 13.6 N·m
-    holds 13.6 A, whose 13.6 V leave 21.6 − 13.6 = 8.0 V: speed 0.40·8.0/1 = 3.2 rad/s,
-    jerk 0.25·8.0/0.1 A/s · 1/1.105 = 18.1 rad/s³, and the acceleration from 80 % of 20 A
-    less 13.6 A: 2.4/1.105 = 2.17 rad/s²."""
+    holds 13.6 A, whose 13.6 V leave 21.6 − 13.6 = 8.0 V: speed 0.40·8.0/1 = 3.2 rad/s;
+    acceleration and jerk on the inertia the drive carries at full stretch, the motor's
+    5e-4 and the arm's 4 (0.2305² + 0.47²/12) + 0.4655² = 0.503 kg·m² (the rod by the
+    parallel-axis theorem and the hand): jerk 0.25·8.0/0.1 A/s · 1/0.5033 = 39.7
+    rad/s³, and the acceleration from 80 % of 20 A less 13.6 A: 2.4/0.5033 = 4.77
+    rad/s². With the body's pose loads only (``load_model`` 0) and the paper's lumped
+    P = 1.105 they are 2.17 and 18.1, as before the whole arm."""
     derived = arm2_limits.derive()
     holding = 9.8 * (4 * (0.4655 - 0.235) + 0.4655)
     free = 0.9 * 24 - holding
+    inertia = 5e-4 + 4 * (0.2305**2 + 0.47**2 / 12) + 0.4655**2
+    assert arm2_limits.largest_load_inertias() == {
+        "rotation": pytest.approx(inertia - 5e-4, rel=1e-12)}
     assert derived["rotation"] == (arm2_limits.round_down(0.40 * free),
-                                   arm2_limits.round_down((16 - holding) / 1.105),
-                                   arm2_limits.round_down(0.25 * free / 0.1 / 1.105))
-    assert derived["rotation"] == (3.2, 2.17, 18.1)
+                                   arm2_limits.round_down((16 - holding) / inertia),
+                                   arm2_limits.round_down(0.25 * free / 0.1 / inertia))
+    assert derived["rotation"] == (3.2, 4.77, 39.7)
     assert arm2_limits.round_down(4.3799) == 4.37 and arm2_limits.round_down(0.04321) == 0.0432
+    # The lateral's reaction on the upright arm's rotation, M = 4·0.2305 + 0.4655 =
+    # 1.3875 kg·m, within half of the rotation's unused 2.4 V each as IR drop (R = 1 Ω,
+    # K_M = 1 N·m/A) and as inductive slew (L = 0.1 H): a ≤ 1.2/1.3875 = 0.865 m/s²,
+    # j ≤ 12/1.3875 = 8.65 m/s³ (its own drive would allow 4.37 and 127).
+    moment = 4 * 0.2305 + 0.4655
+    assert arm2_limits.reaction_limits() == (pytest.approx(1.2 / moment),
+                                             pytest.approx(12.0 / moment))
+    assert derived["lateral"] == (0.0432, 0.864, 8.64)
+
+
+def test_the_old_physics_gives_the_old_limits(tmp_path: Path) -> None:
+    """``body.load_model`` 0 with the paper's lumped ``rotation.P`` 1.105: no load
+    inertia from the body, the rotation's limits on 1.105 alone (2.17 and 18.1)."""
+    import shutil
+
+    folder = tmp_path / "parameters"
+    shutil.copytree(arm2_limits.PARAMETERS, folder)
+    for name, old, new in (
+            ("body", '"load_model"><ssv:Integer value="1"/>',
+             '"load_model"><ssv:Integer value="0"/>'),
+            ("rotation", '"P"><ssv:Real value="0.0005"/>', '"P"><ssv:Real value="1.105"/>')):
+        path = folder / "physical" / f"{name}.ssv"
+        text = path.read_text(encoding="utf-8")
+        assert old in text
+        path.write_text(text.replace(old, new), encoding="utf-8")
+    assert arm2_limits.largest_load_inertias(folder) == {}
+    derived = arm2_limits.derive(folder)
+    assert derived["rotation"] == (3.2, 2.17, 18.1)
+    assert arm2_limits.reaction_limits(folder) == (math.inf, math.inf)
+    assert derived["lateral"] == (0.0432, 4.37, 127.0)  # its own drive's alone
+    assert {joint: derived[joint] for joint in ("stretch", "vertical")} == \
+        {joint: arm2_limits.derive()[joint] for joint in ("stretch", "vertical")}
 
 
 @pytest.mark.integration

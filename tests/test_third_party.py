@@ -79,6 +79,9 @@ def chain(fmu_dir: Path, physical: dict) -> dict[str, np.ndarray]:
     planner = simulate_fmu(str(fmu_dir / "QuinticPlanner.fmu"), stop_time=STOP,
                            output_interval=H, start_values=table1)
     t = planner["time"]
+    # The body's jerk inputs are left at 0: its direct outputs then follow its inputs
+    # (with jerks it continues the motion to the step's end for a host that reads
+    # right after the step, and the row shift below would no longer hold).
     body_inputs = [f"{j}.{v}" for j in JOINTS for v in ("q", "qd", "qdd")]
     body_start = _instance(physical, "body")
     body_plan = simulate_fmu(str(fmu_dir / "BodyTilt.fmu"), stop_time=STOP, output_interval=H,
@@ -86,11 +89,17 @@ def chain(fmu_dir: Path, physical: dict) -> dict[str, np.ndarray]:
                              input=_structured(t, {n: planner[n] for n in body_inputs}))
     drives = {}
     for j in JOINTS:
-        tau = (_row_for_inputs_of_t(body_plan[f"tau_load.{j}"]) if j in ("rotation", "stretch")
-               else np.zeros_like(t))
+        # the whole arm's loads on every drive (with their rates), and the rotation's load
+        # inertia: all direct feedthrough of the body's inputs, so shifted by a row
+        loads = {name: _row_for_inputs_of_t(body_plan[f"{name}.{j}"])
+                 for name in ("tau_load", "tau_load_rate", "tau_load_acc")}
+        if j == "rotation":
+            loads.update({name: _row_for_inputs_of_t(body_plan[f"{name}.rotation"])
+                          for name in ("J_load", "J_load_rate")})
+        tau = loads["tau_load"]
         inputs = _structured(t, {"U": np.zeros_like(t), "q_ref": planner[f"{j}.q"],
                                  "qd_ref": planner[f"{j}.qd"], "qdd_ref": planner[f"{j}.qdd"],
-                                 "qddd_ref": planner[f"{j}.qddd"], "tau_load": tau})
+                                 "qddd_ref": planner[f"{j}.qddd"], **loads})
         variant = "JointMotorRevolute" if j == "rotation" else "JointMotorPrismatic"
         drives[j] = simulate_fmu(str(fmu_dir / f"{variant}.fmu"), stop_time=STOP,
                                  output_interval=H, start_values=_instance(physical, j),
@@ -99,8 +108,8 @@ def chain(fmu_dir: Path, physical: dict) -> dict[str, np.ndarray]:
     body_drives = simulate_fmu(
         str(fmu_dir / "BodyTilt.fmu"), stop_time=STOP, output_interval=H,
         start_values=body_start,
-        input=_structured(t, {f"{j}.{v}": drives[j][v] for j in JOINTS
-                              for v in ("q", "qd", "qdd")}))
+        input=_structured(t, {name: drives[name.split(".")[0]][name.split(".")[1]]
+                              for name in body_inputs}))
     return {"planner": planner, "body_plan": body_plan, "body_drives": body_drives, **drives}
 
 
@@ -128,16 +137,24 @@ def test_body_gravity_load_matches_readme_formula_after_row_shift(chain, physica
 
 
 #: max |drive q - planner q| over 0-20 s [rad or m]: 10x the measured tracking error.
-FMPY_TRACKING = {"rotation": 1.9e-5,   # measured 1.99e-6
-                 "stretch": 1.0e-6,    # measured 1.08e-7
-                 "lateral": 5.7e-7,    # measured 5.72e-8
-                 "vertical": 5.3e-7}   # measured 5.31e-8
-#: max |drive q - monolithic reference| over 0-15 s [rad or m], 10x measured: the
-#: loaded joints see the coupling error, the others round-off.
-FMPY_VS_REFERENCE = {"rotation": 2.1e-6,   # measured 2.17e-7
-                     "stretch": 9.6e-8,    # measured 9.63e-9
-                     "lateral": 3.8e-15,   # measured 3.89e-16
-                     "vertical": 1.9e-15}  # measured 1.94e-16
+FMPY_TRACKING = {"rotation": 7.4e-5,   # measured 7.37e-6
+                 "stretch": 1.0e-6,    # measured 1.04e-7
+                 "lateral": 5.1e-7,    # measured 5.10e-8
+                 "vertical": 2.7e-7}   # measured 2.65e-8
+#: max |drive q - monolithic reference| over 0-15 s [rad or m], 10x measured: every
+#: joint carries the whole arm's loads and sees the coupling error of the hand-wired
+#: chain (the body's loads from the plan's motion, not the drives').
+FMPY_VS_REFERENCE = {"rotation": 5.5e-7,   # measured 5.51e-8
+                     "stretch": 8.5e-10,   # measured 8.54e-11
+                     "lateral": 5.0e-8,    # measured 4.96e-9
+                     "vertical": 8.4e-12}  # measured 8.41e-13
+#: |drive force - the load it is given| at 20 s [N.m or N], 10x measured: the body's
+#: roll still rings down there and the loads follow it, so the drive holds a slowly
+#: varying load, within the lag of its current.
+FMPY_HOLDING = {"rotation": 3.2e-6,   # measured 3.16e-7
+                "stretch": 1.6e-6,    # measured 1.58e-7
+                "lateral": 1.1e-5,    # measured 1.07e-6
+                "vertical": 2.7e-10}  # measured 2.68e-11
 
 
 @pytest.fixture(scope="module")
@@ -155,19 +172,19 @@ def _at_reference_times(data: np.ndarray, reference: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("joint", JOINTS)
 def test_drive_follows_the_planner_through_fmpy(chain, reference, joint):
-    """Servo mode with the physical parameter set; rotation and stretch carry the
-    body's gravity load."""
+    """Servo mode with the physical parameter set; every drive carries the whole arm's
+    load from the body (and the rotation the arm's inertia, ``J_load``)."""
     planner, drive = chain["planner"], chain[joint]
     err = np.max(np.abs(drive["q"] - planner[f"{joint}.q"]))
     assert err <= FMPY_TRACKING[joint]
     rows = _at_reference_times(drive, reference)
     assert np.max(np.abs(rows["q"] - reference[f"{joint}.q"])) <= FMPY_VS_REFERENCE[joint]
     assert np.max(np.abs(drive["U_applied"])) <= 24.0
-    # at rest after the motion the drive holds exactly the static load
+    # after the motion the drive holds the load it is given
     k = -1
     tau = chain[f"{joint}.tau_load"][k]
     k_joint = 1.0 if joint == "rotation" else 0.0025
-    assert drive["force"][k] == pytest.approx(tau / k_joint, abs=7.5e-11)  # measured 7.5e-12
+    assert drive["force"][k] == pytest.approx(tau / k_joint, abs=FMPY_HOLDING[joint])
 
 
 def test_body_driven_by_the_drives(chain, physical, reference):
@@ -175,19 +192,23 @@ def test_body_driven_by_the_drives(chain, physical, reference):
     by_plan, by_drives = chain["body_plan"], chain["body_drives"]
     assert by_drives["tilt"][0] == p["slope_deg"]
     # the drives follow the plan closely, so the body barely notices the difference
-    # (measured 3.8e-4 deg; 2.7x) ...
-    assert np.max(np.abs(by_drives["tilt"] - by_plan["tilt"])) < 1e-3
+    # (measured 3.98e-8 deg along the line, 2.21e-5 deg across it; 10x) ...
+    assert np.max(np.abs(by_drives["tilt"] - by_plan["tilt"])) < 4.0e-7
+    assert np.max(np.abs(by_drives["tilt_cross"] - by_plan["tilt_cross"])) < 2.2e-4
     # ... and the chain is the monolithic model (tilt is a state: no row shift);
-    # measured 4.2e-4 deg (the coupling error of the hand-wired chain); 10x
+    # measured 2.84e-7 deg along the line, 7.02e-5 deg across it (the coupling error of
+    # the hand-wired chain); 10x
     rows = _at_reference_times(by_drives, reference)
-    assert np.max(np.abs(rows["tilt"] - reference["body.tilt"])) <= 4.2e-3
+    assert np.max(np.abs(rows["tilt"] - reference["body.tilt"])) <= 2.8e-6
+    assert np.max(np.abs(rows["tilt_cross"] - reference["body.tilt_cross"])) <= 7.0e-4
     # kinematics of the drive outputs, with the row shift of direct feedthrough
     theta, d3 = chain["rotation"]["q"], chain["stretch"]["q"]
     d1, d4 = chain["lateral"]["q"], chain["vertical"]["q"]
     for name, expected in (("end.x", d3 * np.sin(theta)), ("end.y", d4),
                            ("end.z", d1 + d3 * np.cos(theta))):
-        # measured: bit-identical
-        assert np.array_equal(_row_for_inputs_of_t(by_drives[name]), expected), name
+        # measured: bit-identical (but the last row, which has no next one to shift:
+        # the drives still move by round-off at 20 s under the ringing body's loads)
+        assert np.array_equal(_row_for_inputs_of_t(by_drives[name])[:-1], expected[:-1]), name
     # at rest (20 s) the cross-line reading is the static roll of the pose (readme: only
     # the gravity moment -m g z is left, z = z_base + d1 + r cos θ2; d4 does not enter)
     def gravity_moment(k: int) -> float:

@@ -17,7 +17,8 @@ and which strategies meet the selection rule:
 Cases: in arm2 (the whole system, gravity loads from the body, the physical parameter
 set): the cubic 4.0-s first segment (rotation and stretch), the quintic π rad in 1.0 s
 and in 0.8 s (the stretch moves 0.15 m in the same segment); on one drive alone (the
-physical rotation and stretch motors, no load): reference steps of 0.1 rad and 1 rad,
+physical rotation and stretch motors, no load; the rotation carrying the arm's
+inertia in the start pose, 0.199 kg·m²): reference steps of 0.1 rad and 1 rad,
 resp. 0.01 m and 0.1 m. Recovery is the time after the reference has reached its target
 until the joint stays within the window (1e-3 rad, 1e-4 m) to the end; overshoot is the
 largest excursion beyond the target in the direction of the move after that instant.
@@ -34,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fmus.body_tilt.body_tilt_model import BodyParameters, rotation_inertia
 from fmus.joint_motor.joint_motor_control import STRATEGIES, Reference
 from fmus.joint_motor.joint_motor_model import JointDrive
 from fmus.joint_motor.joint_motor_plant import MotorParameters
@@ -69,8 +71,24 @@ def physical_drive(joint: str, strategy: int) -> JointDrive:
     drive = JointDrive(params, mode=1, u_max=values["U_max"], bandwidth=values["bandwidth"],
                        control_period=values["control_period"], strategy=strategy,
                        window=WINDOW[joint], i_max=values["I_max"])
+    if joint == "rotation":
+        # The rotation motor's P is its own; it carries the arm in the start pose, as the
+        # body's J_load.rotation gives it in arm2.
+        drive.carry(params.k * params.k * start_inertia())
     drive.hold_at_rest(0.0)
     return drive
+
+
+def start_inertia() -> float:
+    """The arm's inertia about the rotation axis in Table 1's start pose [kg·m²], from
+    the physical body set (BodyTilt's J_load.rotation)."""
+    values = {}
+    for parameter in ET.parse(PHYSICAL / "body.ssv").getroot().iter(f"{SSV}Parameter"):
+        for child in parameter:
+            values[parameter.get("name")] = child.get("value")
+    body = BodyParameters(m_arm=float(values["m_arm"]), m_hand=float(values["m_hand"]),
+                          l_arm=float(values["l_arm"]))
+    return rotation_inertia(body, START["stretch"])
 
 
 def judge(time: np.ndarray, q: np.ndarray, q_ref: np.ndarray, target: float, travel: float,

@@ -144,13 +144,6 @@ class BodyTilt(Arm2Slave):
         # rotation's load inertia and its rate for the present joint motion and body
         # state, kept the same way.
         self._load_outputs: tuple[float, ...] | None = None
-        # The joints' accelerations and jerks [/s², /s³] the loads use: those the last
-        # step ended with (q'' + h q''' of its inputs; the vertical joint with constant
-        # acceleration), at initialization the inputs'. Not the present q'' inputs: each
-        # drive's q'' depends on its load, so a load read from them would close an
-        # algebraic loop.
-        self._accelerations: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-        self._jerks: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
         # After a step with jerk inputs: the joint motion continued to the step's end
         # (input attribute name -> value), which the direct outputs use until the host
         # sets a position (or a rotation or stretch velocity or acceleration) input
@@ -172,13 +165,14 @@ class BodyTilt(Arm2Slave):
                 setter = None
                 if suffix == "q":
                     setter = (lambda value, attr=f"{joint}_q": self._set_pose(attr, value))
-                elif suffix == "qd":
+                else:
                     setter = (lambda value, attr=f"{joint}_{suffix}":
                               self._set_rate(attr, value))
                 self.declare(f"{joint}.{suffix}", "input", unit=unit, setter=setter,
                              description=f"{joint.capitalize()} joint {symbol} {what}")
         for joint in JERK_JOINTS:
             self.declare(f"{joint}.qddd", "input", unit=JERK_UNITS[joint],
+                         setter=lambda value, attr=f"{joint}_qddd": self._set_jerk(attr, value),
                          description=f"{joint.capitalize()} joint {JOINT_SYMBOLS[joint]} "
                                      "jerk; the joint is extrapolated over the step with it "
                                      "(0: constant acceleration)")
@@ -233,20 +227,29 @@ class BodyTilt(Arm2Slave):
                          depends_on=("rotation.q",) if joint == "stretch" else (),
                          getter=lambda index=index: self._pose(index),
                          description=f"Normal force on {what}, for its Coulomb friction")
-        # The drives' loads read the joints' positions and velocities and the body's
-        # state; their accelerations come from the last step (see _accelerations).
-        motion = tuple(f"{j}.{suffix}" for j in JOINTS for suffix in ("q", "qd"))
+        # The drives' loads read the joints' motion (positions, velocities,
+        # accelerations, jerks) and the body's state; no algebraic loop: a drive's qdd
+        # and qddd depend on the load its last step ended with, not on its inputs. The
+        # lateral load (along Z) does not see the hand's travel d4 (along Y), nor the
+        # vertical load (along Y) the lateral joint: the body turns about Y and Z only.
+        # The rates see the jerks (through the speeds the motion extrapolates); the
+        # lateral joint's own speed enters no load of its own (a slide across the arm).
         for index, joint in enumerate(JOINTS):
+            unseen = {"lateral": "vertical", "vertical": "lateral"}.get(joint)
+            motion = tuple(f"{j}.{suffix}" for j in JOINTS if j != unseen
+                           for suffix in ("q", "qd", "qdd"))
+            jerked = motion + tuple(f"{j}.qddd" for j in JERK_JOINTS
+                                    if j != unseen and not j == joint == "lateral")
             self.declare(f"tau_load.{joint}", out, unit="N.m", depends_on=motion,
                          getter=lambda index=index: self._loads(index),
                          description=f"Load torque at the {joint} motor shaft: gravity, the "
                                      "arm's centrifugal, Coriolis and reaction forces and the "
                                      "body's motion, beyond the inertia the drive models")
-            self.declare(f"tau_load_rate.{joint}", out, unit="N.m/s", depends_on=motion,
+            self.declare(f"tau_load_rate.{joint}", out, unit="N.m/s", depends_on=jerked,
                          getter=lambda index=index: self._loads(4 + index),
                          description=f"Time derivative of tau_load.{joint} along the "
                                      "extrapolated motion")
-            self.declare(f"tau_load_acc.{joint}", out, unit="N.m/s2", depends_on=motion,
+            self.declare(f"tau_load_acc.{joint}", out, unit="N.m/s2", depends_on=jerked,
                          getter=lambda index=index: self._loads(8 + index),
                          description=f"Second time derivative of tau_load.{joint} along the "
                                      "extrapolated motion")
@@ -295,6 +298,10 @@ class BodyTilt(Arm2Slave):
         if self._prediction is not None:
             self._end_prediction()
 
+    def _set_jerk(self, attr: str, value: float) -> None:
+        setattr(self, attr, value)
+        self._load_outputs = None
+
     def _end_prediction(self) -> None:
         """The host sets joint inputs again: the direct outputs follow the inputs."""
         self._prediction = None
@@ -315,12 +322,13 @@ class BodyTilt(Arm2Slave):
         if values is None:
             params = self._params()
             m = self._motion()
-            arm = ArmInputs(*(JointSample(m[f"{j}_q"], m[f"{j}_qd"], acc)
-                              for j, acc in zip(JOINTS, self._accelerations)))
+            arm = ArmInputs(*(JointSample(m[f"{j}_q"], m[f"{j}_qd"], m[f"{j}_qdd"])
+                              for j in JOINTS))
+            jerks = (*(getattr(self, f"{j}_qddd") for j in JERK_JOINTS), 0.0)
             model = self.model
             if model is None:  # not initialized: the body at rest, trimmed for ``arm``
                 model = BodyTiltModel.trimmed(params, arm, 1.0)
-            loads, rates, accelerations = model.drive_loads(arm, self._jerks)
+            loads, rates, accelerations = model.drive_loads(arm, jerks)
             d3, d3_d = m["stretch_q"], m["stretch_qd"]
             inertia = (rotation_inertia(params, d3), rotation_inertia_rate(params, d3, d3_d))
             if int(params.load_model) == POSE_LOADS:
@@ -394,8 +402,6 @@ class BodyTilt(Arm2Slave):
         # The inclinometer's first sample (its noise) is that of the initial state.
         self.sensor = Inclinometer(params)
         self.sensor.sample()
-        self._accelerations = tuple(getattr(self, f"{j}_qdd") for j in JOINTS)
-        self._jerks = (*(float(getattr(self, f"{j}_qddd")) for j in JERK_JOINTS), 0.0)
         self._pose_outputs = None
         self._load_outputs = None
         self._prediction = None
@@ -422,10 +428,6 @@ class BodyTilt(Arm2Slave):
             return False
         if self.sensor is not None:
             self.sensor.sample()
-        h = step_size
-        self._accelerations = (rotation[2] + h * jerks[0], stretch[2] + h * jerks[1],
-                               lateral[2] + h * jerks[2], self.vertical_qdd)
-        self._jerks = (*jerks, 0.0)
         self._load_outputs = None  # the body moved
         if jerks[0] or jerks[1] or jerks[2]:
             self._predict(step_size, jerks)

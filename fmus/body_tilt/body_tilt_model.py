@@ -6,10 +6,17 @@ longitudinal, Z lateral. Joints: θ2 = rotation [rad], d3 = stretch [m], d1 = la
 X–Z plane, which d1 shifts along Z; d4 moves the hand along Y, across that plane.
 
 * Kinematics:  X = d3 sin θ2,  Y = d4,  Z = d1 + d3 cos θ2.
-* Gravity loads on the drives (positive = opposes positive motion):
+* Gravity loads of the pose (positive = opposes positive motion):
   rotation  g cos θ2 (m_arm r_a + m_hand d3) [N·m], r_a = d3 − l_arm/2;
-  stretch   (m_arm + m_hand) g sin θ2 [N]; at the motor shafts multiplied by
-  k_rotation [-] and k_stretch [m/rad].
+  stretch   (m_arm + m_hand) g sin θ2 [N].
+* One arm (``load_model`` 1): the drives' loads are the generalized forces of the
+  whole arm (a uniform rod and the hand) on the moving body beyond the inertia each
+  drive holds itself (:func:`load_function`): gravity turned with the body, the
+  centrifugal, Coriolis and reaction forces between the joints and the body's turning,
+  at the motor shafts through k_rotation [-], k_stretch, k_lateral, k_vertical
+  [m/rad]; the rotation's load inertia J_load (:func:`rotation_inertia`) is a signal
+  for its drive. ``load_model`` 0: the pose's gravity loads on rotation and stretch
+  (the paper's; :func:`pose_loads`).
 * Body on the line, 2 DOF, small angles: roll φ about the line and pitch ψ about the
   horizontal axis across the line, both through the suspension point. Which body axis
   lies along the line is the parameter ``along_line_joint``: 4 (the default) puts Y,
@@ -45,8 +52,8 @@ X–Z plane, which d1 shifts along Z; d4 moves the hand along Y, across that pla
 * Normal forces of the joints' bearing and guides (:func:`normal_forces`), for the
   drives' Coulomb friction.
 * Load rates and accelerations (published so that a drive can extrapolate its load
-  over a step): the first and second time derivatives of the gravity loads from the
-  joint positions, velocities and accelerations.
+  over a step): the first and second time derivatives of the loads along the motion
+  extrapolated from the communication point (:func:`load_terms`).
 
 Inside a communication step the joint inputs are extrapolated from their values at
 the communication point with constant jerk (constant acceleration when the jerks are
@@ -483,9 +490,10 @@ def load_function(params: BodyParameters) -> Callable[..., tuple[float, float, f
 
 #: Time offset [s] of the symmetric stencil that gives the loads' first and second time
 #: derivatives along the extrapolated motion (:func:`load_terms`). The loads are smooth
-#: in time over it: the stencil's truncation, of order 1e-7 of the derivatives, and its
-#: rounding (about 1e-9 N·m/s² on the second derivative) are far below what the drives
-#: feel from extrapolating them over a step.
+#: in time over it: the stencil's truncation, at most about 2e-6 of the derivatives at
+#: brisk rates (tests/test_one_arm.py), and its rounding (about 1e-9 N·m/s² on the
+#: second derivative) are far below what the drives feel from extrapolating the loads
+#: over a step.
 LOAD_STENCIL = 1e-3
 
 

@@ -46,10 +46,11 @@ RUN_STEP = 0.001
 # (outputs recorded before the inputs of the same time are set: one step of lag),
 # first order in RUN_STEP.
 MEASURED: dict[str, float] = {
-    "tilt": 2.59e-07, "tilt_cross": 5.55e-05, "phi": 1.01e-06, "phi_dot": 3.38e-06,
+    "tilt": 2.59e-07, "tilt_cross": 6.6e-05, "phi": 1.2e-06, "phi_dot": 4.14e-06,
     "psi": 4.57e-09, "psi_dot": 1.82e-08, "end.x": 0.000469,
     "end.y": 5.91e-05, "end.z": 0.000301, "load.rotation": 0.00808, "load.stretch": 0.0577,
-    "tau_load.rotation": 0.00808, "tau_load.stretch": 0.000144,
+    "tau_load.rotation": 0.00799, "tau_load.stretch": 0.000143, "tau_load.lateral": 7.85e-06,
+    "tau_load.vertical": 1.41e-08, "J_load.rotation": 0.00012,
 }
 
 # Table 1 (errata E1: millimetres, here metres), rest-to-rest at every via point.
@@ -70,8 +71,10 @@ PARAMETERS = {
     "K_body": 0.0, "c_body": 12.0, "T_sensor": 0.1, "y_base": 0.0,
     "r_gyration_pitch": 0.35, "k_pitch_wheels": 5000.0, "I_pitch": 0.0, "K_pitch": 0.0,
     "c_pitch": 60.0, "along_line_joint": 4, "sensor_resolution": 0.0, "sensor_noise": 0.0,
-    "sensor_seed": 0,
+    "sensor_seed": 0, "k_lateral": 0.0025, "k_vertical": 0.0025, "load_model": 1,
 }
+# Arm 2 is a uniform rod: its inertia about its centre of mass, across it [kg m^2].
+ROD = PARAMETERS["m_arm"] * PARAMETERS["l_arm"] ** 2 / 12.0
 # The body's own roll inertia about the line (parallel axis) and stiffness (gravity of
 # the hanging body plus the clamps), as the FMU derives them with no override.
 BODY_INERTIA = PARAMETERS["m_body"] * (PARAMETERS["l_body"] ** 2 + PARAMETERS["r_gyration"] ** 2)
@@ -83,7 +86,8 @@ PITCH_INERTIA = PARAMETERS["m_body"] * (PARAMETERS["l_body"] ** 2
 PITCH_STIFFNESS = (PARAMETERS["m_body"] * PARAMETERS["g"] * PARAMETERS["l_body"]
                    + PARAMETERS["k_pitch_wheels"])
 OUTPUTS = ("tilt", "tilt_cross", "phi", "phi_dot", "psi", "psi_dot", "end.x", "end.y",
-           "end.z", "load.rotation", "load.stretch", "tau_load.rotation", "tau_load.stretch")
+           "end.z", "load.rotation", "load.stretch", "tau_load.rotation", "tau_load.stretch",
+           "tau_load.lateral", "tau_load.vertical", "J_load.rotation")
 
 
 # -- trajectory ------------------------------------------------------------------------
@@ -152,14 +156,15 @@ def closed_form(m: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     load_rotation = p["g"] * np.cos(theta) * (p["m_arm"] * (d3 - p["l_arm"] / 2)
                                                + p["m_hand"] * d3)
     load_stretch = (p["m_arm"] + p["m_hand"]) * p["g"] * np.sin(theta)
+    r_arm = d3 - p["l_arm"] / 2
     return {
         "end.x": d3 * np.sin(theta),
         "end.y": d4,
         "end.z": d1 + d3 * np.cos(theta),
         "load.rotation": load_rotation,
         "load.stretch": load_stretch,
-        "tau_load.rotation": p["k_rotation"] * load_rotation,
-        "tau_load.stretch": p["k_stretch"] * load_stretch,
+        # The rod about the axis by the parallel-axis theorem, the hand at d3.
+        "J_load.rotation": p["m_arm"] * r_arm**2 + ROD + p["m_hand"] * d3**2,
     }
 
 
@@ -225,6 +230,8 @@ def moments_on_body(m: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     total = np.zeros((3, m["rotation"].shape[1]))
     for mass, pos, _, acc in point_masses(m):
         total -= np.cross(pos, mass * (acc - g_vec), axis=0)
+    # The rod turning about Y (θ2'' about +Y) takes ROD θ2'' about Y from the body.
+    total -= ROD * m["rotation"][2] * E_Y[:, None]
     return roll_axis @ total, pitch_axis @ total
 
 
@@ -253,6 +260,12 @@ def arm_share(m: dict[str, np.ndarray], axis: np.ndarray) -> tuple[float, float,
         inertia += mass * float(pos @ pos - (axis @ pos) ** 2)
         rate += 2.0 * mass * float(pos @ vel - (axis @ pos) * (axis @ vel))
         stiffness -= mass * PARAMETERS["g"] * float(pos[0])
+    # The thin rod along u = (sin θ2, 0, cos θ2): ROD (1 − (a·u)^2) about a.
+    th, thd = float(m["rotation"][0, 0]), float(m["rotation"][1, 0])
+    u = np.array([np.sin(th), 0.0, np.cos(th)])
+    du = np.array([np.cos(th), 0.0, -np.sin(th)]) * thd
+    inertia += ROD * (1.0 - float(axis @ u) ** 2)
+    rate -= 2.0 * ROD * float(axis @ u) * float(axis @ du)
     return inertia, rate, stiffness
 
 
@@ -301,8 +314,57 @@ def body_response(t_eval: np.ndarray, order: int = 5) -> dict[str, np.ndarray]:
         assert sol.success, sol.message
         result[:, mask] = sol.y
         y = sol.y[:, -1]
-    return dict(zip(("phi", "phi_dot", "psi", "psi_dot", "tilt", "tilt_cross"), result,
-                    strict=True))
+    out = dict(zip(("phi", "phi_dot", "psi", "psi_dot", "tilt", "tilt_cross"), result,
+                   strict=True))
+    # The body's accelerations on the solution (the loads on the joints need them).
+    rates = np.array([rhs(float(t), result[:, i]) for i, t in enumerate(t_eval)]).T
+    out["phi_ddot"], out["psi_ddot"] = rates[1], rates[3]
+    return out
+
+
+def joint_loads(m: dict[str, np.ndarray], body: dict[str, np.ndarray]
+                ) -> dict[str, np.ndarray]:
+    """tau_load.<joint> [N·m]: the load at each drive's shaft, the generalized force
+    its joint exerts on what it moves beyond the inertia the drive holds itself (the
+    rotation's J_load.rotation θ2'', the screws' moved masses), times the transmission.
+
+    In body axes the body turns by φ about the roll axis and ψ about the pitch axis
+    (:func:`body_axes`): ω = φ' a_roll + ψ' a_pitch, α likewise, and gravity reads
+    g_b = g⃗ − θ⃗ × g⃗ with θ⃗ = φ a_roll + ψ a_pitch (first order in the small angles).
+    A point mass needs m (p'' + α × p + 2 ω × p' − g_b); its dot product with ∂p/∂q
+    (r u', u, e_Z, e_Y for the hand) summed over both masses is the generalized force;
+    the rotation adds ROD (θ2'' + α_Y) for the rod's own turning.
+    """
+    p = PARAMETERS
+    _, _, roll_axis, pitch_axis = body_axes()
+    col = lambda v: v[:, None]  # noqa: E731
+    omega = col(roll_axis) * body["phi_dot"] + col(pitch_axis) * body["psi_dot"]
+    alpha = col(roll_axis) * body["phi_ddot"] + col(pitch_axis) * body["psi_ddot"]
+    turned = col(roll_axis) * body["phi"] + col(pitch_axis) * body["psi"]
+    g_vec = np.array([[-p["g"]], [0.0], [0.0]])
+    gravity = g_vec - np.cross(turned, g_vec, axis=0)
+    th, thd, thdd = m["rotation"]
+    zero = np.zeros_like(th)
+    u = np.array([np.sin(th), zero, np.cos(th)])
+    du = np.array([np.cos(th), zero, -np.sin(th)])
+    radii = (m["stretch"][0] - p["l_arm"] / 2, m["stretch"][0])
+    forces = np.zeros((4, th.size))
+    forces[0] = ROD * (thdd + alpha[1])
+    for (mass, pos, vel, acc), r, hand in zip(point_masses(m), radii, (0.0, 1.0),
+                                              strict=True):
+        force = mass * (acc + np.cross(alpha, pos, axis=0) + 2.0 * np.cross(omega, vel, axis=0)
+                        - gravity)
+        for j, column in enumerate((r * du, u, np.broadcast_to(col(E_Z), u.shape),
+                                    hand * np.broadcast_to(col(E_Y), u.shape))):
+            forces[j] += np.sum(force * column, axis=0)
+    total = p["m_arm"] + p["m_hand"]
+    d3 = m["stretch"][0]
+    inertia = p["m_arm"] * (d3 - p["l_arm"] / 2) ** 2 + ROD + p["m_hand"] * d3**2
+    own = (inertia * thdd, total * m["stretch"][2], total * m["lateral"][2],
+           p["m_hand"] * m["vertical"][2])
+    shafts = (p["k_rotation"], p["k_stretch"], p["k_lateral"], p["k_vertical"])
+    return {f"tau_load.{joint}": k * (force - mine) for joint, k, force, mine in
+            zip(JOINTS, shafts, forces, own, strict=True)}
 
 
 def tilt_ranges(t: np.ndarray, tilt: np.ndarray) -> list[tuple[float, float, float]]:
@@ -345,7 +407,8 @@ def main() -> None:
         for row, suffix in enumerate(("q", "qd", "qdd")):
             inputs[f"{joint}.{suffix}"] = m[joint][row]
     outputs: dict[str, np.ndarray] = {"time": t}
-    values = {**closed_form(m), **body_response(t)}
+    body = body_response(t)
+    values = {**closed_form(m), **body, **joint_loads(m, body)}
     for name in OUTPUTS:
         outputs[name] = values[name]
     write_csv(HERE / "BodyTilt_in.csv", inputs)

@@ -74,7 +74,9 @@ class JointMotorSlave(Arm2Slave):
     """DC joint motor of eq. (10)-(12) with a voltage input or a digital servo drive."""
 
     joint_kind: ClassVar[str] = "revolute"
-    # Defaults: the arm2 rotation joint (direct drive) or stretch joint (screw).
+    # Defaults: the arm2 rotation joint (direct drive) or stretch joint (screw). The
+    # rotation's P is the paper's arm lumped at full length, for a drive used alone; in
+    # arm2 its P is the motor's own 5e-4 kg.m2 and the body gives the arm's as J_load.
     DEFAULT_INERTIA: ClassVar[dict[str, float]] = {"revolute": 1.105, "prismatic": 0.00053125}
     DEFAULT_TRANSMISSION: ClassVar[dict[str, float]] = {"revolute": 1.0, "prismatic": 0.0025}
     # The passive motor of the physical set (errata E6): K_M = K_a, the paper's torque
@@ -113,9 +115,10 @@ class JointMotorSlave(Arm2Slave):
         self.tau_load = 0.0
         self.tau_load_rate = 0.0
         self.tau_load_acc = 0.0
-        # After a step with load derivatives: the load and its rate continued to the
-        # step's end, which qdd and qddd use until the host sets tau_load (resp.
-        # tau_load_rate) again; None: they use the inputs.
+        # After a step: the load and its rate as the step continued them to its end, the
+        # load the motor had there, which qdd and qddd use (so that neither depends on
+        # the present load inputs: a body whose load reads qdd closes no algebraic loop
+        # through them); None before initialization ends: they use the inputs.
         self._load_end: float | None = None
         self._rate_end: float | None = None
         # The joint's load inertia (joint units: kg.m2 or kg) and its rate, inputs; after
@@ -256,7 +259,7 @@ class JointMotorSlave(Arm2Slave):
         self.declare("J_load", "input", unit=units["inertia"], setter=self._set_inertia,
                      description="Load inertia of the joint beyond P, in joint units (the "
                                  "shaft sees k^2 times it): the pose-dependent inertia of "
-                                 "what the joint moves; 0: P alone")
+                                 "what the joint moves; 0: P alone (P + k^2 J_load > 0)")
         self.declare("J_load_rate", "input", unit=units["inertia_rate"],
                      description="Time derivative of J_load; a step carries the inertia of "
                                  "its midpoint, J_load + J_load_rate*h/2")
@@ -282,9 +285,11 @@ class JointMotorSlave(Arm2Slave):
                      description="Joint position")
         self.declare("qd", out, unit=units["qd"], depends_on=state, getter=self._qd,
                      description="Joint velocity")
-        self.declare("qdd", out, unit=units["qdd"], depends_on=("tau_load",),
+        self.declare("qdd", out, unit=units["qdd"], depends_on=("J_load",),
                      getter=self._qdd, description="Joint acceleration")
-        self.declare("qddd", out, unit=units["qddd"], depends_on=("tau_load_rate",),
+        self.declare("qddd", out, unit=units["qddd"],
+                     # The load as the last step left it, not the present inputs.
+                     depends_on=("J_load", "J_load_rate", "qddd_ref"),
                      getter=self._qddd,
                      description="Joint jerk d(qdd)/dt from the motor equations and "
                                  "tau_load_rate (servo: the current's mean slope since the "
@@ -391,11 +396,9 @@ class JointMotorSlave(Arm2Slave):
     # -- inputs and parameters with side effects -----------------------------------------
     def _set_tau_load(self, value: float) -> None:
         self.tau_load = value
-        self._load_end = None
 
     def _set_tau_load_rate(self, value: float) -> None:
         self.tau_load_rate = value
-        self._rate_end = None
 
     def _set_inertia(self, value: float) -> None:
         self.J_load = value
@@ -453,6 +456,12 @@ class JointMotorSlave(Arm2Slave):
     def _qddd(self) -> float:
         if self.drive is None:
             return 0.0
+        if self.drive.mode == 1 and self.drive.samples_done == 0:
+            # Before its first sample a servo holds; from that sample on it follows the
+            # reference with its feedforward, whose jerk it has right after: the value a
+            # model extrapolating the motion from the start needs (the holding value, 0,
+            # would reach it one step late, after a jump that no step size removes).
+            return self.qddd_ref
         rate = self.tau_load_rate if self._rate_end is None else self._rate_end
         load = self.tau_load if self._load_end is None else self._load_end
         return self.k * self.drive.jerk(rate, load, *self._shaft_inertia())
@@ -610,12 +619,15 @@ class JointMotorSlave(Arm2Slave):
                                 counterbalance=float(self.counterbalance),
                                 normal_force=float(self.normal_force))
         self.reports = self._reports(unit, voltage_mode=not servo)
-        if not math.isfinite(self.J_load) or self.J_load < 0.0:
-            raise ParameterError(f"J_load = {self.J_load!r} at initialization must be finite "
-                                 "and >= 0")
+        if not self.P + self.k * self.k * self.J_load > 0.0:  # also NaN
+            raise ParameterError(f"J_load = {self.J_load!r} at initialization leaves the "
+                                 "shaft no inertia (P + k^2 J_load must be > 0)")
         self.drive.carry(self.k * self.k * self.J_load)
         if servo:
             self.drive.hold_at_rest(self.tau_load)
+        # From here qdd and qddd are those of the load the drive holds (not of later
+        # inputs): the load of initialization, held, until the first step continues it.
+        self._load_end, self._rate_end = float(self.tau_load), float(self.tau_load_rate)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self.drive is None or self.failed:
@@ -637,19 +649,19 @@ class JointMotorSlave(Arm2Slave):
         inertia, inertia_rate = self.J_load, self.J_load_rate
         # The step carries the inertia of its midpoint (second order in the step).
         middle = inertia + 0.5 * step_size * inertia_rate
-        if middle < 0.0:
-            self.log(f"J_load = {inertia!r} with J_load_rate = {inertia_rate!r} is "
-                     f"negative at the middle of the step from t = {current_time!r} s")
+        if not self.P + self.k * self.k * middle > 0.0:
+            self.log(f"J_load = {inertia!r} with J_load_rate = {inertia_rate!r} leaves the "
+                     f"shaft no inertia (P + k^2 J_load <= 0) in the step from "
+                     f"t = {current_time!r} s")
             return False
         self.drive.carry(self.k * self.k * middle)
         self.drive.advance(current_time, step_size, self.U, ref, self.tau_load, rate, acc)
         if inertia_rate:
             self._inertia_end = inertia + step_size * inertia_rate
-        if rate or acc:
-            # For a host that reads qdd, qddd right after doStep, before it sets the
-            # inputs of the new time: the load as this step continued it.
-            self._load_end = self.tau_load + step_size * (rate + 0.5 * step_size * acc)
-            self._rate_end = rate + step_size * acc
+        # qdd and qddd from now on: the load as this step continued it to its end.
+        self._load_end = self.tau_load + step_size * (rate + 0.5 * step_size * acc)
+        self._rate_end = rate + step_size * acc
+
         for monitor, report in zip(self._monitors(), self.reports):
             events = monitor.events
             if events or report.pending_leave is not None:

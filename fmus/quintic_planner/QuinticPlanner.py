@@ -23,9 +23,9 @@ AXES: dict[str, tuple[str, str, str]] = {
 #: axis unit per s, s², s³: arm2's physical drives (docs/parameters.md, derived by
 #: ``arm2/limits.py``).
 DEFAULT_LIMITS: dict[str, tuple[float, float, float]] = {
-    "rotation": (3.2, 2.17, 18.1),
+    "rotation": (3.2, 4.77, 39.7),
     "stretch": (0.0427, 3.8, 125.0),
-    "lateral": (0.0432, 4.37, 127.0),
+    "lateral": (0.0432, 0.864, 8.64),
     "vertical": (0.0432, 4.59, 133.0),
 }
 LIMIT_NAMES = (("v_max", "speed", 1), ("a_max", "acceleration", 2), ("j_max", "jerk", 3))

@@ -63,6 +63,9 @@ SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 RATE_CONNECTIONS = frozenset(
     {("rotation", "tau_load_rate"), ("stretch", "tau_load_rate"),
      ("rotation", "tau_load_acc"), ("stretch", "tau_load_acc"),
+     ("lateral", "tau_load_rate"), ("vertical", "tau_load_rate"),
+     ("lateral", "tau_load_acc"), ("vertical", "tau_load_acc"),
+     ("rotation", "J_load_rate"),
      ("body", "rotation.qddd"), ("body", "stretch.qddd"), ("body", "lateral.qddd")}
     | {(joint, f"{name}_ref") for joint in ("rotation", "stretch", "lateral", "vertical")
        for name in ("qdddd", "qddddd")})

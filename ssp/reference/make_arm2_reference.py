@@ -32,14 +32,26 @@ inclinometer reading ``tilt_cross`` [deg]. 34 numbers in all.
       L_j i_j' = U_j − R_j i_j − K_a,j ω_j
       θ_j'     = ω_j
 
-  τ_rotation and τ_stretch are the gravity load torques at the motor shafts,
-  evaluated *continuously* from the current θ2 = q_rotation and d3 = q_stretch::
+  τ_j is the torque the joint needs at the motor shaft beyond the motor's own P: with
+  ``body.load_model`` = 1 (shipped, the whole arm on the moving body) the generalized
+  force of the joint on what it moves (:func:`joint_forces`, vector form: the point
+  masses' accelerations in body axes including the body's turning, gravity turned with
+  the body, the rod's own inertia for the rotation; inertia included), times the
+  body's transmission parameter (k_rot, k_str, k_lat, k_ver), less the masses the
+  screw drives' P already holds (arm and hand for stretch and lateral, the hand for
+  the vertical joint, P = J_m + m k²). The rotation's P is the motor's own, so the
+  arm's inertia about the axis enters through τ_rotation; its Coriolis and
+  centrifugal terms and the reactions between the joints with it. The accelerations
+  of the four motors and of the body's two axes appear on both sides of these
+  equations and the body's (below): they are solved for together, a 6×6 linear system
+  per evaluation (:meth:`System.accelerations`). With ``load_model`` = 0 (the paper's
+  loads) τ_rotation and τ_stretch are the pose's gravity loads, evaluated
+  continuously from the current θ2 = q_rotation and d3 = q_stretch::
 
       τ_rotation = k_rot · g cos θ2 (m_arm (d3 − l_arm/2) + m_hand d3)
       τ_stretch  = k_str · (m_arm + m_hand) g sin θ2
 
-  (k_rot, k_str: the body's transmission parameters); lateral and vertical carry no
-  load (τ = 0).
+  and lateral and vertical carry no load (τ = 0).
 * Body: 2 DOF, roll φ about the line and pitch ψ about the horizontal axis across
   it, both through the suspension point (small angles), driven by the reaction of the
   two point masses (arm centre of mass at r_a = d3 − l_arm/2 on the arm axis, hand at
@@ -67,7 +79,9 @@ inclinometer reading ``tilt_cross`` [deg]. 34 numbers in all.
   K = m_body g l_body + k_pitch_wheels, c = c_pitch (overrides ``I_pitch`` /
   ``K_pitch``). The point masses turn with the body: about the unit axis a they add
   J = Σ m (|p|² − (a·p)²), its rate J', and the restoring moment of their weight
-  K_arm = −Σ m g x (both axes).
+  K_arm = −Σ m g x (both axes). Arm 2 is a uniform rod: its own inertia about its
+  centre, m_arm l_arm²/12, adds m_arm l_arm²/12 (1 − (a·u)²) to J (u its direction),
+  and turning it by θ2'' takes m_arm l_arm²/12 θ2'' about Y from the body.
 * Drives, discrete time: at every sample instant t_n = n·Tc each drive evaluates the
   exact planned motion (rest-to-rest quintic or cubic segments through the Table-1
   via points, right-continuous at a via time) and the gravity load at t_n, and
@@ -75,6 +89,10 @@ inclinometer reading ``tilt_cross`` [deg]. 34 numbers in all.
 
       i_ff = (P α_r + Q + τ(t_n)) / K_M
       u_ff = R i_ff + L P j_r / K_M + K_a ω_r          (j_r: reference jerk / k)
+
+  where P is the inertia the drive carries at t_n (for the rotation of the whole-arm
+  model, its motor's plus the arm's about the axis: the drive designs its law on the
+  inertia of its load's pose) and τ(t_n) the load beyond it
       u    = u_ff + Kθ (θ_r − θ) + Kω (ω_r − ω) + Ki (i_ff − i) + KI z
       U    = u                         (|u| ≤ U_max, see below)
 
@@ -91,7 +109,8 @@ inclinometer reading ``tilt_cross`` [deg]. 34 numbers in all.
   Equating it to (s + λ)⁴ = s⁴ + 4λ s³ + 6λ² s² + 4λ³ s + λ⁴ gives Ki, Kω, Kθ, KI.
 * Initial state: each drive starts at its reference (the plan at t = 0; the
   drives' ``start_at_reference`` default), at rest (ω = 0), the
-  armature carrying the current that holds the static load, i = (Q + τ(0))/K_M,
+  armature carrying the current that holds the static load, i = (Q + τ(0))/K_M
+  (the loads of the pose at rest),
   with the holding voltage R·i applied before the first sample; integrator z = 0;
   body trimmed (φ = φ' = 0, tilt = slope).
 
@@ -100,19 +119,28 @@ Numerics
 Between two samples the input U is constant and the right-hand side is smooth, so
 each interval [t_n, t_n+1] is one ``scipy.integrate.solve_ivp`` call (DOP853,
 rtol = 1e-10, atol per state scaled to its magnitude, see ``ATOL``); 15000 calls
-for 0-15 s at Tc = 1 ms, about 4 s. The right-hand side is plain scalar Python
-(cheaper than numpy for 15 states).
+for 0-15 s at Tc = 1 ms, about 170 s with the whole-arm loads (each evaluation of
+the right-hand side solves the 6×6 system of the accelerations, its matrix from seven
+evaluations of the residual), about 4 s with the pose's loads. The right-hand side
+is plain scalar Python.
 
 Accuracy (``--check``): with |λ|·Tc ≈ 0.1 for the fastest mode DOP853 accepts one
 8th-order step per interval, so a tighter rtol alone changes nothing. ``--check``
 therefore repeats the run (a) with DOP853 at rtol 1e-12, atol/100 and at least 8
 steps per interval (max_step = Tc/8), and (b) with Radau IIA (implicit, order 5,
 another family) at rtol 1e-10, and prints the largest difference per column.
-Measured: (a) q ≤ 6.4e-15 (rad or m), qd ≤ 9.4e-13, i ≤ 1.4e-11 A, U_applied
-≤ 2.5e-10 V, tilt 1.8e-13 deg, phi 3.4e-15 rad; (b) the same or smaller, except
-tilt 2.7e-13 deg and phi 5.5e-15 rad. The
+Measured with the whole-arm loads, (a) over 0-2 s (the rotation's acceleration and
+the first swing of the body; the full 15 s takes about 25 min): q ≤ 3.4e-15 (rad or
+m), qd ≤ 1.1e-13, i ≤ 1.1e-12 A, U_applied ≤ 1.0e-11 V, tilt 3.2e-14 deg, phi
+6.2e-16 rad, tilt_cross 2.9e-14 deg; (b) was measured with the pose's loads only (the
+same or smaller than (a) there, except tilt 2.7e-13 deg and phi 5.5e-15 rad). The
 integration error is thus ~1e-14 of the positions, negligible against every
 tolerance of the system tests.
+
+The energy account's mechanical work is ∫ (Q + τ) ω dt − ½ ∫ P' ω² dt, τ the load
+beyond the carried inertia P(t): with it the electrical energy equals the copper and
+conversion losses, the mechanical work and the change of ½ L i² + ½ P ω², as in the
+drive FMU (which books ½ ΔP ω² when it takes a new inertia).
 
 Cross-check of the model (``sampled_coupling=True`` of :func:`simulate`, used by
 tests/test_arm2_system.py and tests/test_coupling_order.py): coupling drives and body
@@ -120,9 +148,14 @@ as a Jacobi co-simulation with step h does — first order (loads held, the plan
 extrapolated with its jerk held, the body fed the motion of the communication point
 with constant acceleration) or second order (loads continued with their first and
 second derivatives, the exact plan, the body fed the motion with the drives' jerks) —
-reproduces the FMU co-simulation to round-off (second order at 10 ms: 6e-15 rad,
-1e-12 deg, 4e-10 V), so the two implementations agree and the reference's difference
-to the co-simulation is the coupling error alone.
+with the loads as the body FMU computes them at a communication point (the joints'
+accelerations from the end of the last step, the body's from its equations, the
+derivatives by a symmetric stencil, :data:`LOAD_STENCIL`) and the inertia the
+rotation drive carries over each step (that of the step's middle, taken when it moves
+by more than :data:`INERTIA_STEP`) reproduces the FMU co-simulation to round-off
+(second order at 10 ms: 6.5e-15 rad, 8.5e-12 A, 1.8e-10 V, 8.1e-13 deg), so the two
+implementations agree and the reference's difference to the co-simulation is the
+coupling error alone.
 
 Parameters the model has no term for (friction, sensor quantization and noise, a
 controller model other than the plant, a counterbalance, lead-screw losses, the
@@ -884,7 +917,7 @@ class System:
                        second_order: bool) -> tuple[list[float], list[float], list[float]]:
         """The loads the body FMU gives at a communication point, their rates and
         accelerations [N m, /s, /s^2]: from the joints' positions and speeds in ``y``,
-        the accelerations and jerks of ``motion`` (what the last step ended with) and
+        the accelerations and jerks of ``motion`` (what the drives give there) and
         the body's state, its accelerations from its equations with those; the
         derivatives by the stencil of :data:`LOAD_STENCIL` along the motion
         extrapolated with constant jerk (the body with constant acceleration); zero at
@@ -937,17 +970,19 @@ class System:
         """(t, loads, rates, motion, load accelerations, inertias) of a sampled
         coupling at ``t``, see :meth:`rhs` and :meth:`held_loads`.
 
-        The loads are what the body FMU computes (:meth:`_sampled_loads`) with the
-        joints' accelerations and jerks that the last communication point ``last``
-        (None: the start, at rest) continued over its step of ``step`` s (the vertical
-        joint without jerk). The first-order coupling holds the loads and the joints'
-        accelerations (rates, load accelerations and jerks 0). The second-order one
-        adds the loads' first and second derivatives and each joint's jerk as the drive
-        gives it: jerk = k (K_M i' − τ' − P' α)/P with i' the mean slope of the current
-        over the control period that ends at ``t``, (i(t) − i(t − Tc))/Tc from
-        ``previous`` (the state at t − Tc); without it (the first instant)
-        i' = (U − R i − K_a ω)/L with ``voltages``. P and P' are the shaft inertia now
-        and its rate (the load inertia the body gives at ``t``), α = (K_M i − Q − τ)/P.
+        Each drive gives its acceleration and jerk with the load its last step ended
+        with (the load of the last communication point ``last`` continued over its step
+        of ``step`` s; at the start, None, the loads of the pose at rest):
+        α = (K_M i − Q − τ_end)/P and, second order, jerk = k (K_M i' − τ'_end − P' α)/P
+        with i' the mean slope of the current over the control period that ends at
+        ``t``, (i(t) − i(t − Tc))/Tc from ``previous`` (the state at t − Tc); without it
+        (the first instant, before the drive's first sample) the reference's jerk, which
+        the servo's feedforward gives right after that sample. P and P' are the
+        shaft inertia now and its rate (the load inertia the body gives at ``t``). The
+        loads are then what the body FMU computes from that motion
+        (:meth:`_sampled_loads`). The first-order coupling holds the loads and the
+        joints' accelerations (rates, load accelerations and jerks 0); the second-order
+        one adds the loads' first and second derivatives.
 
         ``carried`` (the inertia each drive carried over the last step, updated in
         place) gives the inertias of the step from ``t``: the rotation drive takes the
@@ -956,20 +991,21 @@ class System:
         """
         d = self.drives
         yl = [float(v) for v in y]
-        if last is None:
-            predicted = [(d[j].k * yl[3 * j], d[j].k * yl[3 * j + 1], 0.0, 0.0)
-                         for j in range(4)]
-        else:
-            predicted = [(d[j].k * yl[3 * j], d[j].k * yl[3 * j + 1], a + step * jk, jk)
-                         for j, (_, _, a, jk) in enumerate(last[3])]
-        taus, rates, accelerations = self._sampled_loads(yl, predicted, second_order)
         d3, d3_d = d[STR].k * yl[3], d[STR].k * yl[4]
+        if last is None:  # the loads at initialization: the start pose at rest
+            ends = self._sampled_loads(yl, [(d[j].k * yl[3 * j], 0.0, 0.0, 0.0)
+                                            for j in range(4)], False)[0]
+            end_rates = [0.0] * 4
+        else:  # the loads the drives' last step ended with (the parabola continued)
+            ends = [tau + step * (rate + 0.5 * step * acc)
+                    for tau, rate, acc in zip(last[1], last[2], last[4])]
+            end_rates = [rate + step * acc for rate, acc in zip(last[2], last[4])]
         motion = []
         for j in (ROT, STR, LAT, 3):
             m = d[j]
             theta, omega, current = yl[3 * j: 3 * j + 3]
             inertia = self.inertia(j, d3)
-            alpha = (m.K_M * current - m.Q - taus[j]) / inertia
+            alpha = (m.K_M * current - m.Q - ends[j]) / inertia
             jerk = 0.0
             if second_order and j != 3:  # the body extrapolates d4 with constant qdd
                 if previous is None:
@@ -977,8 +1013,11 @@ class System:
                 else:
                     di_dt = (current - float(previous[3 * j + 2])) / self.Tc
                 varying = self.inertia_rate(j, d3, d3_d)
-                jerk = (m.K_M * di_dt - rates[j] - varying * alpha) / inertia
+                jerk = (m.K_M * di_dt - end_rates[j] - varying * alpha) / inertia
+                if previous is None:  # before its first sample: the reference's jerk
+                    jerk = self.plan.at(t)[j][3] / m.k
             motion.append((m.k * theta, m.k * omega, m.k * alpha, m.k * jerk))
+        taus, rates, accelerations = self._sampled_loads(yl, motion, second_order)
         if carried is None:
             carried = [self.inertia(j, d3) for j in range(4)]
         if self.body.dynamic:
@@ -1138,23 +1177,23 @@ def write_csv(path: Path, data: np.ndarray) -> None:
 # band floor where that is larger (fmus/sidecar.py, tolerance_for), checked by
 # tests/test_reference_sidecars.py and tests/test_band_floors.py.
 COSIMULATION_MEASURED = {
-    "rotation.q": 6.45e-11, "rotation.qd": 3.09e-09, "rotation.i": 1.65e-06,
-    "rotation.U_applied": 4.44e-05, "stretch.q": 6.76e-13, "stretch.qd": 1.82e-10,
-    "stretch.i": 3.81e-08, "stretch.U_applied": 1e-06, "lateral.q": 3.61e-16,
-    "lateral.qd": 1.87e-14, "lateral.i": 3.11e-13, "lateral.U_applied": 7.88e-12,
-    "vertical.q": 1.67e-16, "vertical.qd": 6.38e-15, "vertical.i": 2.48e-13,
-    "vertical.U_applied": 6.32e-12, "body.tilt": 7.67e-07, "body.phi": 2.94e-07,
-    "body.end.x": 5.84e-12, "body.end.y": 1.67e-16, "body.end.z": 3e-11,
-    "body.load.rotation": 8.78e-10, "body.load.stretch": 6.96e-10,
-    "rotation.E_electrical": 1.43e-05, "rotation.E_copper": 1.33e-05,
-    "rotation.E_mechanical": 9.06e-07, "stretch.E_electrical": 1.8e-07,
-    "stretch.E_copper": 4.74e-09, "stretch.E_mechanical": 1.75e-07,
-    "lateral.E_electrical": 1.82e-13, "lateral.E_copper": 5.11e-16,
-    "lateral.E_mechanical": 0.0, "vertical.E_electrical": 4.81e-13,
-    "vertical.E_copper": 4.55e-16, "vertical.E_mechanical": 0.0,
-    "rotation.T_winding": 3.25e-07, "stretch.T_winding": 2.32e-09,
-    "lateral.T_winding": 2.5e-12, "vertical.T_winding": 2.9e-12,
-    "body.tilt_cross": 1.55e-05, "body.psi": 1.87e-08,
+    "rotation.q": 3.59e-08, "rotation.qd": 6.34e-06, "rotation.i": 0.000776,
+    "rotation.U_applied": 0.0134, "stretch.q": 8.27e-11, "stretch.qd": 1.41e-08,
+    "stretch.i": 5.1e-06, "stretch.U_applied": 6.25e-05, "lateral.q": 3.53e-09,
+    "lateral.qd": 6.2e-07, "lateral.i": 6.46e-05, "lateral.U_applied": 0.00104,
+    "vertical.q": 1.46e-12, "vertical.qd": 1.25e-10, "vertical.i": 1.4e-08,
+    "vertical.U_applied": 1.93e-07, "body.tilt": 7.68e-07, "body.phi": 2.3e-06,
+    "body.end.x": 3.75e-09, "body.end.y": 1.46e-12, "body.end.z": 1.67e-08,
+    "body.load.rotation": 4.88e-07, "body.load.stretch": 4.58e-07,
+    "rotation.E_electrical": 0.00298, "rotation.E_copper": 0.00282,
+    "rotation.E_mechanical": 0.000252, "stretch.E_electrical": 3.14e-05,
+    "stretch.E_copper": 1.11e-06, "stretch.E_mechanical": 3.17e-05,
+    "lateral.E_electrical": 1.91e-06, "lateral.E_copper": 1.51e-07,
+    "lateral.E_mechanical": 2.06e-06, "vertical.E_electrical": 4.01e-08,
+    "vertical.E_copper": 3.43e-11, "vertical.E_mechanical": 4.01e-08,
+    "rotation.T_winding": 7e-05, "stretch.T_winding": 5.28e-07,
+    "lateral.T_winding": 7.12e-08, "vertical.T_winding": 1.71e-11,
+    "body.tilt_cross": 0.000129, "body.psi": 1.86e-08,
 }
 
 
