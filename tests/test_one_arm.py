@@ -230,3 +230,35 @@ def test_the_body_feeds_back_into_the_rotation_drive(arm2_ssp: Path) -> None:
     paper = (("body.load_model", "0"), ("rotation.P", "1.105"))
     light, heavy = run(*paper), run(*paper, ("body.m_body", "90"))
     assert np.array_equal(light["rotation.i"], heavy["rotation.i"])
+
+
+def test_a_controller_with_its_own_model_carries_the_same_load_inertia() -> None:
+    """A drive whose controller believes another motor (here another inertia) adds the
+    load inertia to that belief, not to the plant's, and designs its law on it; the
+    plant carries its own P plus the load."""
+    from fmus.joint_motor.joint_motor_control import DriveGains
+
+    plant = MotorParameters(P=5e-4, Q=0.0, K_M=1.0, K_a=1.0, R=1.0, L=0.1, k=1.0)
+    believed = MotorParameters(P=2e-3, Q=0.0, K_M=1.0, K_a=1.0, R=1.0, L=0.1, k=1.0)
+    drive = JointDrive(plant, mode=1, u_max=24.0, bandwidth=50.0, control_period=1e-3,
+                       controller=believed)
+    drive.carry(0.3)
+    assert drive.params.P == pytest.approx(5e-4 + 0.3)
+    assert drive.model.P == pytest.approx(2e-3 + 0.3)
+    assert drive.model is not drive.params and drive.model_stepper is not drive.stepper
+    assert drive.gains == DriveGains.pole_placement(drive.model, 50.0)
+    assert drive.governor.params is drive.model
+
+
+def test_a_plant_model_drive_shares_its_stepper_after_carrying() -> None:
+    """Without a model of its own the controller is the plant, inertia included, and
+    its virtual motor steps with the plant's holds (no second stepper)."""
+    drive = _drive(MotorParameters(P=5e-4, Q=0.0, K_M=1.0, K_a=1.0, R=1.0, L=0.1, k=1.0))
+    drive.carry(0.3)
+    assert drive.model is drive.params and drive.model_stepper is drive.stepper
+    # Within INERTIA_STEP of the shaft's inertia nothing is taken; just beyond, it is.
+    step = JointDrive.INERTIA_STEP * drive.params.P
+    drive.carry(0.3 + 0.5 * step)
+    assert drive.inertia_updates == 1
+    drive.carry(0.3 + 2.0 * step)
+    assert drive.inertia_updates == 2
