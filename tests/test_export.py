@@ -5,8 +5,10 @@ here is a run of the same archive by the master, never data the exporter made), 
 fmpy's validation, and run in third-party hosts that hold nothing of this repository:
 fmpy's command line and libcosim in a ``python -I -S`` whose ``sys.path`` is the
 standard library plus links to the host's own distributions (their declared
-requirements, resolved from the installed metadata), and Ecos in a virtual
-environment of its own (slow: ``python -m pytest tests/test_export.py -m slow``).
+requirements, resolved from the installed metadata), and Ecos in the virtual
+environment of benchmarks/hosts.py (``$ECOS_PYTHON``, else made once in
+``$ARM2_HOSTS_DIR`` or build/hosts/; slow: ``python -m pytest tests/test_export.py -m
+slow``). The host programs are those of benchmarks/hosts.py.
 
 ``python -m tests.test_export [H ...]`` prints the deviation of each host from
 ``orchestrate`` at host steps ``H`` (default 0.01 s, the archive's step): the table of
@@ -30,6 +32,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from benchmarks import hosts
 from orchestrator.cli import main
 from orchestrator.export import export_fmu
 from orchestrator.export import runtime as container_runtime
@@ -55,73 +58,9 @@ sys.argv = [script, *sys.argv[3:]]
 exec(compile(open(script).read(), script, "exec"), {"__name__": "__main__"})
 """.replace("BANNED", repr(BANNED))
 
-FMPY_HOST = """
-import sys
-from fmpy.cli import main
-fmu, h, stop, out = sys.argv[1:5]
-sys.argv = ["fmpy", "simulate", fmu, "--stop-time", stop, "--output-interval", h,
-            "--output-file", out, "--output-variables", *sys.argv[5:]]
-sys.exit(main())
-"""
-
-LIBCOSIM_HOST = """
-import csv, sys
-from libcosimpy.CosimEnums import CosimVariableType
-from libcosimpy.CosimExecution import CosimExecution
-from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-from libcosimpy.CosimObserver import CosimObserver
-from libcosimpy.CosimSlave import CosimLocalSlave
-
-fmu, h, stop, out = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
-names = sys.argv[5:]
-log_output_level(CosimLogLevel.WARNING)
-execution = CosimExecution.from_step_size(step_size=round(h * 1e9))
-index = execution.add_local_slave(CosimLocalSlave(fmu_path=fmu, instance_name="system"))
-refs = {v.name.decode(): v.reference for v in execution.slave_variables(index)}
-observer = CosimObserver.create_time_series(buffer_size=1_000_000)
-execution.add_observer(observer)
-for name in names:
-    observer.start_time_series(index, refs[name], CosimVariableType.REAL)
-if not execution.simulate_until(round(stop * 1e9)):
-    raise SystemExit("simulate_until failed")
-steps = round(stop / h)
-columns = []
-for name in names:
-    found = {}
-    # overlapping reads: a read from step 0 may miss its last sample
-    for first in [*range(0, steps + 1, 400), max(steps - 1, 1)]:
-        times, numbers, values = observer.time_series_real_samples(
-            index, refs[name], from_step=first, sample_count=500)
-        found.update({n: (t, v) for t, n, v in zip(times, numbers, values)})
-    columns.append([found[n] for n in sorted(found)])
-with open(out, "w", newline="") as stream:
-    writer = csv.writer(stream)
-    writer.writerow(["time", *names])
-    for row in zip(*columns):
-        writer.writerow([repr(row[0][0] / 1e9), *(repr(v) for _, v in row)])
-"""
-
-ECOS_HOST = """
-import csv, sys
-from ecospy import EcosSimulation
-from ecospy.EcosSimulationStructure import EcosSimulationStructure
-
-fmu, h, stop, out = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
-names = sys.argv[5:]
-structure = EcosSimulationStructure()
-structure.add_model("system", fmu)
-with EcosSimulation(structure=structure, step_size=h) as sim, \\
-        open(out, "w", newline="") as stream:
-    writer = csv.writer(stream)
-    writer.writerow(["time", *names])
-    sim.init()
-    for step in range(round(stop / h) + 1):
-        if step:
-            sim.step()
-        writer.writerow([repr(sim.get_time()),
-                         *(repr(sim.get_real(f"system::{n}")) for n in names)])
-    sim.terminate()
-"""
+#: The host programs (fmpy's command line, libcosim, Ecos; argv FMU H STOP OUT NAME...)
+#: are those of benchmarks/hosts.py, which runs them on the archive too.
+FMPY_HOST, LIBCOSIM_HOST, ECOS_HOST = hosts.FMPY_SIMULATE, hosts.LIBCOSIM, hosts.ECOS
 
 
 # -- helpers ------------------------------------------------------------------------------
@@ -490,27 +429,19 @@ def test_libcosim_runs_the_single_fmu_in_an_isolated_interpreter(
     assert deviations(result, reference) == {name: 0.0 for name in CHECKED}
 
 
-def ecos_python(folder: Path) -> Path:
-    """A Python with ecospy 0.7.2: ``$ECOS_PYTHON``, else a new virtual environment."""
-    given = os.environ.get("ECOS_PYTHON")
-    if given:
-        return Path(given)
-    venv = folder / "ecos-venv"
-    base = getattr(sys, "_base_executable", sys.executable)
-    made = subprocess.run([base, "-m", "venv", str(venv)], capture_output=True, text=True)
-    python = venv / "bin" / "python"
-    if made.returncode == 0:
-        made = subprocess.run([str(python), "-m", "pip", "install", "-q", "ecospy==0.7.2"],
-                              capture_output=True, text=True, timeout=600)
-    if made.returncode != 0:
-        pytest.skip(f"cannot install ecospy: {made.stderr.strip().splitlines()[-1:]}")
-    return python
+def ecos_python() -> Path:
+    """A Python with ecospy 0.7.2: ``$ECOS_PYTHON``, else the hosts' virtual environment
+    (benchmarks/hosts.py: in ``$ARM2_HOSTS_DIR``, default build/hosts/, made once)."""
+    try:
+        return hosts.env_python(hosts.ENVIRONMENTS["ecos"])
+    except hosts.HostUnavailable as error:
+        pytest.skip(f"cannot install ecospy: {error}")
 
 
 @pytest.mark.slow
 def test_ecos_runs_the_single_fmu(exported: Path, reference: dict[str, np.ndarray],
                                   tmp_path: Path) -> None:
-    python = ecos_python(tmp_path)
+    python = ecos_python()
     probe = subprocess.run([str(python), "-c", "import ecospy"], capture_output=True,
                            text=True)
     if probe.returncode != 0:
@@ -625,12 +556,12 @@ def _measure(steps: Sequence[float]) -> None:  # pragma: no cover - a manual too
     fmu = export_fmu(ssp, work / "arm2.fmu").path
     sites = {"fmpy simulate": host_site(work / "fmpy-site", ["fmpy"]),
              "libcosim": host_site(work / "libcosim-site", ["libcosimpy"])}
-    hosts = {"fmpy simulate": FMPY_HOST, "libcosim": LIBCOSIM_HOST, "Ecos": ECOS_HOST}
+    programs = {"fmpy simulate": FMPY_HOST, "libcosim": LIBCOSIM_HOST, "Ecos": ECOS_HOST}
     ecos = os.environ.get("ECOS_PYTHON")
     plain = orchestrate_reference(ssp)
     for h in steps:
         same = orchestrate_reference(ssp, event_times=[k * h for k in range(1, round(15 / h))])
-        for name, host in hosts.items():
+        for name, host in programs.items():
             out = work / f"{name.split()[0]}-{h}.csv"
             args = [str(fmu), str(h), "15", str(out), *CHECKED]
             begin = time.perf_counter()
