@@ -822,3 +822,115 @@ def test_fmu_rejects_invalid_parameters(body_fmu, name, value):
         simulate_fmu(str(body_fmu), stop_time=0.1, step_size=0.01,
                      start_values={name: value}, debug_logging=True, logger=logger)
     assert any(f"{name} = " in m for m in messages), messages
+
+
+# -- the model's kernels, made once per model --------------------------------------
+def bits(values) -> list[str]:
+    """Each float's exact bits (tells -0.0 from 0.0 and one NaN from another)."""
+    return [float(v).hex() for v in values]
+
+
+@pytest.mark.parametrize("along", [4, 1])
+def test_the_fused_arm_kernel_computes_the_three_kernels_numbers(along):
+    """arm_body_function gives, bit for bit, what moment_function, arm_function and
+    cross_function give for the same motion (signed zeros included)."""
+    import random
+
+    from fmus.body_tilt.body_tilt_model import (
+        arm_body_function,
+        arm_function,
+        cross_function,
+        moment_function,
+    )
+
+    params = BodyParameters(along_line_joint=along, y_base=0.05, z_base=-0.02)
+    fused = arm_body_function(params)
+    moment, arm, cross = moment_function(params), arm_function(params), cross_function(params)
+    rng = random.Random(7)
+    for _ in range(500):
+        values = [rng.choice((rng.uniform(-2.0, 2.0), 0.0, -0.0)) for _ in range(12)]
+        th, thd, thdd, d3, d3d, d3dd, d1, d1d, d1dd, d4, d4d, d4dd = values
+        expected = (moment(th, thd, thdd, d3, d3d, d3dd, d1, d1dd),
+                    *arm(th, thd, d3, d3d, d1, d1d),
+                    *cross(th, thd, thdd, d3, d3d, d3dd, d4, d4d, d4dd))
+        assert bits(fused(*values)) == bits(expected)
+
+
+def test_load_terms_are_the_stencil_of_the_load_function():
+    """load_terms: the loads at 0 and the symmetric stencil over ±LOAD_STENCIL along the
+    extrapolated motion (joints with constant jerk, the body with constant
+    acceleration), exactly as its docstring states."""
+    import random
+
+    from fmus.body_tilt.body_tilt_model import LOAD_STENCIL, load_function, load_terms
+
+    loads, terms, delta = load_function(P), load_terms(P), LOAD_STENCIL
+
+    def at(joints, body, tau):
+        values = []
+        for q, qd, qdd, jerk in joints:
+            values += (q + tau * (qd + tau * (0.5 * qdd + tau * jerk / 6.0)),
+                       qd + tau * (qdd + 0.5 * tau * jerk), qdd + tau * jerk)
+        beta, beta_d, beta_dd, gamma, gamma_d, gamma_dd = body
+        values += (beta + tau * (beta_d + 0.5 * tau * beta_dd), beta_d + tau * beta_dd,
+                   beta_dd, gamma + tau * (gamma_d + 0.5 * tau * gamma_dd),
+                   gamma_d + tau * gamma_dd, gamma_dd)
+        return loads(*values)
+
+    rng = random.Random(3)
+    for _ in range(200):
+        joints = tuple(tuple(rng.uniform(-1.0, 1.0) for _ in range(4)) for _ in range(4))
+        body = tuple(rng.uniform(-0.01, 0.01) for _ in range(6))
+        before, now, after = at(joints, body, -delta), at(joints, body, 0.0), \
+            at(joints, body, delta)
+        rates = [(a - b) / (2.0 * delta) for a, b in zip(after, before)]
+        accelerations = [(a - 2.0 * n + b) / (delta * delta)
+                         for a, n, b in zip(after, now, before)]
+        got_now, got_rates, got_accelerations = terms(joints, body)
+        assert bits(got_now) == bits(now)
+        assert bits(got_rates) == bits(rates)
+        assert bits(got_accelerations) == bits(accelerations)
+
+
+@pytest.mark.parametrize("along", [4, 1])
+def test_body_accelerations_are_those_of_the_moments_and_shares(along):
+    """BodyTiltModel.body_accelerations: derivatives() of body_moments and arm_shares
+    (the roll's and the pitch's, swapped when d1 is along the line)."""
+    from fmus.body_tilt.body_tilt_model import arm_shares, body_moments
+
+    params = BodyParameters(along_line_joint=along)
+    arm = ArmInputs(JointSample(-1.2, 0.3, 0.5), JointSample(0.32, 0.01, 0.02),
+                    JointSample(0.01, 0.003, -0.01), JointSample(-0.15, 0.002, 0.001))
+    model = BodyTiltModel.trimmed(params, TABLE1_T0, 1e-3)
+    model.state = (0.001, -0.002, 0.0005, 0.001, 10.0, 0.05)
+    roll, pitch = body_moments(params, arm)
+    roll_arm, pitch_arm = arm_shares(params, arm)
+    rates = derivatives(params, model.state, (roll - model.m_trim, pitch - model.m_trim_pitch),
+                        roll_arm, pitch_arm)
+    assert model.body_accelerations(arm) == (rates[1], rates[3])
+
+
+def test_a_copied_or_pickled_model_computes_what_the_original_does():
+    """The kernels a model keeps are no state: a deep copy (fmi2GetFMUstate; it shares
+    them, as they never change) and a pickle (fmi2SerializeFMUstate; it makes them anew)
+    of it work and compute the same numbers."""
+    import copy
+    import pickle
+
+    arm = ArmInputs(JointSample(-1.2, 0.3, 0.5), JointSample(0.32, 0.01, 0.02),
+                    JointSample(0.01, 0.003, -0.01), JointSample(-0.15, 0.002, 0.001))
+    jerks = (0.4, -0.1, 0.2, 0.0)
+    model = BodyTiltModel.trimmed(P, TABLE1_T0, 1e-3)
+    model.integrate(0.01, (-1.2, 0.3, 0.5), (0.32, 0.01, 0.02), (0.01, 0.003, -0.01),
+                    (0.4, -0.1, 0.2), (-0.15, 0.002, 0.001))
+    saved = model.state
+    for duplicate in (copy.deepcopy, lambda m: pickle.loads(pickle.dumps(m))):
+        model.state = saved
+        twin = duplicate(model)
+        assert twin == model
+        assert twin.drive_loads(arm, jerks) == model.drive_loads(arm, jerks)
+        for m in (twin, model):
+            m.integrate(0.01, (-1.1, 0.3, 0.4), (0.33, 0.01, 0.0), (0.01, 0.0, 0.0),
+                        (0.2, 0.0, 0.0), (-0.15, 0.0, 0.0))
+        assert twin.state == model.state != saved
+    assert copy.deepcopy(model)._kernels is model._kernels

@@ -305,6 +305,44 @@ def test_a_getters_own_key_error_is_not_swallowed(body_slave: BodyTilt) -> None:
         body_slave.get_real([vr["rotation.q"]])
 
 
+class CountingTable(dict):
+    """A getter/setter table that counts its lookups."""
+
+    lookups = 0
+
+    def __getitem__(self, key: int):
+        self.lookups += 1
+        return super().__getitem__(key)
+
+
+def test_real_accessors_look_a_list_up_once_and_serve_the_present_values(
+        body_slave: BodyTilt) -> None:
+    """get_real/set_real keep the getters (setters) of each list of references a host
+    passes: the same list again looks nothing up and reads (writes) the values of now;
+    past ACCESS_PLANS lists the others are looked up per call, with the same values."""
+    import sys
+
+    plans = sys.modules[type(body_slave).__mro__[1].__module__].ACCESS_PLANS
+    vr = refs_by_name(body_slave)
+    getters = body_slave._real_getters = CountingTable(body_slave._real_getters)
+    setters = body_slave._real_setters = CountingTable(body_slave._real_setters)
+    reads = [vr["rotation.q"], vr["end.x"], vr["stretch.q"], vr["end.x"]]
+    writes = [vr["rotation.q"], vr["stretch.q"]]
+    for values in ([0.25, 0.45], [0.7, 0.4]):
+        body_slave.set_real(writes, values)
+        assert body_slave.get_real(reads) == Fmi2Slave.get_real(body_slave, reads)
+        assert body_slave.get_real(reads)[0::2] == values
+    assert (getters.lookups, setters.lookups) == (len(reads), len(writes))
+    reals = [ref for ref, var in body_slave.vars.items() if type(var).__name__ == "Real"]
+    for ref in reals[:plans + 5]:
+        assert body_slave.get_real([ref]) == Fmi2Slave.get_real(body_slave, [ref])
+    assert len(body_slave._real_reads) == plans
+    before = getters.lookups
+    assert body_slave.get_real([reals[plans + 1]]) == Fmi2Slave.get_real(body_slave,
+                                                                         [reals[plans + 1]])
+    assert getters.lookups == before + 1  # not kept: looked up again
+
+
 # == reads after a Jacobi step =====================================================
 
 def test_settle_rereads_the_first_feedthrough_component_nobody_before_uses() -> None:

@@ -520,3 +520,40 @@ def test_quadratic4_ignores_the_rate_coefficients() -> None:
         moved[n] += 1.0
         changed = quadratic4(tuple(moved), *z) != quadratic4(c, *z)
         assert changed == (max(j, k) <= 3), (j, k)
+
+
+def test_node_terms_are_the_terms_of_the_loop_over_the_pairs():
+    """node_terms and speed_terms: bit for bit the terms of the coefficients as the loop
+    over PAIRS states them (signed zeros included)."""
+    import random
+
+    from fmus.joint_motor.joint_motor_energy import node_terms, speed_terms
+
+    def loop(g, wr, ir, lr):
+        gi = tuple(g * v for v in ir)
+        forms: list[list[float]] = [[], [], [], [], []]
+        for j, k in PAIRS:
+            if j == k:
+                forms[0].append(ir[2] * g if j == 2 else 0.0)
+                forms[1].append(gi[j] * ir[j])
+                forms[2].append(gi[j] * wr[j])
+                forms[3].append(g * lr[j] * wr[j])
+                forms[4].append(g * wr[j] * wr[j])
+            else:
+                forms[0].append(gi[k] if j == 2 else gi[j] if k == 2 else 0.0)
+                forms[1].append(2.0 * gi[j] * ir[k])
+                forms[2].append(gi[j] * wr[k] + gi[k] * wr[j])
+                forms[3].append(g * (lr[j] * wr[k] + lr[k] * wr[j]))
+                forms[4].append(2.0 * g * wr[j] * wr[k])
+        return [v.hex() for form in forms for v in form]
+
+    rng = random.Random(11)
+    for _ in range(1000):
+        def draw():
+            return rng.choice((rng.gauss(0.0, 1.0), 0.0, -0.0))
+
+        g, s = abs(draw()), rng.random()
+        wr, ir = tuple(draw() for _ in range(6)), tuple(draw() for _ in range(6))
+        lr = (0.0, 0.0, 0.0, 1.0, s, 0.5 * s * s)
+        got = node_terms(g, wr, ir, lr) + speed_terms(g, wr)
+        assert [v.hex() for v in got] == loop(g, wr, ir, lr)

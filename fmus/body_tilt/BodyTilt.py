@@ -6,6 +6,7 @@ FMI plumbing only; the equations are in ``body_tilt_model`` (see readme.md).
 from __future__ import annotations
 
 import math
+from functools import partial
 from typing import Any
 
 from arm2_fmi import Arm2Slave, ParameterError
@@ -162,17 +163,13 @@ class BodyTilt(Arm2Slave):
             symbol = JOINT_SYMBOLS[joint]
             for suffix, unit, what in zip(("q", "qd", "qdd"), units,
                                           ("position", "velocity", "acceleration"), strict=True):
-                setter = None
-                if suffix == "q":
-                    setter = (lambda value, attr=f"{joint}_q": self._set_pose(attr, value))
-                else:
-                    setter = (lambda value, attr=f"{joint}_{suffix}":
-                              self._set_rate(attr, value))
+                setter = partial(self._set_pose if suffix == "q" else self._set_rate,
+                                 f"{joint}_{suffix}")
                 self.declare(f"{joint}.{suffix}", "input", unit=unit, setter=setter,
                              description=f"{joint.capitalize()} joint {symbol} {what}")
         for joint in JERK_JOINTS:
             self.declare(f"{joint}.qddd", "input", unit=JERK_UNITS[joint],
-                         setter=lambda value, attr=f"{joint}_qddd": self._set_jerk(attr, value),
+                         setter=partial(self._set_jerk, f"{joint}_qddd"),
                          description=f"{joint.capitalize()} joint {JOINT_SYMBOLS[joint]} "
                                      "jerk; the joint is extrapolated over the step with it "
                                      "(0: constant acceleration)")
@@ -181,42 +178,42 @@ class BodyTilt(Arm2Slave):
         state = ()
         pose = ("rotation.q", "stretch.q")
         self.declare("tilt", out, unit="deg", depends_on=state,
-                     getter=lambda: self._reading(0),
+                     getter=partial(self._reading, 0),
                      description="Inclinometer, along-line axis: slope + body pitch psi, "
                                  "lagged, quantized, with noise")
         self.declare("tilt_cross", out, unit="deg", depends_on=state,
-                     getter=lambda: self._reading(1),
+                     getter=partial(self._reading, 1),
                      description="Inclinometer, cross-line axis: body roll phi, lagged, "
                                  "quantized, with noise")
         self.declare("phi", out, unit="rad", depends_on=state,
-                     getter=lambda: self._state(0),
+                     getter=partial(self._state, 0),
                      description="Body roll about the line (positive: the body's +Z side "
                                  "rises, +Y if along_line_joint = 1)")
         self.declare("phi_dot", out, unit="rad/s", depends_on=state,
-                     getter=lambda: self._state(1), description="Body roll rate")
+                     getter=partial(self._state, 1), description="Body roll rate")
         self.declare("psi", out, unit="rad", depends_on=state,
-                     getter=lambda: self._state(2),
+                     getter=partial(self._state, 2),
                      description="Body pitch about the horizontal axis across the line "
                                  "(positive: the body's +Y end rises, +Z if "
                                  "along_line_joint = 1)")
         self.declare("psi_dot", out, unit="rad/s", depends_on=state,
-                     getter=lambda: self._state(3), description="Body pitch rate")
+                     getter=partial(self._state, 3), description="Body pitch rate")
         self.declare("end.x", out, unit="m", depends_on=pose,
-                     getter=lambda: self._pose(0),
+                     getter=partial(self._pose, 0),
                      description="End effector X (vertical) = d3 sin(theta2)")
         self.declare("end.y", out, unit="m", depends_on=("vertical.q",),
-                     getter=lambda: self._pose(1),
+                     getter=partial(self._pose, 1),
                      description="End effector Y (longitudinal) = d4")
         self.declare("end.z", out, unit="m",
                      depends_on=("rotation.q", "stretch.q", "lateral.q"),
-                     getter=lambda: self._pose(2),
+                     getter=partial(self._pose, 2),
                      description="End effector Z (lateral) = d1 + d3 cos(theta2)")
         self.declare("load.rotation", out, unit="N.m", depends_on=pose,
-                     getter=lambda: self._pose(3),
+                     getter=partial(self._pose, 3),
                      description="Gravity torque on the rotation joint (opposes +rotation)")
         # (m_arm + m_hand) g sin(theta2): the stretch load does not depend on d3.
         self.declare("load.stretch", out, unit="N", depends_on=("rotation.q",),
-                     getter=lambda: self._pose(4),
+                     getter=partial(self._pose, 4),
                      description="Gravity force on the stretch joint (opposes extension)")
         across = {"rotation": "the rotation bearing (the weight of arm and hand)",
                   "stretch": "the stretch guide ((m_arm + m_hand) g |cos(theta2)|)",
@@ -225,7 +222,7 @@ class BodyTilt(Arm2Slave):
         for index, (joint, what) in enumerate(across.items(), start=5):
             self.declare(f"normal_force.{joint}", out, unit="N",
                          depends_on=("rotation.q",) if joint == "stretch" else (),
-                         getter=lambda index=index: self._pose(index),
+                         getter=partial(self._pose, index),
                          description=f"Normal force on {what}, for its Coulomb friction")
         # The drives' loads read the joints' motion (positions, velocities,
         # accelerations, jerks) and the body's state; no algebraic loop: a drive's qdd
@@ -241,24 +238,24 @@ class BodyTilt(Arm2Slave):
             jerked = motion + tuple(f"{j}.qddd" for j in JERK_JOINTS
                                     if j != unseen and not j == joint == "lateral")
             self.declare(f"tau_load.{joint}", out, unit="N.m", depends_on=motion,
-                         getter=lambda index=index: self._loads(index),
+                         getter=partial(self._loads, index),
                          description=f"Load torque at the {joint} motor shaft: gravity, the "
                                      "arm's centrifugal, Coriolis and reaction forces and the "
                                      "body's motion, beyond the inertia the drive models")
             self.declare(f"tau_load_rate.{joint}", out, unit="N.m/s", depends_on=jerked,
-                         getter=lambda index=index: self._loads(4 + index),
+                         getter=partial(self._loads, 4 + index),
                          description=f"Time derivative of tau_load.{joint} along the "
                                      "extrapolated motion")
             self.declare(f"tau_load_acc.{joint}", out, unit="N.m/s2", depends_on=jerked,
-                         getter=lambda index=index: self._loads(8 + index),
+                         getter=partial(self._loads, 8 + index),
                          description=f"Second time derivative of tau_load.{joint} along the "
                                      "extrapolated motion")
         self.declare("J_load.rotation", out, unit="kg.m2", depends_on=("stretch.q",),
-                     getter=lambda: self._loads(12),
+                     getter=partial(self._loads, 12),
                      description="Load inertia of the rotation joint about its axis: "
                                  "m_arm ((d3 - l_arm/2)^2 + l_arm^2/12) + m_hand d3^2")
         self.declare("J_load_rate.rotation", out, unit="kg.m2/s",
-                     depends_on=("stretch.q", "stretch.qd"), getter=lambda: self._loads(13),
+                     depends_on=("stretch.q", "stretch.qd"), getter=partial(self._loads, 13),
                      description="Time derivative of J_load.rotation")
 
     # -- values ------------------------------------------------------------------
@@ -322,9 +319,13 @@ class BodyTilt(Arm2Slave):
         if values is None:
             params = self._params()
             m = self._motion()
-            arm = ArmInputs(*(JointSample(m[f"{j}_q"], m[f"{j}_qd"], m[f"{j}_qdd"])
-                              for j in JOINTS))
-            jerks = (*(getattr(self, f"{j}_qddd") for j in JERK_JOINTS), 0.0)
+            (th, th_d, th_dd), (st, st_d, st_dd), (la, la_d, la_dd), (ve, ve_d, ve_dd) = \
+                MOTION_NAMES
+            arm = ArmInputs(JointSample(m[th], m[th_d], m[th_dd]),
+                            JointSample(m[st], m[st_d], m[st_dd]),
+                            JointSample(m[la], m[la_d], m[la_dd]),
+                            JointSample(m[ve], m[ve_d], m[ve_dd]))
+            jerks = (self.rotation_qddd, self.stretch_qddd, self.lateral_qddd, 0.0)
             model = self.model
             if model is None:  # not initialized: the body at rest, trimmed for ``arm``
                 model = BodyTiltModel.trimmed(params, arm, 1.0)

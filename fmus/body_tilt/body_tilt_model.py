@@ -65,6 +65,7 @@ Only the standard library is used: the FMU must load without numpy/scipy.
 
 from __future__ import annotations
 
+import copy
 import math
 import random
 from collections.abc import Callable
@@ -511,25 +512,36 @@ def load_terms(params: BodyParameters) -> Callable[..., tuple[tuple[float, ...],
     loads = load_function(params)
     delta = LOAD_STENCIL
 
+    # Written out for the four joints (no lists, no generators: 3 evaluations per
+    # drive_loads, 3 drive_loads per 10-ms step); the same operations in the same order.
+    two_delta, delta_sq = 2.0 * delta, delta * delta
+
     def at(joints: tuple[tuple[float, float, float, float], ...],
            body: tuple[float, ...], tau: float) -> tuple[float, float, float, float]:
-        values: list[float] = []
-        for q, qd, qdd, jerk in joints:
-            values += (q + tau * (qd + tau * (0.5 * qdd + tau * jerk / 6.0)),
-                       qd + tau * (qdd + 0.5 * tau * jerk), qdd + tau * jerk)
+        (th, th_d, th_dd, th_j), (st, st_d, st_dd, st_j), (la, la_d, la_dd, la_j), \
+            (ve, ve_d, ve_dd, ve_j) = joints
         beta, beta_d, beta_dd, gamma, gamma_d, gamma_dd = body
-        values += (beta + tau * (beta_d + 0.5 * tau * beta_dd), beta_d + tau * beta_dd,
-                   beta_dd, gamma + tau * (gamma_d + 0.5 * tau * gamma_dd),
-                   gamma_d + tau * gamma_dd, gamma_dd)
-        return loads(*values)
+        return loads(th + tau * (th_d + tau * (0.5 * th_dd + tau * th_j / 6.0)),
+                     th_d + tau * (th_dd + 0.5 * tau * th_j), th_dd + tau * th_j,
+                     st + tau * (st_d + tau * (0.5 * st_dd + tau * st_j / 6.0)),
+                     st_d + tau * (st_dd + 0.5 * tau * st_j), st_dd + tau * st_j,
+                     la + tau * (la_d + tau * (0.5 * la_dd + tau * la_j / 6.0)),
+                     la_d + tau * (la_dd + 0.5 * tau * la_j), la_dd + tau * la_j,
+                     ve + tau * (ve_d + tau * (0.5 * ve_dd + tau * ve_j / 6.0)),
+                     ve_d + tau * (ve_dd + 0.5 * tau * ve_j), ve_dd + tau * ve_j,
+                     beta + tau * (beta_d + 0.5 * tau * beta_dd), beta_d + tau * beta_dd,
+                     beta_dd, gamma + tau * (gamma_d + 0.5 * tau * gamma_dd),
+                     gamma_d + tau * gamma_dd, gamma_dd)
 
     def terms(joints: tuple[tuple[float, float, float, float], ...],
               body: tuple[float, ...]) -> tuple[tuple[float, ...], ...]:
-        before, now, after = at(joints, body, -delta), at(joints, body, 0.0), \
-            at(joints, body, delta)
-        rates = tuple((a - b) / (2.0 * delta) for a, b in zip(after, before))
-        accelerations = tuple((a - 2.0 * n + b) / (delta * delta)
-                              for a, n, b in zip(after, now, before))
+        b0, b1, b2, b3 = at(joints, body, -delta)
+        now = n0, n1, n2, n3 = at(joints, body, 0.0)
+        a0, a1, a2, a3 = at(joints, body, delta)
+        rates = ((a0 - b0) / two_delta, (a1 - b1) / two_delta, (a2 - b2) / two_delta,
+                 (a3 - b3) / two_delta)
+        accelerations = ((a0 - 2.0 * n0 + b0) / delta_sq, (a1 - 2.0 * n1 + b1) / delta_sq,
+                         (a2 - 2.0 * n2 + b2) / delta_sq, (a3 - 2.0 * n3 + b3) / delta_sq)
         return now, rates, accelerations
 
     return terms
@@ -654,8 +666,8 @@ def joint_moment(params: BodyParameters, theta2: float, theta2_d: float, theta2_
 
 def moment_function(params: BodyParameters) -> Callable[..., float]:
     """:func:`joint_moment` for fixed ``params``: ``f(θ2, θ2', θ2'', d3, d3', d3'', d1,
-    d1'')`` [N·m], with the parameters bound once (the integrator evaluates it 21 times
-    per 10-ms step).
+    d1'')`` [N·m], with the parameters bound once (the model's integrator and loads
+    evaluate the same numbers through :func:`arm_body_function`).
 
     Arm and hand are point masses on the body; a mass m at (x, z) relative to the
     suspension point (X up, Z lateral) needs the force m (p'' − g⃗), g⃗ = (−g, 0), from
@@ -759,6 +771,64 @@ def cross_function(params: BodyParameters) -> Callable[..., tuple[float, float, 
             inertia += mass * (x * x + y * y)
             rate += 2.0 * mass * (x * x_d + y * y_d)
         return moment, inertia, rate
+
+    return terms
+
+
+def arm_body_function(params: BodyParameters) -> Callable[..., tuple[float, ...]]:
+    """:func:`moment_function`, :func:`arm_function` and :func:`cross_function` in one,
+    for fixed ``params``: ``f(θ2, θ2', θ2'', d3, d3', d3'', d1, d1', d1'', d4, d4',
+    d4'')`` -> (M_Y [N·m], J [kg·m²], J' [kg·m²/s], K_arm [N·m/rad], M_Z [N·m], J_Z
+    [kg·m²], J_Z' [kg·m²/s]).
+
+    Each result is computed by the very operations of those three functions (the same
+    numbers, bit for bit); the terms they share (sin θ2 and cos θ2, the masses'
+    positions, velocities and x'') are computed once. The integrator evaluates it 21
+    times per 10-ms step.
+    """
+    m_arm, m_hand, g = params.m_arm, params.m_hand, params.g
+    x_base, y_base, z_base = -params.h_base, params.y_base, params.z_base
+    half_arm, rod = 0.5 * params.l_arm, rod_inertia(params)
+    sin, cos = math.sin, math.cos
+
+    def terms(theta2: float, theta2_d: float, theta2_dd: float, d3: float, d3_d: float,
+              d3_dd: float, d1: float, d1_d: float, d1_dd: float, d4: float, d4_d: float,
+              d4_dd: float) -> tuple[float, ...]:
+        s, c = sin(theta2), cos(theta2)
+        theta_sq = theta2_d * theta2_d
+        x_common = d3_dd * s + 2.0 * d3_d * theta2_d * c
+        x_angular = theta2_dd * c - theta_sq * s
+        z_common = d1_dd + d3_dd * c - 2.0 * d3_d * theta2_d * s
+        z_angular = -(theta2_dd * s + theta_sq * c)
+        z_slide = z_base + d1
+        # The arm's centre of mass (r = d3 − l_arm/2; y = y_base, at rest along Y).
+        r = d3 - half_arm
+        x, z = x_base + r * s, z_slide + r * c
+        x_d = d3_d * s + r * theta2_d * c
+        z_d = d1_d + d3_d * c - r * theta2_d * s
+        xdd, zdd = x_common + r * x_angular, z_common + r * z_angular
+        moment_arm = m_arm * (x * zdd - z * (xdd + g))
+        inertia = rod + m_arm * (x * x + z * z)
+        rate = 0.0 + 2.0 * m_arm * (x * x_d + z * z_d)
+        stiffness = 0.0 - m_arm * g * x
+        y, y_d, y_dd = y_base, 0.0, 0.0
+        across = 0.0 + m_arm * (x * y_dd - y * (xdd + g))
+        inertia_z = rod * s * s + m_arm * (x * x + y * y)
+        rate_z = 2.0 * rod * s * c * theta2_d + 2.0 * m_arm * (x * x_d + y * y_d)
+        # The hand (r = d3; y = y_base + d4).
+        x, z = x_base + d3 * s, z_slide + d3 * c
+        x_d = d3_d * s + d3 * theta2_d * c
+        z_d = d1_d + d3_d * c - d3 * theta2_d * s
+        xdd, zdd = x_common + d3 * x_angular, z_common + d3 * z_angular
+        in_plane = moment_arm + m_hand * (x * zdd - z * (xdd + g)) - rod * theta2_dd
+        inertia += m_hand * (x * x + z * z)
+        rate += 2.0 * m_hand * (x * x_d + z * z_d)
+        stiffness -= m_hand * g * x
+        y, y_d = y_base + d4, d4_d
+        across += m_hand * (x * d4_dd - y * (xdd + g))
+        inertia_z += m_hand * (x * x + y * y)
+        rate_z += 2.0 * m_hand * (x * x_d + y * y_d)
+        return in_plane, inertia, rate, stiffness, across, inertia_z, rate_z
 
     return terms
 
@@ -893,6 +963,26 @@ class Inclinometer:
                 quantize(tilt_cross + self.noise[1], self.resolution))
 
 
+class BodyKernels:
+    """The model's equations with its parameters bound, made once per model (a model's
+    parameters never change): :func:`arm_body_function` and :func:`load_terms` of
+    ``params``.
+
+    Attributes
+    ----------
+    arm_body : callable
+        :func:`arm_body_function` of ``params``: the moments and the masses' shares.
+    terms : callable
+        :func:`load_terms` of ``params``: the drives' loads and their derivatives.
+    """
+
+    __slots__ = ("arm_body", "terms")
+
+    def __init__(self, params: BodyParameters) -> None:
+        self.arm_body = arm_body_function(params)
+        self.terms = load_terms(params)
+
+
 @dataclass
 class BodyTiltModel:
     """The body's state and its integration over communication steps.
@@ -949,16 +1039,46 @@ class BodyTiltModel:
 
     def __post_init__(self) -> None:
         self._step_length = min(self.max_internal_step, self.params.max_stable_step())
+        self._kernels = BodyKernels(self.params)
+
+    def __getstate__(self) -> dict:
+        # The kernels are closures (not picklable); they follow from ``params``.
+        state = dict(self.__dict__)
+        state.pop("_kernels", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._kernels = BodyKernels(self.params)
+
+    def __deepcopy__(self, memo: dict) -> BodyTiltModel:
+        """A copy (an FMU state) that shares the kernels instead of making them anew:
+        they hold only numbers of ``params``, which the copy has equal, and never
+        change."""
+        twin = type(self).__new__(type(self))
+        memo[id(self)] = twin
+        for name, value in self.__dict__.items():
+            twin.__dict__[name] = value if name == "_kernels" else copy.deepcopy(value, memo)
+        return twin
 
     def step_length(self) -> float:
         """Substep bound [s]: max_internal_step, tightened for fast parameters."""
         return self._step_length
 
     def body_accelerations(self, arm: ArmInputs) -> tuple[float, float]:
-        """(φ'', ψ'') [rad/s²] of the present state for the joint motion ``arm``."""
-        p = self.params
-        roll, pitch = body_moments(p, arm)
-        roll_arm, pitch_arm = arm_shares(p, arm)
+        """(φ'', ψ'') [rad/s²] of the present state for the joint motion ``arm``.
+
+        The numbers of :func:`body_moments` and :func:`arm_shares` from the model's
+        kernels, the moment about Z and its shares evaluated once for both."""
+        p, kernels = self.params, self._kernels
+        th, st, la, ve = arm.rotation, arm.stretch, arm.lateral, arm.vertical
+        in_plane, j_y, rate_y, stiffness, across, j_z, rate_z = kernels.arm_body(
+            th.q, th.qd, th.qdd, st.q, st.qd, st.qdd, la.q, la.qd, la.qdd, ve.q, ve.qd, ve.qdd)
+        about_y, about_z = (j_y, rate_y, stiffness), (j_z, rate_z, stiffness)
+        if p.d4_along_line:
+            (roll, pitch), (roll_arm, pitch_arm) = (in_plane, across), (about_y, about_z)
+        else:
+            (roll, pitch), (roll_arm, pitch_arm) = (across, in_plane), (about_z, about_y)
         rates = derivatives(p, self.state, (roll - self.m_trim, pitch - self.m_trim_pitch),
                             roll_arm, pitch_arm)
         return rates[1], rates[3]
@@ -976,13 +1096,14 @@ class BodyTiltModel:
         beta, gamma = body_axes(p, self.phi, self.psi)
         beta_d, gamma_d = body_axes(p, self.phi_dot, self.psi_dot)
         beta_dd, gamma_dd = body_axes(p, phi_dd, psi_dd)
-        joints = tuple((j.q, j.qd, j.qdd, jerk) for j, jerk in zip(
-            (arm.rotation, arm.stretch, arm.lateral, arm.vertical), jerks))
-        loads, rates, accelerations = load_terms(p)(
-            joints, (beta, beta_d, beta_dd, gamma, gamma_d, gamma_dd))
-        k = p.transmissions
-        return (tuple(a * b for a, b in zip(k, loads)), tuple(a * b for a, b in zip(k, rates)),
-                tuple(a * b for a, b in zip(k, accelerations)))
+        th, st, la, ve = arm.rotation, arm.stretch, arm.lateral, arm.vertical
+        j0, j1, j2, j3 = jerks
+        (l0, l1, l2, l3), (r0, r1, r2, r3), (a0, a1, a2, a3) = self._kernels.terms(
+            ((th.q, th.qd, th.qdd, j0), (st.q, st.qd, st.qdd, j1), (la.q, la.qd, la.qdd, j2),
+             (ve.q, ve.qd, ve.qdd, j3)), (beta, beta_d, beta_dd, gamma, gamma_d, gamma_dd))
+        k0, k1, k2, k3 = p.transmissions
+        return ((k0 * l0, k1 * l1, k2 * l2, k3 * l3), (k0 * r0, k1 * r1, k2 * r2, k3 * r3),
+                (k0 * a0, k1 * a1, k2 * a2, k3 * a3))
 
     def advance(self, h: float, arm: ArmInputs) -> None:
         """Integrate over ``h`` [s] with the joints extrapolated from ``arm``.
@@ -1018,9 +1139,7 @@ class BodyTiltModel:
         ve_q, ve_qd, ve_qdd = vertical
         th_j, st_j, la_j = jerks
 
-        moment = moment_function(p)
-        arm_terms = arm_function(p)
-        cross = cross_function(p)
+        arm_body = self._kernels.arm_body
         d4_along = p.d4_along_line
         m_trim, m_trim_pitch = self.m_trim, self.m_trim_pitch
         c_body, k_body, i_body = p.c_body, p.stiffness, p.inertia
@@ -1040,10 +1159,9 @@ class BodyTiltModel:
             la_d = la_qd + tau * (la_qdd + 0.5 * tau * la_j)
             ve = ve_q + tau * (ve_qd + 0.5 * tau * ve_qdd)
             ve_d = ve_qd + tau * ve_qdd
-            inertia, rate, stiffness = arm_terms(th, th_d, st, st_d, la, la_d)
-            in_plane = moment(th, th_d, th_dd, st, st_d, st_dd, la, la_qdd + tau * la_j)
-            across, inertia_z, rate_z = cross(th, th_d, th_dd, st, st_d, st_dd, ve, ve_d,
-                                              ve_qdd)
+            in_plane, inertia, rate, stiffness, across, inertia_z, rate_z = arm_body(
+                th, th_d, th_dd, st, st_d, st_dd, la, la_d, la_qdd + tau * la_j, ve, ve_d,
+                ve_qdd)
             if d4_along:
                 return (in_plane - m_trim, i_body + inertia, c_body + rate,
                         k_body + stiffness, across - m_trim_pitch, i_pitch + inertia_z,

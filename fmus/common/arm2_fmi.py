@@ -130,9 +130,14 @@ NOT_STATE = frozenset({
     "vars", "log_queue", "instance_name", "resources", "visible", "guid", "author",
     "license", "version", "copyright", "modelName", "description", "default_experiment",
     "_meta", "_summary", "_limits", "_allowed", "_state_identity", "_real_getters",
-    "_real_setters",
+    "_real_setters", "_real_reads", "_real_writes",
     "_entered_initialization",
 })
+
+#: Lists of value references whose getters (setters) an instance keeps looked up, per
+#: direction: a host reads and writes the same few lists every step; one that asks for
+#: ever other lists gets the rest looked up per call.
+ACCESS_PLANS = 32
 
 _CAUSALITY = {
     "parameter": Fmi2Causality.parameter,
@@ -425,6 +430,10 @@ class Arm2Slave(Fmi2Slave):
         # value reference -> getter / setter of each Real variable (get_real, set_real)
         self._real_getters: dict[int, Callable[[], Any]] = {}
         self._real_setters: dict[int, Callable[[Any], None]] = {}
+        # tuple of value references -> their getters / setters, for the lists a host
+        # reads or writes (at most ACCESS_PLANS of each)
+        self._real_reads: dict[tuple[int, ...], tuple[Callable[[], Any], ...]] = {}
+        self._real_writes: dict[tuple[int, ...], tuple[Callable[[Any], None], ...]] = {}
         self.failed = False
         # False until fmi2EnterInitializationMode: FMI 2.0 allows no fmi2Get before it
         # (state "instantiated"), and the values would be those of no computed state.
@@ -495,10 +504,12 @@ class Arm2Slave(Fmi2Slave):
         initial = None
         if causality == "output":
             initial = Fmi2Initial.calculated
+        # A plain attribute is read and written through C-level partials (no Python
+        # frame per value: a host reads every variable of an FMU several times a step).
         if getter is None:
-            getter = lambda: getattr(self, attr)  # noqa: E731
+            getter = functools.partial(getattr, self, attr)
         if setter is None and causality in ("parameter", "input"):
-            setter = lambda value: setattr(self, attr, value)  # noqa: E731
+            setter = functools.partial(setattr, self, attr)
         cls = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}[kind]
         var = cls(
             name,
@@ -546,17 +557,22 @@ class Arm2Slave(Fmi2Slave):
 
     def get_real(self, vrs: list[int]) -> list[float]:
         """Values of the Real variables ``vrs``: pythonfmu's lookup without its per-value
-        type test (a 10-ms arm2 step makes 60 such calls); a reference that is not a
-        Real variable's gets pythonfmu's own error."""
+        type test (a 10-ms arm2 step makes 60 such calls), the getters of a list of
+        references looked up once (a host reads the same lists every step: see
+        :data:`ACCESS_PLANS`); a reference that is not a Real variable's gets pythonfmu's
+        own error."""
         if not self._entered_initialization:
             self._refuse_get("fmi2GetReal")
-        getters = self._real_getters
-        try:
-            return [float(getters[vr]()) for vr in vrs]
-        except KeyError:
-            if all(vr in getters for vr in vrs):
-                raise  # from a getter, not from the lookup
-            return super().get_real(vrs)
+        key = tuple(vrs)
+        plan = self._real_reads.get(key)
+        if plan is None:
+            getters = self._real_getters
+            if not all(vr in getters for vr in key):
+                return super().get_real(vrs)
+            plan = tuple(getters[vr] for vr in key)
+            if len(self._real_reads) < ACCESS_PLANS:
+                self._real_reads[key] = plan
+        return [float(get()) for get in plan]
 
     def get_integer(self, vrs: list[int]) -> list[int]:
         if not self._entered_initialization:
@@ -576,14 +592,18 @@ class Arm2Slave(Fmi2Slave):
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         """Set the Real variables ``vrs`` (as :meth:`get_real`; a parameter or input
         only: pythonfmu declares no setter for the others, and refuses them)."""
-        setters = self._real_setters
-        try:
-            for vr, value in zip(vrs, values):
-                setters[vr](value)
-        except KeyError:
-            if all(vr in setters for vr in vrs):
-                raise  # from a setter, not from the lookup
-            super().set_real(vrs, values)  # sets up to the refused one, then raises
+        key = tuple(vrs)
+        plan = self._real_writes.get(key)
+        if plan is None:
+            setters = self._real_setters
+            if not all(vr in setters for vr in key):
+                super().set_real(vrs, values)  # sets up to the refused one, then raises
+                return
+            plan = tuple(setters[vr] for vr in key)
+            if len(self._real_writes) < ACCESS_PLANS:
+                self._real_writes[key] = plan
+        for set_value, value in zip(plan, values):
+            set_value(value)
 
     # -- FMI life cycle -----------------------------------------------------------------
     def check_parameters(self) -> None:

@@ -54,6 +54,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from itertools import repeat
+from operator import itemgetter, ne
 
 # Inside the FMU these modules are top-level; imported from the repository they are
 # modules of the fmus.joint_motor package.
@@ -98,6 +100,21 @@ _INDEX = {pair: n for n, pair in enumerate(PAIRS)}
 _ELECTRICAL_PAIRS = tuple(p for p in PAIRS if 2 in p)
 _LOAD_PAIRS = tuple(p for p in PAIRS if max(p) >= 3)
 _BLOCK4 = tuple(p for p in PAIRS if max(p) <= 3)
+
+
+def _picker(pairs: tuple[tuple[int, int], ...]) -> itemgetter:
+    """The coefficients of ``pairs`` (at least two) of a form, as a tuple."""
+    return itemgetter(*(_INDEX[pair] for pair in pairs))
+
+
+# What EnergyForms checks and keeps of its forms (made once, not per hold).
+_ELECTRICAL_ZEROS = _picker(tuple(p for p in PAIRS if p not in _ELECTRICAL_PAIRS))
+_LOAD_ZEROS = _picker(tuple(p for p in PAIRS if p not in _LOAD_PAIRS))
+_PICK_E4 = _picker(tuple(x for x in _ELECTRICAL_PAIRS if max(x) <= 3))
+_PICK_BLOCK4 = _picker(_BLOCK4)
+_PICK_P4 = _picker(tuple(x for x in _LOAD_PAIRS if max(x) <= 3))
+_PICK_E6 = _picker(_ELECTRICAL_PAIRS)
+_PICK_P6 = _picker(_LOAD_PAIRS)
 
 Coefficients = tuple[float, ...]
 """The 21 coefficients of one quadratic form, in the order of :data:`PAIRS`."""
@@ -146,17 +163,13 @@ class EnergyForms:
         forms = (self.electrical, self.current_squared, self.current_speed, self.load_work)
         if any(len(form) != 21 for form in (*forms, self.speed_squared)):
             raise ValueError("each form needs 21 coefficients")
-        for form, kept in ((self.electrical, _ELECTRICAL_PAIRS), (self.load_work, _LOAD_PAIRS)):
-            if any(form[_INDEX[p]] != 0.0 for p in PAIRS if p not in kept):
+        for form, vanishing in ((self.electrical, _ELECTRICAL_ZEROS),
+                                (self.load_work, _LOAD_ZEROS)):
+            if any(map(ne, vanishing(form), repeat(0.0))):
                 raise ValueError("a coefficient that vanishes by construction is not zero")
         e, q, m, p = forms
-
-        def pick(form: Coefficients, pairs: tuple[tuple[int, int], ...]) -> tuple[float, ...]:
-            return tuple(form[_INDEX[pair]] for pair in pairs)
-
-        fast4 = (pick(e, tuple(x for x in _ELECTRICAL_PAIRS if max(x) <= 3)) + pick(q, _BLOCK4)
-                 + pick(m, _BLOCK4) + pick(p, tuple(x for x in _LOAD_PAIRS if max(x) <= 3)))
-        fast6 = pick(e, _ELECTRICAL_PAIRS) + q + m + pick(p, _LOAD_PAIRS)
+        fast4 = _PICK_E4(e) + _PICK_BLOCK4(q) + _PICK_BLOCK4(m) + _PICK_P4(p)
+        fast6 = _PICK_E6(e) + q + m + _PICK_P6(p)
         object.__setattr__(self, "_fast4", fast4)
         object.__setattr__(self, "_fast6", fast6)
 
@@ -280,6 +293,69 @@ def quadratic6(c: Coefficients, w: float, i: float, U: float,
             + r * (c[18] * r + c[19] * a) + c[20] * a * a)
 
 
+def node_terms(g: float, wr: tuple[float, ...], ir: tuple[float, ...],
+           lr: tuple[float, ...]) -> tuple[float, ...]:
+    """The terms one quadrature node adds to the coefficients of the electrical, i², i·ω
+    and load-work forms (84, each form's 21 in the order of :data:`PAIRS`).
+
+    With gi = g·ir, for the pair (j, k): U·i: ir_2·g for (2, 2), gi_k for (2, k), gi_j
+    for (j, 2), else 0; i²: gi_j·ir_j on the diagonal, 2·gi_j·ir_k off it; i·ω:
+    gi_j·wr_j, resp. gi_j·wr_k + gi_k·wr_j; l·ω: g·lr_j·wr_j, resp.
+    g·(lr_j·wr_k + lr_k·wr_j). Written out term by term (a loop over the pairs costs
+    three times as much; :func:`energy_forms` evaluates this 8 times per panel).
+
+    Parameters
+    ----------
+    g : float
+        Quadrature weight times the half panel length [s].
+    wr, ir, lr : tuple of six float
+        The rows ω(s), i(s) and l(s) of C(s) at the node (per component of z0).
+
+    Returns
+    -------
+    tuple of 84 float
+    """
+    w0, w1, w2, w3, w4, w5 = wr
+    i0, i1, i2, i3, i4, i5 = ir
+    l0, l1, l2, l3, l4, l5 = lr
+    g0, g1, g2, g3, g4, g5 = g * i0, g * i1, g * i2, g * i3, g * i4, g * i5
+    return (
+        # U·i
+        0.0, 0.0, g0, 0.0, 0.0, 0.0, 0.0, g1, 0.0, 0.0, 0.0, i2 * g, g3, g4, g5, 0.0, 0.0, 0.0,
+        0.0, 0.0, 0.0,
+        # i²
+        g0 * i0, 2.0 * g0 * i1, 2.0 * g0 * i2, 2.0 * g0 * i3, 2.0 * g0 * i4, 2.0 * g0 * i5,
+        g1 * i1, 2.0 * g1 * i2, 2.0 * g1 * i3, 2.0 * g1 * i4, 2.0 * g1 * i5, g2 * i2,
+        2.0 * g2 * i3, 2.0 * g2 * i4, 2.0 * g2 * i5, g3 * i3, 2.0 * g3 * i4, 2.0 * g3 * i5,
+        g4 * i4, 2.0 * g4 * i5, g5 * i5,
+        # i·ω
+        g0 * w0, g0 * w1 + g1 * w0, g0 * w2 + g2 * w0, g0 * w3 + g3 * w0, g0 * w4 + g4 * w0,
+        g0 * w5 + g5 * w0, g1 * w1, g1 * w2 + g2 * w1, g1 * w3 + g3 * w1, g1 * w4 + g4 * w1,
+        g1 * w5 + g5 * w1, g2 * w2, g2 * w3 + g3 * w2, g2 * w4 + g4 * w2, g2 * w5 + g5 * w2,
+        g3 * w3, g3 * w4 + g4 * w3, g3 * w5 + g5 * w3, g4 * w4, g4 * w5 + g5 * w4, g5 * w5,
+        # l·ω
+        g * l0 * w0, g * (l0 * w1 + l1 * w0), g * (l0 * w2 + l2 * w0), g * (l0 * w3 + l3 * w0),
+        g * (l0 * w4 + l4 * w0), g * (l0 * w5 + l5 * w0), g * l1 * w1, g * (l1 * w2 + l2 * w1),
+        g * (l1 * w3 + l3 * w1), g * (l1 * w4 + l4 * w1), g * (l1 * w5 + l5 * w1), g * l2 * w2,
+        g * (l2 * w3 + l3 * w2), g * (l2 * w4 + l4 * w2), g * (l2 * w5 + l5 * w2), g * l3 * w3,
+        g * (l3 * w4 + l4 * w3), g * (l3 * w5 + l5 * w3), g * l4 * w4, g * (l4 * w5 + l5 * w4),
+        g * l5 * w5,
+    )
+
+
+def speed_terms(g: float, wr: tuple[float, ...]) -> tuple[float, ...]:
+    """The terms one quadrature node adds to the 21 coefficients of the ω² form (as
+    :func:`node_terms`): g·wr_j·wr_j on the diagonal, 2·g·wr_j·wr_k off it."""
+    w0, w1, w2, w3, w4, w5 = wr
+    return (
+        g * w0 * w0, 2.0 * g * w0 * w1, 2.0 * g * w0 * w2, 2.0 * g * w0 * w3, 2.0 * g * w0 * w4,
+        2.0 * g * w0 * w5, g * w1 * w1, 2.0 * g * w1 * w2, 2.0 * g * w1 * w3, 2.0 * g * w1 * w4,
+        2.0 * g * w1 * w5, g * w2 * w2, 2.0 * g * w2 * w3, 2.0 * g * w2 * w4, 2.0 * g * w2 * w5,
+        g * w3 * w3, 2.0 * g * w3 * w4, 2.0 * g * w3 * w5, g * w4 * w4, 2.0 * g * w4 * w5,
+        g * w5 * w5,
+    )
+
+
 def panel_count(params: MotorParameters, h: float) -> int:
     """Panels of the composite rule for a hold of ``h`` s: the fewest with
     rate · length <= :data:`PANEL_BOUND`, rate = R/L + B/P + sqrt(K_M K_a / (P L)) [1/s]
@@ -303,9 +379,12 @@ def energy_forms(params: MotorParameters, h: float) -> EnergyForms:
     within 4.4e-16, relative, of closed forms (locked rotor; R = K_a = 0 in exact
     rationals); within 1.6e-15 of the largest term at a drive's state sizes against
     scipy's Van Loan exponential (2e-14 for a 1-s hold: scipy's error). Cost (timeit,
-    CPython 3.11): 0.17 ms per panel (8 nodes), i.e. 0.17 ms for a hold of up to 38 ms
-    of the arm2 rotation joint (rate 13/s), 0.34 ms for 10 ms of the screw joint
-    (rate 79/s); a caller keeps the forms per hold duration, like the hold matrices.
+    CPython 3.11): 0.12 ms per panel (8 nodes; with the terms written out in
+    :func:`node_terms`, 1.4 times faster than a loop over the pairs, measured side by
+    side), i.e. 0.12 ms for a hold of up
+    to 38 ms of the arm2 rotation joint (rate 13/s), 0.24 ms for 10 ms of the screw
+    joint (rate 79/s), most of it the closed-form holds at the nodes; a caller keeps
+    the forms per hold duration, like the hold matrices.
 
     Parameters
     ----------
@@ -326,7 +405,7 @@ def energy_forms(params: MotorParameters, h: float) -> EnergyForms:
     length = h / panels
     half = 0.5 * length
     viscous = params.B != 0.0
-    terms: list[list[float]] = [[] for _ in range(105 if viscous else 84)]
+    rows: list[tuple[float, ...]] = []  # per node: the terms of every coefficient
     # Rows of C(s): ω(s) = wr·z0, i(s) = ir·z0, U = e_U·z0, l(s) = lr·z0.
     for panel in range(panels):
         middle = (panel + 0.5) * length
@@ -338,24 +417,8 @@ def energy_forms(params: MotorParameters, h: float) -> EnergyForms:
             wr = (phi[1][1], phi[1][2], gamma[1][0], gamma[1][1], ramp[1], parabola[1])
             ir = (phi[2][1], phi[2][2], gamma[2][0], gamma[2][1], ramp[2], parabola[2])
             lr = (0.0, 0.0, 0.0, 1.0, s, 0.5 * s * s)
-            gi = tuple(g * v for v in ir)
-            n = 0
-            for j, k in PAIRS:
-                if j == k:
-                    terms[n].append(ir[2] * g if j == 2 else 0.0)     # U·i
-                    terms[n + 21].append(gi[j] * ir[j])              # i²
-                    terms[n + 42].append(gi[j] * wr[j])              # i·ω
-                    terms[n + 63].append(g * lr[j] * wr[j])          # l·ω
-                    if viscous:
-                        terms[n + 84].append(g * wr[j] * wr[j])      # ω²
-                else:
-                    terms[n].append(gi[k] if j == 2 else gi[j] if k == 2 else 0.0)
-                    terms[n + 21].append(2.0 * gi[j] * ir[k])
-                    terms[n + 42].append(gi[j] * wr[k] + gi[k] * wr[j])
-                    terms[n + 63].append(g * (lr[j] * wr[k] + lr[k] * wr[j]))
-                    if viscous:
-                        terms[n + 84].append(2.0 * g * wr[j] * wr[k])
-                n += 1
-    sums = tuple(math.fsum(column) for column in terms)
+            terms = node_terms(g, wr, ir, lr)
+            rows.append(terms + speed_terms(g, wr) if viscous else terms)
+    sums = tuple(map(math.fsum, zip(*rows)))
     return EnergyForms(h, sums[:21], sums[21:42], sums[42:63], sums[63:84],
                        sums[84:] if viscous else _ZEROS)
