@@ -36,7 +36,7 @@ import argparse
 import math
 from pathlib import Path
 
-from orchestrator.ssp import read_ssv
+from orchestrator.ssp.reader import read_ssv
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMETERS = REPO / "ssp" / "arm2" / "parameters"

@@ -151,7 +151,8 @@ def _simulate(ssp_path: Path, label: str, *, stop_time: float, step_size: float 
               parameter_sets: Sequence[Path] = (),
               variables: Sequence[str] | None = None) -> Run:
     from orchestrator.observers import Recorder
-    from orchestrator.run import RunSettings, simulate
+    from orchestrator.run import simulate
+    from orchestrator.settings import RunSettings
 
     settings = RunSettings(stop_time=stop_time, step_size=step_size,
                            overrides=tuple(overrides), parameter_sets=tuple(parameter_sets),
@@ -172,7 +173,7 @@ def _parameter_folder(ssp_path: Path) -> Iterator[Path]:
     if ssp_path.suffix.lower() == ".ssd":
         yield ssp_path.parent / "parameters"
         return
-    from orchestrator.archive import private_tempdir
+    from orchestrator.ssp.archive import private_tempdir
 
     tmp = private_tempdir("orchestrate_report_")  # marked: reaped if this process crashes
     try:
@@ -626,7 +627,7 @@ def write_report(ssp_path: Path, out: Path, *, quick: bool = False) -> Path:
 
 
 def _settings(**kwargs: Any) -> Any:
-    from orchestrator.run import RunSettings
+    from orchestrator.settings import RunSettings
 
     return RunSettings(**kwargs)
 

@@ -39,7 +39,8 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from orchestrator.observers import Recorder  # noqa: E402
-from orchestrator.run import RunSettings, simulate  # noqa: E402
+from orchestrator.run import simulate  # noqa: E402
+from orchestrator.settings import RunSettings  # noqa: E402
 
 FIXED_MS = (1.0, 2.0, 5.0, 10.0, 20.0)
 TOLERANCES = (1e-3, 1e-4, 1e-5, 1e-6)

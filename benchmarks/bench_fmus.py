@@ -474,7 +474,8 @@ def _host_child(spec: dict[str, Any]) -> dict[str, Any]:
     kind, path, stop = spec["kind"], Path(spec["path"]), spec["stop"]
     counts = _count_model_calls(_model_source(path)) if kind != "body" else {}
     if kind == "arm2-orchestrate":
-        from orchestrator.run import RunSettings, simulate
+        from orchestrator.run import simulate
+        from orchestrator.settings import RunSettings
 
         marks: list[float] = []
 

@@ -23,7 +23,8 @@ from typing import Any
 from arm2.build import build_ssp
 from benchmarks.common import best, fmt, interleaved, machine_facts, median, table, write_json
 from orchestrator.isolation import simulate_isolated
-from orchestrator.run import RunSettings, simulate
+from orchestrator.run import simulate
+from orchestrator.settings import RunSettings
 
 STEP = 1e-3
 

@@ -88,7 +88,7 @@ def errors(result: Path) -> dict[str, float]:
     """Largest |result - reference| per :data:`ACCURACY` column at the common instants."""
     import numpy as np
 
-    from orchestrator.comparison import read_table
+    from orchestrator.check import read_table
 
     ref, res = read_table(REFERENCE), read_table(result)
     index = {round(t, 9): k for k, t in enumerate(res.time)}  # last row of a time wins

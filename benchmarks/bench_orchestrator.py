@@ -191,7 +191,8 @@ def run_orchestrator(path: Path, stop: float, recorder: bool = False,
     :meth:`Usage.since` of the loop (CPU/wall, kernel CPU, context switches) appended
     to ``usage``."""
     from orchestrator.observers import Recorder
-    from orchestrator.run import RunSettings, simulate
+    from orchestrator.run import simulate
+    from orchestrator.settings import RunSettings
 
     clock = Clock()
     observers: list[Any] = [clock]
@@ -227,7 +228,7 @@ def opened(path: Path) -> Iterator[tuple[Any, Any, dict[Path, str]]]:
     """(description, system, FMU -> extracted folder) with the FMUs kept on disk."""
     import fmpy
 
-    from orchestrator.ssp import open_ssp
+    from orchestrator.ssp.reader import open_ssp
     from orchestrator.system import assemble
 
     with open_ssp(path) as desc, tempfile.TemporaryDirectory(prefix="bench_bare_") as tmp:
@@ -1057,7 +1058,8 @@ def profile(path: Path, stop: float, out: str | None
             ) -> tuple[str, dict[str, float], float]:
     """cProfile of the orchestrator's stepping loop; (top functions, share of own time
     per area with builtins charged to their callers, profiled µs per step)."""
-    from orchestrator.run import RunSettings, simulate
+    from orchestrator.run import simulate
+    from orchestrator.settings import RunSettings
 
     clock = ProfilingClock()
     summary = simulate(path, RunSettings(stop_time=stop, step_size=H), [clock])

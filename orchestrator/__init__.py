@@ -31,15 +31,17 @@ from .errors import (
 )
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .api import SimulationResult, simulate
-    from .comparison import ColumnComparison, Comparison, Tolerance, compare, read_table
-    from .sweeps import sweep
+    from .api import simulate
+    from .check import ColumnComparison, Comparison, Tolerance, compare, read_table
+    from .result import SimulationResult
+    from .study.sweep import sweep
 
 _LAZY = {
     "simulate": "api", "SimulationResult": "api",
-    "sweep": "sweeps",
-    "compare": "comparison", "Comparison": "comparison", "ColumnComparison": "comparison",
-    "Tolerance": "comparison", "read_table": "comparison",
+    "sweep": "study.sweep",
+    "compare": "check", "Comparison": "check",
+    "ColumnComparison": "check", "Tolerance": "check",
+    "read_table": "check",
 }
 
 __all__ = [

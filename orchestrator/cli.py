@@ -41,7 +41,7 @@ from .interrupts import DEFAULT_STEP_TIMEOUT, step_timeout_argument
 from .scratch import reap_at_start
 
 if TYPE_CHECKING:
-    from .run import RunSettings
+    from .settings import RunSettings
 
 # built in; plugins add more
 COMMANDS = ("run", "validate", "info", "export", "build", "compare", "sweep")
@@ -216,7 +216,7 @@ def _parser() -> argparse.ArgumentParser:
     build.add_argument("--dest", type=Path, default=Path("build"),
                        help="folder for the FMUs (default: build)")
     _add_compare_parser(sub)
-    from .sweep_cli import add_sweep_parser
+    from .study.cli import add_sweep_parser
 
     add_sweep_parser(sub, _float, _assignment)
     _add_plugin_parsers(sub)
@@ -291,7 +291,7 @@ def _cmd_plugin(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from .observers import RunRecordWriter
     from .outputs import OutputLock, check_outputs, input_files
-    from .run import RunSettings
+    from .settings import RunSettings
 
     variables = None
     if args.variables:
@@ -382,7 +382,8 @@ def _run_locked(args: argparse.Namespace, settings: RunSettings) -> int:
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     from .artifacts import ensure_built
-    from .run import RunSettings, check
+    from .run import check
+    from .settings import RunSettings
 
     settings = RunSettings(overrides=tuple(args.overrides),
                            parameter_sets=tuple(args.parameter_sets),
@@ -407,7 +408,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 def _cmd_info(args: argparse.Namespace) -> int:
     from .artifacts import ensure_built
     from .info import as_json, components_text, select, table, variables
-    from .run import RunSettings, check
+    from .run import check
+    from .settings import RunSettings
 
     settings = RunSettings(overrides=tuple(args.overrides),
                            parameter_sets=tuple(args.parameter_sets))
@@ -474,7 +476,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     from .artifacts import ensure_built
     from .export import export_fmu
     from .outputs import check_outputs, input_files
-    from .run import RunSettings
+    from .settings import RunSettings
 
     settings = RunSettings(stop_time=args.stop_time, step_size=args.step_size,
                            algorithm=args.algorithm, overrides=tuple(args.overrides),
@@ -548,7 +550,7 @@ def _add_compare_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from .comparison import compare, parse_tolerance_override, plot_comparison
+    from .check import compare, parse_tolerance_override, plot_comparison
 
     variables = None
     if args.variables:
@@ -575,7 +577,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep_cli import run_sweep
+    from .study.cli import run_sweep
 
     return run_sweep(args)
 

@@ -2,7 +2,7 @@
 
 A :class:`FailIf` judge watches a run as an observer does (it keeps the columns its
 conditions read) and, when the run ends, gives the master the reasons the run fails:
-one per condition (:func:`orchestrator.metrics.parse_condition`) that holds, or that
+one per condition (:func:`orchestrator.study.metrics.parse_condition`) that holds, or that
 cannot be decided. The master adds them to the verdict (:func:`orchestrator.master.
 verdict`), so the summary, the run record, the exit code and a sweep's row all say
 ``failed`` and why: "infeasible" is a failure where the user says so, not a warning.
@@ -20,7 +20,7 @@ from .master import RunInfo, RunSummary
 
 
 class FailIf:
-    """Judge a run by ``conditions`` (parsed :class:`~orchestrator.metrics.Metric`
+    """Judge a run by ``conditions`` (parsed :class:`~orchestrator.study.metrics.Metric`
     conditions); an observer that only watches, and :meth:`verdict_reasons` for the
     master."""
 
@@ -53,7 +53,7 @@ class FailIf:
 
     def verdict_reasons(self, summary: RunSummary) -> list[str]:
         """The reasons the completed run fails its conditions (empty: it passes)."""
-        from .metrics import judge
+        from .study.metrics import judge
 
         if summary.error is not None:
             return []  # a failed run is failed already; its rows end early

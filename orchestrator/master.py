@@ -42,11 +42,10 @@ from typing import Any, Protocol
 from . import interrupts
 from .diagnostics import LimitSpec, LogEntry, SummaryValue, WarningLog, limit_specs
 from .errors import Interrupted, NonFiniteError, TerminationRequest, UsageError
-from .ssp import MAX_TIME
+from .ssp.reader import MAX_TIME
 from .system import EVENT_OUTPUT, Component, System, _bounds, is_event_output
 
 TICKS_PER_SECOND = 1_000_000_000
-DEFAULT_STEP_SIZE = 1e-3
 
 
 def to_ticks(seconds: float) -> int:

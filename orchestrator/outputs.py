@@ -211,7 +211,7 @@ def _same_file(a: Path, b: Path) -> bool:
 def input_files(path: Path, parameter_sets: Iterable[Path] = ()) -> list[Path]:
     """The files a run reads: the archive (or the SSD, with the files it references,
     for a folder or an ``.ssd``) and the ``--parameter-set`` files."""
-    from .archive import referenced_sources
+    from .ssp.archive import referenced_sources
 
     path = Path(path)
     found: list[Path] = []

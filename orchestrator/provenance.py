@@ -18,7 +18,7 @@ from urllib.parse import unquote, urlparse
 
 from lxml import etree
 
-from .ssp import SystemDescription
+from .ssp.reader import SystemDescription
 from .system import System
 
 # Distribution names whose versions a run record states (orchestrate is arm2-cosim).

@@ -15,12 +15,10 @@ import fnmatch
 import math
 import shutil
 from collections.abc import Callable, Collection, Iterator, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from . import interrupts
-from .archive import extract_fmu, private_tempdir
 from .diagnostics import LIMITS_TOOL, SummaryValue, limit_specs, summary_specs
 from .errors import (
     InitializationError,
@@ -31,7 +29,6 @@ from .errors import (
     did_you_mean,
 )
 from .master import (
-    DEFAULT_STEP_SIZE,
     POLICIES,
     Exchange,
     Master,
@@ -40,32 +37,11 @@ from .master import (
     SteppingPolicy,
 )
 from .provenance import provenance
+from .settings import RunSettings, stepping
 from .slave import FmuSlave
-from .ssp import ParameterBindingDecl, SystemDescription, open_ssp, read_ssv
+from .ssp.archive import extract_fmu, private_tempdir
+from .ssp.reader import ParameterBindingDecl, SystemDescription, open_ssp, read_ssv
 from .system import Component, System, assemble, split_instance_name, unit_name
-
-
-@dataclass(frozen=True)
-class RunSettings:
-    """What the command line (or a caller) asks for; ``None`` means: from the SSD."""
-
-    stop_time: float | None = None
-    step_size: float | None = None
-    algorithm: str | None = None
-    overrides: tuple[tuple[str, str], ...] = ()
-    parameter_sets: tuple[Path, ...] = ()
-    variables: tuple[str, ...] | None = None
-    event_times: tuple[float, ...] = ()
-    strict: bool = False
-    allow_outside_sources: bool = False
-    # Error-controlled stepping (orchestrator.adaptive): TOL, and the step limits [s].
-    tolerance: float | None = None
-    min_step: float | None = None
-    max_step: float | None = None
-    # User verdicts (orchestrator.judges): conditions (text or parsed) that fail the run,
-    # and the metrics whose names they may use.
-    fail_if: tuple[Any, ...] = ()
-    fail_if_metrics: tuple[Any, ...] = ()
 
 
 def check(path: Path | str, settings: RunSettings = RunSettings(),
@@ -271,7 +247,7 @@ def _extracted(system: System, per_component: bool = False) -> Iterator[dict[str
     """Instance name -> folder of its extracted FMU. Instances of one FMU share a folder
     (one loaded library) unless ``per_component``: then each gets its own copy, so one
     instance's fmi2Fatal does not stop the others from being checked."""
-    tmp = private_tempdir("orchestrate_fmu_")  # plain ASCII: see orchestrator.archive
+    tmp = private_tempdir("orchestrate_fmu_")  # plain ASCII: see orchestrator.ssp.archive
     interrupts.track_temp(tmp)  # removed by the watchdog if it must end the run
     try:
         by_fmu: dict[Path, Path] = {}
@@ -396,21 +372,6 @@ def _initial_inputs(system: System, slave: FmuSlave) -> None:
             batch.values[index] = value
 
 
-def stepping(desc: SystemDescription, settings: RunSettings) -> tuple[float, str, str, str]:
-    """(step [s], its origin, algorithm, its origin): the command line first, then the
-    SSD, then the defaults (1 ms, Gauss-Seidel)."""
-    if settings.step_size is not None:
-        step, origin = settings.step_size, "--step-size"
-    elif desc.step_size is not None:
-        step, origin = desc.step_size, desc.step_size_origin or "SSD"
-    else:
-        step, origin = DEFAULT_STEP_SIZE, "default"
-    algorithm = settings.algorithm or desc.algorithm or "gauss-seidel"
-    algorithm_origin = ("--algorithm" if settings.algorithm else
-                        "SSD annotation" if desc.algorithm else "default")
-    return step, origin, algorithm, algorithm_origin
-
-
 def _policy(system: System, base: SteppingPolicy, settings: RunSettings, step: float,
             start: float, stop: float) -> SteppingPolicy:
     """``base``, or with ``settings.tolerance`` the error-controlled policy around it
@@ -439,7 +400,7 @@ def user_verdicts(system: System, columns: Sequence[tuple[str, str]],
     if not settings.fail_if:
         return []
     from .judges import FailIf
-    from .metrics import Metric, check_metrics, parse_condition
+    from .study.metrics import Metric, check_metrics, parse_condition
 
     conditions = [c if isinstance(c, Metric) else
                   parse_condition(str(c), definitions=settings.fail_if_metrics)
@@ -466,7 +427,7 @@ class SlaveSource:
     library), each component gets a new :class:`~orchestrator.slave.FmuSlave`, and every
     instance is terminated and freed when the run ends, however it ends. A sweep worker
     substitutes a source that keeps the extracted FMUs and the instances from case to
-    case (:mod:`orchestrator.sweep_worker`).
+    case (:mod:`orchestrator.study.worker`).
     """
 
     def __init__(self) -> None:

@@ -1,6 +1,6 @@
 """Temporary folders that name their owner, and the reaping of those whose owner is gone.
 
-Every temporary folder orchestrate makes (:func:`orchestrator.archive.private_tempdir`,
+Every temporary folder orchestrate makes (:func:`orchestrator.ssp.archive.private_tempdir`,
 :func:`temporary_folder`) holds a marker file, :data:`MARKER`: one line of JSON naming
 the process that made it::
 
@@ -34,7 +34,7 @@ emptied with its marker last and removed; a reaper that dies midway leaves a fol
 that still holds its marker (or is empty), which the next reaper finishes. Nothing of
 this can fail a run: every error leaves the folder for a later reaper.
 
-A temporary *file* (:func:`orchestrator.archive.private_tempfile`, such as the
+A temporary *file* (:func:`orchestrator.ssp.archive.private_tempfile`, such as the
 ``modelDescription.xml`` read for validation) cannot hold a marker, so its name
 carries its owner instead (:func:`owned_prefix`): ``orchestrate_md_o4242.1234567.
 3fa85f64_<random>.xml`` is pid, start time and the first 8 hex digits of the SHA-256 of
@@ -277,11 +277,11 @@ def read_owner(folder: int | Path | str) -> Owner | None:
 
 def reap_bases() -> list[str]:
     """The folders orchestrate makes temporary folders in: those of
-    :func:`orchestrator.archive.private_tempdir` (plain ones first, then the usual
+    :func:`orchestrator.ssp.archive.private_tempdir` (plain ones first, then the usual
     temporary folder), each once."""
     import tempfile
 
-    from . import archive
+    from .ssp import archive
 
     bases: list[str] = []
     seen: set[str] = set()
@@ -423,7 +423,7 @@ _LAST_REAP: tuple[int, float] | None = None  # (pid, time.monotonic()) of the la
 def reap_at_start() -> list[Path]:
     """:func:`reap`, unless this process reaped less than :data:`REAP_INTERVAL` ago:
     called where a command, an API run or a sweep worker starts (and by every
-    :func:`~orchestrator.archive.private_tempdir`), so a long-lived process reaps now
+    :func:`~orchestrator.ssp.archive.private_tempdir`), so a long-lived process reaps now
     and then, not at every temporary folder."""
     global _LAST_REAP
     now, pid = time.monotonic(), os.getpid()
@@ -436,11 +436,11 @@ def reap_at_start() -> list[Path]:
 @contextlib.contextmanager
 def temporary_folder(prefix: str) -> Iterator[Path]:
     """A marked private temporary folder
-    (:func:`~orchestrator.archive.private_tempdir`) for the duration of the context,
+    (:func:`~orchestrator.ssp.archive.private_tempdir`) for the duration of the context,
     removed on every way out (a crash leaves it to the reaper)."""
     import shutil
 
-    from .archive import private_tempdir
+    from .ssp.archive import private_tempdir
 
     folder = private_tempdir(prefix)
     try:

@@ -28,11 +28,11 @@ from typing import Any
 import fmpy
 from fmpy.model_description import ModelDescription, ModelVariable
 
-from .archive import read_fmu_description
 from .diagnostics import VALUES_TOOL, allowed_values
 from .errors import InputError, SystemCheckError, did_you_mean
-from .ssp import ParameterBindingDecl, ParameterValue, SystemDescription
-from .units import Unit, definition_problem, from_fmpy
+from .ssp.archive import read_fmu_description
+from .ssp.reader import ParameterBindingDecl, ParameterValue, SystemDescription
+from .ssp.units import Unit, definition_problem, from_fmpy
 from .values import parse_decimal
 
 EVENT_OUTPUT = "next_event_time"
@@ -781,7 +781,7 @@ def assemble(desc: SystemDescription,
     Parameters
     ----------
     desc : SystemDescription
-        From :func:`orchestrator.ssp.read_ssd`.
+        From :func:`orchestrator.ssp.reader.read_ssd`.
     extra_bindings : sequence of ParameterBindingDecl
         System-level parameter sets (``--parameter-set``), applied after the SSD's.
     overrides : sequence of (name, text)

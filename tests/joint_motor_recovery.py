@@ -20,7 +20,8 @@ from fmpy import simulate_fmu
 from arm2.build import build_ssp
 from fmus.build import build_fmu
 from orchestrator.observers import Recorder
-from orchestrator.run import RunSettings, simulate
+from orchestrator.run import simulate
+from orchestrator.settings import RunSettings
 from tests.test_joint_motor_saturation import CASES, TRACKING, recovery
 
 

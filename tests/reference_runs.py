@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from fmus.sidecar import read_sidecar
-from orchestrator.comparison import Comparison, Table, compare
+from orchestrator.check import Comparison, Table, compare
 
 REPO = Path(__file__).resolve().parents[1]
 FMU_SIDECARS = sorted((REPO / "fmus").glob("*/*_ref.opt"))

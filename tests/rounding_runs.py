@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.comparison import read_table
+from orchestrator.check import read_table
 
 from . import reference_runs
 

@@ -39,7 +39,8 @@ from orchestrator.cli import main
 from orchestrator.errors import SimulationError, UsageError
 from orchestrator.master import POLICIES, Master, to_seconds, to_ticks
 from orchestrator.observers import Recorder
-from orchestrator.run import RunSettings, simulate
+from orchestrator.run import simulate
+from orchestrator.settings import RunSettings
 from orchestrator.system import Connection
 from tests.fakes import (
     EventSource,

@@ -25,7 +25,8 @@ from scipy.interpolate import CubicSpline
 
 from orchestrator import adaptive
 from orchestrator.observers import Recorder
-from orchestrator.run import RunSettings, simulate
+from orchestrator.run import simulate
+from orchestrator.settings import RunSettings
 
 pytestmark = pytest.mark.integration
 

@@ -13,7 +13,7 @@ import pytest
 from fmpy.util import read_csv
 
 import orchestrator
-from orchestrator.api import _parameter_text
+from orchestrator.settings import parameter_text
 from tests.ssp_helpers import component, connection, inline_parameters, write_ssd
 from tests.summary_system import build_fmus, probe, system_folder, write_probe_system
 
@@ -165,13 +165,13 @@ def test_missing_system_is_an_input_error(tmp_path: Path) -> None:
 
 
 def test_parameter_text() -> None:
-    assert _parameter_text("p", [0, 1, 5, 10]) == "0 1 5 10"
-    assert _parameter_text("p", (0.5, 2.25)) == "0.5 2.25"
-    assert _parameter_text("p", np.array([1.0, 2.0])) == "1.0 2.0"
-    assert _parameter_text("p", 0.1) == "0.1"
-    assert _parameter_text("p", np.float64(1e-300)) == "1e-300"
-    assert _parameter_text("p", True) == "true" and _parameter_text("p", False) == "false"
-    assert _parameter_text("p", 3) == "3" and _parameter_text("p", "0 5") == "0 5"
+    assert parameter_text("p", [0, 1, 5, 10]) == "0 1 5 10"
+    assert parameter_text("p", (0.5, 2.25)) == "0.5 2.25"
+    assert parameter_text("p", np.array([1.0, 2.0])) == "1.0 2.0"
+    assert parameter_text("p", 0.1) == "0.1"
+    assert parameter_text("p", np.float64(1e-300)) == "1e-300"
+    assert parameter_text("p", True) == "true" and parameter_text("p", False) == "false"
+    assert parameter_text("p", 3) == "3" and parameter_text("p", "0 5") == "0 5"
 
 
 def test_project_archive_is_built_first(monkeypatch: pytest.MonkeyPatch, chain: Path) -> None:

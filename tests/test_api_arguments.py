@@ -13,8 +13,8 @@ import pytest
 
 import orchestrator
 from orchestrator import slave
-from orchestrator.api import flag_argument, path_argument, paths_argument, seconds_argument
 from orchestrator.errors import UsageError
+from orchestrator.settings import flag_argument, path_argument, paths_argument, seconds_argument
 from tests.summary_system import gain_chain
 
 pytestmark = pytest.mark.integration

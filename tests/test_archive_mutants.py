@@ -1,4 +1,4 @@
-"""Exact answers for the archive checks of ``orchestrator.archive`` that the end-to-end
+"""Exact answers for the archive checks of ``orchestrator.ssp.archive`` that the end-to-end
 tests of ``test_archives.py`` leave loose (found by mutation testing). Small zip files
 are built in memory or in ``tmp_path``; no FMU is built."""
 
@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import archive
 from orchestrator.errors import SspFormatError
+from orchestrator.ssp import archive
 
 SSD_HEAD = ('<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/'
             'SystemStructureDescription" name="s" version="1.0"><ssd:System name="s">')

@@ -16,10 +16,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from orchestrator import archive as archive_module
 from orchestrator.errors import SspFormatError
-from orchestrator.run import RunSettings, check, simulate
-from orchestrator.ssp import open_ssp
+from orchestrator.run import check, simulate
+from orchestrator.settings import RunSettings
+from orchestrator.ssp import archive as archive_module
+from orchestrator.ssp.reader import open_ssp
 from tests.ssp_helpers import build_test_fmus, component, connection, write_ssd, write_ssv
 
 pytestmark = pytest.mark.integration

@@ -17,7 +17,8 @@ import pytest
 from fmpy.util import read_csv
 
 from orchestrator.observers import Recorder
-from orchestrator.run import RunSettings, simulate
+from orchestrator.run import simulate
+from orchestrator.settings import RunSettings
 from tests.ssp_helpers import load_script
 
 pytestmark = pytest.mark.integration

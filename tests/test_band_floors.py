@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from fmus.sidecar import BAND_FLOOR, read_sidecar, tolerance_for
-from orchestrator.comparison import read_table
+from orchestrator.check import read_table
 from tests.ssp_helpers import load_script
 
 REPO = Path(__file__).resolve().parents[1]

@@ -34,12 +34,13 @@ import pytest
 from fmpy import read_model_description
 from fmpy.util import read_csv
 
+from orchestrator.check import Table, compare
 from orchestrator.cli import main
-from orchestrator.comparison import Table, compare
 from orchestrator.errors import SystemCheckError, UsageError
 from orchestrator.master import to_ticks
 from orchestrator.observers import Recorder
-from orchestrator.run import RunSettings, check, simulate
+from orchestrator.run import check, simulate
+from orchestrator.settings import RunSettings
 from orchestrator.system import EVENT_OUTPUT
 from tests.fakes import FakeSlave
 from tests.fmu_harness import BUILT, rewritten_fmu

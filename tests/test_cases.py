@@ -1,4 +1,4 @@
-"""Case generation of sweeps (orchestrator.cases): grids, ranges, case files, seeded
+"""Case generation of sweeps (orchestrator.study.cases): grids, ranges, case files, seeded
 samples and Latin hypercubes, the checks of values against a system, case ids."""
 
 from __future__ import annotations
@@ -12,7 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from orchestrator.cases import (
+from orchestrator.errors import UsageError
+from orchestrator.study.cases import (
     Case,
     build_cases,
     case_id,
@@ -24,7 +25,6 @@ from orchestrator.cases import (
     read_cases,
     sample,
 )
-from orchestrator.errors import UsageError
 
 
 def test_grid_list_keeps_texts_as_written() -> None:

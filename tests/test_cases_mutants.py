@@ -1,4 +1,4 @@
-"""Cases (orchestrator.cases): exact answers for what the mutation sample found
+"""Cases (orchestrator.study.cases): exact answers for what the mutation sample found
 untested: the whole message of a grid without ``=`` or of a variable varied twice,
 the inverse CDF of a triangular distribution whose mode is not at an end, and the
 exact form of a case id."""
@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.cases import Distribution, build_cases, case_id, parse_grid
 from orchestrator.errors import UsageError
+from orchestrator.study.cases import Distribution, build_cases, case_id, parse_grid
 
 
 def test_a_grid_without_a_value_names_both_forms() -> None:

@@ -16,8 +16,7 @@ import numpy as np
 import pytest
 
 import orchestrator
-from orchestrator.cli import main
-from orchestrator.comparison import (
+from orchestrator.check import (
     DEFAULT_ATOL,
     DEFAULT_RTOL,
     compare,
@@ -25,6 +24,7 @@ from orchestrator.comparison import (
     read_table,
     read_tolerance_file,
 )
+from orchestrator.cli import main
 from orchestrator.errors import InputError, UsageError
 
 REPO = Path(__file__).resolve().parent.parent
@@ -547,7 +547,7 @@ def test_report_with_a_range_band_and_partial_coverage_allowed(
 def test_summary_names_the_five_worst_columns(count: int, tail: list[str]) -> None:
     """Column ck is 1.11111 k off a reference that is 0 throughout (no range to measure
     it by), where the band is 1: ranked by band ratio 1.11111 k, shown to 3 digits."""
-    from orchestrator.comparison import Table
+    from orchestrator.check import Table
 
     names = [f"c{k}" for k in range(1, count + 1)]
     reference = Table.from_arrays("ref", [0.0, 1.0], {n: [0.0, 0.0] for n in names})
@@ -567,7 +567,7 @@ def test_summary_names_the_five_worst_columns(count: int, tail: list[str]) -> No
 
 
 def test_verdict_of_a_zero_band_says_band_0() -> None:
-    from orchestrator.comparison import Table
+    from orchestrator.check import Table
 
     reference = Table.from_arrays("ref", [0.0, 1.0], {"a": [0.0, 0.0]})
     result = Table.from_arrays("res", [0.0, 1.0], {"a": [0.0, 1e-300]})
@@ -577,7 +577,7 @@ def test_verdict_of_a_zero_band_says_band_0() -> None:
 
 
 def test_comparison_lookup_by_name() -> None:
-    from orchestrator.comparison import Table
+    from orchestrator.check import Table
 
     table = Table.from_arrays("t", [0.0], {"a": [1.0]})
     comparison = compare(table, table)
@@ -594,7 +594,7 @@ def test_plot_draws_result_reference_deviation_band_and_outside_points(
     only the point at t = 2 is outside."""
     import matplotlib.pyplot as plt
 
-    from orchestrator.comparison import Table, plot_comparison
+    from orchestrator.check import Table, plot_comparison
 
     figures = []
     monkeypatch.setattr(plt, "close", figures.append)
@@ -677,7 +677,7 @@ def test_tolerance_override_errors(text: str, message: str) -> None:
 
 
 def test_a_pattern_tolerance_applies_only_to_the_columns_it_matches() -> None:
-    from orchestrator.comparison import Table
+    from orchestrator.check import Table
 
     table = Table.from_arrays("t", [0.0], {"body.x": [1.0], "arm.q": [1.0]})
     comparison = compare(table, table, tolerance={"body.*": 0.5})

@@ -18,8 +18,8 @@ from typing import Any
 
 import pytest
 
+from orchestrator.check import Table, compare
 from orchestrator.cli import main
-from orchestrator.comparison import Table, compare
 from orchestrator.parameter_records import (
     ParameterRecord,
     diff_parameters,

@@ -40,7 +40,8 @@ from fmus.joint_motor.joint_motor_plant import (
     load_columns,
 )
 from orchestrator.observers import Recorder
-from orchestrator.run import RunSettings, simulate
+from orchestrator.run import simulate
+from orchestrator.settings import RunSettings
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data" / "first_order_arm2.json"
@@ -512,7 +513,7 @@ def errors_against_reference(ssp: Path, step: float) -> dict[str, float]:
 
 
 def test_the_ssd_step_is_10_ms() -> None:
-    from orchestrator.ssp import read_ssd
+    from orchestrator.ssp.reader import read_ssd
 
     assert read_ssd(REPO / "ssp" / "arm2" / "SystemStructure.ssd").step_size == 0.01
 

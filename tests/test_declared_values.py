@@ -14,7 +14,8 @@ from orchestrator import slave as slave_module
 from orchestrator.cli import main
 from orchestrator.diagnostics import LimitSpec, allowed_values, limit_specs
 from orchestrator.errors import InputError, SystemCheckError, UsageError
-from orchestrator.run import RunSettings, check
+from orchestrator.run import check
+from orchestrator.settings import RunSettings
 
 pytestmark = pytest.mark.integration
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.comparison import read_table
+from orchestrator.check import read_table
 
 REPO = Path(__file__).resolve().parents[1]
 DOCS = sorted([REPO / "README.md", *(REPO / "docs").glob("*.md"),
@@ -173,7 +173,8 @@ def test_readme_exit_code_for_a_value_the_fmu_rejects(arm2_ssp: Path, tmp_path: 
 def test_readme_plot_draws_every_recorded_column(arm2_ssp: Path, tmp_path: Path) -> None:
     from orchestrator.observers import Recorder
     from orchestrator.plotting import plot_results
-    from orchestrator.run import RunSettings, simulate
+    from orchestrator.run import simulate
+    from orchestrator.settings import RunSettings
 
     assert "`--plot FILE.png` draws every recorded column" in _flat(REPO / "README.md")
     recorder = Recorder()

@@ -26,7 +26,8 @@ from fmus.joint_motor.joint_motor_limits import SaturationReport
 from fmus.joint_motor.joint_motor_model import JointDrive
 from fmus.joint_motor.joint_motor_plant import MotorParameters
 from orchestrator.observers import Recorder
-from orchestrator.run import RunSettings, simulate
+from orchestrator.run import simulate
+from orchestrator.settings import RunSettings
 
 #: The physical set's passive motors (errata E6).
 ROTATION = MotorParameters(P=1.105, Q=0.0, K_M=1.0, K_a=1.0, R=1.0, L=0.1, k=1.0)

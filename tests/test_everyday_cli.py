@@ -145,7 +145,7 @@ def test_the_resume_hint_repeats_the_command_with_resume_once(tmp_path) -> None:
     from pathlib import Path
 
     from orchestrator.errors import Interrupted
-    from orchestrator.sweep_cli import _resume_hint
+    from orchestrator.study.cli import _resume_hint
 
     out = tmp_path / "my study"
     args = argparse.Namespace(path=Path("s.ssp"), output=out,
@@ -192,7 +192,7 @@ def test_a_dry_run_lists_the_cases_a_sweep_would_run_and_writes_nothing(
 
 def test_no_tolerances_switches_the_sidecar_off_and_says_so(
         tmp_path, capsys: pytest.CaptureFixture[str]) -> None:
-    from orchestrator.comparison import compare
+    from orchestrator.check import compare
 
     reference = tmp_path / "ref.csv"
     reference.write_text('"time","x"\n0,1\n1,2\n')
@@ -216,7 +216,7 @@ def test_no_tolerances_switches_the_sidecar_off_and_says_so(
 
 
 def test_a_sidecar_that_overrules_a_command_line_tolerance_says_so(tmp_path) -> None:
-    from orchestrator.comparison import compare
+    from orchestrator.check import compare
 
     reference = tmp_path / "ref.csv"
     reference.write_text('"time","x","y"\n0,1,5\n1,2,6\n')

@@ -33,7 +33,7 @@ import pytest
 from orchestrator.cli import main
 from orchestrator.export import export_fmu
 from orchestrator.export import runtime as container_runtime
-from orchestrator.run import RunSettings
+from orchestrator.settings import RunSettings
 
 pytestmark = pytest.mark.integration
 

@@ -13,7 +13,8 @@ import pytest
 from orchestrator import cli
 from orchestrator.errors import UsageError
 from orchestrator.info import VariableInfo, select, table, variables
-from orchestrator.run import RunSettings, check
+from orchestrator.run import check
+from orchestrator.settings import RunSettings
 
 
 @pytest.fixture(scope="module")

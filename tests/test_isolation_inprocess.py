@@ -16,7 +16,8 @@ import pytest
 from orchestrator.errors import ProcessCrashError
 from orchestrator.isolation import simulate_isolated
 from orchestrator.observers import Recorder
-from orchestrator.run import RunSettings, simulate
+from orchestrator.run import simulate
+from orchestrator.settings import RunSettings
 from tests.hazard_runs import hazard_system
 
 pytestmark = pytest.mark.integration

@@ -23,7 +23,8 @@ from fmus.joint_motor.joint_motor_limits import SaturationMonitor, SaturationRep
 from fmus.joint_motor.joint_motor_model import JointDrive
 from fmus.joint_motor.joint_motor_plant import MotorParameters
 from orchestrator.observers import Recorder
-from orchestrator.run import RunSettings, simulate
+from orchestrator.run import simulate
+from orchestrator.settings import RunSettings
 
 pytestmark = pytest.mark.integration
 

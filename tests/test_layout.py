@@ -4,7 +4,7 @@ master only through its entry points (``orchestrator.products``, ``orchestrator.
 
 The arm2 names are read at test time from ``ssp/arm2/SystemStructure.ssd`` and the
 model descriptions of the built FMUs, so a variable added to an FMU is checked too.
-Every ``orchestrator/*.py`` is tokenized; what is checked where:
+Every ``orchestrator/**/*.py`` is tokenized; what is checked where:
 
 * FMU model names and ``arm2`` (other than the package's namespace strings): anywhere,
   identifiers, strings, docstrings and comments;
@@ -38,6 +38,9 @@ NAMESPACE_STRINGS = ("org.arm2-cosim.summary", "org.arm2-cosim.master",
 # arm2 names that are also the master's own vocabulary, each with the reason.
 GENERIC_NAMES = {
     "next_event_time": "the master's event protocol, documented in docs/orchestrator.md",
+    "order": "a system's component order (orchestrator.system.System.order), a key of "
+             "the exported container's configuration",
+    "mode": "plotly's trace drawing mode (lines, markers) in the HTML reports",
 }
 SHORT = 1  # single-letter variable names (q, i, g, ...) are every program's loop names
 # An identifier is checked when it is distinctive (an underscore, a digit or a capital:
@@ -116,7 +119,8 @@ def test_the_arm2_names_are_read_from_the_system_and_its_fmus(arm2_names) -> Non
     assert set(GENERIC_NAMES) <= arm2_names["instances"] | arm2_names["variables"]
 
 
-@pytest.mark.parametrize("path", sorted(ORCHESTRATOR.glob("*.py")), ids=lambda p: p.name)
+@pytest.mark.parametrize("path", sorted(ORCHESTRATOR.rglob("*.py")),
+                         ids=lambda p: str(p.relative_to(ORCHESTRATOR)))
 def test_the_orchestrator_names_nothing_of_arm2(path: Path, arm2_names) -> None:
     found = layout_violations(path, arm2_names)
     assert not found, "\n".join(found)

@@ -14,8 +14,8 @@ import pytest
 
 import orchestrator
 from fmus.build import FmuSource, build_fmu
+from orchestrator.check import compare, read_table
 from orchestrator.cli import main
-from orchestrator.comparison import compare, read_table
 from orchestrator.errors import SystemCheckError
 from orchestrator.run import check
 from tests.ssp_helpers import TEST_FMUS, component, connection, write_ssd

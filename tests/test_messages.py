@@ -16,7 +16,8 @@ import pytest
 from fmus.build import FmuSource, build_fmu
 from orchestrator import cli
 from orchestrator.errors import InputError, SimulationError, SspFormatError, SystemCheckError
-from orchestrator.run import RunSettings, check, simulate
+from orchestrator.run import check, simulate
+from orchestrator.settings import RunSettings
 from tests.ssp_helpers import build_test_fmus, component, connection, write_ssd, write_ssv
 
 pytestmark = pytest.mark.integration

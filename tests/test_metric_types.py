@@ -12,7 +12,7 @@ import pytest
 import orchestrator
 from fmus.build import FmuSource, build_fmu
 from orchestrator.errors import UsageError
-from orchestrator.metrics import check_metrics, parse_metric
+from orchestrator.study.metrics import check_metrics, parse_metric
 from tests.ssp_helpers import component, write_ssd
 
 TEST_FMUS = Path(__file__).resolve().parent / "fmus"

@@ -1,4 +1,4 @@
-"""The summary-metric language (orchestrator.metrics): every function against values
+"""The summary-metric language (orchestrator.study.metrics): every function against values
 computed by hand on small piecewise-linear signals, units, windows, NaN, every error."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from orchestrator.errors import UsageError
-from orchestrator.metrics import (
+from orchestrator.study.metrics import (
     Metric,
     check_metrics,
     evaluate,

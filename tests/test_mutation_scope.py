@@ -52,9 +52,9 @@ def test_the_runner_runs_named_mutants_in_a_fresh_copy() -> None:
     from tests.conftest import REPO
 
     done = subprocess.run(
-        [sys.executable, "-m", "tests.mutation", "orchestrator/units.py", "--tests",
+        [sys.executable, "-m", "tests.mutation", "orchestrator/ssp/units.py", "--tests",
          "tests/test_units.py", "--max-children", "1", "--mutants",
-         "orchestrator.units.x_*__mutmut_1"],
+         "orchestrator.ssp.units.x_*__mutmut_1"],
         cwd=REPO, capture_output=True, text=True, timeout=600, check=False)
     assert ("mutants: 2 run, killed 2, survived 0, not covered by the selected tests 0"
             in done.stdout), done.stdout[-2000:] + done.stderr[-2000:]

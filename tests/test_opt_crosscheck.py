@@ -23,7 +23,7 @@ from fmus.sidecar import (
     write_setup,
     write_sidecar,
 )
-from orchestrator.comparison import read_tolerance_file
+from orchestrator.check import read_tolerance_file
 
 REPO = Path(__file__).resolve().parents[1]
 SHIPPED = sorted([*(REPO / "fmus").glob("*/*.opt"), *(REPO / "ssp").glob("**/*.opt")])

@@ -23,7 +23,8 @@ from orchestrator.errors import (
     UnsupportedError,
 )
 from orchestrator.observers import Recorder
-from orchestrator.run import RunSettings, check, simulate
+from orchestrator.run import check, simulate
+from orchestrator.settings import RunSettings
 from tests.ssp_helpers import (
     build_test_fmus,
     component,

@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from orchestrator.observers import Recorder
-from orchestrator.run import RunSettings, check, simulate
+from orchestrator.run import check, simulate
+from orchestrator.settings import RunSettings
 
 pytestmark = pytest.mark.integration
 

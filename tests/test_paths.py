@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.archive import is_plain_path, private_tempdir
+from orchestrator.ssp.archive import is_plain_path, private_tempdir
 
 pytestmark = pytest.mark.integration
 

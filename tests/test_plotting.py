@@ -43,7 +43,8 @@ from orchestrator.plotting import (
     typical_magnitude,
     written_files,
 )
-from orchestrator.run import RunSettings, simulate
+from orchestrator.run import simulate
+from orchestrator.settings import RunSettings
 from tests.ssp_helpers import TEST_FMUS
 from tests.summary_system import SUMMARY_FMU, probe, write_probe_system
 

@@ -23,7 +23,8 @@ from fmpy import read_model_description
 from orchestrator.cli import main
 from orchestrator.master import RunInfo
 from orchestrator.observers import RunRecordWriter
-from orchestrator.run import RunSettings, simulate
+from orchestrator.run import simulate
+from orchestrator.settings import RunSettings
 from tests.ssp_helpers import component, connection, inline_parameters, write_ssd, write_ssv
 from tests.summary_system import build_fmus, system_folder
 

@@ -17,7 +17,8 @@ from pathlib import Path
 import pytest
 
 from orchestrator.errors import SspFormatError, SystemCheckError
-from orchestrator.run import RunSettings, check
+from orchestrator.run import check
+from orchestrator.settings import RunSettings
 from tests.ssp_helpers import (
     build_unit_fmu,
     component,

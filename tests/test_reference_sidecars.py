@@ -25,7 +25,7 @@ from fmus.sidecar import (
     tolerance_for,
     write_sidecar,
 )
-from orchestrator.comparison import compare, read_table
+from orchestrator.check import compare, read_table
 from orchestrator.parameter_records import record_beside
 from tests.ssp_helpers import load_script
 

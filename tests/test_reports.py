@@ -22,7 +22,7 @@ import pytest
 import orchestrator
 from orchestrator.cli import main
 from orchestrator.reports.timeseries import MAX_POINTS, extremes
-from orchestrator.sweeps import read_table
+from orchestrator.study.sweep import read_table
 from tests.ssp_helpers import component, connection, inline_parameters, write_ssd
 from tests.summary_system import build_fmus, probe, system_folder
 

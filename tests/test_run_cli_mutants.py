@@ -1,6 +1,6 @@
 """Exact answers for the run path (:mod:`orchestrator.run`), the ``orchestrate run``
 command line (:mod:`orchestrator.cli`), the system checks (:mod:`orchestrator.system`)
-and the comparison (:mod:`orchestrator.comparison`), closing gaps mutation testing found.
+and the comparison (:mod:`orchestrator.check.compare`), closing gaps mutation testing found.
 
 Every test runs in-process (mutation testing maps only tests that call the code in the
 test process) on the small test FMUs of ``tests/fmus``.
@@ -22,18 +22,17 @@ from fmus.build import FmuSource, build_fmu
 from orchestrator import cli
 from orchestrator.errors import InitializationError, InputError, SystemCheckError, UsageError
 from orchestrator.run import (
-    RunSettings,
     _extracted,
     _initial_inputs,
     check,
     io_sets,
     result_columns,
     simulate,
-    stepping,
     summary_values,
 )
+from orchestrator.settings import RunSettings, stepping
 from orchestrator.slave import FmuSlave
-from orchestrator.ssp import ParameterValue, SystemDescription
+from orchestrator.ssp.reader import ParameterValue, SystemDescription
 from orchestrator.system import _resolve_name
 from tests.hazard_runs import hazard_system
 from tests.ssp_helpers import (
@@ -230,7 +229,7 @@ def test_input_buffers_start_with_the_assigned_value(tmp_path: Path, fmus) -> No
         assert list(slave.write["Real"].values) == [2.5]
 
 
-# -- run.stepping and run_system ---------------------------------------------------------
+# -- settings.stepping and run_system----------------------------------------------------
 
 def test_an_ssd_step_without_a_named_origin_is_from_the_ssd(tmp_path: Path) -> None:
     desc = SystemDescription("s", tmp_path / "s.ssd", {}, [], [], {}, step_size=0.02)
@@ -290,7 +289,7 @@ def test_a_value_with_a_unit_for_a_variable_without_one_is_refused(tmp_path: Pat
 def test_a_dataframe_brings_its_units(tmp_path: Path) -> None:
     import pandas
 
-    from orchestrator.comparison import compare
+    from orchestrator.check import compare
 
     frame = pandas.DataFrame({"time": [0.0, 1.0], "a": [1.0, 2.0], "b": [3.0, 4.0]})
     frame.attrs["units"] = {"a": "m", "b": ""}
@@ -305,7 +304,7 @@ def test_the_comparison_plot_labels_every_line(tmp_path: Path, monkeypatch) -> N
     import matplotlib.figure
     import pandas
 
-    from orchestrator.comparison import Comparison, compare, plot_comparison
+    from orchestrator.check import Comparison, compare, plot_comparison
     reference = pandas.DataFrame({"time": [0.0, 1.0], "a": [1.0, 2.0]})
     result = pandas.DataFrame({"time": [0.0, 1.0], "a": [1.0, 3.0]})  # off by 1 at 1 s
     comparison = compare(result, reference)

@@ -1,4 +1,4 @@
-"""Exact answers for the SSD/SSV reader ``orchestrator.ssp`` that the loader tests leave
+"""Exact answers for the SSD/SSV reader ``orchestrator.ssp.reader`` that the loader tests leave
 loose (found by mutation testing). The SSDs are written as text; no FMU is built (a
 component whose FMU file does not exist is read, not checked)."""
 
@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import ssp
 from orchestrator.errors import SspFormatError, UnsupportedError
-from orchestrator.units import Unit
+from orchestrator.ssp import reader as ssp
+from orchestrator.ssp.units import Unit
 
 HEAD = ('<ssd:SystemStructureDescription version="1.0" name="t"\n'
         ' xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"\n'

@@ -19,7 +19,8 @@ from hypothesis import strategies as st
 from orchestrator.cli import main
 from orchestrator.errors import SimulationError
 from orchestrator.observers import Recorder
-from orchestrator.run import RunSettings, simulate
+from orchestrator.run import simulate
+from orchestrator.settings import RunSettings
 from tests.cfmus import build_c_fmu, compiler
 from tests.ssp_helpers import build_test_fmus, component, write_ssd
 

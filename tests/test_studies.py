@@ -317,8 +317,8 @@ def test_wilson_interval_known_values() -> None:
 def test_the_studies_metrics_fit_the_system(arm2_ssp) -> None:
     """Every metric of both studies parses and names real columns with the expected
     units (the check a sweep makes before its first case)."""
-    from orchestrator.metrics import check_metrics, parse_metrics, result_units
     from orchestrator.run import check
+    from orchestrator.study.metrics import check_metrics, parse_metrics, result_units
     from orchestrator.system import unit_name
 
     system = check(arm2_ssp)

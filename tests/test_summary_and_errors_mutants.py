@@ -152,8 +152,8 @@ def test_a_bare_keyboard_interrupt_is_sigint() -> None:
 def _result(rows: int, output: object = None, kinds: tuple[str, ...] = ("Real",)):  # noqa: ANN202
     import numpy as np
 
-    from orchestrator.api import SimulationResult
     from orchestrator.master import ColumnInfo
+    from orchestrator.result import SimulationResult
 
     names = tuple(f"c.v{i}" for i in range(len(kinds)))
     info = tuple(ColumnInfo(n, "c", n[2:], k, None) for n, k in zip(names, kinds))

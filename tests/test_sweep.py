@@ -23,7 +23,7 @@ from fmpy.util import read_csv
 
 import orchestrator
 from orchestrator.errors import UsageError
-from orchestrator.sweeps import read_results, read_table
+from orchestrator.study.sweep import read_results, read_table
 from tests.ssp_helpers import component, connection, inline_parameters, write_ssd
 from tests.summary_system import build_fmus, system_folder
 
@@ -197,7 +197,7 @@ def test_resume_runs_only_the_missing_cases(chain: Path, cluster: str,
     assert ran == [] and len(again) == 4
     # A folder whose table has no row (a sweep that ended before its first case, e.g.
     # on a scheduler it could not reach) is not "a sweep already".
-    from orchestrator.sweeps import _Table
+    from orchestrator.study.sweep import _Table
 
     empty = tmp_path / "empty"
     empty.mkdir()
@@ -485,7 +485,7 @@ def test_a_case_that_crashes_its_worker_is_a_failed_row(tmp_path: Path,
 def test_progress_bar_counts_cases_with_eta_and_failures() -> None:
     import io
 
-    from orchestrator.sweeps import _Progress
+    from orchestrator.study.sweep import _Progress
 
     stream = io.StringIO()
     bar = _Progress(3, True, stream)
@@ -505,7 +505,7 @@ def test_a_folder_ships_as_its_ssd_and_referenced_files(chain: Path, tmp_path: P
     import shutil
     import zipfile
 
-    from orchestrator.sweeps import _packed
+    from orchestrator.study.sweep import _packed
 
     folder = tmp_path / "sys"
     shutil.copytree(chain, folder)
@@ -539,7 +539,7 @@ def test_embedded_cluster_workers_keep_short_developer_logs(configured: int | No
     (flat RSS over 800 cases, docs/benchmarks.md), unless the user configured a length."""
     import dask
 
-    from orchestrator.sweeps import _client
+    from orchestrator.study.sweep import _client
 
     settings = {} if configured is None else {
         "distributed.admin.low-level-log-length": configured}

@@ -1,9 +1,9 @@
-"""``orchestrate sweep``'s parser and its summary (orchestrator.sweep_cli), in-process.
+"""``orchestrate sweep``'s parser and its summary (orchestrator.study.cli), in-process.
 
 The command-line tests of tests/test_sweep.py run ``orchestrate sweep`` in
 subprocesses, which mutation testing does not map; here the parser's options are
 parsed in-process and :func:`run_sweep` runs on a stand-in for
-:func:`orchestrator.sweeps.sweep` that returns a table of known rows.
+:func:`orchestrator.study.sweep.sweep` that returns a table of known rows.
 """
 
 from __future__ import annotations
@@ -14,8 +14,9 @@ from typing import Any
 import pandas as pd
 import pytest
 
-from orchestrator import cli, sweeps
-from orchestrator.sweep_cli import FAILED_SHOWN, run_sweep
+from orchestrator import cli
+from orchestrator.study import sweep as sweeps
+from orchestrator.study.cli import FAILED_SHOWN, run_sweep
 
 
 def _args(*extra: str) -> Any:

@@ -22,18 +22,20 @@ import pyarrow.parquet as pq
 import pytest
 
 import orchestrator
-from orchestrator import artifacts, cli, sweep_cli, sweep_worker
+from orchestrator import artifacts, cli
 from orchestrator.artifacts import Product
 from orchestrator.errors import UsageError
-from orchestrator.metrics import (
+from orchestrator.plugins import product_default_metrics
+from orchestrator.study import cli as sweep_cli
+from orchestrator.study import worker as sweep_worker
+from orchestrator.study.metrics import (
     MetricSet,
     choose_metric_set,
     fit_to_run,
     parse_metric,
     read_metric_file,
 )
-from orchestrator.plugins import product_default_metrics
-from orchestrator.sweeps import _packed, read_table
+from orchestrator.study.sweep import _packed, read_table
 from tests.summary_system import build_fmus, probe, system_folder, write_probe_system
 
 REPO = Path(__file__).resolve().parent.parent
@@ -86,8 +88,9 @@ def cluster() -> Iterator[str]:
 
 def test_summary_columns_are_named_typed_and_united_by_the_declaration(
         probe_system: Path) -> None:
-    from orchestrator.run import RunSettings, assemble_checked
-    from orchestrator.ssp import open_ssp
+    from orchestrator.run import assemble_checked
+    from orchestrator.settings import RunSettings
+    from orchestrator.ssp.reader import open_ssp
 
     with open_ssp(probe_system) as desc:
         columns = sweep_worker.summary_columns(assemble_checked(desc, RunSettings()))
@@ -207,9 +210,10 @@ def test_the_default_set_belongs_to_the_products_archive_only(
 def test_arm2_registers_its_default_set(arm2_ssp: Path) -> None:
     """arm2's product names ssp/arm2/default.metrics, and every metric of it fits the
     system over the SSD's run (what a sweep checks before it starts)."""
-    from orchestrator.metrics import check_metrics
-    from orchestrator.run import RunSettings, assemble_checked, time_span
-    from orchestrator.ssp import open_ssp
+    from orchestrator.run import assemble_checked, time_span
+    from orchestrator.settings import RunSettings
+    from orchestrator.ssp.reader import open_ssp
+    from orchestrator.study.metrics import check_metrics
     from orchestrator.system import unit_name
 
     found = product_default_metrics(REPO / "ssp" / "arm2.ssp")
@@ -293,7 +297,7 @@ def test_resume_continues_a_table_from_before_and_after_summary_columns(
     arrow = pa.Table.from_pandas(old, preserve_index=False)
     units = json.dumps({n: u for n, u in first.attrs["units"].items()
                         if n not in PROBE_COLUMNS})
-    pq.write_table(arrow.replace_schema_metadata({b"orchestrator.units": units.encode()}),
+    pq.write_table(arrow.replace_schema_metadata({b"orchestrator.ssp.units": units.encode()}),
                    out / "cases.parquet")
     manifest = json.loads((out / "sweep.json").read_text())
     for key in ("metric_set", "summary_columns"):

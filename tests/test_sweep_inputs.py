@@ -15,7 +15,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from orchestrator.errors import UsageError
-from orchestrator.sweeps import (
+from orchestrator.study.sweep import (
     TABLE,
     _read_manifest,
     check_scheduler,
@@ -38,7 +38,7 @@ def write_parquet(folder: Path, columns: dict[str, list[object]],
 
 
 def test_a_sweep_table_reads_back_with_its_units(tmp_path: Path) -> None:
-    write_parquet(tmp_path, GOOD, {b"orchestrator.units": b'{"x": "m", "y": null}'})
+    write_parquet(tmp_path, GOOD, {b"orchestrator.ssp.units": b'{"x": "m", "y": null}'})
     frame = read_table(tmp_path)
     assert list(frame["case_id"]) == GOOD["case_id"]
     assert frame.attrs["units"] == {"x": "m", "y": None}
@@ -64,8 +64,8 @@ def test_a_foreign_parquet_file_is_not_a_sweep_table(tmp_path: Path, columns: di
 
 @pytest.mark.parametrize("units", [b"{not json", b"[1, 2]", b'{"x": 3}', b'"m"'])
 def test_damaged_units_metadata_is_named(tmp_path: Path, units: bytes) -> None:
-    write_parquet(tmp_path, GOOD, {b"orchestrator.units": units})
-    with pytest.raises(UsageError, match="damaged metadata: 'orchestrator.units' is not"):
+    write_parquet(tmp_path, GOOD, {b"orchestrator.ssp.units": units})
+    with pytest.raises(UsageError, match="damaged metadata: 'orchestrator.ssp.units' is not"):
         read_table(tmp_path)
 
 

@@ -10,10 +10,17 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import cases
-from orchestrator.cases import MAX_CASES, build_cases, grid_cases, parse_grid, read_cases, sample
 from orchestrator.errors import UsageError
-from orchestrator.metrics import MAX_METRIC_FILE_BYTES, read_metric_file
+from orchestrator.study import cases
+from orchestrator.study.cases import (
+    MAX_CASES,
+    build_cases,
+    grid_cases,
+    parse_grid,
+    read_cases,
+    sample,
+)
+from orchestrator.study.metrics import MAX_METRIC_FILE_BYTES, read_metric_file
 from orchestrator.values import read_text_within
 
 REPO = Path(__file__).resolve().parents[1]

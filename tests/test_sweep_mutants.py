@@ -1,7 +1,7 @@
-"""The client side of a sweep (orchestrator.sweeps) in-process, without a cluster.
+"""The client side of a sweep (orchestrator.study.sweep) in-process, without a cluster.
 
 :func:`orchestrator.sweep` runs here with its dask step (``_execute``) replaced by one
-that runs each case with :func:`orchestrator.sweep_worker.run_case` in this process and
+that runs each case with :func:`orchestrator.study.worker.run_case` in this process and
 collects it as ``_execute`` does; what reaches the cluster and what it sends back is
 tested on real clusters in tests/test_sweep.py. The chain ramp -> gain -> integrator
 (h = 0.01 s, stop 0.2 s) ends at ``x = k h^2 20 21 / 2``.
@@ -17,9 +17,10 @@ from typing import Any
 import pytest
 
 import orchestrator
-from orchestrator import sweep_worker, sweeps
-from orchestrator.cases import Case
 from orchestrator.errors import UsageError
+from orchestrator.study import sweep as sweeps
+from orchestrator.study import worker as sweep_worker
+from orchestrator.study.cases import Case
 from tests.ssp_helpers import (
     write_ssv,
 )
@@ -112,7 +113,7 @@ def _table(folder: Path | None) -> Any:
 
 
 def _spec(metrics: tuple[Any, ...] = ()) -> Any:
-    from orchestrator.metrics import parse_metric
+    from orchestrator.study.metrics import parse_metric
 
     return sweep_worker.SweepSpec(
         name="s.ssp", digest="d", parameter_sets=(), stop_time=None, step_size=None,

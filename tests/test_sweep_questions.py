@@ -16,7 +16,8 @@ import pytest
 
 import orchestrator
 from orchestrator import cli
-from orchestrator.cases import (
+from orchestrator.errors import UsageError
+from orchestrator.study.cases import (
     build_cases,
     case_id,
     derive,
@@ -25,8 +26,7 @@ from orchestrator.cases import (
     parse_derivation,
     read_case_file,
 )
-from orchestrator.errors import UsageError
-from orchestrator.metrics import judge, parse_condition, parse_metric
+from orchestrator.study.metrics import judge, parse_condition, parse_metric
 from tests.summary_system import gain_chain
 
 H = 0.01

@@ -1,4 +1,4 @@
-"""The worker side of a sweep (orchestrator.sweep_worker) called in-process.
+"""The worker side of a sweep (orchestrator.study.worker) called in-process.
 
 On a cluster :func:`run_case` runs in dask worker processes, which mutation testing
 does not see (it maps only in-process calls); here it runs in the test's own process,
@@ -24,9 +24,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from orchestrator import sweep_worker
-from orchestrator.metrics import parse_metric
-from orchestrator.sweep_worker import (
+from orchestrator.study import worker as sweep_worker
+from orchestrator.study.metrics import parse_metric
+from orchestrator.study.sweep import _packed
+from orchestrator.study.worker import (
     KEPT_SYSTEMS,
     SweepSpec,
     SystemPlugin,
@@ -35,7 +36,6 @@ from orchestrator.sweep_worker import (
     run_case,
     system_bytes,
 )
-from orchestrator.sweeps import _packed
 from tests.ssp_helpers import (
     write_ssv,
 )

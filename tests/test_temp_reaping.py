@@ -23,7 +23,8 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import archive, cli, scratch
+from orchestrator import cli, scratch
+from orchestrator.ssp import archive
 
 READY_SECONDS = 120.0  # generous: the machine may be loaded
 

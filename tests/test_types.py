@@ -22,8 +22,8 @@ from hypothesis import strategies as st
 
 import orchestrator
 from fmus.build import FmuSource, build_fmu
+from orchestrator.check import compare, format_comparison, read_table
 from orchestrator.cli import main
-from orchestrator.comparison import compare, format_comparison, read_table
 from orchestrator.errors import InputError
 from orchestrator.values import RowFormat, csv_header
 from tests.ssp_helpers import TEST_FMUS, component, connection, write_ssd

@@ -20,8 +20,9 @@ import pytest
 
 from orchestrator.errors import SspFormatError, SystemCheckError
 from orchestrator.observers import Recorder
-from orchestrator.run import RunSettings, check, simulate
-from orchestrator.units import Unit, from_fmpy
+from orchestrator.run import check, simulate
+from orchestrator.settings import RunSettings
+from orchestrator.ssp.units import Unit, from_fmpy
 from tests.ssp_helpers import (
     build_test_fmus,
     build_unit_fmu,

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import archive
-from orchestrator.archive import is_plain_path, private_tempfile, read_fmu_description
+from orchestrator.ssp import archive
+from orchestrator.ssp.archive import is_plain_path, private_tempfile, read_fmu_description
 from tests.ssp_helpers import build_test_fmus, component, connection, write_ssd
 
 REPO = Path(__file__).resolve().parents[1]

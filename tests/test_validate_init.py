@@ -11,7 +11,8 @@ import pytest
 from orchestrator import slave as slave_module
 from orchestrator.cli import main
 from orchestrator.errors import InitializationError, SystemCheckError
-from orchestrator.run import RunSettings, check
+from orchestrator.run import check
+from orchestrator.settings import RunSettings
 from tests.ssp_helpers import component, inline_parameters, write_ssd
 from tests.summary_system import build_fmus, probe, system_folder, write_probe_system
 

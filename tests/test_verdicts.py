@@ -23,7 +23,8 @@ from orchestrator.errors import InitializationError, NonFiniteError
 from orchestrator.master import ColumnInfo, RunInfo
 from orchestrator.observers import Recorder
 from orchestrator.plotting import NO_UNIT, plot_results
-from orchestrator.run import RunSettings, simulate
+from orchestrator.run import simulate
+from orchestrator.settings import RunSettings
 from tests.summary_system import build_fmus, probe, system_folder, write_probe_system
 
 pytestmark = pytest.mark.integration

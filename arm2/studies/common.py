@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from arm2.build import SSP_SOURCES
-from orchestrator.ssp import read_ssv
+from orchestrator.ssp.reader import read_ssv
 
 PARAMETERS = SSP_SOURCES / "parameters"
 JOINTS = ("rotation", "stretch", "lateral", "vertical")

@@ -124,7 +124,8 @@ def arm2_case(order: int, duration: float, strategy: int,
               archive: Path) -> dict[str, Outcome]:
     """Table 1's first segment in ``duration`` s (then the rest of the plan) in arm2."""
     from orchestrator.observers import Recorder
-    from orchestrator.run import RunSettings, simulate
+    from orchestrator.run import simulate
+    from orchestrator.settings import RunSettings
 
     times = f"0 {duration!r} {duration + 5.0!r} {duration + 10.0!r}"
     overrides = [("planner.order", str(order)), ("planner.via_times", times)]

@@ -42,8 +42,9 @@ from xml.etree.ElementTree import Element, SubElement, tostring
 
 from ..errors import InputError, OutputError, UsageError, did_you_mean
 from ..master import POLICIES, TICKS_PER_SECOND, reread_by_settle, to_ticks
-from ..run import RunSettings, assemble_checked, io_sets, stepping
-from ..ssp import MAX_TIME, open_ssp
+from ..run import assemble_checked, io_sets
+from ..settings import RunSettings, stepping
+from ..ssp.reader import MAX_TIME, open_ssp
 from ..system import System, _bounds, is_event_output, split_instance_name, unit_name
 from . import runtime
 

@@ -6,7 +6,7 @@
 
 In Python: ``simulate(..., report=...)``, ``compare(..., report=...)``,
 ``sweep(..., report=...)``; ``save_report(path)`` of a :class:`SimulationResult`,
-a :class:`~orchestrator.comparison.Comparison` and a :class:`SweepTable`; a notebook
+a :class:`~orchestrator.check.compare.Comparison` and a :class:`SweepTable`; a notebook
 shows each of them as its report (``_repr_html_``).
 
 Each report is one self-contained ``.html`` file (plotly.js and the data inline, no

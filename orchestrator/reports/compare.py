@@ -1,7 +1,7 @@
 """The report of a comparison: result, reference and tolerance band per column.
 
 One figure per compared column, the failed columns first (largest deviation relative
-to the reference's range first, :attr:`~orchestrator.comparison.Comparison.worst_columns`),
+to the reference's range first, :attr:`~orchestrator.check.compare.Comparison.worst_columns`),
 then the passed ones in the reference's order. Each figure has two panels: the
 reference inside its band (reference +- band) with the result over it and the points
 outside the band marked, and the deviation result - reference inside +- band. A table
@@ -22,7 +22,7 @@ from .page import Figure, Page, badge, escape, number
 from .timeseries import MAX_POINTS, extremes
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..comparison import ColumnComparison, Comparison
+    from ..check import ColumnComparison, Comparison
 
 FIGURE_HEIGHT = 430  # px
 RESULT_COLOR = "#1f77b4"

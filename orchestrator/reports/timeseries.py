@@ -19,8 +19,8 @@ import numpy as np
 from .page import Figure, Page, badge, escape, facts, number, table
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..api import SimulationResult
     from ..observers import Recorder
+    from ..result import SimulationResult
 
 #: Points drawn per column at most: a longer run is drawn from the smallest and the
 #: largest value of each of ``MAX_POINTS / 2`` equal runs of rows, so that every peak,
@@ -366,6 +366,6 @@ def write_recorded_report(recorder: Recorder, record_path: Path, output: Path | 
     """The command line's ``--report``: the report of the rows a
     :class:`~orchestrator.observers.Recorder` kept and the run record written beside
     the results."""
-    from ..api import read_record, result_from
+    from ..result import read_record, result_from
 
     return write_run_report(result_from(recorder, read_record(record_path), output), path)

@@ -46,7 +46,8 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from orchestrator.observers import Recorder  # noqa: E402
-from orchestrator.run import RunSettings, simulate  # noqa: E402
+from orchestrator.run import simulate  # noqa: E402
+from orchestrator.settings import RunSettings  # noqa: E402
 
 STEPS_MS = (0.5, 1.0, 2.0, 5.0, 10.0, 20.0)
 #: (label, algorithm, coupling) of the runs; coupling "second" is the SSD as shipped.

@@ -1,6 +1,6 @@
-"""``orchestrate sweep``: the command-line form of :func:`orchestrator.sweeps.sweep`.
+"""``orchestrate sweep``: the command-line form of :func:`orchestrator.study.sweep.sweep`.
 
-Kept apart from :mod:`orchestrator.sweeps` so that building the command line's parser
+Kept apart from :mod:`orchestrator.study.sweep` so that building the command line's parser
 imports neither numpy nor dask (``orchestrate --help`` stays quick).
 
 Exit codes: 0 every case completed with a verdict other than ``failed``; 1 the sweep
@@ -16,8 +16,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .errors import Interrupted
-from .interrupts import DEFAULT_STEP_TIMEOUT
+from ..errors import Interrupted
+from ..interrupts import DEFAULT_STEP_TIMEOUT
 
 FAILED_SHOWN = 5  # failed cases named on stderr; all are in the table
 
@@ -58,7 +58,7 @@ def add_sweep_parser(sub: argparse._SubParsersAction, number: Callable[[str], fl
     cases.add_argument("--lhs", action="store_true",
                        help="Latin hypercube sample instead of independent draws")
     cases.add_argument("--seed", type=int, help="seed of the sample (default 0)")
-    # The default is orchestrator.cases.MAX_CASES (not imported: it needs numpy).
+    # The default is orchestrator.study.cases.MAX_CASES (not imported: it needs numpy).
     cases.add_argument("--max-cases", type=int, metavar="N",
                        help="refuse a sweep of more than N cases (default 100000), "
                             "counted before any is built")
@@ -122,7 +122,7 @@ def _metric_file(text: str) -> Path | None:
 
 def run_sweep(args: argparse.Namespace) -> int:
     """Run ``orchestrate sweep``; returns the exit code."""
-    from .sweeps import sweep
+    from .sweep import sweep
 
     counted: dict[str, Any] = {"run": 0}
 
@@ -181,7 +181,7 @@ def _report_path(args: argparse.Namespace) -> Path | bool:
     if chosen is None:
         return True  # sweep() puts it in the output folder
     if chosen is not False:
-        from .reports import check_report_path
+        from ..reports import check_report_path
 
         check_report_path(chosen)  # named as the command line names it
     return chosen
@@ -210,7 +210,7 @@ def _report(args: argparse.Namespace, table: Any, failed: Any, ran: int) -> int:
         print(f"table: {args.output / 'cases.parquet'}, {args.output / 'cases.csv'}")
         report = _report_path(args)
         if report is not False:
-            from .reports import REPORT_NAME
+            from ..reports import REPORT_NAME
 
             print(f"report: {args.output / REPORT_NAME if report is True else report}")
         _print_metric_set(table)

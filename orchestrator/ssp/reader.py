@@ -48,8 +48,8 @@ from urllib.parse import unquote, urlparse
 
 from lxml import etree
 
+from ..errors import SspFormatError, UnsupportedError
 from .archive import check_fmu, extract_ssp, private_tempdir
-from .errors import SspFormatError, UnsupportedError
 from .units import BASE_UNITS, Unit, definition_problem
 
 NS = {
@@ -556,13 +556,13 @@ def open_ssp(path: Path | str, allow_outside_sources: bool = False
     """Read an ``.ssp`` archive, an SSP folder or an ``.ssd`` file.
 
     From an archive only the SSD and the files it references are unpacked
-    (:func:`orchestrator.archive.extract_ssp`, with its size and member checks), into
+    (:func:`orchestrator.ssp.archive.extract_ssp`, with its size and member checks), into
     a temporary folder that lives as long as the context and is removed on every way
     out (the FMUs are loaded from it). Messages name ``archive.ssp:member``.
 
     Component and parameter-set sources must stay inside the archive (or the folder
     holding the SSD) unless ``allow_outside_sources``. The members of every
-    component's FMU are checked (:func:`orchestrator.archive.check_fmu`).
+    component's FMU are checked (:func:`orchestrator.ssp.archive.check_fmu`).
     """
     path = Path(path)
     if not path.exists():

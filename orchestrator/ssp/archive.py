@@ -35,8 +35,8 @@ import zlib
 from collections.abc import Iterable, Iterator
 from pathlib import Path, PurePosixPath
 
-from . import scratch
-from .errors import SspFormatError
+from .. import scratch
+from ..errors import SspFormatError
 
 MAX_MEMBERS = 10_000
 """Members an archive may hold (a system of a few FMUs has tens; an FMU about 20)."""

@@ -53,8 +53,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import UsageError, did_you_mean, one_line
-from .values import parse_decimal, read_text_within
+from ..errors import UsageError, did_you_mean, one_line
+from ..values import parse_decimal, read_text_within
 
 CASE_ID_LENGTH = 16
 """Hex digits of the SHA-256 kept as a case id (64 bits: no collision in any sweep)."""
@@ -686,8 +686,8 @@ def check_cases(cases: Sequence[Case], system: Any) -> None:
     The values of each distinct (variable, text) pair are checked once, with the very
     code that checks ``--set`` (:func:`orchestrator.system.assemble`'s binding step).
     """
-    from .ssp import ParameterBindingDecl, ParameterValue
-    from .system import bind_values
+    from ..ssp.reader import ParameterBindingDecl, ParameterValue
+    from ..system import bind_values
 
     checked: dict[tuple[str, str], str | None] = {}
     for case in cases:

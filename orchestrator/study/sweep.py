@@ -7,7 +7,7 @@
                                output_dir="study")
     table["peak"], table.attrs["units"]["peak"]
 
-:func:`sweep` (and ``orchestrate sweep``) builds the cases (:mod:`orchestrator.cases`),
+:func:`sweep` (and ``orchestrate sweep``) builds the cases (:mod:`orchestrator.study.cases`),
 checks every value as ``--set`` would and every metric against the system before
 anything runs, then hands the cases to a dask cluster: a ``LocalCluster`` of worker
 processes (one thread each) started for the sweep, or an existing scheduler. The
@@ -15,7 +15,7 @@ system travels to the workers as bytes (the archive, or the SSP folder packed as
 so no shared file system is needed; each worker unpacks it once and keeps it for every
 case it runs. Each case is then the same run as ``orchestrate``/``simulate`` performs
 (the steps of :func:`orchestrator.run.simulate`, on instances kept from the worker's
-previous case and reset: :mod:`orchestrator.sweep_worker`): its metrics are computed
+previous case and reset: :mod:`orchestrator.study.worker`): its metrics are computed
 on the worker from the in-memory result and only a small row travels back, with the
 run record and, with ``keep_results``, the chosen columns. The client writes, as cases finish:
 
@@ -29,7 +29,7 @@ run record and, with ``keep_results``, the chosen columns. The client writes, as
 
 A row holds the case's values, its metrics (the user's; without any, the default set
 of the product whose archive is swept, :func:`orchestrator.plugins.product_default_metrics`),
-a column per run-summary value the FMUs declare (:mod:`orchestrator.sweep_worker`), its
+a column per run-summary value the FMUs declare (:mod:`orchestrator.study.worker`), its
 status, verdict and timings.
 
 Why instances are reset rather than instantiated again, and the evidence that a reset
@@ -56,11 +56,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..errors import Interrupted, UsageError, one_line
+from ..interrupts import DEFAULT_STEP_TIMEOUT, step_timeout_argument
+from ..scratch import dask_scratch
 from .cases import MAX_CASES, Case, build_cases, case_id, check_cases, value_text
-from .errors import Interrupted, UsageError, one_line
-from .interrupts import DEFAULT_STEP_TIMEOUT, step_timeout_argument
-from .scratch import dask_scratch
-from .sweep_worker import (
+from .worker import (
     SweepSpec,
     SystemPlugin,
     recorded_summary,
@@ -98,7 +98,7 @@ def _packed(path: Path) -> tuple[str, bytes]:
     SSP folder (or the folder of an ``.ssd``) as its SSD and the files the SSD references,
     packed in memory with fixed timestamps, so that the same files give the same bytes
     (and the same case ids) whatever else the folder holds."""
-    from .archive import referenced_sources
+    from ..ssp.archive import referenced_sources
 
     if path.is_file() and path.suffix.lower() != ".ssd":
         return path.name, path.read_bytes()
@@ -157,7 +157,7 @@ def _case_source(cases: Any) -> tuple[Path | None, list[tuple[str, dict[str, str
     if cases is None:
         return None, None
     if isinstance(cases, (str, os.PathLike)):
-        from .api import path_argument
+        from ..settings import path_argument
 
         return path_argument("cases", cases), None
     rows = cases.to_dict("records") if hasattr(cases, "to_dict") else list(cases)
@@ -204,7 +204,7 @@ def _label_kinds(cases: Sequence[Case], labels: Sequence[str]
                  ) -> dict[str, tuple[str, str | None]]:
     """Per case value of the sweep's own (no variable): ``Real`` when every value is a
     number, else ``String``; no unit."""
-    from .values import parse_decimal
+    from ..values import parse_decimal
 
     kinds: dict[str, tuple[str, str | None]] = {}
     for label in labels:
@@ -221,7 +221,7 @@ def _label_kinds(cases: Sequence[Case], labels: Sequence[str]
 
 def _parameter_kinds(system: Any, names: Iterable[str]) -> dict[str, tuple[str, str | None]]:
     """Per varied variable: (FMI type, unit) for the table's column types."""
-    from .system import split_instance_name, unit_name
+    from ..system import split_instance_name, unit_name
 
     kinds = {}
     for name in names:
@@ -291,7 +291,7 @@ class _Table:
         frame = frame.reset_index(drop=True)
         frame.attrs["units"] = {name: self.units.get(name) for name in frame.columns
                                 if name in self.units}
-        from .reports.sweep import SweepTable  # a DataFrame that a notebook shows as a report
+        from ..reports.sweep import SweepTable  # a DataFrame that a notebook shows as a report
 
         return SweepTable.of(frame, [*self.metrics, *self.summary], parameters=self.parameters)
 
@@ -303,13 +303,13 @@ class _Table:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        from .outputs import write_atomically
+        from ..outputs import write_atomically
 
         frame = self.frame()
         table = pa.Table.from_pandas(frame, preserve_index=False)
         units = json.dumps(frame.attrs["units"], sort_keys=True)
         table = table.replace_schema_metadata({**(table.schema.metadata or {}),
-                                               b"orchestrator.units": units.encode()})
+                                               b"orchestrator.ssp.units": units.encode()})
         sink = pa.BufferOutputStream()
         pq.write_table(table, sink)
         write_atomically(self.folder / TABLE, sink.getvalue().to_pybytes())
@@ -353,23 +353,23 @@ def read_table(folder: Path | str) -> pandas.DataFrame:
         if not kind_ok:
             raise UsageError(f"{path}: not a sweep table (column '{name}' does not hold "
                              f"{holds} in every row)")
-    raw = (table.schema.metadata or {}).get(b"orchestrator.units", b"{}")
+    raw = (table.schema.metadata or {}).get(b"orchestrator.ssp.units", b"{}")
     try:
         units = json.loads(raw)
     except ValueError:
         units = None
     if not isinstance(units, dict) or not all(
             isinstance(k, str) and (v is None or isinstance(v, str)) for k, v in units.items()):
-        raise UsageError(f"{path}: damaged metadata: 'orchestrator.units' is not a JSON "
+        raise UsageError(f"{path}: damaged metadata: 'orchestrator.ssp.units' is not a JSON "
                          "object of column units")
     frame.attrs["units"] = units
-    from .reports.sweep import SweepTable  # a DataFrame that a notebook shows as a report
+    from ..reports.sweep import SweepTable  # a DataFrame that a notebook shows as a report
 
     return SweepTable.of(frame, folder=folder)
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
-    from .outputs import write_atomically
+    from ..outputs import write_atomically
 
     write_atomically(path, (json.dumps(data, indent=1, default=str) + "\n").encode())
 
@@ -379,10 +379,10 @@ def _write_results(path: Path, results: Mapping[str, np.ndarray],
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from .outputs import write_atomically
+    from ..outputs import write_atomically
 
     table = pa.table({name: np.asarray(values) for name, values in results.items()})
-    table = table.replace_schema_metadata({b"orchestrator.units": json.dumps(
+    table = table.replace_schema_metadata({b"orchestrator.ssp.units": json.dumps(
         {name: units.get(name) for name in results}, sort_keys=True).encode()})
     sink = pa.BufferOutputStream()
     pq.write_table(table, sink)
@@ -425,7 +425,7 @@ class _Stop:
 @contextlib.contextmanager
 def _signals() -> Iterator[_Stop]:
     """Install :class:`_Stop`'s handler (main thread only; elsewhere it never fires)."""
-    from .interrupts import SIGNALS
+    from ..interrupts import SIGNALS
 
     stop = _Stop()
     if threading.current_thread() is not threading.main_thread():
@@ -474,7 +474,7 @@ def scheduler_address(scheduler: str) -> str:
     UsageError
         A file that is not such an object, read within :data:`SCHEDULER_FILE_BYTES`.
     """
-    from .values import read_text_within
+    from ..values import read_text_within
 
     path = Path(scheduler)
     if not path.is_file():
@@ -729,13 +729,13 @@ def sweep(path: Path | str, cases: Any = None, *,
         ``False`` instantiates them afresh for every case (for comparison).
     max_cases : int
         Refuse a sweep of more cases (default
-        :data:`orchestrator.cases.MAX_CASES`), counted before any case is built.
+        :data:`orchestrator.study.cases.MAX_CASES`), counted before any case is built.
     dry_run : bool
         Check everything and return the cases (``case``, ``case_id`` and the varied
         values) without running one or writing anything.
     derive : mapping or sequence of str
         Derived values, ``{"plan.times": "0 {T}"}`` or
-        ``["plan.times=0 {T}"]`` (:func:`orchestrator.cases.parse_derivation`):
+        ``["plan.times=0 {T}"]`` (:func:`orchestrator.study.cases.parse_derivation`):
         each case's variable computed from its values (a grid or case-file column
         without a dot, such as ``T``, is a value of the case that no variable takes).
     fail_if : sequence of str
@@ -768,26 +768,27 @@ def sweep(path: Path | str, cases: Any = None, *,
     Interrupted
         SIGINT/SIGTERM/SIGHUP: pending cases cancelled, finished ones kept.
     """
-    from .api import (
+    from ..artifacts import ensure_built
+    from ..plugins import product_default_metrics
+    from ..provenance import sha256_file
+    from ..run import assemble_checked, result_columns, time_span
+    from ..settings import (
+        RunSettings,
         flag_argument,
         number_argument,
         path_argument,
         paths_argument,
         seconds_argument,
+        stepping,
         variables_argument,
     )
-    from .artifacts import ensure_built
-    from .master import DEFAULT_STEP_SIZE
+    from ..ssp.reader import open_ssp
+    from ..system import unit_name
     from .metrics import check_metrics, choose_metric_set, fit_to_run, result_units
-    from .plugins import product_default_metrics
-    from .provenance import sha256_file
-    from .run import RunSettings, assemble_checked, result_columns, time_span
-    from .ssp import open_ssp
-    from .system import unit_name
 
     if scheduler is None:
         refuse_worker_import()
-    # Every path absolute first (see orchestrator.api.path_argument), every flag a bool.
+    # Every path absolute first (see orchestrator.settings.path_argument), every flag a bool.
     path = path_argument("path", path)
     sets = paths_argument("parameter_sets", parameter_sets)
     metric_paths = paths_argument("metric_files", metric_files)
@@ -848,8 +849,7 @@ def sweep(path: Path | str, cases: Any = None, *,
         check_cases(case_list, system)
         start, stop = time_span(desc, settings)
         metric_list, metric_set = fit_to_run(metric_set, metric_list, start, stop)
-        step = step_size if step_size is not None else (desc.step_size or DEFAULT_STEP_SIZE)
-        chosen_algorithm = algorithm or desc.algorithm or "gauss-seidel"
+        step, _, chosen_algorithm, _ = stepping(desc, settings)
         outputs = {f"{c}.{v}": unit_name(system.components[c].variables[v])
                    for c, v in system.columns()}
         kept = [f"{c}.{v}" for c, v in result_columns(system, chosen)] if chosen else None
@@ -911,7 +911,7 @@ def sweep(path: Path | str, cases: Any = None, *,
     with contextlib.ExitStack() as stack:
         done: set[str] = set()
         if folder is not None:
-            from .outputs import input_files
+            from ..outputs import input_files
 
             done = _prepare_folder(folder, manifest, table, resume, stack,
                                    input_files(path, sets))
@@ -932,9 +932,9 @@ def _report_argument(report: Path | str | bool | None, folder: Path | None, path
     case runs."""
     if report is None or report is False:
         return None
-    from .api import path_argument
-    from .outputs import check_outputs, input_files
-    from .reports import REPORT_NAME, check_report_path
+    from ..outputs import check_outputs, input_files
+    from ..reports import REPORT_NAME, check_report_path
+    from ..settings import path_argument
 
     if report is True:
         if folder is None:
@@ -963,7 +963,7 @@ def _prepare_folder(folder: Path, manifest: dict[str, Any], table: _Table, resum
                     stack: contextlib.ExitStack, inputs: Sequence[Path]) -> set[str]:
     """Create ``folder`` (locked for the sweep); with ``resume`` load its finished rows.
     A table file that is one of the sweep's ``inputs`` is refused."""
-    from .outputs import OutputLock, check_outputs
+    from ..outputs import OutputLock, check_outputs
 
     if folder.exists() and not folder.is_dir():
         raise UsageError(f"-o {folder}: exists and is not a folder")
@@ -1117,7 +1117,7 @@ def read_results(folder: Path | str, identifier: str) -> pandas.DataFrame:
             from None
     frame = table.to_pandas().set_index("time")
     frame.attrs["units"] = json.loads((table.schema.metadata or {}).get(
-        b"orchestrator.units", b"{}"))
+        b"orchestrator.ssp.units", b"{}"))
     return frame
 
 

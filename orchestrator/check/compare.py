@@ -49,9 +49,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError, UsageError
-from .parameter_records import ParameterDiff, parameter_diff_of
-from .values import parse_decimal
+from ..errors import InputError, UsageError
+from ..parameter_records import ParameterDiff, parameter_diff_of
+from ..values import parse_decimal
 
 DEFAULT_RTOL = 1e-5
 DEFAULT_ATOL = 1e-8
@@ -653,15 +653,15 @@ class Comparison:
     def save_report(self, path: Path | str) -> Path:
         """Write the interactive HTML report of this comparison (docs/reports.md) to
         ``path``, an ``.html`` file; returns it."""
-        from .api import path_argument
-        from .reports import check_report_path, write_comparison_report
+        from ..reports import check_report_path, write_comparison_report
+        from ..settings import path_argument
 
         return write_comparison_report(
             self, check_report_path(path_argument("path", path), "path"))
 
     def _repr_html_(self) -> str:
         """A notebook shows the comparison's report (docs/reports.md)."""
-        from .reports import comparison_report_html, inline_frame
+        from ..reports import comparison_report_html, inline_frame
 
         return inline_frame(comparison_report_html(self))
 
@@ -929,9 +929,9 @@ def _report_argument(report: Any, *inputs: Any) -> Path | None:
     when it cannot be written or names an input file."""
     if report is None:
         return None
-    from .api import path_argument
-    from .outputs import check_outputs
-    from .reports import check_report_path
+    from ..outputs import check_outputs
+    from ..reports import check_report_path
+    from ..settings import path_argument
 
     path = check_report_path(path_argument("report", report), "report")
     check_outputs([("report", path)], [Path(p) for p in inputs if isinstance(p, (str, Path))])
@@ -1084,7 +1084,7 @@ def plot_comparison(comparison: Comparison, path: Path | str) -> Path:
         ``path`` cannot be written (see :func:`orchestrator.plotting.check_plot_path`,
         which a caller should also run before comparing).
     """
-    from .plotting import check_plot_path
+    from ..plotting import check_plot_path
 
     check_plot_path(path)
     import matplotlib

@@ -43,10 +43,10 @@ from typing import Any
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from .diagnostics import WarningLog
-from .errors import OrchestratorError, StepTimeoutError, one_line
-from .run import close_all
-from .slave import FmuSlave
+from ..diagnostics import WarningLog
+from ..errors import OrchestratorError, StepTimeoutError, one_line
+from ..run import close_all
+from ..slave import FmuSlave
 
 KEPT_SYSTEMS = 4
 """Systems a long-lived worker keeps unpacked (one per sweep it served, oldest dropped)."""
@@ -66,7 +66,7 @@ class SystemPlugin(WorkerPlugin):
         # The bytes came with the plugin; unpacked on the first case that needs them. A
         # worker that replaces one killed mid-case removes the folders it left (and any
         # other orchestrate process's whose owner ended), before it makes its own.
-        from .scratch import reap_at_start
+        from ..scratch import reap_at_start
 
         reap_at_start()
 
@@ -97,13 +97,13 @@ class SweepSpec:
     event_times: tuple[float, ...]
     strict: bool
     variables: tuple[str, ...] | None  # result columns to record (None: every output)
-    metrics: tuple[Any, ...]  # orchestrator.metrics.Metric
+    metrics: tuple[Any, ...]  # orchestrator.study.metrics.Metric
     keep: tuple[str, ...] | None  # columns to send back as time series (None: none)
     step_timeout: float | None
     input_record: dict[str, Any]  # the run record's "input" of the client
     reuse: bool = True  # False: a fresh fmi2Instantiate per case (for comparison)
     plugin: str = ""  # name of the worker plugin that carries the system's bytes
-    fail_if: tuple[Any, ...] = ()  # user verdicts (orchestrator.metrics conditions)
+    fail_if: tuple[Any, ...] = ()  # user verdicts (orchestrator.study.metrics conditions)
     summary: tuple[str, ...] = ()  # the table's columns of FMU-declared summary values
 
 
@@ -155,7 +155,7 @@ def summary_columns(system: Any) -> list[SummaryColumn]:
     InputError
         A declaration names no numeric output (:func:`orchestrator.run.summary_values`).
     """
-    from .run import summary_values
+    from ..run import summary_values
 
     found = []
     for value in summary_values(system):
@@ -249,8 +249,8 @@ class _KeptSystem:
     """A system unpacked in a worker, with its FMUs extracted and instances kept."""
 
     def __init__(self, data: bytes, spec: SweepSpec) -> None:
-        from .archive import extract_ssp, private_tempdir
-        from .ssp import open_ssp
+        from ..ssp.archive import extract_ssp, private_tempdir
+        from ..ssp.reader import open_ssp
 
         self.folder = private_tempdir("orchestrate_sweep_")
         self.digest = spec.digest
@@ -281,7 +281,7 @@ class _KeptSystem:
         self._finalizer = weakref.finalize(self, shutil.rmtree, str(self.folder), True)
 
     def folder_of(self, fmu: Path) -> Path:
-        from .archive import extract_fmu
+        from ..ssp.archive import extract_fmu
 
         found = self.extracted.get(fmu)
         if found is None:
@@ -398,7 +398,7 @@ def simulate_kept(kept: _KeptSystem, settings: Any, observers: list[Any],
                   reuse: bool = True) -> Any:
     """:func:`orchestrator.run.simulate` on the kept system: the same run, with the kept
     instances (``reuse``) or fresh ones from the kept extracted FMUs."""
-    from .run import run_system
+    from ..run import run_system
 
     return run_system(kept.desc, settings, observers, kept.ssd.parent,
                       _KeptSlaves(kept, reuse))  # type: ignore[arg-type]
@@ -424,7 +424,7 @@ class _CallWatchdog(threading.Thread):
         self.fired: tuple[str, float, str] | None = None
 
     def run(self) -> None:
-        from .interrupts import slave_call_on
+        from ..interrupts import slave_call_on
 
         poll = max(min(self.limit / 4, 0.5), 0.01)
         current, since = None, time.monotonic()
@@ -469,11 +469,11 @@ def run_case(spec: SweepSpec, identifier: str, overrides: tuple[tuple[str, str],
         metrics and kept columns, ``record`` (the run record) and ``results`` (column ->
         array, with ``time``; only with ``spec.keep``).
     """
-    from .api import read_record, result_from
-    from .master import utc_now
+    from ..master import utc_now
+    from ..observers import Recorder, RunRecordWriter
+    from ..result import read_record, result_from
+    from ..settings import RunSettings
     from .metrics import evaluate
-    from .observers import Recorder, RunRecordWriter
-    from .run import RunSettings
 
     started, started_at = time.perf_counter(), utc_now()
     kept = kept_system(system_bytes(spec) if data is None else data, spec)

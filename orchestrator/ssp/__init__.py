@@ -1,0 +1,1 @@
+"""The SSP reader: SSD/SSV parsing and validation, archives, units."""

@@ -1,0 +1,1 @@
+"""Parameter studies: cases, the metric language, the sweep engine and its CLI."""
