@@ -5,28 +5,20 @@
 :mod:`.report` and :mod:`.plot` show the outcome (docs/compare.md).
 """
 
-from .compare import (
+from .compare import RANGE_FLOOR, TIME_MATCH, ColumnComparison, Comparison, compare
+from .plot import plot_comparison
+from .report import WORST_SHOWN, format_comparison, verdict, worst_lines
+from .tables import Table, read_table
+from .tolerances import (
     DEFAULT_ATOL,
     DEFAULT_RANGE_TOL,
     DEFAULT_RTOL,
-    RANGE_FLOOR,
-    TIME_MATCH,
-    WORST_SHOWN,
-    ColumnComparison,
-    Comparison,
-    Table,
     Tolerance,
     ToleranceFile,
-    compare,
-    format_comparison,
     parse_tolerance_override,
-    plot_comparison,
-    read_table,
     read_tolerance_file,
     resolve_tolerances,
     tolerance_file_beside,
-    verdict,
-    worst_lines,
 )
 
 __all__ = [

@@ -39,10 +39,9 @@ settings the two files were computed with are compared too, where both carry a r
 
 from __future__ import annotations
 
-import csv
 import fnmatch
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -51,434 +50,24 @@ import numpy as np
 
 from ..errors import InputError, UsageError
 from ..parameter_records import ParameterDiff, parameter_diff_of
-from ..values import parse_decimal
+from .tables import Table, check_finite, read_table
+from .tolerances import (
+    Tolerance,
+    ToleranceFile,
+    is_pattern,
+    overruled_options,
+    read_tolerance_file,
+    resolve_tolerances,
+    tolerance_file_beside,
+)
 
-DEFAULT_RTOL = 1e-5
-DEFAULT_ATOL = 1e-8
-DEFAULT_RANGE_TOL = 0.0
 #: Two time stamps closer than TIME_MATCH * max(1 s, largest |t| of the reference) are
 #: the same instant (far below any communication step; absorbs ``n * h`` round-off).
 TIME_MATCH = 1e-9
-TOLERANCE_KEYS = {"reltol": "rtol", "abstol": "atol", "rangetol": "range_tol"}
-KEY_SPELLING = {"rtol": "RelTol", "atol": "AbsTol", "range_tol": "RangeTol"}
-_PATTERN_CHARS = "*?["
 #: A reference column whose range (max - min) is below RANGE_FLOOR times its largest
 #: magnitude is constant but for rounding: its deviation is measured against that
 #: magnitude, not against the range.
 RANGE_FLOOR = 1e-9
-#: Columns a failed comparison's summary lists.
-WORST_SHOWN = 5
-
-
-# -- tables ----------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Table:
-    """A time series: ``time`` and one float column per name.
-
-    Parameters
-    ----------
-    source : str
-        What the table was read from (a path, or a description), used in messages.
-    names : tuple of str
-        Column names without the time column.
-    time : ndarray, shape (n,)
-        [s], non-decreasing.
-    values : ndarray, shape (n, len(names))
-    lines : ndarray of int, optional
-        File line of each row (for messages); row index + 2 when not from a file.
-    units : dict
-        Column name -> unit, where known.
-    text : dict
-        Non-numeric columns (String variables), name -> their cells; not in ``names``
-        and never compared (a report names them).
-    """
-
-    source: str
-    names: tuple[str, ...]
-    time: np.ndarray
-    values: np.ndarray
-    lines: np.ndarray | None = None
-    units: Mapping[str, str] = field(default_factory=dict)
-    text: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
-
-    def column(self, name: str) -> np.ndarray:
-        return self.values[:, self.names.index(name)]
-
-    def line(self, row: int) -> int:
-        return int(self.lines[row]) if self.lines is not None else row + 2
-
-    @staticmethod
-    def from_arrays(source: str, time: Sequence[float], columns: Mapping[str, Sequence[float]],
-                    units: Mapping[str, str] | None = None) -> Table:
-        """A table from in-memory arrays (checked like a file)."""
-        names = tuple(columns)
-        time_array = np.asarray(time, dtype=np.float64)
-        values = np.empty((len(time_array), len(names)))
-        for index, name in enumerate(names):
-            column = np.asarray(columns[name], dtype=np.float64)
-            if column.shape != time_array.shape:
-                raise InputError(f"{source}: column '{name}' has {column.size} values for "
-                                 f"{time_array.size} times")
-            values[:, index] = column
-        table = Table(source, names, time_array, values, None, dict(units or {}))
-        _check_time(table)
-        return table
-
-
-def _number(text: str) -> float:
-    try:
-        return parse_decimal(text)
-    except ValueError:
-        lowered = text.strip().lower()
-        if lowered == "true":
-            return 1.0
-        if lowered == "false":
-            return 0.0
-        raise
-
-
-def read_table(path: Path | str) -> Table:
-    """Read a CSV with a header row, time first (FMI cross-check layout).
-
-    Accepts what ``orchestrate``, ``fmpy simulate`` and the repository's references
-    write: quoted or bare names (RFC 4180: a name may hold ``"`` doubled, ``,`` or a
-    line break), ``true``/``false`` as 1/0. Units and types are taken from a run record
-    (``<stem>.run.json``) beside the file when it lists them. A non-numeric column
-    (type String in the run record, or no cell of it a number) goes to ``Table.text``.
-
-    Raises
-    ------
-    InputError
-        Missing or unreadable file, no header, a duplicate or empty name, a row of the
-        wrong length, a value that is not a number, time not finite or decreasing.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such file")
-    try:
-        with path.open(newline="", encoding="utf-8-sig") as handle:
-            rows = list(csv.reader(handle))
-    except (OSError, UnicodeDecodeError, csv.Error) as err:
-        raise InputError(f"{path}: cannot read: {err}") from None
-    numbered = [(line, row) for line, row in enumerate(rows, start=1)
-                if row and any(cell.strip() for cell in row)]
-    if not numbered:
-        raise InputError(f"{path}: empty file (no header row)")
-    header = [name.strip() for name in numbered[0][1]]
-    body = numbered[1:]
-    if len(header) < 1 or not header[0]:
-        raise InputError(f"{path}: the header must start with the time column")
-    seen: set[str] = set()
-    for name in header:
-        if not name:
-            raise InputError(f"{path}: line {numbered[0][0]}: empty column name")
-        if name in seen:
-            raise InputError(f"{path}: column '{name}' appears twice in the header")
-        seen.add(name)
-    if not body:
-        raise InputError(f"{path}: no data rows")
-    for line, row in body:
-        if len(row) != len(header):
-            raise InputError(f"{path}: line {line}: {len(row)} values for {len(header)} "
-                             "columns")
-    cells = [row for _, row in body]
-    lines = np.array([line for line, _ in body])
-    strings = _strings_beside(path)
-    text = {name: tuple(row[col] for row in cells) for col, name in enumerate(header)
-            if col > 0 and (name in strings or not any(_is_number(row[col]) for row in cells))}
-    if text:
-        keep = [col for col, name in enumerate(header) if name not in text]
-        header = [header[col] for col in keep]
-        cells = [[row[col] for col in keep] for row in cells]
-    try:
-        # numpy reads cells as Python's float does ("1_5" is 15): only when every cell
-        # is a plain decimal number is its fast conversion the same as the strict one.
-        if not all(_is_decimal(cell) for row in cells for cell in row):
-            raise ValueError("a cell is not a plain decimal number")
-        data = np.array(cells, dtype=np.float64)
-    except ValueError:
-        data = np.empty((len(cells), len(header)))
-        for col, name in enumerate(header):
-            for index, row in enumerate(cells):
-                try:
-                    data[index, col] = _number(row[col])
-                except ValueError:
-                    raise InputError(f"{path}: column '{name}', line {lines[index]}: "
-                                     f"{row[col].strip()!r} is not a number") from None
-    table = Table(str(path), tuple(header[1:]), data[:, 0].copy(), data[:, 1:].copy(), lines,
-                  _units_beside(path), text)
-    _check_time(table)
-    return table
-
-
-def _reads(parse: Any, text: str) -> bool:
-    """Whether ``parse(text)`` reads ``text`` (raises no ValueError)."""
-    try:
-        parse(text)
-    except ValueError:
-        return False
-    return True
-
-
-def _is_decimal(text: str) -> bool:
-    return _reads(parse_decimal, text)
-
-
-def _is_number(text: str) -> bool:
-    return _reads(_number, text)
-
-
-def _strings_beside(path: Path) -> set[str]:
-    """Names of the String columns the run record beside a result CSV lists."""
-    import json
-
-    try:
-        record = json.loads(path.with_suffix(".run.json").read_text())
-    except (OSError, ValueError):
-        return set()
-    columns = record.get("columns") if isinstance(record, dict) else None
-    if not isinstance(columns, list):
-        return set()
-    return {str(c["name"]) for c in columns
-            if isinstance(c, dict) and c.get("type") == "String" and c.get("name")}
-
-
-def _units_beside(path: Path) -> dict[str, str]:
-    """Units from the run record next to a result CSV, if it lists its columns."""
-    import json
-
-    record_path = path.with_suffix(".run.json")
-    try:
-        record = json.loads(record_path.read_text())
-    except (OSError, ValueError):
-        return {}
-    columns = record.get("columns") if isinstance(record, dict) else None
-    units: dict[str, str] = {}
-    if isinstance(columns, dict):
-        columns = [{"name": k, **v} if isinstance(v, dict) else {"name": k} for k, v in
-                   columns.items()]
-    if isinstance(columns, list):
-        for entry in columns:
-            if isinstance(entry, dict) and entry.get("unit") and entry.get("name"):
-                units[str(entry["name"])] = str(entry["unit"])
-    return units
-
-
-def _check_time(table: Table) -> None:
-    time = table.time
-    bad = np.flatnonzero(~np.isfinite(time))
-    if bad.size:
-        row = int(bad[0])
-        raise InputError(f"{table.source}: time is {float(time[row])!r} at line "
-                         f"{table.line(row)}")
-    steps = np.flatnonzero(np.diff(time) < 0)
-    if steps.size:
-        row = int(steps[0]) + 1
-        raise InputError(f"{table.source}: time decreases at line {table.line(row)} "
-                         f"({float(time[row - 1])!r} -> {float(time[row])!r})")
-
-
-def _check_finite(table: Table, names: Iterable[str]) -> None:
-    for name in names:
-        column = table.column(name)
-        bad = np.flatnonzero(~np.isfinite(column))
-        if bad.size:
-            row = int(bad[0])
-            raise InputError(f"{table.source}: column '{name}' is {float(column[row])!r} at "
-                             f"t = {table.time[row]:.9g} s (line {table.line(row)})")
-
-
-# -- tolerances ------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Tolerance:
-    """The band of one column: ``atol + rtol * |ref| + range_tol * range(ref)``.
-
-    ``origin`` says where each of the three numbers came from.
-    """
-
-    rtol: float = DEFAULT_RTOL
-    atol: float = DEFAULT_ATOL
-    range_tol: float = DEFAULT_RANGE_TOL
-    origin: Mapping[str, str] = field(default_factory=dict)
-
-    def band(self, reference: np.ndarray, span: float) -> np.ndarray:
-        """Half-width of the band at each reference value (same unit as the column)."""
-        return self.atol + self.rtol * np.abs(reference) + self.range_tol * span
-
-
-@dataclass(frozen=True)
-class ToleranceFile:
-    """Tolerances read from a ``.opt`` file.
-
-    ``values`` maps ``(quantity, column or None)`` to ``(value, line)``; quantity is
-    ``rtol``, ``atol`` or ``range_tol``; column ``None`` is the global entry.
-    """
-
-    path: Path
-    values: Mapping[tuple[str, str | None], tuple[float, int]]
-    found_beside_reference: bool = False
-
-
-def _tolerance_value(text: str, where: str) -> float:
-    try:
-        value = parse_decimal(text)
-    except ValueError:
-        raise InputError(f"{where}: {text.strip()!r} is not a number") from None
-    if not (math.isfinite(value) and value >= 0):
-        raise InputError(f"{where}: tolerance {value!r} must be a finite number >= 0")
-    return value
-
-
-def read_tolerance_file(path: Path | str, found_beside_reference: bool = False
-                        ) -> ToleranceFile:
-    """Read ``RelTol``/``AbsTol``/``RangeTol`` entries, global or ``.<column>``.
-
-    Every other key (``StartTime``, ``StopTime``, ``StepSize``, ``StartValue.*``,
-    ``Input*``, ...) is ignored; keys are case-insensitive, blank lines and lines
-    starting with ``#`` are skipped.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such file")
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"{path}: cannot read: {err}") from None
-    values: dict[tuple[str, str | None], tuple[float, int]] = {}
-    for number, raw in enumerate(text.splitlines(), start=1):
-        line = raw.strip()
-        if not line or line.startswith("#"):
-            continue
-        key, sep, value = line.partition(",")
-        if not sep:
-            raise InputError(f"{path}: line {number}: {line!r} is not 'key, value'")
-        key = key.strip()
-        head, dot, column = key.partition(".")
-        quantity = TOLERANCE_KEYS.get(head.lower())
-        if quantity is None:
-            continue
-        if dot and not column:
-            raise InputError(f"{path}: line {number}: '{key}' names no column")
-        values[(quantity, column or None)] = (
-            _tolerance_value(value, f"{path}: line {number}: {key}"), number)
-    return ToleranceFile(path, values, found_beside_reference)
-
-
-def tolerance_file_beside(reference: Path | str) -> Path | None:
-    """``<reference stem>.opt`` in the reference's folder, if it exists."""
-    candidate = Path(reference).with_suffix(".opt")
-    return candidate if candidate.is_file() else None
-
-
-def parse_tolerance_override(text: str) -> tuple[str, float, float | None]:
-    """``COLUMN=RTOL[,ATOL]`` of ``--tolerance`` -> (column or pattern, rtol, atol)."""
-    name, sep, numbers = text.partition("=")
-    parts = [p.strip() for p in numbers.split(",")] if sep else []
-    if not name.strip() or not 1 <= len(parts) <= 2 or not all(parts):
-        raise UsageError(f"--tolerance {text!r}: expected COLUMN=RTOL[,ATOL]")
-    rtol = _tolerance_value(parts[0], f"--tolerance {text}")
-    atol = _tolerance_value(parts[1], f"--tolerance {text}") if len(parts) == 2 else None
-    return name.strip(), rtol, atol
-
-
-def _is_pattern(name: str) -> bool:
-    return any(ch in name for ch in _PATTERN_CHARS)
-
-
-def _most_specific(column: str, entries: Sequence[tuple[str, Any]]) -> Any | None:
-    """The entry for ``column``: its exact name, else the last pattern matching it."""
-    for name, value in reversed(entries):
-        if name == column:
-            return value
-    for name, value in reversed(entries):
-        if _is_pattern(name) and fnmatch.fnmatchcase(column, name):
-            return value
-    return None
-
-
-def resolve_tolerances(columns: Sequence[str], reference_columns: Sequence[str], *,
-                       rtol: float | None = None, atol: float | None = None,
-                       range_tol: float | None = None,
-                       overrides: Sequence[tuple[str, float, float | None]] = (),
-                       tolerance_file: ToleranceFile | None = None) -> dict[str, Tolerance]:
-    """The tolerance of each compared column (precedence in the module docstring).
-
-    A per-column name (``--tolerance`` or ``RelTol.<column>``) that names no reference
-    column and matches none as a pattern is an error: a typo must not leave the
-    default in force unnoticed.
-    """
-    for name, _, _ in overrides:
-        _require_matches(name, reference_columns, f"--tolerance {name}")
-    file_entries: dict[str, list[tuple[str, tuple[float, str]]]] = {
-        q: [] for q in TOLERANCE_KEYS.values()}
-    file_globals: dict[str, tuple[float, str]] = {}
-    if tolerance_file is not None:
-        label = tolerance_file.path.name
-        for (quantity, column), (value, line) in tolerance_file.values.items():
-            key = KEY_SPELLING[quantity]
-            if column is None:
-                file_globals[quantity] = (value, f"{label}:{line}")
-            else:
-                _require_matches(column, reference_columns,
-                                 f"{tolerance_file.path}: line {line}: {key}.{column}")
-                file_entries[quantity].append((column, (value, f"{label}:{line}")))
-    cli_globals = {"rtol": rtol, "atol": atol, "range_tol": range_tol}
-    defaults = {"rtol": DEFAULT_RTOL, "atol": DEFAULT_ATOL, "range_tol": DEFAULT_RANGE_TOL}
-    cli_columns = {
-        "rtol": [(n, (r, f"--tolerance {n}")) for n, r, _ in overrides],
-        "atol": [(n, (a, f"--tolerance {n}")) for n, _, a in overrides if a is not None],
-        "range_tol": []}
-    result: dict[str, Tolerance] = {}
-    for column in columns:
-        chosen: dict[str, float] = {}
-        origin: dict[str, str] = {}
-        for quantity in ("rtol", "atol", "range_tol"):
-            candidates = [
-                _most_specific(column, cli_columns[quantity]),
-                _most_specific(column, file_entries[quantity]),
-                (cli_globals[quantity], f"--{quantity.replace('_', '-')}")
-                if cli_globals[quantity] is not None else None,
-                file_globals.get(quantity),
-                (defaults[quantity], "default"),
-            ]
-            value, where = next(c for c in candidates if c is not None)
-            chosen[quantity], origin[quantity] = float(value), where
-        result[column] = Tolerance(chosen["rtol"], chosen["atol"], chosen["range_tol"], origin)
-    return result
-
-
-def _overruled_options(chosen: Mapping[str, Tolerance],
-                       given: Mapping[str, float | None]) -> tuple[str, ...]:
-    """For each global option given, the columns whose value a tolerance file set instead
-    (a file's per-column entry is more specific, so it wins: it must be said)."""
-    lines = []
-    for quantity, value in given.items():
-        if value is None:
-            continue
-        option = f"--{quantity.replace('_', '-')}"
-        # a file's entry has the origin FILE:LINE; the others start with "--" or are "default"
-        from_file = [tol.origin[quantity] for tol in chosen.values()
-                     if not tol.origin[quantity].startswith("--")
-                     and tol.origin[quantity] != "default"]
-        if from_file:
-            files = ", ".join(sorted({where.rsplit(":", 1)[0] for where in from_file}))
-            lines.append(f"note: {files} sets {quantity} of {len(from_file)} column(s), "
-                         f"overruling {option} {value:g} there (--no-tolerances: {option} "
-                         "for every column)")
-    return tuple(lines)
-
-
-def _require_matches(name: str, columns: Sequence[str], where: str) -> None:
-    if name in columns:
-        return
-    if _is_pattern(name) and any(fnmatch.fnmatchcase(c, name) for c in columns):
-        return
-    raise InputError(f"{where}: names no column of the reference")
-
-
-# -- the comparison ---------------------------------------------------------------------
 
 @dataclass(frozen=True)
 class ColumnComparison:
@@ -648,6 +237,8 @@ class Comparison:
 
     def report(self) -> str:
         """The text ``orchestrate compare`` prints."""
+        from .report import format_comparison
+
         return format_comparison(self)
 
     def save_report(self, path: Path | str) -> Path:
@@ -718,7 +309,7 @@ def _select(reference_columns: Sequence[str], variables: Sequence[str] | None,
         raise UsageError(f"--variables: no column named (to compare with {source})")
     chosen: list[str] = []
     for name in variables:
-        if _is_pattern(name):
+        if is_pattern(name):
             matches = [c for c in reference_columns if fnmatch.fnmatchcase(c, name)]
             if not matches:
                 raise UsageError(f"--variables: pattern '{name}' matches no column of {source}")
@@ -844,12 +435,12 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
         raise InputError(f"{result_table.source}: no column '{missing[0]}'{more} of the "
                          f"reference {reference_table.source}")
     ignored = [c for c in result_table.names if c not in reference_columns]
-    _check_finite(reference_table, columns)
-    _check_finite(result_table, columns)
+    check_finite(reference_table, columns)
+    check_finite(result_table, columns)
     chosen = resolve_tolerances(columns, reference_columns, rtol=rtol, atol=atol,
                                 range_tol=range_tol, overrides=overrides,
                                 tolerance_file=tolerance_file)
-    overruled = _overruled_options(chosen, {"rtol": rtol, "atol": atol,
+    overruled = overruled_options(chosen, {"rtol": rtol, "atol": atol,
                                             "range_tol": range_tol})
 
     ref_time, res_time = reference_table.time, result_table.time
@@ -938,198 +529,3 @@ def _report_argument(report: Any, *inputs: Any) -> Path | None:
     return path
 
 
-# -- the report -------------------------------------------------------------------------
-
-def _g(value: float, digits: int = 3) -> str:
-    if math.isinf(value):
-        return "inf"
-    return f"{value:.{digits}g}"
-
-
-def format_comparison(comparison: Comparison) -> str:
-    """Lines: files, tolerances, one row per column, the verdict (last line)."""
-    c = comparison
-    lines = [
-        f"result:    {c.result_source} ({c.result_rows} rows, "
-        f"{c.result_range[0]:.9g} .. {c.result_range[1]:.9g} s)",
-        f"reference: {c.reference_source} ({c.reference_rows} rows, "
-        f"{c.reference_range[0]:.9g} .. {c.reference_range[1]:.9g} s)",
-    ]
-    if c.tolerance_file is not None:
-        how = " (found beside the reference)" if c.tolerance_file.found_beside_reference else ""
-        lines.append(f"tolerances: {c.tolerance_file.path}{how}")
-    elif c.unread_tolerance_file is not None:
-        lines.append(f"tolerances: none; {c.unread_tolerance_file} beside the reference is "
-                     "not read (--no-tolerances)")
-    lines.extend(c.overruled)
-    uses_range = any(col.tolerance.range_tol > 0 for col in c.columns)
-    lines.append("band: |result - reference| <= atol + rtol*|reference|"
-                 + (" + range_tol*(max - min of reference)" if uses_range else ""))
-    notes = [f"{len(c.columns)} column(s) compared at {c.compared_rows} reference times"]
-    if c.ignored:
-        notes.append(f"{len(c.ignored)} result column(s) not in the reference ignored")
-    if c.not_selected:
-        notes.append(f"{len(c.not_selected)} reference column(s) not selected")
-    if c.not_numeric:
-        notes.append(f"{len(c.not_numeric)} non-numeric reference column(s) not compared: "
-                     + ", ".join(c.not_numeric))
-    lines.append("; ".join(notes))
-    if c.uncovered_rows:
-        lines.append(f"{c.uncovered_rows} reference row(s) outside the result's time range "
-                     f"not compared" + ("" if c.partial_allowed else
-                                        " (use --allow-partial to accept that)"))
-    width = max([len("column"), *(len(col.name) for col in c.columns)])
-    header = (f"{'column':<{width}}  {'worst dev':>10}  {'at t [s]':>10}  {'band':>9}  "
-              f"{'ratio':>7}  {'rtol':>7}  {'atol':>7}")
-    if uses_range:
-        header += f"  {'range':>7}"
-    lines.append(header + "  unit")
-    for col in c.columns:
-        row = (f"{col.name:<{width}}  {col.worst_deviation:>10.3e}  {col.worst_time:>10.6g}  "
-               f"{col.worst_band:>9.3g}  {_g(col.worst_ratio):>7}  "
-               f"{col.tolerance.rtol:>7.2g}  {col.tolerance.atol:>7.2g}")
-        if uses_range:
-            row += f"  {col.tolerance.range_tol:>7.2g}"
-        row += f"  {col.unit or '':<5}" + ("" if col.passed else
-                                           f"  FAIL ({col.outside} point(s) outside)")
-        lines.append(row.rstrip())
-    if c.parameters is not None:
-        lines.extend(c.parameters.lines())
-    lines.extend(worst_lines(c))
-    lines.append(verdict(c))
-    return "\n".join(lines)
-
-
-def _percent(fraction: float) -> str:
-    """A fraction as a percentage, 3 significant digits (``5.37``, ``1234``, ``inf``)."""
-    value = 100.0 * fraction
-    if math.isinf(value):
-        return "inf"
-    return f"{value:.0f}" if 1e3 <= value < 1e6 else f"{value:.3g}"
-
-
-def _relative(col: ColumnComparison) -> str:
-    """``5.37 % of range``, ``0.2 % of |reference|`` or ``reference 0 throughout``."""
-    _, basis = col.scale
-    if basis == "zero":
-        return "reference 0 throughout"
-    return f"{_percent(col.relative_deviation)} % of {basis}"
-
-
-def _times_band(col: ColumnComparison) -> str:
-    return "band 0" if math.isinf(col.worst_ratio) else f"{_g(col.worst_ratio)}x band"
-
-
-def _deviation(col: ColumnComparison) -> str:
-    """The largest deviation with its sign and unit: ``+0.169 rad``."""
-    return f"{col.max_deviation:+.3g}" + (f" {col.unit}" if col.unit else "")
-
-
-def worst_lines(comparison: Comparison) -> list[str]:
-    """The summary of a failed comparison: up to :data:`WORST_SHOWN` failed columns,
-    largest deviation relative to the reference's range first
-    (:attr:`Comparison.worst_columns`), each with its largest deviation (signed, with
-    unit), the time of it, the deviation relative to the range and the worst band
-    ratio (that point may lie elsewhere, see the table). No lines when none failed."""
-    ranked = comparison.worst_columns
-    if not ranked:
-        return []
-    shown = ranked[:WORST_SHOWN]
-    cells = [(col.name, _deviation(col), f"at t = {col.max_abs_time:.6g} s", _relative(col),
-              _times_band(col)) for col in shown]
-    widths = [max(len(row[k]) for row in cells) for k in range(4)]
-    lines = ["worst columns, by the largest |result - reference| relative to the "
-             "reference's range (max - min):"]
-    for row in cells:
-        lines.append("  " + "  ".join(f"{cell:<{w}}" for cell, w in zip(row, widths))
-                     + f"  {row[4]}")
-    if len(ranked) > WORST_SHOWN:
-        lines.append(f"  ... and {len(ranked) - WORST_SHOWN} more failed column(s) in the "
-                     "table above")
-    return lines
-
-
-def verdict(comparison: Comparison) -> str:
-    """The final line: PASS with the column nearest its band, or FAIL with the column
-    farthest off relative to its range (:attr:`Comparison.worst_columns`)."""
-    c = comparison
-    if not c.columns:
-        return "FAIL: no column compared"
-    if c.passed:
-        worst = max(c.columns, key=lambda col: col.worst_ratio)
-        return (f"PASS: {len(c.columns)} column(s) within tolerance (worst: {worst.name}, "
-                f"{_g(worst.worst_ratio)} of its band at t = {worst.worst_time:.6g} s)")
-    failed = c.worst_columns
-    parts = []
-    if failed:
-        top = failed[0]
-        parts.append(f"{len(failed)} of {len(c.columns)} column(s) outside tolerance, worst "
-                     f"{top.name}: {_deviation(top)} at t = {top.max_abs_time:.6g} s "
-                     f"({_relative(top)}, {_times_band(top)})")
-    if c.uncovered_rows and not c.partial_allowed:
-        parts.append(f"the result covers {c.result_range[0]:.9g} .. {c.result_range[1]:.9g} s "
-                     f"of the reference's {c.reference_range[0]:.9g} .. "
-                     f"{c.reference_range[1]:.9g} s")
-    return "FAIL: " + "; ".join(parts)
-
-
-# -- the plot ---------------------------------------------------------------------------
-
-def plot_comparison(comparison: Comparison, path: Path | str) -> Path:
-    """One row per column: result and reference (left), deviation and band (right).
-
-    Raises
-    ------
-    UsageError
-        ``path`` cannot be written (see :func:`orchestrator.plotting.check_plot_path`,
-        which a caller should also run before comparing).
-    """
-    from ..plotting import check_plot_path
-
-    check_plot_path(path)
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    columns = comparison.columns
-    rows = max(len(columns), 1)
-    fig, axes = plt.subplots(rows, 2, figsize=(11, 2.2 * rows), squeeze=False,
-                             sharex=True, layout="constrained")
-    for (value_axis, deviation_axis), col in zip(axes, columns):
-        unit = f" [{col.unit}]" if col.unit else ""
-        reference, result = comparison.reference_table, comparison.result_table
-        if reference is not None and result is not None:  # every row, jumps included
-            inside = (result.time >= reference.time[0]) & (result.time <= reference.time[-1])
-            value_axis.plot(reference.time, reference.column(col.name), lw=2.2, color="0.7",
-                            label="reference")
-            value_axis.plot(result.time[inside], result.column(col.name)[inside], lw=1,
-                            color="C0", label="result")
-        else:
-            value_axis.plot(col.time, col.reference, lw=2.2, color="0.7", label="reference")
-            value_axis.plot(col.time, col.result, lw=1, color="C0", label="result")
-        value_axis.set_title(col.name + unit, fontsize=9, loc="left")
-        value_axis.legend(fontsize=7, loc="best")
-        deviation_axis.fill_between(col.time, -col.band, col.band, color="C2", alpha=0.25,
-                                    lw=0, label="band")
-        deviation_axis.plot(col.time, col.deviation, lw=1, color="C1",
-                            label="result - reference")
-        outside = np.abs(col.deviation) > col.band
-        if outside.any():
-            deviation_axis.plot(col.time[outside], col.deviation[outside], ".", ms=3,
-                                color="C3", label="outside")
-        status = "ok" if col.passed else "FAIL"
-        deviation_axis.set_title(f"deviation{unit}: worst {_g(col.worst_ratio)} of band "
-                                 f"({status})", fontsize=9, loc="right")
-        deviation_axis.legend(fontsize=7, loc="best")
-        for axis in (value_axis, deviation_axis):
-            axis.grid(alpha=0.3)
-            axis.tick_params(labelsize=7)
-    for axis in axes[-1]:
-        axis.set_xlabel("time [s]")
-    fig.suptitle(verdict(comparison), fontsize=9)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
