@@ -35,7 +35,7 @@ def _build_fmus(dest: Path) -> list[Path]:
 def _inputs() -> dict[str, Path]:
     """Every file embedded in each FMU, and the two builder modules, by label."""
     files: dict[str, Path] = {}
-    binaries = fmu_build._export_binaries()
+    binaries = fmu_build.export_binaries()
     for model, source in sorted(fmu_build.FMU_SOURCES.items()):
         embedded = {f"resources/{arc}": path for arc, path in source.embedded_files().items()}
         embedded.update({f"binaries/{platform}/{path.name}": path

@@ -109,7 +109,8 @@ def _zip_time() -> tuple[int, int, int, int, int, int]:
     return stamp[:6]
 
 
-def _export_binaries() -> list[tuple[str, Path]]:
+def export_binaries() -> list[tuple[str, Path]]:
+    """pythonfmu's wrapper binaries an FMU carries: (platform folder, file), sorted."""
     root = Path(pythonfmu.__file__).parent / "resources" / "binaries"
     found = []
     for path in sorted(root.rglob("*")):
@@ -192,7 +193,7 @@ def build_fmu(name: str | FmuSource, dest: Path) -> Path:
     entries.append(("resources/slavemodule.txt", name.encode()))
     if (source.folder / "readme.md").exists():
         entries.append(("documentation/readme.md", (source.folder / "readme.md").read_bytes()))
-    for platform, path in _export_binaries():
+    for platform, path in export_binaries():
         entries.append((f"binaries/{platform}/{name}{path.suffix}", path.read_bytes()))
 
     return write_zip(dest / f"{name}.fmu", entries)

@@ -240,11 +240,13 @@ class ErrorControlled:
 
         if self._signals is None:
             self._signals = self._bind(master)
+        events = master.events
         rejected = False
         snapshot: _Snapshot | None = None  # taken once: a state survives many restores
         try:
             while True:
-                limit = min(limit, master._events[0]) if master._events else limit
+                earliest = events.earliest()
+                limit = min(limit, earliest) if earliest is not None else limit
                 size, truncated = self._size(limit - now)
                 if size < 2:  # one tick cannot be halved: take it as it is
                     self.base.step(master, to_seconds(now), to_seconds(size))
@@ -257,8 +259,9 @@ class ErrorControlled:
                 snapshot.restore()
                 half = size // 2
                 self.base.step(master, to_seconds(now), to_seconds(half))
-                master._collect_events(now + half)
-                if master._events and master._events[0] < now + size:
+                events.collect(now + half)
+                earliest = events.earliest()
+                if earliest is not None and earliest < now + size:
                     # An event announced at the midpoint lies inside: end on it instead.
                     self.history.append(Attempt(now, size, math.nan, "event"))
                     snapshot.restore()

@@ -51,7 +51,8 @@ GRACE_SECONDS = 2.0  # after a signal, how long the main thread may take to reac
 DEFAULT_STEP_TIMEOUT = 600.0
 QUIET = False  # an --isolate child: the parent prints the error
 ON_TRACK: Any = None  # an --isolate child: tells the parent each temporary folder
-_CALLS = {"do_step": "fmi2DoStep", "get_values": "fmi2Get", "set_values": "fmi2Set",
+#: FmuSlave method -> the FMI call it makes (what a hung call is reported as).
+SLAVE_CALLS = {"do_step": "fmi2DoStep", "get_values": "fmi2Get", "set_values": "fmi2Set",
           "instantiate": "fmi2Instantiate", "set_start_values": "fmi2Set (start values)",
           "enter_initialization": "fmi2EnterInitializationMode",
           "exit_initialization": "fmi2ExitInitializationMode",
@@ -128,18 +129,19 @@ def slave_call_on(frame: FrameType | None) -> tuple[FrameType, Any, str] | None:
 
     while frame is not None:
         name = frame.f_code.co_name
-        if name in _CALLS:
+        if name in SLAVE_CALLS:
             owner = frame.f_locals.get("self")
             if isinstance(owner, FmuSlave):
-                return frame, owner, _CALLS[name]
+                return frame, owner, SLAVE_CALLS[name]
         frame = frame.f_back
     return None
 
 
 class _Watchdog(threading.Thread):
     def __init__(self, wakeup: socket.socket, step_timeout: float | None,
-                 main: threading.Thread) -> None:
+                 main: threading.Thread, state: _State) -> None:
         super().__init__(name="orchestrate-watchdog", daemon=True)
+        self.state = state  # what it acts on: the running master, the signal, the folders
         self.wakeup = wakeup
         self.step_timeout = step_timeout
         self.main = main
@@ -149,6 +151,7 @@ class _Watchdog(threading.Thread):
 
     def run(self) -> None:
         poll = None if self.step_timeout is None else max(min(self.step_timeout / 4, 0.5), 0.01)
+        state = self.state
         deadline: float | None = None
         extended = False
         while not self.stopping:
@@ -165,18 +168,18 @@ class _Watchdog(threading.Thread):
                 except BlockingIOError:
                     data = b""
                 for signum in data:
-                    if not signum or STATE.relaying:
+                    if not signum or state.relaying:
                         continue
-                    if not STATE.signum:
-                        STATE.signum = signum
+                    if not state.signum:
+                        state.signum = signum
                     if deadline is None:
                         deadline = time.monotonic() + GRACE_SECONDS
                     else:  # a second signal: end now
-                        self._end(Interrupted(STATE.signum, _time_reached()))
+                        self._end(Interrupted(state.signum, _time_reached(state)))
             if deadline is not None and time.monotonic() >= deadline:
                 in_fmu = slave_call_on(sys._current_frames().get(self.main.ident)) is not None
-                if in_fmu or extended or STATE.master is None:
-                    self._end(Interrupted(STATE.signum, _time_reached()))
+                if in_fmu or extended or state.master is None:
+                    self._end(Interrupted(state.signum, _time_reached(state)))
                 extended, deadline = True, time.monotonic() + GRACE_SECONDS
             if self.step_timeout is not None:
                 self._check_call()
@@ -195,18 +198,10 @@ class _Watchdog(threading.Thread):
     def _end(self, error: OrchestratorError) -> None:
         """End the run from this thread: observers told, temporary folders removed,
         process left with the error's exit code (the main thread is stuck)."""
-        master = STATE.master
-        if master is not None and not master.summary.finished_at:
-            summary = master.summary
-            summary.error = str(error)
-            if isinstance(error, Interrupted):
-                summary.interrupted_by = signal_name(error)
-            with contextlib.suppress(Exception):
-                master._finish(summary, master._wall)
-            for observer in master.observers:
-                with contextlib.suppress(Exception):
-                    observer.fail(error, summary)
-        for folder in STATE.temp_dirs:
+        state = self.state
+        if state.master is not None:
+            state.master.abandon(error)
+        for folder in state.temp_dirs:
             shutil.rmtree(folder, ignore_errors=True)
         prefix = "orchestrate: " if isinstance(error, Interrupted) else "orchestrate: error: "
         with contextlib.suppress(Exception):
@@ -216,8 +211,8 @@ class _Watchdog(threading.Thread):
         os._exit(error.exit_code)
 
 
-def _time_reached() -> float | None:
-    master = STATE.master
+def _time_reached(state: _State) -> float | None:
+    master = state.master
     return master.summary.end_time if master is not None else None
 
 
@@ -254,7 +249,7 @@ def guarded(step_timeout: float | None = None) -> Iterator[None]:
     writer.setblocking(False)
     previous = {s: signal.signal(s, _on_signal) for s in SIGNALS}
     old_fd = signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
-    watchdog = _Watchdog(reader, step_timeout, main)
+    watchdog = _Watchdog(reader, step_timeout, main, STATE)
     watchdog.start()
     try:
         yield

@@ -37,7 +37,7 @@ from . import errors, interrupts
 from .errors import Interrupted, OrchestratorError, ProcessCrashError
 from .master import Observer, RunInfo, RunSummary, verdict
 
-_CODES = tuple(interrupts._CALLS)  # FmuSlave method names, by index in the status array
+_CODES = tuple(interrupts.SLAVE_CALLS)  # FmuSlave method names, by index in the status array
 _PICKLED = b"p"  # a row with non-Real values, pickled through the pipe
 RING_DOUBLES = 1 << 20  # shared row buffer: 8 MiB
 POLL_SECONDS = 0.005  # how often the parent collects rows
@@ -304,7 +304,7 @@ def simulate_isolated(path: Path | str, settings: Any, observers: Sequence[Obser
     if interrupts.STATE.signum:
         crash: OrchestratorError = Interrupted(interrupts.STATE.signum, last_time)
     elif 0 <= index < len(names):
-        call = interrupts._CALLS[_CODES[code]] if 0 <= code < len(_CODES) else "an FMI call"
+        call = interrupts.SLAVE_CALLS[_CODES[code]] if 0 <= code < len(_CODES) else "an FMI call"
         crash = ProcessCrashError(names[index], t, f"the isolated process died ({how}) "
                                   f"during {call}")
     else:

@@ -31,6 +31,7 @@ component's warnings and states the run's verdict.
 
 from __future__ import annotations
 
+import contextlib
 import datetime
 import heapq
 import math
@@ -41,9 +42,15 @@ from typing import Any, Protocol
 
 from . import interrupts
 from .diagnostics import LimitSpec, LogEntry, SummaryValue, WarningLog, limit_specs
-from .errors import Interrupted, NonFiniteError, TerminationRequest, UsageError
+from .errors import (
+    Interrupted,
+    NonFiniteError,
+    OrchestratorError,
+    TerminationRequest,
+    UsageError,
+)
 from .ssp.reader import MAX_TIME
-from .system import EVENT_OUTPUT, Component, System, _bounds, is_event_output
+from .system import EVENT_OUTPUT, Component, System, declared_bounds, is_event_output
 
 TICKS_PER_SECOND = 1_000_000_000
 
@@ -339,6 +346,60 @@ POLICIES: dict[str, type[GaussSeidel] | type[Jacobi]] = {
     GaussSeidel.name: GaussSeidel, Jacobi.name: Jacobi}
 
 
+class EventSchedule:
+    """The event times of a run as ticks: the fixed ones (SSD annotation, command line)
+    and those the components announce (their event outputs), each scheduled once.
+
+    What a stepping policy needs of the master's events: the earliest pending one
+    (:meth:`earliest`) and, after a trial step, the announcements read then
+    (:meth:`collect`).
+
+    Parameters
+    ----------
+    start, stop : int
+        The run's span [ticks]; only events strictly inside it are kept.
+    sources : sequence of (slave, variable type, index)
+        Where each component's event announcement (next event time [s]) is read.
+    """
+
+    def __init__(self, start: int, stop: int, sources: Sequence[tuple[Any, str, int]]
+                 ) -> None:
+        self.stop = stop
+        self._pending: list[int] = []
+        self._seen: set[int] = set()
+        self._sources = list(sources)
+
+    def add_seconds(self, seconds: float, now: int) -> None:
+        """Schedule an event if it lies in (now, stop); anything else means no event
+        (NaN, ±inf, a huge "never" sentinel, a time already passed)."""
+        if not (math.isfinite(seconds) and to_seconds(now) < seconds + 1e-9
+                and seconds < to_seconds(self.stop)):
+            return
+        tick = to_ticks(seconds)
+        if now < tick < self.stop and tick not in self._seen:
+            self._seen.add(tick)
+            heapq.heappush(self._pending, tick)
+
+    def collect(self, now: int) -> None:
+        """Schedule the events the components announce in their outputs read last."""
+        for slave, var_type, index in self._sources:
+            self.add_seconds(slave.read[var_type].values[index], now)
+
+    def drop_through(self, now: int) -> None:
+        """Forget the pending events at or before ``now`` [ticks]."""
+        pending = self._pending
+        while pending and pending[0] <= now:
+            heapq.heappop(pending)
+
+    def earliest(self) -> int | None:
+        """The earliest pending event [ticks], or None."""
+        return self._pending[0] if self._pending else None
+
+    def seen(self, tick: int) -> bool:
+        """Whether ``tick`` was ever scheduled as an event."""
+        return tick in self._seen
+
+
 class Master:
     """Runs a checked :class:`~orchestrator.system.System` on running slaves.
 
@@ -411,11 +472,7 @@ class Master:
                             tuple(column_info(system, c, v) for c, v in columns), strict,
                             dict(provenance or {}), getattr(policy, "tolerance", None))
         self.summary = RunSummary(self.info)
-        self._events: list[int] = []
-        self._seen_events: set[int] = set()
         self._hit_events: list[int] = []
-        for t in event_times:
-            self._add_event_seconds(t, self.start)
         try:
             self._columns = [(slaves[c], *self._locate(slaves[c], v)) for c, v in columns]
         except KeyError as err:
@@ -424,9 +481,13 @@ class Master:
         self._cells = [(slave.read[var_type].values, index)
                        for slave, var_type, index in self._columns]
         self._last_row: list[Any] | None = None  # the row last handed to the observers
-        self._event_sources = [
+        event_sources = [
             (slaves[name], *self._locate(slaves[name], var))
             for name in system.order for var in system.components[name].event_outputs]
+        #: The event times the stepping policies need (fixed and announced ones).
+        self.events = EventSchedule(self.start, self.stop, event_sources)
+        for t in event_times:
+            self.events.add_seconds(t, self.start)
         try:
             # A Boolean buffer holds fmi2Boolean integers: reduce it as bool (True/False).
             self._reducers = [(item, slaves[item.component].read[var_type].values, index,
@@ -468,31 +529,16 @@ class Master:
         raise KeyError(f"'{slave.name}.{variable}' is not read by the master")
 
     # -- events --------------------------------------------------------------------
-    def _add_event_seconds(self, seconds: float, now: int) -> None:
-        """Schedule an event if it lies in (now, stop); anything else means no event
-        (NaN, ±inf, a huge "never" sentinel, a time already passed)."""
-        if not (math.isfinite(seconds) and to_seconds(now) < seconds + 1e-9
-                and seconds < to_seconds(self.stop)):
-            return
-        tick = to_ticks(seconds)
-        if now < tick < self.stop and tick not in self._seen_events:
-            self._seen_events.add(tick)
-            heapq.heappush(self._events, tick)
-
-    def _collect_events(self, now: int) -> None:
-        for slave, var_type, index in self._event_sources:
-            self._add_event_seconds(slave.read[var_type].values[index], now)
-
     def next_point(self, now: int) -> int:
         """The next communication point after ``now`` [ticks]."""
-        while self._events and self._events[0] <= now:
-            heapq.heappop(self._events)
+        self.events.drop_through(now)
         candidate = self.stop
         if self._uses_grid:
             candidate = min(self.start + ((now - self.start) // self.h + 1) * self.h,
                             self.stop)
-        if self._events and self._events[0] < candidate:
-            candidate = self._events[0]
+        earliest = self.events.earliest()
+        if earliest is not None and earliest < candidate:
+            candidate = earliest
         return candidate
 
     # -- the run --------------------------------------------------------------------
@@ -569,7 +615,7 @@ class Master:
                 prepare()
             self.initialize()
             self._notify_record(now)
-            self._collect_events(now)
+            self.events.collect(now)
             while now < self.stop:
                 if interrupts.STATE.signum:  # a signal arrived: act on it between calls
                     interrupts.raise_pending(to_seconds(now))
@@ -579,12 +625,12 @@ class Master:
                 else:  # the policy picks its step, at most up to nxt (only accepted ones)
                     nxt = self._advance(self, now, nxt)
                 now = nxt
-                if now in self._seen_events:
+                if self.events.seen(now):
                     self._hit_events.append(now)
                 summary.steps += 1
                 summary.end_time = to_seconds(now)
                 self._notify_record(now)
-                self._collect_events(now)
+                self.events.collect(now)
             if interrupts.STATE.signum:
                 interrupts.raise_pending(to_seconds(now))
         except TerminationRequest as request:  # FMI 2.0: the master may end the run here
@@ -601,6 +647,23 @@ class Master:
         for observer in self.observers:
             observer.finish(summary)
         return summary
+
+    def abandon(self, error: OrchestratorError) -> None:
+        """End the run from another thread (the watchdog, while the stepping thread is
+        stuck in an FMU call or ignores a second signal): the summary records
+        ``error`` and every observer is told, as :meth:`run` does on a failure. No FMU
+        is called; a run already finished is left as it is."""
+        summary = self.summary
+        if summary.finished_at:
+            return
+        summary.error = str(error)
+        if isinstance(error, Interrupted):
+            summary.interrupted_by = interrupts.signal_name(error)
+        with contextlib.suppress(Exception):
+            self._finish(summary, self._wall)
+        for observer in self.observers:
+            with contextlib.suppress(Exception):
+                observer.fail(error, summary)
 
     def _fail(self, summary: RunSummary, wall: float, err: BaseException) -> None:
         """Record ``err`` as the run's failure and tell every observer."""
@@ -700,7 +763,7 @@ def declared_limits(comp: Component, variable: str) -> tuple[LimitSpec, ...]:
     var = comp.variables[variable]
     found: list[LimitSpec] = []
     if var.type in ("Real", "Integer"):
-        for side, value in zip(("min", "max"), _bounds(var), strict=True):
+        for side, value in zip(("min", "max"), declared_bounds(var), strict=True):
             if value is not None and math.isfinite(value):
                 found.append(LimitSpec(variable, side, value=value))
     fmu = getattr(comp, "fmu", None)

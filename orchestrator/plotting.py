@@ -301,7 +301,7 @@ def resolve_limits(info: RunInfo | None) -> dict[str, list[Limit]]:
     return found
 
 
-def _panel_limits(panel: Panel, limits: Mapping[str, Sequence[Limit]],
+def panel_limits(panel: Panel, limits: Mapping[str, Sequence[Limit]],
                   factor: float) -> tuple[list[Limit], list[Limit]]:
     """(drawn, off scale): the limits of a panel's columns without repeats.
 
@@ -403,7 +403,7 @@ def _draw_page(plt: Any, recorder: Recorder, data: Any, entries: Sequence[Panel]
         for column in panel.columns:
             label = names.get(column) or column.split(".", 1)[-1]
             axis.plot(data["time"], data[column].astype(float), label=label, lw=1)
-        drawn, off_scale = _panel_limits(panel, limits, factor)
+        drawn, off_scale = panel_limits(panel, limits, factor)
         for limit in drawn:
             axis.axhline(limit.value, label=limit.label, gid=LIMIT_GID, **LIMIT_STYLE)
         if off_scale:

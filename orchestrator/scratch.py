@@ -285,7 +285,7 @@ def reap_bases() -> list[str]:
 
     bases: list[str] = []
     seen: set[str] = set()
-    for base in [*archive._plain_bases(), tempfile.gettempdir()]:
+    for base in [*archive.plain_temp_bases(), tempfile.gettempdir()]:
         real = os.path.realpath(base)
         if real not in seen:
             seen.add(real)

@@ -161,7 +161,7 @@ def _unit_of(component: Component, variable: ModelVariable) -> Unit | None:
     return component.units.get(name) or Unit(name, (), defined=False)
 
 
-def _bounds(variable: ModelVariable) -> tuple[float | None, float | None]:
+def declared_bounds(variable: ModelVariable) -> tuple[float | None, float | None]:
     """(min, max) of a Real, Integer or Enumeration variable, from the variable or else
     its declaredType; None where no bound is declared."""
     declared = variable.declaredType
@@ -185,7 +185,7 @@ def _range_problems(value: Any, var: ModelVariable, unit: str | None, where: str
     found: list[str] = []
     if var.type not in ("Real", "Integer", "Enumeration") or value is None:
         return found
-    low, high = _bounds(var)
+    low, high = declared_bounds(var)
     suffix = f" {unit}" if unit else ""
     if low is not None and value < low:
         found.append(f"{where}: value {value!r}{suffix} is below the minimum {low:g}{suffix}")

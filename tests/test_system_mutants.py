@@ -15,10 +15,10 @@ from fmpy.model_description import Item, ModelVariable, SimpleType
 from orchestrator.system import (
     INT32_MAX,
     INT32_MIN,
-    _bounds,
     _coerce,
     _enumeration_item,
     _range_problems,
+    declared_bounds,
     split_instance_name,
 )
 
@@ -50,15 +50,15 @@ def test_a_name_of_no_instance_is_none() -> None:
     assert split_instance_name("x", []) is None
 
 
-# -- _bounds -----------------------------------------------------------------------------
+# -- declared_bounds -----------------------------------------------------------------------------
 
 def test_a_variable_bound_overrides_its_declared_type() -> None:
     declared = SimpleType(name="Angle", type="Real", min="-3", max="3")
-    assert _bounds(_variable(declared=declared, min="-1")) == (-1.0, 3.0)
-    assert _bounds(_variable(declared=declared, max="2")) == (-3.0, 2.0)
-    assert _bounds(_variable(declared=declared)) == (-3.0, 3.0)
-    assert _bounds(_variable(min="0.5")) == (0.5, None)
-    assert _bounds(_variable()) == (None, None)
+    assert declared_bounds(_variable(declared=declared, min="-1")) == (-1.0, 3.0)
+    assert declared_bounds(_variable(declared=declared, max="2")) == (-3.0, 2.0)
+    assert declared_bounds(_variable(declared=declared)) == (-3.0, 3.0)
+    assert declared_bounds(_variable(min="0.5")) == (0.5, None)
+    assert declared_bounds(_variable()) == (None, None)
 
 
 # -- _range_problems ---------------------------------------------------------------------

@@ -36,7 +36,7 @@ def base(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     folder = tmp_path / "tmp"
     folder.mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(folder))
-    monkeypatch.setattr(archive, "_plain_bases", lambda: iter([str(folder)]))
+    monkeypatch.setattr(archive, "plain_temp_bases", lambda: iter([str(folder)]))
     monkeypatch.setattr(scratch, "_LAST_REAP", None)
     return folder
 
@@ -93,7 +93,7 @@ def test_the_fallback_temporary_folder_is_marked_too(base: Path,
                                                     monkeypatch: pytest.MonkeyPatch) -> None:
     """No plain base: the usual temporary folder, marked all the same."""
     monkeypatch.setattr(archive, "is_plain_path", lambda path: False)
-    monkeypatch.setattr(archive, "_plain_bases", lambda: iter([]))
+    monkeypatch.setattr(archive, "plain_temp_bases", lambda: iter([]))
     folder = archive.private_tempdir("orchestrate_t_")
     assert folder.parent == base and scratch.read_owner(folder) == scratch.this_process()
 
@@ -419,7 +419,7 @@ def test_the_bases_are_those_temporary_folders_are_made_in(
     assert scratch.reap_bases() == list(dict.fromkeys(
         [str(plain), *(b for b in ("/tmp", "/var/tmp", "/dev/shm", os.getcwd())
                        if archive.is_plain_path(b) and os.access(b, os.W_OK))]))
-    monkeypatch.setattr(archive, "_plain_bases", lambda: iter([str(tmp_path / "alias")]))
+    monkeypatch.setattr(archive, "plain_temp_bases", lambda: iter([str(tmp_path / "alias")]))
     assert scratch.reap_bases() == [str(tmp_path / "alias")]  # the same folder once
 
 

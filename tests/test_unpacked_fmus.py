@@ -110,7 +110,7 @@ def test_a_private_file_is_made_in_the_first_plain_writable_folder(
         return real_mkstemp(*args, dir=dir, **kwargs)
 
     monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
-    monkeypatch.setattr(archive, "_plain_bases", lambda: iter([str(locked), str(good)]))
+    monkeypatch.setattr(archive, "plain_temp_bases", lambda: iter([str(locked), str(good)]))
     path = private_tempfile("p_", ".s")
     assert path.parent == good and path.name.startswith("p_") and path.suffix == ".s"
     path.unlink()
@@ -118,7 +118,7 @@ def test_a_private_file_is_made_in_the_first_plain_writable_folder(
 
 def test_without_a_plain_folder_the_usual_temporary_folder_is_used(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(archive, "_plain_bases", lambda: iter(()))
+    monkeypatch.setattr(archive, "plain_temp_bases", lambda: iter(()))
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     path = private_tempfile("orchestrate_md_", ".xml")
     assert path.parent == tmp_path and path.name.startswith("orchestrate_md_")
@@ -137,6 +137,6 @@ def test_the_plain_folders_are_tried_in_order(tmp_path: Path,
     monkeypatch.chdir(work)
     expected = [base for base in ("/tmp", "/var/tmp", "/dev/shm")
                 if os.path.isdir(base) and os.access(base, os.W_OK | os.X_OK)]
-    assert list(archive._plain_bases()) == [*expected, str(work)]
+    assert list(archive.plain_temp_bases()) == [*expected, str(work)]
     monkeypatch.setattr(tempfile, "tempdir", str(work))
-    assert list(archive._plain_bases()) == [str(work), *expected, str(work)]
+    assert list(archive.plain_temp_bases()) == [str(work), *expected, str(work)]

@@ -45,7 +45,7 @@ from ..master import POLICIES, TICKS_PER_SECOND, reread_by_settle, to_ticks
 from ..run import assemble_checked, io_sets
 from ..settings import RunSettings, stepping
 from ..ssp.reader import MAX_TIME, open_ssp
-from ..system import System, _bounds, is_event_output, split_instance_name, unit_name
+from ..system import System, declared_bounds, is_event_output, split_instance_name, unit_name
 from . import runtime
 
 #: uuid5 namespace of the exported FMUs' GUIDs (a GUID is a digest of the content).
@@ -376,7 +376,7 @@ def model_description(system: System, config: dict[str, Any], identifier: str,
         typed: dict[str, str] = {}
         var_type = entry["type"]
         if var is not None and var_type in ("Real", "Integer"):
-            low, high = _bounds(var)
+            low, high = declared_bounds(var)
             if low is not None and math.isfinite(low):
                 typed["min"] = _number(low) if var_type == "Real" else str(int(low))
             if high is not None and math.isfinite(high):

@@ -144,7 +144,7 @@ def _component_figure(page: Page, index: int, component: str, panels: Sequence[A
                       result: SimulationResult, recorder: Recorder,
                       shapes: list[dict[str, Any]]) -> Figure:
     """The figure of one component: one panel (row) per :class:`Panel`."""
-    from ..plotting import MAGNITUDE_FACTOR, _panel_limits, resolve_limits
+    from ..plotting import MAGNITUDE_FACTOR, panel_limits, resolve_limits
 
     info = {c.name: c for c in result.column_info}
     limits = resolve_limits(recorder.info)
@@ -174,7 +174,7 @@ def _component_figure(page: Page, index: int, component: str, panels: Sequence[A
         layout[f"yaxis{suffix}"] = {"anchor": f"x{suffix}", "domain": [top - each, top],
                                     "title": {"text": unit or "(no unit)"},
                                     "exponentformat": "power"}
-        drawn, off_scale = _panel_limits(panel, limits, MAGNITUDE_FACTOR)
+        drawn, off_scale = panel_limits(panel, limits, MAGNITUDE_FACTOR)
         title = escape(panel.title)
         if off_scale:
             title += " <i>off scale: " + escape(", ".join(lim.label for lim in off_scale)) + "</i>"

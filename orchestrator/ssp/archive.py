@@ -66,7 +66,7 @@ def private_tempdir(prefix: str) -> Path:
     theirs are reaped first (:func:`orchestrator.scratch.reap_at_start`).
     """
     scratch.reap_at_start()
-    for base in _plain_bases():
+    for base in plain_temp_bases():
         try:
             folder = Path(tempfile.mkdtemp(prefix=prefix, dir=base))
         except OSError:
@@ -85,7 +85,7 @@ def private_tempfile(prefix: str, suffix: str) -> Path:
     Its name names its owner (:func:`orchestrator.scratch.owned_prefix`), so a file
     left by a process that was killed is reaped by the next start like a folder."""
     prefix = scratch.owned_prefix(prefix)
-    for base in _plain_bases():
+    for base in plain_temp_bases():
         try:
             handle, name = tempfile.mkstemp(suffix=suffix, prefix=prefix, dir=base)
         except OSError:
@@ -97,7 +97,7 @@ def private_tempfile(prefix: str, suffix: str) -> Path:
     return Path(name)
 
 
-def _plain_bases() -> Iterator[str]:
+def plain_temp_bases() -> Iterator[str]:
     """The first of ``$TMPDIR``, ``/tmp``, ``/var/tmp``, ``/dev/shm`` and the current
     folder that are plain and writable, in that order."""
     for base in (tempfile.gettempdir(), "/tmp", "/var/tmp", "/dev/shm", os.getcwd()):
