@@ -7,7 +7,7 @@ in the report is computed here from the simulation results (or, for the formulas
 they are checked against, from the parameter values the run used); the paper's
 numbers are quoted in :data:`PAPER` and always labelled as the paper's.
 
-Runs (all through :func:`orchestrator.run.simulate`):
+Runs (all through :func:`orchestrator.run.run_ssp`):
 
 * ``quintic`` / ``cubic``: the SSP as it is (Table 1 + the ``physical`` set), with
   ``planner.order`` 5 and 3, to 5 s past the last via time so the body settles;
@@ -151,14 +151,14 @@ def _simulate(ssp_path: Path, label: str, *, stop_time: float, step_size: float 
               parameter_sets: Sequence[Path] = (),
               variables: Sequence[str] | None = None) -> Run:
     from orchestrator.observers import Recorder
-    from orchestrator.run import simulate
+    from orchestrator.run import run_ssp
     from orchestrator.settings import RunSettings
 
     settings = RunSettings(stop_time=stop_time, step_size=step_size,
                            overrides=tuple(overrides), parameter_sets=tuple(parameter_sets),
                            variables=tuple(variables) if variables is not None else None)
     recorder = Recorder()
-    summary = simulate(ssp_path, settings, [recorder])
+    summary = run_ssp(ssp_path, settings, [recorder])
     return Run(label, recorder.array(), stop_time, summary.info.step_size,
                _effective_parameters(ssp_path, settings))
 

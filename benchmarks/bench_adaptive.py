@@ -39,7 +39,7 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from orchestrator.observers import Recorder  # noqa: E402
-from orchestrator.run import simulate  # noqa: E402
+from orchestrator.run import run_ssp  # noqa: E402
 from orchestrator.settings import RunSettings  # noqa: E402
 
 FIXED_MS = (1.0, 2.0, 5.0, 10.0, 20.0)
@@ -73,14 +73,14 @@ def run(ssp: Path, stop: float, step: float | None, tolerance: float | None
     settings = RunSettings(stop_time=stop, step_size=step, tolerance=tolerance,
                            variables=tuple(name for name, _ in QUANTITIES))
     wall = time.perf_counter()
-    summary = simulate(ssp, settings, [recorder])
+    summary = run_ssp(ssp, settings, [recorder])
     return recorder.array(), time.perf_counter() - wall, summary.adaptive
 
 
 def _share_hold_caches(ssp: Path) -> None:
     """Patch the loaded JointMotor model so that a state copy shares the stepper's
     caches (what-if of the FMU-side fix; this process only)."""
-    simulate(ssp, RunSettings(stop_time=0.002))  # loads the FMUs' modules
+    run_ssp(ssp, RunSettings(stop_time=0.002))  # loads the FMUs' modules
     models = [m for m in list(sys.modules.values()) if hasattr(m, "ExactStepper")]
     if not models:
         raise SystemExit("no JointMotor model module loaded: cannot patch")

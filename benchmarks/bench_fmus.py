@@ -474,7 +474,7 @@ def _host_child(spec: dict[str, Any]) -> dict[str, Any]:
     kind, path, stop = spec["kind"], Path(spec["path"]), spec["stop"]
     counts = _count_model_calls(_model_source(path)) if kind != "body" else {}
     if kind == "arm2-orchestrate":
-        from orchestrator.run import simulate
+        from orchestrator.run import run_ssp
         from orchestrator.settings import RunSettings
 
         marks: list[float] = []
@@ -486,7 +486,7 @@ def _host_child(spec: dict[str, Any]) -> dict[str, Any]:
             def finish(self, summary: Any) -> None: ...
             def fail(self, error: Exception, summary: Any) -> None: ...
 
-        summary = simulate(path, RunSettings(stop_time=stop, step_size=H), [Clock()])
+        summary = run_ssp(path, RunSettings(stop_time=stop, step_size=H), [Clock()])
         return {"us_per_step": 1e6 * (marks[-1] - marks[0]) / summary.steps,
                 "steps": summary.steps, **counts}
     if kind == "arm2-fmpy-ssp":

@@ -23,7 +23,7 @@ from typing import Any
 from arm2.build import build_ssp
 from benchmarks.common import best, fmt, interleaved, machine_facts, median, table, write_json
 from orchestrator.isolation import simulate_isolated
-from orchestrator.run import simulate
+from orchestrator.run import run_ssp
 from orchestrator.settings import RunSettings
 
 STEP = 1e-3
@@ -55,7 +55,7 @@ def timed(archive: Path, stop: float, isolated: bool) -> float:
     if isolated:
         simulate_isolated(archive, settings, [counter])
     else:
-        simulate(archive, settings, [counter])
+        run_ssp(archive, settings, [counter])
     wall = time.perf_counter() - start
     assert counter.rows == round(stop / STEP) + 1, counter.rows
     return wall

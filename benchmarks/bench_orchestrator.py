@@ -11,7 +11,7 @@ Per system, interleaved round-robin ``--repeats`` times (default 5), at h =
 installed is skipped with a line saying so):
 
 orchestrate
-    ``orchestrator.run.simulate`` with a clock observer only (and, unless
+    ``orchestrator.run.run_ssp`` with a clock observer only (and, unless
     ``--main-only``, once more with the in-memory :class:`~orchestrator.observers.Recorder`);
     the figure is the stepping loop (first to last ``record``) divided by the number of
     steps; the run's total wall time (extraction, instantiation, initialization
@@ -191,7 +191,7 @@ def run_orchestrator(path: Path, stop: float, recorder: bool = False,
     :meth:`Usage.since` of the loop (CPU/wall, kernel CPU, context switches) appended
     to ``usage``."""
     from orchestrator.observers import Recorder
-    from orchestrator.run import simulate
+    from orchestrator.run import run_ssp
     from orchestrator.settings import RunSettings
 
     clock = Clock()
@@ -201,7 +201,7 @@ def run_orchestrator(path: Path, stop: float, recorder: bool = False,
         rec = Recorder()
         observers.append(rec)
     t0 = time.perf_counter()
-    summary = simulate(path, RunSettings(stop_time=stop, step_size=H), observers)
+    summary = run_ssp(path, RunSettings(stop_time=stop, step_size=H), observers)
     total = time.perf_counter() - t0
     steps = summary.steps
     if usage is not None and clock.loop_start and clock.loop_end:
@@ -308,7 +308,7 @@ class BareSystem:
         return fmu._functions[name] if self.pointers else getattr(fmu, name)
 
     def prepare(self, start: float, stop: float) -> None:
-        """As orchestrator.run.simulate: instantiate all, set the assignments, enter
+        """As orchestrator.run.run_ssp: instantiate all, set the assignments, enter
         initialization, then Master.initialize's set/get/exit sequence."""
         system = self.system
         for fmu, callbacks in zip(self.fmus.values(), self.callbacks):
@@ -1058,11 +1058,11 @@ def profile(path: Path, stop: float, out: str | None
             ) -> tuple[str, dict[str, float], float]:
     """cProfile of the orchestrator's stepping loop; (top functions, share of own time
     per area with builtins charged to their callers, profiled µs per step)."""
-    from orchestrator.run import simulate
+    from orchestrator.run import run_ssp
     from orchestrator.settings import RunSettings
 
     clock = ProfilingClock()
-    summary = simulate(path, RunSettings(stop_time=stop, step_size=H), [clock])
+    summary = run_ssp(path, RunSettings(stop_time=stop, step_size=H), [clock])
     if out:
         clock.profiler.dump_stats(out)
     stats = pstats.Stats(clock.profiler)

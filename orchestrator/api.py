@@ -120,7 +120,7 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
     """
     from .artifacts import ensure_built
     from .observers import CsvWriter, Recorder, RunRecordWriter
-    from .run import simulate as run_system
+    from .run import run_ssp
     from .settings import RunSettings
 
     # Every path absolute first: another thread may be loading an FMU (see
@@ -144,7 +144,7 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
     recorder = Recorder()
     with contextlib.ExitStack() as stack:
         if output_path is not None:  # the command line's rules for -o: checked and locked
-            from .outputs import OutputLock, check_outputs, input_files
+            from .result_files import OutputLock, check_outputs, input_files
 
             check_outputs([("output", output_path),
                            ("run record", RunRecordWriter.for_results(output_path).path),
@@ -152,7 +152,7 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
                           input_files(path, settings.parameter_sets))
             stack.enter_context(OutputLock(output_path))
         elif report_path is not None:  # never over an input of the run
-            from .outputs import check_outputs, input_files
+            from .result_files import check_outputs, input_files
 
             check_outputs([("report", report_path)], input_files(path, settings.parameter_sets))
         tmp = stack.enter_context(temporary_folder("orchestrate_api_"))  # marked, reaped
@@ -163,7 +163,7 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
             writer = RunRecordWriter(Path(tmp) / "run.json")
             observers = [writer, recorder]
         try:
-            run_system(path, settings, observers)
+            run_ssp(path, settings, observers)
         except OrchestratorError as err:
             partial = None
             if recorder.summary is not None and recorder.rows:

@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import SspFormatError, UsageError
-from .outputs import OutputLock
+from .result_files import OutputLock
 from .scratch import temporary_folder
 
 MANIFEST_ENTRY = "resources/build-manifest.json"

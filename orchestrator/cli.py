@@ -290,7 +290,7 @@ def _cmd_plugin(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from .observers import RunRecordWriter
-    from .outputs import OutputLock, check_outputs, input_files
+    from .result_files import OutputLock, check_outputs, input_files
     from .settings import RunSettings
 
     variables = None
@@ -327,7 +327,7 @@ def _run_locked(args: argparse.Namespace, settings: RunSettings) -> int:
     """The run itself, with ``-o`` locked and checked against the inputs."""
     from .artifacts import ensure_built
     from .observers import CsvWriter, ProgressBar, Recorder, RunRecordWriter, format_summary
-    from .run import simulate
+    from .run import run_ssp
 
     if args.plot is not None:
         from .plotting import check_plot_path
@@ -350,7 +350,7 @@ def _run_locked(args: argparse.Namespace, settings: RunSettings) -> int:
 
             summary = simulate_isolated(args.path, settings, observers, args.step_timeout)
         else:
-            summary = simulate(args.path, settings, observers)
+            summary = run_ssp(args.path, settings, observers)
     finally:
         csv.close()  # the rows land under -o even if an observer before it failed
         plots: list[Path] = []
@@ -475,7 +475,7 @@ def _add_export_parser(sub: argparse._SubParsersAction) -> None:
 def _cmd_export(args: argparse.Namespace) -> int:
     from .artifacts import ensure_built
     from .export import export_fmu
-    from .outputs import check_outputs, input_files
+    from .result_files import check_outputs, input_files
     from .settings import RunSettings
 
     settings = RunSettings(stop_time=args.stop_time, step_size=args.step_size,
@@ -623,7 +623,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         code = 141  # 128 + SIGPIPE, as a shell reports a command ended by it
     except OSError as err:
-        from .outputs import describe_os_error
+        from .result_files import describe_os_error
 
         print(f"orchestrate: error: {describe_os_error(err)}", file=sys.stderr)
         code = UsageError.exit_code

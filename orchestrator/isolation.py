@@ -3,7 +3,7 @@ process (a segmentation fault, ``os._exit``, an abort) fails the run instead of
 killing ``orchestrate``.
 
 The parent starts a child with :mod:`multiprocessing` (``spawn``: a fresh interpreter,
-no inherited FMU state) that runs the same :func:`~orchestrator.run.simulate` under the
+no inherited FMU state) that runs the same :func:`~orchestrator.run.run_ssp` under the
 same signal handling and ``--step-timeout`` (:mod:`orchestrator.interrupts`). The child
 streams everything its master tells observers through a pipe — one message per row, so
 a crash loses no completed row — and the parent hands it to its own observers (CSV,
@@ -35,7 +35,7 @@ from typing import Any
 
 from . import errors, interrupts
 from .errors import Interrupted, OrchestratorError, ProcessCrashError
-from .master import Observer, RunInfo, RunSummary, verdict
+from .master import Observer, RunInfo, RunSummary, run_verdict
 
 _CODES = tuple(interrupts.SLAVE_CALLS)  # FmuSlave method names, by index in the status array
 _PICKLED = b"p"  # a row with non-Real values, pickled through the pipe
@@ -172,7 +172,7 @@ def _child(path: str, settings: Any, conn: Any, status: Any, ring_values: Any,
     """Entry point of the child process."""
     with contextlib.suppress(OSError):
         os.setpgid(0, 0)  # a terminal's Ctrl-C goes to the parent, which passes it on
-    from .run import simulate
+    from .run import run_ssp
 
     names: list[str] = []
     _report_calls(status, names)
@@ -181,7 +181,7 @@ def _child(path: str, settings: Any, conn: Any, status: Any, ring_values: Any,
     code = 0
     try:
         with interrupts.guarded(step_timeout):
-            simulate(path, settings, [_PipeObserver(conn, names, _Ring(ring_values,
+            run_ssp(path, settings, [_PipeObserver(conn, names, _Ring(ring_values,
                                                                         ring_counters))])
     except BaseException as err:  # noqa: BLE001 - everything goes to the parent
         with contextlib.suppress(Exception):
@@ -207,7 +207,7 @@ def _death(exitcode: int | None) -> str:
 
 def simulate_isolated(path: Path | str, settings: Any, observers: Sequence[Observer] = (),
                       step_timeout: float | None = None) -> RunSummary:
-    """:func:`~orchestrator.run.simulate` in a child process; same results and errors,
+    """:func:`~orchestrator.run.run_ssp` in a child process; same results and errors,
     plus :class:`~orchestrator.errors.ProcessCrashError` when the child dies."""
     context = multiprocessing.get_context("spawn")
     receiver, sender = context.Pipe(duplex=False)
@@ -316,7 +316,7 @@ def simulate_isolated(path: Path | str, settings: Any, observers: Sequence[Obser
         summary.error = str(crash)
         if isinstance(crash, Interrupted):
             summary.interrupted_by = interrupts.signal_name(crash)
-        summary.verdict, summary.verdict_reasons = verdict(summary)
+        summary.verdict, summary.verdict_reasons = run_verdict(summary)
         for observer in observers:
             observer.fail(crash, summary)
     raise crash

@@ -711,14 +711,14 @@ class Master:
         statistics = getattr(self.policy, "statistics", None)
         if statistics is not None:
             summary.adaptive = statistics()
-        summary.verdict, summary.verdict_reasons = verdict(summary)
+        summary.verdict, summary.verdict_reasons = run_verdict(summary)
         judged = [reason for judge in self.judges for reason in judge.verdict_reasons(summary)]
         if judged:
             summary.verdict = "failed"
             summary.verdict_reasons = [*judged, *summary.verdict_reasons]  # the user's first
 
 
-def verdict(summary: RunSummary) -> tuple[str, list[str]]:
+def run_verdict(summary: RunSummary) -> tuple[str, list[str]]:
     """``passed``, ``warnings`` (completed; FMUs or the system check warned; not strict)
     or ``failed`` (the run failed, or there were warnings in strict mode), with the
     reasons."""

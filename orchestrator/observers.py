@@ -15,7 +15,7 @@ from typing import IO, Any
 import numpy as np
 
 from .master import RunInfo, RunSummary
-from .outputs import RowFile, write_atomically
+from .result_files import RowFile, write_atomically
 from .values import RowFormat, column_types, csv_header, numpy_dtype
 
 WARNINGS_SHOWN = 5  # warnings printed in the summary; all are in the run record
@@ -38,7 +38,7 @@ class CsvWriter:
 
     def start(self, columns: Sequence[str], info: RunInfo) -> None:
         # Rows go to a temporary file renamed to ``path`` when the run ends, however it
-        # ends: a reader never sees two runs mixed (orchestrator.outputs).
+        # ends: a reader never sees two runs mixed (orchestrator.result_files).
         self._file = RowFile(self.path)
         self._format = RowFormat(column_types(columns, info.columns))
         self._file.write(csv_header(columns).encode("utf-8"))

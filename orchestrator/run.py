@@ -454,7 +454,7 @@ class SlaveSource:
         close_all(slaves)
 
 
-def simulate(path: Path | str, settings: RunSettings = RunSettings(),
+def run_ssp(path: Path | str, settings: RunSettings = RunSettings(),
              observers: Sequence[Observer] = ()) -> RunSummary:
     """Run an SSP system; results go to ``observers``.
 

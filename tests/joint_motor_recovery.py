@@ -20,7 +20,7 @@ from fmpy import simulate_fmu
 from arm2.build import build_ssp
 from fmus.build import build_fmu
 from orchestrator.observers import Recorder
-from orchestrator.run import simulate
+from orchestrator.run import run_ssp
 from orchestrator.settings import RunSettings
 from tests.test_joint_motor_saturation import CASES, TRACKING, recovery
 
@@ -43,7 +43,7 @@ def main() -> None:
                   f"peak error {result['peak_tracking_error'][-1]:.3g} {unit}")
         archive = build_ssp(folder / "arm2.ssp")
         recorder = Recorder()
-        summary = simulate(archive, RunSettings(overrides=(("planner.via_times", "0 1 5 10"),)),
+        summary = run_ssp(archive, RunSettings(overrides=(("planner.via_times", "0 1 5 10"),)),
                            [recorder])
         result = recorder.array()
         for joint, target, bound, unit in (("rotation", math.pi / 2, 1e-3, "rad"),

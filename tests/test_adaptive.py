@@ -39,7 +39,7 @@ from orchestrator.cli import main
 from orchestrator.errors import SimulationError, UsageError
 from orchestrator.master import POLICIES, Master, to_seconds, to_ticks
 from orchestrator.observers import Recorder
-from orchestrator.run import simulate
+from orchestrator.run import run_ssp
 from orchestrator.settings import RunSettings
 from orchestrator.system import Connection
 from tests.fakes import (
@@ -345,7 +345,7 @@ def test_refused_without_state_functions_in_process() -> None:
         require_rollback(system)
 
 
-# == the test FMUs through run.simulate and the command line =====================================
+# == the test FMUs through run.run_ssp and the command line =====================================
 
 @pytest.fixture(scope="module")
 def chain(tmp_path_factory: pytest.TempPathFactory) -> Path:
@@ -467,13 +467,13 @@ def test_real_fmu_rollback_is_bit_identical_to_a_replay(chain: Path,
 
     monkeypatch.setattr(ErrorControlled, "error_norm", norm)
     adaptive = Recorder()
-    summary = simulate(chain, RunSettings(tolerance=1e-4, step_size=0.01), [adaptive])
+    summary = run_ssp(chain, RunSettings(tolerance=1e-4, step_size=0.01), [adaptive])
     assert summary.adaptive["rejected"] > 3
     policy = attempts[0]
     points = [to_seconds(p) for a in accepted(policy)
               for p in (a.start + a.size // 2, a.start + a.size)]
     fixed = Recorder()
-    simulate(chain, RunSettings(step_size=10.0, event_times=tuple(points[:-1])), [fixed])
+    run_ssp(chain, RunSettings(step_size=10.0, event_times=tuple(points[:-1])), [fixed])
     table, replay = adaptive.array(), fixed.array()
     kept = replay[np.isin(replay["time"], table["time"])]
     assert len(kept) == len(table)

@@ -25,7 +25,7 @@ from scipy.interpolate import CubicSpline
 
 from orchestrator import adaptive
 from orchestrator.observers import Recorder
-from orchestrator.run import simulate
+from orchestrator.run import run_ssp
 from orchestrator.settings import RunSettings
 
 pytestmark = pytest.mark.integration
@@ -46,7 +46,7 @@ def test_tilt_error_follows_the_tolerance(arm2_ssp: Path,
     monkeypatch.setattr(adaptive.ErrorControlled, "_bind", recording_bind)
     recorder = Recorder()
     paper_loads = (("body.load_model", "0"), ("rotation.P", "1.105"))
-    simulate(arm2_ssp, RunSettings(stop_time=15.0, tolerance=1e-4, overrides=paper_loads,
+    run_ssp(arm2_ssp, RunSettings(stop_time=15.0, tolerance=1e-4, overrides=paper_loads,
                                    variables=("body.tilt",)), [recorder])
     for output in ("tilt", "phi", "phi_dot"):
         assert ("body", output) in compared

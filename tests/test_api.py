@@ -227,7 +227,7 @@ def test_output_that_is_an_input_is_refused(chain: Path) -> None:
 
 
 def test_output_locked_by_another_run_is_refused(chain: Path, tmp_path: Path) -> None:
-    from orchestrator.outputs import OutputLock
+    from orchestrator.result_files import OutputLock
 
     out = tmp_path / "r.csv"
     with OutputLock(out), pytest.raises(orchestrator.UsageError, match="r.csv"):

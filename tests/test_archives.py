@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from orchestrator.errors import SspFormatError
-from orchestrator.run import check, simulate
+from orchestrator.run import check, run_ssp
 from orchestrator.settings import RunSettings
 from orchestrator.ssp import archive as archive_module
 from orchestrator.ssp.reader import open_ssp
@@ -209,7 +209,7 @@ def test_corrupt_binary_of_an_fmu_is_named_when_the_run_unpacks_it(tmp_path: Pat
     check(folder)  # the binary is not read by the static checks
     with pytest.raises(SspFormatError, match=rf"CoGain\.fmu: member 'binaries/{fmpy.platform}"
                                              r"/CoGain\.so' cannot be unpacked"):
-        simulate(folder, RunSettings(stop_time=0.2))
+        run_ssp(folder, RunSettings(stop_time=0.2))
 
 
 def test_fmu_unpacks_only_description_binaries_of_this_platform_and_resources(

@@ -17,7 +17,7 @@ import pytest
 from fmpy.util import read_csv
 
 from orchestrator.observers import Recorder
-from orchestrator.run import simulate
+from orchestrator.run import run_ssp
 from orchestrator.settings import RunSettings
 from tests.ssp_helpers import load_script
 
@@ -196,7 +196,7 @@ def planned(joint: str, t: np.ndarray, order: int) -> np.ndarray:
 
 def run(ssp: Path, settings: RunSettings) -> np.ndarray:
     recorder = Recorder()
-    simulate(ssp, settings, [recorder])
+    run_ssp(ssp, settings, [recorder])
     assert recorder.error is None
     return recorder.array()
 

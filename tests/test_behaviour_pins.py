@@ -39,7 +39,7 @@ from orchestrator.cli import main
 from orchestrator.errors import SystemCheckError, UsageError
 from orchestrator.master import to_ticks
 from orchestrator.observers import Recorder
-from orchestrator.run import check, simulate
+from orchestrator.run import check, run_ssp
 from orchestrator.settings import RunSettings
 from orchestrator.system import EVENT_OUTPUT
 from tests.fakes import FakeSlave
@@ -186,7 +186,7 @@ def test_an_output_without_declared_dependencies_is_settled_after_its_input(
     assert [u.dependencies for u in unknown] == [None]  # nothing declared
     assert check(ssd).settle_order == ["gain", "amp"]
     recorder = Recorder()
-    simulate(ssd, RunSettings(step_size=0.1, algorithm="jacobi"), [recorder])
+    run_ssp(ssd, RunSettings(step_size=0.1, algorithm="jacobi"), [recorder])
     data = recorder.array()
     assert len(data) == 6
     assert list(data["gain.y"]) == [2.0 * value for value in data["ramp.y"]]
@@ -426,7 +426,7 @@ def test_the_master_hits_the_planner_events_and_none_after_the_last(
     ssd = write_ssd(folder, [component("planner", "QuinticPlanner")], [], stop_time=15.0)
     recorder = Recorder()
     overrides = tuple((f"planner.{name}", value) for name, value in values.items())
-    summary = simulate(ssd, RunSettings(step_size=2.0, variables=("planner.next_event_time",),
+    summary = run_ssp(ssd, RunSettings(step_size=2.0, variables=("planner.next_event_time",),
                                         overrides=overrides), [recorder])
     assert [row[0] for row in recorder.rows] == [0.0, 2.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.0,
                                                  14.0, 15.0]

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.outputs import OutputLock
+from orchestrator.result_files import OutputLock
 
 REPO = Path(__file__).resolve().parents[1]
 START_TIMEOUT = 120.0  # [s] for processes to get ready on a loaded 2-core machine
@@ -82,7 +82,7 @@ _LOCKER = """
 import sys, time
 from pathlib import Path
 sys.path.insert(0, {repo!r})
-from orchestrator.outputs import OutputLock
+from orchestrator.result_files import OutputLock
 go, target, log = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3])
 Path(sys.argv[4]).touch()
 while not go.exists():

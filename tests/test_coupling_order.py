@@ -40,7 +40,7 @@ from fmus.joint_motor.joint_motor_plant import (
     load_columns,
 )
 from orchestrator.observers import Recorder
-from orchestrator.run import simulate
+from orchestrator.run import run_ssp
 from orchestrator.settings import RunSettings
 
 REPO = Path(__file__).resolve().parents[1]
@@ -417,7 +417,7 @@ def first_order_ssp(arm2_ssp: Path, convergence, tmp_path_factory) -> Path:
 
 def recorded(ssp: Path, **settings) -> np.ndarray:
     recorder = Recorder()
-    simulate(ssp, RunSettings(**settings), [recorder])
+    run_ssp(ssp, RunSettings(**settings), [recorder])
     assert recorder.error is None
     return recorder.array()
 

@@ -173,12 +173,12 @@ def test_readme_exit_code_for_a_value_the_fmu_rejects(arm2_ssp: Path, tmp_path: 
 def test_readme_plot_draws_every_recorded_column(arm2_ssp: Path, tmp_path: Path) -> None:
     from orchestrator.observers import Recorder
     from orchestrator.plotting import plot_results
-    from orchestrator.run import simulate
+    from orchestrator.run import run_ssp
     from orchestrator.settings import RunSettings
 
     assert "`--plot FILE.png` draws every recorded column" in _flat(REPO / "README.md")
     recorder = Recorder()
-    simulate(arm2_ssp, RunSettings(stop_time=0.01), [recorder])
+    run_ssp(arm2_ssp, RunSettings(stop_time=0.01), [recorder])
     pages = plot_results(recorder, tmp_path / "plot.png")
     drawn = [line.get_label() for page in pages for axis in page.figure.axes
              for line in axis.get_lines() if line.get_gid() != "limit"]

@@ -26,7 +26,7 @@ from fmus.joint_motor.joint_motor_limits import SaturationReport
 from fmus.joint_motor.joint_motor_model import JointDrive
 from fmus.joint_motor.joint_motor_plant import MotorParameters
 from orchestrator.observers import Recorder
-from orchestrator.run import simulate
+from orchestrator.run import run_ssp
 from orchestrator.settings import RunSettings
 
 #: The physical set's passive motors (errata E6).
@@ -313,7 +313,7 @@ def segment_run(archive: Path, step: float, duration: float = 4.2,
                  ("planner.via_times", f"0 {duration!r} {duration + 5!r} {duration + 10!r}")]
     overrides += list(extra.items())
     recorder = Recorder()
-    simulate(archive, RunSettings(stop_time=stop, step_size=step, overrides=tuple(overrides)),
+    run_ssp(archive, RunSettings(stop_time=stop, step_size=step, overrides=tuple(overrides)),
              [recorder])
     return recorder.array()
 
@@ -442,7 +442,7 @@ def test_the_realistic_set_tracks_to_its_encoders_and_repeats_bit_for_bit(
     runs = []
     for _ in range(2):
         recorder = Recorder()
-        summary = simulate(arm2_ssp, RunSettings(parameter_sets=(str(realistic),)),
+        summary = run_ssp(arm2_ssp, RunSettings(parameter_sets=(str(realistic),)),
                            [recorder])
         assert summary.verdict == "passed"
         runs.append(recorder.array())

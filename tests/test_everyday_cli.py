@@ -24,7 +24,7 @@ def test_version_names_orchestrate_and_what_runs_it(capsys: pytest.CaptureFixtur
 @pytest.mark.parametrize("name", ["results.run.json", "A.RUN.JSON", ".run.json"])
 def test_an_output_named_like_a_run_record_is_refused(name: str, tmp_path) -> None:
     from orchestrator.errors import UsageError
-    from orchestrator.outputs import check_outputs
+    from orchestrator.result_files import check_outputs
 
     target = tmp_path / name
     stem = name[:-len(".run.json")] or "results"

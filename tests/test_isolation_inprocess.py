@@ -16,7 +16,7 @@ import pytest
 from orchestrator.errors import ProcessCrashError
 from orchestrator.isolation import simulate_isolated
 from orchestrator.observers import Recorder
-from orchestrator.run import simulate
+from orchestrator.run import run_ssp
 from orchestrator.settings import RunSettings
 from tests.hazard_runs import hazard_system
 
@@ -30,7 +30,7 @@ def system(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_an_isolated_run_gives_the_in_process_rows_and_summary(system: Path) -> None:
     plain, isolated = Recorder(), Recorder()
-    expected = simulate(system, RunSettings(stop_time=0.5), [plain])
+    expected = run_ssp(system, RunSettings(stop_time=0.5), [plain])
     summary = simulate_isolated(system, RunSettings(stop_time=0.5), [isolated])
     assert isolated.rows == plain.rows and len(plain.rows) == 51
     assert [row[0] for row in isolated.rows][:3] == [0.0, 0.01, 0.02]
@@ -63,7 +63,7 @@ def test_invalid_input_is_the_in_process_error(system: Path) -> None:
 
     settings = RunSettings(overrides=(("hazard.nothing", "1"),))
     with pytest.raises(InputError) as plain:
-        simulate(system, settings)
+        run_ssp(system, settings)
     recorder = Recorder()
     with pytest.raises(InputError) as isolated:
         simulate_isolated(system, settings, [recorder])

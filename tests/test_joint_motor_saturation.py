@@ -23,7 +23,7 @@ from fmus.joint_motor.joint_motor_limits import SaturationMonitor, SaturationRep
 from fmus.joint_motor.joint_motor_model import JointDrive
 from fmus.joint_motor.joint_motor_plant import MotorParameters
 from orchestrator.observers import Recorder
-from orchestrator.run import simulate
+from orchestrator.run import run_ssp
 from orchestrator.settings import RunSettings
 
 pytestmark = pytest.mark.integration
@@ -140,7 +140,7 @@ def test_rotation_segment_of_one_second_in_arm2(arm2_ssp: Path) -> None:
     body's pose loads only, the rotation's P 1.105 kg·m², bit for bit the drives of
     before the whole arm), where the rotation's clipping is a few tens of ms."""
     recorder = Recorder()
-    summary = simulate(arm2_ssp, RunSettings(
+    summary = run_ssp(arm2_ssp, RunSettings(
         stop_time=4.0, overrides=(("body.load_model", "0"), ("rotation.P", "1.105"),
                                   ("planner.via_times", "0 1 5 10"))), [recorder])
     result = recorder.array()
@@ -334,8 +334,8 @@ def test_arm2_start_pose_comes_from_the_plan_alone(arm2_ssp: Path) -> None:
     """A stale q0 bound to a drive no longer moves it: same run, plus a warning."""
     default, stale = Recorder(), Recorder()
     settings = RunSettings(stop_time=0.2)
-    simulate(arm2_ssp, settings, [default])
-    summary = simulate(arm2_ssp, RunSettings(stop_time=0.2,
+    run_ssp(arm2_ssp, settings, [default])
+    summary = run_ssp(arm2_ssp, RunSettings(stop_time=0.2,
                                              overrides=(("stretch.q0", "0.281"),)), [stale])
     assert np.array_equal(default.array()["stretch.q"], stale.array()["stretch.q"])
     assert default.array()["stretch.q"][0] == 0.3155

@@ -25,10 +25,10 @@ from orchestrator.master import (
     RunInfo,
     RunSummary,
     column_info,
+    run_verdict,
     to_seconds,
     to_ticks,
     utc_now,
-    verdict,
 )
 from orchestrator.system import EVENT_OUTPUT
 from tests.fakes import Constant, Failing, FakeSlave, Scripted, TimeRecorder, build_system, connect
@@ -85,50 +85,50 @@ def test_shares_of_component_seconds() -> None:
 
 
 def test_verdict_passed_without_reasons() -> None:
-    assert verdict(_summary()) == ("passed", [])
+    assert run_verdict(_summary()) == ("passed", [])
 
 
 def test_verdict_failed_names_the_error_not_the_termination() -> None:
-    assert verdict(_summary(error="boom", terminated_by="p", terminated_at=0.5)) == (
+    assert run_verdict(_summary(error="boom", terminated_by="p", terminated_at=0.5)) == (
         "failed", ["run failed: boom"])
 
 
 def test_verdict_terminated_is_passed_with_its_reason() -> None:
-    assert verdict(_summary(terminated_by="p", terminated_at=0.1234567891)) == (
+    assert run_verdict(_summary(terminated_by="p", terminated_at=0.1234567891)) == (
         "passed", ["terminated by p at t = 0.123456789 s"])
 
 
 def test_verdict_one_fmu_warning_singular() -> None:
-    assert verdict(_summary(warnings={"a": [WARNING]})) == (
+    assert run_verdict(_summary(warnings={"a": [WARNING]})) == (
         "warnings", ["1 FMU warning (a)"])
 
 
 def test_verdict_fmu_warnings_plural_sorted_with_dropped_components() -> None:
     summary = _summary(warnings={"b": [WARNING], "a": [WARNING]}, warnings_dropped={"c": 1})
-    assert verdict(summary) == ("warnings", ["3 FMU warnings (a, b, c)"])
+    assert run_verdict(summary) == ("warnings", ["3 FMU warnings (a, b, c)"])
 
 
 def test_verdict_strict_fmu_warning_fails() -> None:
-    assert verdict(_summary(strict=True, warnings={"a": [WARNING]})) == (
+    assert run_verdict(_summary(strict=True, warnings={"a": [WARNING]})) == (
         "failed", ["1 FMU warning (a) in strict mode"])
 
 
 def test_verdict_system_check_warnings_singular_plural_strict() -> None:
-    assert verdict(_summary(check_warnings=["x"])) == (
+    assert run_verdict(_summary(check_warnings=["x"])) == (
         "warnings", ["1 system check warning"])
-    assert verdict(_summary(check_warnings=["x", "y"])) == (
+    assert run_verdict(_summary(check_warnings=["x", "y"])) == (
         "warnings", ["2 system check warnings"])
-    assert verdict(_summary(strict=True, check_warnings=["x"])) == (
+    assert run_verdict(_summary(strict=True, check_warnings=["x"])) == (
         "failed", ["1 system check warning in strict mode"])
 
 
 def test_verdict_strict_without_warnings_passes() -> None:
-    assert verdict(_summary(strict=True)) == ("passed", [])
+    assert run_verdict(_summary(strict=True)) == ("passed", [])
 
 
 def test_verdict_lists_every_reason_in_order() -> None:
     summary = _summary(error="boom", warnings={"a": [WARNING, WARNING]}, check_warnings=["x"])
-    assert verdict(summary) == ("failed", ["run failed: boom", "2 FMU warnings (a)",
+    assert run_verdict(summary) == ("failed", ["run failed: boom", "2 FMU warnings (a)",
                                            "1 system check warning"])
 
 

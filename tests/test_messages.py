@@ -16,7 +16,7 @@ import pytest
 from fmus.build import FmuSource, build_fmu
 from orchestrator import cli
 from orchestrator.errors import InputError, SimulationError, SspFormatError, SystemCheckError
-from orchestrator.run import check, simulate
+from orchestrator.run import check, run_ssp
 from orchestrator.settings import RunSettings
 from tests.ssp_helpers import build_test_fmus, component, connection, write_ssd, write_ssv
 
@@ -129,7 +129,7 @@ class CoRaise(Arm2Slave):
     build_fmu(FmuSource("CoRaise", source, ()), folder / "resources")
     write_ssd(folder, [component("r", "CoRaise")], [], step_size=0.1)
     with pytest.raises(SimulationError) as caught:
-        simulate(folder, RunSettings())
+        run_ssp(folder, RunSettings())
     assert str(caught.value).endswith("ValueError: " + " ".join(reason.split()))
 
 

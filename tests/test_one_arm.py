@@ -215,12 +215,12 @@ def test_the_body_feeds_back_into_the_rotation_drive(arm2_ssp: Path) -> None:
     current and its hold at the end (the vertical arm in the rolled body) change; with
     the pose's loads (load_model 0) the body cannot change them."""
     from orchestrator.observers import Recorder
-    from orchestrator.run import simulate
+    from orchestrator.run import run_ssp
     from orchestrator.settings import RunSettings
 
     def run(*overrides: tuple[str, str]) -> np.ndarray:
         recorder = Recorder()
-        simulate(arm2_ssp, RunSettings(stop_time=6.0, overrides=overrides,
+        run_ssp(arm2_ssp, RunSettings(stop_time=6.0, overrides=overrides,
                                        variables=("rotation.i", "body.phi")), [recorder])
         return recorder.array()
 

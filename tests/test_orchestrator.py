@@ -23,7 +23,7 @@ from orchestrator.errors import (
     UnsupportedError,
 )
 from orchestrator.observers import Recorder
-from orchestrator.run import check, simulate
+from orchestrator.run import check, run_ssp
 from orchestrator.settings import RunSettings
 from tests.ssp_helpers import (
     build_test_fmus,
@@ -64,7 +64,7 @@ def chain_ssd(folder: Path, **kwargs) -> Path:
 
 def run(path: Path, **settings) -> np.ndarray:
     recorder = Recorder()
-    simulate(path, RunSettings(**settings), [recorder])
+    run_ssp(path, RunSettings(**settings), [recorder])
     return recorder.array()
 
 
@@ -198,7 +198,7 @@ def test_feedback_without_feedthrough_is_accepted(ssp_dir: Path) -> None:
 def test_default_experiment_and_step_annotation(ssp_dir: Path) -> None:
     chain_ssd(ssp_dir, stop_time=0.7, step_size=0.1)
     recorder = Recorder()
-    summary = simulate(ssp_dir, RunSettings(), [recorder])
+    summary = run_ssp(ssp_dir, RunSettings(), [recorder])
     assert summary.info.step_size == 0.1
     assert "org.open-simulation-platform" in summary.info.step_size_origin
     assert recorder.array()["time"][-1] == 0.7
@@ -265,7 +265,7 @@ def test_failure_raises_simulation_error(ssp_dir: Path) -> None:
     write_ssd(ssp_dir, elements, [])
     recorder = Recorder()
     with pytest.raises(SimulationError, match="integrator.*fail_at = 0.05"):
-        simulate(ssp_dir, RunSettings(step_size=0.01), [recorder])
+        run_ssp(ssp_dir, RunSettings(step_size=0.01), [recorder])
     assert len(recorder.rows) == 6 and recorder.error is not None
 
 
@@ -276,7 +276,7 @@ def test_invalid_parameter_fails_initialization_with_its_name(ssp_dir: Path) -> 
     with pytest.raises(InitializationError,
                        match="'integrator' failed to initialize: fmi2ExitInitializationMode "
                              "returned fatal: .*invalid parameter: fail_at = -1.0 must be >= 0"):
-        simulate(ssp_dir, RunSettings(step_size=0.01), [])
+        run_ssp(ssp_dir, RunSettings(step_size=0.01), [])
 
 
 # -- inputs in every accepted form ----------------------------------------------------------

@@ -18,10 +18,10 @@ from pathlib import Path
 import pytest
 
 from orchestrator import cli
-from orchestrator import outputs as outputs_module
+from orchestrator import result_files as outputs_module
 from orchestrator.master import RunInfo, RunSummary
 from orchestrator.observers import CsvWriter
-from orchestrator.outputs import OutputError, OutputLock
+from orchestrator.result_files import OutputError, OutputLock
 from tests.ssp_helpers import build_test_fmus, component, connection, write_ssd, write_ssv
 
 REPO = Path(__file__).resolve().parents[1]

@@ -1,4 +1,4 @@
-"""Exact answers for the result-file helpers of ``orchestrator.outputs`` that the
+"""Exact answers for the result-file helpers of ``orchestrator.result_files`` that the
 end-to-end tests of ``test_outputs.py`` leave loose (found by mutation testing)."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import outputs
+from orchestrator import result_files as outputs
 from orchestrator.errors import OutputError, UsageError
 
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from orchestrator.observers import Recorder
-from orchestrator.run import check, simulate
+from orchestrator.run import check, run_ssp
 from orchestrator.settings import RunSettings
 
 pytestmark = pytest.mark.integration
@@ -65,7 +65,7 @@ def runs(arm2_ssp: Path) -> dict[str, np.ndarray]:
     out = {}
     for name, order in (("quintic", "5"), ("cubic", "3")):
         recorder = Recorder()
-        simulate(arm2_ssp, RunSettings(stop_time=STOP, overrides=(("planner.order", order),)),
+        run_ssp(arm2_ssp, RunSettings(stop_time=STOP, overrides=(("planner.order", order),)),
                  [recorder])
         out[name] = recorder.array()
     return out

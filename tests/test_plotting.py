@@ -43,7 +43,7 @@ from orchestrator.plotting import (
     typical_magnitude,
     written_files,
 )
-from orchestrator.run import simulate
+from orchestrator.run import run_ssp
 from orchestrator.settings import RunSettings
 from tests.ssp_helpers import TEST_FMUS
 from tests.summary_system import SUMMARY_FMU, probe, write_probe_system
@@ -238,7 +238,7 @@ def test_limits_an_fmu_declares_are_drawn_at_their_values_in_the_run(
     folder = _folder(tmp_path, summary_fmu, PROBE_LIMITS, elapsed_max="3",
                      slope=1.0, limit=0.75)
     recorder = Recorder()
-    simulate(folder, RunSettings(step_size=0.25), [recorder])
+    run_ssp(folder, RunSettings(step_size=0.25), [recorder])
     assert recorder.info is not None
     limits = {c.name: c.limits for c in recorder.info.columns if c.limits}
     assert limits == {

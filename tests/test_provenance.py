@@ -23,7 +23,7 @@ from fmpy import read_model_description
 from orchestrator.cli import main
 from orchestrator.master import RunInfo
 from orchestrator.observers import RunRecordWriter
-from orchestrator.run import simulate
+from orchestrator.run import run_ssp
 from orchestrator.settings import RunSettings
 from tests.ssp_helpers import component, connection, inline_parameters, write_ssd, write_ssv
 from tests.summary_system import build_fmus, system_folder
@@ -178,7 +178,7 @@ def test_record_says_running_during_the_run_and_replaces_an_old_one(folder: Path
         def finish(self, summary) -> None: ...
         def fail(self, error, summary) -> None: ...
 
-    simulate(folder, RunSettings(step_size=0.1),
+    run_ssp(folder, RunSettings(step_size=0.1),
              [RunRecordWriter.for_results(out), Peek()])
     assert seen[0]["status"] == "running" and "old" not in seen[0]
     assert seen[0]["input"]["path"] == str(folder.resolve())

@@ -22,7 +22,7 @@ import pytest
 import orchestrator
 from orchestrator.cli import main
 from orchestrator.reports.timeseries import MAX_POINTS, extremes
-from orchestrator.study.sweep import read_table
+from orchestrator.study.sweep import read_sweep_table
 from tests.ssp_helpers import component, connection, inline_parameters, write_ssd
 from tests.summary_system import build_fmus, probe, system_folder
 
@@ -252,7 +252,7 @@ def test_sweep_report_has_the_table_and_metrics_against_parameters(swept: Path) 
     page = page_path.read_text()
     self_contained(page)
     meta = meta_of(page_path)
-    table = read_table(swept)
+    table = read_sweep_table(swept)
     spec = meta["table"]
     assert [c["name"] for c in spec["columns"]] == list(table.columns)
     assert len(spec["rows"]) == len(table) == 4
@@ -287,7 +287,7 @@ def test_python_objects_show_their_reports_in_a_notebook(system: Path, run, swep
     csv_path, _ = run
     result = orchestrator.simulate(system, stop_time=0.05)
     check = orchestrator.compare(result, csv_path, allow_partial=True)
-    table = read_table(swept)
+    table = read_sweep_table(swept)
     for shown in (result, check, table):
         frame = shown._repr_html_()
         found = re.fullmatch(r'<iframe srcdoc="([^"]*)" sandbox="allow-scripts" .*</iframe>',

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from orchestrator.cli import main
 from orchestrator.errors import SimulationError
 from orchestrator.observers import Recorder
-from orchestrator.run import simulate
+from orchestrator.run import run_ssp
 from orchestrator.settings import RunSettings
 from tests.cfmus import build_c_fmu, compiler
 from tests.ssp_helpers import build_test_fmus, component, write_ssd
@@ -46,7 +46,7 @@ def run(system: Path, mode: int, *extra: tuple[str, str], strict: bool = False
         ) -> tuple[Recorder, object]:
     recorder = Recorder()
     overrides = (("c.mode", str(mode)), ("c.at", "0.5"), *extra)
-    summary = simulate(system, RunSettings(overrides=overrides, strict=strict), [recorder])
+    summary = run_ssp(system, RunSettings(overrides=overrides, strict=strict), [recorder])
     return recorder, summary
 
 
@@ -99,7 +99,7 @@ def test_a_discard_without_termination_fails_with_the_rows_kept(system: Path,
     recorder = Recorder()
     settings_ = RunSettings(overrides=(("c.mode", "2"), ("c.at", "0.5")))
     with pytest.raises(SimulationError) as caught:
-        simulate(system, settings_, [recorder])
+        run_ssp(system, settings_, [recorder])
     assert caught.value.component == "c" and caught.value.time == 0.4
     assert "returned discard without fmi2Terminated" in str(caught.value)
     assert "last successful time 0.4 s" in str(caught.value)
@@ -151,7 +151,7 @@ def test_termination_keeps_exactly_the_points_before_the_terminating_step(
     at_time = at / 10
     recorder = Recorder()
     overrides = (("c.mode", "1"), ("c.at", repr(at_time)))
-    summary = simulate(system, RunSettings(step_size=step, overrides=overrides), [recorder])
+    summary = run_ssp(system, RunSettings(step_size=step, overrides=overrides), [recorder])
     points = [round(k * step, 9) for k in range(int(round(1 / step)) + 1)]
     expected = [t for t in points if round(t + step, 9) < at_time - 1e-12]
     expected = points[:len(expected) + 1]  # the terminating step starts at the last one
@@ -167,6 +167,6 @@ def test_a_termination_at_the_stop_time_gets_its_row(system: Path) -> None:
 
 
 def test_a_termination_without_observers_records_nothing_and_ends_well(system: Path) -> None:
-    summary = simulate(system, RunSettings(overrides=(("c.mode", "1"), ("c.at", "0.5"))), [])
+    summary = run_ssp(system, RunSettings(overrides=(("c.mode", "1"), ("c.at", "0.5"))), [])
     assert (summary.status, summary.terminated_at, summary.end_time) == ("terminated", 0.5,
                                                                           0.4)

@@ -23,7 +23,7 @@ from fmpy.util import read_csv
 
 import orchestrator
 from orchestrator.errors import UsageError
-from orchestrator.study.sweep import read_results, read_table
+from orchestrator.study.sweep import read_results, read_sweep_table
 from tests.ssp_helpers import component, connection, inline_parameters, write_ssd
 from tests.summary_system import build_fmus, system_folder
 
@@ -130,7 +130,7 @@ def test_local_cluster_cases_equal_the_same_cases_run_alone(arm2_ssp: Path, clus
     names = [m.split("=")[0] for m in ARM2_METRICS]
     assert lean[["case_id", *names]].equals(table[["case_id", *names]])
     # The files: the same table in Parquet and CSV, units beside.
-    stored = read_table(out)
+    stored = read_sweep_table(out)
     pd.testing.assert_frame_equal(stored, table, check_dtype=False)
     assert stored.attrs["units"] == table.attrs["units"]
     csv = pd.read_csv(out / "cases.csv")
@@ -202,7 +202,7 @@ def test_resume_runs_only_the_missing_cases(chain: Path, cluster: str,
     empty = tmp_path / "empty"
     empty.mkdir()
     _Table(empty, [], {}, [], {}).write(force=True)
-    assert len(read_table(empty)) == 0
+    assert len(read_sweep_table(empty)) == 0
     assert len(orchestrator.sweep(chain, grid={"gain.k": [1]}, scheduler=cluster,
                                   output_dir=empty)) == 1
     # Another stop time is another case: nothing is skipped.
@@ -298,7 +298,7 @@ def test_command_line_end_to_end(chain: Path, cluster: str, tmp_path: Path) -> N
     assert done.returncode == 0, done.stderr
     assert done.stdout.splitlines()[0] == ("sweep: 2 cases (2 run, 0 already in the "
                                            "table): 2 completed (2 with warnings), 0 failed")
-    table = read_table(out)
+    table = read_sweep_table(out)
     names = sorted(p.name for p in out.iterdir())
     assert names == ["cases.csv", "cases.parquet", "cases.units.json", "report.html",
                      "results", "runs", "sweep.json"]
@@ -342,7 +342,7 @@ def test_ctrl_c_keeps_the_finished_cases_and_exits_130(chain: Path, tmp_path: Pa
             assert time.monotonic() < deadline, "no case finished in time"
             time.sleep(0.1)
             if (out / "cases.parquet").exists():
-                rows = len(read_table(out))
+                rows = len(read_sweep_table(out))
         process.send_signal(signal.SIGINT)
         _, stderr = process.communicate(timeout=120)
     finally:
@@ -350,7 +350,7 @@ def test_ctrl_c_keeps_the_finished_cases_and_exits_130(chain: Path, tmp_path: Pa
             process.kill()
             process.wait()
     assert process.returncode == 130, stderr
-    table = read_table(out)
+    table = read_sweep_table(out)
     # the last line says what was kept and the command that continues the sweep
     assert stderr.strip().splitlines()[-1] == (
         f"orchestrate: interrupted by SIGINT; {len(table)} case(s) finished in this run are "
@@ -479,7 +479,7 @@ def test_a_case_that_crashes_its_worker_is_a_failed_row(tmp_path: Path,
     assert row["error"] == ("its worker process died each time it ran the case (a crash "
                             "in an FMU?); dask gave up (KilledWorker)")
     assert np.isnan(row["y_end"]) and row["run_record"] == ""
-    assert len(read_table(tmp_path / "study")) == 1
+    assert len(read_sweep_table(tmp_path / "study")) == 1
 
 
 def test_progress_bar_counts_cases_with_eta_and_failures() -> None:

@@ -35,7 +35,7 @@ from orchestrator.study.metrics import (
     parse_metric,
     read_metric_file,
 )
-from orchestrator.study.sweep import _packed, read_table
+from orchestrator.study.sweep import _packed, read_sweep_table
 from tests.summary_system import build_fmus, probe, system_folder, write_probe_system
 
 REPO = Path(__file__).resolve().parent.parent
@@ -259,7 +259,7 @@ def test_a_sweep_of_the_archive_computes_the_default_set_and_the_summary(
     assert str(table["any(probe.over)"].dtype) == "boolean"
     assert list(table["max(probe.hidden)"]) == [20.0, 20.0]
     units = {name: unit for name, (_, unit) in PROBE_COLUMNS.items()} | {"peak": "m"}
-    for found in (table.attrs["units"], read_table(out).attrs["units"],
+    for found in (table.attrs["units"], read_sweep_table(out).attrs["units"],
                   json.loads((out / "cases.units.json").read_text())):
         assert {n: found[n] for n in units} == units
     manifest = json.loads((out / "sweep.json").read_text())

@@ -19,7 +19,7 @@ from orchestrator.study.sweep import (
     TABLE,
     _read_manifest,
     check_scheduler,
-    read_table,
+    read_sweep_table,
     scheduler_address,
 )
 from tests.fakes import greeting_server
@@ -39,12 +39,12 @@ def write_parquet(folder: Path, columns: dict[str, list[object]],
 
 def test_a_sweep_table_reads_back_with_its_units(tmp_path: Path) -> None:
     write_parquet(tmp_path, GOOD, {b"orchestrator.ssp.units": b'{"x": "m", "y": null}'})
-    frame = read_table(tmp_path)
+    frame = read_sweep_table(tmp_path)
     assert list(frame["case_id"]) == GOOD["case_id"]
     assert frame.attrs["units"] == {"x": "m", "y": None}
     # an empty table (a sweep interrupted before any case finished) is a sweep table
     write_parquet(tmp_path, {n: pa.array([], pa.string()) for n in GOOD})
-    assert read_table(tmp_path).empty
+    assert read_sweep_table(tmp_path).empty
 
 
 @pytest.mark.parametrize(("columns", "message"), [
@@ -59,20 +59,20 @@ def test_a_foreign_parquet_file_is_not_a_sweep_table(tmp_path: Path, columns: di
     write_parquet(tmp_path, columns)
     with pytest.raises(UsageError, match=rf"^{re.escape(str(tmp_path / TABLE))}: .*"
                                          rf"{re.escape(message)}"):
-        read_table(tmp_path)
+        read_sweep_table(tmp_path)
 
 
 @pytest.mark.parametrize("units", [b"{not json", b"[1, 2]", b'{"x": 3}', b'"m"'])
 def test_damaged_units_metadata_is_named(tmp_path: Path, units: bytes) -> None:
     write_parquet(tmp_path, GOOD, {b"orchestrator.ssp.units": units})
     with pytest.raises(UsageError, match="damaged metadata: 'orchestrator.ssp.units' is not"):
-        read_table(tmp_path)
+        read_sweep_table(tmp_path)
 
 
 def test_a_file_that_is_no_parquet_is_named(tmp_path: Path) -> None:
     (tmp_path / TABLE).write_bytes(b"PAR1 garbage")
     with pytest.raises(UsageError, match="not a readable sweep table"):
-        read_table(tmp_path)
+        read_sweep_table(tmp_path)
 
 
 @pytest.mark.parametrize(("text", "message"), [

@@ -156,10 +156,10 @@ def test_validate_passes_a_system_with_string_connections(folder: Path,
 def test_plot_skips_string_columns_with_a_note(folder: Path, tmp_path: Path) -> None:
     from orchestrator.observers import Recorder
     from orchestrator.plotting import not_plotted, plot_results
-    from orchestrator.run import simulate
+    from orchestrator.run import run_ssp
 
     recorder = Recorder()
-    simulate(folder, observers=[recorder])
+    run_ssp(folder, observers=[recorder])
     strings = [f"{c}.{v}" for c in ("src", "dst") for v in ("y_String", "e_String", "label")]
     assert sorted(not_plotted(recorder)) == sorted(strings)
     pages = plot_results(recorder, tmp_path / "plot.png")

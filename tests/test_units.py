@@ -20,7 +20,7 @@ import pytest
 
 from orchestrator.errors import SspFormatError, SystemCheckError
 from orchestrator.observers import Recorder
-from orchestrator.run import check, simulate
+from orchestrator.run import check, run_ssp
 from orchestrator.settings import RunSettings
 from orchestrator.ssp.units import Unit, from_fmpy
 from tests.ssp_helpers import (
@@ -60,7 +60,7 @@ def real(values: dict[str, float | str], unit: str | None = None) -> str:
 
 def run(path: Path, stop: float = 0.2) -> np.ndarray:
     recorder = Recorder()
-    simulate(path, RunSettings(step_size=0.1, stop_time=stop), [recorder])
+    run_ssp(path, RunSettings(step_size=0.1, stop_time=stop), [recorder])
     return recorder.array()
 
 

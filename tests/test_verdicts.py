@@ -23,7 +23,7 @@ from orchestrator.errors import InitializationError, NonFiniteError
 from orchestrator.master import ColumnInfo, RunInfo
 from orchestrator.observers import Recorder
 from orchestrator.plotting import NO_UNIT, plot_results
-from orchestrator.run import simulate
+from orchestrator.run import run_ssp
 from orchestrator.settings import RunSettings
 from tests.summary_system import build_fmus, probe, system_folder, write_probe_system
 
@@ -54,7 +54,7 @@ def cli(folder: Path, tmp_path: Path, *extra: str) -> tuple[int, Path]:
 def test_summary_values_are_reduced_over_the_run(folder: Path) -> None:
     write_probe_system(folder, probe(**KNOWN))
     recorder = Recorder()
-    summary = simulate(folder, RunSettings(step_size=H), [recorder])
+    summary = run_ssp(folder, RunSettings(step_size=H), [recorder])
     got = {v.variable: (v.reduce, v.label, v.unit, v.value, v.time) for v in summary.values}
     assert got == {
         "ramp": ("max", "peak ramp", "m", pytest.approx(2.0, abs=1e-15), pytest.approx(1.0)),
@@ -71,7 +71,7 @@ def test_summary_values_are_reduced_over_the_run(folder: Path) -> None:
 
 def test_summary_value_any_stays_false_and_is_read_without_columns(folder: Path) -> None:
     write_probe_system(folder, probe(slope=1.0, limit=5.0))
-    summary = simulate(folder, RunSettings(step_size=H, variables=("probe.elapsed",)), [])
+    summary = run_ssp(folder, RunSettings(step_size=H, variables=("probe.elapsed",)), [])
     values = {v.variable: v.value for v in summary.values}
     assert values["over"] is False
     assert values["ramp"] == pytest.approx(1.0, abs=1e-15)
@@ -162,7 +162,7 @@ def test_non_finite_output_stops_the_run(folder: Path, tmp_path: Path,
 def test_non_finite_error_names_component_variable_and_time(folder: Path) -> None:
     write_probe_system(folder, probe(nan_at=0.0))
     with pytest.raises(NonFiniteError) as caught:
-        simulate(folder, RunSettings(step_size=H), [])
+        run_ssp(folder, RunSettings(step_size=H), [])
     assert (caught.value.component, caught.value.variable, caught.value.time) == (
         "probe", "bad", 0.0)
     assert caught.value.exit_code == 1
@@ -193,7 +193,7 @@ def test_initialization_failure_is_exit_2_with_the_fmu_message(
     record = json.loads(out.with_suffix(".run.json").read_text())
     assert record["status"] == "failed" and "failed to initialize" in record["error"]
     with pytest.raises(InitializationError) as caught:
-        simulate(folder, RunSettings(step_size=H), [])
+        run_ssp(folder, RunSettings(step_size=H), [])
     assert caught.value.component == "probe"
 
 
@@ -202,7 +202,7 @@ def test_initialization_failure_is_exit_2_with_the_fmu_message(
 def test_columns_carry_unit_type_and_source(folder: Path, tmp_path: Path) -> None:
     write_probe_system(folder, probe())
     recorder = Recorder()
-    simulate(folder, RunSettings(step_size=H), [recorder])
+    run_ssp(folder, RunSettings(step_size=H), [recorder])
     assert recorder.info is not None
     assert recorder.info.columns == (
         ColumnInfo("probe.ramp", "probe", "ramp", "Real", "m"),
@@ -230,7 +230,7 @@ def _drawn(pages) -> dict[tuple[str, str], set[str]]:  # type: ignore[no-untyped
 def test_plot_draws_every_column_on_an_axis_per_unit(folder: Path, tmp_path: Path) -> None:
     write_probe_system(folder, probe())
     recorder = Recorder()
-    simulate(folder, RunSettings(step_size=H), [recorder])
+    run_ssp(folder, RunSettings(step_size=H), [recorder])
     pages = plot_results(recorder, tmp_path / "p.png")
     assert _drawn(pages) == {("probe [m]", "m"): {"ramp", "dip", "bad"},
                              ("probe [s]", "s"): {"elapsed"},

@@ -124,7 +124,7 @@ def arm2_case(order: int, duration: float, strategy: int,
               archive: Path) -> dict[str, Outcome]:
     """Table 1's first segment in ``duration`` s (then the rest of the plan) in arm2."""
     from orchestrator.observers import Recorder
-    from orchestrator.run import simulate
+    from orchestrator.run import run_ssp
     from orchestrator.settings import RunSettings
 
     times = f"0 {duration!r} {duration + 5.0!r} {duration + 10.0!r}"
@@ -132,7 +132,7 @@ def arm2_case(order: int, duration: float, strategy: int,
     overrides += [(f"{j}.saturation_strategy", str(strategy))
                   for j in ("rotation", "stretch", "lateral", "vertical")]
     recorder = Recorder()
-    simulate(archive, RunSettings(stop_time=duration + 4.0, overrides=tuple(overrides)),
+    run_ssp(archive, RunSettings(stop_time=duration + 4.0, overrides=tuple(overrides)),
              [recorder])
     result = recorder.array()
     out = {}

@@ -7,7 +7,7 @@
 
 from .compare import RANGE_FLOOR, TIME_MATCH, ColumnComparison, Comparison, compare
 from .plot import plot_comparison
-from .report import WORST_SHOWN, format_comparison, verdict, worst_lines
+from .report import WORST_SHOWN, comparison_verdict, format_comparison, worst_lines
 from .tables import Table, read_table
 from .tolerances import (
     DEFAULT_ATOL,
@@ -25,6 +25,6 @@ __all__ = [
     "compare", "Comparison", "ColumnComparison", "Table", "read_table", "Tolerance",
     "ToleranceFile", "read_tolerance_file", "tolerance_file_beside",
     "parse_tolerance_override", "resolve_tolerances", "format_comparison", "worst_lines",
-    "verdict", "plot_comparison", "DEFAULT_RTOL", "DEFAULT_ATOL", "DEFAULT_RANGE_TOL",
+    "comparison_verdict", "plot_comparison", "DEFAULT_RTOL", "DEFAULT_ATOL", "DEFAULT_RANGE_TOL",
     "TIME_MATCH", "RANGE_FLOOR", "WORST_SHOWN",
 ]

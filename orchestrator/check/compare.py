@@ -520,8 +520,8 @@ def _report_argument(report: Any, *inputs: Any) -> Path | None:
     when it cannot be written or names an input file."""
     if report is None:
         return None
-    from ..outputs import check_outputs
     from ..reports import check_report_path
+    from ..result_files import check_outputs
     from ..settings import path_argument
 
     path = check_report_path(path_argument("report", report), "report")

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .compare import Comparison
-from .report import compact_number, verdict
+from .report import compact_number, comparison_verdict
 
 
 def plot_comparison(comparison: Comparison, path: Path | str) -> Path:
@@ -63,7 +63,7 @@ def plot_comparison(comparison: Comparison, path: Path | str) -> Path:
             axis.tick_params(labelsize=7)
     for axis in axes[-1]:
         axis.set_xlabel("time [s]")
-    fig.suptitle(verdict(comparison), fontsize=9)
+    fig.suptitle(comparison_verdict(comparison), fontsize=9)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=90)

@@ -68,7 +68,7 @@ def format_comparison(comparison: Comparison) -> str:
     if c.parameters is not None:
         lines.extend(c.parameters.lines())
     lines.extend(worst_lines(c))
-    lines.append(verdict(c))
+    lines.append(comparison_verdict(c))
     return "\n".join(lines)
 
 
@@ -121,7 +121,7 @@ def worst_lines(comparison: Comparison) -> list[str]:
     return lines
 
 
-def verdict(comparison: Comparison) -> str:
+def comparison_verdict(comparison: Comparison) -> str:
     """The final line: PASS with the column nearest its band, or FAIL with the column
     farthest off relative to its range (:attr:`Comparison.worst_columns`)."""
     c = comparison

@@ -253,7 +253,7 @@ class Page:
 
     def write(self, path: Path | str) -> Path:
         """Write the page to ``path`` (atomically; its folder is created)."""
-        from ..outputs import write_atomically
+        from ..result_files import write_atomically
 
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -10,7 +10,7 @@ metric value, still shows where it lies; a filter of the table dims the cases it
 out in the plots.
 
 :class:`SweepTable` is what :func:`orchestrator.sweep` and
-:func:`orchestrator.study.sweep.read_table` return: a pandas DataFrame that a notebook shows
+:func:`orchestrator.study.sweep.read_sweep_table` return: a pandas DataFrame that a notebook shows
 as this report and that :meth:`SweepTable.save_report` writes.
 """
 

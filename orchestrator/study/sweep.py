@@ -14,7 +14,7 @@ processes (one thread each) started for the sweep, or an existing scheduler. The
 system travels to the workers as bytes (the archive, or the SSP folder packed as one),
 so no shared file system is needed; each worker unpacks it once and keeps it for every
 case it runs. Each case is then the same run as ``orchestrate``/``simulate`` performs
-(the steps of :func:`orchestrator.run.simulate`, on instances kept from the worker's
+(the steps of :func:`orchestrator.run.run_ssp`, on instances kept from the worker's
 previous case and reset: :mod:`orchestrator.study.worker`): its metrics are computed
 on the worker from the in-memory result and only a small row travels back, with the
 run record and, with ``keep_results``, the chosen columns. The client writes, as cases finish:
@@ -303,7 +303,7 @@ class _Table:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        from ..outputs import write_atomically
+        from ..result_files import write_atomically
 
         frame = self.frame()
         table = pa.Table.from_pandas(frame, preserve_index=False)
@@ -323,7 +323,7 @@ _TABLE_COLUMNS = {"case": "a whole number", "case_id": "text", "status": "text",
                   "verdict": "text"}
 
 
-def read_table(folder: Path | str) -> pandas.DataFrame:
+def read_sweep_table(folder: Path | str) -> pandas.DataFrame:
     """``DIR/cases.parquet`` as a DataFrame, units in ``attrs["units"]``.
 
     Raises
@@ -369,7 +369,7 @@ def read_table(folder: Path | str) -> pandas.DataFrame:
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
-    from ..outputs import write_atomically
+    from ..result_files import write_atomically
 
     write_atomically(path, (json.dumps(data, indent=1, default=str) + "\n").encode())
 
@@ -379,7 +379,7 @@ def _write_results(path: Path, results: Mapping[str, np.ndarray],
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from ..outputs import write_atomically
+    from ..result_files import write_atomically
 
     table = pa.table({name: np.asarray(values) for name, values in results.items()})
     table = table.replace_schema_metadata({b"orchestrator.ssp.units": json.dumps(
@@ -911,7 +911,7 @@ def sweep(path: Path | str, cases: Any = None, *,
     with contextlib.ExitStack() as stack:
         done: set[str] = set()
         if folder is not None:
-            from ..outputs import input_files
+            from ..result_files import input_files
 
             done = _prepare_folder(folder, manifest, table, resume, stack,
                                    input_files(path, sets))
@@ -932,8 +932,8 @@ def _report_argument(report: Path | str | bool | None, folder: Path | None, path
     case runs."""
     if report is None or report is False:
         return None
-    from ..outputs import check_outputs, input_files
     from ..reports import REPORT_NAME, check_report_path
+    from ..result_files import check_outputs, input_files
     from ..settings import path_argument
 
     if report is True:
@@ -963,7 +963,7 @@ def _prepare_folder(folder: Path, manifest: dict[str, Any], table: _Table, resum
                     stack: contextlib.ExitStack, inputs: Sequence[Path]) -> set[str]:
     """Create ``folder`` (locked for the sweep); with ``resume`` load its finished rows.
     A table file that is one of the sweep's ``inputs`` is refused."""
-    from ..outputs import OutputLock, check_outputs
+    from ..result_files import OutputLock, check_outputs
 
     if folder.exists() and not folder.is_dir():
         raise UsageError(f"-o {folder}: exists and is not a folder")
@@ -973,7 +973,7 @@ def _prepare_folder(folder: Path, manifest: dict[str, Any], table: _Table, resum
     stack.enter_context(OutputLock(folder / TABLE))
     done: set[str] = set()
     if (folder / TABLE).exists():
-        previous = read_table(folder)
+        previous = read_sweep_table(folder)
         if not resume and len(previous):  # an empty table (no case ever finished) is free
             raise UsageError(f"-o {folder}: holds a sweep already ({TABLE}); give --resume "
                              "to continue it or choose another folder")
@@ -1121,4 +1121,4 @@ def read_results(folder: Path | str, identifier: str) -> pandas.DataFrame:
     return frame
 
 
-__all__ = ["sweep", "read_table", "read_results"]
+__all__ = ["sweep", "read_sweep_table", "read_results"]

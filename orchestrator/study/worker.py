@@ -8,7 +8,7 @@ crash included) and keeps, for every case of the sweep it runs:
 * one extracted folder per FMU file (its library loaded once);
 * one FMU instance per component, reset with ``fmi2Reset`` between cases.
 
-Each case then runs what :func:`orchestrator.run.simulate` runs (the same assembly of
+Each case then runs what :func:`orchestrator.run.run_ssp` runs (the same assembly of
 the system with the case's values, so a bad value is refused by the same checks; the
 same :class:`~orchestrator.master.Master`, policies and observers), except that its
 instances come from the previous case through ``fmi2Terminate`` + ``fmi2Reset`` rather
@@ -396,7 +396,7 @@ class _KeptSlaves:
 
 def simulate_kept(kept: _KeptSystem, settings: Any, observers: list[Any],
                   reuse: bool = True) -> Any:
-    """:func:`orchestrator.run.simulate` on the kept system: the same run, with the kept
+    """:func:`orchestrator.run.run_ssp` on the kept system: the same run, with the kept
     instances (``reuse``) or fresh ones from the kept extracted FMUs."""
     from ..run import run_system
 

@@ -46,7 +46,7 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from orchestrator.observers import Recorder  # noqa: E402
-from orchestrator.run import simulate  # noqa: E402
+from orchestrator.run import run_ssp  # noqa: E402
 from orchestrator.settings import RunSettings  # noqa: E402
 
 STEPS_MS = (0.5, 1.0, 2.0, 5.0, 10.0, 20.0)
@@ -107,7 +107,7 @@ def run(ssp: Path, algorithm: str, step: float) -> tuple[dict[str, np.ndarray], 
     variables = tuple(name for name, _ in QUANTITIES)
     recorder = Recorder()
     wall = time.perf_counter()
-    simulate(ssp, RunSettings(step_size=step, algorithm=algorithm, variables=variables),
+    run_ssp(ssp, RunSettings(step_size=step, algorithm=algorithm, variables=variables),
              [recorder])
     seconds = time.perf_counter() - wall
     table = recorder.array()
