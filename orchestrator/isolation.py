@@ -205,6 +205,121 @@ def _death(exitcode: int | None) -> str:
     return f"exit status {exitcode}"
 
 
+class _Relay:
+    """The parent's side of an isolated run: it hands the child's rows and events to
+    the observers and keeps what it needs to report the end (or the crash)."""
+
+    def __init__(self, observers: Sequence[Observer], ring: _Ring) -> None:
+        self.observers = observers
+        self.ring = ring
+        self.started = False
+        self.info: RunInfo | None = None
+        self.names: list[str] = []
+        self.rows, self.last_time = 0, None
+        self.final: tuple[Any, ...] | None = None
+        self.temp_dirs: list[Path] = []
+        self.error: BaseException | None = None
+
+    def record(self, t: float, row: Sequence[Any]) -> None:
+        self.rows, self.last_time = self.rows + 1, t
+        for observer in self.observers:
+            observer.record(t, row)
+
+    def drain(self) -> None:
+        """The rows the child has put in the shared ring since the last drain."""
+        if self.started:
+            for values in self.ring.take():
+                self.record(values[0], values[1:])
+
+    def handle(self, message: bytes) -> bool:
+        """Act on one message of the child; True when the run is over."""
+        if message[:1] == _PICKLED:
+            self.record(*pickle.loads(message[1:]))
+            return False
+        item = pickle.loads(message)
+        kind = item[0]
+        if kind == "start":
+            _, columns, self.info, self.names = item
+            self.ring.shape(len(columns) + 1)
+            self.started = True
+            for observer in self.observers:
+                observer.start(columns, self.info)
+        elif kind == "temp":  # removed here too: a crashed child cannot
+            self.temp_dirs.append(Path(item[1]))
+        elif kind == "error":
+            self.error = _rebuild(item[1])
+        elif kind in ("finish", "fail"):
+            self.final = item
+        return kind in ("finish", "fail", "done")
+
+    def outcome(self) -> RunSummary:
+        """The child's own end: its summary, or its failure raised (observers told)."""
+        assert self.final is not None
+        summary: RunSummary = self.final[1]
+        if self.final[0] == "finish":
+            for observer in self.observers:
+                observer.finish(summary)
+            return summary
+        failure = _rebuild(self.final[2])
+        for observer in self.observers:
+            observer.fail(failure, summary)  # type: ignore[arg-type]
+        raise failure
+
+    def crash(self, exitcode: int | None, status: Any) -> OrchestratorError:
+        """The error of a child that died without a last word, naming what it was
+        doing; the observers are told."""
+        how = _death(exitcode)
+        index, code, t = int(status[0]), int(status[1]), float(status[2])
+        if interrupts.STATE.signum:
+            crash: OrchestratorError = Interrupted(interrupts.STATE.signum, self.last_time)
+        elif 0 <= index < len(self.names):
+            call = interrupts.SLAVE_CALLS[_CODES[code]] if 0 <= code < len(_CODES) \
+                else "an FMI call"
+            crash = ProcessCrashError(self.names[index], t, f"the isolated process died "
+                                      f"({how}) during {call}")
+        else:
+            crash = ProcessCrashError("?", t, f"the isolated process died ({how}) before "
+                                      "any component was called")
+        if self.info is not None:
+            info = self.info
+            summary = RunSummary(info, steps=max(self.rows - 1, 0),
+                                 end_time=self.last_time if self.last_time is not None
+                                 else info.start_time)
+            summary.error = str(crash)
+            if isinstance(crash, Interrupted):
+                summary.interrupted_by = interrupts.signal_name(crash)
+            summary.verdict, summary.verdict_reasons = run_verdict(summary)
+            for observer in self.observers:
+                observer.fail(crash, summary)
+        return crash
+
+
+def _relay_until_done(child: Any, receiver: Any, relay: _Relay) -> None:
+    """Relay the child's messages and rows until it ends, dies or is killed; a signal
+    to this process is passed on once, and a child that outlives its grace is killed."""
+    forwarded_at: float | None = None
+    while True:
+        if interrupts.STATE.signum and forwarded_at is None:
+            forwarded_at = time.monotonic()
+            with contextlib.suppress(OSError):
+                os.kill(child.pid, interrupts.STATE.signum)
+        if forwarded_at is not None and (
+                time.monotonic() - forwarded_at > 3 * interrupts.GRACE_SECONDS):
+            child.kill()
+            return
+        relay.drain()
+        if not receiver.poll(POLL_SECONDS):
+            if not child.is_alive() and not receiver.poll(0):
+                return
+            continue
+        try:
+            message = receiver.recv_bytes()
+        except EOFError:
+            return
+        if relay.handle(message):
+            return
+
+
 def simulate_isolated(path: Path | str, settings: Any, observers: Sequence[Observer] = (),
                       step_timeout: float | None = None) -> RunSummary:
     """:func:`~orchestrator.run.run_ssp` in a child process; same results and errors,
@@ -220,103 +335,20 @@ def simulate_isolated(path: Path | str, settings: Any, observers: Sequence[Obser
     sender.close()
     # The parent only relays: a signal is passed on to the child, which ends the run.
     interrupts.STATE.deferring = interrupts.STATE.relaying = True
-    started = False
-    info: RunInfo | None = None
-    names: list[str] = []
-    rows, last_time = 0, None
-    forwarded_at: float | None = None
-    final: tuple[Any, ...] | None = None
-    temp_dirs: list[Path] = []
-    error: BaseException | None = None
+    relay = _Relay(observers, ring)
     try:
-        while True:
-            if interrupts.STATE.signum and forwarded_at is None:
-                forwarded_at = time.monotonic()
-                with contextlib.suppress(OSError):
-                    os.kill(child.pid, interrupts.STATE.signum)  # type: ignore[arg-type]
-            if forwarded_at is not None and (
-                    time.monotonic() - forwarded_at > 3 * interrupts.GRACE_SECONDS):
-                child.kill()
-                break
-            if started:
-                for values in ring.take():
-                    rows, last_time = rows + 1, values[0]
-                    for observer in observers:
-                        observer.record(values[0], values[1:])
-            if not receiver.poll(POLL_SECONDS):
-                if not child.is_alive() and not receiver.poll(0):
-                    break
-                continue
-            try:
-                message = receiver.recv_bytes()
-            except EOFError:
-                break
-            if message[:1] == _PICKLED:
-                t, row = pickle.loads(message[1:])
-                rows, last_time = rows + 1, t
-                for observer in observers:
-                    observer.record(t, row)
-                continue
-            item = pickle.loads(message)
-            if item[0] == "start":
-                _, columns, info, names = item
-                ring.shape(len(columns) + 1)
-                started = True
-                for observer in observers:
-                    observer.start(columns, info)
-            elif item[0] in ("finish", "fail"):
-                final = item
-                break
-            elif item[0] == "temp":  # removed here too: a crashed child cannot
-                temp_dirs.append(Path(item[1]))
-            elif item[0] == "error":
-                error = _rebuild(item[1])
-            elif item[0] == "done":
-                break
+        _relay_until_done(child, receiver, relay)
     finally:
         child.join(timeout=5 * interrupts.GRACE_SECONDS)
         if child.is_alive():
             child.kill()
             child.join()
         receiver.close()
-        if started:  # the rows written before the end (or the crash)
-            for values in ring.take():
-                rows, last_time = rows + 1, values[0]
-                for observer in observers:
-                    observer.record(values[0], values[1:])
-        for folder in temp_dirs:
+        relay.drain()  # the rows written before the end (or the crash)
+        for folder in relay.temp_dirs:
             shutil.rmtree(folder, ignore_errors=True)
-    if final is not None:
-        summary: RunSummary = final[1]
-        if final[0] == "finish":
-            for observer in observers:
-                observer.finish(summary)
-            return summary
-        failure = _rebuild(final[2])
-        for observer in observers:
-            observer.fail(failure, summary)  # type: ignore[arg-type]
-        raise failure
-    if error is not None and not started:
-        raise error  # invalid input: nothing ran
-    # The child died without a last word: name what it was doing.
-    how = _death(child.exitcode)
-    index, code, t = int(status[0]), int(status[1]), float(status[2])
-    if interrupts.STATE.signum:
-        crash: OrchestratorError = Interrupted(interrupts.STATE.signum, last_time)
-    elif 0 <= index < len(names):
-        call = interrupts.SLAVE_CALLS[_CODES[code]] if 0 <= code < len(_CODES) else "an FMI call"
-        crash = ProcessCrashError(names[index], t, f"the isolated process died ({how}) "
-                                  f"during {call}")
-    else:
-        crash = ProcessCrashError("?", t, f"the isolated process died ({how}) before "
-                                  "any component was called")
-    if info is not None:
-        summary = RunSummary(info, steps=max(rows - 1, 0),
-                             end_time=last_time if last_time is not None else info.start_time)
-        summary.error = str(crash)
-        if isinstance(crash, Interrupted):
-            summary.interrupted_by = interrupts.signal_name(crash)
-        summary.verdict, summary.verdict_reasons = run_verdict(summary)
-        for observer in observers:
-            observer.fail(crash, summary)
-    raise crash
+    if relay.final is not None:
+        return relay.outcome()
+    if relay.error is not None and not relay.started:
+        raise relay.error  # invalid input: nothing ran
+    raise relay.crash(child.exitcode, status)

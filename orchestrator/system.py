@@ -31,7 +31,7 @@ from fmpy.model_description import ModelDescription, ModelVariable
 from .diagnostics import VALUES_TOOL, allowed_values
 from .errors import InputError, SystemCheckError, did_you_mean
 from .ssp.archive import read_fmu_description
-from .ssp.reader import ParameterBindingDecl, ParameterValue, SystemDescription
+from .ssp.reader import ConnectionDecl, ParameterBindingDecl, ParameterValue, SystemDescription
 from .ssp.units import Unit, definition_problem, from_fmpy
 from .values import parse_decimal
 
@@ -271,6 +271,11 @@ def _coerce(value: Any, var_type: str, where: str, problems: list[str]) -> Any:
 def _strongly_connected(nodes: Sequence[str], edges: dict[str, set[str]]) -> list[list[str]]:
     """Strongly connected components (Tarjan) in topological order, ties by document
     order."""
+    return _condensation_order(nodes, edges, _tarjan(nodes, edges))
+
+
+def _tarjan(nodes: Sequence[str], edges: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of the graph, each in document order."""
     index: dict[str, int] = {}
     low: dict[str, int] = {}
     stack: list[str] = []
@@ -302,7 +307,13 @@ def _strongly_connected(nodes: Sequence[str], edges: dict[str, set[str]]) -> lis
     for node in nodes:
         if node not in index:
             visit(node)
-    # Topological order of the condensation; among ready groups, document order first.
+    return result
+
+
+def _condensation_order(nodes: Sequence[str], edges: dict[str, set[str]],
+                        result: list[list[str]]) -> list[list[str]]:
+    """The components ``result`` in topological order of the condensation; among
+    ready groups, document order first."""
     group_of = {n: i for i, g in enumerate(result) for n in g}
     succ: dict[int, set[int]] = {i: set() for i in range(len(result))}
     indegree = dict.fromkeys(range(len(result)), 0)
@@ -634,83 +645,109 @@ def _check_connections(desc: SystemDescription, components: dict[str, Component]
     fed: dict[tuple[str, str], str] = {}
     for decl in desc.connections:
         where = f"{decl.origin} connection {decl.label}"
-        ends = []
-        for element, connector, role in ((decl.start_element, decl.start_connector, "start"),
-                                         (decl.end_element, decl.end_connector, "end")):
-            comp = components.get(element)
-            if comp is None:
-                if element not in desc.components:
-                    problems.append(f"{where}: {role} element '{element}' is not a component")
-                ends.append(None)
-                continue
-            var = comp.variables.get(connector)
-            if var is None:
-                problems.append(f"{where}: component '{element}' has no variable '{connector}'")
-                ends.append(None)
-                continue
-            ssd_connector = desc.components[element].connectors.get(connector)
-            if ssd_connector is not None and ssd_connector.type not in (None, var.type):
-                problems.append(f"{where}: SSD connector type {ssd_connector.type} differs "
-                                f"from the FMU's {var.type} for '{element}.{connector}'")
-            ends.append((comp, var))
+        ends = [_connection_end(desc, components, element, connector, role, where, problems)
+                for element, connector, role in (
+                    (decl.start_element, decl.start_connector, "start"),
+                    (decl.end_element, decl.end_connector, "end"))]
         if None in ends:
             continue
         (src, src_var), (dst, dst_var) = ends  # type: ignore[misc]
-        if src_var.causality not in ("output", "parameter", "calculatedParameter"):
-            problems.append(f"{where}: start '{src.name}.{src_var.name}' has causality "
-                            f"'{src_var.causality}' (needs output or parameter)")
-        if dst_var.causality != "input":
-            problems.append(f"{where}: end '{dst.name}.{dst_var.name}' has causality "
-                            f"'{dst_var.causality}' (needs input)")
-        compatible = (src_var.type == dst_var.type
-                      or (src_var.type == "Integer" and dst_var.type == "Real"))
-        if not compatible:
-            problems.append(f"{where}: type {src_var.type} cannot feed type {dst_var.type}")
-        elif src_var.type == "Enumeration" and _items(src_var) != _items(dst_var):
-            names = [v.declaredType.name if v.declaredType else "?" for v in (src_var, dst_var)]
-            problems.append(f"{where}: enumeration '{names[0]}' of '{src.name}.{src_var.name}' "
-                            f"has other items than enumeration '{names[1]}' of "
-                            f"'{dst.name}.{dst_var.name}'")
+        _check_kinds(where, src, src_var, dst, dst_var, problems)
         key = (dst.name, dst_var.name)
         if key in fed:
             problems.append(f"{where}: input '{dst.name}.{dst_var.name}' is already fed by "
                             f"{fed[key]}")
         fed[key] = decl.label
-        # target = after(factor * before(source) + offset): ``before`` converts the
-        # source's unit to the unit the transformation acts in (the end connector's unit,
-        # else the end variable's), ``after`` from there to the end variable's unit.
-        before, after = (1.0, 0.0), (1.0, 0.0)
-        if (dst_var.type == "Real" and src_var.type == "Real"
-                and not decl.suppress_unit_conversion):
-            src_unit, _ = _end_units(desc, src, src_var)
-            dst_unit, dst_connector = _end_units(desc, dst, dst_var)
-            middle = dst_connector or dst_unit
-            if src_unit is not None and middle is not None:
-                if not src_unit.compatible(middle):
-                    problems.append(f"{where}: unit '{src_unit.name}' ({src_unit.describe()}) "
-                                    f"is incompatible with '{middle.name}' "
-                                    f"({middle.describe()})")
-                else:
-                    before = src_unit.conversion_to(middle)
-                    if dst_connector is not None and dst_unit is not None:
-                        after = dst_connector.conversion_to(dst_unit)
-            warning = _connection_warning(where, f"{src.name}.{src_var.name}", src_unit,
-                                          f"{dst.name}.{dst_var.name}", dst_unit)
-            if warning:
-                warnings.append(warning)
-        factor, shift = 1.0, 0.0
-        if decl.transform is not None:
-            if dst_var.type != "Real":
-                problems.append(f"{where}: LinearTransformation needs Real connectors")
-            factor, shift = decl.transform.factor, decl.transform.offset
-        scale = after[0] * factor * before[0]
-        offset = after[0] * (factor * before[1] + shift) + after[1]
-        if not (math.isfinite(scale) and math.isfinite(offset)):
-            problems.append(f"{where}: unit conversion and LinearTransformation give "
-                            f"target = {scale!r} * source + {offset!r} (not finite)")
+        scale, offset = _conversion(desc, decl, where, src, src_var, dst, dst_var, problems,
+                                    warnings)
         connections.append(Connection(src.name, src_var.name, dst.name, dst_var.name,
                                       dst_var.type, scale, offset, decl.origin))
     return connections
+
+
+def _connection_end(desc: SystemDescription, components: dict[str, Component],
+                    element: str, connector: str, role: str, where: str,
+                    problems: list[str]) -> tuple[Component, ModelVariable] | None:
+    """One end of a connection as (component, variable); None (a problem noted) when
+    it names no component or variable. An SSD connector type that differs from the
+    FMU's is noted too."""
+    comp = components.get(element)
+    if comp is None:
+        if element not in desc.components:
+            problems.append(f"{where}: {role} element '{element}' is not a component")
+        return None
+    var = comp.variables.get(connector)
+    if var is None:
+        problems.append(f"{where}: component '{element}' has no variable '{connector}'")
+        return None
+    ssd_connector = desc.components[element].connectors.get(connector)
+    if ssd_connector is not None and ssd_connector.type not in (None, var.type):
+        problems.append(f"{where}: SSD connector type {ssd_connector.type} differs "
+                        f"from the FMU's {var.type} for '{element}.{connector}'")
+    return comp, var
+
+
+def _check_kinds(where: str, src: Component, src_var: ModelVariable, dst: Component,
+                 dst_var: ModelVariable, problems: list[str]) -> None:
+    """Causalities and types of a connection's ends (an output or parameter feeds an
+    input of the same type, an Integer feeds a Real, enumerations with the same items)."""
+    if src_var.causality not in ("output", "parameter", "calculatedParameter"):
+        problems.append(f"{where}: start '{src.name}.{src_var.name}' has causality "
+                        f"'{src_var.causality}' (needs output or parameter)")
+    if dst_var.causality != "input":
+        problems.append(f"{where}: end '{dst.name}.{dst_var.name}' has causality "
+                        f"'{dst_var.causality}' (needs input)")
+    compatible = (src_var.type == dst_var.type
+                  or (src_var.type == "Integer" and dst_var.type == "Real"))
+    if not compatible:
+        problems.append(f"{where}: type {src_var.type} cannot feed type {dst_var.type}")
+    elif src_var.type == "Enumeration" and _items(src_var) != _items(dst_var):
+        names = [v.declaredType.name if v.declaredType else "?" for v in (src_var, dst_var)]
+        problems.append(f"{where}: enumeration '{names[0]}' of '{src.name}.{src_var.name}' "
+                        f"has other items than enumeration '{names[1]}' of "
+                        f"'{dst.name}.{dst_var.name}'")
+
+
+def _conversion(desc: SystemDescription, decl: ConnectionDecl, where: str, src: Component,
+                src_var: ModelVariable, dst: Component, dst_var: ModelVariable,
+                problems: list[str], warnings: list[str]) -> tuple[float, float]:
+    """(scale, offset) of a connection: target = scale * source + offset, from the
+    units of its ends and its LinearTransformation.
+
+    target = after(factor * before(source) + offset): ``before`` converts the source's
+    unit to the unit the transformation acts in (the end connector's unit, else the end
+    variable's), ``after`` from there to the end variable's unit.
+    """
+    before, after = (1.0, 0.0), (1.0, 0.0)
+    if (dst_var.type == "Real" and src_var.type == "Real"
+            and not decl.suppress_unit_conversion):
+        src_unit, _ = _end_units(desc, src, src_var)
+        dst_unit, dst_connector = _end_units(desc, dst, dst_var)
+        middle = dst_connector or dst_unit
+        if src_unit is not None and middle is not None:
+            if not src_unit.compatible(middle):
+                problems.append(f"{where}: unit '{src_unit.name}' ({src_unit.describe()}) "
+                                f"is incompatible with '{middle.name}' "
+                                f"({middle.describe()})")
+            else:
+                before = src_unit.conversion_to(middle)
+                if dst_connector is not None and dst_unit is not None:
+                    after = dst_connector.conversion_to(dst_unit)
+        warning = _connection_warning(where, f"{src.name}.{src_var.name}", src_unit,
+                                      f"{dst.name}.{dst_var.name}", dst_unit)
+        if warning:
+            warnings.append(warning)
+    factor, shift = 1.0, 0.0
+    if decl.transform is not None:
+        if dst_var.type != "Real":
+            problems.append(f"{where}: LinearTransformation needs Real connectors")
+        factor, shift = decl.transform.factor, decl.transform.offset
+    scale = after[0] * factor * before[0]
+    offset = after[0] * (factor * before[1] + shift) + after[1]
+    if not (math.isfinite(scale) and math.isfinite(offset)):
+        problems.append(f"{where}: unit conversion and LinearTransformation give "
+                        f"target = {scale!r} * source + {offset!r} (not finite)")
+    return scale, offset
 
 
 def _connector_unit(desc: SystemDescription, comp: Component, connector: str) -> Unit | None:
@@ -773,6 +810,27 @@ def _check_single_instance(components: dict[str, Component], desc: SystemDescrip
                             "process)")
 
 
+def _bindings_in_order(desc: SystemDescription, components: dict[str, Component],
+                       extra_bindings: Sequence[ParameterBindingDecl],
+                       overrides: Sequence[tuple[str, str]]
+                       ) -> list[tuple[str | None, ParameterBindingDecl]]:
+    """Every parameter binding as (component or None for system level, binding), the
+    later taking precedence: the components' own, the SSD's system level, the extra
+    parameter sets, then the ``--set`` values."""
+    bindings: list[tuple[str | None, ParameterBindingDecl]] = []
+    for name, decl in desc.components.items():
+        if name in components:
+            bindings += [(name, b) for b in decl.bindings]
+    bindings += [(None, b) for b in desc.system_bindings]  # system level takes precedence
+    bindings += [(None, b) for b in extra_bindings]
+    cli_values = []
+    for name, text in overrides:
+        cli_values.append(ParameterValue(name, "text", text, None, f"--set {name}={text}"))
+    if cli_values:
+        bindings.append((None, ParameterBindingDecl("--set", cli_values)))
+    return bindings
+
+
 def assemble(desc: SystemDescription,
              extra_bindings: Sequence[ParameterBindingDecl] = (),
              overrides: Sequence[tuple[str, str]] = ()) -> System:
@@ -798,17 +856,7 @@ def assemble(desc: SystemDescription,
     _check_single_instance(components, desc, problems)
     connections = _check_connections(desc, components, problems, warnings)
 
-    bindings: list[tuple[str | None, ParameterBindingDecl]] = []
-    for name, decl in desc.components.items():
-        if name in components:
-            bindings += [(name, b) for b in decl.bindings]
-    bindings += [(None, b) for b in desc.system_bindings]  # system level takes precedence
-    bindings += [(None, b) for b in extra_bindings]
-    cli_values = []
-    for name, text in overrides:
-        cli_values.append(ParameterValue(name, "text", text, None, f"--set {name}={text}"))
-    if cli_values:
-        bindings.append((None, ParameterBindingDecl("--set", cli_values)))
+    bindings = _bindings_in_order(desc, components, extra_bindings, overrides)
     value_problems: dict[str, int] = {}
     assignments = bind_values(desc, components, bindings, problems, value_problems)
 

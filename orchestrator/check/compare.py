@@ -342,6 +342,106 @@ def _as_table(data: Any, label: str) -> Table:
                     f"'time' column, not {type(data).__name__}")
 
 
+def _tolerance_file(reference: Any, tolerances: Path | str | bool | None
+                    ) -> tuple[ToleranceFile | None, Path | None]:
+    """(the tolerance file to use, the ``.opt`` found beside a reference file):
+    ``tolerances`` None takes the one beside the reference, False none."""
+    beside = (tolerance_file_beside(reference) if isinstance(reference, (str, Path))
+              and tolerances in (None, False) else None)
+    if tolerances is None:
+        if beside is not None:
+            return read_tolerance_file(beside, found_beside_reference=True), beside
+        return None, beside
+    if tolerances is not False:
+        return read_tolerance_file(tolerances), beside  # type: ignore[arg-type]
+    return None, beside
+
+
+def _tolerance_overrides(tolerance: Any, *, rtol: float | None, atol: float | None,
+                         range_tol: float | None) -> list[tuple[str, float, float | None]]:
+    """``compare``'s per-column ``tolerance`` as (name, rtol, atol or None), every
+    value and the global ones checked finite and >= 0."""
+    overrides: list[tuple[str, float, float | None]] = []
+    if isinstance(tolerance, Mapping):
+        for name, value in tolerance.items():
+            if isinstance(value, (tuple, list)):
+                overrides.append((name, float(value[0]), float(value[1])))
+            else:
+                overrides.append((name, float(value), None))
+    elif tolerance is not None:
+        overrides = [(n, float(r), None if a is None else float(a)) for n, r, a in tolerance]
+    for name, r, a in overrides:
+        for value in (r, a):
+            if value is not None and not (math.isfinite(value) and value >= 0):
+                raise UsageError(f"tolerance of '{name}': {value!r} must be a finite "
+                                 "number >= 0")
+    for label, value in (("rtol", rtol), ("atol", atol), ("range_tol", range_tol)):
+        if value is not None and not (math.isfinite(value) and value >= 0):
+            raise UsageError(f"{label} {value!r} must be a finite number >= 0")
+    return overrides
+
+
+def _compared_columns(result_table: Table, reference_table: Table,
+                      variables: Sequence[str] | None) -> list[str]:
+    """The reference columns to compare (``variables`` selects), each one numeric and
+    present in the result."""
+    reference_columns = list(reference_table.names)
+    if not reference_columns:
+        raise InputError(f"{reference_table.source}: no column besides time to compare")
+    columns = _select(reference_columns, variables, reference_table.source)
+    textual = [c for c in columns if c in result_table.text]
+    if textual:
+        raise InputError(f"{result_table.source}: column '{textual[0]}' is not numeric, but "
+                         f"it is in the reference {reference_table.source}")
+    missing = [c for c in columns if c not in result_table.names]
+    if missing:
+        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+        raise InputError(f"{result_table.source}: no column '{missing[0]}'{more} of the "
+                         f"reference {reference_table.source}")
+    return columns
+
+
+def _column(name: str, tolerance: Tolerance, times: np.ndarray, reference: np.ndarray,
+            left: np.ndarray, right: np.ndarray, jump: np.ndarray, roles: np.ndarray,
+            unit: str | None) -> ColumnComparison:
+    """One column compared at the reference's ``times`` (module docstring, "Events"):
+    the result's ``left``/``right`` limits there, whether it jumps (``jump``) and each
+    reference row's role (0 plain, 1 and 2 the limits of a jump, 3 between them)."""
+    closer = np.where(np.abs(left - reference) <= np.abs(right - reference), left, right)
+    value = np.where(jump & (roles == 1), left, np.where(jump & (roles == 2), right, closer))
+    deviation = value - reference
+    compared = roles != 3
+    span = float(np.ptp(reference)) if reference.size else 0.0
+    magnitude = float(np.max(np.abs(reference))) if reference.size else 0.0
+    band = tolerance.band(reference, span)
+    ratio = _ratio(deviation, band)
+    # A jump of the reference that the result does not resolve: its one value is
+    # compared with the closer limit only.
+    for first in np.flatnonzero((roles == 1) & ~jump):
+        last = first + 1
+        while last < len(roles) and roles[last] == 3:
+            compared[last] = False
+            last += 1
+        if last < len(roles) and roles[last] == 2:
+            worse = first if ratio[first] > ratio[last] else last
+            compared[worse] = False
+    inside = np.abs(deviation) <= band
+    check_ratio = np.where(compared, ratio, -1.0)
+    worst = int(np.argmax(check_ratio))
+    size = np.where(compared, np.abs(deviation), -1.0)
+    largest = int(np.argmax(size))
+    return ColumnComparison(
+        name=name, tolerance=tolerance, passed=bool(np.all(inside[compared])),
+        worst_time=float(times[worst]), worst_deviation=float(deviation[worst]),
+        worst_band=float(band[worst]), worst_ratio=float(ratio[worst]),
+        max_abs_deviation=float(abs(deviation[largest])),
+        max_abs_time=float(times[largest]),
+        outside=int(np.sum(~inside & compared)),
+        time=times[compared], reference=reference[compared],
+        result=value[compared], deviation=deviation[compared],
+        band=band[compared], unit=unit, reference_range=span, reference_magnitude=magnitude)
+
+
 def compare(result: Any, reference: Any, *, rtol: float | None = None,
             atol: float | None = None, range_tol: float | None = None,
             tolerance: Mapping[str, float | tuple[float, float]] | Sequence[
@@ -391,49 +491,13 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
     report_path = _report_argument(report, result, reference)
     result_table = _as_table(result, "result")
     reference_table = _as_table(reference, "reference")
-    tolerance_file: ToleranceFile | None = None
-    beside = (tolerance_file_beside(reference) if isinstance(reference, (str, Path))
-              and tolerances in (None, False) else None)
-    if tolerances is None:
-        if beside is not None:
-            tolerance_file = read_tolerance_file(beside, found_beside_reference=True)
-    elif tolerances is not False:
-        tolerance_file = read_tolerance_file(tolerances)  # type: ignore[arg-type]
-
-    overrides: list[tuple[str, float, float | None]] = []
-    if isinstance(tolerance, Mapping):
-        for name, value in tolerance.items():
-            if isinstance(value, (tuple, list)):
-                overrides.append((name, float(value[0]), float(value[1])))
-            else:
-                overrides.append((name, float(value), None))
-    elif tolerance is not None:
-        overrides = [(n, float(r), None if a is None else float(a)) for n, r, a in tolerance]
-    for name, r, a in overrides:
-        for value in (r, a):
-            if value is not None and not (math.isfinite(value) and value >= 0):
-                raise UsageError(f"tolerance of '{name}': {value!r} must be a finite "
-                                 "number >= 0")
-    for label, value in (("rtol", rtol), ("atol", atol), ("range_tol", range_tol)):
-        if value is not None and not (math.isfinite(value) and value >= 0):
-            raise UsageError(f"{label} {value!r} must be a finite number >= 0")
-
+    tolerance_file, beside = _tolerance_file(reference, tolerances)
+    overrides = _tolerance_overrides(tolerance, rtol=rtol, atol=atol, range_tol=range_tol)
     reference_columns = list(reference_table.names)
     not_numeric = [c for c in reference_table.text
                    if variables is None or any(fnmatch.fnmatchcase(c, v) for v in variables)]
-    if not reference_columns:
-        raise InputError(f"{reference_table.source}: no column besides time to compare")
-    columns = _select(reference_columns, variables, reference_table.source)
+    columns = _compared_columns(result_table, reference_table, variables)
     not_selected = [c for c in reference_columns if c not in columns]
-    textual = [c for c in columns if c in result_table.text]
-    if textual:
-        raise InputError(f"{result_table.source}: column '{textual[0]}' is not numeric, but "
-                         f"it is in the reference {reference_table.source}")
-    missing = [c for c in columns if c not in result_table.names]
-    if missing:
-        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
-        raise InputError(f"{result_table.source}: no column '{missing[0]}'{more} of the "
-                         f"reference {reference_table.source}")
     ignored = [c for c in result_table.names if c not in reference_columns]
     check_finite(reference_table, columns)
     check_finite(result_table, columns)
@@ -459,46 +523,11 @@ def compare(result: Any, reference: Any, *, rtol: float | None = None,
                                                       for c in columns])]
     roles = _reference_roles(ref_time)[rows]
 
-    comparisons = []
-    for k, name in enumerate(columns):
-        reference_column = ref_values[:, k]
-        closer = np.where(np.abs(left[:, k] - reference_column)
-                          <= np.abs(right[:, k] - reference_column), left[:, k], right[:, k])
-        value = np.where(jump & (roles == 1), left[:, k],
-                         np.where(jump & (roles == 2), right[:, k], closer))
-        deviation = value - reference_column
-        compared = roles != 3
-        span = float(np.ptp(reference_column)) if reference_column.size else 0.0
-        magnitude = float(np.max(np.abs(reference_column))) if reference_column.size else 0.0
-        band = chosen[name].band(reference_column, span)
-        ratio = _ratio(deviation, band)
-        # A jump of the reference that the result does not resolve: its one value is
-        # compared with the closer limit only.
-        for first in np.flatnonzero((roles == 1) & ~jump):
-            last = first + 1
-            while last < len(roles) and roles[last] == 3:
-                compared[last] = False
-                last += 1
-            if last < len(roles) and roles[last] == 2:
-                worse = first if ratio[first] > ratio[last] else last
-                compared[worse] = False
-        inside = np.abs(deviation) <= band
-        check_ratio = np.where(compared, ratio, -1.0)
-        worst = int(np.argmax(check_ratio))
-        size = np.where(compared, np.abs(deviation), -1.0)
-        largest = int(np.argmax(size))
-        comparisons.append(ColumnComparison(
-            name=name, tolerance=chosen[name], passed=bool(np.all(inside[compared])),
-            worst_time=float(times[worst]), worst_deviation=float(deviation[worst]),
-            worst_band=float(band[worst]), worst_ratio=float(ratio[worst]),
-            max_abs_deviation=float(abs(deviation[largest])),
-            max_abs_time=float(times[largest]),
-            outside=int(np.sum(~inside & compared)),
-            time=times[compared], reference=reference_column[compared],
-            result=value[compared], deviation=deviation[compared],
-            band=band[compared],
-            unit=reference_table.units.get(name) or result_table.units.get(name),
-            reference_range=span, reference_magnitude=magnitude))
+    unit = {name: reference_table.units.get(name) or result_table.units.get(name)
+            for name in columns}
+    comparisons = [_column(name, chosen[name], times, ref_values[:, k], left[:, k],
+                           right[:, k], jump, roles, unit[name])
+                   for k, name in enumerate(columns)]
     comparison = Comparison(
         result_source=result_table.source, reference_source=reference_table.source,
         columns=comparisons, ignored=ignored, not_selected=not_selected,

@@ -81,6 +81,42 @@ def _number(text: str) -> float:
         raise
 
 
+def _header(path: Path, numbered: list[tuple[int, list[str]]]) -> list[str]:
+    """The header row's names, time first, none empty or repeated."""
+    header = [name.strip() for name in numbered[0][1]]
+    if len(header) < 1 or not header[0]:
+        raise InputError(f"{path}: the header must start with the time column")
+    seen: set[str] = set()
+    for name in header:
+        if not name:
+            raise InputError(f"{path}: line {numbered[0][0]}: empty column name")
+        if name in seen:
+            raise InputError(f"{path}: column '{name}' appears twice in the header")
+        seen.add(name)
+    return header
+
+
+def _numbers(path: Path, header: list[str], cells: list[list[str]],
+             lines: np.ndarray) -> np.ndarray:
+    """The cells as floats; a cell that is no number names its column and line."""
+    try:
+        # numpy reads cells as Python's float does ("1_5" is 15): only when every cell
+        # is a plain decimal number is its fast conversion the same as the strict one.
+        if not all(_is_decimal(cell) for row in cells for cell in row):
+            raise ValueError("a cell is not a plain decimal number")
+        return np.array(cells, dtype=np.float64)
+    except ValueError:
+        data = np.empty((len(cells), len(header)))
+        for col, name in enumerate(header):
+            for index, row in enumerate(cells):
+                try:
+                    data[index, col] = _number(row[col])
+                except ValueError:
+                    raise InputError(f"{path}: column '{name}', line {lines[index]}: "
+                                     f"{row[col].strip()!r} is not a number") from None
+        return data
+
+
 def read_table(path: Path | str) -> Table:
     """Read a CSV with a header row, time first (FMI cross-check layout).
 
@@ -108,17 +144,8 @@ def read_table(path: Path | str) -> Table:
                 if row and any(cell.strip() for cell in row)]
     if not numbered:
         raise InputError(f"{path}: empty file (no header row)")
-    header = [name.strip() for name in numbered[0][1]]
+    header = _header(path, numbered)
     body = numbered[1:]
-    if len(header) < 1 or not header[0]:
-        raise InputError(f"{path}: the header must start with the time column")
-    seen: set[str] = set()
-    for name in header:
-        if not name:
-            raise InputError(f"{path}: line {numbered[0][0]}: empty column name")
-        if name in seen:
-            raise InputError(f"{path}: column '{name}' appears twice in the header")
-        seen.add(name)
     if not body:
         raise InputError(f"{path}: no data rows")
     for line, row in body:
@@ -134,21 +161,7 @@ def read_table(path: Path | str) -> Table:
         keep = [col for col, name in enumerate(header) if name not in text]
         header = [header[col] for col in keep]
         cells = [[row[col] for col in keep] for row in cells]
-    try:
-        # numpy reads cells as Python's float does ("1_5" is 15): only when every cell
-        # is a plain decimal number is its fast conversion the same as the strict one.
-        if not all(_is_decimal(cell) for row in cells for cell in row):
-            raise ValueError("a cell is not a plain decimal number")
-        data = np.array(cells, dtype=np.float64)
-    except ValueError:
-        data = np.empty((len(cells), len(header)))
-        for col, name in enumerate(header):
-            for index, row in enumerate(cells):
-                try:
-                    data[index, col] = _number(row[col])
-                except ValueError:
-                    raise InputError(f"{path}: column '{name}', line {lines[index]}: "
-                                     f"{row[col].strip()!r} is not a number") from None
+    data = _numbers(path, header, cells, lines)
     table = Table(str(path), tuple(header[1:]), data[:, 0].copy(), data[:, 1:].copy(), lines,
                   _units_beside(path), text)
     _check_time(table)

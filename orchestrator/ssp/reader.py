@@ -40,7 +40,7 @@ import math
 import os
 import shutil
 import zipfile
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -464,6 +464,76 @@ def _master_annotation(system: etree._Element, ssd: Path, desc: SystemDescriptio
                 desc.event_times.append(value)
 
 
+def _component_decl(element: etree._Element, ssd: Path, known: Collection[str]
+                    ) -> ComponentDecl:
+    """One ``ssd:Elements`` child: an FMU component for co-simulation (anything else is
+    refused, and so is a name in ``known``), its connectors and parameter bindings."""
+    local = etree.QName(element).localname
+    where = _where(ssd, element)
+    if local != "Component":
+        raise UnsupportedError(f"{where}: ssd:{local} '{element.get('name')}' is not "
+                               "supported (flat systems of FMU components only)")
+    mime = element.get("type", FMU_MIME)
+    if mime != FMU_MIME:
+        raise UnsupportedError(f"{where}: component '{element.get('name')}' has type "
+                               f"'{mime}'; only {FMU_MIME} is supported")
+    if element.get("implementation", "any") not in ("any", "CoSimulation"):
+        raise UnsupportedError(f"{where}: component '{element.get('name')}' requests "
+                               f"implementation '{element.get('implementation')}'")
+    name = element.get("name")
+    if name in known:
+        raise SspFormatError(f"{where}: duplicate component name '{name}'")
+    connectors: dict[str, ConnectorDecl] = {}
+    container = element.find("ssd:Connectors", NS)
+    for connector in container if container is not None else []:
+        if isinstance(connector.tag, str) and etree.QName(connector).localname == "Connector":
+            decl = _connector_decl(connector)
+            if decl.type == "Binary":  # no FMI 2.0 type (Enumeration is one)
+                raise UnsupportedError(f"{_where(ssd, connector)}: connector "
+                                       f"'{name}.{decl.name}' of type {decl.type} "
+                                       "is not supported")
+            connectors[decl.name] = decl
+    return ComponentDecl(name=name, source=_resolve_uri(ssd.parent, element.get("source"), where),
+                         connectors=connectors, bindings=_bindings(element, ssd), origin=where)
+
+
+def _connection_decl(conn: etree._Element, ssd: Path) -> ConnectionDecl:
+    """One ``ssd:Connection`` between two components, with its linear transformation."""
+    where = _where(ssd, conn)
+    start, end = conn.get("startElement"), conn.get("endElement")
+    if not start or not end:
+        raise UnsupportedError(f"{where}: connections to system connectors are not "
+                               "supported (flat systems of components only)")
+    transform = None
+    for child in conn:
+        if not isinstance(child.tag, str):
+            continue
+        local = etree.QName(child).localname
+        if local == "LinearTransformation":
+            what = f"{_where(ssd, child)} ssc:LinearTransformation"
+            transform = LinearTransform(
+                _float(child.get("factor", "1"), f"{what}/@factor"),  # type: ignore[arg-type]
+                _float(child.get("offset", "0"), f"{what}/@offset"))  # type: ignore[arg-type]
+        elif local.endswith("Transformation"):
+            raise UnsupportedError(f"{where}: ssc:{local} is not supported")
+    return ConnectionDecl(
+        start, conn.get("startConnector"), end, conn.get("endConnector"), transform,
+        conn.get("suppressUnitConversion", "false").strip() in ("true", "1"), where)
+
+
+def _default_experiment(experiment: etree._Element, ssd: Path,
+                        desc: SystemDescription) -> None:
+    """Start and stop time of ``ssd:DefaultExperiment`` into ``desc``."""
+    where = _where(ssd, experiment)
+    desc.start_time = _time(experiment.get("startTime"),
+                            f"{where} DefaultExperiment/@startTime")
+    desc.stop_time = _time(experiment.get("stopTime"), f"{where} DefaultExperiment/@stopTime")
+    start = desc.start_time if desc.start_time is not None else 0.0
+    if desc.stop_time is not None and desc.stop_time <= start:
+        raise SspFormatError(f"{where} DefaultExperiment: stopTime {desc.stop_time!r} s "
+                             f"must be after startTime {start!r} s")
+
+
 def read_ssd(ssd: Path) -> SystemDescription:
     """Parse and validate one ``.ssd`` file (component sources resolved, not opened)."""
     tree = _parse(ssd, "SystemStructureDescription.xsd")
@@ -481,69 +551,16 @@ def read_ssd(ssd: Path) -> SystemDescription:
     for element in elements if elements is not None else []:
         if not isinstance(element.tag, str):
             continue
-        local = etree.QName(element).localname
-        where = _where(ssd, element)
-        if local != "Component":
-            raise UnsupportedError(f"{where}: ssd:{local} '{element.get('name')}' is not "
-                                   "supported (flat systems of FMU components only)")
-        mime = element.get("type", FMU_MIME)
-        if mime != FMU_MIME:
-            raise UnsupportedError(f"{where}: component '{element.get('name')}' has type "
-                                   f"'{mime}'; only {FMU_MIME} is supported")
-        if element.get("implementation", "any") not in ("any", "CoSimulation"):
-            raise UnsupportedError(f"{where}: component '{element.get('name')}' requests "
-                                   f"implementation '{element.get('implementation')}'")
-        name = element.get("name")
-        if name in desc.components:
-            raise SspFormatError(f"{where}: duplicate component name '{name}'")
-        connectors: dict[str, ConnectorDecl] = {}
-        container = element.find("ssd:Connectors", NS)
-        for connector in container if container is not None else []:
-            if isinstance(connector.tag, str) and etree.QName(connector).localname == "Connector":
-                decl = _connector_decl(connector)
-                if decl.type == "Binary":  # no FMI 2.0 type (Enumeration is one)
-                    raise UnsupportedError(f"{_where(ssd, connector)}: connector "
-                                           f"'{name}.{decl.name}' of type {decl.type} "
-                                           "is not supported")
-                connectors[decl.name] = decl
-        desc.components[name] = ComponentDecl(
-            name=name, source=_resolve_uri(ssd.parent, element.get("source"), where),
-            connectors=connectors, bindings=_bindings(element, ssd), origin=where)
+        component = _component_decl(element, ssd, desc.components)
+        desc.components[component.name] = component
     connections = system.find("ssd:Connections", NS)
     for conn in connections if connections is not None else []:
-        if not isinstance(conn.tag, str):
-            continue
-        where = _where(ssd, conn)
-        start, end = conn.get("startElement"), conn.get("endElement")
-        if not start or not end:
-            raise UnsupportedError(f"{where}: connections to system connectors are not "
-                                   "supported (flat systems of components only)")
-        transform = None
-        for child in conn:
-            if not isinstance(child.tag, str):
-                continue
-            local = etree.QName(child).localname
-            if local == "LinearTransformation":
-                what = f"{_where(ssd, child)} ssc:LinearTransformation"
-                transform = LinearTransform(
-                    _float(child.get("factor", "1"), f"{what}/@factor"),  # type: ignore[arg-type]
-                    _float(child.get("offset", "0"), f"{what}/@offset"))  # type: ignore[arg-type]
-            elif local.endswith("Transformation"):
-                raise UnsupportedError(f"{where}: ssc:{local} is not supported")
-        desc.connections.append(ConnectionDecl(
-            start, conn.get("startConnector"), end, conn.get("endConnector"), transform,
-            conn.get("suppressUnitConversion", "false").strip() in ("true", "1"), where))
+        if isinstance(conn.tag, str):
+            desc.connections.append(_connection_decl(conn, ssd))
     desc.system_bindings = _bindings(system, ssd)
     experiment = root.find("ssd:DefaultExperiment", NS)
     if experiment is not None:
-        where = _where(ssd, experiment)
-        desc.start_time = _time(experiment.get("startTime"),
-                                f"{where} DefaultExperiment/@startTime")
-        desc.stop_time = _time(experiment.get("stopTime"), f"{where} DefaultExperiment/@stopTime")
-        start = desc.start_time if desc.start_time is not None else 0.0
-        if desc.stop_time is not None and desc.stop_time <= start:
-            raise SspFormatError(f"{where} DefaultExperiment: stopTime {desc.stop_time!r} s "
-                                 f"must be after startTime {start!r} s")
+        _default_experiment(experiment, ssd, desc)
     _master_annotation(system, ssd, desc)
     if experiment is not None:  # libcosim's DefaultExperiment form wins if present
         _experiment_annotation(experiment, ssd, desc)
