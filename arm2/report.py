@@ -1020,6 +1020,40 @@ READING_TEXT = {
 }
 
 
+def _tilt_cells(quintic: Run, cubic: Run, t0: float, t1: float
+                ) -> tuple[list[str], tuple[float, float, tuple[float, float],
+                                            tuple[float, float]]]:
+    """The cubic's and the quintic's along-line tilt over [t0, t1] as table cells
+    (min … max (range) each, whether the quintic's range is smaller), and (quintic
+    range, cubic range, quintic (min, max), cubic (min, max)) [deg]."""
+    qmin, qmax = _tilt_range(quintic, t0, t1)
+    cmin, cmax = _tilt_range(cubic, t0, t1)
+    cells = [_span(cmin, cmax), _span(qmin, qmax),
+             "yes" if qmax - qmin < cmax - cmin else "**no**"]
+    return cells, (qmax - qmin, cmax - cmin, (qmin, qmax), (cmin, cmax))
+
+
+def _sequential_rows(seq_times: list[float], paper: dict[str, Any],
+                     runs: list[tuple[Run, Run]]) -> list[list[str]]:
+    """Table 2's rows for the sequential variant: each joint's segment, the paper's
+    values and, per reading's (quintic, cubic) ``runs``, the tilt cells."""
+    rows = []
+    for k, joint in enumerate(JOINTS):
+        t0, t1 = seq_times[k], seq_times[k + 1]
+        row = [f"{t0:g}–{t1:g} s", joint, paper[joint][1], paper[joint][2]]
+        for quintic, cubic in runs:
+            row += _tilt_cells(quintic, cubic, t0, t1)[0]
+        rows.append(row)
+    return rows
+
+
+def _paper_values(paper: dict[str, Any], joints: list[str]) -> tuple[str, str]:
+    """Table 2's cubic and quintic values of the paper for the moving ``joints``."""
+    cub = "; ".join(f"{j}: {paper[j][1]}" for j in joints)
+    qui = "; ".join(f"{j}: {paper[j][2]}" for j in joints)
+    return cub, qui
+
+
 def _section_tilt(quintic: Run, cubic: Run, seq: tuple[Run, Run] | None, times: list[float],
                   via: dict[str, list[float]], seq_times: list[float],
                   alt: tuple[Run, Run], alt_seq: tuple[Run, Run] | None
@@ -1047,11 +1081,6 @@ def _section_tilt(quintic: Run, cubic: Run, seq: tuple[Run, Run] | None, times: 
     facts: dict[str, Any] = {"combined": [], "sequential": [], "along": {}}
     paper = {row[0].split()[0]: row for row in PAPER["table2"]}
 
-    def paper_for(joints: list[str]) -> tuple[str, str]:
-        cub = "; ".join(f"{j}: {paper[j][1]}" for j in joints)
-        qui = "; ".join(f"{j}: {paper[j][2]}" for j in joints)
-        return cub, qui
-
     readings = ((shipped, (quintic, cubic), seq), (other, alt, alt_seq))
     header = ["segment", "action", "paper: cubic", "paper: quintic"]
     for reading, _, _ in readings:
@@ -1060,14 +1089,12 @@ def _section_tilt(quintic: Run, cubic: Run, seq: tuple[Run, Run] | None, times: 
     rows = []
     for k in range(len(times) - 1):
         moving = _moving(via, k)
-        row = [f"{times[k]:g}–{times[k + 1]:g} s", " + ".join(moving), *paper_for(moving)]
+        row = [f"{times[k]:g}–{times[k + 1]:g} s", " + ".join(moving),
+               *_paper_values(paper, moving)]
         for reading, (q, c), _ in readings:
-            qmin, qmax = _tilt_range(q, times[k], times[k + 1])
-            cmin, cmax = _tilt_range(c, times[k], times[k + 1])
-            facts["along"].setdefault(reading, []).append(
-                (moving, qmax - qmin, cmax - cmin, (qmin, qmax), (cmin, cmax)))
-            row += [_span(cmin, cmax), _span(qmin, qmax),
-                    "yes" if qmax - qmin < cmax - cmin else "**no**"]
+            cells, ranges = _tilt_cells(q, c, times[k], times[k + 1])
+            facts["along"].setdefault(reading, []).append((moving, *ranges))
+            row += cells
         rows.append(row)
     lines.append(
         "Table 2 side by side, the along-line reading `body.tilt` min … max (range) in "
@@ -1078,16 +1105,7 @@ def _section_tilt(quintic: Run, cubic: Run, seq: tuple[Run, Run] | None, times: 
     lines.append("")
     lines += _table(header, rows)
     if seq is not None and alt_seq is not None:
-        rows = []
-        for k, joint in enumerate(JOINTS):
-            t0, t1 = seq_times[k], seq_times[k + 1]
-            row = [f"{t0:g}–{t1:g} s", joint, paper[joint][1], paper[joint][2]]
-            for _, _, runs in readings:
-                qmin, qmax = _tilt_range(runs[0], t0, t1)
-                cmin, cmax = _tilt_range(runs[1], t0, t1)
-                row += [_span(cmin, cmax), _span(qmin, qmax),
-                        "yes" if qmax - qmin < cmax - cmin else "**no**"]
-            rows.append(row)
+        rows = _sequential_rows(seq_times, paper, [runs for _, _, runs in readings])
         lines.append(
             "The same for a sequential variant of the same poses (each joint alone for "
             "one segment, in the order the paper's field test describes: rotate back, then "

@@ -275,6 +275,40 @@ def _start_values(system: System, name: str) -> list[tuple[str, str, object]]:
     return [(a.variable, a.type, a.value) for a in system.assignments if a.component == name]
 
 
+def _exchange_initial_values(live: Sequence[str], exchange: Exchange | None,
+                             attempt: Callable[[str, Callable[[FmuSlave], None]], None],
+                             failed: Collection[str]) -> None:
+    """In initialization mode, each component's inputs set and outputs read and passed
+    on in order, then the same with the exit from initialization between them; a
+    component that failed gets no further call (``attempt``)."""
+    for stage in ("inputs", "exit"):
+        for name in live:
+            if stage == "exit":
+                attempt(name, lambda s: (s.set_values(), s.exit_initialization(),
+                                         s.get_values()))
+            else:
+                attempt(name, lambda s: (s.set_values(), s.get_values()))
+            if name not in failed and exchange is not None:
+                exchange.propagate(name)
+
+
+def _after_initialization(system: System, slave: FmuSlave) -> list[tuple[str, str]]:
+    """The first output of an initialized component that is not finite (an event
+    announcement may be), as a problem; its warnings go to ``system.warnings``."""
+    name = slave.name
+    problems = []
+    for index, var in enumerate(slave.read_names.get("Real", [])):
+        value = slave.read["Real"].values[index]
+        if not math.isfinite(value) and var not in system.components[name].event_outputs:
+            problems.append((name, f"component '{name}': output '{var}' is "
+                             f"{value!r} after initialization"))
+            break
+    system.warnings.extend(
+        f"component '{name}': the FMU warned at initialization: {entry.message}"
+        for entry in slave.log.entries if entry.status == "warning")
+    return problems
+
+
 def initialize_all(system: System, start: float, stop: float,
                    skip: Collection[str] = ()) -> list[tuple[str, str]]:
     """Instantiate and initialize every component as a run would (no step); returns
@@ -306,9 +340,9 @@ def initialize_all(system: System, start: float, stop: float,
             for name in system.order:
                 if name in skip:
                     continue
-                comp = system.components[name]
                 try:
-                    slaves[name] = FmuSlave(comp, folders[name], read[name], write[name])
+                    slaves[name] = FmuSlave(system.components[name], folders[name],
+                                            read[name], write[name])
                 except InputError as err:
                     failed.add(name)
                     problems.append((name, str(err)))
@@ -323,29 +357,10 @@ def initialize_all(system: System, start: float, stop: float,
             for name in live:
                 attempt(name, lambda s: s.enter_initialization())
             exchange = Exchange(system, slaves) if len(live) == len(system.order) else None
-            for stage in ("inputs", "exit"):
-                for name in live:
-                    if stage == "exit":
-                        attempt(name, lambda s: (s.set_values(), s.exit_initialization(),
-                                                 s.get_values()))
-                    else:
-                        attempt(name, lambda s: (s.set_values(), s.get_values()))
-                    if name not in failed and exchange is not None:
-                        exchange.propagate(name)
+            _exchange_initial_values(live, exchange, attempt, failed)
             for name in live:
                 if name not in failed:
-                    slave = slaves[name]
-                    for index, var in enumerate(slave.read_names.get("Real", [])):
-                        value = slave.read["Real"].values[index]
-                        if not math.isfinite(value) and var not in (
-                                system.components[name].event_outputs):
-                            problems.append((name, f"component '{name}': output '{var}' is "
-                                             f"{value!r} after initialization"))
-                            break
-                    system.warnings.extend(
-                        f"component '{name}': the FMU warned at initialization: "
-                        f"{entry.message}"
-                        for entry in slave.log.entries if entry.status == "warning")
+                    problems += _after_initialization(system, slaves[name])
         finally:
             close_all(slaves)
     order = {name: i for i, name in enumerate(system.order)}

@@ -294,6 +294,90 @@ def _start_text(value: Any, var_type: str) -> str:
     return str(value)
 
 
+def _unit_elements(definitions: Element, units: dict[str, Any]) -> None:
+    """One ``Unit`` (with its base unit and display units) per unit the container's
+    variables use."""
+    for unit in units.values():
+        element = SubElement(definitions, "Unit", {"name": unit.name})
+        base = unit.baseUnit
+        if base is not None:
+            b = {k: str(int(getattr(base, k))) for k in
+                 ("kg", "m", "s", "A", "K", "mol", "cd", "rad") if int(getattr(base, k) or 0)}
+            if float(base.factor) != 1.0:
+                b["factor"] = _number(base.factor)
+            if float(base.offset) != 0.0:
+                b["offset"] = _number(base.offset)
+            SubElement(element, "BaseUnit", b)
+        for display in unit.displayUnits:
+            d = {"name": display.name}
+            if float(display.factor) != 1.0:
+                d["factor"] = _number(display.factor)
+            if float(display.offset) != 0.0:
+                d["offset"] = _number(display.offset)
+            SubElement(element, "DisplayUnit", d)
+
+
+def _type_elements(types: Element, enumerations: dict[str, Any]) -> None:
+    """One enumeration ``SimpleType`` per enumeration the container's variables use."""
+    for type_name, items in enumerations.items():
+        simple = SubElement(types, "SimpleType", {"name": type_name})
+        enumeration = SubElement(simple, "Enumeration")
+        for item in items:
+            entry = {"name": item.name, "value": str(item.value)}
+            if item.description:
+                entry["description"] = item.description
+            SubElement(enumeration, "Item", entry)
+
+
+def _scalar_variable(variables: Element, vr: int, entry: dict[str, Any], var: Any,
+                     enum_name: str | None, units: dict[str, Any]) -> bool:
+    """The ``ScalarVariable`` of container variable ``vr``; True for an output."""
+    attributes = {"name": entry["name"], "valueReference": str(vr),
+                  "causality": entry["causality"]}
+    description = getattr(var, "description", None) if var is not None else None
+    output = entry["causality"] == "output"
+    if output:
+        attributes["variability"] = entry["variability"]
+        if entry["name"] == "next_event_time":
+            description = ("the next event time of the system [s] (+inf: none): a "
+                           "host that lands on it steps as the system's master does")
+    else:
+        attributes.update(variability="fixed", initial="exact")
+    if description:
+        attributes["description"] = description
+    scalar = SubElement(variables, "ScalarVariable", attributes)
+    SubElement(scalar, entry["type"], _typed_attributes(entry, var, enum_name, units))
+    return output
+
+
+def _typed_attributes(entry: dict[str, Any], var: Any, enum_name: str | None,
+                      units: dict[str, Any]) -> dict[str, str]:
+    """The attributes of a variable's type element: bounds, unit and display unit,
+    enumeration type, a parameter's start value."""
+    typed: dict[str, str] = {}
+    var_type = entry["type"]
+    if var is not None and var_type in ("Real", "Integer"):
+        low, high = declared_bounds(var)
+        if low is not None and math.isfinite(low):
+            typed["min"] = _number(low) if var_type == "Real" else str(int(low))
+        if high is not None and math.isfinite(high):
+            typed["max"] = _number(high) if var_type == "Real" else str(int(high))
+    if var_type == "Real":
+        unit = "s" if var is None else unit_name(var)
+        if unit:
+            typed["unit"] = unit
+            declared = var.declaredType if var is not None else None
+            display = (var.displayUnit or (declared.displayUnit if declared else None)
+                       ) if var is not None else None
+            if display and any(d.name == display for d in units[unit].displayUnits):
+                typed["displayUnit"] = display
+    if enum_name is not None:
+        typed["declaredType"] = enum_name
+    if entry["causality"] == "parameter":
+        typed["start"] = _start_text(entry["start"], var_type)
+    return typed
+
+
 def model_description(system: System, config: dict[str, Any], identifier: str,
                       name: str, step: float, guid: str) -> bytes:
     """The container's ``modelDescription.xml``: its variables in the order of
@@ -319,36 +403,10 @@ def model_description(system: System, config: dict[str, Any], identifier: str,
     exposed = _exposed_variables(system, config)
     units = _unit_definitions(system, exposed)
     if units:
-        definitions = SubElement(root, "UnitDefinitions")
-        for unit in units.values():
-            element = SubElement(definitions, "Unit", {"name": unit.name})
-            base = unit.baseUnit
-            if base is not None:
-                b = {k: str(int(getattr(base, k))) for k in
-                     ("kg", "m", "s", "A", "K", "mol", "cd", "rad") if int(getattr(base, k) or 0)}
-                if float(base.factor) != 1.0:
-                    b["factor"] = _number(base.factor)
-                if float(base.offset) != 0.0:
-                    b["offset"] = _number(base.offset)
-                SubElement(element, "BaseUnit", b)
-            for display in unit.displayUnits:
-                d = {"name": display.name}
-                if float(display.factor) != 1.0:
-                    d["factor"] = _number(display.factor)
-                if float(display.offset) != 0.0:
-                    d["offset"] = _number(display.offset)
-                SubElement(element, "DisplayUnit", d)
+        _unit_elements(SubElement(root, "UnitDefinitions"), units)
     enumerations = _enumeration_types(exposed)
     if enumerations:
-        types = SubElement(root, "TypeDefinitions")
-        for type_name, items in enumerations.items():
-            simple = SubElement(types, "SimpleType", {"name": type_name})
-            enumeration = SubElement(simple, "Enumeration")
-            for item in items:
-                entry = {"name": item.name, "value": str(item.value)}
-                if item.description:
-                    entry["description"] = item.description
-                SubElement(enumeration, "Item", entry)
+        _type_elements(SubElement(root, "TypeDefinitions"), enumerations)
     categories = SubElement(root, "LogCategories")
     for category in _LOG_CATEGORIES:
         SubElement(categories, "Category", {"name": category})
@@ -357,44 +415,8 @@ def model_description(system: System, config: dict[str, Any], identifier: str,
         experiment["stopTime"] = _number(config["stop_time"])
     SubElement(root, "DefaultExperiment", experiment)
     variables = SubElement(root, "ModelVariables")
-    outputs: list[int] = []
-    for vr, (entry, _, var, enum_name) in enumerate(exposed):
-        attributes = {"name": entry["name"], "valueReference": str(vr),
-                      "causality": entry["causality"]}
-        description = getattr(var, "description", None) if var is not None else None
-        if entry["causality"] == "output":
-            attributes["variability"] = entry["variability"]
-            outputs.append(vr + 1)
-            if entry["name"] == "next_event_time":
-                description = ("the next event time of the system [s] (+inf: none): a "
-                               "host that lands on it steps as the system's master does")
-        else:
-            attributes.update(variability="fixed", initial="exact")
-        if description:
-            attributes["description"] = description
-        scalar = SubElement(variables, "ScalarVariable", attributes)
-        typed: dict[str, str] = {}
-        var_type = entry["type"]
-        if var is not None and var_type in ("Real", "Integer"):
-            low, high = declared_bounds(var)
-            if low is not None and math.isfinite(low):
-                typed["min"] = _number(low) if var_type == "Real" else str(int(low))
-            if high is not None and math.isfinite(high):
-                typed["max"] = _number(high) if var_type == "Real" else str(int(high))
-        if var_type == "Real":
-            unit = "s" if var is None else unit_name(var)
-            if unit:
-                typed["unit"] = unit
-                declared = var.declaredType if var is not None else None
-                display = (var.displayUnit or (declared.displayUnit if declared else None)
-                           ) if var is not None else None
-                if display and any(d.name == display for d in units[unit].displayUnits):
-                    typed["displayUnit"] = display
-        if enum_name is not None:
-            typed["declaredType"] = enum_name
-        if entry["causality"] == "parameter":
-            typed["start"] = _start_text(entry["start"], var_type)
-        SubElement(scalar, var_type, typed)
+    outputs = [vr + 1 for vr, (entry, _, var, enum_name) in enumerate(exposed)
+               if _scalar_variable(variables, vr, entry, var, enum_name, units)]
     structure = SubElement(root, "ModelStructure")
     listed = SubElement(structure, "Outputs")
     for index in outputs:

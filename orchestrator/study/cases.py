@@ -263,6 +263,33 @@ def read_cases(path: Path | str, limit: int = MAX_CASES
     return read_case_file(path, limit)[0]
 
 
+def _case_file_lines(path: Path) -> list[str]:
+    """The lines of a case file, read within :data:`MAX_CASE_FILE_BYTES`."""
+    try:
+        text = read_text_within(path, MAX_CASE_FILE_BYTES, f"--cases {path}")
+    except FileNotFoundError:
+        raise UsageError(f"--cases {path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise UsageError(f"--cases {path}: cannot be read: {one_line(err)}") from None
+    except ValueError as err:  # larger than the limit
+        raise UsageError(str(err)) from None
+    return text.splitlines()
+
+
+def _derivation_lines(lines: list[str], path: Path) -> list[Derivation]:
+    """The ``#derive`` lines of a case file, parsed; every comment line is blanked in
+    ``lines`` (it stays, so line numbers do)."""
+    derivations: list[Derivation] = []
+    for number, line in enumerate(lines, start=1):
+        if line.startswith("#"):
+            directive = line[1:].strip()
+            if directive.split(None, 1)[:1] == ["derive"]:
+                derivations.append(parse_derivation(directive[len("derive"):].strip(),
+                                                    f"{path}:{number}"))
+            lines[number - 1] = ""
+    return derivations
+
+
 def read_case_file(path: Path | str, limit: int = MAX_CASES
                    ) -> tuple[list[tuple[str, dict[str, str]]], list[Derivation]]:
     """A case file: CSV, header of ``INSTANCE.VARIABLE`` names (or case values' names,
@@ -282,23 +309,8 @@ def read_case_file(path: Path | str, limit: int = MAX_CASES
         The file's ``#derive`` lines, in order.
     """
     path = Path(path)
-    try:
-        text = read_text_within(path, MAX_CASE_FILE_BYTES, f"--cases {path}")
-    except FileNotFoundError:
-        raise UsageError(f"--cases {path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise UsageError(f"--cases {path}: cannot be read: {one_line(err)}") from None
-    except ValueError as err:  # larger than the limit
-        raise UsageError(str(err)) from None
-    lines = text.splitlines()
-    derivations: list[Derivation] = []
-    for number, line in enumerate(lines, start=1):
-        if line.startswith("#"):
-            directive = line[1:].strip()
-            if directive.split(None, 1)[:1] == ["derive"]:
-                derivations.append(parse_derivation(directive[len("derive"):].strip(),
-                                                    f"{path}:{number}"))
-            lines[number - 1] = ""  # a comment: the line stays, so line numbers do
+    lines = _case_file_lines(path)
+    derivations = _derivation_lines(lines, path)
     reader = csv.reader(lines)
     header: list[str] | None = None
     cases: list[tuple[str, dict[str, str]]] = []

@@ -650,6 +650,45 @@ class _Progress:
             self.bar.close()
 
 
+def _distribution_specs(distributions: Mapping[str, str] | Sequence[str] | None
+                        ) -> list[str]:
+    """``distributions`` as ``NAME=KIND(ARGS)`` texts."""
+    if isinstance(distributions, Mapping):
+        return [f"{n}={d}" for n, d in distributions.items()]
+    return list(distributions or ())
+
+
+def _derive_specs(derive: Mapping[str, str] | Sequence[str] | str) -> list[str]:
+    """``derive`` as ``NAME=TEMPLATE`` texts (one text alone is one derivation)."""
+    if isinstance(derive, Mapping):
+        return [f"{n}={t}" for n, t in derive.items()]
+    if isinstance(derive, str):
+        return [derive]
+    return [str(d) for d in derive]
+
+
+def _case_labels(case_list: Sequence[Case], metrics: Sequence[Metric]) -> list[str]:
+    """The case values' names (``T`` of ``--grid T=...``), none of them the name of a
+    column the table has already."""
+    labels = list(dict.fromkeys(n for c in case_list for n, _ in c.labels))
+    for label in labels:
+        if label in RESERVED or label in {m.name for m in metrics}:
+            raise UsageError(f"case value '{label}': a column of the table already has "
+                             "this name (choose another)")
+    return labels
+
+
+def _recorded(kept: Sequence[str] | None, needed: Sequence[str], keep_results: bool
+              ) -> tuple[str, ...] | None:
+    """The variables a case records: what ``--variables`` keeps and the metrics read;
+    None (every output) without ``--variables`` unless only the metrics need any."""
+    if kept is not None:
+        return tuple(dict.fromkeys([*kept, *needed]))
+    if needed and not keep_results:  # only what the metrics read is recorded
+        return tuple(needed)
+    return None
+
+
 def sweep(path: Path | str, cases: Any = None, *,
           grid: Mapping[str, Any] | Sequence[str] | None = None,
           sample: int | None = None,
@@ -819,27 +858,14 @@ def sweep(path: Path | str, cases: Any = None, *,
         flag_argument("default_metrics", default_metrics), resumed)
     metric_list = _metrics(metrics, metric_paths if metric_set.applied == "given"
                            else [Path(f) for f in metric_set.files])
-    if isinstance(distributions, Mapping):
-        dist_specs = [f"{n}={d}" for n, d in distributions.items()]
-    else:
-        dist_specs = list(distributions or ())
-    if isinstance(derive, Mapping):
-        derive_specs = [f"{n}={t}" for n, t in derive.items()]
-    elif isinstance(derive, str):
-        derive_specs = [derive]
-    else:
-        derive_specs = [str(d) for d in derive]
+    dist_specs, derive_specs = _distribution_specs(distributions), _derive_specs(derive)
     conditions = _conditions(fail_if, metric_list)
     case_file, case_rows = _case_source(cases)
     case_list = build_cases(grid=_grid_specs(grid), cases_file=case_file,
                             case_rows=case_rows, sample_count=sample,
                             distributions=dist_specs, seed=seed, lhs=lhs, common=common,
                             derivations=derive_specs, max_cases=max_cases)
-    labels = list(dict.fromkeys(n for c in case_list for n, _ in c.labels))
-    for label in labels:
-        if label in RESERVED or label in {m.name for m in metric_list}:
-            raise UsageError(f"case value '{label}': a column of the table already has "
-                             "this name (choose another)")
+    labels = _case_labels(case_list, metric_list)
     ensure_built(path)
     settings = RunSettings(stop_time=stop_time, step_size=step_size, algorithm=algorithm,
                            overrides=common, parameter_sets=sets, strict=bool(strict))
@@ -863,11 +889,7 @@ def sweep(path: Path | str, cases: Any = None, *,
         kinds = _parameter_kinds(system, varied) | _label_kinds(case_list, labels)
         varied = [*labels, *varied]
     needed = sorted({c for m in [*metric_list, *conditions] for c in m.columns()})
-    run_variables = None  # every output: what a case keeps without --variables
-    if kept is not None:
-        run_variables = tuple(dict.fromkeys([*kept, *needed]))
-    elif needed and not keep_results:  # only what the metrics read is recorded
-        run_variables = tuple(needed)
+    run_variables = _recorded(kept, needed, keep_results)
     name, data = _packed(path)
     digest = hashlib.sha256(data).hexdigest()
     set_digests = [sha256_file(p) for p in sets]
