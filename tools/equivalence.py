@@ -7,7 +7,8 @@ virtual environment, and keeps normalized copies of their products; ``diff`` the
 reports every difference. Left out, because they differ between any two runs or any
 two folders: timestamps, wall and CPU times, worker names, absolute paths (replaced by
 ``<repo>`` and ``<out>``), and the SHA-256 digests of FMUs and archives (their embedded
-sources may have merely moved).
+sources may have merely moved) with what is derived from them (a sweep case's id and
+its record's file name: cases are matched by number).
 
 Usage, from anywhere::
 
@@ -36,7 +37,8 @@ from typing import Any
 #: Run-record and sweep-table fields that differ between any two runs.
 VOLATILE = {"started_at", "finished_at", "wall_seconds", "real_time_factor",
             "component_seconds", "run_seconds", "worker", "elapsed_seconds",
-            "versions", "platform", "sha256", "digest", "guid", "created", "host"}
+            "versions", "platform", "sha256", "digest", "guid", "created", "host",
+            "case_id"}
 #: Text that names a temporary folder of a run (extraction, scratch, dask's).
 TEMPORARY = re.compile(r"/tmp/[^\s\"',;)]+")
 SWEEP_GRID = ("--grid", "planner.order=3,5", "--grid", "rotation.P=5e-4,6e-4")
@@ -81,13 +83,23 @@ def _record(path: Path, repo: Path, out: Path) -> Any:
     return _normalized(json.loads(path.read_text(encoding="utf-8")), repo, out)
 
 
+#: Sweep-table columns derived from the archive's digest (a case id hashes it).
+DIGESTED = {"case_id", "run_record"}
+
+
 def _table(path: Path, repo: Path, out: Path) -> list[dict[str, str]]:
-    """A CSV table's rows, volatile columns left out, sorted by case id when it has
-    one (the workers finish cases in any order)."""
+    """A sweep table's rows by case number (the workers finish cases in any order),
+    volatile columns and those derived from digests left out."""
     with path.open(newline="", encoding="utf-8") as handle:
         rows = [{key: _text(value, repo, out) for key, value in row.items()
-                 if key not in VOLATILE} for row in csv.DictReader(handle)]
-    return sorted(rows, key=lambda row: row.get("case_id", row.get("case", "")))
+                 if key not in VOLATILE | DIGESTED} for row in csv.DictReader(handle)]
+    return sorted(rows, key=lambda row: int(row["case"]))
+
+
+def _case_numbers(path: Path) -> dict[str, str]:
+    """Case id -> case number of a sweep table."""
+    with path.open(newline="", encoding="utf-8") as handle:
+        return {row["case_id"]: row["case"] for row in csv.DictReader(handle)}
 
 
 def capture(repo: Path, out: Path) -> None:
@@ -117,9 +129,10 @@ def capture(repo: Path, out: Path) -> None:
                                     "--workers", "2", "--no-report", "-q", "-o", str(sweep)],
                              out)
     products["sweep table"] = _table(sweep / "cases.csv", repo, out)
-    records = sorted(sweep.rglob("*.run.json"))
-    products["sweep records"] = {str(path.relative_to(sweep)): _record(path, repo, out)
-                                 for path in records}
+    number = _case_numbers(sweep / "cases.csv")
+    products["sweep records"] = {
+        f"case {number.get(path.name.removesuffix('.run.json'), path.name)}":
+            _record(path, repo, out) for path in sorted(sweep.rglob("*.run.json"))}
     (out / "products.json").write_text(json.dumps(products, indent=1, sort_keys=True),
                                        encoding="utf-8")
     print(f"{out / 'products.json'}: {len(products)} products of {repo}")
