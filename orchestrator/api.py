@@ -21,8 +21,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .errors import OrchestratorError, SimulationError, UsageError
-from .result import SimulationResult, read_record, result_from
-from .scratch import temporary_folder
+from .result import SimulationResult, result_from
 from .settings import (
     conditions_argument,
     flag_argument,
@@ -155,24 +154,23 @@ def simulate(path: Path | str, *, stop_time: float | None = None,
             from .result_files import check_outputs, input_files
 
             check_outputs([("report", report_path)], input_files(path, settings.parameter_sets))
-        tmp = stack.enter_context(temporary_folder("orchestrate_api_"))  # marked, reaped
         if output_path is not None:
             writer = RunRecordWriter.for_results(output_path)
             observers: list[Any] = [CsvWriter(output_path), writer, recorder]
-        else:
-            writer = RunRecordWriter(Path(tmp) / "run.json")
+        else:  # the record in memory only
+            writer = RunRecordWriter(None)
             observers = [writer, recorder]
         try:
             run_ssp(path, settings, observers)
         except OrchestratorError as err:
             partial = None
             if recorder.summary is not None and recorder.rows:
-                partial = result_from(recorder, read_record(writer.path), output_path)
+                partial = result_from(recorder, writer.value, output_path)
             err.result = partial  # type: ignore[attr-defined]
             if partial is not None and report_path is not None:
                 partial.save_report(report_path)
             raise
-        result = result_from(recorder, read_record(writer.path), output_path)
+        result = result_from(recorder, writer.value, output_path)
     if report_path is not None:
         result.save_report(report_path)
     if strict and result.verdict == "failed":

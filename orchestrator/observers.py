@@ -64,23 +64,28 @@ class CsvWriter:
 
 
 class RunRecordWriter:
-    """Writes ``<results>.run.json``: what produced a run and how it went.
+    """Keeps the run record (what produced a run and how it went) and writes it to
+    ``<results>.run.json``.
 
     At ``start`` a record with status ``running`` replaces any earlier one (so a killed
     run never leaves the previous run's record beside a new CSV); ``finish``/``fail``
     rewrite it with status ``completed``/``failed``, the verdict, warnings, summary
     values and statistics. Each write goes to a temporary file renamed into place.
+    :attr:`value` is the record last written, as a reader of the file gets it (JSON
+    values), so no caller reads the file back; with ``path`` None nothing is written.
     The schema is documented in docs/orchestrator.md.
     """
 
     SCHEMA = 1
 
-    def __init__(self, path: Path, results: Path | None = None) -> None:
-        self.path = Path(path)
+    def __init__(self, path: Path | None, results: Path | None = None) -> None:
+        self.path = Path(path) if path is not None else None
         self.results = Path(results) if results is not None else None
         self.columns: list[str] = []
         self.info: RunInfo | None = None
         self._record: dict[str, Any] | None = None
+        #: The record last written, as JSON values ({} before the run starts).
+        self.value: dict[str, Any] = {}
 
     @staticmethod
     def for_results(csv: Path) -> RunRecordWriter:
@@ -109,8 +114,11 @@ class RunRecordWriter:
         }
 
     def _write(self, record: dict[str, Any]) -> None:
-        write_atomically(self.path, (json.dumps(record, indent=1, default=str) + "\n").encode())
+        text = json.dumps(record, indent=1, default=str) + "\n"
+        if self.path is not None:
+            write_atomically(self.path, text.encode())
         self._record = record
+        self.value = json.loads(text)
 
     def add_plots(self, paths: Sequence[Path]) -> None:
         """Rewrite the record last written with ``plots``: the absolute paths of the

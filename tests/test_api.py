@@ -245,3 +245,31 @@ def test_a_parameter_set_is_an_input_the_output_may_not_overwrite(chain: Path) -
         orchestrator.simulate(chain, parameter_sets=[values], output=values)
     assert "is an input of the run" in str(raised.value) and str(values) in str(raised.value)
     assert values.read_bytes() == before
+
+
+def test_a_run_without_output_keeps_its_record_in_memory(chain: Path, tmp_path: Path,
+                                                          monkeypatch) -> None:
+    """Without ``output`` the run record is built in memory: no file is written for it
+    (not even in a temporary folder), and it equals what the file of a run with an
+    output holds, timings aside."""
+    import orchestrator.observers as observers
+
+    written_paths: list[Path] = []
+    real_write = observers.write_atomically
+
+    def spy(path: Path, data: bytes) -> Path:
+        written_paths.append(Path(path))
+        return real_write(path, data)
+
+    monkeypatch.setattr(observers, "write_atomically", spy)
+    kept = orchestrator.simulate(chain, step_size=H)
+    assert written_paths == []
+    assert kept.record["status"] == "completed" and kept.record["steps"] == 10
+    written = orchestrator.simulate(chain, step_size=H, output=tmp_path / "out.csv")
+    assert set(written_paths) == {tmp_path / "out.run.json"}
+    on_disk = json.loads((tmp_path / "out.run.json").read_text())
+    assert written.record == on_disk
+    volatile = {"results", "started_at", "finished_at", "wall_seconds", "real_time_factor",
+                "component_seconds"}
+    assert ({k: v for k, v in kept.record.items() if k not in volatile}
+            == {k: v for k, v in on_disk.items() if k not in volatile})

@@ -471,7 +471,7 @@ def run_case(spec: SweepSpec, identifier: str, overrides: tuple[tuple[str, str],
     """
     from ..master import utc_now
     from ..observers import Recorder, RunRecordWriter
-    from ..result import read_record, result_from
+    from ..result import result_from
     from ..settings import RunSettings
     from .metrics import evaluate
 
@@ -483,8 +483,7 @@ def run_case(spec: SweepSpec, identifier: str, overrides: tuple[tuple[str, str],
                            variables=spec.variables, event_times=spec.event_times,
                            strict=spec.strict, fail_if=spec.fail_if,
                            fail_if_metrics=spec.metrics)
-    recorder = Recorder()
-    record_file = kept.folder / f"{identifier}.run.json"
+    recorder, writer = Recorder(), RunRecordWriter(None)  # the record in memory
     error: str | None = None
     with kept.lock:
         watchdog = None
@@ -493,7 +492,7 @@ def run_case(spec: SweepSpec, identifier: str, overrides: tuple[tuple[str, str],
             watchdog.start()
         try:
             try:
-                simulate_kept(kept, settings, [RunRecordWriter(record_file), recorder],
+                simulate_kept(kept, settings, [writer, recorder],
                               spec.reuse)
             finally:
                 if watchdog is not None:
@@ -507,8 +506,7 @@ def run_case(spec: SweepSpec, identifier: str, overrides: tuple[tuple[str, str],
                 error = _timeout_message(watchdog.fired, spec.step_timeout)  # type: ignore[arg-type]
         except Exception as err:  # an unexpected failure still becomes this case's row
             error = one_line(f"{type(err).__name__}: {err}")
-    record = read_record(record_file)
-    record_file.unlink(missing_ok=True)
+    record = writer.value
     _client_paths(record, kept)
     outcome = _outcome(spec, identifier, overrides, recorder, record, error, started,
                        started_at, result_from, evaluate)
