@@ -22,7 +22,7 @@ import pytest
 from fmpy.util import read_csv
 
 import orchestrator
-from orchestrator.errors import UsageError
+from orchestrator.errors import Interrupted, UsageError
 from orchestrator.study.sweep import read_results, read_sweep_table
 from tests.ssp_helpers import component, connection, inline_parameters, write_ssd
 from tests.summary_system import build_fmus, system_folder
@@ -546,3 +546,29 @@ def test_embedded_cluster_workers_keep_short_developer_logs(configured: int | No
     with dask.config.set(settings), _client(1, None, 1) as client:
         lengths = set(client.run(_worker_log_length).values())
     assert lengths == {expected}
+
+
+def test_a_signal_while_a_row_is_recorded_leaves_the_count_and_the_table_equal(
+        chain: Path, tmp_path: Path, monkeypatch) -> None:
+    """SIGINT while the first finished row is being written (the moment the Ctrl-C test
+    hits now and then under load): the sweep stops after that row, and the caller has
+    been told of every row the table keeps (the hint's count is the table's)."""
+    import signal
+
+    from orchestrator.study import sweep as sweeps
+
+    real_write = sweeps._Table.write
+
+    def write_then_signal(self, force: bool = False) -> None:
+        real_write(self, force)
+        if not force:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(sweeps._Table, "write", write_then_signal)
+    told: list[dict] = []
+    out = tmp_path / "study"
+    with pytest.raises(Interrupted):
+        orchestrator.sweep(chain, grid=["gain.k=0:1:6"], output_dir=out, workers=1,
+                           on_case=told.append, progress=False)
+    kept = read_sweep_table(out)
+    assert len(kept) == len(told) == 1

@@ -1073,13 +1073,15 @@ def _execute(todo: Sequence[tuple[Case, str]], data: bytes, spec: SweepSpec, tab
                 break
         for future in finished:
             case, identifier = cases.pop(future.key)
+            # A signal waits until the row is in the table and the caller was told of
+            # it, so that what the caller counts is what the table keeps.
             with stop.hold():
                 row = _collect(future, case, identifier, spec, table, folder)
                 table.add(row)
                 table.write()
-            bar.update(row["status"] != "completed")
-            if on_case is not None:
-                on_case(row)
+                bar.update(row["status"] != "completed")
+                if on_case is not None:
+                    on_case(row)
             submit()
     finally:  # cancelled before the cluster closes: no case is left to run or recover
         client.cancel(list(finished.futures), force=True)
