@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import UsageError, did_you_mean, one_line
-from ..values import read_text_within
+from ...errors import UsageError, did_you_mean, one_line
+from ...values import read_text_within
 
 __all__ = [
     "Metric", "parse_metric", "parse_metrics", "read_metric_file", "evaluate",
