@@ -19,27 +19,33 @@ computed at the samples; reductions integrate, interpolate and find crossings on
 piecewise-linear signal exactly.
 """
 
+from .checks import (
+    check_metrics,
+    outside_run,
+    result_units,
+)
+from .definitions import (
+    MetricSet,
+    choose_metric_set,
+    fit_to_run,
+    parse_metric,
+    parse_metrics,
+    read_metric_file,
+)
+from .evaluation import (
+    arithmetic_names,
+    arithmetic_value,
+    evaluate,
+    judge,
+    parse_arithmetic,
+    parse_condition,
+)
 from .language import (
     FUNCTIONS,
     MAX_DEPTH,
     MAX_LENGTH,
     MAX_METRIC_FILE_BYTES,
     Metric,
-    MetricSet,
-    arithmetic_names,
-    arithmetic_value,
-    check_metrics,
-    choose_metric_set,
-    evaluate,
-    fit_to_run,
-    judge,
-    outside_run,
-    parse_arithmetic,
-    parse_condition,
-    parse_metric,
-    parse_metrics,
-    read_metric_file,
-    result_units,
 )
 
 __all__ = [
