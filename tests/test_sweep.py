@@ -197,7 +197,7 @@ def test_resume_runs_only_the_missing_cases(chain: Path, cluster: str,
     assert ran == [] and len(again) == 4
     # A folder whose table has no row (a sweep that ended before its first case, e.g.
     # on a scheduler it could not reach) is not "a sweep already".
-    from orchestrator.study.sweep import _Table
+    from orchestrator.study.table import CaseTable as _Table
 
     empty = tmp_path / "empty"
     empty.mkdir()
@@ -485,7 +485,7 @@ def test_a_case_that_crashes_its_worker_is_a_failed_row(tmp_path: Path,
 def test_progress_bar_counts_cases_with_eta_and_failures() -> None:
     import io
 
-    from orchestrator.study.sweep import _Progress
+    from orchestrator.study.cluster import Progress as _Progress
 
     stream = io.StringIO()
     bar = _Progress(3, True, stream)
@@ -539,7 +539,7 @@ def test_embedded_cluster_workers_keep_short_developer_logs(configured: int | No
     (flat RSS over 800 cases, docs/benchmarks.md), unless the user configured a length."""
     import dask
 
-    from orchestrator.study.sweep import _client
+    from orchestrator.study.cluster import dask_client as _client
 
     settings = {} if configured is None else {
         "distributed.admin.low-level-log-length": configured}
@@ -557,14 +557,14 @@ def test_a_signal_while_a_row_is_recorded_leaves_the_count_and_the_table_equal(
 
     from orchestrator.study import sweep as sweeps
 
-    real_write = sweeps._Table.write
+    real_write = sweeps.CaseTable.write
 
     def write_then_signal(self, force: bool = False) -> None:
         real_write(self, force)
         if not force:
             os.kill(os.getpid(), signal.SIGINT)
 
-    monkeypatch.setattr(sweeps._Table, "write", write_then_signal)
+    monkeypatch.setattr(sweeps.CaseTable, "write", write_then_signal)
     told: list[dict] = []
     out = tmp_path / "study"
     with pytest.raises(Interrupted):

@@ -15,13 +15,9 @@ import pyarrow.parquet as pq
 import pytest
 
 from orchestrator.errors import UsageError
-from orchestrator.study.sweep import (
-    TABLE,
-    _read_manifest,
-    check_scheduler,
-    read_sweep_table,
-    scheduler_address,
-)
+from orchestrator.study.cluster import check_scheduler, scheduler_address
+from orchestrator.study.sweep import _read_manifest
+from orchestrator.study.table import TABLE, read_sweep_table
 from tests.fakes import greeting_server
 
 GOOD = {"case": [0, 1], "case_id": ["a" * 16, "b" * 16], "status": ["completed"] * 2,

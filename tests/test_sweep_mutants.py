@@ -109,7 +109,7 @@ def _case(index: int = 3) -> Case:
 
 
 def _table(folder: Path | None) -> Any:
-    return sweeps._Table(folder, ["gain.k"], {"gain.k": ("Real", None)}, ["m"], {"m": "s"})
+    return sweeps.CaseTable(folder, ["gain.k"], {"gain.k": ("Real", None)}, ["m"], {"m": "s"})
 
 
 def _spec(metrics: tuple[Any, ...] = ()) -> Any:

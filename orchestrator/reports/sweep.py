@@ -34,12 +34,12 @@ CELL_HEIGHT = 230  # px per row of scatter plots
 SHOWN_ROWS = 1000  # table rows shown at once (the filter reaches every case)
 CLASSES = {"passed": ("#1f77b4", "circle"), "warnings": ("#ff9f1a", "diamond"),
            "failed": ("#d62728", "x")}
-#: Table columns that are not parameters or metrics (orchestrator.study.sweep.STATUS_COLUMNS).
+#: Table columns that are not parameters or metrics (orchestrator.study.table.STATUS_COLUMNS).
 _CASE_COLUMNS = ("case", "case_id")
 
 
 def _status_columns() -> tuple[str, ...]:
-    from ..study.sweep import STATUS_COLUMNS
+    from ..study.table import STATUS_COLUMNS
 
     return STATUS_COLUMNS
 
@@ -57,7 +57,7 @@ def roles(table: pd.DataFrame, folder: Path | str | None = None
     middle = [c for c in table.columns if c not in status and c not in _CASE_COLUMNS]
     metrics = table.attrs.get("metrics")
     if metrics is None and folder is not None:
-        from ..study.sweep import MANIFEST
+        from ..study.table import MANIFEST
 
         try:
             manifest = json.loads((Path(folder) / MANIFEST).read_text(encoding="utf-8"))

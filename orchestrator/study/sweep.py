@@ -42,31 +42,45 @@ import contextlib
 import hashlib
 import io
 import json
-import logging
 import math
 import os
-import signal
-import sys
-import threading
 import time
 import zipfile
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from ..errors import Interrupted, UsageError, one_line
+from ..errors import UsageError, one_line
 from ..interrupts import DEFAULT_STEP_TIMEOUT, step_timeout_argument
 from ..scratch import dask_scratch
 from .cases import MAX_CASES, Case, build_cases, case_id, check_cases, value_text
+from .cluster import (
+    Progress,
+    dask_client,
+    refuse_worker_import,
+    stop_on_signals,
+)
+from .table import (
+    CSV_TABLE,
+    MANIFEST,
+    RESERVED,
+    RESULTS,
+    RUNS,
+    TABLE,
+    UNITS_FILE,
+    CaseTable,
+    read_results,
+    read_sweep_table,
+    typed_value,
+    write_json,
+    write_results,
+)
 from .worker import (
     SweepSpec,
     SystemPlugin,
     recorded_summary,
     run_case,
     summary_columns,
-    typed_summary,
 )
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -74,24 +88,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from .metrics import Metric
 
-TABLE = "cases.parquet"
-CSV_TABLE = "cases.csv"
-UNITS_FILE = "cases.units.json"
-MANIFEST = "sweep.json"
-RUNS = "runs"
-RESULTS = "results"
-WRITE_INTERVAL = 0.5
-"""Least time [s] between two rewrites of the table while cases finish (the last
-finished cases are always written when the sweep ends, however it ends)."""
 IN_FLIGHT_PER_WORKER = 2
 """Cases submitted ahead per worker: enough to keep each busy, few to cancel on Ctrl-C."""
-STATUS_COLUMNS = ("status", "verdict", "verdict_reasons", "error", "warnings",
-                  "first_warning", "end_time", "steps", "started_at", "wall_seconds",
-                  "run_seconds", "worker", "run_record")
-RESERVED = frozenset({"case", "case_id", *STATUS_COLUMNS})
 
-
-# -- the client side --------------------------------------------------------------------
 
 def _packed(path: Path) -> tuple[str, bytes]:
     """(file name, bytes) of the system as one ``.ssp`` archive: an archive as it is; an
@@ -229,425 +228,6 @@ def _parameter_kinds(system: Any, names: Iterable[str]) -> dict[str, tuple[str, 
         var = system.components[split[0]].variables[split[1]] if split else None
         kinds[name] = (var.type, unit_name(var)) if var is not None else ("String", None)
     return kinds
-
-
-def _typed(text: str, kind: str) -> Any:
-    try:
-        if kind == "Real":
-            return float(text)
-        if kind == "Integer":
-            return int(text)
-        if kind == "Boolean":
-            return text.strip().lower() in ("true", "1")
-        if kind == "Enumeration":
-            return int(text)
-    except ValueError:
-        pass
-    return text
-
-
-class _Table:
-    """The sweep's table in memory, written atomically to Parquet and CSV."""
-
-    def __init__(self, folder: Path | None, parameters: Sequence[str],
-                 kinds: Mapping[str, tuple[str, str | None]], metrics: Sequence[str],
-                 units: dict[str, str | None], summary: Mapping[str, str] | None = None
-                 ) -> None:
-        self.folder = folder
-        self.parameters = list(parameters)
-        self.kinds = dict(kinds)
-        self.metrics = list(metrics)
-        self.summary = dict(summary or {})  # FMU-declared summary column -> its type
-        self.units = units
-        self.rows: list[dict[str, Any]] = []
-        self.written_at = 0.0
-        self.dirty = False
-
-    def add(self, row: dict[str, Any]) -> None:
-        self.rows.append(row)
-        self.dirty = True
-
-    def frame(self) -> pandas.DataFrame:
-        import pandas as pd
-
-        columns = ["case", "case_id", *self.parameters, *self.metrics, *self.summary,
-                   *STATUS_COLUMNS]
-        for row in self.rows:
-            for name in row:
-                if name not in columns:
-                    columns.append(name)
-        frame = pd.DataFrame(sorted(self.rows, key=lambda r: r["case"]), columns=columns)
-        for name in self.parameters:
-            kind = self.kinds.get(name, ("String", None))[0]
-            if kind == "Boolean":
-                frame[name] = frame[name].astype("boolean")
-            elif kind in ("Integer", "Enumeration") and all(
-                    isinstance(v, (int, np.integer)) for v in frame[name].dropna()):
-                frame[name] = frame[name].astype("Int64")
-        for name in self.metrics:
-            frame[name] = frame[name].astype(float)
-        for name, kind in self.summary.items():
-            frame[name] = typed_summary(frame[name], kind)
-        frame = frame.reset_index(drop=True)
-        frame.attrs["units"] = {name: self.units.get(name) for name in frame.columns
-                                if name in self.units}
-        from ..reports.sweep import SweepTable  # a DataFrame that a notebook shows as a report
-
-        return SweepTable.of(frame, [*self.metrics, *self.summary], parameters=self.parameters)
-
-    def write(self, force: bool = False) -> None:
-        if self.folder is None or not (self.dirty or force):
-            return
-        if not force and time.monotonic() - self.written_at < WRITE_INTERVAL:
-            return
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
-        from ..result_files import write_atomically
-
-        frame = self.frame()
-        table = pa.Table.from_pandas(frame, preserve_index=False)
-        units = json.dumps(frame.attrs["units"], sort_keys=True)
-        table = table.replace_schema_metadata({**(table.schema.metadata or {}),
-                                               b"orchestrator.ssp.units": units.encode()})
-        sink = pa.BufferOutputStream()
-        pq.write_table(table, sink)
-        write_atomically(self.folder / TABLE, sink.getvalue().to_pybytes())
-        write_atomically(self.folder / CSV_TABLE, frame.to_csv(index=False).encode())
-        write_atomically(self.folder / UNITS_FILE, (units + "\n").encode())
-        self.written_at, self.dirty = time.monotonic(), False
-
-
-#: Columns every sweep table has, and what each must hold.
-_TABLE_COLUMNS = {"case": "a whole number", "case_id": "text", "status": "text",
-                  "verdict": "text"}
-
-
-def read_sweep_table(folder: Path | str) -> pandas.DataFrame:
-    """``DIR/cases.parquet`` as a DataFrame, units in ``attrs["units"]``.
-
-    Raises
-    ------
-    UsageError
-        No such file, a file that is no readable Parquet, a Parquet file that is not a
-        sweep table (a column of :data:`_TABLE_COLUMNS` missing or of another type), or
-        damaged units metadata: one line naming the file.
-    """
-    import pandas as pd
-    import pyarrow.parquet as pq
-
-    path = Path(folder) / TABLE
-    try:
-        table = pq.read_table(path)
-        frame = table.to_pandas()
-    except FileNotFoundError:
-        raise UsageError(f"{path}: no such file") from None
-    except Exception as err:  # pyarrow raises several types for a damaged file
-        raise UsageError(f"{path}: not a readable sweep table: {one_line(err)}") from None
-    for name, holds in _TABLE_COLUMNS.items():
-        if name not in frame.columns:
-            raise UsageError(f"{path}: not a sweep table (no column '{name}')")
-        column = frame[name]
-        kind_ok = (pd.api.types.is_integer_dtype(column) or column.empty if name == "case"
-                   else all(isinstance(v, str) for v in column))
-        if not kind_ok:
-            raise UsageError(f"{path}: not a sweep table (column '{name}' does not hold "
-                             f"{holds} in every row)")
-    raw = (table.schema.metadata or {}).get(b"orchestrator.ssp.units", b"{}")
-    try:
-        units = json.loads(raw)
-    except ValueError:
-        units = None
-    if not isinstance(units, dict) or not all(
-            isinstance(k, str) and (v is None or isinstance(v, str)) for k, v in units.items()):
-        raise UsageError(f"{path}: damaged metadata: 'orchestrator.ssp.units' is not a JSON "
-                         "object of column units")
-    frame.attrs["units"] = units
-    from ..reports.sweep import SweepTable  # a DataFrame that a notebook shows as a report
-
-    return SweepTable.of(frame, folder=folder)
-
-
-def _write_json(path: Path, data: dict[str, Any]) -> None:
-    from ..result_files import write_atomically
-
-    write_atomically(path, (json.dumps(data, indent=1, default=str) + "\n").encode())
-
-
-def _write_results(path: Path, results: Mapping[str, np.ndarray],
-                   units: Mapping[str, str | None]) -> None:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    from ..result_files import write_atomically
-
-    table = pa.table({name: np.asarray(values) for name, values in results.items()})
-    table = table.replace_schema_metadata({b"orchestrator.ssp.units": json.dumps(
-        {name: units.get(name) for name in results}, sort_keys=True).encode()})
-    sink = pa.BufferOutputStream()
-    pq.write_table(table, sink)
-    write_atomically(path, sink.getvalue().to_pybytes())
-
-
-class _Stop:
-    """SIGINT/SIGTERM/SIGHUP end the sweep: the first one raises :class:`Interrupted`
-    (exit 128 + signal) in the main thread — at once while it waits for cases, after
-    the row being recorded when it arrives then (no half-written table or record)."""
-
-    def __init__(self) -> None:
-        self.signum = 0
-        self.holding = 0
-        self.raised = False
-
-    def handler(self, signum: int, frame: Any) -> None:
-        if self.signum:  # the first signal ends the sweep; cleanup is not cut short
-            return
-        self.signum = signum
-        if not self.holding:
-            self._raise()
-
-    def _raise(self) -> None:
-        self.raised = True
-        raise Interrupted(self.signum)
-
-    @contextlib.contextmanager
-    def hold(self) -> Iterator[None]:
-        """Defer a signal until the block is done."""
-        self.holding += 1
-        try:
-            yield
-        finally:
-            self.holding -= 1
-        if not self.holding and self.signum and not self.raised:
-            self._raise()
-
-
-@contextlib.contextmanager
-def _signals() -> Iterator[_Stop]:
-    """Install :class:`_Stop`'s handler (main thread only; elsewhere it never fires)."""
-    from ..interrupts import SIGNALS
-
-    stop = _Stop()
-    if threading.current_thread() is not threading.main_thread():
-        yield stop
-        return
-    previous = {s: signal.signal(s, stop.handler) for s in SIGNALS}
-    try:
-        yield stop
-    finally:
-        for s, old in previous.items():
-            signal.signal(s, old)
-
-
-LOG_LENGTH_KEY = "distributed.admin.low-level-log-length"
-DASK_LOG_LENGTH = 1000
-"""dask's default of :data:`LOG_LENGTH_KEY`."""
-SWEEP_LOG_LENGTH = 10
-"""The length the embedded LocalCluster's workers keep, unless the user set one: with it
-a worker's RSS is flat over 800 cases (91.2 MiB after 300, 91.7 after 800)."""
-
-
-def worker_log_length() -> int:
-    """The developer-log length for a sweep's LocalCluster: the user's, if set (dask
-    configuration file or ``DASK_DISTRIBUTED__ADMIN__LOW_LEVEL_LOG_LENGTH``), else
-    :data:`SWEEP_LOG_LENGTH`."""
-    import dask
-
-    configured = dask.config.get(LOG_LENGTH_KEY, DASK_LOG_LENGTH)
-    return SWEEP_LOG_LENGTH if configured == DASK_LOG_LENGTH else int(configured)
-
-
-#: Seconds a scheduler has to greet a new connection before it is taken for no scheduler.
-SCHEDULER_GREETING_TIMEOUT = 10.0
-#: Bytes [B] a dask scheduler's greeting (its handshake: versions, compression, a few
-#: hundred bytes) may announce; a larger length means a server of another protocol.
-MAX_GREETING_BYTES = 1 << 20
-SCHEDULER_FILE_BYTES = 1 << 20  # a scheduler file is a small JSON object
-
-
-def scheduler_address(scheduler: str) -> str:
-    """The address of ``--scheduler``: the address itself, or the ``address`` of a
-    scheduler file (the JSON object dask writes with ``--scheduler-file``).
-
-    Raises
-    ------
-    UsageError
-        A file that is not such an object, read within :data:`SCHEDULER_FILE_BYTES`.
-    """
-    from ..values import read_text_within
-
-    path = Path(scheduler)
-    if not path.is_file():
-        return scheduler
-    where = f"--scheduler {scheduler}"
-    try:
-        info = json.loads(read_text_within(path, SCHEDULER_FILE_BYTES, where))
-    except (OSError, UnicodeDecodeError) as err:
-        raise UsageError(f"{where}: cannot read the scheduler file: {one_line(err)}") \
-            from None
-    except ValueError as err:  # not JSON, or larger than the limit
-        raise UsageError(f"{where}: not a dask scheduler file ({one_line(err)})") from None
-    address = info.get("address") if isinstance(info, dict) else None
-    if not isinstance(address, str) or not address.strip():
-        raise UsageError(f"{where}: not a dask scheduler file (expected a JSON object "
-                         "with an 'address' such as \"tcp://host:8786\")")
-    return address.strip()
-
-
-def check_scheduler(address: str, timeout: float = SCHEDULER_GREETING_TIMEOUT) -> None:
-    """Refuse a TCP ``address`` that no dask scheduler answers, before dask connects.
-
-    A dask scheduler greets every new connection with its handshake, framed by its
-    8-byte little-endian length. dask's own client waits for that greeting without a
-    time limit and allocates whatever length arrives, so a server of another protocol
-    hangs it (an HTTP server says nothing first) or makes it allocate exabytes (one that
-    does speak first). Only ``tcp://`` and bare ``host:port`` addresses are probed: TLS
-    and the other transports are left to dask.
-
-    Raises
-    ------
-    UsageError
-        Nothing listens, nothing is said within ``timeout`` [s], or the first 8 bytes
-        announce more than :data:`MAX_GREETING_BYTES`.
-    """
-    import socket
-    import struct
-
-    from distributed.comm.addressing import parse_address, parse_host_port
-
-    where = f"--scheduler {address}"
-    try:
-        protocol, location = parse_address(address)
-        if protocol != "tcp":
-            return
-        host, port = parse_host_port(location)
-    except (ValueError, TypeError) as err:
-        raise UsageError(f"{where}: not a scheduler address ({one_line(err)}); expected "
-                         "tcp://HOST:PORT or a scheduler file") from None
-    try:
-        with socket.create_connection((host, port), timeout=timeout) as sock:
-            greeting = b""
-            while len(greeting) < 8:
-                chunk = sock.recv(8 - len(greeting))
-                if not chunk:
-                    break
-                greeting += chunk
-    except TimeoutError:
-        raise UsageError(f"{where}: no dask scheduler answered within {timeout:g} s (is it "
-                         "a server of another kind?)") from None
-    except OSError as err:
-        raise UsageError(f"{where}: cannot connect: {one_line(err)}") from None
-    if len(greeting) < 8:
-        raise UsageError(f"{where}: the server closed the connection without the greeting "
-                         "of a dask scheduler")
-    (length,) = struct.unpack("<Q", greeting)
-    if length > MAX_GREETING_BYTES:
-        raise UsageError(f"{where}: not a dask scheduler (its first bytes "
-                         f"{greeting!r} are no dask greeting)")
-
-
-GUARD = 'if __name__ == "__main__":'
-
-
-def refuse_worker_import() -> None:
-    """End a worker process that is importing the user's script and has reached a call of
-    :func:`sweep` in its top level: a script that starts a LocalCluster without
-    :data:`GUARD` is imported again by every worker it starts (the ``spawn`` start
-    method), which would start a cluster of its own. One line on stderr, then the worker
-    leaves; the sweeping process reports it (:func:`_client`)."""
-    import multiprocessing
-
-    if getattr(multiprocessing.current_process(), "_inheriting", False):
-        print(f"orchestrate: error: sweep() called while a worker process imports this "
-              f"script; put the script's top level under {GUARD}", file=sys.stderr,
-              flush=True)
-        os._exit(2)
-
-
-@contextlib.contextmanager
-def _client(workers: int | None, scheduler: str | None, cases: int) -> Iterator[Any]:
-    """A dask Client: on the cluster at ``scheduler`` (an address or a scheduler file),
-    else on a LocalCluster of ``workers`` processes with one thread each."""
-    import dask
-    from distributed import Client, LocalCluster
-
-    if scheduler is not None:
-        address = scheduler_address(scheduler)
-        check_scheduler(address)
-        try:
-            client = Client(address, timeout="30s")
-        except (OSError, TimeoutError, ValueError) as err:
-            raise UsageError(f"--scheduler {scheduler}: cannot connect: {one_line(err)}") \
-                from None
-        try:
-            yield client
-        finally:
-            client.close()
-        return
-    count = workers if workers is not None else (os.cpu_count() or 1)
-    if count < 1:
-        raise UsageError(f"--workers {count}: must be at least 1")
-    # The worker processes are started with SIGINT ignored (inherited): a terminal's
-    # Ctrl-C reaches the whole process group, and only this process must act on it (it
-    # cancels the cases and closes the cluster, which ends the workers).
-    main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
-    try:
-        # dask's developer logs (a worker's stimulus and transition logs) keep
-        # ``low-level-log-length`` entries each; at dask's default of 1000 they grow a
-        # worker by ~2 MiB per 100 cases for many hundreds of cases (docs/benchmarks.md).
-        # A user's own setting of it is kept.
-        with dask.config.set({LOG_LENGTH_KEY: worker_log_length()}):
-            cluster = LocalCluster(n_workers=max(1, min(count, cases)), threads_per_worker=1,
-                                   processes=True, dashboard_address=None,
-                                   # no dashboard; its HTTP server (health, metrics) on a
-                                   # free port rather than a warning when 8787 is taken
-                                   scheduler_kwargs={"dashboard_address": ":0"},
-                                   # a worker crash is the case's row, not a log on stderr
-                                   silence_logs=logging.CRITICAL)
-    except RuntimeError as err:  # "Nanny failed to start": its process ended at once
-        raise UsageError(f"the sweep's worker processes did not start ({one_line(err)}); "
-                         f"a script that calls sweep must run it under {GUARD} (the workers "
-                         "import the script again)") from None
-    finally:
-        if main:
-            signal.signal(signal.SIGINT, previous)
-    try:
-        client = Client(cluster)
-        try:
-            yield client
-        finally:
-            client.close()
-    finally:
-        cluster.close()
-
-
-class _Progress:
-    """A tqdm bar over cases (with ETA and the count of failed cases), on a terminal
-    only (as the run command's bar)."""
-
-    def __init__(self, total: int, enabled: bool | None, stream: Any = None) -> None:
-        self.bar = None
-        self.failed = 0
-        stream = stream or sys.stderr
-        if enabled is None:
-            enabled = stream.isatty()
-        if enabled and total:
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=total, file=stream, unit="case", desc="cases",
-                            mininterval=0.25, dynamic_ncols=True)
-
-    def update(self, failed: bool) -> None:
-        if self.bar is not None:
-            if failed:
-                self.failed += 1
-                self.bar.set_postfix_str(f"{self.failed} failed", refresh=False)
-            self.bar.update(1)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
 
 
 def _distribution_specs(distributions: Mapping[str, str] | Sequence[str] | None
@@ -917,7 +497,7 @@ def sweep(path: Path | str, cases: Any = None, *,
         return _planned(case_list, ids, varied, len(common), units)
     folder = Path(output_dir) if output_dir is not None else None
     report_path = _report_argument(report, folder, path, sets)
-    table = _Table(folder, varied, kinds, [m.name for m in metric_list], units,
+    table = CaseTable(folder, varied, kinds, [m.name for m in metric_list], units,
                    {c.name: c.kind for c in summary})
     manifest = {"schema": 1, "input": input_record["input"], "inputs": inputs,
                 "common": [list(p) for p in common],
@@ -981,7 +561,7 @@ def _planned(case_list: Sequence[Case], ids: Sequence[str], varied: Sequence[str
     return frame
 
 
-def _prepare_folder(folder: Path, manifest: dict[str, Any], table: _Table, resume: bool,
+def _prepare_folder(folder: Path, manifest: dict[str, Any], table: CaseTable, resume: bool,
                     stack: contextlib.ExitStack, inputs: Sequence[Path]) -> set[str]:
     """Create ``folder`` (locked for the sweep); with ``resume`` load its finished rows.
     A table file that is one of the sweep's ``inputs`` is refused."""
@@ -1014,7 +594,7 @@ def _prepare_folder(folder: Path, manifest: dict[str, Any], table: _Table, resum
             done.add(str(row["case_id"]))
         table.units = {**previous.attrs.get("units", {}), **table.units}
     (folder / RUNS).mkdir(exist_ok=True)
-    _write_json(folder / MANIFEST, manifest)
+    write_json(folder / MANIFEST, manifest)
     return done
 
 
@@ -1033,19 +613,19 @@ def _read_manifest(folder: Path) -> dict[str, Any] | None:
     return manifest
 
 
-def _execute(todo: Sequence[tuple[Case, str]], data: bytes, spec: SweepSpec, table: _Table,
+def _execute(todo: Sequence[tuple[Case, str]], data: bytes, spec: SweepSpec, table: CaseTable,
              workers: int | None, scheduler: str | None, progress: bool | None,
              on_case: Any, stack: contextlib.ExitStack) -> None:
     """Submit the cases (a bounded number ahead), collect rows as they finish."""
     from distributed import as_completed
 
     folder = table.folder
-    bar = _Progress(len(todo), progress)
+    bar = Progress(len(todo), progress)
     stack.callback(bar.close)
     stack.callback(table.write, True)  # runs before the cluster closes: rows kept first
-    stop = stack.enter_context(_signals())
+    stop = stack.enter_context(stop_on_signals())
     stack.enter_context(dask_scratch(scheduler is None))  # removed after the cluster closes
-    client = stack.enter_context(_client(workers, scheduler, len(todo)))
+    client = stack.enter_context(dask_client(workers, scheduler, len(todo)))
     stack.callback(table.write, True)
     plugin = SystemPlugin(spec.plugin, spec.digest, data)
     client.register_plugin(plugin, name=plugin.name)
@@ -1093,7 +673,7 @@ def _unregister(client: Any, name: str) -> None:
         client.unregister_worker_plugin(name)
 
 
-def _collect(future: Any, case: Case, identifier: str, spec: SweepSpec, table: _Table,
+def _collect(future: Any, case: Case, identifier: str, spec: SweepSpec, table: CaseTable,
              folder: Path | None) -> dict[str, Any]:
     """A finished future -> the case's row (its record and results written)."""
     try:
@@ -1113,36 +693,20 @@ def _collect(future: Any, case: Case, identifier: str, spec: SweepSpec, table: _
     values = case.values
     for name in table.parameters:
         if name in values:
-            row[name] = _typed(values[name], table.kinds.get(name, ("String", None))[0])
+            row[name] = typed_value(values[name], table.kinds.get(name, ("String", None))[0])
     for name, unit in outcome["units"].items():
         table.units.setdefault(name, unit)
     row["run_record"] = ""
     if folder is not None:
         if outcome["record"] is not None:
             relative = f"{RUNS}/{identifier}.run.json"
-            _write_json(folder / relative, outcome["record"])
+            write_json(folder / relative, outcome["record"])
             row["run_record"] = relative
         if outcome["results"] is not None:
             (folder / RESULTS).mkdir(exist_ok=True)
-            _write_results(folder / RESULTS / f"{identifier}.parquet", outcome["results"],
+            write_results(folder / RESULTS / f"{identifier}.parquet", outcome["results"],
                            outcome["units"])
     return row
-
-
-def read_results(folder: Path | str, identifier: str) -> pandas.DataFrame:
-    """A kept case's time series (``DIR/results/<case_id>.parquet``), indexed by time."""
-    import pyarrow.parquet as pq
-
-    path = Path(folder) / RESULTS / f"{identifier}.parquet"
-    try:
-        table = pq.read_table(path)
-    except FileNotFoundError:
-        raise UsageError(f"{path}: no such file (was the sweep run with --keep-results?)") \
-            from None
-    frame = table.to_pandas().set_index("time")
-    frame.attrs["units"] = json.loads((table.schema.metadata or {}).get(
-        b"orchestrator.ssp.units", b"{}"))
-    return frame
 
 
 __all__ = ["sweep", "read_sweep_table", "read_results"]
