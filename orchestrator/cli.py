@@ -41,7 +41,7 @@ from .interrupts import DEFAULT_STEP_TIMEOUT, step_timeout_argument
 from .scratch import reap_at_start
 
 if TYPE_CHECKING:
-    from .run import RunSettings
+    from .settings import RunSettings
 
 # built in; plugins add more
 COMMANDS = ("run", "validate", "info", "export", "build", "compare", "sweep")
@@ -216,7 +216,7 @@ def _parser() -> argparse.ArgumentParser:
     build.add_argument("--dest", type=Path, default=Path("build"),
                        help="folder for the FMUs (default: build)")
     _add_compare_parser(sub)
-    from .sweep_cli import add_sweep_parser
+    from .study.cli import add_sweep_parser
 
     add_sweep_parser(sub, _float, _assignment)
     _add_plugin_parsers(sub)
@@ -290,8 +290,8 @@ def _cmd_plugin(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from .observers import RunRecordWriter
-    from .outputs import OutputLock, check_outputs, input_files
-    from .run import RunSettings
+    from .result_files import OutputLock, check_outputs, input_files
+    from .settings import RunSettings
 
     variables = None
     if args.variables:
@@ -327,7 +327,7 @@ def _run_locked(args: argparse.Namespace, settings: RunSettings) -> int:
     """The run itself, with ``-o`` locked and checked against the inputs."""
     from .artifacts import ensure_built
     from .observers import CsvWriter, ProgressBar, Recorder, RunRecordWriter, format_summary
-    from .run import simulate
+    from .run import run_ssp
 
     if args.plot is not None:
         from .plotting import check_plot_path
@@ -350,7 +350,7 @@ def _run_locked(args: argparse.Namespace, settings: RunSettings) -> int:
 
             summary = simulate_isolated(args.path, settings, observers, args.step_timeout)
         else:
-            summary = simulate(args.path, settings, observers)
+            summary = run_ssp(args.path, settings, observers)
     finally:
         csv.close()  # the rows land under -o even if an observer before it failed
         plots: list[Path] = []
@@ -382,7 +382,8 @@ def _run_locked(args: argparse.Namespace, settings: RunSettings) -> int:
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     from .artifacts import ensure_built
-    from .run import RunSettings, check
+    from .run import check
+    from .settings import RunSettings
 
     settings = RunSettings(overrides=tuple(args.overrides),
                            parameter_sets=tuple(args.parameter_sets),
@@ -407,7 +408,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 def _cmd_info(args: argparse.Namespace) -> int:
     from .artifacts import ensure_built
     from .info import as_json, components_text, select, table, variables
-    from .run import RunSettings, check
+    from .run import check
+    from .settings import RunSettings
 
     settings = RunSettings(overrides=tuple(args.overrides),
                            parameter_sets=tuple(args.parameter_sets))
@@ -473,8 +475,8 @@ def _add_export_parser(sub: argparse._SubParsersAction) -> None:
 def _cmd_export(args: argparse.Namespace) -> int:
     from .artifacts import ensure_built
     from .export import export_fmu
-    from .outputs import check_outputs, input_files
-    from .run import RunSettings
+    from .result_files import check_outputs, input_files
+    from .settings import RunSettings
 
     settings = RunSettings(stop_time=args.stop_time, step_size=args.step_size,
                            algorithm=args.algorithm, overrides=tuple(args.overrides),
@@ -548,7 +550,7 @@ def _add_compare_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from .comparison import compare, parse_tolerance_override, plot_comparison
+    from .check import compare, parse_tolerance_override, plot_comparison
 
     variables = None
     if args.variables:
@@ -575,7 +577,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep_cli import run_sweep
+    from .study.cli import run_sweep
 
     return run_sweep(args)
 
@@ -621,7 +623,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         code = 141  # 128 + SIGPIPE, as a shell reports a command ended by it
     except OSError as err:
-        from .outputs import describe_os_error
+        from .result_files import describe_os_error
 
         print(f"orchestrate: error: {describe_os_error(err)}", file=sys.stderr)
         code = UsageError.exit_code

@@ -13,7 +13,7 @@ import pytest
 from fmpy.util import read_csv
 
 import orchestrator
-from orchestrator.api import _parameter_text
+from orchestrator.settings import parameter_text
 from tests.ssp_helpers import component, connection, inline_parameters, write_ssd
 from tests.summary_system import build_fmus, probe, system_folder, write_probe_system
 
@@ -165,13 +165,13 @@ def test_missing_system_is_an_input_error(tmp_path: Path) -> None:
 
 
 def test_parameter_text() -> None:
-    assert _parameter_text("p", [0, 1, 5, 10]) == "0 1 5 10"
-    assert _parameter_text("p", (0.5, 2.25)) == "0.5 2.25"
-    assert _parameter_text("p", np.array([1.0, 2.0])) == "1.0 2.0"
-    assert _parameter_text("p", 0.1) == "0.1"
-    assert _parameter_text("p", np.float64(1e-300)) == "1e-300"
-    assert _parameter_text("p", True) == "true" and _parameter_text("p", False) == "false"
-    assert _parameter_text("p", 3) == "3" and _parameter_text("p", "0 5") == "0 5"
+    assert parameter_text("p", [0, 1, 5, 10]) == "0 1 5 10"
+    assert parameter_text("p", (0.5, 2.25)) == "0.5 2.25"
+    assert parameter_text("p", np.array([1.0, 2.0])) == "1.0 2.0"
+    assert parameter_text("p", 0.1) == "0.1"
+    assert parameter_text("p", np.float64(1e-300)) == "1e-300"
+    assert parameter_text("p", True) == "true" and parameter_text("p", False) == "false"
+    assert parameter_text("p", 3) == "3" and parameter_text("p", "0 5") == "0 5"
 
 
 def test_project_archive_is_built_first(monkeypatch: pytest.MonkeyPatch, chain: Path) -> None:
@@ -227,7 +227,7 @@ def test_output_that_is_an_input_is_refused(chain: Path) -> None:
 
 
 def test_output_locked_by_another_run_is_refused(chain: Path, tmp_path: Path) -> None:
-    from orchestrator.outputs import OutputLock
+    from orchestrator.result_files import OutputLock
 
     out = tmp_path / "r.csv"
     with OutputLock(out), pytest.raises(orchestrator.UsageError, match="r.csv"):
@@ -245,3 +245,31 @@ def test_a_parameter_set_is_an_input_the_output_may_not_overwrite(chain: Path) -
         orchestrator.simulate(chain, parameter_sets=[values], output=values)
     assert "is an input of the run" in str(raised.value) and str(values) in str(raised.value)
     assert values.read_bytes() == before
+
+
+def test_a_run_without_output_keeps_its_record_in_memory(chain: Path, tmp_path: Path,
+                                                          monkeypatch) -> None:
+    """Without ``output`` the run record is built in memory: no file is written for it
+    (not even in a temporary folder), and it equals what the file of a run with an
+    output holds, timings aside."""
+    import orchestrator.observers as observers
+
+    written_paths: list[Path] = []
+    real_write = observers.write_atomically
+
+    def spy(path: Path, data: bytes) -> Path:
+        written_paths.append(Path(path))
+        return real_write(path, data)
+
+    monkeypatch.setattr(observers, "write_atomically", spy)
+    kept = orchestrator.simulate(chain, step_size=H)
+    assert written_paths == []
+    assert kept.record["status"] == "completed" and kept.record["steps"] == 10
+    written = orchestrator.simulate(chain, step_size=H, output=tmp_path / "out.csv")
+    assert set(written_paths) == {tmp_path / "out.run.json"}
+    on_disk = json.loads((tmp_path / "out.run.json").read_text())
+    assert written.record == on_disk
+    volatile = {"results", "started_at", "finished_at", "wall_seconds", "real_time_factor",
+                "component_seconds"}
+    assert ({k: v for k, v in kept.record.items() if k not in volatile}
+            == {k: v for k, v in on_disk.items() if k not in volatile})

@@ -36,7 +36,7 @@ from benchmarks import hosts
 from orchestrator.cli import main
 from orchestrator.export import export_fmu
 from orchestrator.export import runtime as container_runtime
-from orchestrator.run import RunSettings
+from orchestrator.settings import RunSettings
 
 pytestmark = pytest.mark.integration
 

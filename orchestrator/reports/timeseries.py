@@ -19,8 +19,8 @@ import numpy as np
 from .page import Figure, Page, badge, escape, facts, number, table
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..api import SimulationResult
     from ..observers import Recorder
+    from ..result import SimulationResult
 
 #: Points drawn per column at most: a longer run is drawn from the smallest and the
 #: largest value of each of ``MAX_POINTS / 2`` equal runs of rows, so that every peak,
@@ -144,7 +144,7 @@ def _component_figure(page: Page, index: int, component: str, panels: Sequence[A
                       result: SimulationResult, recorder: Recorder,
                       shapes: list[dict[str, Any]]) -> Figure:
     """The figure of one component: one panel (row) per :class:`Panel`."""
-    from ..plotting import MAGNITUDE_FACTOR, _panel_limits, resolve_limits
+    from ..plotting import MAGNITUDE_FACTOR, panel_limits, resolve_limits
 
     info = {c.name: c for c in result.column_info}
     limits = resolve_limits(recorder.info)
@@ -174,7 +174,7 @@ def _component_figure(page: Page, index: int, component: str, panels: Sequence[A
         layout[f"yaxis{suffix}"] = {"anchor": f"x{suffix}", "domain": [top - each, top],
                                     "title": {"text": unit or "(no unit)"},
                                     "exponentformat": "power"}
-        drawn, off_scale = _panel_limits(panel, limits, MAGNITUDE_FACTOR)
+        drawn, off_scale = panel_limits(panel, limits, MAGNITUDE_FACTOR)
         title = escape(panel.title)
         if off_scale:
             title += " <i>off scale: " + escape(", ".join(lim.label for lim in off_scale)) + "</i>"
@@ -366,6 +366,6 @@ def write_recorded_report(recorder: Recorder, record_path: Path, output: Path | 
     """The command line's ``--report``: the report of the rows a
     :class:`~orchestrator.observers.Recorder` kept and the run record written beside
     the results."""
-    from ..api import read_record, result_from
+    from ..result import read_record, result_from
 
     return write_run_report(result_from(recorder, read_record(record_path), output), path)

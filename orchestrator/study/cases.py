@@ -53,8 +53,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import UsageError, did_you_mean, one_line
-from .values import parse_decimal, read_text_within
+from ..errors import UsageError, did_you_mean, one_line
+from ..values import parse_decimal, read_text_within
 
 CASE_ID_LENGTH = 16
 """Hex digits of the SHA-256 kept as a case id (64 bits: no collision in any sweep)."""
@@ -263,6 +263,33 @@ def read_cases(path: Path | str, limit: int = MAX_CASES
     return read_case_file(path, limit)[0]
 
 
+def _case_file_lines(path: Path) -> list[str]:
+    """The lines of a case file, read within :data:`MAX_CASE_FILE_BYTES`."""
+    try:
+        text = read_text_within(path, MAX_CASE_FILE_BYTES, f"--cases {path}")
+    except FileNotFoundError:
+        raise UsageError(f"--cases {path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise UsageError(f"--cases {path}: cannot be read: {one_line(err)}") from None
+    except ValueError as err:  # larger than the limit
+        raise UsageError(str(err)) from None
+    return text.splitlines()
+
+
+def _derivation_lines(lines: list[str], path: Path) -> list[Derivation]:
+    """The ``#derive`` lines of a case file, parsed; every comment line is blanked in
+    ``lines`` (it stays, so line numbers do)."""
+    derivations: list[Derivation] = []
+    for number, line in enumerate(lines, start=1):
+        if line.startswith("#"):
+            directive = line[1:].strip()
+            if directive.split(None, 1)[:1] == ["derive"]:
+                derivations.append(parse_derivation(directive[len("derive"):].strip(),
+                                                    f"{path}:{number}"))
+            lines[number - 1] = ""
+    return derivations
+
+
 def read_case_file(path: Path | str, limit: int = MAX_CASES
                    ) -> tuple[list[tuple[str, dict[str, str]]], list[Derivation]]:
     """A case file: CSV, header of ``INSTANCE.VARIABLE`` names (or case values' names,
@@ -282,23 +309,8 @@ def read_case_file(path: Path | str, limit: int = MAX_CASES
         The file's ``#derive`` lines, in order.
     """
     path = Path(path)
-    try:
-        text = read_text_within(path, MAX_CASE_FILE_BYTES, f"--cases {path}")
-    except FileNotFoundError:
-        raise UsageError(f"--cases {path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise UsageError(f"--cases {path}: cannot be read: {one_line(err)}") from None
-    except ValueError as err:  # larger than the limit
-        raise UsageError(str(err)) from None
-    lines = text.splitlines()
-    derivations: list[Derivation] = []
-    for number, line in enumerate(lines, start=1):
-        if line.startswith("#"):
-            directive = line[1:].strip()
-            if directive.split(None, 1)[:1] == ["derive"]:
-                derivations.append(parse_derivation(directive[len("derive"):].strip(),
-                                                    f"{path}:{number}"))
-            lines[number - 1] = ""  # a comment: the line stays, so line numbers do
+    lines = _case_file_lines(path)
+    derivations = _derivation_lines(lines, path)
     reader = csv.reader(lines)
     header: list[str] | None = None
     cases: list[tuple[str, dict[str, str]]] = []
@@ -686,8 +698,8 @@ def check_cases(cases: Sequence[Case], system: Any) -> None:
     The values of each distinct (variable, text) pair are checked once, with the very
     code that checks ``--set`` (:func:`orchestrator.system.assemble`'s binding step).
     """
-    from .ssp import ParameterBindingDecl, ParameterValue
-    from .system import bind_values
+    from ..ssp.reader import ParameterBindingDecl, ParameterValue
+    from ..system import bind_values
 
     checked: dict[tuple[str, str], str | None] = {}
     for case in cases:
