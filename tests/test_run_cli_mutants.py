@@ -27,7 +27,7 @@ from orchestrator.run import (
     check,
     io_sets,
     result_columns,
-    simulate,
+    run_ssp,
     summary_values,
 )
 from orchestrator.settings import RunSettings, stepping
@@ -239,7 +239,7 @@ def test_an_ssd_step_without_a_named_origin_is_from_the_ssd(tmp_path: Path) -> N
 def test_an_unknown_algorithm_lists_the_known_ones(tmp_path: Path, fmus) -> None:
     folder = _system(tmp_path / "sys", fmus)
     with pytest.raises(UsageError) as err:
-        simulate(folder, RunSettings(algorithm="newton"))
+        run_ssp(folder, RunSettings(algorithm="newton"))
     assert str(err.value) == "algorithm 'newton' is not one of gauss-seidel, jacobi"
 
 
