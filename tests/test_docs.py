@@ -155,13 +155,17 @@ def test_benchmarks_md_fmpy_ssp_figures(arm2_ssp: Path, tmp_path: Path) -> None:
     assert "`slope_deg` = 20 bound starts at 10°" in text
 
 
-# -- the README's claims ----------------------------------------------------------------
+# -- the claims of the README and the usage guide ---------------------------------------
 
 @pytest.mark.integration
-def test_readme_exit_code_for_a_value_the_fmu_rejects(arm2_ssp: Path, tmp_path: Path) -> None:
-    text = _flat(REPO / "README.md")
-    assert "2 invalid input or usage, including a parameter value that an FMU rejects" in text
-    assert "(`--set rotation.P=0` exits 2 with the FMU's message)" in text
+def test_usage_exit_code_for_a_value_the_fmu_rejects(arm2_ssp: Path, tmp_path: Path) -> None:
+    """The exit codes are written once, in docs/orchestrator.md; the usage guide points
+    there with the example it states."""
+    reference = _flat(REPO / "docs" / "orchestrator.md")
+    assert "| 2 | invalid input or usage" in reference
+    assert "Includes every value the FMU itself rejects while initializing" in reference
+    assert "`--set rotation.P=0` exits 2 with the FMU's message" in _flat(
+        REPO / "docs" / "usage.md")
     done = subprocess.run([str(ORCHESTRATE), str(arm2_ssp), "--set", "rotation.P=0", "-q",
                            "-o", str(tmp_path / "x.csv")], capture_output=True, text=True,
                           timeout=120)
@@ -170,13 +174,14 @@ def test_readme_exit_code_for_a_value_the_fmu_rejects(arm2_ssp: Path, tmp_path: 
 
 
 @pytest.mark.integration
-def test_readme_plot_draws_every_recorded_column(arm2_ssp: Path, tmp_path: Path) -> None:
+def test_usage_plot_draws_every_recorded_column(arm2_ssp: Path, tmp_path: Path) -> None:
     from orchestrator.observers import Recorder
     from orchestrator.plotting import plot_results
     from orchestrator.run import run_ssp
     from orchestrator.settings import RunSettings
 
-    assert "`--plot FILE.png` draws every recorded column" in _flat(REPO / "README.md")
+    assert "`--plot FILE.png` draws every recorded column" in _flat(
+        REPO / "docs" / "usage.md")
     recorder = Recorder()
     run_ssp(arm2_ssp, RunSettings(stop_time=0.01), [recorder])
     pages = plot_results(recorder, tmp_path / "plot.png")
