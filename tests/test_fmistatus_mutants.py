@@ -1,7 +1,7 @@
 """Exact answers for :mod:`orchestrator.fmistatus` with a fake slave, closing the gaps
 mutation testing found.
 
-Run: ``python -m tests.mutation orchestrator/fmistatus.py --tests tests/test_status.py
+Run: ``python -m tools.mutation orchestrator/fmistatus.py --tests tests/test_status.py
 tests/test_fmistatus_mutants.py --max-children 1``.
 """
 

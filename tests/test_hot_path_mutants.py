@@ -344,7 +344,7 @@ def test_voltage_mode_holds_a_load_with_a_rate_and_records_the_clip() -> None:
 # == the runner's --functions (how this sample was chosen) ============================
 
 def test_runner_function_keys_select_the_mutants_of_those_functions_only() -> None:
-    from tests.mutation import function_key, of_functions
+    from tools.mutation import function_key, of_functions
 
     names = ["fmus.m.x_joint_moment__mutmut_1", "fmus.m.x_joint_moment_rate__mutmut_1",
              "fmus.m.x\u01c1JointDrive\u01c1advance__mutmut_12",

@@ -1,6 +1,6 @@
 """JointMotor model, in-process: known answers that the mutation run found unchecked.
 
-``python -m tests.mutation fmus/joint_motor/joint_motor_model.py --tests ...`` mutates
+``python -m tools.mutation fmus/joint_motor/joint_motor_model.py --tests ...`` mutates
 the model module in-process; the FMU tests run the FMU's embedded copy, so these
 checks are written against the module directly. Where possible, times and values are
 exactly representable in binary and the answers exact; elsewhere each tolerance is

@@ -1,6 +1,6 @@
 """Exact answers for :mod:`orchestrator.master`, closing the gaps mutation testing found.
 
-Run: ``python -m tests.mutation orchestrator/master.py --tests tests/test_master.py
+Run: ``python -m tools.mutation orchestrator/master.py --tests tests/test_master.py
 tests/test_verdicts.py tests/test_status.py tests/test_master_mutants.py --max-children 1``.
 """
 

@@ -43,7 +43,7 @@ def test_slave_classes_use_the_package_modules(slave_modules: None, slave_module
 
 @pytest.mark.integration
 def test_the_runner_runs_named_mutants_in_a_fresh_copy() -> None:
-    """``python -m tests.mutation ... --mutants`` in a fresh scratch copy runs the named
+    """``python -m tools.mutation ... --mutants`` in a fresh scratch copy runs the named
     mutants (mutmut's first statistics run in a fresh copy cannot import the copied
     ``tests`` package; the runner lets a dry run create ``mutants/`` first)."""
     import subprocess
@@ -52,7 +52,7 @@ def test_the_runner_runs_named_mutants_in_a_fresh_copy() -> None:
     from tests.conftest import REPO
 
     done = subprocess.run(
-        [sys.executable, "-m", "tests.mutation", "orchestrator/ssp/units.py", "--tests",
+        [sys.executable, "-m", "tools.mutation", "orchestrator/ssp/units.py", "--tests",
          "tests/test_units.py", "--max-children", "1", "--mutants",
          "orchestrator.ssp.units.x_*__mutmut_1"],
         cwd=REPO, capture_output=True, text=True, timeout=600, check=False)

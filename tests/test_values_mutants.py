@@ -1,6 +1,6 @@
 """Exact answers for :mod:`orchestrator.values`, closing the gaps mutation testing found.
 
-Run: ``python -m tests.mutation orchestrator/values.py --tests tests/test_types.py
+Run: ``python -m tools.mutation orchestrator/values.py --tests tests/test_types.py
 tests/test_values_mutants.py --max-children 1``.
 """
 

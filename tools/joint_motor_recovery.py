@@ -6,7 +6,7 @@ from the instant the reference reaches its target until the joint stays within t
 normal tracking bound, the crossings of the target beyond it, the saturation time, the
 largest tracking error and the drives' warnings of the arm2 run::
 
-    .venv/bin/python -m tests.joint_motor_recovery
+    .venv/bin/python -m tools.joint_motor_recovery
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@ runs ``orchestrate`` (or a few lines of the Python API) in a fresh process and h
 it ends as documented — the expected exit code, a one-line error naming what is wrong,
 no traceback, nothing left in a private temporary folder — within its time limit.
 
-    python -m tests.hostile_round3 [--class N ...] [--verbose]
+    python -m tools.hostile_round3 [--class N ...] [--verbose]
 
 prints one row per class (cases tried, holding) and every case that does not hold. A
 measurement, not a test: the behaviour of each class is pinned by the unit and

@@ -1,6 +1,6 @@
 """Mutation testing of chosen source files with mutmut, in a scratch copy of the tree.
 
-    python -m tests.mutation orchestrator/check/compare.py --tests tests/test_compare.py
+    python -m tools.mutation orchestrator/check/compare.py --tests tests/test_compare.py
 
 mutmut rewrites the code it mutates and keeps its state in a ``mutants/`` folder next
 to ``pyproject.toml``; running it in the working tree would leave both behind. This
@@ -218,7 +218,7 @@ def run(sources: list[str], tests: list[str], keep: bool = False,
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m tests.mutation", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m tools.mutation", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("sources", nargs="+", help="files to mutate, relative to the repo")
     parser.add_argument("--tests", nargs="+", required=True, help="test files or node ids")
