@@ -20,11 +20,10 @@ from orchestrator.study.cases import (
     check_cases,
     combine,
     grid_cases,
-    parse_distribution,
     parse_grid,
     read_cases,
-    sample,
 )
+from orchestrator.study.sampling import parse_distribution, sample
 
 
 def test_grid_list_keeps_texts_as_written() -> None:

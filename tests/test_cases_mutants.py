@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from orchestrator.errors import UsageError
-from orchestrator.study.cases import Distribution, build_cases, case_id, parse_grid
+from orchestrator.study.cases import build_cases, case_id, parse_grid
+from orchestrator.study.sampling import Distribution
 
 
 def test_a_grid_without_a_value_names_both_forms() -> None:

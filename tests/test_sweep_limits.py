@@ -18,9 +18,9 @@ from orchestrator.study.cases import (
     grid_cases,
     parse_grid,
     read_cases,
-    sample,
 )
 from orchestrator.study.metrics import MAX_METRIC_FILE_BYTES, read_metric_file
+from orchestrator.study.sampling import parse_distribution, sample
 from orchestrator.values import read_text_within
 
 REPO = Path(__file__).resolve().parents[1]
@@ -47,7 +47,7 @@ def test_the_factorial_product_is_counted() -> None:
 
 
 def test_a_sample_beyond_the_limit_is_refused() -> None:
-    dist = [cases.parse_distribution(U)]
+    dist = [parse_distribution(U)]
     assert len(sample(4, dist, limit=4)) == 4
     with pytest.raises(UsageError, match="^--sample 5: 5 cases, more than the 4 a sweep"):
         sample(5, dist, limit=4)
@@ -158,7 +158,7 @@ def test_case_rows_the_seed_and_the_latin_hypercube_reach_the_sources() -> None:
     rows = [("cases[0]", {"a.x": "1"}), ("cases[1]", {"a.x": "2"})]
     assert [c.overrides for c in build_cases(case_rows=rows)] == [(("a.x", "1"),),
                                                                   (("a.x", "2"),)]
-    dist = [cases.parse_distribution(U)]
+    dist = [parse_distribution(U)]
     drawn = [dict(c.overrides) for c in build_cases(sample_count=4, distributions=[U],
                                                     lhs=True)]
     assert drawn == sample(4, dist, 0, lhs=True) != sample(4, dist, 0, lhs=False)
@@ -195,9 +195,9 @@ def test_unreadable_case_and_metric_files_are_one_line(tmp_path: Path) -> None:
     assert str(caught.value) == ("--sample needs a distribution per sampled variable "
                                  "(--dist INSTANCE.VAR=uniform(a,b), ...)")
     with pytest.raises(UsageError, match="^--dist a.b: the variable is given twice$"):
-        sample(2, [cases.parse_distribution("c.d=uniform(0,1)"),
-                   cases.parse_distribution("a.b=uniform(0,1)"),
-                   cases.parse_distribution("a.b=uniform(0,2)")])
+        sample(2, [parse_distribution("c.d=uniform(0,1)"),
+                   parse_distribution("a.b=uniform(0,1)"),
+                   parse_distribution("a.b=uniform(0,2)")])
 
 
 def test_the_size_refusal_in_full(tmp_path: Path) -> None:

@@ -11,8 +11,8 @@ import pytest
 
 from orchestrator.check import read_table
 from orchestrator.errors import InputError, UsageError
-from orchestrator.study.cases import parse_distribution
 from orchestrator.study.metrics import read_metric_file
+from orchestrator.study.sampling import parse_distribution
 from orchestrator.system import _coerce
 from orchestrator.values import parse_decimal
 
@@ -105,7 +105,7 @@ def test_a_folder_given_as_the_results_file_is_refused(arm2_ssp: Path, tmp_path:
 
 @pytest.mark.parametrize("seed", [-1, 1.5, True])
 def test_a_seed_that_is_not_a_non_negative_integer_is_refused(seed: object) -> None:
-    from orchestrator.study.cases import sample
+    from orchestrator.study.sampling import sample
 
     spec = parse_distribution("g.k=uniform(0,1)")
     with pytest.raises(UsageError, match=r"^--seed .*: must be a non-negative integer$"):

@@ -11,9 +11,9 @@ FMI type, units and declared ranges are checked by the same code). Cases come fr
   with B=4);
 * a case file (:func:`read_cases`): a CSV with one case a row and the variable names as
   its header;
-* a random sample (:func:`sample`): ``N`` cases drawn from one distribution per variable
-  (:func:`parse_distribution`), independently (Monte Carlo) or by Latin hypercube, from
-  a seed: the same seed gives the same cases.
+* a random sample (:mod:`orchestrator.study.sampling`): ``N`` cases drawn from one
+  distribution per variable, independently (Monte Carlo) or by Latin hypercube, from a
+  seed: the same seed gives the same cases.
 
 When several sources are given their cases are combined as a product (each case-file
 row with each grid point with each sample), so a grid over plan orders and a sample
@@ -104,7 +104,7 @@ class Case:
         return f"case {self.index} ({self.origin})"
 
 
-def _check_name(name: str, where: str, labels: bool = False) -> str:
+def check_name(name: str, where: str, labels: bool = False) -> str:
     """``name`` stripped; INSTANCE.VARIABLE, or (``labels``) a case value's name."""
     name = name.strip()
     if labels and _LABEL.fullmatch(name):
@@ -145,7 +145,7 @@ def value_text(value: Any) -> str:
     return str(value)
 
 
-def _number(text: str, where: str) -> float:
+def parsed_number(text: str, where: str) -> float:
     try:
         value = parse_decimal(text)
     except ValueError:
@@ -155,7 +155,7 @@ def _number(text: str, where: str) -> float:
     return value
 
 
-def _too_many(count: int, limit: int, what: str) -> UsageError:
+def too_many(count: int, limit: int, what: str) -> UsageError:
     return UsageError(f"{what}: {count} cases, more than the {limit} a sweep may have "
                       "(--max-cases N raises the limit)")
 
@@ -173,11 +173,11 @@ def parse_grid(spec: str, where: str = "--grid", limit: int = MAX_CASES,
     if not sep:
         raise UsageError(f"{where} {spec!r}: expected INSTANCE.VARIABLE=v1,v2,... or "
                          "INSTANCE.VARIABLE=start:stop:count")
-    name = _check_name(name, f"{where} {spec!r}", labels)
+    name = check_name(name, f"{where} {spec!r}", labels)
     here = f"{where} {name}"
     match = _RANGE.match(rest)
     if match:
-        start, stop = (_number(match[k], here) for k in (1, 2))
+        start, stop = (parsed_number(match[k], here) for k in (1, 2))
         try:
             count = int(match[3])
         except ValueError:
@@ -186,7 +186,7 @@ def parse_grid(spec: str, where: str = "--grid", limit: int = MAX_CASES,
         if count < 1:
             raise UsageError(f"{here}: count {count} of start:stop:count must be at least 1")
         if count > limit:
-            raise _too_many(count, limit, here)
+            raise too_many(count, limit, here)
         if count == 1 and start != stop:
             raise UsageError(f"{here}: count 1 needs start = stop")
         values = [start + (stop - start) * k / (count - 1) for k in range(count)] \
@@ -217,7 +217,7 @@ def parse_axis(spec: str, where: str = "--grid", limit: int = MAX_CASES
         if not sep:
             raise UsageError(f"{where} {spec!r}: expected INSTANCE.VARIABLE=v1,v2,... or "
                              "INSTANCE.VARIABLE=start:stop:count")
-        names = [_check_name(n, f"{where} {spec!r}", labels=True)
+        names = [check_name(n, f"{where} {spec!r}", labels=True)
                  for n in _split_names(left)]
         for name in names:
             if name in seen:
@@ -252,7 +252,7 @@ def grid_cases(specs: Sequence[str], limit: int = MAX_CASES) -> list[dict[str, s
     count = math.prod(len(points) for points in axes)
     if count > limit:
         sizes = " x ".join(str(len(points)) for points in axes)
-        raise _too_many(count, limit, f"--grid ({sizes} values)")
+        raise too_many(count, limit, f"--grid ({sizes} values)")
     return [{k: v for point in combo for k, v in point.items()}
             for combo in itertools.product(*axes)]
 
@@ -321,7 +321,7 @@ def read_case_file(path: Path | str, limit: int = MAX_CASES
                 continue
             where = f"{path}:{line}"
             if header is None:
-                header = [_check_name(cell, where, labels=True) for cell in row]
+                header = [check_name(cell, where, labels=True) for cell in row]
                 if len(set(header)) != len(header):
                     raise UsageError(f"{where}: a variable is named twice in the header")
                 continue
@@ -333,7 +333,7 @@ def read_case_file(path: Path | str, limit: int = MAX_CASES
             if empty:
                 raise UsageError(f"{where}: no value for '{empty[0]}'")
             if len(cases) == limit:
-                raise _too_many(limit + 1, limit, f"--cases {path} (at line {line})")
+                raise too_many(limit + 1, limit, f"--cases {path} (at line {line})")
             cases.append((where, dict(zip(header, cells))))
     except csv.Error as err:
         raise UsageError(f"{path}:{reader.line_num}: {one_line(err)}") from None
@@ -422,7 +422,7 @@ def parse_derivation(spec: str, where: str = "--derive") -> Derivation:
     if not sep:
         raise UsageError(f"{where} {spec!r}: expected INSTANCE.VARIABLE=TEMPLATE, e.g. "
                          "'plan.times=0 {T}'")
-    name = _check_name(name, f"{where} {spec!r}")
+    name = check_name(name, f"{where} {spec!r}")
     template = template.strip()
     here = f"{where} {name}"
     parts: list[Any] = []
@@ -482,129 +482,6 @@ def derive(cases: Sequence[Case], derivations: Sequence[Derivation],
 
 # -- random samples ---------------------------------------------------------------------
 
-@dataclass(frozen=True)
-class Distribution:
-    """A distribution of one variable: ``kind`` and its numeric ``args`` (or ``choices``).
-
-    ``uniform(a, b)``, ``normal(mu, sigma)``, ``lognormal(mu, sigma)`` (of the log),
-    ``triangular(a, mode, b)``, ``loguniform(a, b)`` or ``choice(v1, v2, ...)`` (each
-    value equally likely; any type: numbers, booleans, enumeration items, strings).
-    """
-
-    name: str
-    kind: str
-    args: tuple[float, ...] = ()
-    choices: tuple[str, ...] = field(default=())
-
-    def ppf(self, u: np.ndarray) -> list[str]:
-        """Value texts at the probabilities ``u`` in [0, 1) (inverse CDF)."""
-        from scipy import stats
-
-        if self.kind == "choice":
-            index = np.minimum((u * len(self.choices)).astype(int), len(self.choices) - 1)
-            return [self.choices[k] for k in index]
-        a = self.args
-        # An overflow is refused below in one line, not printed as numpy's warning.
-        with np.errstate(over="ignore", invalid="ignore"):
-            if self.kind == "uniform":
-                values = a[0] + (a[1] - a[0]) * u
-            elif self.kind == "loguniform":
-                values = np.exp(np.log(a[0]) + (np.log(a[1]) - np.log(a[0])) * u)
-            elif self.kind == "normal":
-                values = stats.norm.ppf(u, loc=a[0], scale=a[1])
-            elif self.kind == "lognormal":
-                values = np.exp(stats.norm.ppf(u, loc=a[0], scale=a[1]))
-            else:  # triangular
-                width = a[2] - a[0]
-                c = (a[1] - a[0]) / width if width > 0 else 0.5
-                values = stats.triang.ppf(u, c, loc=a[0], scale=width)
-        values = np.asarray(values, dtype=np.float64)
-        if not np.all(np.isfinite(values)):
-            bad = float(values[~np.isfinite(values)][0])
-            shown = ", ".join(f"{x:g}" for x in a)
-            raise UsageError(f"--dist {self.name}: {self.kind}({shown}) draws {bad!r}, "
-                             "beyond the largest finite number")
-        return [value_text(v) for v in values]
-
-
-_ARITY = {"uniform": 2, "loguniform": 2, "normal": 2, "lognormal": 2, "triangular": 3}
-_DIST = re.compile(r"^\s*([A-Za-z_]\w*)\s*\((.*)\)\s*$")
-
-
-def parse_distribution(spec: str, where: str = "--dist") -> Distribution:
-    """``NAME=uniform(a,b)`` (or ``normal``, ``lognormal``, ``triangular``,
-    ``loguniform``, ``choice``) -> :class:`Distribution`."""
-    name, sep, rest = spec.partition("=")
-    if not sep:
-        raise UsageError(f"{where} {spec!r}: expected INSTANCE.VARIABLE=KIND(ARGS), e.g. "
-                         "gain.k=uniform(1,2)")
-    name = _check_name(name, f"{where} {spec!r}")
-    here = f"{where} {name}"
-    match = _DIST.match(rest)
-    kinds = ", ".join([*_ARITY, "choice"])
-    if not match:
-        raise UsageError(f"{here}: {rest.strip()!r} is not KIND(ARGS) with KIND one of {kinds}")
-    kind, inner = match[1], match[2]
-    parts = [p.strip() for p in inner.split(",")]
-    if kind == "choice":
-        if any(not p for p in parts):
-            raise UsageError(f"{here}: choice() needs values, none may be empty")
-        if len(set(parts)) != len(parts):
-            raise UsageError(f"{here}: a value is listed twice in choice({inner})")
-        return Distribution(name, kind, choices=tuple(parts))
-    if kind not in _ARITY:
-        raise UsageError(f"{here}: unknown distribution {kind!r} (one of {kinds})")
-    if len(parts) != _ARITY[kind] or any(not p for p in parts):
-        raise UsageError(f"{here}: {kind}() takes {_ARITY[kind]} numbers, got {inner!r}")
-    args = tuple(_number(p, here) for p in parts)
-    problem = None
-    if kind in ("uniform", "loguniform") and not args[0] < args[1]:
-        problem = f"{kind}(a, b) needs a < b"
-    elif kind == "loguniform" and args[0] <= 0:
-        problem = "loguniform(a, b) needs a > 0"
-    elif kind in ("normal", "lognormal") and not args[1] > 0:
-        problem = f"{kind}(mu, sigma) needs sigma > 0"
-    elif kind == "triangular" and not (args[0] <= args[1] <= args[2] and args[0] < args[2]):
-        problem = "triangular(a, mode, b) needs a <= mode <= b and a < b"
-    if problem:
-        raise UsageError(f"{here}: {problem}, got {kind}({inner})")
-    return Distribution(name, kind, args)
-
-
-def unit_sample(count: int, dimensions: int, seed: int, lhs: bool) -> np.ndarray:
-    """``count`` points in [0, 1)^dimensions: independent uniforms, or a Latin hypercube
-    (each dimension's ``count`` equal strata hold exactly one point each)."""
-    if lhs:
-        from scipy.stats import qmc
-
-        return qmc.LatinHypercube(d=dimensions, seed=np.random.default_rng(seed)).random(count)
-    return np.random.default_rng(seed).random((count, dimensions))
-
-
-def sample(count: int, distributions: Sequence[Distribution], seed: int = 0,
-           lhs: bool = False, limit: int = MAX_CASES) -> list[dict[str, str]]:
-    """``count`` cases drawn from ``distributions`` (one per variable); more than
-    ``limit`` are refused before any is drawn."""
-    if isinstance(count, bool) or not isinstance(count, (int, np.integer)):
-        raise UsageError(f"--sample {count!r}: must be a whole number of cases")
-    if count < 1:
-        raise UsageError(f"--sample {count}: must be at least 1")
-    if count > limit:
-        raise _too_many(count, limit, f"--sample {count}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise UsageError(f"--seed {seed!r}: must be a non-negative integer")
-    if not distributions:
-        raise UsageError("--sample needs a distribution per sampled variable (--dist "
-                         "INSTANCE.VAR=uniform(a,b), ...)")
-    names = [d.name for d in distributions]
-    twice = [n for n in names if names.count(n) > 1]
-    if twice:
-        raise UsageError(f"--dist {twice[0]}: the variable is given twice")
-    points = unit_sample(count, len(distributions), seed, lhs)
-    columns = [d.ppf(points[:, k]) for k, d in enumerate(distributions)]
-    return [dict(zip(names, row)) for row in zip(*columns)]
-
-
 # -- combining, checking, identifying -------------------------------------------------
 
 def combine(sources: Sequence[Sequence[tuple[str, dict[str, str]]]],
@@ -660,6 +537,8 @@ def build_cases(*, grid: Sequence[str] = (), cases_file: Path | str | None = Non
         sources.append(list(case_rows))
     if grid:
         sources.append([("grid", values) for values in grid_cases(grid, max_cases)])
+    from .sampling import parse_distribution, sample  # it builds on this module's checks
+
     parsed = [parse_distribution(spec) for spec in distributions]
     if sample_count is not None:
         drawn = sample(sample_count, parsed, 0 if seed is None else seed, lhs, max_cases)
@@ -675,7 +554,7 @@ def build_cases(*, grid: Sequence[str] = (), cases_file: Path | str | None = Non
     count = math.prod(len(source) for source in sources)
     if count > max_cases:
         sizes = " x ".join(str(len(source)) for source in sources)
-        raise _too_many(count, max_cases, f"the sweep ({sizes} cases of its sources)")
+        raise too_many(count, max_cases, f"the sweep ({sizes} cases of its sources)")
     cases = derive(combine(sources, common), declared, common)
     read = {name for d in declared for name in d.reads()}
     for spec in grid:
