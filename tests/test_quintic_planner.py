@@ -397,7 +397,7 @@ def test_reference_generator_is_deterministic_and_files_are_current(tmp_path: Pa
     for one, two in zip(first, second, strict=True):
         assert one.read_bytes() == two.read_bytes()
         # by number: other numpy versions round the last digit differently (figures and
-        # bounds in tools/reference_files.py); beyond that, the file is stale
+        # bounds in tests/reference_files.py); beyond that, the file is stale
         reference_files.assert_same_file(one, FOLDER / one.name)
     assert (FOLDER / "QuinticPlanner_ref.opt").read_text().splitlines()[:3] == [
         "StartTime, 0.0", "StopTime, 15.0", "StepSize, 0.01"]

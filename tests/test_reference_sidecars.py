@@ -109,7 +109,7 @@ def test_open_loop_sidecar_holds_the_values_the_reference_used(joint: str) -> No
     again = motor_ref.open_loop(float(values["P"]), float(values["Q"]), reference.time,
                                 u=float(values["U"]))
     # by number: the file's numpy/scipy rounded the last digit differently (figures
-    # and bounds in tools/reference_files.py)
+    # and bounds in tests/reference_files.py)
     name = f"JointMotor_{joint}_ref.csv"
     reference_files.assert_values_match(again, reference.values, reference.names,
                                         reference_files.bound(name), name)

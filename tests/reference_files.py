@@ -9,7 +9,7 @@ same time column (exactly: measured equal), every other column within a bound re
 to the column's range, and in a sidecar (its ``.opt`` and its ``.setup.json``) the same
 keys with the same text or numbers within the same bound.
 
-``python -m tools.reference_files`` regenerates the files into a temporary folder and
+``python -m tests.reference_files`` regenerates the files into a temporary folder and
 prints, per file, the worst |fresh - committed| / range over its columns: the figures
 of :data:`MEASURED`.
 """
