@@ -842,7 +842,8 @@ class NoopSlave:
 
 def run_master_only(path: Path, stop: float) -> float:
     """µs per step of orchestrator.master.Master driving no-op slaves."""
-    from orchestrator.master import POLICIES, Master
+    from orchestrator.master import Master
+    from orchestrator.policies import POLICIES
 
     with opened(path) as (desc, system, _folders):
         read, write = io_sets(system)
@@ -870,7 +871,8 @@ def _timeit(fn: Callable[[], Any], calls: int = 3000) -> float:
 
 def master_breakdown(path: Path) -> dict[str, float]:
     """µs per step of the pieces of the master's loop, on no-op slaves (best of 5)."""
-    from orchestrator.master import POLICIES, Master
+    from orchestrator.master import Master
+    from orchestrator.policies import POLICIES
 
     with opened(path) as (desc, system, _folders):
         read, write = io_sets(system)

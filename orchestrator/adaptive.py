@@ -1,7 +1,7 @@
 """Error-controlled variable communication step with rollback (``--tolerance``).
 
-:class:`ErrorControlled` wraps a fixed-step policy (:class:`~orchestrator.master.GaussSeidel`
-or :class:`~orchestrator.master.Jacobi`) and chooses each communication step H itself:
+:class:`ErrorControlled` wraps a fixed-step policy (:class:`~orchestrator.policies.GaussSeidel`
+or :class:`~orchestrator.policies.Jacobi`) and chooses each communication step H itself:
 
 1. save every component's state (``fmi2GetFMUstate``) and the master's exchange buffers;
 2. step once over H with the wrapped policy and keep every continuous Real output of
@@ -56,7 +56,8 @@ from .errors import SimulationError, UsageError
 from .system import is_event_output
 
 if TYPE_CHECKING:
-    from .master import Master, SteppingPolicy
+    from .master import Master
+    from .policies import SteppingPolicy
     from .system import System
 
 # The step-doubling estimate differs by rounding alone at some 1e-16 relative per signal,

@@ -28,14 +28,8 @@ from .errors import (
     UsageError,
     did_you_mean,
 )
-from .master import (
-    POLICIES,
-    Exchange,
-    Master,
-    Observer,
-    RunSummary,
-    SteppingPolicy,
-)
+from .master import Exchange, Master, Observer, RunSummary
+from .policies import POLICIES, SteppingPolicy
 from .provenance import provenance
 from .settings import RunSettings, stepping
 from .slave import FmuSlave

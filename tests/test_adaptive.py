@@ -37,8 +37,9 @@ from orchestrator.adaptive import (
 )
 from orchestrator.cli import main
 from orchestrator.errors import SimulationError, UsageError
-from orchestrator.master import POLICIES, Master, to_seconds, to_ticks
+from orchestrator.master import Master, to_seconds, to_ticks
 from orchestrator.observers import Recorder
+from orchestrator.policies import POLICIES
 from orchestrator.run import run_ssp
 from orchestrator.settings import RunSettings
 from orchestrator.system import Connection

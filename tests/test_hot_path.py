@@ -41,7 +41,7 @@ from fmus.joint_motor.joint_motor_model import JointDrive
 from fmus.joint_motor.joint_motor_plant import MotorParameters
 from orchestrator import master as master_module
 from orchestrator import run as run_module
-from orchestrator.master import reread_by_settle
+from orchestrator.policies import reread_by_settle
 from tests.fakes import Counter, Feedthrough, Integrator, build_system, connect
 from tests.test_master import run as run_fakes
 

@@ -29,7 +29,7 @@ from fmus.body_tilt.body_tilt_model import (
 from fmus.joint_motor.joint_motor_model import JointDrive
 from fmus.joint_motor.joint_motor_plant import MotorParameters
 from orchestrator import teardown
-from orchestrator.master import reread_by_settle
+from orchestrator.policies import reread_by_settle
 from tests.cfmus import build_c_fmu, compiler
 from tests.fakes import Feedthrough, build_system, connect
 from tests.fmu_harness import open_slaves

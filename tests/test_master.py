@@ -20,16 +20,8 @@ from hypothesis import strategies as st
 
 from orchestrator.diagnostics import SummaryValue, WarningLog
 from orchestrator.errors import NonFiniteError, SimulationError, UsageError
-from orchestrator.master import (
-    POLICIES,
-    TICKS_PER_SECOND,
-    Exchange,
-    GaussSeidel,
-    Jacobi,
-    Master,
-    to_seconds,
-    to_ticks,
-)
+from orchestrator.master import TICKS_PER_SECOND, Exchange, Master, to_seconds, to_ticks
+from orchestrator.policies import POLICIES, GaussSeidel, Jacobi
 from orchestrator.system import Connection
 from tests.fakes import (
     Constant,

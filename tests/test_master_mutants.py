@@ -19,7 +19,6 @@ from orchestrator import interrupts
 from orchestrator.diagnostics import LogEntry, SummaryValue
 from orchestrator.errors import Interrupted, NonFiniteError, SimulationError, UsageError
 from orchestrator.master import (
-    POLICIES,
     ColumnInfo,
     Master,
     RunInfo,
@@ -30,6 +29,7 @@ from orchestrator.master import (
     to_ticks,
     utc_now,
 )
+from orchestrator.policies import POLICIES
 from orchestrator.system import EVENT_OUTPUT
 from tests.fakes import Constant, Failing, FakeSlave, Scripted, TimeRecorder, build_system, connect
 

@@ -41,7 +41,8 @@ from xml.dom.minidom import parseString
 from xml.etree.ElementTree import Element, SubElement, tostring
 
 from ..errors import InputError, OutputError, UsageError, did_you_mean
-from ..master import POLICIES, TICKS_PER_SECOND, reread_by_settle, to_ticks
+from ..master import TICKS_PER_SECOND, to_ticks
+from ..policies import POLICIES, reread_by_settle
 from ..run import assemble_checked, io_sets
 from ..settings import RunSettings, stepping
 from ..ssp.reader import MAX_TIME, open_ssp
