@@ -20,6 +20,7 @@ from fmpy.model_description import ModelVariable
 
 from fmus.build import FmuSource, build_fmu
 from orchestrator import cli
+from orchestrator.bindings import _resolve_name
 from orchestrator.errors import InitializationError, InputError, SystemCheckError, UsageError
 from orchestrator.run import (
     _extracted,
@@ -33,7 +34,6 @@ from orchestrator.run import (
 from orchestrator.settings import RunSettings, stepping
 from orchestrator.slave import FmuSlave
 from orchestrator.ssp.reader import ParameterValue, SystemDescription
-from orchestrator.system import _resolve_name
 from tests.hazard_runs import hazard_system
 from tests.ssp_helpers import (
     TEST_FMUS,
@@ -243,7 +243,7 @@ def test_an_unknown_algorithm_lists_the_known_ones(tmp_path: Path, fmus) -> None
     assert str(err.value) == "algorithm 'newton' is not one of gauss-seidel, jacobi"
 
 
-# -- system._resolve_name and _assignment ------------------------------------------------
+# -- bindings._resolve_name and _assignment ----------------------------------------------
 
 def test_an_output_calculated_by_the_fmu_cannot_be_set(tmp_path: Path, fmus) -> None:
     folder = _system(tmp_path / "sys", fmus)

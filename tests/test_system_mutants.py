@@ -12,12 +12,10 @@ import math
 import pytest
 from fmpy.model_description import Item, ModelVariable, SimpleType
 
+from orchestrator.bindings import _coerce, _enumeration_item, _range_problems
 from orchestrator.system import (
     INT32_MAX,
     INT32_MIN,
-    _coerce,
-    _enumeration_item,
-    _range_problems,
     declared_bounds,
     split_instance_name,
 )

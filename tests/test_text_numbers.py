@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from orchestrator.bindings import _coerce
 from orchestrator.check import read_table
 from orchestrator.errors import InputError, UsageError
 from orchestrator.study.metrics import read_metric_file
 from orchestrator.study.sampling import parse_distribution
-from orchestrator.system import _coerce
 from orchestrator.values import parse_decimal
 
 

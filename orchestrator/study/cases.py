@@ -577,8 +577,8 @@ def check_cases(cases: Sequence[Case], system: Any) -> None:
     The values of each distinct (variable, text) pair are checked once, with the very
     code that checks ``--set`` (:func:`orchestrator.system.assemble`'s binding step).
     """
+    from ..bindings import bind_values
     from ..ssp.reader import ParameterBindingDecl, ParameterValue
-    from ..system import bind_values
 
     checked: dict[tuple[str, str], str | None] = {}
     for case in cases:
