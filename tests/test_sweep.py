@@ -505,7 +505,7 @@ def test_a_folder_ships_as_its_ssd_and_referenced_files(chain: Path, tmp_path: P
     import shutil
     import zipfile
 
-    from orchestrator.study.sweep import _packed
+    from orchestrator.study.inputs import packed_system as _packed
 
     folder = tmp_path / "sys"
     shutil.copytree(chain, folder)

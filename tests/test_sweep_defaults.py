@@ -28,6 +28,7 @@ from orchestrator.errors import UsageError
 from orchestrator.plugins import product_default_metrics
 from orchestrator.study import cli as sweep_cli
 from orchestrator.study import worker as sweep_worker
+from orchestrator.study.inputs import packed_system as _packed
 from orchestrator.study.metrics import (
     MetricSet,
     choose_metric_set,
@@ -35,7 +36,7 @@ from orchestrator.study.metrics import (
     parse_metric,
     read_metric_file,
 )
-from orchestrator.study.sweep import _packed, read_sweep_table
+from orchestrator.study.sweep import read_sweep_table
 from tests.summary_system import build_fmus, probe, system_folder, write_probe_system
 
 REPO = Path(__file__).resolve().parent.parent

@@ -25,8 +25,8 @@ import numpy as np
 import pytest
 
 from orchestrator.study import worker as sweep_worker
+from orchestrator.study.inputs import packed_system as _packed
 from orchestrator.study.metrics import parse_metric
-from orchestrator.study.sweep import _packed
 from orchestrator.study.worker import (
     KEPT_SYSTEMS,
     SweepSpec,
