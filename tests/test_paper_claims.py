@@ -329,3 +329,26 @@ def test_write_report_writes_all_sections_and_figures(arm2_ssp, tmp_path):
         assert f"**{erratum}**" in text
     assert "skipped (quick mode)" in text
     assert not re.search(r"\bnan\b", text, re.IGNORECASE)
+
+
+def test_the_report_says_when_a_study_table_is_missing(tmp_path: Path, monkeypatch) -> None:
+    """Without a study's table the report states that the answer is missing (it once
+    dropped the answers silently when the tables were not where it looked)."""
+    from arm2.report import discussion
+
+    monkeypatch.setattr(discussion, "ROBUSTNESS_TABLE", tmp_path / "robustness.csv")
+    monkeypatch.setattr(discussion, "MOTION_TIME_TABLE", tmp_path / "motion-time.csv")
+    assert "`docs/studies/robustness.csv` is missing" in discussion._robustness_answer()
+    assert "`docs/studies/motion-time.csv` is missing" in discussion._motion_time_answer()
+
+
+def test_the_report_finds_the_shipped_study_tables() -> None:
+    """The tables the report cites are the shipped ones (a package move once made it look
+    in arm2/docs/)."""
+    from arm2.report import discussion
+
+    repo = Path(__file__).resolve().parents[1]
+    assert discussion.ROBUSTNESS_TABLE == repo / "docs" / "studies" / "robustness.csv"
+    assert discussion.MOTION_TIME_TABLE == repo / "docs" / "studies" / "motion-time.csv"
+    assert discussion.ROBUSTNESS_TABLE.is_file() and discussion.MOTION_TIME_TABLE.is_file()
+    assert "is missing" not in discussion._robustness_answer()

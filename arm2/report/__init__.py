@@ -21,6 +21,7 @@ Runs (all through :func:`orchestrator.run.run_ssp`):
   eq. (19) does not contain.
 """
 
-from .sections import FIGURES, PAPER, SECTIONS, sequential_overrides, write_report
+from .runs import FIGURES, PAPER, SECTIONS, sequential_overrides
+from .sections import write_report
 
 __all__ = ["write_report", "sequential_overrides", "FIGURES", "SECTIONS", "PAPER"]
