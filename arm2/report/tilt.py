@@ -1,4 +1,4 @@
-"""Section 4 of the report, the body's tilt: Table 2 side by side for both readings of the
+"""Section 5 of the report, the body's tilt: Table 2 side by side for both readings of the
 paper's along-line joint, the sequential variant, the static roll of each pose."""
 
 from __future__ import annotations
