@@ -59,7 +59,10 @@ def _run(repo: Path, args: list[str], out: Path) -> dict[str, Any]:
 def _text(text: str, repo: Path, out: Path) -> str:
     """``text`` without the folders that differ between checkouts and runs, and
     without durations."""
-    text = text.replace(str(out), "<out>").replace(str(repo), "<repo>")
+    text = text.replace(str(out), "<out>")
+    # The checkout's folder only as a whole path component: "/x/main" is not replaced in
+    # "<out>/work/main.csv".
+    text = re.sub(re.escape(str(repo)) + r"(?=[/\s'\"),]|$)", "<repo>", text)
     text = TEMPORARY.sub("<tmp>", text)
     # Durations and rates printed in summaries ("2.41 s", "6.2x real time").
     text = re.sub(r"\b\d+(\.\d+)?\s?(s|ms)\b(?= wall| elapsed|,|\)| in| \()", "<time>", text)
