@@ -568,20 +568,23 @@ class Master:
         summary = self.summary
         if summary.finished_at:
             return
-        summary.error = str(error)
-        if isinstance(error, Interrupted):
-            summary.interrupted_by = interrupts.signal_name(error)
+        self._note_failure(summary, error)
         with contextlib.suppress(Exception):
             self._finish(summary, self._wall)
         for observer in self.observers:
             with contextlib.suppress(Exception):
                 observer.fail(error, summary)
 
-    def _fail(self, summary: RunSummary, wall: float, err: BaseException) -> None:
-        """Record ``err`` as the run's failure and tell every observer."""
+    @staticmethod
+    def _note_failure(summary: RunSummary, err: BaseException) -> None:
+        """The failure's message in ``summary``, and the signal when it is one."""
         summary.error = str(err) or type(err).__name__
         if isinstance(err, Interrupted | KeyboardInterrupt):
             summary.interrupted_by = interrupts.signal_name(err)
+
+    def _fail(self, summary: RunSummary, wall: float, err: BaseException) -> None:
+        """Record ``err`` as the run's failure and tell every observer."""
+        self._note_failure(summary, err)
         self._finish(summary, wall)
         for observer in self.observers:
             observer.fail(err, summary)
