@@ -149,6 +149,10 @@ def speed_command(params: MotorParameters, design: GovernorDesign, x: list[float
     (200.0, -2.0, 140.0),     # the load's magnitude counts, either sign
     (-200.0, 2.0, -140.0),    # mirrored
     (200.0, 0.0, math.sqrt(2.0 * 50.0 * 200.0)),
+    # the top speed the budget holds, (100 - 2) V / 0.5 V·s/rad = 196 rad/s, below the
+    # braking curve sqrt(2·49·1000) = 313
+    (1000.0, 2.0, 196.0),
+    (-1000.0, -2.0, -196.0),
 ])
 def test_speed_command_of_a_resting_reference(theta_r: float, load: float,
                                               expected: float) -> None:
@@ -170,9 +174,9 @@ def test_no_approach_speed_when_the_budget_cannot_hold_the_load() -> None:
 
 def test_without_resistance_the_position_law_is_linear_and_uncapped() -> None:
     """R = 0: no braking estimate (it divides by R); ω_c = ω_r + lam_p·e at any error,
-    also for a decelerating reference."""
+    also for a decelerating reference (below the top speed, 1000 V / 0.5 V·s/rad)."""
     superconducting = MotorParameters(P=1.0, Q=0.0, K_M=1.0, K_a=0.5, R=0.0, L=0.5, k=1.0)
-    design = GovernorDesign(lam_p=1.0, lam_w=0.01, lam_i=2.0, budget=100.0)
+    design = GovernorDesign(lam_p=1.0, lam_w=0.01, lam_i=2.0, budget=1000.0)
     omega_c = speed_command(superconducting, design, [0.0, 0.0, 0.0], 200.0, 1.0, -1.0)
     assert omega_c == pytest.approx(201.0, rel=2e-15)  # measured 2.3e-16
 

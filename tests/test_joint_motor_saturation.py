@@ -35,8 +35,8 @@ VERTICAL = {"P": 0.00050625}
 CONTROL_PERIOD = 1e-3
 # Recovery times measured at the shipped gains [s after the reference reached its
 # target]; the tests allow 1.5x (the figures are reported in the FMU readme).
-RECOVERY = {"step 0.1 rad": 0.673, "step 1 rad": 1.020, "pi in 0.8 s": 0.570,
-            "step 0.1 m": 1.274, "step 0.1 m vertical": 1.277}
+RECOVERY = {"step 0.1 rad": 0.673, "step 1 rad": 1.020, "pi in 0.8 s": 0.623,
+            "step 0.1 m": 1.338, "step 0.1 m vertical": 1.334}
 
 
 def logger_into(messages: list[str]):
@@ -77,9 +77,42 @@ def recovery(time: np.ndarray, q: np.ndarray, target: float, feasible_from: floa
     error = q - target
     after = time >= feasible_from - 1e-12
     outside = np.nonzero(after & (np.abs(error) > bound))[0]
-    settled = time[outside[-1] + 1] if len(outside) else feasible_from
     signs = np.sign(error[after][np.abs(error[after]) > bound])
-    return settled - feasible_from, int(np.sum(signs[1:] != signs[:-1]))
+    crossings = int(np.sum(signs[1:] != signs[:-1]))
+    if len(outside) and outside[-1] + 1 == len(time):
+        return math.inf, crossings  # still outside at the end: never settled
+    settled = time[outside[-1] + 1] if len(outside) else feasible_from
+    return settled - feasible_from, crossings
+
+
+def move_segments(moves: list[tuple[float, float]], scale: float
+                  ) -> list[tuple[float, float, float, float]]:
+    """(start [s], duration [s], from, to) of each move: targets ``scale * target``,
+    the first from 0 at 0.05 s, each 0.3 s after the previous one ended."""
+    segments, t0, start = [], 0.05, 0.0
+    for target, duration in moves:
+        segments.append((t0, duration, start, scale * target))
+        t0, start = t0 + duration + 0.3, scale * target
+    return segments
+
+
+def sequence_reference(segments: list[tuple[float, float, float, float]]):
+    """The reference of ``segments`` at time t: a step (duration 0) or a rest-to-rest
+    quintic per segment, with its derivatives, as the drive's Reference at t."""
+    def reference(t: float) -> Reference:
+        q, qd, qdd, qddd = 0.0, 0.0, 0.0, 0.0
+        for begin, duration, q_from, q_to in segments:
+            if t < begin:
+                break
+            s = 1.0 if duration == 0.0 else min((t - begin) / duration, 1.0)
+            d = q_to - q_from
+            q = q_from + d * s**3 * (10 - 15 * s + 6 * s**2)
+            moving = 0.0 < duration and s < 1.0
+            qd = d * 30 * s**2 * (1 - s) ** 2 / duration if moving else 0.0
+            qdd = d * 60 * s * (1 - s) * (1 - 2 * s) / duration**2 if moving else 0.0
+            qddd = d * 60 * (1 - 6 * s + 6 * s**2) / duration**3 if moving else 0.0
+        return Reference(q, qd, qdd, qddd, t)
+    return reference
 
 
 # -- recovery at the shipped gains ------------------------------------------------------
@@ -151,12 +184,12 @@ def test_rotation_segment_of_one_second_in_arm2(arm2_ssp: Path) -> None:
         measured[joint] = settled
         assert crossings <= 1, joint
         # Clipped for a few tens of ms while within the window (measured 0.094 s and
-        # 0.029 s), then regenerating (1.502 s and 1.632 s).
+        # 0.029 s), then regenerating (1.535 s and 1.862 s).
         assert 0.01 < result[f"{joint}.saturation_time"][-1] < 0.2, joint
         assert result[f"{joint}.regeneration_time"][-1] > 1.0, joint
         assert not result[f"{joint}.saturated"][-1]
-        # ... and at the drive's current limit (20 A, 2.33 A) for 1.23 s and 1.34 s.
-        assert 1.0 < result[f"{joint}.current_limit_time"][-1] < 1.5, joint
+        # ... and at the drive's current limit (20 A, 2.33 A) for 1.23 s and 1.57 s.
+        assert 1.0 < result[f"{joint}.current_limit_time"][-1] < 1.8, joint
         messages = [entry.message for entry in summary.warnings[joint]]
         assert len(messages) == 8, messages
         for prefix in ("saturated at t = ", "left saturation at t = ",
@@ -165,7 +198,7 @@ def test_rotation_segment_of_one_second_in_arm2(arm2_ssp: Path) -> None:
                        "back within the following-error window at t = ",
                        "current limited at t = ", "left the current limit at t = "):
             assert sum(m.startswith(prefix) for m in messages) == 1, (prefix, messages)
-    # Measured: rotation 0.540 s, stretch 0.850 s after t = 1 s.
+    # Measured: rotation 0.550 s, stretch 1.070 s after t = 1 s.
     assert measured["rotation"] <= 0.8 and measured["stretch"] <= 1.3, measured
     drives = {"rotation", "stretch", "lateral", "vertical"}
     assert {name for name in summary.warnings if summary.warnings[name]} & drives == \
@@ -412,6 +445,12 @@ JOINTS_IN_PROCESS = {
        load_share=st.floats(-1.0, 1.0))
 @example(joint="stretch", moves=[(1.0, 0.375), (0.125, 0.25), (-0.5, 0.125), (0.0, 0.0)],
          load_share=0.0)
+# Found by this test: the governor handed back where the two laws' voltages crossed
+# while the motor was still 14 rad (35 mm) off the reversing quintic; the linear law
+# wound its integrator up to 77 V on that error, and back under the governor the motor
+# ran away at 1.2 m/s (the second), or overshot twice (the first).
+@example(joint="stretch", moves=[(0.375, 0.0), (-1.0, 0.0), (0.0, 0.125)], load_share=0.0)
+@example(joint="stretch", moves=[(0.5, 0.0), (-1.0, 0.0), (0.0, 0.125)], load_share=0.0)
 def test_any_reference_sequence_recovers(joint: str, moves: list[tuple[float, float]],
                                          load_share: float) -> None:
     """Random targets (within ±3 rad or ±0.1 m), each reached by a step (duration 0) or
@@ -425,26 +464,10 @@ def test_any_reference_sequence_recovers(joint: str, moves: list[tuple[float, fl
     drive = JointDrive(params, mode=1, u_max=24.0, bandwidth=50.0, control_period=1e-3,
                        window=TRACKING[unit])  # the FMU's default window
     drive.hold_at_rest(tau)
-    segments, t0, start = [], 0.05, 0.0
-    for target, duration in moves:
-        segments.append((t0, duration, start, scale * target))
-        t0, start = t0 + duration + 0.3, scale * target
+    segments = move_segments(moves, scale)
     last_end = segments[-1][0] + segments[-1][1]
     stop = last_end + 4.0
-
-    def reference(t: float) -> Reference:
-        q, qd, qdd, qddd = 0.0, 0.0, 0.0, 0.0
-        for begin, duration, q_from, q_to in segments:
-            if t < begin:
-                break
-            s = 1.0 if duration == 0.0 else min((t - begin) / duration, 1.0)
-            d = q_to - q_from
-            q = q_from + d * s**3 * (10 - 15 * s + 6 * s**2)
-            moving = 0.0 < duration and s < 1.0
-            qd = d * 30 * s**2 * (1 - s) ** 2 / duration if moving else 0.0
-            qdd = d * 60 * s * (1 - s) * (1 - 2 * s) / duration**2 if moving else 0.0
-            qddd = d * 60 * (1 - 6 * s + 6 * s**2) / duration**3 if moving else 0.0
-        return Reference(q, qd, qdd, qddd, t)
+    reference = sequence_reference(segments)
 
     times, q = [], []
     for n in range(int(round(stop / 1e-3))):
@@ -464,6 +487,40 @@ def test_any_reference_sequence_recovers(joint: str, moves: list[tuple[float, fl
     assert abs(q[-1] - target) <= bound
     assert settled <= 4.0 - 1e-3
     assert not drive.monitor.saturated
+
+
+@settings(max_examples=12, deadline=None)
+@given(joint=st.sampled_from(list(JOINTS_IN_PROCESS)),
+       moves=st.lists(st.tuples(st.floats(-1.0, 1.0),
+                                       st.one_of(st.just(0.0), st.floats(0.05, 0.6))),
+                      min_size=1, max_size=4),
+       load_share=st.floats(-1.0, 1.0))
+# Found by a random search (23 of 300 sequences handed back beyond the window when the
+# two laws merely agreed): here at 0.42 s, 1.6 mm off the reference.
+@example(joint="stretch", moves=[(-0.4627165331022647, 0.0), (-0.31115427180701016, 0.0)],
+         load_share=-0.489567763695413)
+def test_governor_hands_back_only_once_caught_up(joint: str,
+                                                 moves: list[tuple[float, float]],
+                                                 load_share: float) -> None:
+    """Whenever the governor hands back to the external reference, the following error
+    at that sample is within the window (the virtual motor has caught up)."""
+    params, load_max, _ = JOINTS_IN_PROCESS[joint]
+    unit = "rad" if joint == "rotation" else "m"
+    tau = load_share * load_max
+    drive = JointDrive(params, mode=1, u_max=24.0, bandwidth=50.0, control_period=1e-3,
+                       window=TRACKING[unit])
+    drive.hold_at_rest(tau)
+    segments = move_segments(moves, 3.0 if joint == "rotation" else 0.1)
+    reference = sequence_reference(segments)
+    stop = segments[-1][0] + segments[-1][1] + 1.0
+    for n in range(int(round(stop / 1e-3))):
+        t = n * 1e-3
+        ref = reference(t)
+        error = abs(ref.q - params.k * drive.x[0])  # as control() sees it at t
+        regenerating = drive.governor.active
+        drive.advance(t, 1e-3, 0.0, ref, tau)
+        if regenerating and not drive.governor.active:
+            assert error <= TRACKING[unit], f"handed back at t = {t:.3f} s, {error:.3g} {unit} off"
 
 
 def test_drive_state_is_plain_data_that_copies_and_pickles() -> None:

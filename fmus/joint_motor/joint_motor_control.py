@@ -220,6 +220,13 @@ class Governor:
                 stop = theta_r + omega_r * abs(omega_r) / (2.0 * a_ref) - theta
                 cap = math.sqrt(2.0 * braking * abs(stop))
                 omega_c = min(omega_c, cap) if stop > 0.0 else max(omega_c, -cap)
+        held = d.budget - p.R * abs(load) / p.K_M  # volts left beyond the load's
+        if p.K_a > 0.0 and held > 0.0:
+            # No faster than the budget holds against the load and back-EMF: a speed
+            # command beyond it only builds current that must be braked later. (A
+            # budget that cannot hold the load has nothing to plan with: as braking.)
+            top = held / p.K_a
+            omega_c = min(max(omega_c, -top), top)
         alpha_c = alpha_r + d.lam_w * (omega_c - omega)
         current_c = (p.P * alpha_c + load) / p.K_M
         current_c = min(max(current_c, -d.i_max), d.i_max)

@@ -573,7 +573,12 @@ class JointDrive:
         load = m.Q + tau_load
         args = (theta_r, omega_r, alpha_r, jerk_r, load)
         u_gov, e_gov = self._track_virtual(governor.control(*args))
-        if feasible and abs(u - u_gov) <= self.HANDOVER_FRACTION * u_max:
+        # Hand back once caught up: the external reference's law is feasible, the
+        # following error is within the window, and the two laws agree (bumpless).
+        # Agreement alone is not enough: the two voltages can cross while the motor
+        # is still far from the reference, and the linear law would then wind its
+        # integrator up on that error.
+        if feasible and not beyond and abs(u - u_gov) <= self.HANDOVER_FRACTION * u_max:
             governor.active = False
             if not frozen:
                 self.integral += e_theta * self.control_period

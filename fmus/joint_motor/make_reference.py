@@ -184,22 +184,24 @@ def governed_reference() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sampled-data simulation of the servo with its reference governor (readme.md).
 
     Written from the readme's description of the drive with saturation strategy 2
-    (regeneration): the linear law on the external reference while it asks for at
-    most U_max and no governor is active; beyond U_max the law is clipped (conditional
+    (regeneration): the linear law on the external reference while it asks for at most
+    U_max and no governor is active; beyond U_max the law is clipped (conditional
     integration) while the tracking error is within the window; beyond the window a
     virtual motor (same matrices, stepped with the same hold), started at the motor's
     state, is steered by the braking-distance cascade within the budget 0.9 U_max, and
-    the linear law tracks it; the governor hands back when the two laws differ by at
-    most 1 % of U_max. The current limit I_max: the law written as a current loop,
-    U = Ki (i_c − i) + R i_c + K_a ω + L P j/K_M with i_c = i_ff + (Kθ eθ + (Kω + K_a) eω
-    + KI z)/(Ki + R); a command beyond ±I_max is replaced by ±I_max (and the jerk term
-    dropped), the integrator frozen while limited toward the error, and a limited law is
-    not feasible (it starts the governor beyond the window); the virtual motor's current
-    command is bounded by I_max too, as is the deceleration it plans with, and its
-    tracking law is limited the same way. ``saturation_time`` counts the samples whose
-    voltage is clipped, ``regeneration_time`` those the governor is in charge of (after
-    the sample's decision), ``following_error_time`` those whose error is beyond the
-    window, ``current_limit_time`` those whose current command is limited.
+    the linear law tracks it; the speed command is bounded by the speed the budget holds
+    against the load; the governor hands back when the error is within the window and
+    the two laws differ by at most 1 % of U_max. The current limit I_max: the law
+    written as a current loop, U = Ki (i_c − i) + R i_c + K_a ω + L P j/K_M with i_c =
+    i_ff + (Kθ eθ + (Kω + K_a) eω + KI z)/(Ki + R); a command beyond ±I_max is replaced
+    by ±I_max (and the jerk term dropped), the integrator frozen while limited toward
+    the error, and a limited law is not feasible (it starts the governor beyond the
+    window); the virtual motor's current command is bounded by I_max too, as is the
+    deceleration it plans with, and its tracking law is limited the same way.
+    ``saturation_time`` counts the samples whose voltage is clipped,
+    ``regeneration_time`` those the governor is in charge of (after the sample's
+    decision), ``following_error_time`` those whose error is beyond the window,
+    ``current_limit_time`` those whose current command is limited.
     Returns times, inputs, outputs (columns :data:`GOVERNED_COLUMNS`).
     """
     p = SERVO
@@ -242,6 +244,9 @@ def governed_reference() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             to_stop = th_r + om_r * abs(om_r) / (2 * a_ref) - xv[0]
             cap = math.sqrt(2 * braking * abs(to_stop))
             om_c = min(om_c, cap) if to_stop > 0 else max(om_c, -cap)
+        held = budget - p["R"] * abs(load) / p["K_M"]
+        if held > 0.0:  # a speed the budget can hold against the load
+            om_c = float(np.clip(om_c, -held / p["K_a"], held / p["K_a"]))
         i_c = (p["P"] * (al_r + lam_w * (om_c - xv[1])) + load) / p["K_M"]
         i_c = float(np.clip(i_c, -i_max, i_max))
         v = (p["R"] * i_c + p["K_a"] * xv[1] + p["L"] * lam_i * (i_c - xv[2])
@@ -287,7 +292,7 @@ def governed_reference() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         else:
             v = virtual_voltage(xv, r)
             u_gov = tracking(v, xv, x)
-            if feasible and abs(u_ext - u_gov) <= 0.01 * u_max:
+            if feasible and not beyond and abs(u_ext - u_gov) <= 0.01 * u_max:
                 xv = None
                 u, e_theta = u_ext, r[0] - x[0]
             else:
