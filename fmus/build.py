@@ -33,7 +33,7 @@ from xml.etree.ElementTree import fromstring, tostring
 import pythonfmu
 
 FMUS_DIR = Path(__file__).resolve().parent
-COMMON_MODULE = FMUS_DIR / "common" / "arm2_fmi.py"
+COMMON_MODULE = FMUS_DIR / "common" / "conforming_slave.py"
 GUID_NAMESPACE = uuid.UUID("6f1f3c52-6a59-4c36-9d4e-8a0b2f6d1e21")
 
 

@@ -12,12 +12,12 @@ from fmus.build import FMU_SOURCES, build_all
 
 REPO = Path(__file__).resolve().parents[1]
 
-# Inside a built FMU the shared base and the models are top-level modules (``arm2_fmi``,
+# Inside a built FMU the shared base and the models are top-level modules (``conforming_slave``,
 # ``joint_motor_model``, ...), beside the slave class. In this process they are one
 # module object under both names: a slave class imported in-process, or an FMU loaded
 # by fmpy in-process, then runs the very code that the package name refers to, which is
-# the code mutation testing instruments (mutmut maps tests to ``fmus.common.arm2_fmi``).
-SHARED_MODULES = {"arm2_fmi": "fmus.common.arm2_fmi",
+# the code mutation testing instruments (mutmut maps tests to ``fmus.common.conforming_slave``).
+SHARED_MODULES = {"conforming_slave": "fmus.common.conforming_slave",
                   "joint_motor_plant": "fmus.joint_motor.joint_motor_plant",
                   "joint_motor_energy": "fmus.joint_motor.joint_motor_energy",
                   "joint_motor_control": "fmus.joint_motor.joint_motor_control",

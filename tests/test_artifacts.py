@@ -38,7 +38,7 @@ def sandbox(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict[str, Path]:
     copies = {name: FmuSource(s.model_identifier, fmus / s.folder.name, s.modules)
               for name, s in fmu_build.FMU_SOURCES.items()}
     monkeypatch.setattr(fmu_build, "FMU_SOURCES", copies)
-    monkeypatch.setattr(fmu_build, "COMMON_MODULE", fmus / "common" / "arm2_fmi.py")
+    monkeypatch.setattr(fmu_build, "COMMON_MODULE", fmus / "common" / "conforming_slave.py")
     product = dataclasses.replace(arm2.build.PRODUCT, archive=archive, sources=sources)
     monkeypatch.setattr(artifacts, "registered_products", lambda: {"arm2": product})
     return {"sources": sources, "fmus": fmus, "archive": archive, "product": product}
@@ -126,7 +126,7 @@ def test_manifest_names_every_input_of_the_archive(sandbox) -> None:
     for model, source in fmu_build.FMU_SOURCES.items():
         for arc in (f"resources/{source.script.name}",
                     *(f"resources/{module}.py" for module in source.modules),
-                    "resources/arm2_fmi.py", "resources/pythonfmu/fmi2slave.py",
+                    "resources/conforming_slave.py", "resources/pythonfmu/fmi2slave.py",
                     "binaries/linux64/libpythonfmu-export.so"):
             assert f"fmu/{model}/{arc}" in files, (model, arc)
     for module in ("joint_motor_model", "quintic_planner_model", "body_tilt_model"):

@@ -283,7 +283,7 @@ def test_every_parameter_of_the_built_fmus_is_fixed(fmu_dir: Path) -> None:
 def test_every_parameter_is_declared_fixed_in_process(slave_modules: None) -> None:
     """Pins the same as the test above on the model description the slave classes
     produce in this process (what the builder writes into the FMU; a mutant of the
-    shared base ``arm2_fmi`` is only visible here)."""
+    shared base ``conforming_slave`` is only visible here)."""
     for name, cls in _slave_classes():
         root = cls(instance_name="pin", resources=None).to_xml()
         variables = root.find("ModelVariables")

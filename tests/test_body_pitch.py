@@ -250,7 +250,7 @@ def slave(slave_modules):
     ("sensor_resolution", -0.1), ("sensor_noise", -1.0), ("along_line_joint", 3),
 ])
 def test_the_slave_names_an_invalid_pitch_or_sensor_parameter(slave, name, value):
-    from arm2_fmi import ParameterError
+    from conforming_slave import ParameterError
 
     setattr(slave, name, value)
     with pytest.raises(ParameterError, match=f"^{name} "):

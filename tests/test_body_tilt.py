@@ -602,7 +602,7 @@ def test_integrate_is_advance_without_objects():
     ("z_base", -math.inf),
 ])
 def test_invalid_parameters_are_named(slave, name, value):
-    from arm2_fmi import ParameterError
+    from conforming_slave import ParameterError
 
     setattr(slave, name, value)
     with pytest.raises(ParameterError, match=f"^{name} "):
@@ -618,7 +618,7 @@ def test_a_body_too_fast_to_integrate_is_refused(slave, changes, step):
     """A parameter inside its declared range that would make every step take for
     ever (the substep count grows as the roll's rate) is refused, naming the
     parameters, instead of hanging the run."""
-    from arm2_fmi import ParameterError
+    from conforming_slave import ParameterError
 
     for name, value in changes.items():
         setattr(slave, name, value)

@@ -19,7 +19,7 @@ from tests.fmu_harness import BUILT, rewritten_fmu
 
 pytestmark = pytest.mark.integration
 
-ALLOWED = {"pythonfmu", "arm2_fmi"}
+ALLOWED = {"pythonfmu", "conforming_slave"}
 
 
 @pytest.mark.parametrize("name", list(FMU_SOURCES))
@@ -62,8 +62,8 @@ def summary_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A small FMU with two run-summary outputs (independent of the arm2 models)."""
     folder = tmp_path_factory.mktemp("summary_src")
     (folder / "CoSummary.py").write_text(
-        "from arm2_fmi import Arm2Slave\n\n\n"
-        "class CoSummary(Arm2Slave):\n"
+        "from conforming_slave import ConformingSlave\n\n\n"
+        "class CoSummary(ConformingSlave):\n"
         "    def __init__(self, **kwargs):\n"
         "        super().__init__(**kwargs)\n"
         "        self.u = 0.0\n"
@@ -143,7 +143,7 @@ def test_archive_layout(fmu_dir: Path, key: str) -> None:
         names = set(archive.namelist())
         dates = {info.date_time for info in archive.infolist()}
         assert archive.read("resources/slavemodule.txt") == name.encode()
-    assert {"modelDescription.xml", f"resources/{name}.py", "resources/arm2_fmi.py",
+    assert {"modelDescription.xml", f"resources/{name}.py", "resources/conforming_slave.py",
             "resources/slavemodule.txt", f"binaries/linux64/{name}.so",
             "documentation/readme.md"} <= names
     assert {f"resources/{module}.py" for module in source.modules} <= names
@@ -156,7 +156,7 @@ def test_fmu_runtime_imports_only_standard_library(name: str) -> None:
     source = FMU_SOURCES[name]
     own = {m for m in source.modules} | {name}
     for path in [source.script, *(source.folder / f"{m}.py" for m in source.modules),
-                 source.script.parent.parent / "common" / "arm2_fmi.py"]:
+                 source.script.parent.parent / "common" / "conforming_slave.py"]:
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
             if isinstance(node, ast.Import):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from fmus.common.arm2_fmi import Arm2Slave
+from fmus.common.conforming_slave import ConformingSlave
 from orchestrator import slave as slave_module
 from orchestrator.cli import main
 from orchestrator.diagnostics import LimitSpec, allowed_values, limit_specs
@@ -113,7 +113,7 @@ def test_a_broken_annotation_is_a_problem_of_its_component(
     assert len(problems) == 1 and message in problems[0], problems
 
 
-class _Bare(Arm2Slave):
+class _Bare(ConformingSlave):
     def do_step(self, current_time: float, step_size: float) -> bool:
         return True
 

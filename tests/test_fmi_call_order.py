@@ -66,7 +66,7 @@ def test_a_get_before_initialization_is_refused(fmu_dir: Path, name: str) -> Non
 
 
 def test_the_slave_class_refuses_until_initialization_mode(slave_modules: None) -> None:
-    from arm2_fmi import FmiOrderError
+    from conforming_slave import FmiOrderError
     from JointMotorRevolute import JointMotorRevolute
 
     slave = JointMotorRevolute(instance_name="order", resources=None)
@@ -92,7 +92,7 @@ def test_the_slave_class_refuses_until_initialization_mode(slave_modules: None) 
 
 
 def test_the_planner_string_getter_refuses_too(slave_modules: None) -> None:
-    from arm2_fmi import FmiOrderError
+    from conforming_slave import FmiOrderError
     from QuinticPlanner import QuinticPlanner
 
     slave = QuinticPlanner(instance_name="planner", resources=None)

@@ -207,8 +207,8 @@ def test_a_slave_script_without_functions_survives_many_instances(tmp_path: Path
     from fmus.build import FmuSource, build_fmu
 
     (tmp_path / "thin_base.py").write_text(
-        "from arm2_fmi import Arm2Slave\n\n\n"
-        "class ThinBase(Arm2Slave):\n"
+        "from conforming_slave import ConformingSlave\n\n\n"
+        "class ThinBase(ConformingSlave):\n"
         "    def __init__(self, **kwargs):\n"
         "        super().__init__(**kwargs)\n"
         "        self.u = 0.0\n"
@@ -258,7 +258,7 @@ def _body(slave_modules: None):
 
 
 def test_state_excludes_plumbing_and_keeps_the_log_queue(slave_modules: None) -> None:
-    from arm2_fmi import NOT_STATE
+    from conforming_slave import NOT_STATE
 
     slave = _body(slave_modules)
     queue = slave.log_queue
@@ -274,7 +274,7 @@ def test_state_excludes_plumbing_and_keeps_the_log_queue(slave_modules: None) ->
 
 
 def test_state_of_another_model_or_build_is_refused(slave_modules: None) -> None:
-    from arm2_fmi import FmuState, FmuStateError
+    from conforming_slave import FmuState, FmuStateError
     from QuinticPlanner import QuinticPlanner
 
     body = _body(slave_modules)
@@ -292,7 +292,7 @@ def test_state_of_another_model_or_build_is_refused(slave_modules: None) -> None
 def test_attribute_that_cannot_be_saved_is_named(slave_modules: None) -> None:
     import threading
 
-    from arm2_fmi import FmuStateError, state_to_bytes
+    from conforming_slave import FmuStateError, state_to_bytes
 
     body = _body(slave_modules)
     body.lock = threading.Lock()

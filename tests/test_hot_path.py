@@ -7,7 +7,7 @@
   governor engaging, loads with rates, 10-ms steps, fragments and float host time.
 * ``BodyTiltModel.integrate`` inlines ``derivatives``; :func:`plain_integrate` is the
   textbook RK4 over ``derivatives`` and ``joint_moment``.
-* ``Arm2Slave.get_real``/``set_real`` look the Real variables up in their own table;
+* ``ConformingSlave.get_real``/``set_real`` look the Real variables up in their own table;
   values and refusals are pythonfmu's.
 * A Jacobi step reads after ``doStep`` only the outputs that settle does not read
   again before they are used (``reread_by_settle``); results are those of reading all.

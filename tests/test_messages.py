@@ -110,10 +110,10 @@ def test_an_fmu_exception_text_is_kept_whole(tmp_path: Path) -> None:
     reason = ("the bearing model diverged\n  at joint 3: friction coefficient 7.5 exceeds "
               "the table's last entry 2.0; " + "detail " * 40)
     (source / "CoRaise.py").write_text(f'''
-from arm2_fmi import Arm2Slave
+from conforming_slave import ConformingSlave
 
 
-class CoRaise(Arm2Slave):
+class CoRaise(ConformingSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.t = 0.0

@@ -1,6 +1,6 @@
 """The code the in-process FMU tests run is the code mutation testing instruments.
 
-mutmut instruments ``fmus.common.arm2_fmi`` and ``fmus.<fmu>.<fmu>_model`` and maps a
+mutmut instruments ``fmus.common.conforming_slave`` and ``fmus.<fmu>.<fmu>_model`` and maps a
 test to a mutant by the module name of the functions it calls. The slave classes import
 those modules under their top-level names (as inside a built FMU); ``tests/conftest.py``
 makes both names one module object. Without that, the shared base's mutants are never
@@ -32,13 +32,13 @@ def test_slave_classes_use_the_package_modules(slave_modules: None, slave_module
                                                names: tuple[str, ...]) -> None:
     slave = importlib.import_module(slave_module)
     model = importlib.import_module(model_module)
-    shared = importlib.import_module("fmus.common.arm2_fmi")
-    assert slave.Arm2Slave is shared.Arm2Slave
+    shared = importlib.import_module("fmus.common.conforming_slave")
+    assert slave.ConformingSlave is shared.ConformingSlave
     assert slave.ParameterError is shared.ParameterError
     for name in names:
         assert getattr(slave, name) is getattr(model, name), name
     # The function a mutant replaces is looked up by this qualified module name.
-    assert shared.Arm2Slave.__module__ == "fmus.common.arm2_fmi"
+    assert shared.ConformingSlave.__module__ == "fmus.common.conforming_slave"
 
 
 @pytest.mark.integration

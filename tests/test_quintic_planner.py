@@ -422,7 +422,7 @@ def test_model_matches_independent_reference(name: str, order: int) -> None:
 @pytest.mark.parametrize("module", ["QuinticPlanner.py", "quintic_planner_model.py"])
 def test_runtime_imports_only_standard_library(module: str) -> None:
     tree = ast.parse((FOLDER / module).read_text())
-    allowed = set(sys.stdlib_module_names) | {"pythonfmu", "arm2_fmi",
+    allowed = set(sys.stdlib_module_names) | {"pythonfmu", "conforming_slave",
                                               "quintic_planner_model"}
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -436,7 +436,7 @@ def test_runtime_imports_only_standard_library(module: str) -> None:
 
 
 def test_slave_in_process_parameter_errors(slave_modules: None) -> None:
-    from arm2_fmi import ParameterError
+    from conforming_slave import ParameterError
     from QuinticPlanner import QuinticPlanner
 
     cases = {

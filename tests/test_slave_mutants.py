@@ -1,5 +1,5 @@
 """In-process checks of the FMI adapter (:class:`orchestrator.slave.FmuSlave`) and of the
-FMUs' shared base (:mod:`fmus.common.arm2_fmi`) — the gaps a sampled mutation run found
+FMUs' shared base (:mod:`fmus.common.conforming_slave`) — the gaps a sampled mutation run found
 (the FMU-level tests load FMUs through fmpy, which mutation testing cannot map).
 
 An :class:`FmuSlave` is made here without loading a binary (``FmuSlave.__new__`` plus
@@ -17,8 +17,8 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from pythonfmu.enums import Fmi2Status
 
-from fmus.common import arm2_fmi
-from fmus.common.arm2_fmi import Arm2Slave, FmuState, FmuStateError
+from fmus.common import conforming_slave
+from fmus.common.conforming_slave import ConformingSlave, FmuState, FmuStateError
 from orchestrator.diagnostics import LogEntry, WarningLog
 from orchestrator.errors import InitializationError, SimulationError
 from orchestrator.slave import FmuSlave, fmu_message
@@ -388,10 +388,10 @@ def test_a_python_exception_repr_that_is_no_literal_is_kept_as_it_is() -> None:
         "Exception in do_step ValueError: a b")
 
 
-# -- arm2_fmi: pins before fmi2Fatal, guarded and checked methods -----------------------------
+# -- conforming_slave: pins before fmi2Fatal, guarded and checked methods
 
 def _pinned_since(count: int) -> list[int]:
-    return [id(obj) for obj in arm2_fmi._PINS[count:]]
+    return [id(obj) for obj in conforming_slave._PINS[count:]]
 
 
 def test_a_fatal_pins_the_slave_its_class_and_its_log_queue_twice() -> None:
@@ -400,8 +400,8 @@ def test_a_fatal_pins_the_slave_its_class_and_its_log_queue_twice() -> None:
 
     holder = Holder()
     holder.log_queue = []
-    before = len(arm2_fmi._PINS)
-    arm2_fmi._pin_before_fatal(holder)
+    before = len(conforming_slave._PINS)
+    conforming_slave._pin_before_fatal(holder)
     assert _pinned_since(before) == [id(holder)] * 2 + [id(Holder)] * 2 + [
         id(holder.log_queue)] * 2
 
@@ -409,7 +409,7 @@ def test_a_fatal_pins_the_slave_its_class_and_its_log_queue_twice() -> None:
 def test_a_guarded_method_reused_by_a_subclass_pins_once() -> None:
     # The classes are made inside the test: their statements run the base class's
     # __init_subclass__, which wraps the life-cycle methods.
-    class Failing(Arm2Slave):
+    class Failing(ConformingSlave):
         def setup_experiment(self, start_time: float, stop_time: float = None,
                              tolerance: float = None) -> None:
             raise RuntimeError("cannot start")
@@ -423,7 +423,7 @@ def test_a_guarded_method_reused_by_a_subclass_pins_once() -> None:
 
     assert Inheriting.__dict__["setup_experiment"] is Failing.__dict__["setup_experiment"]
     slave = Inheriting(instance_name="inheriting")
-    before = len(arm2_fmi._PINS)
+    before = len(conforming_slave._PINS)
     with pytest.raises(RuntimeError, match="cannot start"):
         slave.setup_experiment(0.0)
     assert _pinned_since(before) == [id(slave)] * 2 + [id(Inheriting)] * 2 + [
@@ -431,7 +431,7 @@ def test_a_guarded_method_reused_by_a_subclass_pins_once() -> None:
 
 
 def test_a_subclass_do_step_refuses_a_step_size_that_is_not_positive() -> None:
-    class Stepper(Arm2Slave):
+    class Stepper(ConformingSlave):
         def __init__(self, **kwargs: Any) -> None:
             super().__init__(**kwargs)
             self.steps: list[tuple[float, float]] = []
@@ -451,25 +451,25 @@ def test_a_subclass_do_step_refuses_a_step_size_that_is_not_positive() -> None:
                          "refused")
 
 
-# -- arm2_fmi: serialized states --------------------------------------------------------------
+# -- conforming_slave: serialized states
 
 def test_foreign_bytes_are_rejected_as_not_a_state() -> None:
     with pytest.raises(FmuStateError) as raised:
-        arm2_fmi.state_from_bytes(b"abc")
+        conforming_slave.state_from_bytes(b"abc")
     assert str(raised.value) == ("serialized FMU state rejected: 3 bytes that are not an "
                                  "arm2-cosim FMU state (foreign data)")
 
 
-class _Writer(Arm2Slave):
+class _Writer(ConformingSlave):
     pass
 
 
-class _Reader(Arm2Slave):
+class _Reader(ConformingSlave):
     pass
 
 
 def test_a_class_reads_only_the_serialized_states_of_its_own_model() -> None:
-    blob = arm2_fmi.state_to_bytes(FmuState(("_Writer", "", "digest"), {"x": 1.5}))
+    blob = conforming_slave.state_to_bytes(FmuState(("_Writer", "", "digest"), {"x": 1.5}))
     assert _Writer._fmu_state_from_bytes(blob).attributes == {"x": 1.5}
     with pytest.raises(FmuStateError) as raised:
         _Reader._fmu_state_from_bytes(blob)

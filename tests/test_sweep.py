@@ -388,7 +388,7 @@ def test_pythonfmu_reset_keeps_what_reinstantiation_renews(arm2_ssp: Path,
                                                            tmp_path: Path) -> None:
     """Why each case gets a fresh instance rather than fmi2Reset (docs/sweeps.md): in
     pythonfmu 0.7.0, fmi2Instantiate executes the slave script again (its class
-    statement runs: the FMU base pins one more module namespace, arm2_fmi._PINS), while
+    statement runs: the FMU base pins one more module namespace, conforming_slave._PINS), while
     fmi2Reset only builds a new object of the class it already has, so state at module
     level survives a reset. Re-instantiation is what a fresh process does."""
     import zipfile
@@ -405,7 +405,7 @@ def test_pythonfmu_reset_keeps_what_reinstantiation_renews(arm2_ssp: Path,
                       modelIdentifier=model.coSimulation.modelIdentifier)
     slave.instantiate()
     try:
-        pins = sys.modules["arm2_fmi"]._PINS
+        pins = sys.modules["conforming_slave"]._PINS
         before = len(pins)
         slave.reset()
         after_reset = len(pins)

@@ -2,7 +2,7 @@
 
 pythonfmu 0.7.0 releases Python references it does not own (the slave module's namespace
 on every fmi2Instantiate; a failed instance's objects after an exception), which the
-FMUs' base class compensates (``fmus/common/arm2_fmi.py``, ``_PINS``). An over-release
+FMUs' base class compensates (``fmus/common/conforming_slave.py``, ``_PINS``). An over-release
 frees an object that is still in use; the heap damage shows up later, typically when
 the interpreter tears everything down at exit (glibc: ``corrupted double-linked list``,
 return code -6). A test session that builds a few FMUs saw that about once in 88 runs,

@@ -9,7 +9,6 @@ import math
 from functools import partial
 from typing import Any
 
-from arm2_fmi import Arm2Slave, ParameterError
 from body_tilt_model import (
     ALONG_LINE_JOINTS,
     DYNAMIC_LOADS,
@@ -26,6 +25,7 @@ from body_tilt_model import (
     rotation_inertia,
     rotation_inertia_rate,
 )
+from conforming_slave import ConformingSlave, ParameterError
 from pythonfmu import DefaultExperiment
 
 JOINTS = ("rotation", "stretch", "lateral", "vertical")
@@ -112,7 +112,7 @@ NON_NEGATIVE = ("m_body", "l_body", "r_gyration", "k_clamp", "I_body", "K_body",
                 "sensor_resolution", "sensor_noise")
 
 
-class BodyTilt(Arm2Slave):
+class BodyTilt(ConformingSlave):
     """Arm-2 kinematics, gravity loads on the drives, body roll and pitch, dual-axis
     inclinometer."""
 

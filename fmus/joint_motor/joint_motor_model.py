@@ -549,25 +549,10 @@ class JointDrive:
         feasible = within and not limited
         governor = self.governor
         if not governor.active:
-            if feasible or (within and (self.strategy != law.REGENERATION or not beyond)):
-                # Within the limits, or current-limited without regeneration: as is.
-                if not frozen:
-                    self.integral += e_theta * self.control_period
-                if monitor.saturated:  # only a transition needs recording
-                    monitor.update(t, False, error, u)
-                return u
-            if self.strategy != law.REGENERATION or not beyond:
-                clipped = u_max if u > u_max else -u_max
-                if not frozen:
-                    if self.strategy == law.BACK_CALCULATION:
-                        self.integral += self.control_period * (
-                            e_theta + self.back_gain * (clipped - u))
-                    elif (u > u_max) != (e_theta > 0.0):
-                        # Conditional integration: frozen while clipped toward the error.
-                        self.integral += e_theta * self.control_period
-                if not monitor.saturated:
-                    monitor.update(t, True, error, u)
-                return clipped
+            direct = self._without_governor(t, u, e_theta, error, beyond, within, feasible,
+                                            frozen)
+            if direct is not None:
+                return direct
             governor.seed([theta_m, x[1], current_m])
             self.regeneration.update(t, True, error, u)
         load = m.Q + tau_load
@@ -597,6 +582,35 @@ class JointDrive:
         monitor.update(t, clipped != u_gov, error, u_gov)
         return clipped
 
+    def _without_governor(self, t: float, u: float, e_theta: float, error: float,
+                          beyond: bool, within: bool, feasible: bool,
+                          frozen: bool) -> float | None:
+        """The voltage [V] of a sample the governor is idle at, with the integrator's
+        update: the law as is (within the limits, or current-limited without
+        regeneration), or clipped at ±U_max (clamping, back-calculation, or within the
+        window); None when the governor must start."""
+        monitor, u_max = self.monitor, self.u_max
+        if feasible or (within and (self.strategy != law.REGENERATION or not beyond)):
+            # Within the limits, or current-limited without regeneration: as is.
+            if not frozen:
+                self.integral += e_theta * self.control_period
+            if monitor.saturated:  # only a transition needs recording
+                monitor.update(t, False, error, u)
+            return u
+        if self.strategy != law.REGENERATION or not beyond:
+            clipped = u_max if u > u_max else -u_max
+            if not frozen:
+                if self.strategy == law.BACK_CALCULATION:
+                    self.integral += self.control_period * (
+                        e_theta + self.back_gain * (clipped - u))
+                elif (u > u_max) != (e_theta > 0.0):
+                    # Conditional integration: frozen while clipped toward the error.
+                    self.integral += e_theta * self.control_period
+            if not monitor.saturated:
+                monitor.update(t, True, error, u)
+            return clipped
+        return None
+
     def _track_virtual(self, voltage: float) -> tuple[float, float]:
         """Servo law on the virtual motor's state; (voltage [V], angle error [rad]).
 
@@ -618,7 +632,11 @@ class JointDrive:
         return u, e_theta
 
     # -- stepping ---------------------------------------------------------------
-    def advance(self, t: float, h: float, u_in: float, ref: law.Reference,
+    # The one function over the complexity bound, on purpose: its 1-kHz sample loop is
+    # written out in locals (the linear law, the hold, the energy forms inlined): the
+    # core of the hot-path work that made a run 1.23x faster, bit for bit
+    # (python -m benchmarks.bench_main_job --before 243cf4b).
+    def advance(self, t: float, h: float, u_in: float, ref: law.Reference,  # noqa: C901
                 tau_load: float, tau_rate: float = 0.0, tau_acc: float = 0.0) -> None:
         """Advance the state from ``t`` to ``t + h`` [s] with inputs held.
 

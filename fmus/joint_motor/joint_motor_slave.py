@@ -13,7 +13,7 @@ import math
 from collections.abc import Callable
 from typing import Any, ClassVar
 
-from arm2_fmi import Arm2Slave, ParameterError
+from conforming_slave import ConformingSlave, ParameterError
 from joint_motor_control import REGENERATION, STRATEGIES, Reference
 from joint_motor_friction import FrictionParameters
 from joint_motor_limits import SaturationReport
@@ -70,7 +70,7 @@ STEP_INPUTS = ("U", "q_ref", "qd_ref", "qdd_ref", "qddd_ref", "qdddd_ref", "qddd
 KIND_FRICTION = {"revolute": "friction_radius", "prismatic": "screw_efficiency"}
 
 
-class JointMotorSlave(Arm2Slave):
+class JointMotorSlave(ConformingSlave):
     """DC joint motor of eq. (10)-(12) with a voltage input or a digital servo drive."""
 
     joint_kind: ClassVar[str] = "revolute"
@@ -517,6 +517,15 @@ class JointMotorSlave(Arm2Slave):
         self.t_start = float(start_time)
 
     def check_parameters(self) -> None:
+        """Refuse an inconsistent parameter set (in this order: the motor, its limits,
+        the optional physics, the servo's timing); warn about a non-passive motor."""
+        self._check_motor()
+        self._check_limits()
+        self._check_optional_physics()
+        self._check_servo_timing()
+
+    def _check_motor(self) -> None:
+        """The motor's constants, the transmission, the mode and the strategy."""
         for name in ("P", "L", "K_M", "control_period"):
             self.require_positive(name, getattr(self, name))
         for name in ("R", "K_a", "U_max", "bandwidth"):
@@ -532,6 +541,9 @@ class JointMotorSlave(Arm2Slave):
             choices = ", ".join(f"{k} = {v}" for k, v in STRATEGIES.items())
             raise ParameterError(f"saturation_strategy = {self.saturation_strategy!r} must "
                                  f"be one of {choices}")
+
+    def _check_limits(self) -> None:
+        """The thermal model, the temperature and current limits, the window."""
         for name in ("R_th", "tau_th", "T_ambient", "alpha_R"):
             self.require_non_negative(name, getattr(self, name))
         if self.tau_th > 0.0 and not self.R_th > 0.0:
@@ -544,6 +556,9 @@ class JointMotorSlave(Arm2Slave):
         window = self.following_error_window
         if not window > 0.0:  # also NaN; +inf switches the window off
             raise ParameterError(f"following_error_window = {window!r} must be > 0")
+
+    def _check_optional_physics(self) -> None:
+        """The controller's model, sensors, friction, counterbalance; passivity."""
         # 0 is "the plant's" for the controller's model and "perfect" for the sensors.
         for name in [f"controller_{n}" for n in CONTROLLER_MODEL] + [
                 "encoder_resolution", "current_noise", "friction_viscous",
@@ -563,6 +578,9 @@ class JointMotorSlave(Arm2Slave):
                       "motor is not passive (its shaft delivers K_M/K_a times the power its "
                       "back-EMF draws); a DC machine in SI units has K_M = eta*K_a with a "
                       "transmission efficiency eta <= 1")
+
+    def _check_servo_timing(self) -> None:
+        """The control period and the bandwidth it can carry (servo mode)."""
         if self.mode == 1 and self.control_period < MIN_CONTROL_PERIOD:
             raise ParameterError(
                 f"control_period = {self.control_period!r} s is shorter than the "

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from arm2_fmi import Arm2Slave, ParameterError
+from conforming_slave import ConformingSlave, ParameterError
 from pythonfmu import DefaultExperiment
 from quintic_planner_model import JERK_LIMITED, POLYNOMIAL, ViaPlan, cut_by_stop_time, parse_table
 
@@ -50,7 +50,7 @@ def _outputs(plan: ViaPlan, t: float) -> tuple[list[float], float]:
     return plan.flat(t), plan.last_time if event is None else event
 
 
-class QuinticPlanner(Arm2Slave):
+class QuinticPlanner(ConformingSlave):
     """Rest-to-rest quintic (or cubic) joint trajectories through a via-point table."""
 
     description = ("Joint trajectory planner of the arm2 live-line robot: rest-to-rest "

@@ -1,10 +1,10 @@
 """Test FMU: y = k * u, direct feedthrough, no state; u and y in s (k is a plain
 number), so the tests can feed it the ramp's time in any time unit."""
 
-from arm2_fmi import Arm2Slave
+from conforming_slave import ConformingSlave
 
 
-class CoGain(Arm2Slave):
+class CoGain(ConformingSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.k = 1.0

@@ -24,10 +24,10 @@ import threading
 import time
 from pathlib import Path
 
-from arm2_fmi import Arm2Slave
+from conforming_slave import ConformingSlave
 
 
-class CoHazard(Arm2Slave):
+class CoHazard(ConformingSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.t = 0.0

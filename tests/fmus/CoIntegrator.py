@@ -4,10 +4,10 @@
 ``steps`` counts doStep calls and ``last_h`` records the last step size.
 """
 
-from arm2_fmi import Arm2Slave, ParameterError
+from conforming_slave import ConformingSlave, ParameterError
 
 
-class CoIntegrator(Arm2Slave):
+class CoIntegrator(ConformingSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.x0 = 0.0

@@ -1,9 +1,9 @@
 """Test FMU: y(t) = slope * t at every communication point; optional events."""
 
-from arm2_fmi import Arm2Slave
+from conforming_slave import ConformingSlave
 
 
-class CoRamp(Arm2Slave):
+class CoRamp(ConformingSlave):
     """Ramp source with a ``next_event_time`` output for the master tests."""
 
     def __init__(self, **kwargs):

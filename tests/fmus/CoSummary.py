@@ -12,10 +12,10 @@ the multiple in the message. ``limit`` < 0 is refused in initialization (logged 
 "invalid parameter: limit ..."), as the project's FMUs refuse invalid parameters.
 """
 
-from arm2_fmi import Arm2Slave, ParameterError
+from conforming_slave import ConformingSlave, ParameterError
 
 
-class CoSummary(Arm2Slave):
+class CoSummary(ConformingSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.slope = 1.0

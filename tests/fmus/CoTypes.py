@@ -17,7 +17,7 @@ renames their type element to ``Enumeration`` with the declared type ``Phase``
 
 from xml.etree.ElementTree import fromstring
 
-from arm2_fmi import Arm2Slave
+from conforming_slave import ConformingSlave
 
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 START = {"Real": 0.5, "Integer": 7, "Boolean": True, "String": "start, \"quoted\"",
@@ -28,7 +28,7 @@ TYPE_DEFINITIONS = ('<TypeDefinitions><SimpleType name="Phase"><Enumeration>'
 ENUMERATIONS = ("p_Enumeration", "u_Enumeration", "y_Enumeration", "e_Enumeration", "phase")
 
 
-class CoTypes(Arm2Slave):
+class CoTypes(ConformingSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.steps = 0

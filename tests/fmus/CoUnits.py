@@ -16,7 +16,7 @@ description here, with their factor and offset to SI written as 17-digit decimal
 
 from xml.etree.ElementTree import SubElement, fromstring
 
-from arm2_fmi import Arm2Slave
+from conforming_slave import ConformingSlave
 
 # unit -> (base-unit exponents, factor, offset) with value_SI = factor * value + offset
 EXTRA_UNITS = {
@@ -38,7 +38,7 @@ TYPES = """<TypeDefinitions>
 DECLARED_TYPES = {"level": "Level", "fraction": "Fraction", "angle": "Angle"}
 
 
-class CoUnits(Arm2Slave):
+class CoUnits(ConformingSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._extra_unit = {}

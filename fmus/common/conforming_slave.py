@@ -1,8 +1,9 @@
-"""Shared FMI plumbing for the arm2 FMUs (standard library and pythonfmu only).
+"""A pythonfmu slave base that writes a standard-conforming FMU (standard library and
+pythonfmu only): declared variables, units, dependencies, FMU state.
 
-Each model slave subclasses :class:`Arm2Slave` and declares its variables with
-:meth:`Arm2Slave.declare`, giving unit, bounds and the output dependencies in one
-place. :meth:`Arm2Slave.to_xml` then extends pythonfmu's model description with
+Each model slave subclasses :class:`ConformingSlave` and declares its variables with
+:meth:`ConformingSlave.declare`, giving unit, bounds and the output dependencies in one
+place. :meth:`ConformingSlave.to_xml` then extends pythonfmu's model description with
 what a standard-conforming importer needs and pythonfmu does not write:
 
 * ``<UnitDefinitions>`` and a ``unit`` (plus ``min``/``max``) on physical variables;
@@ -12,7 +13,7 @@ what a standard-conforming importer needs and pythonfmu does not write:
 
 FMU state (``fmi2GetFMUstate``/``fmi2SetFMUstate``/``fmi2SerializeFMUstate``) is real:
 a state is a deep copy of every instance attribute of the slave except pythonfmu's and
-this module's plumbing (:data:`NOT_STATE`, plus a subclass's :attr:`Arm2Slave.not_state`),
+this module's plumbing (:data:`NOT_STATE`, plus a subclass's :attr:`ConformingSlave.not_state`),
 i.e. parameters, inputs, the model objects and their internal states, the time and the
 failure flag. Restoring replaces those attributes by a fresh copy of the snapshot, so a
 state can be restored any number of times. Serialized states are a tagged, checksummed
@@ -28,13 +29,13 @@ Two reference-count defects of pythonfmu 0.7.0 that crash the importing process 
 compensated here (see ``_PINS``): it releases the slave module's namespace once per
 instantiation, and releases a failed instance's objects twice after an exception.
 
-Parameter checking also lives here: :meth:`Arm2Slave.exit_initialization_mode` calls
-the model's :meth:`Arm2Slave.check_parameters`; a :class:`ParameterError` is logged
+Parameter checking also lives here: :meth:`ConformingSlave.exit_initialization_mode` calls
+the model's :meth:`ConformingSlave.check_parameters`; a :class:`ParameterError` is logged
 with the parameter's name (status fmi2Error) and re-raised; pythonfmu 0.7.0 turns every
 Python exception into ``fmi2Fatal`` (it has no way to return fmi2Error from Python),
 so initialization fails with fmi2Fatal and the instance must be freed.
 
-This module is embedded in every FMU under the top-level name ``arm2_fmi``; it must
+This module is embedded in every FMU under the top-level name ``conforming_slave``; it must
 stay backwards compatible because one process imports it only once.
 """
 
@@ -390,7 +391,7 @@ class _StateUnpickler(pickle.Unpickler):
         raise pickle.UnpicklingError(f"unknown persistent id {pid!r}")
 
 
-class Arm2Slave(Fmi2Slave):
+class ConformingSlave(Fmi2Slave):
     """pythonfmu slave with units, bounds, dependencies and parameter checks.
 
     Subclasses call :meth:`declare` for each variable in ``__init__`` and implement
@@ -527,6 +528,13 @@ class Arm2Slave(Fmi2Slave):
                 self._real_setters[var.value_reference] = setter
         deps = tuple(depends_on) if depends_on is not None else None
         self._meta[name] = (unit, min, max, deps)
+        self._annotate(name, causality, kind, summary, summary_label, limits, allowed)
+
+    def _annotate(self, name: str, causality: str, kind: str, summary: str | None,
+                  summary_label: str, limits: dict[str, str] | None,
+                  allowed: Iterable[int] | None) -> None:
+        """Record the vendor annotations of :meth:`declare` (summary, limits, allowed
+        values), refusing one on a variable it does not apply to."""
         if summary is not None:
             if causality != "output" or summary not in SUMMARY_REDUCTIONS:
                 raise ValueError(f"summary={summary!r} for {name}: outputs only, one of "
@@ -756,6 +764,14 @@ class Arm2Slave(Fmi2Slave):
         for key in ("generationDateAndTime",):
             root.attrib.pop(key, None)
 
+        self._add_unit_definitions(root)
+        self._add_vendor_annotations(root)
+        self._complete_variables(root)
+        self._write_model_structure(root)
+        return root
+
+    def _add_unit_definitions(self, root: Element) -> None:
+        """``<UnitDefinitions>`` of the units used, after ``<CoSimulation>``."""
         used_units = sorted({meta[0] for meta in self._meta.values() if meta[0]})
         if used_units:
             unit_defs = Element("UnitDefinitions")
@@ -769,6 +785,8 @@ class Arm2Slave(Fmi2Slave):
             position = next(i for i, c in enumerate(children) if c.tag == "CoSimulation")
             root.insert(position + 1, unit_defs)
 
+    def _add_vendor_annotations(self, root: Element) -> None:
+        """The summary, limits and allowed-values annotations, before the variables."""
         if self._summary or self._limits or self._allowed:
             # FMI 2.0 order: ... LogCategories, DefaultExperiment, VendorAnnotations,
             # ModelVariables. The schema allows at most one element inside a Tool, and
@@ -796,7 +814,8 @@ class Arm2Slave(Fmi2Slave):
             position = next(i for i, c in enumerate(children) if c.tag == "ModelVariables")
             root.insert(position, annotations)
 
-        index_of = {var.name: vr + 1 for vr, var in self.vars.items()}
+    def _complete_variables(self, root: Element) -> None:
+        """Exact Real start values, units and bounds on each ``<ScalarVariable>``."""
         model_vars = root.find("ModelVariables")
         assert model_vars is not None
         for element in model_vars:
@@ -814,6 +833,9 @@ class Arm2Slave(Fmi2Slave):
             if high is not None:
                 type_el.set("max", f"{high:.16g}")
 
+    def _write_model_structure(self, root: Element) -> None:
+        """``<Outputs>`` with their declared dependencies and ``<InitialUnknowns>``."""
+        index_of = {var.name: vr + 1 for vr, var in self.vars.items()}
         structure = root.find("ModelStructure")
         assert structure is not None
         for child in list(structure):
@@ -834,4 +856,3 @@ class Arm2Slave(Fmi2Slave):
                 SubElement(outputs_el, "Unknown", attrib)
                 SubElement(initial_el, "Unknown", {"index": str(index_of[var.name])})
             structure.append(initial_el)
-        return root
