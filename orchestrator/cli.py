@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import math
 import os
 import sys
 from collections.abc import Sequence
@@ -48,20 +47,21 @@ COMMANDS = ("run", "validate", "info", "export", "build", "compare", "sweep")
 
 
 def _float(text: str) -> float:
+    from .settings import finite_number  # on demand: it brings numpy
+
     try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return value
+        return finite_number(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"{text!r} {error}") from None
 
 
 def _assignment(text: str) -> tuple[str, str]:
-    name, sep, value = text.partition("=")
-    if not sep or "." not in name or not name.split(".", 1)[1]:
-        raise argparse.ArgumentTypeError(f"{text!r} is not INSTANCE.VARIABLE=VALUE")
-    return name.strip(), value.strip()
+    from .settings import split_assignment
+
+    try:
+        return split_assignment(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,7 +1,10 @@
 """What a run is asked to do, in one place: :class:`RunSettings`, the step and
-algorithm a run takes when nobody chose them (:func:`stepping`), and the checks that
-turn a caller's arguments (the Python API's, a sweep's) into settings, each refusing a
-bad value with a :class:`~orchestrator.errors.UsageError` that names the argument.
+algorithm a run takes when nobody chose them (:func:`stepping`), the one reading of
+``INSTANCE.VARIABLE=VALUE`` (:func:`split_assignment`, :func:`is_variable_name`) and of
+a finite number written as text (:func:`finite_number`) that the command line, the API
+and the sweeps share, and the checks that turn a caller's arguments (the Python API's,
+a sweep's) into settings, each refusing a bad value with a
+:class:`~orchestrator.errors.UsageError` that names the argument.
 
 This module sits on the lowest floor beside :mod:`.errors`: the master, the run, the
 API and the study engine all read their settings from here.
@@ -10,6 +13,7 @@ API and the study engine all read their settings from here.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import UsageError
+from .values import parse_decimal
 
 if TYPE_CHECKING:  # pragma: no cover
     from .ssp.reader import SystemDescription
@@ -26,6 +31,50 @@ if TYPE_CHECKING:  # pragma: no cover
 DEFAULT_STEP_SIZE = 1e-3
 #: Coupling algorithm of a system whose SSD names none and of no --algorithm.
 DEFAULT_ALGORITHM = "gauss-seidel"
+
+
+#: INSTANCE.VARIABLE: an instance name that does not start with a dot, a dot, a variable
+#: name (which may hold further dots: ``body.tau_load.rotation``); no blanks, no ``=``.
+VARIABLE_NAME = re.compile(r"[^\s=.][^\s=]*\.[^\s=]+")
+
+
+def is_variable_name(name: str) -> bool:
+    """Whether ``name`` is INSTANCE.VARIABLE (:data:`VARIABLE_NAME`)."""
+    return VARIABLE_NAME.fullmatch(name) is not None
+
+
+def split_assignment(text: str) -> tuple[str, str]:
+    """``INSTANCE.VARIABLE=VALUE`` -> (name, value text), both stripped.
+
+    Raises
+    ------
+    ValueError
+        No ``=``, or a name that is not INSTANCE.VARIABLE; the message quotes ``text``.
+    """
+    name, sep, value = text.partition("=")
+    name = name.strip()
+    if not sep or not is_variable_name(name):
+        raise ValueError(f"{text!r} is not INSTANCE.VARIABLE=VALUE")
+    return name, value.strip()
+
+
+def finite_number(text: str) -> float:
+    """``text`` as a finite number, read as a CSV reader reads it
+    (:func:`~orchestrator.values.parse_decimal`: no digit separators, no hexadecimal).
+
+    Raises
+    ------
+    ValueError
+        With the reason for the caller to put after the quoted text: ``is not a
+        number`` or ``is not a finite number``.
+    """
+    try:
+        value = parse_decimal(text)
+    except ValueError:
+        raise ValueError("is not a number") from None
+    if not math.isfinite(value):
+        raise ValueError("is not a finite number")
+    return value
 
 
 @dataclass(frozen=True)
@@ -86,7 +135,7 @@ def parameter_overrides(parameters: Mapping[str, Any] | None) -> tuple[tuple[str
         return ()
     pairs = []
     for name, value in parameters.items():
-        if not isinstance(name, str) or "." not in name or not name.split(".", 1)[1]:
+        if not isinstance(name, str) or not is_variable_name(name):
             raise UsageError(f"parameters: {name!r} is not 'INSTANCE.VARIABLE'")
         pairs.append((name, parameter_text(name, value)))
     return tuple(pairs)

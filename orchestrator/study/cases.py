@@ -54,6 +54,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import UsageError, did_you_mean, one_line
+from ..settings import finite_number, is_variable_name
 from ..values import parse_decimal, read_text_within
 
 CASE_ID_LENGTH = 16
@@ -63,7 +64,6 @@ MAX_CASES = 100_000
 second each on 2 workers, and a few hundred MB of case table and run records."""
 MAX_CASE_FILE_BYTES = 64 << 20
 """Bytes [B] a case file may hold (64 MiB: far more rows than :data:`MAX_CASES`)."""
-_NAME = re.compile(r"[^\s=.][^\s=]*\.[^\s=]+")
 _LABEL = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 DERIVED_DIGITS = 15
 """Significant digits of a derived number written into its text (``{T/3}`` with T = 1
@@ -109,7 +109,7 @@ def check_name(name: str, where: str, labels: bool = False) -> str:
     name = name.strip()
     if labels and _LABEL.fullmatch(name):
         return name
-    if not _NAME.fullmatch(name):
+    if not is_variable_name(name):
         also = " or a case value's name (letters, digits, '_')" if labels else ""
         raise UsageError(f"{where}: {name!r} is not INSTANCE.VARIABLE{also}")
     return name
@@ -147,12 +147,9 @@ def value_text(value: Any) -> str:
 
 def parsed_number(text: str, where: str) -> float:
     try:
-        value = parse_decimal(text)
-    except ValueError:
-        raise UsageError(f"{where}: {text.strip()!r} is not a number") from None
-    if not math.isfinite(value):
-        raise UsageError(f"{where}: {text.strip()!r} is not a finite number")
-    return value
+        return finite_number(text)
+    except ValueError as error:
+        raise UsageError(f"{where}: {text.strip()!r} {error}") from None
 
 
 def too_many(count: int, limit: int, what: str) -> UsageError:
