@@ -18,6 +18,7 @@ docs/export.md.
 from __future__ import annotations
 
 import csv
+import ctypes
 import importlib.metadata
 import json
 import math
@@ -204,16 +205,20 @@ def test_runtime_imports_only_the_standard_library_and_pythonfmu(exported: Path)
 
     with zipfile.ZipFile(exported) as archive:
         module = archive.read("resources/slavemodule.txt").decode()
-        source = archive.read(f"resources/{module}.py").decode()
+        # the runtime and its companion, the FMI binding (runtime.py imports it by name)
+        sources = [archive.read(f"resources/{module}{suffix}.py").decode()
+                   for suffix in ("", "_fmi")]
         names = archive.namelist()
     assert any(n.startswith("resources/pythonfmu/") for n in names)
     imported = set()
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            imported |= {alias.name.split(".")[0] for alias in node.names}
-        elif isinstance(node, ast.ImportFrom) and node.level == 0:
-            imported.add(node.module.split(".")[0])
+    for source in sources:
+        for node in ast.walk(ast.parse(source)):
+            if isinstance(node, ast.Import):
+                imported |= {alias.name.split(".")[0] for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                imported.add(node.module.split(".")[0])
     assert imported - sys.stdlib_module_names == {"pythonfmu"}
+    assert 'import_module(f"{__name__}_fmi")' in sources[0]
 
 
 # -- agreement with orchestrate ----------------------------------------------------------
@@ -476,7 +481,7 @@ def test_sub_steps_land_on_grid_events_host_points_and_the_stop(monkeypatch) -> 
     coupling = _empty_coupling(10_000_000, events=[0.033])
     steps: list[tuple[float, float]] = []
     monkeypatch.setattr(coupling, "_step", lambda t, h: steps.append((t, h)))
-    announced = (container_runtime.ctypes.c_double * 1)(math.inf)
+    announced = (ctypes.c_double * 1)(math.inf)
     coupling._event_sources = [(announced, 0)]
     coupling.advance(0.0, 0.025)  # two grid steps, then to the host's point
     coupling.advance(0.025, 0.025)  # the grid, the fixed event, the grid, the host point

@@ -47,7 +47,7 @@ from ..run import assemble_checked, io_sets
 from ..settings import RunSettings, stepping
 from ..ssp.reader import MAX_TIME, open_ssp
 from ..system import System, declared_bounds, is_event_output, split_instance_name, unit_name
-from . import runtime
+from . import fmi_binding, runtime
 
 #: uuid5 namespace of the exported FMUs' GUIDs (a GUID is a digest of the content).
 GUID_NAMESPACE = uuid.UUID("0b6a3f0e-3f0c-4f59-9d1f-5d0f4d3b9c27")
@@ -606,9 +606,10 @@ def export_fmu(path: Path | str, output: Path | str, parameters: Sequence[str] |
             entries += _fmu_entries(fmu, f"resources/{folder}")
         config_bytes = json.dumps(config, indent=1).encode("utf-8")
         runtime_bytes = Path(runtime.__file__).read_bytes()
+        binding_bytes = Path(fmi_binding.__file__).read_bytes()
         modules, binaries = _pythonfmu_files()
         digest = hashlib.sha256()
-        for part in (config_bytes, runtime_bytes, identifier.encode(),
+        for part in (config_bytes, runtime_bytes, binding_bytes, identifier.encode(),
                      *(data for _, data in sorted(entries))):
             digest.update(hashlib.sha256(part).digest())
         description_name = desc.name or identifier
@@ -621,6 +622,7 @@ def export_fmu(path: Path | str, output: Path | str, parameters: Sequence[str] |
              model_description(system, config, identifier, description_name, step, guid)),
             ("resources/container.json", config_bytes),
             (f"resources/{module}.py", runtime_bytes),
+            (f"resources/{module}_fmi.py", binding_bytes),  # the runtime's companion
             ("resources/slavemodule.txt", module.encode()),
         ]
         entries += [(f"resources/pythonfmu/{name}", p.read_bytes()) for name, p in modules]
