@@ -2,10 +2,10 @@
 
 On the arm2 SSP (built from ssp/arm2 into a temporary folder) at h = 1 ms, each mode
 runs to a short and a long stop time, interleaved round-robin ``--repeats`` times; the
-observer in this process counts rows (in the isolated mode every row crosses the
-pipe). Per step = (wall(long) - wall(short)) / (steps(long) - steps(short)), which
-cancels the fixed costs; the fixed cost (process start, imports, unpacking,
-instantiation) is wall(short) - per step × steps(short).
+observer in this process counts rows (in the isolated mode every row comes from
+the child through the shared-memory ring). Per step = (wall(long) - wall(short)) /
+(steps(long) - steps(short)), which cancels the fixed costs; the fixed cost (process
+start, imports, unpacking, instantiation) is wall(short) - per step × steps(short).
 
 Run from the repository root::
 

@@ -1,4 +1,4 @@
-"""Wall time per communication step of the orchestrator against the bare FMU calls and
+r"""Wall time per communication step of the orchestrator against the bare FMU calls and
 two third-party masters (fmpy.ssp, libcosim).
 
 Systems: ``arm2`` (the project's SSP archive, built from ssp/arm2 into a temporary

@@ -275,7 +275,7 @@ def memory(archive: Path, args: argparse.Namespace, tmp_path: Path) -> dict[str,
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--cases", type=int, default=40)
     parser.add_argument("--stop-time", type=float, default=15.0)
     parser.add_argument("--memory-cases", type=int, default=200)

@@ -127,7 +127,8 @@ def test_benchmarks_md_states_todays_final_tilt(default_run) -> None:
     text = _flat(REPO / "docs" / "benchmarks.md")
     tilt = default_run.column("body.tilt")[-1]
     assert f"against the orchestrator's {tilt:.6f}°" in text
-    assert "as measured then" in text  # the older figures are dated, not current
+    # a figure from a run older than what it measures says so, not passing for current
+    assert "predates a change to what it measures" in text and "not re-measured" in text
 
 
 @pytest.mark.integration
