@@ -33,9 +33,10 @@ DEFAULT_STEP_SIZE = 1e-3
 DEFAULT_ALGORITHM = "gauss-seidel"
 
 
-#: INSTANCE.VARIABLE: an instance name that does not start with a dot, a dot, a variable
-#: name (which may hold further dots: ``body.tau_load.rotation``); no blanks, no ``=``.
-VARIABLE_NAME = re.compile(r"[^\s=.][^\s=]*\.[^\s=]+")
+#: INSTANCE.VARIABLE: an instance name (SSD names may hold blanks and quotes), a dot, a
+#: variable name (which may hold further dots: ``drive.tau.rate``); no ``=``, no blank at
+#: either end or around the first dot.
+VARIABLE_NAME = re.compile(r"[^\s=.](?:[^=.]*[^\s=.])?\.[^\s=](?:[^=]*[^\s=])?")
 
 
 def is_variable_name(name: str) -> bool:

@@ -27,7 +27,10 @@ NAMES = {
     ".k": False,  # no instance
     "gain.": False,  # no variable
     "gain": False,
-    "ga in.k": False,
+    "ga in.k": True,  # an SSD's instance names may hold blanks (and quotes)
+    'x", "y.p_Real': True,
+    "gain .k": False,
+    "gain. k": False,
     "": False,
 }
 
@@ -51,6 +54,7 @@ def test_every_gate_reads_a_variable_name_alike(name: str, valid: bool) -> None:
 
 def test_split_assignment_strips_and_keeps_the_value_whole() -> None:
     assert not is_variable_name("gain.k=2")  # the first '=' ends the name
+    assert not is_variable_name(" gain.k")  # blanks at the ends are stripped before
     assert split_assignment("  gain.k = 2 = 3 ") == ("gain.k", "2 = 3")
     assert split_assignment("plan.via=0 1 5") == ("plan.via", "0 1 5")
     with pytest.raises(ValueError, match=r"^'gain\.k' is not INSTANCE\.VARIABLE=VALUE$"):
