@@ -156,83 +156,140 @@ def close_instance(fmu: Any) -> None:
 
 # -- (a)-(c): call costs -----------------------------------------------------------------
 
+@dataclass
+class CallArgs:
+    """The arguments of the timed calls, built once per instance before any timer runs.
+
+    ``out_list``/``in_list`` and ``in_start`` are the Python lists the FMU2Slave API
+    takes; the ``*_vrs``/``*_vals`` ctypes arrays are what the wrapper and pointer
+    levels pass (values in the FMU's units, value references as in the model
+    description).
+    """
+
+    out_list: list[int]
+    n_out: int
+    out_vrs: Any
+    out_vals: Any
+    one_vrs: Any
+    one_vals: Any
+    in_list: list[int]
+    in_start: list[float]
+    n_in: int
+    in_vrs: Any
+    in_vals: Any
+
+
+def call_args(model: Model, start: dict[str, Any]) -> CallArgs:
+    """The lists and preallocated ctypes arrays for every Real output and input of
+    ``model``, the inputs at their values in ``start`` (else their start values)."""
+    from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+
+    out_list = list(model.outputs)
+    n_out = len(out_list)
+    in_list = [vr for vr, _ in model.inputs]
+    in_start = [start.get(_name_of(model, vr), value) for vr, value in model.inputs]
+    n_in = len(in_list)
+    return CallArgs(out_list=out_list, n_out=n_out,
+                    out_vrs=(fmi2ValueReference * n_out)(*out_list),
+                    out_vals=(fmi2Real * n_out)(),
+                    one_vrs=(fmi2ValueReference * 1)(out_list[0]),
+                    one_vals=(fmi2Real * 1)(),
+                    in_list=in_list, in_start=in_start, n_in=n_in,
+                    in_vrs=(fmi2ValueReference * n_in)(*in_list),
+                    in_vals=(fmi2Real * n_in)(*in_start))
+
+
+def time_fmpy_calls(fmu: Any, args: CallArgs, times: list[float], warmup: int,
+                    steps: int) -> dict[str, float]:
+    """Seconds of ``steps`` calls each through fmpy's FMU2Slave API: doStep (after
+    ``warmup`` untimed steps, on the instants ``times`` [s]), getReal of all outputs
+    and of the first, setReal of all inputs (when there are any)."""
+    do_step, get_real, set_real = fmu.doStep, fmu.getReal, fmu.setReal
+    out_list, in_list, in_start, n_in = args.out_list, args.in_list, args.in_start, args.n_in
+    result: dict[str, float] = {}
+    for t in times[:warmup]:
+        do_step(t, H)
+    t0 = time.perf_counter()
+    for t in times[warmup:]:
+        do_step(t, H)
+    result["doStep"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        get_real(out_list)
+    result["get_all"] = time.perf_counter() - t0
+    first = out_list[:1]
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        get_real(first)
+    result["get_one"] = time.perf_counter() - t0
+    if n_in:
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            set_real(in_list, in_start)
+        result["set_all"] = time.perf_counter() - t0
+    return result
+
+
+def ctypes_functions(fmu: Any, level: str) -> tuple[Any, Any, Any]:
+    """(fmi2DoStep, fmi2GetReal, fmi2SetReal) at ``level``: fmpy's ``fmu.fmi2*``
+    wrappers ("wrapper") or the ctypes function pointers fmpy loaded, without its
+    status check ("pointer")."""
+    if level == "wrapper":
+        return fmu.fmi2DoStep, fmu.fmi2GetReal, fmu.fmi2SetReal
+    functions = fmu._functions
+    return functions["fmi2DoStep"], functions["fmi2GetReal"], functions["fmi2SetReal"]
+
+
+def time_ctypes_calls(fmu: Any, level: str, args: CallArgs, times: list[float],
+                      warmup: int, steps: int) -> dict[str, float]:
+    """Seconds of ``steps`` calls each at the ctypes ``level`` (see
+    :func:`ctypes_functions`) on the preallocated arrays: the calls of
+    :func:`time_fmpy_calls`, every status tested in the loop."""
+    do_step, get_real, set_real = ctypes_functions(fmu, level)
+    comp = fmu.component
+    out_vrs, out_vals, n_out = args.out_vrs, args.out_vals, args.n_out
+    one_vrs, one_vals = args.one_vrs, args.one_vals
+    in_vrs, in_vals, n_in = args.in_vrs, args.in_vals, args.n_in
+    result: dict[str, float] = {}
+    for t in times[:warmup]:
+        if do_step(comp, t, H, 1):
+            raise RuntimeError("fmi2DoStep failed")
+    t0 = time.perf_counter()
+    for t in times[warmup:]:
+        if do_step(comp, t, H, 1):
+            raise RuntimeError("fmi2DoStep failed")
+    result["doStep"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        if get_real(comp, out_vrs, n_out, out_vals):
+            raise RuntimeError("fmi2GetReal failed")
+    result["get_all"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        if get_real(comp, one_vrs, 1, one_vals):
+            raise RuntimeError("fmi2GetReal failed")
+    result["get_one"] = time.perf_counter() - t0
+    if n_in:
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            if set_real(comp, in_vrs, n_in, in_vals):
+                raise RuntimeError("fmi2SetReal failed")
+        result["set_all"] = time.perf_counter() - t0
+    return result
+
+
 def measure_calls(model: Model, start: dict[str, Any], level: str, steps: int,
                   warmup: int = 50) -> dict[str, float | None]:
     """µs per call of doStep, getReal (all outputs, one output) and setReal (all inputs)
     at one call level, on a fresh instance."""
-    from fmpy.fmi2 import fmi2Real, fmi2ValueReference
-
     fmu = open_instance(model, start)
     try:
-        comp = fmu.component
         times = [i * H for i in range(warmup + steps)]
-        out_list = list(model.outputs)
-        n_out = len(out_list)
-        out_vrs = (fmi2ValueReference * n_out)(*out_list)
-        out_vals = (fmi2Real * n_out)()
-        one_vrs = (fmi2ValueReference * 1)(out_list[0])
-        one_vals = (fmi2Real * 1)()
-        in_list = [vr for vr, _ in model.inputs]
-        in_start = [start.get(_name_of(model, vr), value) for vr, value in model.inputs]
-        n_in = len(in_list)
-        in_vrs = (fmi2ValueReference * n_in)(*in_list)
-        in_vals = (fmi2Real * n_in)(*in_start)
-        result: dict[str, float | None] = {}
-
+        args = call_args(model, start)
         if level == "fmpy":
-            do_step, get_real, set_real = fmu.doStep, fmu.getReal, fmu.setReal
-            for t in times[:warmup]:
-                do_step(t, H)
-            t0 = time.perf_counter()
-            for t in times[warmup:]:
-                do_step(t, H)
-            result["doStep"] = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            for _ in range(steps):
-                get_real(out_list)
-            result["get_all"] = time.perf_counter() - t0
-            first = out_list[:1]
-            t0 = time.perf_counter()
-            for _ in range(steps):
-                get_real(first)
-            result["get_one"] = time.perf_counter() - t0
-            if n_in:
-                t0 = time.perf_counter()
-                for _ in range(steps):
-                    set_real(in_list, in_start)
-                result["set_all"] = time.perf_counter() - t0
+            result = time_fmpy_calls(fmu, args, times, warmup, steps)
         else:
-            if level == "wrapper":
-                do_step, get_real, set_real = fmu.fmi2DoStep, fmu.fmi2GetReal, fmu.fmi2SetReal
-            else:  # the ctypes function pointers fmpy loaded, without its status check
-                functions = fmu._functions
-                do_step = functions["fmi2DoStep"]
-                get_real = functions["fmi2GetReal"]
-                set_real = functions["fmi2SetReal"]
-            for t in times[:warmup]:
-                if do_step(comp, t, H, 1):
-                    raise RuntimeError("fmi2DoStep failed")
-            t0 = time.perf_counter()
-            for t in times[warmup:]:
-                if do_step(comp, t, H, 1):
-                    raise RuntimeError("fmi2DoStep failed")
-            result["doStep"] = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            for _ in range(steps):
-                if get_real(comp, out_vrs, n_out, out_vals):
-                    raise RuntimeError("fmi2GetReal failed")
-            result["get_all"] = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            for _ in range(steps):
-                if get_real(comp, one_vrs, 1, one_vals):
-                    raise RuntimeError("fmi2GetReal failed")
-            result["get_one"] = time.perf_counter() - t0
-            if n_in:
-                t0 = time.perf_counter()
-                for _ in range(steps):
-                    if set_real(comp, in_vrs, n_in, in_vals):
-                        raise RuntimeError("fmi2SetReal failed")
-                result["set_all"] = time.perf_counter() - t0
+            result = time_ctypes_calls(fmu, level, args, times, warmup, steps)
         return {k: (None if v is None else 1e6 * v / steps) for k, v in result.items()}
     finally:
         close_instance(fmu)

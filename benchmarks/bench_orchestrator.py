@@ -383,6 +383,90 @@ class BareSystem:
                     raise RuntimeError(f"{name}: get failed")
             self._propagate(name)
 
+    def _plain_copies(self, name: str) -> list[tuple[Any, int, Any, int]]:
+        """The connection copies out of ``name`` without their (identity) scale and
+        offset: (source values, index, target values, index)."""
+        return [(s, si, t, ti) for s, si, t, ti, _, _ in self.copies[name]]
+
+    def _settle_calls(self, settle_pass: bool) -> list[tuple[Any, ...]]:
+        """Per component of the settle pass (none without ``settle_pass``): its set
+        calls, get calls and copies."""
+        if not settle_pass:
+            return []
+        return [(self.sets[n], self.gets[n], self._plain_copies(n))
+                for n in self.system.settle_order]
+
+    def _jacobi_calls(self) -> tuple[list[Any], list[Any], list[Any], list[Any]]:
+        """Every component's set calls, then doSteps, then get calls, then copies, each
+        flattened in the system's order."""
+        order = self.system.order
+        return ([call for n in order for call in self.sets[n]],
+                [self.steps[n] for n in order],
+                [call for n in order for call in self.gets[n]],
+                [copy for n in order for copy in self._plain_copies(n)])
+
+    def _gauss_seidel_calls(self) -> list[tuple[Any, ...]]:
+        """Per component in the system's order: set calls, doStep function and
+        component, get calls, copies."""
+        return [(self.sets[n], *self.steps[n], self.gets[n], self._plain_copies(n))
+                for n in self.system.order]
+
+    @staticmethod
+    def _step_jacobi(times: Sequence[float], h: float,
+                     calls: tuple[list[Any], list[Any], list[Any], list[Any]],
+                     settle: list[tuple[Any, ...]]) -> None:
+        """The Jacobi loop over ``times`` [s] at step ``h`` [s], then the settle pass
+        each step; every call list is a local before the first step."""
+        j_sets, j_steps, j_gets, j_copies = calls
+        for t in times:
+            for f, cc, vrs, n, vals in j_sets:
+                if f(cc, vrs, n, vals) > 1:
+                    raise RuntimeError("set failed")
+            for do_step, c in j_steps:
+                if do_step(c, t, h, 1) > 1:
+                    raise RuntimeError("doStep failed")
+            for f, cc, vrs, n, vals in j_gets:
+                if f(cc, vrs, n, vals) > 1:
+                    raise RuntimeError("get failed")
+            for s_vals, si, t_vals, ti in j_copies:
+                t_vals[ti] = s_vals[si]
+            for sets, gets, copies in settle:
+                for f, cc, vrs, n, vals in sets:
+                    if f(cc, vrs, n, vals) > 1:
+                        raise RuntimeError("set failed")
+                for f, cc, vrs, n, vals in gets:
+                    if f(cc, vrs, n, vals) > 1:
+                        raise RuntimeError("get failed")
+                for s_vals, si, t_vals, ti in copies:
+                    t_vals[ti] = s_vals[si]
+
+    @staticmethod
+    def _step_gauss_seidel(times: Sequence[float], h: float, gs: list[tuple[Any, ...]],
+                           settle: list[tuple[Any, ...]]) -> None:
+        """The Gauss-Seidel loop over ``times`` [s] at step ``h`` [s], then the settle
+        pass each step; every call list is a local before the first step."""
+        for t in times:
+            for sets, do_step, c, gets, copies in gs:
+                for f, cc, vrs, n, vals in sets:
+                    if f(cc, vrs, n, vals) > 1:
+                        raise RuntimeError("set failed")
+                if do_step(c, t, h, 1) > 1:
+                    raise RuntimeError("doStep failed")
+                for f, cc, vrs, n, vals in gets:
+                    if f(cc, vrs, n, vals) > 1:
+                        raise RuntimeError("get failed")
+                for s_vals, si, t_vals, ti in copies:
+                    t_vals[ti] = s_vals[si]
+            for sets, gets, copies in settle:
+                for f, cc, vrs, n, vals in sets:
+                    if f(cc, vrs, n, vals) > 1:
+                        raise RuntimeError("set failed")
+                for f, cc, vrs, n, vals in gets:
+                    if f(cc, vrs, n, vals) > 1:
+                        raise RuntimeError("get failed")
+                for s_vals, si, t_vals, ti in copies:
+                    t_vals[ti] = s_vals[si]
+
     def run(self, times: Sequence[float], h: float, algorithm: str,
             settle_pass: bool = True, usage: list[tuple[float, float, float]] | None = None
             ) -> float:
@@ -390,66 +474,16 @@ class BareSystem:
         ``jacobi``), then its settle pass; returns the loop's wall time [s]."""
         if not self.identity:
             raise NotImplementedError("connections with a unit transformation")
-
-        def plain(n: str) -> list[tuple[Any, int, Any, int]]:
-            return [(s, si, t, ti) for s, si, t, ti, _, _ in self.copies[n]]
-
-        order, settle_order = self.system.order, self.system.settle_order
-        gs = [(self.sets[n], *self.steps[n], self.gets[n], plain(n)) for n in order]
-        settle = [(self.sets[n], self.gets[n], plain(n)) for n in settle_order] \
-            if settle_pass else []
-        j_sets = [call for n in order for call in self.sets[n]]
-        j_steps = [self.steps[n] for n in order]
-        j_gets = [call for n in order for call in self.gets[n]]
-        j_copies = [copy for n in order for copy in plain(n)]
-        start = Usage()
-        t0 = time.perf_counter()
+        settle = self._settle_calls(settle_pass)
         if algorithm == "jacobi":
-            for t in times:
-                for f, cc, vrs, n, vals in j_sets:
-                    if f(cc, vrs, n, vals) > 1:
-                        raise RuntimeError("set failed")
-                for do_step, c in j_steps:
-                    if do_step(c, t, h, 1) > 1:
-                        raise RuntimeError("doStep failed")
-                for f, cc, vrs, n, vals in j_gets:
-                    if f(cc, vrs, n, vals) > 1:
-                        raise RuntimeError("get failed")
-                for s_vals, si, t_vals, ti in j_copies:
-                    t_vals[ti] = s_vals[si]
-                for sets, gets, copies in settle:
-                    for f, cc, vrs, n, vals in sets:
-                        if f(cc, vrs, n, vals) > 1:
-                            raise RuntimeError("set failed")
-                    for f, cc, vrs, n, vals in gets:
-                        if f(cc, vrs, n, vals) > 1:
-                            raise RuntimeError("get failed")
-                    for s_vals, si, t_vals, ti in copies:
-                        t_vals[ti] = s_vals[si]
+            loop, calls = self._step_jacobi, self._jacobi_calls()
         elif algorithm == "gauss-seidel":
-            for t in times:
-                for sets, do_step, c, gets, copies in gs:
-                    for f, cc, vrs, n, vals in sets:
-                        if f(cc, vrs, n, vals) > 1:
-                            raise RuntimeError("set failed")
-                    if do_step(c, t, h, 1) > 1:
-                        raise RuntimeError("doStep failed")
-                    for f, cc, vrs, n, vals in gets:
-                        if f(cc, vrs, n, vals) > 1:
-                            raise RuntimeError("get failed")
-                    for s_vals, si, t_vals, ti in copies:
-                        t_vals[ti] = s_vals[si]
-                for sets, gets, copies in settle:
-                    for f, cc, vrs, n, vals in sets:
-                        if f(cc, vrs, n, vals) > 1:
-                            raise RuntimeError("set failed")
-                    for f, cc, vrs, n, vals in gets:
-                        if f(cc, vrs, n, vals) > 1:
-                            raise RuntimeError("get failed")
-                    for s_vals, si, t_vals, ti in copies:
-                        t_vals[ti] = s_vals[si]
+            loop, calls = self._step_gauss_seidel, self._gauss_seidel_calls()
         else:
             raise NotImplementedError(f"algorithm {algorithm!r}")
+        start = Usage()
+        t0 = time.perf_counter()
+        loop(times, h, calls, settle)
         seconds = time.perf_counter() - t0
         if usage is not None:
             usage.append(Usage().since(start, len(times)))
@@ -892,8 +926,8 @@ def master_breakdown(path: Path) -> dict[str, float]:
                 _timeit(lambda: [(s.set_values(), s.do_step(0.0, 0.001), s.get_values())
                                  for s in slaves.values()]),
             "_row() (built every step, even with no observer)": _timeit(master._row),
-            "_collect_events + next_point": _timeit(
-                lambda: (master._collect_events(now), master.next_point(now))),
+            "events.collect + next_point": _timeit(
+                lambda: (master.events.collect(now), master.next_point(now))),
         }
         return out
 
@@ -918,11 +952,10 @@ def call_counts(path: Path) -> dict[str, int]:
                 "links": len(system.connections)}
 
 
-def adapter_costs(path: Path, component: str, calls: int = 5000) -> dict[str, dict[str, float]]:
-    """µs per call: FmuSlave.get_values/set_values/do_step against the bare call on the
-    same instance (best of 5)."""
-    from fmpy.fmi2 import fmi2Boolean
-
+@contextlib.contextmanager
+def initialized_slave(path: Path, component: str) -> Iterator[Any]:
+    """An :class:`orchestrator.slave.FmuSlave` of ``component`` of the archive ``path``,
+    instantiated, its assignments set, out of initialization; closed on exit."""
     from orchestrator.slave import FmuSlave
 
     with opened(path) as (desc, system, folders):
@@ -937,57 +970,85 @@ def adapter_costs(path: Path, component: str, calls: int = 5000) -> dict[str, di
                 slave.set_start_values(values)
             slave.enter_initialization()
             slave.exit_initialization()
-            fmu, c = slave.fmu, slave.fmu.component
-            rb, wb = slave.read["Real"], slave.write.get("Real")
-            t_list = [k * H for k in range(6 * calls)]
-            chunks = iter(range(0, 6 * calls, calls))
-
-            def timed(fn: Callable[[], None]) -> float:
-                t0 = time.perf_counter()
-                fn()
-                return 1e6 * (time.perf_counter() - t0) / calls
-
-            def orch_step() -> None:
-                k = next(chunks)
-                for t in t_list[k:k + calls]:
-                    slave.do_step(t, H)
-
-            def bare_step() -> None:
-                k = next(chunks)
-                for t in t_list[k:k + calls]:
-                    fmu.fmi2DoStep(c, t, H, fmi2Boolean(1))
-
-            def orch_get() -> None:
-                for _ in range(calls):
-                    slave.get_values()
-
-            def bare_get() -> None:
-                for _ in range(calls):
-                    fmu.fmi2GetReal(c, rb.vrs, rb.size, rb.values)
-
-            def orch_set() -> None:
-                for _ in range(calls):
-                    slave.set_values()
-
-            def bare_set() -> None:
-                if wb is None:
-                    return
-                for _ in range(calls):
-                    fmu.fmi2SetReal(c, wb.vrs, wb.size, wb.values)
-
-            out: dict[str, dict[str, float]] = {}
-            for what, (orch, bare) in {"get_values": (orch_get, bare_get),
-                                       "set_values": (orch_set, bare_set)}.items():
-                samples = interleaved(5, {"orch": lambda f=orch: timed(f),
-                                          "bare": lambda f=bare: timed(f)})
-                out[what] = {k: best(v) for k, v in samples.items()}
-            # doStep: 3 repeats each over fresh time windows (6 windows in total)
-            samples = interleaved(3, {"orch": lambda: timed(orch_step),
-                                      "bare": lambda: timed(bare_step)})
-            out["do_step"] = {k: best(v) for k, v in samples.items()}
-            return out
+            yield slave
         finally:
             slave.close()
+
+
+def _per_call_us(fn: Callable[[], None], calls: int) -> float:
+    """µs per call of ``fn``, a loop of ``calls`` calls, timed as one."""
+    t0 = time.perf_counter()
+    fn()
+    return 1e6 * (time.perf_counter() - t0) / calls
+
+
+def _adapter_step_loops(slave: Any, calls: int
+                        ) -> tuple[Callable[[], None], Callable[[], None]]:
+    """(FmuSlave.do_step loop, bare fmi2DoStep loop) of ``calls`` steps of H each; each
+    call takes the next of 6 fresh windows of simulated time."""
+    from fmpy.fmi2 import fmi2Boolean
+
+    fmu, c = slave.fmu, slave.fmu.component
+    t_list = [k * H for k in range(6 * calls)]
+    chunks = iter(range(0, 6 * calls, calls))
+
+    def orch_step() -> None:
+        k = next(chunks)
+        for t in t_list[k:k + calls]:
+            slave.do_step(t, H)
+
+    def bare_step() -> None:
+        k = next(chunks)
+        for t in t_list[k:k + calls]:
+            fmu.fmi2DoStep(c, t, H, fmi2Boolean(1))
+
+    return orch_step, bare_step
+
+
+def _adapter_io_loops(slave: Any, calls: int
+                      ) -> dict[str, tuple[Callable[[], None], Callable[[], None]]]:
+    """``{"get_values": (FmuSlave loop, bare loop), "set_values": (…)}``, ``calls``
+    calls each; the bare loops call fmi2GetReal/fmi2SetReal on the slave's own Real
+    buffers (no set loop when the slave writes no Real)."""
+    fmu, c = slave.fmu, slave.fmu.component
+    rb, wb = slave.read["Real"], slave.write.get("Real")
+
+    def orch_get() -> None:
+        for _ in range(calls):
+            slave.get_values()
+
+    def bare_get() -> None:
+        for _ in range(calls):
+            fmu.fmi2GetReal(c, rb.vrs, rb.size, rb.values)
+
+    def orch_set() -> None:
+        for _ in range(calls):
+            slave.set_values()
+
+    def bare_set() -> None:
+        if wb is None:
+            return
+        for _ in range(calls):
+            fmu.fmi2SetReal(c, wb.vrs, wb.size, wb.values)
+
+    return {"get_values": (orch_get, bare_get), "set_values": (orch_set, bare_set)}
+
+
+def adapter_costs(path: Path, component: str, calls: int = 5000) -> dict[str, dict[str, float]]:
+    """µs per call: FmuSlave.get_values/set_values/do_step against the bare call on the
+    same instance (best of 5)."""
+    with initialized_slave(path, component) as slave:
+        orch_step, bare_step = _adapter_step_loops(slave, calls)
+        out: dict[str, dict[str, float]] = {}
+        for what, (orch, bare) in _adapter_io_loops(slave, calls).items():
+            samples = interleaved(5, {"orch": lambda f=orch: _per_call_us(f, calls),
+                                      "bare": lambda f=bare: _per_call_us(f, calls)})
+            out[what] = {k: best(v) for k, v in samples.items()}
+        # doStep: 3 repeats each over fresh time windows (6 windows in total)
+        samples = interleaved(3, {"orch": lambda: _per_call_us(orch_step, calls),
+                                  "bare": lambda: _per_call_us(bare_step, calls)})
+        out["do_step"] = {k: best(v) for k, v in samples.items()}
+        return out
 
 
 def guard_cost(calls: int = 20000) -> float:
@@ -1154,45 +1215,61 @@ def _checks(stop: float, finals: dict[str, dict[str, float]],
     return rows
 
 
-def bench_system(name: str, path: Path, stops: Sequence[float], tools: Sequence[str],
-                 args: argparse.Namespace) -> dict[str, Any]:
-    """Every run of one system at every stop time, interleaved; prints its tables and
-    returns its figures."""
-    variants = not args.main_only
-    result: dict[str, Any] = {"stops": {}}
-    system_tools = list(tools)
-    notes: list[str] = []
-    pset = None
-    if "fmpy-ssp" in system_tools:
-        pset, skipped, differences = ssd_parameter_set(path)
-        result["fmpy_parameters"] = len(pset.parameters)
-        result["fmpy_skipped_parameters"] = skipped
-        result["fmpy_parameter_differences"] = differences
-        notes.append(f"fmpy.ssp + parameter_set: the SSD's {len(pset.parameters)} "
-                     f"bound non-String values as read by fmpy.ssp.ssd.read_ssd "
-                     f"(Strings skipped: {', '.join(skipped) or 'none'}); "
-                     f"against the orchestrator's resolved assignments: "
-                     f"{'; '.join(differences) or 'identical'}.")
-    runners: dict[str, Callable[[], float]] = {}
-    usage: dict[str, list[tuple[float, float, float]]] = {}
-    totals: dict[float, list[float]] = {}
-    checks: dict[float, tuple[dict[str, dict[str, float]],
-                              dict[str, tuple[int, float]]]] = {}
+Runner = Callable[[list[tuple[float, float, float]]], float]  # usage list -> µs/step
 
-    assigned: dict[str, float] = {}
-    if "libcosim" in system_tools:  # what libcosim must have applied
-        from orchestrator.run import check
 
-        assigned = {f"{a.component}.{a.variable}": a.value for a in check(path).assignments
-                    if a.type in ("Real", "Integer")}
+class SystemRuns:
+    """The runs of one system: their warm-up and value checks per stop time, the timed
+    runners (registered in the order they are interleaved and reported), their
+    :meth:`Usage.since` figures, and the tables printed from them.
 
-    def add(stop: float, run: str, fn: Callable[[list[tuple[float, float, float]]], float]
-            ) -> None:
+    ``result`` collects the figures written to the JSON; ``tools`` loses a tool that
+    fails (libcosim) for the stop times after.
+    """
+
+    def __init__(self, name: str, path: Path, tools: Sequence[str],
+                 args: argparse.Namespace) -> None:
+        self.name, self.path, self.args = name, path, args
+        self.variants = not args.main_only
+        self.result: dict[str, Any] = {"stops": {}}
+        self.tools = list(tools)
+        self.notes: list[str] = []
+        self.pset = self._fmpy_parameter_set() if "fmpy-ssp" in self.tools else None
+        self.runners: dict[str, Callable[[], float]] = {}
+        self.usage: dict[str, list[tuple[float, float, float]]] = {}
+        self.totals: dict[float, list[float]] = {}
+        self.checks: dict[float, tuple[dict[str, dict[str, float]],
+                                       dict[str, tuple[int, float]]]] = {}
+        self.assigned: dict[str, float] = {}
+        if "libcosim" in self.tools:  # what libcosim must have applied
+            from orchestrator.run import check
+
+            self.assigned = {f"{a.component}.{a.variable}": a.value
+                             for a in check(path).assignments if a.type in ("Real", "Integer")}
+
+    def _fmpy_parameter_set(self) -> Any:
+        """The SSD's bindings for fmpy.ssp (:func:`ssd_parameter_set`), noted."""
+        pset, skipped, differences = ssd_parameter_set(self.path)
+        self.result["fmpy_parameters"] = len(pset.parameters)
+        self.result["fmpy_skipped_parameters"] = skipped
+        self.result["fmpy_parameter_differences"] = differences
+        self.notes.append(f"fmpy.ssp + parameter_set: the SSD's {len(pset.parameters)} "
+                          f"bound non-String values as read by fmpy.ssp.ssd.read_ssd "
+                          f"(Strings skipped: {', '.join(skipped) or 'none'}); "
+                          f"against the orchestrator's resolved assignments: "
+                          f"{'; '.join(differences) or 'identical'}.")
+        return pset
+
+    def add(self, stop: float, run: str, fn: Runner) -> None:
+        """Register the timed run ``run`` at ``stop`` [s]; ``fn`` gets its usage list."""
         key = f"{stop:g}|{run}"
-        usage[key] = []
-        runners[key] = lambda fn=fn, u=usage[key]: fn(u)
+        self.usage[key] = []
+        self.runners[key] = lambda fn=fn, u=self.usage[key]: fn(u)
 
-    for stop in stops:
+    def prepare(self, stop: float, first: bool) -> None:
+        """Warm up and check every tool at ``stop`` [s] (``first``: the first stop
+        time) and register its timed runs."""
+        path = self.path
         finals: dict[str, dict[str, float]] = {}
         steps: dict[str, tuple[int, float]] = {}
         # warm-up and check: the bare loop must reproduce the orchestrator exactly
@@ -1200,78 +1277,112 @@ def bench_system(name: str, path: Path, stops: Sequence[float], tools: Sequence[
         last = dict(zip(rec.columns, rec.rows[-1], strict=True))
         finals[ORCH] = {k: last[k] for k in CHECKED if k in last}
         steps[ORCH] = (summary.steps, summary.end_time)
-        stop_result = result["stops"][f"{stop:g}"] = {"steps": summary.steps}
-        totals[stop] = []
-        add(stop, ORCH, lambda u, s=stop, t=totals[stop]: _orch(path, s, t, u))
-        if variants:
-            add(stop, RECORDER, lambda u, s=stop: run_orchestrator(path, s, True, u)[0])
-        if "bare" in system_tools:
-            _, bare_steps, final = run_bare(path, stop)
-            diffs = [abs(last[k] - v) for k, v in final.items() if k in last]
-            stop_result["bare_check_max_abs_diff"] = max(diffs) if diffs else None
-            stop_result["bare_check_values"] = len(diffs)
-            finals["bare"] = {k: final[k] for k in CHECKED if k in final}
-            steps["bare"] = (bare_steps, stop)
-            add(stop, BARE, lambda u, s=stop: run_bare(path, s, usage=u)[0])
-            if variants:
-                add(stop, POINTERS, lambda u, s=stop: run_bare(path, s, True, usage=u)[0])
-                add(stop, NO_SETTLE,
-                    lambda u, s=stop: run_bare(path, s, False, False, u)[0])
-        if "fmpy-ssp" in system_tools:
-            _, fmpy_steps, bound = run_fmpy_ssp(path, stop, pset, initial_exchange=True)
-            finals[FMPY], end = fmpy_finals(bound, stop)
-            steps[FMPY] = (fmpy_steps, end)
-            add(stop, FMPY, lambda u, s=stop: run_fmpy_ssp(path, s, pset, u, True)[0])
-            _, fmpy_steps, as_is = run_fmpy_ssp(path, stop, pset)  # checked, not timed
-            finals[FMPY_NO_EXCHANGE], end = fmpy_finals(as_is, stop)
-            steps[FMPY_NO_EXCHANGE] = (fmpy_steps, end)
-            if variants:
-                _, plain_steps, plain = run_fmpy_ssp(path, stop)
-                finals[FMPY_PLAIN], end = fmpy_finals(plain, stop)
-                steps[FMPY_PLAIN] = (plain_steps, end)
-                add(stop, FMPY_PLAIN, lambda u, s=stop: run_fmpy_ssp(path, s, None, u)[0])
-        if "libcosim" in system_tools:
-            try:
-                _, cosim_steps, cosim_final = run_libcosim(path, stop,
-                                                           parameters=list(assigned))
-            except Exception as err:  # report why, keep going without it
-                notes.append(f"libcosim failed on {name}: {type(err).__name__}: {err}")
-                system_tools.remove("libcosim")
-            else:
-                if stop == stops[0]:
-                    wrong = [f"{k} = {cosim_final.get(k)!r} (SSD: {v!r})"
-                             for k, v in assigned.items() if cosim_final.get(k) != v]
-                    notes.append(f"libcosim applied the SSD's bindings: {len(assigned)} Real "
-                                 f"and Integer parameter values read back from it, "
-                                 f"{len(assigned) - len(wrong)} equal to the orchestrator's "
-                                 f"assignments" + (f"; differ: {'; '.join(wrong)}" if wrong
-                                                   else "") + ".")
-                finals[LIBCOSIM] = {k: v for k, v in cosim_final.items() if k in CHECKED}
-                steps[LIBCOSIM] = (cosim_steps, stop)
-                add(stop, LIBCOSIM, lambda u, s=stop: run_libcosim(path, s, u)[0])
-                if variants:
-                    add(stop, LIBCOSIM_BLIND,
-                        lambda u, s=stop: run_libcosim(path, s, u, observe=False)[0])
-        if variants:
-            add(stop, MASTER, lambda u, s=stop: run_master_only(path, s))
-        checks[stop] = (finals, steps)
-    samples = interleaved(args.repeats, runners)
-    result["samples_us_per_step"] = samples
-    result["usage"] = usage
-    result["orchestrator_total_us_per_step"] = {f"{s:g}": v for s, v in totals.items()}
-    result["notes"] = notes
-    b = {k: best(v) for k, v in samples.items()}
-    m = {k: median(v) for k, v in samples.items()}
-    result["best"], result["median"] = b, m
-    counts = call_counts(path)
-    result["call_counts"] = counts
-    print(f"## {name}\n\nPer step (orchestrator): {counts['fmi_calls']} FMI calls "
-          f"({counts['settle_fmi_calls']} of them in the settle pass over "
-          f"{counts['settle_components']} components), {counts['guards']} "
-          f"FmuSlave._guard entries, {counts['links']} connections.\n")
-    for stop in stops:
+        stop_result = self.result["stops"][f"{stop:g}"] = {"steps": summary.steps}
+        self.totals[stop] = []
+        self.add(stop, ORCH, lambda u, s=stop, t=self.totals[stop]: _orch(path, s, t, u))
+        if self.variants:
+            self.add(stop, RECORDER, lambda u, s=stop: run_orchestrator(path, s, True, u)[0])
+        if "bare" in self.tools:
+            self._prepare_bare(stop, last, stop_result, finals, steps)
+        if "fmpy-ssp" in self.tools:
+            self._prepare_fmpy(stop, finals, steps)
+        if "libcosim" in self.tools:
+            self._prepare_libcosim(stop, first, finals, steps)
+        if self.variants:
+            self.add(stop, MASTER, lambda u, s=stop: run_master_only(path, s))
+        self.checks[stop] = (finals, steps)
+
+    def _prepare_bare(self, stop: float, last: dict[str, float], stop_result: dict[str, Any],
+                      finals: dict[str, dict[str, float]],
+                      steps: dict[str, tuple[int, float]]) -> None:
+        """The bare loop: checked against the orchestrator's final values ``last``."""
+        path = self.path
+        _, bare_steps, final = run_bare(path, stop)
+        diffs = [abs(last[k] - v) for k, v in final.items() if k in last]
+        stop_result["bare_check_max_abs_diff"] = max(diffs) if diffs else None
+        stop_result["bare_check_values"] = len(diffs)
+        finals["bare"] = {k: final[k] for k in CHECKED if k in final}
+        steps["bare"] = (bare_steps, stop)
+        self.add(stop, BARE, lambda u, s=stop: run_bare(path, s, usage=u)[0])
+        if self.variants:
+            self.add(stop, POINTERS, lambda u, s=stop: run_bare(path, s, True, usage=u)[0])
+            self.add(stop, NO_SETTLE,
+                     lambda u, s=stop: run_bare(path, s, False, False, u)[0])
+
+    def _prepare_fmpy(self, stop: float, finals: dict[str, dict[str, float]],
+                      steps: dict[str, tuple[int, float]]) -> None:
+        """fmpy.ssp with the SSD's bindings and the initial exchange (timed), without
+        the exchange (checked only) and, as a variant, with the FMU defaults."""
+        path, pset = self.path, self.pset
+        _, fmpy_steps, bound = run_fmpy_ssp(path, stop, pset, initial_exchange=True)
+        finals[FMPY], end = fmpy_finals(bound, stop)
+        steps[FMPY] = (fmpy_steps, end)
+        self.add(stop, FMPY, lambda u, s=stop: run_fmpy_ssp(path, s, pset, u, True)[0])
+        _, fmpy_steps, as_is = run_fmpy_ssp(path, stop, pset)  # checked, not timed
+        finals[FMPY_NO_EXCHANGE], end = fmpy_finals(as_is, stop)
+        steps[FMPY_NO_EXCHANGE] = (fmpy_steps, end)
+        if self.variants:
+            _, plain_steps, plain = run_fmpy_ssp(path, stop)
+            finals[FMPY_PLAIN], end = fmpy_finals(plain, stop)
+            steps[FMPY_PLAIN] = (plain_steps, end)
+            self.add(stop, FMPY_PLAIN, lambda u, s=stop: run_fmpy_ssp(path, s, None, u)[0])
+
+    def _prepare_libcosim(self, stop: float, first: bool,
+                          finals: dict[str, dict[str, float]],
+                          steps: dict[str, tuple[int, float]]) -> None:
+        """libcosim; a failure is noted and drops it for this system. At the ``first``
+        stop time its parameter values are checked against the assignments."""
+        path, assigned = self.path, self.assigned
+        try:
+            _, cosim_steps, cosim_final = run_libcosim(path, stop, parameters=list(assigned))
+        except Exception as err:  # report why, keep going without it
+            self.notes.append(f"libcosim failed on {self.name}: {type(err).__name__}: {err}")
+            self.tools.remove("libcosim")
+            return
+        if first:
+            wrong = [f"{k} = {cosim_final.get(k)!r} (SSD: {v!r})"
+                     for k, v in assigned.items() if cosim_final.get(k) != v]
+            self.notes.append(f"libcosim applied the SSD's bindings: {len(assigned)} Real "
+                              f"and Integer parameter values read back from it, "
+                              f"{len(assigned) - len(wrong)} equal to the orchestrator's "
+                              f"assignments" + (f"; differ: {'; '.join(wrong)}" if wrong
+                                                else "") + ".")
+        finals[LIBCOSIM] = {k: v for k, v in cosim_final.items() if k in CHECKED}
+        steps[LIBCOSIM] = (cosim_steps, stop)
+        self.add(stop, LIBCOSIM, lambda u, s=stop: run_libcosim(path, s, u)[0])
+        if self.variants:
+            self.add(stop, LIBCOSIM_BLIND,
+                     lambda u, s=stop: run_libcosim(path, s, u, observe=False)[0])
+
+    def measure(self) -> tuple[dict[str, list[float]], dict[str, float], dict[str, float]]:
+        """Every registered run, interleaved ``--repeats`` times: (samples, best,
+        median) [µs/step] per run, all kept in ``result``."""
+        result = self.result
+        samples = interleaved(self.args.repeats, self.runners)
+        result["samples_us_per_step"] = samples
+        result["usage"] = self.usage
+        result["orchestrator_total_us_per_step"] = {f"{s:g}": v for s, v in self.totals.items()}
+        result["notes"] = self.notes
+        b = {k: best(v) for k, v in samples.items()}
+        m = {k: median(v) for k, v in samples.items()}
+        result["best"], result["median"] = b, m
+        return samples, b, m
+
+    def print_counts(self) -> None:
+        """The FMI calls, guard entries and connections per orchestrator step."""
+        counts = call_counts(self.path)
+        self.result["call_counts"] = counts
+        print(f"## {self.name}\n\nPer step (orchestrator): {counts['fmi_calls']} FMI calls "
+              f"({counts['settle_fmi_calls']} of them in the settle pass over "
+              f"{counts['settle_components']} components), {counts['guards']} "
+              f"FmuSlave._guard entries, {counts['links']} connections.\n")
+
+    def _stop_rows(self, stop: float, samples: dict[str, list[float]], b: dict[str, float],
+                   m: dict[str, float]) -> list[list[str]]:
+        """The rows of the table of ``stop`` [s]: every run, then the whole call."""
         keys = [k for k in samples if k.startswith(f"{stop:g}|")]
         orch, bare = f"{stop:g}|{ORCH}", f"{stop:g}|{BARE}"
+        usage, totals = self.usage, self.totals
         rows = []
         for key in keys:
             cpu = [c for c, _, _ in usage[key]]
@@ -1287,13 +1398,21 @@ def bench_system(name: str, path: Path, stops: Sequence[float], tools: Sequence[
                      fmt(median(totals[stop]), 1), "—",
                      ratio(best(totals[stop]), b.get(bare)) if bare in b else "—",
                      "—", "—", "—"])
-        stop_result = result["stops"][f"{stop:g}"]
+        return rows
+
+    def print_stop(self, stop: float, samples: dict[str, list[float]], b: dict[str, float],
+                   m: dict[str, float]) -> None:
+        """The table of every run at ``stop`` [s] and the orchestrator's overhead over
+        the bare loop."""
+        rows = self._stop_rows(stop, samples, b, m)
+        orch, bare = f"{stop:g}|{ORCH}", f"{stop:g}|{BARE}"
+        stop_result = self.result["stops"][f"{stop:g}"]
         check = ""
         if "bare_check_max_abs_diff" in stop_result:
             check = (f"; bare loop final values vs orchestrator: max |Δ| = "
                      f"{stop_result['bare_check_max_abs_diff']!r} over "
                      f"{stop_result['bare_check_values']} values")
-        print(f"### {name}, stop {stop:g} s ({stop_result['steps']} steps{check})\n")
+        print(f"### {self.name}, stop {stop:g} s ({stop_result['steps']} steps{check})\n")
         print(table(["run", "best µs/step", "median µs/step", "this / orchestrator (best)",
                      "this / bare (best)", "CPU / wall", "kernel CPU µs/step",
                      "context switches / step"],
@@ -1306,47 +1425,79 @@ def bench_system(name: str, path: Path, stops: Sequence[float], tools: Sequence[
                   + (f"; master logic alone = {master:.1f} µs/step." if master
                      else "."))
         print()
-    if len(stops) > 1:
+
+    def print_all_stops(self, stops: Sequence[float], samples: dict[str, list[float]],
+                        b: dict[str, float]) -> None:
+        """Every run's best [µs/step] at every stop time, side by side."""
         runs = list(dict.fromkeys(k.split("|", 1)[1] for k in samples))
         header = ["run"] + [f"{s:g} s: best µs/step (× orchestrator)" for s in stops]
         rows = [[run] + [f"{fmt(b[f'{s:g}|{run}'], 1)} "
                          f"({ratio(b[f'{s:g}|{run}'], b[f'{s:g}|{ORCH}'])})"
                          if f"{s:g}|{run}" in b else "—" for s in stops]
                 for run in runs]
-        print(f"### {name}, all stop times (best of {args.repeats})\n")
+        print(f"### {self.name}, all stop times (best of {self.args.repeats})\n")
         print(table(header, rows) + "\n")
-    header = ["stop [s]", "tool", "steps run", "values at [s]"]
-    for key in CHECKED:
-        if key in checks[stops[0]][0][ORCH]:
-            header += [key, "− orchestrator"]
-    rows = [row for stop in stops for row in _checks(stop, *checks[stop])]
-    result["checks"] = {f"{s:g}": {"finals": c[0], "steps": c[1]}
-                        for s, c in checks.items()}
-    print(f"### {name}: the same model? Check outputs at the stop time\n")
-    print(table(header, rows) + "\n")
-    for note in notes:
-        print(note + "\n")
-    if not args.no_counts:
-        per_step = calls_per_step(path, system_tools, pset)
-        result["values_and_calls_per_step"] = per_step
+
+    def print_checks(self, stops: Sequence[float]) -> None:
+        """The check outputs of every tool at every stop time, then the notes."""
+        checks = self.checks
+        header = ["stop [s]", "tool", "steps run", "values at [s]"]
+        for key in CHECKED:
+            if key in checks[stops[0]][0][ORCH]:
+                header += [key, "− orchestrator"]
+        rows = [row for stop in stops for row in _checks(stop, *checks[stop])]
+        self.result["checks"] = {f"{s:g}": {"finals": c[0], "steps": c[1]}
+                                 for s, c in checks.items()}
+        print(f"### {self.name}: the same model? Check outputs at the stop time\n")
+        print(table(header, rows) + "\n")
+        for note in self.notes:
+            print(note + "\n")
+
+    def print_calls_per_step(self) -> None:
+        """pythonfmu getter/setter calls and values per step of every tool."""
+        per_step = calls_per_step(self.path, self.tools, self.pset)
+        self.result["values_and_calls_per_step"] = per_step
         kinds = list(dict.fromkeys(k for v in per_step.values() for k in v))
-        print(f"### {name}: pythonfmu getter/setter calls and values per step "
+        print(f"### {self.name}: pythonfmu getter/setter calls and values per step "
               "(doStep: one per component and step in every tool)\n")
         print(table(["tool"] + kinds,
                     [[tool] + [fmt(v.get(k, 0.0), 1) for k in kinds]
                      for tool, v in per_step.items()]) + "\n")
-    if not args.no_profile and "fmpy-ssp" in system_tools:
-        shares, calls, profiled = profile_fmpy_ssp(path, args.profile_stop_time, pset)
-        result["fmpy_profile_shares"] = shares
-        result["fmpy_profile_calls_per_step"] = calls
-        print(f"### {name}: cProfile of fmpy.ssp's stepping loop "
-              f"({args.profile_stop_time:g} s; {profiled:.0f} µs/step under the "
+
+    def print_fmpy_profile(self) -> None:
+        """cProfile of fmpy.ssp's stepping loop over ``--profile-stop-time``."""
+        stop = self.args.profile_stop_time
+        shares, calls, profiled = profile_fmpy_ssp(self.path, stop, self.pset)
+        self.result["fmpy_profile_shares"] = shares
+        self.result["fmpy_profile_calls_per_step"] = calls
+        print(f"### {self.name}: cProfile of fmpy.ssp's stepping loop "
+              f"({stop:g} s; {profiled:.0f} µs/step under the "
               "profiler): own time by area, builtins charged to their callers\n")
         print(table(["area", "share of own time"],
                     [[k, f"{100 * v:.1f}%"] for k, v in shares.items()]))
         print("\nfmpy calls per step: " + ", ".join(f"{k} {v:.1f}"
                                                   for k, v in calls.items()) + "\n")
-    return result
+
+
+def bench_system(name: str, path: Path, stops: Sequence[float], tools: Sequence[str],
+                 args: argparse.Namespace) -> dict[str, Any]:
+    """Every run of one system at every stop time, interleaved; prints its tables and
+    returns its figures."""
+    runs = SystemRuns(name, path, tools, args)
+    for stop in stops:
+        runs.prepare(stop, first=stop == stops[0])
+    samples, b, m = runs.measure()
+    runs.print_counts()
+    for stop in stops:
+        runs.print_stop(stop, samples, b, m)
+    if len(stops) > 1:
+        runs.print_all_stops(stops, samples, b)
+    runs.print_checks(stops)
+    if not args.no_counts:
+        runs.print_calls_per_step()
+    if not args.no_profile and "fmpy-ssp" in runs.tools:
+        runs.print_fmpy_profile()
+    return runs.result
 
 
 def main(argv: list[str] | None = None) -> None:
