@@ -25,6 +25,7 @@ it, so no member can replace the marker.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import posixpath
 import re
@@ -32,8 +33,10 @@ import shutil
 import tempfile
 import zipfile
 import zlib
+from collections import OrderedDict
 from collections.abc import Iterable, Iterator
 from pathlib import Path, PurePosixPath
+from typing import Any
 
 from .. import scratch
 from ..errors import SspFormatError
@@ -224,14 +227,55 @@ def fmu_members(archive: zipfile.ZipFile, platform: str | None = None) -> list[z
     return wanted
 
 
+#: FMUs this process has checked (:func:`check_fmu`) and read
+#: (:func:`read_fmu_description`), by the SHA-256 of their bytes and the name messages
+#: give them, most recent last: a system that instantiates one FMU several times (or a
+#: sweep worker that runs one archive many times) checks and parses it once. Bounded
+#: (:data:`KNOWN_FMUS`); a failure is never kept, so a broken FMU is reported every time.
+KNOWN_FMUS = 32
+_CHECKED: OrderedDict[tuple[str, str], None] = OrderedDict()
+_DESCRIPTIONS: OrderedDict[tuple[str, str], Any] = OrderedDict()
+
+
+def file_digest(path: Path) -> str:
+    """SHA-256 of the file ``path``'s bytes, in hexadecimal."""
+    with open(path, "rb") as stream:
+        return hashlib.file_digest(stream, "sha256").hexdigest()
+
+
+def _known(memo: OrderedDict[tuple[str, str], Any], key: tuple[str, str]) -> bool:
+    """Whether ``key`` is in ``memo`` (then made its most recent entry)."""
+    if key in memo:
+        memo.move_to_end(key)
+        return True
+    return False
+
+
+def _remember(memo: OrderedDict[tuple[str, str], Any], key: tuple[str, str],
+              value: Any) -> None:
+    memo[key] = value
+    while len(memo) > KNOWN_FMUS:
+        memo.popitem(last=False)
+
+
 def check_fmu(fmu: Path, shown: str | None = None) -> None:
     """Check the members of FMU ``fmu`` that a run would unpack, and unpack (in
     memory) its ``modelDescription.xml``, so that a broken member is reported by name
     before fmpy reads the file; messages call the FMU ``shown`` (default: its path).
-    A file that is no zip is left to the FMU loader."""
+    A file that is no zip is left to the FMU loader. An FMU of the same bytes checked
+    before under the same name is not checked again (:data:`KNOWN_FMUS`)."""
     if not zipfile.is_zipfile(fmu):
         return
     name = shown or str(fmu)
+    key = (file_digest(Path(fmu)), name)
+    if _known(_CHECKED, key):
+        return
+    _check_fmu_members(Path(fmu), name)
+    _remember(_CHECKED, key, None)
+
+
+def _check_fmu_members(fmu: Path, name: str) -> None:
+    """:func:`check_fmu`'s checks, on every call."""
     with open_archive(Path(fmu), "FMU", name) as archive:
         # Every member name is checked, used or not: it says the FMU was made wrongly.
         for info in archive.infolist():
@@ -323,10 +367,20 @@ def read_fmu_description(fmu: Path, shown: str | None = None):  # noqa: ANN201 -
         A broken member (see :func:`check_fmu`), no ``modelDescription.xml``, or a
         description fmpy rejects (the reason in one line).
     """
-    from fmpy.model_description import ValidationError, read_model_description
-
     name = shown or str(fmu)
     check_fmu(Path(fmu), name)
+    key = (file_digest(Path(fmu)), name)
+    if _known(_DESCRIPTIONS, key):  # the same bytes read before: fmpy's object again
+        return _DESCRIPTIONS[key]
+    description = _parse_fmu_description(Path(fmu), name)
+    _remember(_DESCRIPTIONS, key, description)
+    return description
+
+
+def _parse_fmu_description(fmu: Path, name: str):  # noqa: ANN202 - fmpy type
+    """:func:`read_fmu_description`'s reading, on every call."""
+    from fmpy.model_description import ValidationError, read_model_description
+
     xml = private_tempfile("orchestrate_md_", ".xml")
     try:
         with open_archive(Path(fmu), "FMU", name) as archive:
