@@ -18,7 +18,10 @@ Python's bytecode cache: the children write and read it in a temporary folder
 (``PYTHONPYCACHEPREFIX``; the warm-up round fills it), as an installed package does
 after its first run. ``--help`` and the 10-ms run are measured once more with
 ``PYTHONDONTWRITEBYTECODE=1`` and no cache, where every process compiles the
-orchestrator's modules again (the setting of some sandboxes and CI images). A child
+orchestrator's modules again (the setting of some sandboxes and CI images). The FMU
+cache (:mod:`orchestrator.cache`) lives in the same temporary folder (the warm-up round
+fills it); ``validate`` and the 10-ms run are measured once more with it switched off
+(``ORCHESTRATE_CACHE_DIR=off``: every process checks and parses the FMUs). A child
 killed by a signal (pythonfmu's runtime has been seen to abort at exit with
 "corrupted double-linked list") is counted and its sample taken again.
 
@@ -73,6 +76,8 @@ def environments(tmp: Path) -> tuple[dict[str, str], dict[str, str]]:
     base = {k: v for k, v in os.environ.items()
             if k not in ("PYTHONDONTWRITEBYTECODE", "PYTHONPYCACHEPREFIX")}
     base["PYTHONFAULTHANDLER"] = "1"  # a child that aborts prints where it was
+    # The FMU cache of orchestrator.cache in the run's own folder: filled by the warm-up.
+    base["ORCHESTRATE_CACHE_DIR"] = str(tmp / "fmu-cache")
     cached = {**base, "PYTHONPYCACHEPREFIX": str(tmp / "pycache")}
     uncached = {**base, "PYTHONDONTWRITEBYTECODE": "1"}
     return cached, uncached
@@ -201,6 +206,9 @@ def main(argv: list[str] | None = None) -> None:
         runs = {name: (argv, cached) for name, argv in commands(archive, tmp).items()}
         for name in ("orchestrate --help", "orchestrate run, 10 ms"):
             runs[f"{name}, no bytecode cache"] = (runs[name][0], uncached)
+        for name in ("orchestrate validate", "orchestrate run, 10 ms"):
+            runs[f"{name}, FMU cache off"] = (runs[name][0],
+                                              {**cached, "ORCHESTRATE_CACHE_DIR": "off"})
         crashes: dict[str, list[str]] = {name: [] for name in runs}
         for name, (argv, env) in runs.items():  # warm-up: page cache, bytecode cache
             timed_run(argv, env, crashes[name])

@@ -43,7 +43,7 @@ if TYPE_CHECKING:
     from .settings import RunSettings
 
 # built in; plugins add more
-COMMANDS = ("run", "validate", "info", "export", "build", "compare", "sweep")
+COMMANDS = ("run", "validate", "info", "export", "build", "compare", "sweep", "cache")
 
 
 def _float(text: str) -> float:
@@ -208,6 +208,13 @@ def _parser() -> argparse.ArgumentParser:
     info.add_argument("--json", action="store_true", help="one JSON document instead")
 
     _add_export_parser(sub)
+
+    cache = sub.add_parser(
+        "cache", help="show or clear the per-user cache of FMU descriptions",
+        description="Show where the cache of parsed FMU descriptions lives and how much it "
+        "holds, or empty it (--clear). $ORCHESTRATE_CACHE_DIR names another folder; "
+        "ORCHESTRATE_CACHE_DIR=off switches the cache off.")
+    cache.add_argument("--clear", action="store_true", help="remove every entry")
 
     build = sub.add_parser("build", help="build the registered products from source: "
                            "their FMUs into --dest, their archives in place")
@@ -435,6 +442,20 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_cache(args: argparse.Namespace) -> int:
+    from . import cache
+
+    if args.clear:
+        entries, size = cache.clear()
+        print(f"cache: removed {entries} entries ({size / 1e6:.3g} MB)")
+        return 0
+    folder, entries, size = cache.usage()
+    where = "off (ORCHESTRATE_CACHE_DIR=off)" if folder is None else str(folder)
+    print(f"cache: {where}: {entries} entries, {size / 1e6:.3g} MB "
+          f"(at most {cache.MAX_BYTES / 1e6:.3g} MB)")
+    return 0
+
+
 def _add_export_parser(sub: argparse._SubParsersAction) -> None:
     export = sub.add_parser(
         "export", help="export a system as one FMI 2.0 co-simulation FMU",
@@ -604,6 +625,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     args.argv = list(argv)  # as given (after the default 'run'): for a --resume hint
     handlers = {"run": _cmd_run, "validate": _cmd_validate, "info": _cmd_info,
+                "cache": _cmd_cache,
                 "export": _cmd_export, "build": _cmd_build,
                 "compare": _cmd_compare, "sweep": _cmd_sweep}
     try:

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import importlib
+import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -11,6 +14,15 @@ import pytest
 from fmus.build import FMU_SOURCES, build_all
 
 REPO = Path(__file__).resolve().parents[1]
+
+# The tests' own FMU cache (orchestrator.cache): a fresh folder per session, removed at
+# its end, so that no test reads what another session stored or writes into ~/.cache.
+_CACHE = tempfile.mkdtemp(prefix="orchestrate-test-cache-")
+os.environ["ORCHESTRATE_CACHE_DIR"] = _CACHE
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    shutil.rmtree(_CACHE, ignore_errors=True)
 
 # Inside a built FMU the shared base and the models are top-level modules (``conforming_slave``,
 # ``joint_motor_model``, ...), beside the slave class. In this process they are one

@@ -1,7 +1,8 @@
 """An FMU is checked and its model description parsed once per process for the same
 bytes (:data:`orchestrator.ssp.archive.KNOWN_FMUS`): arm2 instantiates one drive FMU
-three times, and a sweep worker runs one archive many times. Other bytes are read
-anew; a broken FMU is reported every time."""
+three times, and a sweep worker runs one archive many times. Across processes the
+per-user disk cache (:mod:`orchestrator.cache`) holds the parsed description. Other
+bytes are read anew; a broken FMU is reported every time."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from pathlib import Path
 import fmpy.model_description
 import pytest
 
+from orchestrator import cache
 from orchestrator.errors import SspFormatError
 from orchestrator.run import assemble_checked
 from orchestrator.settings import RunSettings
@@ -22,8 +24,10 @@ pytestmark = pytest.mark.integration
 
 
 @pytest.fixture()
-def parses(monkeypatch: pytest.MonkeyPatch) -> list[str]:
-    """The files fmpy parses a model description from, in order (memo emptied)."""
+def parses(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> list[str]:
+    """The files fmpy parses a model description from, in order (memo emptied, the
+    disk cache a fresh folder)."""
+    monkeypatch.setenv(cache.CACHE_ENV, str(tmp_path / "cache"))
     monkeypatch.setattr(archive, "_CHECKED", type(archive._CHECKED)())
     monkeypatch.setattr(archive, "_DESCRIPTIONS", type(archive._DESCRIPTIONS)())
     seen: list[str] = []
@@ -58,14 +62,14 @@ def test_other_bytes_are_read_and_a_failure_is_not_kept(fmu_dir: Path, tmp_path:
     first = archive.read_fmu_description(Path(copy), "QuinticPlanner.fmu")
     again = archive.read_fmu_description(source, "QuinticPlanner.fmu")  # same bytes, name
     assert again is first and len(parses) == 1
-    # The same bytes under another name: read again, so messages keep their name.
-    archive.read_fmu_description(source, "other.fmu")
-    assert len(parses) == 2
+    # The same bytes under another name: from the disk cache, not parsed again.
+    other = archive.read_fmu_description(source, "other.fmu")
+    assert other.guid == first.guid and len(parses) == 1
     # Other bytes at the same path: read again.
     with zipfile.ZipFile(copy, "a") as changed:
         changed.writestr("documentation/note.txt", "changed")
     archive.read_fmu_description(Path(copy), "QuinticPlanner.fmu")
-    assert len(parses) == 3
+    assert len(parses) == 2
     broken = tmp_path / "broken.fmu"
     with zipfile.ZipFile(broken, "w") as bad:
         bad.writestr("modelDescription.xml", "<a/>")
@@ -86,3 +90,122 @@ def test_the_memo_is_bounded(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) ->
         archive.check_fmu(fmu)
     assert [name for _, name in archive._CHECKED] == [str(tmp_path / f"m{i}.fmu")
                                                       for i in (2, 3, 4)]
+
+
+def _forget(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A new process, as far as the FMUs go: the in-process memo emptied."""
+    monkeypatch.setattr(archive, "_CHECKED", type(archive._CHECKED)())
+    monkeypatch.setattr(archive, "_DESCRIPTIONS", type(archive._DESCRIPTIONS)())
+
+
+def test_a_new_process_loads_the_description_from_the_disk_cache(
+        fmu_dir: Path, tmp_path: Path, parses: list[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    fmu = fmu_dir / "BodyTilt.fmu"
+    first = archive.read_fmu_description(fmu, "BodyTilt.fmu")
+    assert len(parses) == 1
+    folder, entries, size = cache.usage()
+    assert folder == tmp_path / "cache" and entries == 1 and size > 10_000
+    _forget(monkeypatch)
+    again = archive.read_fmu_description(fmu, "BodyTilt.fmu")
+    assert len(parses) == 1  # no parse, no member check: the stored description
+    assert [v.name for v in again.modelVariables] == [v.name for v in first.modelVariables]
+    assert again.guid == first.guid
+    # A broken entry (truncated by a crash, another version) is a miss, written anew.
+    (entry,) = (tmp_path / "cache").glob("*/*.pickle")
+    entry.write_bytes(entry.read_bytes()[:100])
+    _forget(monkeypatch)
+    archive.read_fmu_description(fmu, "BodyTilt.fmu")
+    assert len(parses) == 2 and cache.load(archive.DESCRIPTIONS_KIND, entry.stem) is not None
+    # Switched off: every new process parses.
+    monkeypatch.setenv(cache.CACHE_ENV, "off")
+    _forget(monkeypatch)
+    archive.read_fmu_description(fmu, "BodyTilt.fmu")
+    assert len(parses) == 3 and cache.usage() == (None, 0, 0)
+
+
+def test_a_failed_write_leaves_the_run_alone(fmu_dir: Path, tmp_path: Path,
+                                            parses: list[str],
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    """A full disk (ENOSPC on the entry's file) skips the entry, nothing is left."""
+    import errno
+
+    def full(folder: Path) -> tuple[int, str]:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(cache, "_temporary_file", full)
+    description = archive.read_fmu_description(fmu_dir / "QuinticPlanner.fmu", "Q.fmu")
+    assert description.modelName == "QuinticPlanner" and len(parses) == 1
+    assert list((tmp_path / "cache").rglob("*")) == [tmp_path / "cache" / "fmu-descriptions"]
+
+
+def test_a_folder_others_may_write_to_is_not_used(tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    (shared / "kind").mkdir(mode=0o777)
+    (shared / "kind").chmod(0o777)
+    monkeypatch.setenv(cache.CACHE_ENV, str(shared))
+    assert not cache.store("kind", "key", 1) and cache.load("kind", "key") is None
+    assert cache.store("private", "key", 1) and cache.load("private", "key") == 1
+    assert (shared / "private").stat().st_mode & 0o777 == 0o700
+    # keys and kinds are plain names: no path can be smuggled in
+    assert not cache.store("private", "../escape", 1) and not cache.store("../x", "k", 1)
+
+
+def test_the_cache_is_bounded_oldest_first_and_clears(tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    import os
+
+    monkeypatch.setenv(cache.CACHE_ENV, str(tmp_path))
+    for index in range(4):
+        assert cache.store("kind", f"k{index}", b"x" * 1000)
+        os.utime(tmp_path / "kind" / f"k{index}.pickle", (1000 + index, 1000 + index))
+    cache.load("kind", "k0")  # used now: the newest
+    assert cache.prune(tmp_path, limit=2500) == 2
+    assert sorted(p.stem for p in (tmp_path / "kind").glob("*.pickle")) == ["k0", "k3"]
+    _, entries, size = cache.usage()
+    assert entries == 2 and size > 2000
+    assert cache.clear() == (2, size)
+    assert cache.usage() == (tmp_path, 0, 0)
+
+
+def _hammer(folder: str, rounds: int) -> int:
+    """Store and load one key ``rounds`` times (another process); the loads it saw."""
+    import os as _os
+
+    _os.environ[cache.CACHE_ENV] = folder
+    seen = 0
+    for _ in range(rounds):
+        cache.store("kind", "shared", ("value", 123))
+        value = cache.load("kind", "shared")
+        assert value in (None, ("value", 123)), value  # whole or nothing, never torn
+        seen += value is not None
+    return seen
+
+
+def test_concurrent_writers_of_one_key_leave_a_whole_entry(tmp_path: Path) -> None:
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        seen = list(pool.map(_hammer, [str(tmp_path)] * 4, [200] * 4))
+    assert sum(seen) == 800  # each load came after its own store: always whole
+    assert [p.name for p in (tmp_path / "kind").iterdir()] == ["shared.pickle"]
+
+
+def test_the_cache_command_shows_and_clears(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    from orchestrator import cli
+
+    monkeypatch.setenv(cache.CACHE_ENV, str(tmp_path))
+    assert cache.store("kind", "one", b"x" * 5000)
+    assert cli.main(["cache"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"cache: {tmp_path}: 1 entries, 0.005") and "at most 67.1 MB" in out
+    assert cli.main(["cache", "--clear"]) == 0
+    assert capsys.readouterr().out.startswith("cache: removed 1 entries (0.005")
+    assert cache.usage() == (tmp_path, 0, 0)
+    monkeypatch.setenv(cache.CACHE_ENV, "off")
+    assert cli.main(["cache"]) == 0
+    assert capsys.readouterr().out == ("cache: off (ORCHESTRATE_CACHE_DIR=off): 0 entries, "
+                                       "0 MB (at most 67.1 MB)\n")

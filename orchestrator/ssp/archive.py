@@ -38,7 +38,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path, PurePosixPath
 from typing import Any
 
-from .. import scratch
+from .. import cache, scratch
 from ..errors import SspFormatError
 
 MAX_MEMBERS = 10_000
@@ -233,6 +233,8 @@ def fmu_members(archive: zipfile.ZipFile, platform: str | None = None) -> list[z
 #: sweep worker that runs one archive many times) checks and parses it once. Bounded
 #: (:data:`KNOWN_FMUS`); a failure is never kept, so a broken FMU is reported every time.
 KNOWN_FMUS = 32
+#: The disk cache's kind of entry for FMU descriptions (:mod:`orchestrator.cache`).
+DESCRIPTIONS_KIND = "fmu-descriptions"
 _CHECKED: OrderedDict[tuple[str, str], None] = OrderedDict()
 _DESCRIPTIONS: OrderedDict[tuple[str, str], Any] = OrderedDict()
 
@@ -267,10 +269,15 @@ def check_fmu(fmu: Path, shown: str | None = None) -> None:
     if not zipfile.is_zipfile(fmu):
         return
     name = shown or str(fmu)
-    key = (file_digest(Path(fmu)), name)
+    digest = file_digest(Path(fmu))
+    key = (digest, name)
     if _known(_CHECKED, key):
         return
-    _check_fmu_members(Path(fmu), name)
+    stored = cache.load(DESCRIPTIONS_KIND, _cache_key(digest))
+    if stored is not None:  # these bytes passed every check before they were stored
+        _remember(_DESCRIPTIONS, key, stored)
+    else:
+        _check_fmu_members(Path(fmu), name)
     _remember(_CHECKED, key, None)
 
 
@@ -368,13 +375,23 @@ def read_fmu_description(fmu: Path, shown: str | None = None):  # noqa: ANN201 -
         description fmpy rejects (the reason in one line).
     """
     name = shown or str(fmu)
-    check_fmu(Path(fmu), name)
-    key = (file_digest(Path(fmu)), name)
+    check_fmu(Path(fmu), name)  # also loads a description the disk cache holds
+    digest = file_digest(Path(fmu))
+    key = (digest, name)
     if _known(_DESCRIPTIONS, key):  # the same bytes read before: fmpy's object again
         return _DESCRIPTIONS[key]
     description = _parse_fmu_description(Path(fmu), name)
     _remember(_DESCRIPTIONS, key, description)
+    cache.store(DESCRIPTIONS_KIND, _cache_key(digest), description)
     return description
+
+
+def _cache_key(digest: str) -> str:
+    """The disk cache's key of an FMU's description: its bytes, this platform and
+    interpreter, the fmpy that parsed it."""
+    import fmpy
+
+    return f"{digest}-{cache.platform_tag()}-fmpy{fmpy.__version__}"
 
 
 def _parse_fmu_description(fmu: Path, name: str):  # noqa: ANN202 - fmpy type
