@@ -2,7 +2,8 @@
 
 ``python -m arm2.limits`` prints them; ``python -m arm2.limits --write`` writes
 ``ssp/arm2/parameters/scurve.ssv`` (the planner's profile 1 with these limits), and the
-planner FMU's defaults are the same numbers (``tests/test_scurve.py`` checks both).
+planner FMU's defaults are the same numbers
+(``tests/fmus/quintic_planner/test_scurve.py`` checks both).
 
 Per joint, from the physical parameter sets (motor at the shaft, transmission k). The
 drive's voltage U = R·i + K_a·ω + L·di/dt must stay within the supply with a margin

@@ -10,7 +10,7 @@ The inputs are the files that decide the page's numbers — the FMU sources, the
 and its parameter sets (``ssp/arm2/``: the archive is built from them), the generator's
 own code — not every file of the repository: a change to the orchestrator's plumbing
 or to the tests leaves the pages current. ``python -m arm2.pages`` lists every page
-with its state; ``--check`` exits 1 when one is stale (``tests/test_generated_pages.py``
+with its state; ``--check`` exits 1 when one is stale (``tests/arm2/test_generated_pages.py``
 does the same).
 """
 

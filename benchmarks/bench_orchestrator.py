@@ -2,7 +2,7 @@
 two third-party masters (fmpy.ssp, libcosim).
 
 Systems: ``arm2`` (the project's SSP archive, built from ssp/arm2 into a temporary
-folder) and ``chain`` (ramp -> gain -> integrator from the test FMUs in tests/fmus,
+folder) and ``chain`` (ramp -> gain -> integrator from the test FMUs in tests/support/fmus,
 no parameters, so every tool runs it with the same values).
 
 Per system, interleaved round-robin ``--repeats`` times (default 5), at h =
@@ -130,7 +130,7 @@ def build_arm2(dest: Path) -> Path:
 def build_chain(dest: Path) -> Path:
     """ramp.y -> gain.u, gain.y -> integrator.u; connectors declared (fmpy.ssp needs
     them), no parameter bindings; packed as chain.ssp."""
-    from tests.ssp_helpers import build_test_fmus, component, connection, write_ssd
+    from tests.support.ssp_helpers import build_test_fmus, component, connection, write_ssd
 
     folder = dest / "chain"
     build_test_fmus(folder / "resources")

@@ -31,7 +31,8 @@ A host program is a small script run as ``python SCRIPT TARGET H STOP OUT NAME..
 writes the CSV ``OUT`` (``time`` and the NAME columns) and, optionally, ``OUT.json``
 with notes; it exits non-zero with its failure as the last line of stderr. The
 programs use only the standard library and their tool, so they run in any
-environment (``tests/test_export.py`` runs some of them in an isolated interpreter),
+environment (``tests/orchestrator/export/test_export.py`` runs some of them in an isolated
+interpreter),
 but fmpy.ssp's, which runs the workaround of benchmarks/bench_orchestrator.py.
 """
 

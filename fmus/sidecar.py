@@ -47,7 +47,7 @@ under the keys ``FMU``, ``InputFile`` and ``StartValue.<variable>`` (the value a
 
 Band floors (docs/compare.md, "Band floors"): a CPU, libm or numpy that rounds
 differently moves a reference run by at most 4.6e-11 of a column's largest magnitude
-(``python -m tests.rounding_runs``: sin/cos/exp results, input samples or start values
+(``python -m tools.rounding_runs``: sin/cos/exp results, input samples or start values
 moved by one ulp); :data:`BAND_FLOOR` is 1e-9, 22 times that, and far below any
 physical effect: 2e-10 m of the lateral joint's 0.19 m, 2e-8 degrees of the
 inclinometer's 10-degree reading (its resolution is 0.01 degrees).

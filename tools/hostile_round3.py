@@ -23,7 +23,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from tests.fakes import greeting_server
+from tests.support.fakes import greeting_server
 
 REPO = Path(__file__).resolve().parents[1]
 ARM2 = REPO / "ssp" / "arm2.ssp"
@@ -150,7 +150,7 @@ def classes(work: Path) -> dict[int, tuple[str, list[Case], str]]:
                  says="--max-cases 0"),
             Case("--max-cases 1 with 2 cases", _sweep("--grid", "planner.order=3,5",
                                                       "--max-cases", "1"), says="more than"),
-        ], "tests/test_sweep_limits.py"),
+        ], "tests/orchestrator/study/test_sweep_limits.py"),
         2: ("Tracebacks where one line is promised", [
             Case("--seed -1", _sweep("--sample", "2", "--dist", U, "--seed", "-1"),
                  says="--seed"),
@@ -176,8 +176,8 @@ def classes(work: Path) -> dict[int, tuple[str, list[Case], str]]:
                                                   "--isolate"], says="below 1e-12"),
             Case("input folder not UTF-8", ["validate", os.fsdecode(b"bad\xff/arm2.ssp"),
                                             "--no-initialize"], code=0),
-        ], "tests/test_sweep_inputs.py, tests/test_adaptive.py, tests/test_paths.py, "
-           "tests/test_text_numbers.py"),
+        ], "tests/orchestrator/study/test_sweep_inputs.py, tests/orchestrator/test_adaptive.py, "
+           "tests/orchestrator/test_paths.py, tests/orchestrator/test_text_numbers.py"),
         3: ("One broken plugin breaks every command", [
             *[Case(f"{command} beside a plugin whose {broken} fails", argv, code=code)
               for broken in ("add_arguments", "help", "import")
@@ -187,7 +187,8 @@ def classes(work: Path) -> dict[int, tuple[str, list[Case], str]]:
                   ("compare --help", ["compare", "--help"], 0),
                   ("the plugin itself", ["hostile"], 2))],
             Case("a plugin whose run raises", ["hostile"], says="command 'hostile' failed"),
-        ], "tests/test_plugins.py, tests/test_plugin_commands_inprocess.py"),
+        ], "tests/orchestrator/test_plugins.py, "
+           "tests/orchestrator/test_plugin_commands_inprocess.py"),
         4: ("Checks that pass and then fail every case", [
             Case("metric over a String output", ["sweep", "types", "-o", "out", "--grid",
                                                  "a.p_Real=1,2", "--metric",
@@ -200,7 +201,8 @@ def classes(work: Path) -> dict[int, tuple[str, list[Case], str]]:
                                                    "a.p_Real=1,2", "--metric",
                                                    "m=final(a.lable)"],
                  says="did you mean 'a.label'"),
-        ], "tests/test_metric_types.py, tests/test_sweep_worker_inprocess.py"),
+        ], "tests/orchestrator/study/test_metric_types.py, "
+           "tests/orchestrator/study/test_sweep_worker_inprocess.py"),
         5: ("Input read as something else", [
             Case("compare a cell 1_5", ["compare", "r.csv", "ref.csv"],
                  says="'1_5' is not a number",
@@ -215,7 +217,7 @@ def classes(work: Path) -> dict[int, tuple[str, list[Case], str]]:
             Case("distribution that overflows", _sweep("--sample", "2", "--dist",
                                                        "rotation.U_max=lognormal(800,1)"),
                  says="beyond the largest finite number"),
-        ], "tests/test_text_numbers.py"),
+        ], "tests/orchestrator/test_text_numbers.py"),
         7: ("The Python API", [
             api_case("parameters as a string",
                      "orchestrator.simulate('ssp/arm2.ssp', parameters='gain.k=2')",
@@ -242,7 +244,7 @@ def classes(work: Path) -> dict[int, tuple[str, list[Case], str]]:
                 "[t.start() for t in ts]; [t.join() for t in ts]\n"
                 "import pathlib\nn = len(list(pathlib.Path('.').glob('o*.csv')))\n"
                 "sys.exit(0 if n == 8 else 1)\n"), code=0),
-        ], "tests/test_api_arguments.py"),
+        ], "tests/orchestrator/test_api.py"),
         9: ("A parameter that makes a run never end", [
             Case("body.I_body=1e-300", ["run", str(ARM2), "--set", "body.I_body=1e-300"],
                  code=2, says="I_body"),
@@ -251,7 +253,8 @@ def classes(work: Path) -> dict[int, tuple[str, list[Case], str]]:
                  code=2, says="control_period"),
             Case("--step-timeout -1", ["run", str(ARM2), "--step-timeout", "-1"],
                  says="at least 0"),
-        ], "tests/test_body_tilt.py, tests/test_joint_motor.py, tests/test_signals.py"),
+        ], "tests/fmus/body_tilt/test_body_tilt.py, tests/fmus/joint_motor/test_joint_motor.py, "
+           "tests/orchestrator/test_signals.py"),
     }
 
 
@@ -263,7 +266,7 @@ def prepare(work: Path, number: int, case: Case) -> Case:
         case.files = _plugin_site(broken)
     if number == 4:
         from fmus.build import FmuSource, build_fmu
-        from tests.ssp_helpers import TEST_FMUS, component, write_ssd
+        from tests.support.ssp_helpers import TEST_FMUS, component, write_ssd
 
         folder = work / "types"
         (folder / "resources").mkdir(parents=True)

@@ -1,8 +1,8 @@
 """Print the JointMotor recovery figures of fmus/joint_motor/readme.md.
 
-Runs the cases of tests/test_joint_motor_saturation.py on freshly built FMUs (fmpy) and
-the arm2 run with a 1-s rotation segment (orchestrator), and prints, per case, the time
-from the instant the reference reaches its target until the joint stays within the
+Runs the cases of tests/fmus/joint_motor/test_joint_motor_saturation.py on freshly built FMUs
+(fmpy) and the arm2 run with a 1-s rotation segment (orchestrator), and prints, per case,
+the time from the instant the reference reaches its target until the joint stays within the
 normal tracking bound, the crossings of the target beyond it, the saturation time, the
 largest tracking error and the drives' warnings of the arm2 run::
 
@@ -22,7 +22,7 @@ from fmus.build import build_fmu
 from orchestrator.observers import Recorder
 from orchestrator.run import run_ssp
 from orchestrator.settings import RunSettings
-from tests.test_joint_motor_saturation import CASES, TRACKING, recovery
+from tests.fmus.joint_motor.test_joint_motor_saturation import CASES, TRACKING, recovery
 
 
 def main() -> None:

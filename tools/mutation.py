@@ -1,6 +1,7 @@
 """Mutation testing of chosen source files with mutmut, in a scratch copy of the tree.
 
-    python -m tools.mutation orchestrator/check/compare.py --tests tests/test_compare.py
+    python -m tools.mutation orchestrator/check/compare.py \\
+        --tests tests/orchestrator/check/test_compare.py
 
 mutmut rewrites the code it mutates and keeps its state in a ``mutants/`` folder next
 to ``pyproject.toml``; running it in the working tree would leave both behind. This

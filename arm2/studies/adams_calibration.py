@@ -16,7 +16,7 @@ set) and finds
 The joint force is the drive's ``force`` output, K_M·i/k, at the communication points
 (10 ms). Stiction ratio 1 (static = kinetic): the paper gives no breakaway. The shipped
 ``ssp/arm2/parameters/adams.ssv`` holds the result; its test
-(``tests/test_friction.py``) checks that the set reproduces the ADAMS peaks.
+(``tests/fmus/joint_motor/test_friction.py``) checks that the set reproduces the ADAMS peaks.
 """
 
 from __future__ import annotations

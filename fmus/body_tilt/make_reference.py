@@ -40,7 +40,7 @@ START, STOP, STEP = 0.0, 15.0, 0.01
 # with: inputs from the 0.01-s CSV, interpolated linearly by fmpy in between.
 RUN_STEP = 0.001
 # Max |FMU - reference| per output, measured with `fmpy simulate` as the sidecar says:
-# `python -m tests.reference_runs`. The sidecar's tolerances are 5-10x these (all
+# `python -m tests.support.reference_runs`. The sidecar's tolerances are 5-10x these (all
 # above the band floor of fmus/sidecar.py). The direct-feedthrough outputs (end.*,
 # load.*, tau_load.*) are exact in the FMU; their error is fmpy's recording convention
 # (outputs recorded before the inputs of the same time are set: one step of lag),

@@ -59,7 +59,7 @@ STOP_TIME = 3.0
 OUTPUT_STEP = 0.01
 U_MAX_PAPER = 24.0  # the supply; U = 24 V is applied unclipped
 # Max |FMU - reference| of the open-loop runs, measured with `fmpy simulate` as each
-# sidecar says (communication step 0.01 s): `python -m tests.reference_runs`.
+# sidecar says (communication step 0.01 s): `python -m tests.support.reference_runs`.
 # The sidecars' tolerances are 5-10x these, or the column's band floor (1e-9 of its
 # largest magnitude) where that is larger (fmus/sidecar.py).
 OPEN_LOOP_MEASURED: dict[str, dict[str, float]] = {
@@ -327,7 +327,7 @@ FRICTION_SEGMENT = (0.0, 5.0, 0.3155, 0.4655)  # t0, tf, q0, qf
 FRICTION_STOP = 6.0
 FRICTION_COLUMNS = ("theta", "omega", "i", "U_applied", "stuck", "friction_force",
                     "E_friction")
-# Measured as the others (`python -m tests.reference_runs`).
+# Measured as the others (`python -m tests.support.reference_runs`).
 FRICTION_MEASURED = {"theta": 2.27e-13, "omega": 8.57e-12, "i": 1.02e-12,
                      "U_applied": 4.74e-12, "stuck": 0.0, "friction_force": 8.53e-13,
                      "E_friction": 5.51e-14}

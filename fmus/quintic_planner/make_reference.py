@@ -51,7 +51,7 @@ TABLE_1 = {
 SUFFIXES = ("q", "qd", "qdd", "qddd")
 START, STOP, STEP = 0.0, 15.0, 0.01
 # Max |FMU - reference| per column, measured with `fmpy simulate` as each sidecar says
-# (communication step 0.01 s): `python -m tests.reference_runs`. The sidecars'
+# (communication step 0.01 s): `python -m tests.support.reference_runs`. The sidecars'
 # tolerances are 5-10x these, or the column's band floor (1e-9 of its largest
 # magnitude) where that is larger: all of them here (fmus/sidecar.py).
 MEASURED: dict[int, dict[str, float]] = {

@@ -143,7 +143,7 @@ conversion losses, the mechanical work and the change of ½ L i² + ½ P ω², a
 drive FMU (which books ½ ΔP ω² when it takes a new inertia).
 
 Cross-check of the model (``sampled_coupling=True`` of :func:`simulate`, used by
-tests/test_arm2_system.py and tests/test_coupling_order.py): coupling drives and body
+tests/system/test_arm2_system.py and tests/system/test_coupling_order.py): coupling drives and body
 as a Jacobi co-simulation with step h does — first order (loads held, the plan
 extrapolated with its jerk held, the body fed the motion of the communication point
 with constant acceleration) or second order (loads continued with their first and
@@ -1175,7 +1175,7 @@ def write_csv(path: Path, data: np.ndarray) -> None:
 # RESULT arm2_ref.csv --rtol 0 --atol 0` (its max |deviation| per column);
 # arm2_ref.opt's tolerances for `orchestrate compare` are 5-10x these, or the column's
 # band floor where that is larger (fmus/sidecar.py, tolerance_for), checked by
-# tests/test_reference_sidecars.py and tests/test_band_floors.py.
+# tests/fmus/common/test_reference_sidecars.py and tests/fmus/common/test_band_floors.py.
 COSIMULATION_MEASURED = {
     "rotation.q": 3.59e-08, "rotation.qd": 6.34e-06, "rotation.i": 0.000776,
     "rotation.U_applied": 0.0134, "stretch.q": 8.27e-11, "stretch.qd": 1.41e-08,
