@@ -492,7 +492,7 @@ def load_function(params: BodyParameters) -> Callable[..., tuple[float, float, f
 #: Time offset [s] of the symmetric stencil that gives the loads' first and second time
 #: derivatives along the extrapolated motion (:func:`load_terms`). The loads are smooth
 #: in time over it: the stencil's truncation, at most about 2e-6 of the derivatives at
-#: brisk rates (tests/test_one_arm.py), and its rounding (about 1e-9 N·m/s² on the
+#: brisk rates (tests/fmus/body_tilt/test_one_arm.py), and its rounding (about 1e-9 N·m/s² on the
 #: second derivative) are far below what the drives feel from extrapolating the loads
 #: over a step.
 LOAD_STENCIL = 1e-3

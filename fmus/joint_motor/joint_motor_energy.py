@@ -36,8 +36,9 @@ checks (multiply the current equation by i, the speed equation by ω, integrate)
 with i(h), ω(h) the end state of the hold (:func:`joint_motor_model.hold_matrices`,
 :func:`joint_motor_model.load_columns`). Evaluated in double precision with
 :meth:`EnergyForms.evaluate`, both close to within 6e-15 of the balance's largest term
-(measured, tests/test_joint_motor_energy.py: random states at a drive's sizes, holds of
-1 ms to 0.2 s, six motors); most of that is the rounding of the evaluation itself.
+(measured, tests/fmus/joint_motor/test_joint_motor_energy.py: random states at a drive's
+sizes, holds of 1 ms to 0.2 s, six motors); most of that is the rounding of the evaluation
+itself.
 
 Method: G = ∫₀ʰ C(s)ᵀ M C(s) ds, where C(s) is the 6×6 map z0 -> z(s) = [ω(s), i(s), U,
 l(s), r + a s, a] taken from the closed-form hold of duration ``s`` and M picks the
@@ -373,7 +374,7 @@ def energy_forms(params: MotorParameters, h: float) -> EnergyForms:
     (:func:`panel_count` panels), with the rows ω(s), i(s) of C(s) from the closed
     forms :func:`joint_motor_model.hold_matrices` and :func:`joint_motor_model.load_columns`
     at each node, and l(s) = l0 + r s + a s²/2; every coefficient is summed with
-    ``math.fsum``. Measured (tests/test_joint_motor_energy.py, six motors, holds of
+    ``math.fsum``. Measured (tests/fmus/joint_motor/test_joint_motor_energy.py, six motors, holds of
     1 µs to 1 s): every coefficient within 8.3e-16 of its Cauchy–Schwarz bound against
     a 40-digit decimal reference (so tiny coefficients are as accurate as large ones);
     within 4.4e-16, relative, of closed forms (locked rotor; R = K_a = 0 in exact

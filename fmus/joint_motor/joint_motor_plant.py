@@ -235,7 +235,7 @@ def hold_matrices(params: MotorParameters, h: float) -> Hold:
     for |eigenvalues|·τ ≤ :data:`SERIES_BOUND`; a longer hold is halved s times and
     doubled back with W(2τ) = W², F(2τ) = F + W F, G(2τ) = G + τ F + W G. Every
     parameter case (complex, real or repeated eigenvalues, K_a = 0, R = 0) takes the
-    same path. Measured (tests/test_host_time.py): for holds up to 1 ms (the servo
+    same path. Measured (tests/fmus/joint_motor/test_host_time.py): for holds up to 1 ms (the servo
     loop's fragments are shorter than one control period) every entry within 4.3e-16
     of its value, relative, against a 60-digit Taylor series; longer holds within
     5e-14 of their row's largest entry against scipy (3 s), like any matrix
@@ -294,7 +294,7 @@ def load_columns(params: MotorParameters, h: float) -> tuple[list[float], list[f
     Γ₂ = [−(I₀ − d I₁)/P, −(H₀ − d H₁)/P, H₁ b/P] in the basis (I, N).
     Summed the same way from φ4(Z) = Σ Z^k/(k+4)!, doubled back with
     H(2τ) = H + τ G + τ²/2 F + W H and I(2τ) = I + τ H + τ²/2 G + τ³/6 F + W I.
-    Measured (tests/test_coupling_order.py): every entry within 1.0e-15 of a 60-digit
+    Measured (tests/system/test_coupling_order.py): every entry within 1.0e-15 of a 60-digit
     Taylor series of the exponential of the augmented matrix (holds of 1 ns to 50 ms).
 
     Parameters
