@@ -33,7 +33,9 @@ from xml.etree.ElementTree import fromstring, tostring
 import pythonfmu
 
 FMUS_DIR = Path(__file__).resolve().parent
-COMMON_MODULE = FMUS_DIR / "common" / "conforming_slave.py"
+#: The shared slave base and its two companions, embedded in every FMU (top-level names).
+COMMON_MODULES = tuple(FMUS_DIR / "common" / f"{name}.py" for name in (
+    "conforming_slave", "conforming_description", "conforming_slave_state"))
 GUID_NAMESPACE = uuid.UUID("6f1f3c52-6a59-4c36-9d4e-8a0b2f6d1e21")
 
 
@@ -61,7 +63,8 @@ class FmuSource:
 
     def embedded_files(self) -> dict[str, Path]:
         """Archive path under ``resources/`` -> source file."""
-        files = {self.script.name: self.script, COMMON_MODULE.name: COMMON_MODULE}
+        files = {self.script.name: self.script}
+        files.update((module.name, module) for module in COMMON_MODULES)
         for module in self.modules:
             files[f"{module}.py"] = self.folder / f"{module}.py"
         pythonfmu_dir = Path(pythonfmu.__file__).parent
@@ -86,7 +89,9 @@ FMU_SOURCES: dict[str, FmuSource] = {
                                      JOINT_MOTOR_MODULES),
     "QuinticPlanner": FmuSource("QuinticPlanner", FMUS_DIR / "quintic_planner",
                                 ("quintic_planner_model",)),
-    "BodyTilt": FmuSource("BodyTilt", FMUS_DIR / "body_tilt", ("body_tilt_model",)),
+    "BodyTilt": FmuSource("BodyTilt", FMUS_DIR / "body_tilt",
+                          ("body_tilt_arm",
+                           "body_tilt_model")),
 }
 
 _DESCRIBE = """

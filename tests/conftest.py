@@ -29,13 +29,16 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
 # module object under both names: a slave class imported in-process, or an FMU loaded
 # by fmpy in-process, then runs the very code that the package name refers to, which is
 # the code mutation testing instruments (mutmut maps tests to ``fmus.common.conforming_slave``).
-SHARED_MODULES = {"conforming_slave": "fmus.common.conforming_slave",
+SHARED_MODULES = {"conforming_description": "fmus.common.conforming_description",
+                  "conforming_slave_state": "fmus.common.conforming_slave_state",
+                  "conforming_slave": "fmus.common.conforming_slave",
                   "joint_motor_plant": "fmus.joint_motor.joint_motor_plant",
                   "joint_motor_energy": "fmus.joint_motor.joint_motor_energy",
                   "joint_motor_control": "fmus.joint_motor.joint_motor_control",
                   "joint_motor_limits": "fmus.joint_motor.joint_motor_limits",
                   "joint_motor_friction": "fmus.joint_motor.joint_motor_friction",
                   "joint_motor_model": "fmus.joint_motor.joint_motor_model",
+                  "body_tilt_arm": "fmus.body_tilt.body_tilt_arm",
                   "body_tilt_model": "fmus.body_tilt.body_tilt_model",
                   "quintic_planner_model": "fmus.quintic_planner.quintic_planner_model"}
 for _top_level, _package_name in SHARED_MODULES.items():

@@ -1,6 +1,7 @@
 """BodyTilt: FMI 2.0 co-simulation slave of the arm2 robot body hanging on the line.
 
-FMI plumbing only; the equations are in ``body_tilt_model`` (see readme.md).
+FMI plumbing only; the equations are in ``body_tilt_arm`` (the arm: parameters,
+kinematics, loads) and ``body_tilt_model`` (the body and its inclinometer); see readme.md.
 """
 
 from __future__ import annotations
@@ -9,15 +10,13 @@ import math
 from functools import partial
 from typing import Any
 
-from body_tilt_model import (
+from body_tilt_arm import (
     ALONG_LINE_JOINTS,
     DYNAMIC_LOADS,
     MIN_INTERNAL_STEP,
     POSE_LOADS,
     ArmInputs,
     BodyParameters,
-    BodyTiltModel,
-    Inclinometer,
     JointSample,
     end_effector,
     gravity_loads,
@@ -25,6 +24,7 @@ from body_tilt_model import (
     rotation_inertia,
     rotation_inertia_rate,
 )
+from body_tilt_model import BodyTiltModel, Inclinometer
 from conforming_slave import ConformingSlave, ParameterError
 from pythonfmu import DefaultExperiment
 

@@ -35,8 +35,11 @@ with the parameter's name (status fmi2Error) and re-raised; pythonfmu 0.7.0 turn
 Python exception into ``fmi2Fatal`` (it has no way to return fmi2Error from Python),
 so initialization fails with fmi2Fatal and the instance must be freed.
 
-This module is embedded in every FMU under the top-level name ``conforming_slave``; it must
-stay backwards compatible because one process imports it only once.
+This module is embedded in every FMU under the top-level name ``conforming_slave``, with
+its two companions ``conforming_description`` (the units, vendor annotations and the
+writers of the model description's additions) and ``conforming_slave_state`` (the
+snapshot and its serialized form); they must stay backwards compatible because one
+process imports them only once.
 """
 
 from __future__ import annotations
@@ -44,84 +47,35 @@ from __future__ import annotations
 import copy
 import functools
 import hashlib
-import io
 import math
-import pickle
 import sys
 import weakref
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any, ClassVar
-from xml.etree.ElementTree import Element, SubElement, parse
+from xml.etree.ElementTree import Element, parse
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real, String
 
-# Base-unit exponents (kg, m, s, A, K, mol, cd, rad) of every unit the arm2 FMUs use.
-UNITS: dict[str, dict[str, int]] = {
-    "s": {"s": 1},
-    "m": {"m": 1},
-    "m/s": {"m": 1, "s": -1},
-    "m/s2": {"m": 1, "s": -2},
-    "m/s3": {"m": 1, "s": -3},
-    "m/s4": {"m": 1, "s": -4},
-    "m/s5": {"m": 1, "s": -5},
-    "kg": {"kg": 1},
-    "kg.m2": {"kg": 1, "m": 2},
-    "kg/s": {"kg": 1, "s": -1},
-    "kg.m2/s": {"kg": 1, "m": 2, "s": -1},
-    "rad": {"rad": 1},
-    "rad/s": {"rad": 1, "s": -1},
-    "rad/s2": {"rad": 1, "s": -2},
-    "rad/s3": {"rad": 1, "s": -3},
-    "rad/s4": {"rad": 1, "s": -4},
-    "rad/s5": {"rad": 1, "s": -5},
-    "deg": {"rad": 1},
-    "1/s": {"s": -1},
-    "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
-    "A": {"A": 1},
-    "Ohm": {"kg": 1, "m": 2, "s": -3, "A": -2},
-    "H": {"kg": 1, "m": 2, "s": -2, "A": -2},
-    "N": {"kg": 1, "m": 1, "s": -2},
-    "N.m": {"kg": 1, "m": 2, "s": -2},
-    "N.m/s": {"kg": 1, "m": 2, "s": -3},
-    "N.m/s2": {"kg": 1, "m": 2, "s": -4},
-    "N.m/A": {"kg": 1, "m": 2, "s": -2, "A": -1},
-    "V.s/rad": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1},
-    "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
-    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
-    "N.s/m": {"kg": 1, "s": -1},
-    "m/rad": {"m": 1, "rad": -1},
-    "W": {"kg": 1, "m": 2, "s": -3},
-    "J": {"kg": 1, "m": 2, "s": -2},
-    "K": {"K": 1},
-    "K/W": {"K": 1, "kg": -1, "m": -2, "s": 3},
-    "1/K": {"K": -1},
-}
-# Vendor annotation tool name under which an FMU lists its run-summary variables.
-SUMMARY_TOOL = "org.arm2-cosim.summary"
-#: The one element inside that Tool; it holds one ``Summary`` element per variable.
-SUMMARY_WRAPPER = "Summaries"
-SUMMARY_REDUCTIONS = ("final", "max", "min", "any")
-# Vendor annotation tool under which an FMU lists the bounds of its outputs that a
-# parameter sets (a supply voltage bounding the applied voltage), for plots.
-LIMITS_TOOL = "org.arm2-cosim.limits"
-LIMITS_WRAPPER = "Limits"
-# Vendor annotation tool under which an FMU lists the only values an Integer parameter
-# may take (FMI 2.0 declares a range, not a set: order 3 or 5, not 4), so that a master
-# refuses another before the run instead of the FMU at initialization.
-VALUES_TOOL = "org.arm2-cosim.values"
-VALUES_WRAPPER = "AllowedValues"
-# Units that are not their base units: factor (and offset) to SI.
-UNIT_FACTORS: dict[str, float] = {"deg": math.pi / 180.0}
+# Inside an FMU the modules are top-level; imported from the repository they are
+# modules of the fmus.common package.
+try:
+    import conforming_description as _description
+    import conforming_slave_state as _state
+except ImportError:
+    from . import conforming_description as _description
+    from . import conforming_slave_state as _state
 
-#: First bytes of a serialized FMU state; the format version follows on the same line.
-STATE_MAGIC = b"arm2-cosim FMU state v"
-#: Version of the serialized state layout (bump when :class:`FmuState` changes).
-STATE_VERSION = 1
-#: pickle protocol of serialized states (fixed, so the bytes do not depend on Python).
-STATE_PICKLE_PROTOCOL = 4
+SUMMARY_REDUCTIONS, UNITS = _description.SUMMARY_REDUCTIONS, _description.UNITS
+add_unit_definitions = _description.add_unit_definitions
+add_vendor_annotations = _description.add_vendor_annotations
+complete_variables = _description.complete_variables
+write_model_structure = _description.write_model_structure
+_SLAVE, FmuState, FmuStateError = _state._SLAVE, _state.FmuState, _state.FmuStateError
+state_from_bytes, state_to_bytes = _state.state_from_bytes, _state.state_to_bytes
+
 #: Instance attributes that are plumbing, identity or interface, never model state:
 #: pythonfmu's variable table (its getters/setters are bound to the live instance),
 #: its log queue (messages already handed to the importer must not come back on a
@@ -261,134 +215,8 @@ class ParameterError(ValueError):
     """An invalid parameter value; the message starts with the parameter's name."""
 
 
-class FmuStateError(ValueError):
-    """An FMU state that cannot be taken, serialized or restored."""
-
-
 class FmiOrderError(RuntimeError):
     """An FMI call in a state of the FMU in which FMI 2.0 does not allow it."""
-
-
-class _SlaveReference:
-    """Stands for the slave itself inside a snapshot (an attribute may refer to it)."""
-
-    def __repr__(self) -> str:
-        return "<the slave>"
-
-
-_SLAVE = _SlaveReference()
-
-
-class FmuState:
-    """One snapshot of a slave: what ``fmi2GetFMUstate`` hands to the importer.
-
-    Attributes
-    ----------
-    identity : tuple of str
-        (model class name, GUID of the FMU or ``""`` outside an FMU, interface digest):
-        a state is restored only into an instance of the same identity.
-    attributes : dict
-        Deep copy of the slave's state attributes; references to the slave itself are
-        replaced by a placeholder.
-    """
-
-    __slots__ = ("identity", "attributes")
-
-    def __init__(self, identity: tuple[str, str, str], attributes: dict[str, Any]) -> None:
-        self.identity = identity
-        self.attributes = attributes
-
-
-def state_to_bytes(state: FmuState) -> bytes:
-    """Serialize ``state`` into a tagged, checksummed blob.
-
-    Layout: ``STATE_MAGIC + version``, the model name and the SHA-256 (hex) of the
-    payload, one per line, then the payload: ``state`` pickled with protocol
-    :data:`STATE_PICKLE_PROTOCOL`.
-
-    Raises
-    ------
-    FmuStateError
-        If ``state`` is not an :class:`FmuState` or an attribute cannot be pickled
-        (the message names it).
-    """
-    if not isinstance(state, FmuState):
-        raise FmuStateError(f"not an arm2 FMU state: {type(state).__name__}")
-    try:
-        payload = _pickle(state)
-    except Exception:
-        for name, value in state.attributes.items():
-            try:
-                _pickle(value)
-            except Exception as err:
-                raise FmuStateError(f"FMU state of {state.identity[0]} cannot be serialized: "
-                                    f"attribute {name!r} ({type(value).__name__}): "
-                                    f"{err}") from None
-        raise
-    digest = hashlib.sha256(payload).hexdigest()
-    header = f"{STATE_VERSION}\n{state.identity[0]}\n{digest}\n".encode()
-    return STATE_MAGIC + header + payload
-
-
-def state_from_bytes(data: bytes, model: str | None = None) -> FmuState:
-    """Inverse of :func:`state_to_bytes`; refuses anything it did not write.
-
-    Parameters
-    ----------
-    data : bytes
-        A blob written by :func:`state_to_bytes`.
-    model : str, optional
-        The model that reads it: a blob of another model is refused before its
-        payload is unpickled.
-
-    Raises
-    ------
-    FmuStateError
-        For a blob without the tag, of another format version or model, whose
-        checksum does not match (truncated or corrupt), or that does not hold an
-        :class:`FmuState`.
-    """
-    data = bytes(data)
-    what = "serialized FMU state rejected"
-    if not data.startswith(STATE_MAGIC):
-        raise FmuStateError(f"{what}: {len(data)} bytes that are not an arm2-cosim FMU "
-                            "state (foreign data)")
-    version, _, rest = data[len(STATE_MAGIC):].partition(b"\n")
-    if version != str(STATE_VERSION).encode():
-        raise FmuStateError(f"{what}: format version {version.decode('ascii', 'replace')!r}"
-                            f", this FMU reads version {STATE_VERSION}")
-    owner, _, rest = rest.partition(b"\n")
-    owner_name = owner.decode("ascii", "replace")
-    if model is not None and owner_name != model:
-        raise FmuStateError(f"{what}: it is a state of {owner_name}, not of {model}")
-    digest, _, payload = rest.partition(b"\n")
-    if hashlib.sha256(payload).hexdigest().encode() != digest:
-        raise FmuStateError(f"{what}: checksum mismatch (truncated or corrupt)")
-    try:
-        state = _StateUnpickler(io.BytesIO(payload)).load()
-    except Exception as err:
-        raise FmuStateError(f"{what}: cannot read its payload: {err}") from None
-    if not isinstance(state, FmuState) or state.identity[0] != owner_name:
-        raise FmuStateError(f"{what}: it does not hold an FMU state of {owner_name}")
-    return state
-
-
-def _pickle(value: Any) -> bytes:
-    buffer = io.BytesIO()
-    _StatePickler(buffer, protocol=STATE_PICKLE_PROTOCOL).dump(value)
-    return buffer.getvalue()
-
-
-class _StatePickler(pickle.Pickler):
-    def persistent_id(self, obj: Any) -> str | None:
-        return "slave" if obj is _SLAVE else None
-
-
-class _StateUnpickler(pickle.Unpickler):
-    def persistent_load(self, pid: Any) -> Any:
-        if pid == "slave":
-            return _SLAVE
-        raise pickle.UnpicklingError(f"unknown persistent id {pid!r}")
 
 
 class ConformingSlave(Fmi2Slave):
@@ -764,95 +592,8 @@ class ConformingSlave(Fmi2Slave):
         for key in ("generationDateAndTime",):
             root.attrib.pop(key, None)
 
-        self._add_unit_definitions(root)
-        self._add_vendor_annotations(root)
-        self._complete_variables(root)
-        self._write_model_structure(root)
+        add_unit_definitions(root, self._meta)
+        add_vendor_annotations(root, self._summary, self._limits, self._allowed)
+        complete_variables(root, self._meta, self.vars)
+        write_model_structure(root, self._meta, self.vars)
         return root
-
-    def _add_unit_definitions(self, root: Element) -> None:
-        """``<UnitDefinitions>`` of the units used, after ``<CoSimulation>``."""
-        used_units = sorted({meta[0] for meta in self._meta.values() if meta[0]})
-        if used_units:
-            unit_defs = Element("UnitDefinitions")
-            for unit in used_units:
-                unit_el = SubElement(unit_defs, "Unit", name=unit)
-                base = {k: str(v) for k, v in UNITS[unit].items()}
-                if unit in UNIT_FACTORS:
-                    base["factor"] = repr(UNIT_FACTORS[unit])
-                SubElement(unit_el, "BaseUnit", base)
-            children = list(root)
-            position = next(i for i, c in enumerate(children) if c.tag == "CoSimulation")
-            root.insert(position + 1, unit_defs)
-
-    def _add_vendor_annotations(self, root: Element) -> None:
-        """The summary, limits and allowed-values annotations, before the variables."""
-        if self._summary or self._limits or self._allowed:
-            # FMI 2.0 order: ... LogCategories, DefaultExperiment, VendorAnnotations,
-            # ModelVariables. The schema allows at most one element inside a Tool, and
-            # a Tool name must be unique in VendorAnnotations: one Tool per annotation,
-            # one wrapper element, the entries inside it (its content is not constrained).
-            annotations = Element("VendorAnnotations")
-            if self._summary:
-                tool = SubElement(annotations, "Tool", name=SUMMARY_TOOL)
-                summaries = SubElement(tool, SUMMARY_WRAPPER)
-                for name, (reduction, label) in self._summary.items():
-                    SubElement(summaries, "Summary", variable=name, reduce=reduction,
-                               label=label)
-            if self._limits:
-                tool = SubElement(annotations, "Tool", name=LIMITS_TOOL)
-                limits = SubElement(tool, LIMITS_WRAPPER)
-                for name, bounds in self._limits.items():
-                    SubElement(limits, "Limit", variable=name, **bounds)
-            if self._allowed:
-                tool = SubElement(annotations, "Tool", name=VALUES_TOOL)
-                allowed = SubElement(tool, VALUES_WRAPPER)
-                for name, values in self._allowed.items():
-                    SubElement(allowed, "Variable", name=name,
-                               values=" ".join(str(v) for v in values))
-            children = list(root)
-            position = next(i for i, c in enumerate(children) if c.tag == "ModelVariables")
-            root.insert(position, annotations)
-
-    def _complete_variables(self, root: Element) -> None:
-        """Exact Real start values, units and bounds on each ``<ScalarVariable>``."""
-        model_vars = root.find("ModelVariables")
-        assert model_vars is not None
-        for element in model_vars:
-            unit, low, high, _ = self._meta.get(element.attrib["name"], (None,) * 4)
-            type_el = element[0]
-            start = type_el.get("start")
-            if start is not None and type_el.tag == "Real":
-                # pythonfmu writes 16 digits; 17 round-trip every double exactly.
-                type_el.set("start", repr(float(self.vars[int(element.get("valueReference"))]
-                                             .getter())))
-            if unit:
-                type_el.set("unit", unit)
-            if low is not None:
-                type_el.set("min", f"{low:.16g}")
-            if high is not None:
-                type_el.set("max", f"{high:.16g}")
-
-    def _write_model_structure(self, root: Element) -> None:
-        """``<Outputs>`` with their declared dependencies and ``<InitialUnknowns>``."""
-        index_of = {var.name: vr + 1 for vr, var in self.vars.items()}
-        structure = root.find("ModelStructure")
-        assert structure is not None
-        for child in list(structure):
-            structure.remove(child)
-        outputs = [v for v in self.vars.values() if v.causality == Fmi2Causality.output]
-        if outputs:
-            outputs_el = SubElement(structure, "Outputs")
-            initial_el = Element("InitialUnknowns")
-            for var in outputs:
-                deps = self._meta[var.name][3]
-                attrib = {"index": str(index_of[var.name])}
-                if deps is not None:
-                    deps = tuple(sorted(deps, key=lambda d: index_of[d]))
-                    attrib["dependencies"] = " ".join(str(index_of[d]) for d in deps)
-                    attrib["dependenciesKind"] = " ".join("dependent" for _ in deps)
-                    if not deps:
-                        del attrib["dependenciesKind"]
-                SubElement(outputs_el, "Unknown", attrib)
-                SubElement(initial_el, "Unknown", {"index": str(index_of[var.name])})
-            structure.append(initial_el)

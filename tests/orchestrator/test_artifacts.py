@@ -39,7 +39,8 @@ def sandbox(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict[str, Path]:
     copies = {name: FmuSource(s.model_identifier, fmus / s.folder.name, s.modules)
               for name, s in fmu_build.FMU_SOURCES.items()}
     monkeypatch.setattr(fmu_build, "FMU_SOURCES", copies)
-    monkeypatch.setattr(fmu_build, "COMMON_MODULE", fmus / "common" / "conforming_slave.py")
+    monkeypatch.setattr(fmu_build, "COMMON_MODULES", tuple(
+        fmus / "common" / module.name for module in fmu_build.COMMON_MODULES))
     product = dataclasses.replace(arm2.build.PRODUCT, archive=archive, sources=sources)
     monkeypatch.setattr(artifacts, "registered_products", lambda: {"arm2": product})
     return {"sources": sources, "fmus": fmus, "archive": archive, "product": product}

@@ -14,12 +14,12 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from fmus.build import FMU_SOURCES, FmuSource, build_all, build_fmu
+from fmus.build import COMMON_MODULES, FMU_SOURCES, FmuSource, build_all, build_fmu
 from tests.support.fmu_harness import BUILT, rewritten_fmu
 
 pytestmark = pytest.mark.integration
 
-ALLOWED = {"pythonfmu", "conforming_slave"}
+ALLOWED = {"pythonfmu", "conforming_slave", "conforming_description", "conforming_slave_state"}
 
 
 @pytest.mark.parametrize("name", list(FMU_SOURCES))
@@ -144,6 +144,7 @@ def test_archive_layout(fmu_dir: Path, key: str) -> None:
         dates = {info.date_time for info in archive.infolist()}
         assert archive.read("resources/slavemodule.txt") == name.encode()
     assert {"modelDescription.xml", f"resources/{name}.py", "resources/conforming_slave.py",
+            "resources/conforming_description.py", "resources/conforming_slave_state.py",
             "resources/slavemodule.txt", f"binaries/linux64/{name}.so",
             "documentation/readme.md"} <= names
     assert {f"resources/{module}.py" for module in source.modules} <= names
@@ -156,7 +157,7 @@ def test_fmu_runtime_imports_only_standard_library(name: str) -> None:
     source = FMU_SOURCES[name]
     own = {m for m in source.modules} | {name}
     for path in [source.script, *(source.folder / f"{m}.py" for m in source.modules),
-                 source.script.parent.parent / "common" / "conforming_slave.py"]:
+                 *COMMON_MODULES]:
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
             if isinstance(node, ast.Import):
