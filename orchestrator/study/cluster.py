@@ -199,9 +199,12 @@ def refuse_worker_import() -> None:
     import multiprocessing
 
     if getattr(multiprocessing.current_process(), "_inheriting", False):
-        print(f"orchestrate: error: sweep() called while a worker process imports this "
-              f"script; put the script's top level under {GUARD}", file=sys.stderr,
-              flush=True)
+        # One write of the whole line (atomic on a pipe): print() may write the text and
+        # its newline apart, and another process's lines then run into this one.
+        line = (f"orchestrate: error: sweep() called while a worker process imports this "
+                f"script; put the script's top level under {GUARD}\n")
+        sys.stderr.flush()
+        os.write(2, line.encode("utf-8", "backslashreplace"))
         os._exit(2)
 
 
