@@ -268,8 +268,11 @@ def check_fmu(fmu: Path, shown: str | None = None) -> None:
     before under the same name is not checked again (:data:`KNOWN_FMUS`)."""
     if not zipfile.is_zipfile(fmu):
         return
-    name = shown or str(fmu)
-    digest = file_digest(Path(fmu))
+    _check_by_digest(Path(fmu), shown or str(fmu), file_digest(Path(fmu)))
+
+
+def _check_by_digest(fmu: Path, name: str, digest: str) -> None:
+    """:func:`check_fmu` of a zip whose SHA-256 ``digest`` the caller has computed."""
     key = (digest, name)
     if _known(_CHECKED, key):
         return
@@ -375,8 +378,9 @@ def read_fmu_description(fmu: Path, shown: str | None = None):  # noqa: ANN201 -
         description fmpy rejects (the reason in one line).
     """
     name = shown or str(fmu)
-    check_fmu(Path(fmu), name)  # also loads a description the disk cache holds
-    digest = file_digest(Path(fmu))
+    digest = file_digest(Path(fmu))  # once, for the check and the description
+    if zipfile.is_zipfile(fmu):  # also loads a description the disk cache holds
+        _check_by_digest(Path(fmu), name, digest)
     key = (digest, name)
     if _known(_DESCRIPTIONS, key):  # the same bytes read before: fmpy's object again
         return _DESCRIPTIONS[key]
