@@ -51,7 +51,6 @@ import sys
 import tarfile
 import tempfile
 import time
-import types
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -73,11 +72,13 @@ from benchmarks.common import (
 )
 
 H = 1e-3
-LEVELS = ("fmpy", "wrapper", "pointer")
+LEVELS = ("fmpy", "wrapper", "pointer", "pydll")
+FMPY_LEVELS = LEVELS[:3]  # as fmpy loads the library (tables a-c); "pydll": table (e)
 LEVEL_TITLES = {
     "fmpy": "FMU2Slave API",
     "wrapper": "fmu.fmi2*(…) + preallocated arrays",
     "pointer": "bare ctypes pointer + preallocated arrays",
+    "pydll": "the same pointer loaded with ctypes.PyDLL (the interpreter lock kept)",
 }
 
 
@@ -232,12 +233,24 @@ def time_fmpy_calls(fmu: Any, args: CallArgs, times: list[float], warmup: int,
 
 def ctypes_functions(fmu: Any, level: str) -> tuple[Any, Any, Any]:
     """(fmi2DoStep, fmi2GetReal, fmi2SetReal) at ``level``: fmpy's ``fmu.fmi2*``
-    wrappers ("wrapper") or the ctypes function pointers fmpy loaded, without its
-    status check ("pointer")."""
+    wrappers ("wrapper"), the ctypes function pointers fmpy loaded, without its status
+    check ("pointer"), or the same functions of the same library loaded with
+    ``ctypes.PyDLL`` ("pydll"): ctypes then keeps the interpreter lock during the call
+    instead of releasing it for pythonfmu to take it again."""
     if level == "wrapper":
         return fmu.fmi2DoStep, fmu.fmi2GetReal, fmu.fmi2SetReal
+    names = ("fmi2DoStep", "fmi2GetReal", "fmi2SetReal")
     functions = fmu._functions
-    return functions["fmi2DoStep"], functions["fmi2GetReal"], functions["fmi2SetReal"]
+    if level == "pointer":
+        return tuple(functions[name] for name in names)  # type: ignore[return-value]
+    library = ctypes.PyDLL(fmu.dll._name)  # the loaded library: dlopen counts it again
+    kept = []
+    for name in names:
+        function = getattr(library, name)
+        function.argtypes, function.restype = functions[name].argtypes, \
+            functions[name].restype
+        kept.append(function)
+    return tuple(kept)  # type: ignore[return-value]
 
 
 def time_ctypes_calls(fmu: Any, level: str, args: CallArgs, times: list[float],
@@ -379,7 +392,7 @@ def report(calls: dict[str, dict[str, dict[str, float | None]]],
     for case in CASES:
         c = calls[case.label]
         row = [case.label]
-        for level in LEVELS:
+        for level in FMPY_LEVELS:
             row += [fmt(c[level]["doStep"]), ratio(c[level]["doStep"], base[level]["doStep"])]
         row.append(ratio(c["fmpy"]["doStep"], c["pointer"]["doStep"]))
         rows.append(row)
@@ -391,7 +404,7 @@ def report(calls: dict[str, dict[str, dict[str, float | None]]],
     for case in CASES:
         c = calls[case.label]
         row = [case.label, str(n_outputs[case.fmu])]
-        for level in LEVELS:
+        for level in FMPY_LEVELS:
             row += [fmt(c[level]["get_all"]), ratio(c[level]["get_all"],
                                                     base[level]["get_all"])]
         row.append(ratio(c["fmpy"]["get_all"], c["wrapper"]["get_all"]))
@@ -430,6 +443,19 @@ def report(calls: dict[str, dict[str, dict[str, float | None]]],
                      ["FMU", "first in process", "× Empty",
                       "construct / instantiate / init", "later instances", "× Empty",
                       "construct / instantiate / init"], rows))
+    rows = []
+    for case in CASES:
+        c = calls[case.label]
+        row = [case.label]
+        for metric in ("doStep", "get_all", "set_all"):
+            kept, released = c["pydll"].get(metric), c["pointer"].get(metric)
+            row += [fmt(released), fmt(kept),
+                    "—" if kept is None or released is None else f"{released - kept:+.2f}"]
+        rows.append(row)
+    parts.append("### (e) the interpreter lock: released by ctypes (CDLL, as fmpy loads the "
+                 "library) or kept (PyDLL) [µs per call]\n\n" + table(
+                     ["FMU", "doStep CDLL", "doStep PyDLL", "saved", "getReal(all) CDLL",
+                      "PyDLL", "saved", "setReal(all) CDLL", "PyDLL", "saved"], rows))
     parts.append(f"Floors on this machine: an empty Python `for` iteration "
                  f"{floors['loop'] * 1e3:.0f} ns; a ctypes call into libc `labs` "
                  f"{floors['ctypes']:.2f} µs.")
@@ -492,34 +518,40 @@ def build_tree(tree: Path, dest: Path) -> dict[str, Path]:
             "arm2": dest / "arm2.ssp"}
 
 
-def _count_model_calls(source: str) -> dict[str, int]:
-    """Load the joint motor's model module from ``source`` as the FMUs will find it
-    (one process imports it once) and count its exponentials and closed forms."""
-    module = types.ModuleType("joint_motor_model")
-    module.__file__ = "joint_motor_model.py"
-    sys.modules["joint_motor_model"] = module
-    exec(compile(source, module.__file__, "exec"), module.__dict__)  # noqa: S102
+def _count_model_calls(fmu_or_ssp: Path, folder: Path) -> dict[str, int]:
+    """Import the joint motor's Python modules from ``fmu_or_ssp`` (its
+    JointMotorRevolute FMU's resources, unpacked into ``folder``) as the FMUs will find
+    them (one process imports each once), and count the exponentials and closed-form
+    holds of the drives' steppers (``joint_motor_plant.expm``, ``hold_matrices``; the
+    energy forms' quadrature nodes use their own binding and are not counted)."""
+    with zipfile.ZipFile(fmu_or_ssp) as archive:
+        if fmu_or_ssp.suffix == ".ssp":
+            inner = next(n for n in archive.namelist() if n.endswith("JointMotorRevolute.fmu"))
+            data = archive.read(inner)
+        else:
+            data = fmu_or_ssp.read_bytes()
+    folder.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(io.BytesIO(data)) as fmu:
+        for name in fmu.namelist():
+            if name.startswith("resources/") and name.endswith(".py"):
+                (folder / Path(name).name).write_bytes(fmu.read(name))
+    sys.path.insert(0, str(folder))
+    import importlib
+
+    model = importlib.import_module("joint_motor_model")
+    # Before the model was split (a --baseline revision) the steppers lived in it.
+    plant = (importlib.import_module("joint_motor_plant")
+             if (folder / "joint_motor_plant.py").exists() else model)
     counts = {"exponentials": 0, "closed_forms": 0}
     for name, key in (("expm", "exponentials"), ("hold_matrices", "closed_forms")):
-        real = getattr(module, name, None)
-        if real is None:
-            continue
+        real = getattr(plant, name)
 
         def counted(*args: Any, _real: Any = real, _key: str = key) -> Any:
             counts[_key] += 1
             return _real(*args)
 
-        setattr(module, name, counted)
+        setattr(plant, name, counted)
     return counts
-
-
-def _model_source(fmu_or_ssp: Path) -> str:
-    with zipfile.ZipFile(fmu_or_ssp) as archive:
-        if fmu_or_ssp.suffix == ".ssp":
-            inner = next(n for n in archive.namelist() if n.endswith("JointMotorRevolute.fmu"))
-            with zipfile.ZipFile(io.BytesIO(archive.read(inner))) as fmu:
-                return fmu.read("resources/joint_motor_model.py").decode()
-        return archive.read("resources/joint_motor_model.py").decode()
 
 
 def _host_child(spec: dict[str, Any]) -> dict[str, Any]:
@@ -529,7 +561,8 @@ def _host_child(spec: dict[str, Any]) -> dict[str, Any]:
     if spec.get("path_first"):
         sys.path.insert(0, spec["path_first"])
     kind, path, stop = spec["kind"], Path(spec["path"]), spec["stop"]
-    counts = _count_model_calls(_model_source(path)) if kind != "body" else {}
+    counts = ({} if kind == "body" else
+              _count_model_calls(path, Path(spec["unzip"]) / "counted_sources"))
     if kind == "arm2-orchestrate":
         from orchestrator.run import run_ssp
         from orchestrator.settings import RunSettings
@@ -635,7 +668,8 @@ def host_time(args: argparse.Namespace, tmp: Path) -> tuple[str, dict[str, Any]]
             "stop": args.stop_time, "unzip": str(tmp / f"unz-{version}")}
         for kind in ("arm2-orchestrate", "arm2-fmpy-ssp"):
             specs[f"{version}|{kind}"] = {"kind": kind, "path": str(paths["arm2"]),
-                                          "stop": args.arm2_stop_time, "path_first": first}
+                                          "stop": args.arm2_stop_time, "path_first": first,
+                                          "unzip": str(tmp / f"unz-{version}-{kind}")}
     samples: dict[str, list[dict[str, Any]]] = {key: [] for key in specs}
     for _ in range(args.repeats):
         for key, spec in specs.items():

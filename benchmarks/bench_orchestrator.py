@@ -777,28 +777,64 @@ def counted_fmu_calls() -> Iterator[dict[str, list[int]]]:
 
     A pythonfmu FMU loaded into a Python host runs the host's ``pythonfmu`` package, so
     wrapping ``Fmi2Slave``'s methods sees the calls of every tool alike (libcosim's
-    worker thread included). Yields ``{method: [calls, values]}``.
+    worker thread included); the methods a slave class overrides (the arm2 FMUs'
+    ``ConformingSlave.get_real``/``set_real``) are wrapped too, in the classes loaded
+    so far and in those loaded inside the block, and a call is counted once however
+    many of the wrapped methods it passes through. Yields ``{method: [calls, values]}``.
     """
+    import threading
+
     from pythonfmu.fmi2slave import Fmi2Slave
 
     counts = {name: [0, 0] for name in _COUNTED}
-    originals = {name: getattr(Fmi2Slave, name) for name in _COUNTED}
+    inside = threading.local()
+    restore: list[tuple[type, str, Any]] = []
 
     def wrap(name: str, method: Callable[..., Any]) -> Callable[..., Any]:
         def counting(self: Any, vrs: Any, *args: Any) -> Any:
+            if getattr(inside, "depth", 0):  # an override calling its base: counted
+                return method(self, vrs, *args)
             entry = counts[name]
             entry[0] += 1
             entry[1] += len(vrs)
-            return method(self, vrs, *args)
+            inside.depth = 1
+            try:
+                return method(self, vrs, *args)
+            finally:
+                inside.depth = 0
         return counting
 
-    for name, method in originals.items():
-        setattr(Fmi2Slave, name, wrap(name, method))
+    def wrap_class(cls: type) -> None:
+        for name in _COUNTED:
+            method = cls.__dict__.get(name)
+            if method is not None:
+                restore.append((cls, name, method))
+                setattr(cls, name, wrap(name, method))
+
+    def every_subclass(cls: type) -> Iterator[type]:
+        for sub in cls.__subclasses__():
+            yield sub
+            yield from every_subclass(sub)
+
+    wrap_class(Fmi2Slave)
+    for sub in list(every_subclass(Fmi2Slave)):
+        wrap_class(sub)
+    previous = Fmi2Slave.__dict__.get("__init_subclass__")
+
+    def init_subclass(cls: type, **kwargs: Any) -> None:
+        super(Fmi2Slave, cls).__init_subclass__(**kwargs)
+        wrap_class(cls)
+
+    Fmi2Slave.__init_subclass__ = classmethod(init_subclass)  # type: ignore[assignment]
     try:
         yield counts
     finally:
-        for name, method in originals.items():
-            setattr(Fmi2Slave, name, method)
+        if previous is None:
+            del Fmi2Slave.__init_subclass__
+        else:
+            Fmi2Slave.__init_subclass__ = previous  # type: ignore[assignment]
+        for cls, name, method in reversed(restore):
+            setattr(cls, name, method)
 
 
 def calls_per_step(path: Path, tools: Sequence[str], pset: Any = None,

@@ -53,19 +53,44 @@ DEFAULT_METRICS = REPO / "ssp" / "arm2" / "default.metrics"
 TIMING = ["worker", "started_at", "wall_seconds", "run_seconds"]  # differ run to run
 
 
-def inertias(count: int) -> list[float]:
-    """Rotation-drive inertias P of the cases: 10 % around the shipped value."""
-    return [round(9.0 + 2.0 * k / max(count - 1, 1), 6) for k in range(count)]
+ROTATION_SET = REPO / "ssp" / "arm2" / "parameters" / "physical" / "rotation.ssv"
+SSV = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
 
 
-def separate_runs(archive: Path, values: list[float], stop: float, folder: Path) -> float:
+def shipped_inertia(path: Path = ROTATION_SET) -> float:
+    """The rotation drive's P [kg·m²] as the archive ships it (its bound parameter file)."""
+    import xml.etree.ElementTree as ET
+
+    for parameter in ET.parse(path).iter(f"{SSV}Parameter"):
+        real = parameter.find(f"{SSV}Real")
+        if parameter.get("name") == "P" and real is not None:
+            return float(real.get("value", "nan"))
+    raise SystemExit(f"bench_sweep: {path} sets no P")
+
+
+def inertias(count: int, shipped: float | None = None) -> list[float]:
+    """Rotation-drive inertias P of the cases [kg·m²]: ±10 % around the shipped value, so
+    that every case is the main job's physics with a different motor."""
+    base = shipped_inertia() if shipped is None else shipped
+    return [float(f"{base * (0.9 + 0.2 * k / max(count - 1, 1)):.9g}") for k in range(count)]
+
+
+def separate_runs(archive: Path, values: list[float], stop: float, folder: Path
+                  ) -> tuple[float, list[float]]:
+    """Wall time [s] of the cases as separate ``orchestrate`` processes one after the
+    other, and each run's in-process cost (its run record's ``wall_seconds``)."""
+    import json
+
     started = time.perf_counter()
     for k, value in enumerate(values):
         subprocess.run([sys.executable, "-m", "orchestrator.cli", str(archive), "-q",
                         "--stop-time", repr(stop), "--set", f"rotation.P={value!r}",
                         "-o", str(folder / f"run{k}.csv")], check=False, cwd=REPO,
                        capture_output=True)
-    return time.perf_counter() - started
+    wall = time.perf_counter() - started
+    runs = [json.loads((folder / f"run{k}.run.json").read_text())["wall_seconds"]
+            for k in range(len(values))]
+    return wall, runs
 
 
 def swept(archive: Path, values: list[float], stop: float, workers: int, folder: Path,
@@ -206,7 +231,8 @@ def timing(archive: Path, args: argparse.Namespace, tmp_path: Path) -> dict[str,
     values = inertias(args.cases)
     metrics = ({"metric_files": [DEFAULT_METRICS]} if args.stop_time >= 15.0
                else {"metrics": PLAIN_METRICS})
-    separate = separate_runs(archive, values, args.stop_time, tmp_path)
+    separate, runs = separate_runs(archive, values, args.stop_time, tmp_path)
+    in_process = statistics.median(runs)
     one, frame1 = swept(archive, values, args.stop_time, 1, tmp_path / "w1", metrics)
     two, frame2 = swept(archive, values, args.stop_time, 2, tmp_path / "w2", metrics)
     for frame in (frame1, frame2):
@@ -221,6 +247,10 @@ def timing(archive: Path, args: argparse.Namespace, tmp_path: Path) -> dict[str,
         ["sweep, 1 worker", fmt(one), fmt(one / args.cases), fmt(separate / one)],
         ["sweep, 2 workers", fmt(two), fmt(two / args.cases), fmt(separate / two)]]))
     print(f"speed-up 2 workers vs 1 worker: {one / two:.2f}x")
+    print(f"a separate run's in-process cost (its run record's wall time), median: "
+          f"{in_process:.3f} s; sweep per case / (that / workers): 1 worker "
+          f"{one / args.cases / in_process:.3f}, 2 workers "
+          f"{two / args.cases / (in_process / 2):.3f}")
     print(table(["per-case overhead", "1 worker", "2 workers"], [
         ["in the worker, median [% of run]", fmt(over1["in_worker_median_pct"]),
          fmt(over2["in_worker_median_pct"])],
@@ -232,6 +262,9 @@ def timing(archive: Path, args: argparse.Namespace, tmp_path: Path) -> dict[str,
          fmt(over2["run_seconds_median"])]]))
     return {"cases": args.cases, "stop_time": args.stop_time,
             "separate_s": separate, "one_worker_s": one, "two_workers_s": two,
+            "in_process_run_s": runs, "in_process_run_median_s": in_process,
+            "per_case_vs_in_process": {"1": one / args.cases / in_process,
+                                       "2": two / args.cases / (in_process / 2)},
             "speedup_two_vs_one": one / two, "speedup_two_vs_separate": separate / two,
             "speedup_one_vs_separate": separate / one, "tables_identical": same,
             "overhead_one_worker": over1, "overhead_two_workers": over2}
