@@ -209,3 +209,142 @@ def test_the_cache_command_shows_and_clears(tmp_path: Path, monkeypatch: pytest.
     assert cli.main(["cache"]) == 0
     assert capsys.readouterr().out == ("cache: off (ORCHESTRATE_CACHE_DIR=off): 0 entries, "
                                        "0 MB (at most 67.1 MB)\n")
+
+
+# -- found by mutation testing (python -m tools.mutation orchestrator/cache.py) ---------
+def test_the_folder_is_chosen_from_the_environment(tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+    monkeypatch.delenv(cache.CACHE_ENV, raising=False)
+    assert cache.cache_folder() == tmp_path / "home" / ".cache" / "orchestrate"
+    monkeypatch.setenv("XDG_CACHE_HOME", "  ")  # blank: as unset
+    assert cache.cache_folder() == tmp_path / "home" / ".cache" / "orchestrate"
+    monkeypatch.setenv("XDG_CACHE_HOME", f" {tmp_path / 'xdg'} ")
+    assert cache.cache_folder() == tmp_path / "xdg" / "orchestrate"
+    monkeypatch.setenv(cache.CACHE_ENV, " ")  # blank: as unset
+    assert cache.cache_folder() == tmp_path / "xdg" / "orchestrate"
+    monkeypatch.setenv(cache.CACHE_ENV, "~/mine")
+    assert cache.cache_folder() == tmp_path / "home" / "mine"
+    for off in ("off", " OFF ", "Off"):
+        monkeypatch.setenv(cache.CACHE_ENV, off)
+        assert cache.cache_folder() is None
+        assert not cache.store("kind", "key", 1) and cache.load("kind", "key") is None
+        assert cache.usage() == (None, 0, 0) and cache.clear() == (0, 0)
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "geteuid")
+                    or __import__("os").geteuid() != 0,
+                    reason="needs root to give a folder to another user")
+def test_a_folder_of_another_user_is_not_used(tmp_path: Path,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    import os
+
+    theirs = tmp_path / "kind"
+    theirs.mkdir(mode=0o700)
+    os.chown(theirs, 4242, -1)
+    monkeypatch.setenv(cache.CACHE_ENV, str(tmp_path))
+    assert not cache.store("kind", "key", 1) and cache.load("kind", "key") is None
+    assert list(theirs.iterdir()) == []
+
+
+def test_an_entry_of_another_format_or_key_is_a_miss(tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    import pickle
+
+    monkeypatch.setenv(cache.CACHE_ENV, str(tmp_path))
+    assert cache.store("kind", "key", "value") and cache.load("kind", "key") == "value"
+    entry = tmp_path / "kind" / "key.pickle"
+    for payload in [("other-format", "key", "value"), (cache.FORMAT, "other", "value"),
+                    [cache.FORMAT, "key", "value"], (cache.FORMAT, "key"),
+                    (cache.FORMAT, "key", "value", "more"), "value"]:
+        entry.write_bytes(pickle.dumps(payload))
+        assert cache.load("kind", "key") is None, payload
+    # ... and written anew by the next store
+    assert cache.store("kind", "key", "value") and cache.load("kind", "key") == "value"
+
+
+def test_a_failed_write_leaves_no_temporary_file(tmp_path: Path,
+                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(cache.CACHE_ENV, str(tmp_path))
+    assert cache.store("kind", "good", 1)
+
+    def full(*args: object, **kwargs: object) -> None:
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(cache.os, "replace", full)
+    assert cache.store("kind", "key", 2) is False
+    assert sorted(p.name for p in (tmp_path / "kind").iterdir()) == ["good.pickle"]
+    monkeypatch.undo()
+    monkeypatch.setenv(cache.CACHE_ENV, str(tmp_path))
+    assert cache.store("kind", "unpicklable", lambda: None) is False
+    assert sorted(p.name for p in (tmp_path / "kind").iterdir()) == ["good.pickle"]
+
+
+def test_an_entry_is_written_beside_its_place_then_renamed(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(cache.CACHE_ENV, str(tmp_path))
+    renames: list[tuple[str, str]] = []
+    original = cache.os.replace
+
+    def watched(source: str, target: str) -> None:
+        renames.append((str(source), str(target)))
+        original(source, target)
+
+    monkeypatch.setattr(cache.os, "replace", watched)
+    assert cache.store("kind", "key", 1)
+    (source, target), = renames
+    assert Path(source).parent == tmp_path / "kind"  # same folder: an atomic rename
+    assert Path(source).name.startswith(".incoming-") and target.endswith("key.pickle")
+
+
+def test_clear_and_prune_survive_entries_removed_meanwhile(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Another process may remove an entry between the listing and the unlink.
+    monkeypatch.setenv(cache.CACHE_ENV, str(tmp_path))
+    for key in ("a", "b", "c"):
+        assert cache.store("kind", key, b"x" * 1000)
+    listed = cache._entries(tmp_path)
+    (tmp_path / "kind" / "a.pickle").unlink()
+    monkeypatch.setattr(cache, "_entries", lambda folder: listed)
+    assert cache.prune(tmp_path, limit=0) == 3
+    for key in ("a", "b", "c"):
+        assert cache.store("kind", key, b"x" * 1000)
+    listed = cache._entries(tmp_path)
+    stray = tmp_path / "kind" / ".incoming-left"
+    stray.write_bytes(b"half")
+    (tmp_path / "kind" / "b.pickle").unlink()
+    assert cache.clear() == (3, sum(size for _, size, _ in listed))
+    assert list((tmp_path / "kind").iterdir()) == []
+
+
+def test_prune_keeps_a_cache_exactly_at_its_bound(tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(cache.CACHE_ENV, str(tmp_path))
+    assert cache.store("kind", "a", b"x" * 1000) and cache.store("kind", "b", b"x" * 1000)
+    total = sum(size for _, size, _ in cache._entries(tmp_path))
+    assert cache.prune(tmp_path, limit=total) == 0
+    assert cache.prune(tmp_path, limit=total - 1) == 1
+
+
+def test_an_unreadable_entry_is_skipped_by_the_listing(tmp_path: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(cache.CACHE_ENV, str(tmp_path))
+    for key in ("a", "b", "c"):
+        assert cache.store("kind", key, b"x" * 100)
+    real_stat = Path.stat
+
+    def flaky(self: Path, *args: object, **kwargs: object):  # noqa: ANN202
+        if self.name == "a.pickle":
+            raise FileNotFoundError(self)
+        return real_stat(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "stat", flaky)
+    assert sorted(p.stem for _, _, p in cache._entries(tmp_path)) == ["b", "c"]
+
+
+def test_the_platform_tag_names_the_interpreter() -> None:
+    import sys
+
+    major, minor = sys.version_info[:2]
+    assert cache.platform_tag() == f"{sys.platform}-py{major}{minor}"
