@@ -939,6 +939,44 @@ def test_speed_command_of_a_resting_reference(theta_r: float, load: float,
     assert omega_c == pytest.approx(expected, rel=2e-15)  # measured <= 2.3e-16
 
 
+# Found by mutation testing (Governor.control): the motor above has K_M = 1, so the
+# load's share of the top speed could be R|load|·K_M as well as R|load|/K_M, and no case
+# planned its braking with a current limit against a load.
+TORQUEY = MotorParameters(P=1.0, Q=0.0, K_M=2.0, K_a=0.5, R=1.0, L=0.5, k=1.0)
+
+
+@pytest.mark.parametrize(("budget", "expected"), [
+    # (100 - 1·2/2) V / 0.5 V·s/rad = 198 rad/s, below the braking curve
+    # sqrt(2·0.5·(2·100 - 2)·1000) = 445
+    (100.0, 198.0),
+    # 0.2 V left beyond the load's 1 V: 0.4 rad/s, below sqrt(2·0.5·(2.4 - 2)·10) = 2
+    (1.2, 0.4),
+])
+def test_top_speed_leaves_the_load_its_volts(budget: float, expected: float) -> None:
+    design = GovernorDesign(lam_p=1.0, lam_w=0.01, lam_i=0.2, budget=budget)
+    theta_r = 1000.0 if budget > 10.0 else 10.0
+    omega_c = speed_command(TORQUEY, design, [0.0, 0.0, 0.0], theta_r, 0.0, 0.0, 2.0)
+    assert omega_c == pytest.approx(expected, rel=8e-15)  # measured <= 8.3e-16
+
+
+def test_no_top_speed_without_back_emf() -> None:
+    """K_a = 0: the budget's volts never run out with speed; ω_c follows the braking
+    curve sqrt(2·49·1000)."""
+    no_emf = MotorParameters(P=1.0, Q=0.0, K_M=1.0, K_a=0.0, R=1.0, L=0.5, k=1.0)
+    omega_c = speed_command(no_emf, DESIGN, [0.0, 0.0, 0.0], 1000.0, 0.0, 0.0, 2.0)
+    assert omega_c == pytest.approx(math.sqrt(98000.0), rel=2e-15)  # measured 1.8e-16
+
+
+@pytest.mark.parametrize("load", [0.5, -0.5])
+def test_braking_plans_with_the_current_limit_left_by_the_load(load: float) -> None:
+    """I_max = 1 A, K_M = 1 N·m/A, |load| = 0.5 N·m: 0.5 N·m decelerate P = 1 kg·m²,
+    planned at half, 0.25 rad/s²; e = 2 rad: ω_c = sqrt(2·0.25·2) = 1 rad/s (the
+    budget alone would allow 49.75 rad/s²)."""
+    design = GovernorDesign(lam_p=1.0, lam_w=0.01, lam_i=0.2, budget=100.0, i_max=1.0)
+    omega_c = speed_command(MOTOR, design, [0.0, 0.0, 0.0], 2.0, 0.0, 0.0, load)
+    assert omega_c == pytest.approx(1.0, rel=8e-15)  # measured 8.9e-16
+
+
 def test_no_approach_speed_when_the_budget_cannot_hold_the_load() -> None:
     """|load| = 250 N·m > K_M·budget = 100 N·m: no deceleration is guaranteed, so the
     command is the reference speed itself (no cap either: nothing to plan with).
