@@ -1057,3 +1057,25 @@ def test_each_sample_uses_the_reference_of_its_own_step() -> None:
     # k_theta = 4 λ³ P L / K_M = 4 · 50³ · 1.105 · 0.1 = 55250 V/rad
     assert drive.u_applied == pytest.approx(55250.0 * 1e-4, rel=2e-16)  # measured 0
     assert drive.samples_done == 2
+
+
+# -- found by mutation testing (JointDrive.control) -----------------------------------
+def test_the_governed_law_integrates_the_virtual_motors_error_onto_the_integral() -> None:
+    """Under the governor the servo tracks the virtual motor, and its integrator adds
+    e_gov·T to what it held (it does not restart from e_gov·T)."""
+    drive = drive_of(ROTATION)
+    drive.integral = 0.01
+    drive.governor.seed([1e-3, 0.0, 0.0])  # the virtual motor 1 mrad ahead
+    voltage = drive.control(0.0, Reference(q=1.0), 0.0)  # 1 rad away: no hand-back
+    assert drive.governor.active and abs(voltage) <= drive.u_max
+    e_gov = drive.governor.x[0] - drive.x[0]  # 0 if the governor restarted at the motor
+    assert drive.integral == 0.01 + e_gov * drive.control_period
+
+
+def test_an_overcurrent_event_carries_the_following_error_of_its_sample() -> None:
+    drive = JointDrive(ROTATION, mode=1, u_max=24.0, bandwidth=50.0, control_period=1e-3,
+                       i_max=5.0)
+    drive.hold_at_rest(0.0)
+    drive.x = [0.0, 0.0, 6.0]  # 6 A through a 5-A limit
+    drive.control(0.002, Reference(q=0.25), 0.0)
+    assert drive.overcurrent.events[-1] == ("enter", 0.002, 0.25, 6.0)
