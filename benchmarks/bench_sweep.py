@@ -54,17 +54,16 @@ TIMING = ["worker", "started_at", "wall_seconds", "run_seconds"]  # differ run t
 
 
 ROTATION_SET = REPO / "ssp" / "arm2" / "parameters" / "physical" / "rotation.ssv"
-SSV = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
 
 
 def shipped_inertia(path: Path = ROTATION_SET) -> float:
-    """The rotation drive's P [kg·m²] as the archive ships it (its bound parameter file)."""
-    import xml.etree.ElementTree as ET
+    """The rotation drive's P [kg·m²] as the archive ships it (its bound parameter file,
+    read as a run reads it)."""
+    from orchestrator.ssp.reader import read_ssv
 
-    for parameter in ET.parse(path).iter(f"{SSV}Parameter"):
-        real = parameter.find(f"{SSV}Real")
-        if parameter.get("name") == "P" and real is not None:
-            return float(real.get("value", "nan"))
+    for parameter in read_ssv(path).values:
+        if parameter.name == "P" and parameter.type == "Real":
+            return float(parameter.value)
     raise SystemExit(f"bench_sweep: {path} sets no P")
 
 
