@@ -92,19 +92,19 @@ def with_parameter_set(archive: Path, name: str, out: Path) -> Path:
         raise SystemExit(f"bench_peers: {archive.name} has no {member}")
     added: dict[str, list[ET.Element]] = {}
     for parameter in ET.fromstring(members[member]).iter(f"{SSV}Parameter"):
-        instance, _, variable = parameter.get("name", "").partition(".")
+        instance, _, variable = parameter.attrib["name"].partition(".")
         parameter.set("name", variable)
         added.setdefault(instance, []).append(parameter)
     ssd = ET.fromstring(members["SystemStructure.ssd"])
     for component in ssd.iter(f"{SSD}Component"):
-        extra = added.pop(component.get("name", ""), [])
+        extra = added.pop(component.attrib["name"], [])
         binding = component.find(f"{SSD}ParameterBindings/{SSD}ParameterBinding")
         if not extra:
             continue
         if binding is None:
             raise SystemExit(f"bench_peers: component {component.get('name')} binds no "
                              "parameter file")
-        bound = binding.get("source", "")
+        bound = binding.attrib["source"]
         tree = ET.fromstring(members[bound])
         table = tree.find(f"{SSV}Parameters")
         for parameter in extra:

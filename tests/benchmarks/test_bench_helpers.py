@@ -155,3 +155,44 @@ def test_orchestrate_reads_every_component_each_step(arm2_ssp: Path) -> None:
     # Six components read (the settle pass again), five of them written.
     assert per_step["get_real calls"] >= 6 and per_step["set_real calls"] >= 5
     assert per_step["get_real values"] > per_step["get_real calls"]
+
+
+def _with_set(arm2_ssp: Path, out: Path, parameters: str, ssd_edit=None) -> Path:  # noqa: ANN001
+    """A copy of ``arm2_ssp`` with ``parameters/extra.ssv`` holding ``parameters`` (and
+    its SSD passed through ``ssd_edit``)."""
+    with zipfile.ZipFile(arm2_ssp) as source, zipfile.ZipFile(out, "w") as target:
+        for info in source.infolist():
+            data = source.read(info)
+            if info.filename == "SystemStructure.ssd" and ssd_edit is not None:
+                data = ssd_edit(data.decode()).encode()
+            target.writestr(info, data)
+        target.writestr("parameters/extra.ssv", (
+            '<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/'
+            'SystemStructureParameterValues" version="1.0" name="extra"><ssv:Parameters>'
+            f'{parameters}</ssv:Parameters></ssv:ParameterSet>'))
+    return out
+
+
+def test_a_folded_name_keeps_the_dots_after_the_instance(arm2_ssp: Path,
+                                                         tmp_path: Path) -> None:
+    archive = _with_set(arm2_ssp, tmp_path / "dots.ssp",
+                        '<ssv:Parameter name="planner.rotation.test_value">'
+                        '<ssv:Real value="2.5"/></ssv:Parameter>')
+    folded = bench_peers.with_parameter_set(archive, "extra", tmp_path / "f.ssp")
+    with zipfile.ZipFile(folded) as result:
+        planner = result.read("parameters/table1.ssv").decode()
+    assert 'name="rotation.test_value"' in planner
+
+
+def test_a_set_for_a_component_that_binds_no_file_is_refused(arm2_ssp: Path,
+                                                              tmp_path: Path) -> None:
+    def unbind_body(text: str) -> str:
+        binding = '<ssd:ParameterBinding source="parameters/physical/body.ssv"/>'
+        assert binding in text
+        return text.replace(binding, "")
+
+    archive = _with_set(arm2_ssp, tmp_path / "unbound.ssp",
+                        '<ssv:Parameter name="body.g"><ssv:Real value="9.8"/></ssv:Parameter>',
+                        unbind_body)
+    with pytest.raises(SystemExit, match="component body binds no parameter file"):
+        bench_peers.with_parameter_set(archive, "extra", tmp_path / "f.ssp")
